@@ -1,0 +1,30 @@
+# The renderer: one static library (inkray_core) holding every stage of the data
+# flow, and the `render` command on top of it.
+
+# The built-in OCIO config is embedded in the binary.
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/output/ocio/inkray.ocio INKRAY_OCIO_TEXT)
+set(INKRAY_GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/generated)
+file(WRITE ${INKRAY_GEN_DIR}/output/ocio_builtin_config.h.in
+  "// Generated from renderer/output/ocio/inkray.ocio\n#pragma once\nstatic const char kInkrayBuiltinOcioConfig[] = R\"ocio(@INKRAY_OCIO_TEXT@)ocio\";\n")
+configure_file(${INKRAY_GEN_DIR}/output/ocio_builtin_config.h.in ${INKRAY_GEN_DIR}/output/ocio_builtin_config.h @ONLY)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS output/ocio/inkray.ocio)
+file(WRITE ${INKRAY_GEN_DIR}/version.h.in
+  "#pragma once\nstatic const char kInkrayVersion[] = \"@PROJECT_VERSION@\";\n")
+configure_file(${INKRAY_GEN_DIR}/version.h.in ${INKRAY_GEN_DIR}/version.h @ONLY)
+
+add_library(inkray_rib STATIC
+  util/diagnostics.cpp
+  rib/tokenizer.cpp rib/params.cpp rib/parser.cpp rib/catrib.cpp)
+target_include_directories(inkray_rib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${INKRAY_GEN_DIR})
+target_link_libraries(inkray_rib PUBLIC Imath::Imath ZLIB::ZLIB)
+
+add_library(inkray_core STATIC
+  scene/tessellate.cpp scene/mesh_io.cpp scene/subdiv.cpp scene/scene_builder.cpp
+  accel/embree_scene.cpp
+  shading/shading_points.cpp shading/default_surface.cpp
+  render/camera.cpp render/filter.cpp render/aov.cpp render/renderer.cpp render/job.cpp
+  output/color.cpp output/image_io.cpp output/image_diff.cpp)
+target_link_libraries(inkray_core PUBLIC inkray_rib embree TBB::tbb PkgConfig::OIIO PkgConfig::OCIO inkray_osd)
+
+add_executable(render cmd/render_main.cpp)
+target_link_libraries(render PRIVATE inkray_core CLI11::CLI11)

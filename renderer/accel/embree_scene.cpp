@@ -1,0 +1,167 @@
+#include "accel/embree_scene.h"
+
+#include <cmath>
+#include <cstring>
+#include <mutex>
+#include <string>
+
+#include "util/diagnostics.h"
+
+namespace inkray::accel {
+
+namespace {
+
+std::mutex errorMutex;
+std::string pendingError;
+
+// Embree calls this from inside its C API: never throw through it; record and let
+// checkDevice() raise the error after the call returns.
+void errorCallback(void*, RTCError code, const char* str) {
+    if (code == RTC_ERROR_NONE) return;
+    std::lock_guard<std::mutex> lock(errorMutex);
+    if (pendingError.empty())
+        pendingError = std::string("Embree: ") + (str ? str : "unknown error") + " (code " + std::to_string(int(code)) + ")";
+}
+
+void checkDevice() {
+    std::lock_guard<std::mutex> lock(errorMutex);
+    if (pendingError.empty()) return;
+    std::string e;
+    e.swap(pendingError);
+    throw InkrayError(kExitRenderedWithErrors, e);
+}
+
+// Sides 1: hits on the back of a one-sided surface are ignored by camera rays.
+struct OneSided {
+    bool flip;
+};
+
+void oneSidedFilter(const RTCFilterFunctionNArguments* args) {
+    const OneSided* data = static_cast<const OneSided*>(args->geometryUserPtr);
+    for (unsigned i = 0; i < args->N; ++i) {
+        if (args->valid[i] != -1) continue;
+        float ngx = RTCHitN_Ng_x(args->hit, args->N, i), ngy = RTCHitN_Ng_y(args->hit, args->N, i),
+              ngz = RTCHitN_Ng_z(args->hit, args->N, i);
+        float dx = RTCRayN_dir_x(args->ray, args->N, i), dy = RTCRayN_dir_y(args->ray, args->N, i),
+              dz = RTCRayN_dir_z(args->ray, args->N, i);
+        // Embree's Ng is (p0-p1)x(p2-p0), the opposite of the RenderMan (p1-p0)x(p2-p0).
+        float facing = -(ngx * dx + ngy * dy + ngz * dz);
+        if (data->flip) facing = -facing;
+        if (facing > 0) args->valid[i] = 0;
+    }
+}
+
+}  // namespace
+
+RTCDevice device() {
+    static RTCDevice dev = [] {
+        RTCDevice d = rtcNewDevice("verbose=0");
+        if (!d) throw InkrayError(kExitRenderedWithErrors, "Embree: cannot create a device");
+        rtcSetDeviceErrorFunction(d, errorCallback, nullptr);
+        return d;
+    }();
+    return dev;
+}
+
+unsigned EmbreeScene::attachMesh(RTCScene target, const scene::Mesh& m) {
+    RTCDevice dev = device();
+    RTCGeometry g = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_TRIANGLE);
+    float* v = static_cast<float*>(
+        rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), m.P.size()));
+    std::memcpy(v, m.P.data(), m.P.size() * sizeof(V3f));
+    unsigned* idx = static_cast<unsigned*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                                   3 * sizeof(unsigned), m.triangleCount()));
+    std::memcpy(idx, m.indices.data(), m.indices.size() * sizeof(uint32_t));
+    static const OneSided kOneSided[2] = {{false}, {true}};
+    if (attributesSides_ && (*attributesSides_)[m.attributes] == 1) {
+        rtcSetGeometryUserData(g, const_cast<OneSided*>(&kOneSided[m.flipNormals ? 1 : 0]));
+        rtcSetGeometryIntersectFilterFunction(g, oneSidedFilter);
+    }
+    rtcCommitGeometry(g);
+    unsigned id = rtcAttachGeometry(target, g);
+    rtcReleaseGeometry(g);
+    triangles_ += m.triangleCount();
+    return id;
+}
+
+EmbreeScene::EmbreeScene(const scene::SceneDesc& scene) {
+    RTCDevice dev = device();
+    std::vector<int> sides;
+    for (auto& a : scene.attributes) sides.push_back(a.sides);
+    attributesSides_ = &sides;
+    scene_ = rtcNewScene(dev);
+    rtcSetSceneFlags(scene_, RTC_SCENE_FLAG_ROBUST);
+    rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_HIGH);
+    for (const auto& m : scene.meshes) meshes_.push_back(&m);
+    // Object masters: one committed scene each, instanced below.
+    masterGeomToMesh_.resize(scene.masters.size());
+    for (size_t mi = 0; mi < scene.masters.size(); ++mi) {
+        RTCScene ms = rtcNewScene(dev);
+        rtcSetSceneFlags(ms, RTC_SCENE_FLAG_ROBUST);
+        for (uint32_t meshIndex : scene.masters[mi].meshes) {
+            unsigned id = attachMesh(ms, scene.meshes[meshIndex]);
+            if (masterGeomToMesh_[mi].size() <= id) masterGeomToMesh_[mi].resize(id + 1);
+            masterGeomToMesh_[mi][id] = meshIndex;
+        }
+        rtcCommitScene(ms);
+        masterScenes_.push_back(ms);
+    }
+    for (size_t i = 0; i < scene.meshes.size(); ++i) {
+        if (scene.meshes[i].master >= 0) continue;
+        unsigned id = attachMesh(scene_, scene.meshes[i]);
+        if (topGeomToMesh_.size() <= id) topGeomToMesh_.resize(id + 1);
+        topGeomToMesh_[id] = uint32_t(i);
+    }
+    for (size_t i = 0; i < scene.instances.size(); ++i) {
+        const scene::Instance& in = scene.instances[i];
+        if (scene.masters[in.master].meshes.empty()) continue;
+        RTCGeometry g = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_INSTANCE);
+        rtcSetGeometryInstancedScene(g, masterScenes_[in.master]);
+        // A row-vector matrix laid out row by row is the column-major form of its
+        // column-vector transpose, which is what Embree reads.
+        float xfm[16];
+        for (int r = 0; r < 4; ++r)
+            for (int c = 0; c < 4; ++c) xfm[r * 4 + c] = float(in.objectToWorld[r][c]);
+        rtcSetGeometryTransform(g, 0, RTC_FORMAT_FLOAT4X4_COLUMN_MAJOR, xfm);
+        rtcCommitGeometry(g);
+        unsigned id = rtcAttachGeometry(scene_, g);
+        rtcReleaseGeometry(g);
+        if (topGeomToInstance_.size() <= id) topGeomToInstance_.resize(id + 1);
+        topGeomToInstance_[id] = uint32_t(instances_.size());
+        instances_.push_back({in.master, in.objectToWorld, in.objectToWorld.inverse()});
+        if (topGeomToMesh_.size() <= id) topGeomToMesh_.resize(id + 1);
+    }
+    rtcCommitScene(scene_);
+    attributesSides_ = nullptr;
+    checkDevice();
+}
+
+EmbreeScene::~EmbreeScene() {
+    if (scene_) rtcReleaseScene(scene_);
+    for (RTCScene s : masterScenes_) rtcReleaseScene(s);
+}
+
+void EmbreeScene::occluded(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
+                           const float* dy, const float* dz, const float* tnear, const float* tfar,
+                           float* visible) const {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    alignas(64) RTCRay16 rays;
+    alignas(64) int valid[16];
+    for (size_t base = 0; base < n; base += 16) {
+        size_t m = std::min<size_t>(16, n - base);
+        for (size_t k = 0; k < 16; ++k) {
+            size_t i = base + std::min(k, m - 1);
+            valid[k] = k < m ? -1 : 0;
+            rays.org_x[k] = ox[i], rays.org_y[k] = oy[i], rays.org_z[k] = oz[i];
+            rays.dir_x[k] = dx[i], rays.dir_y[k] = dy[i], rays.dir_z[k] = dz[i];
+            rays.tnear[k] = tnear[i], rays.tfar[k] = tfar[i];
+            rays.time[k] = 0, rays.mask[k] = 0xffffffff, rays.id[k] = unsigned(k), rays.flags[k] = 0;
+        }
+        rtcOccluded16(valid, scene_, &ctx, &rays);
+        for (size_t k = 0; k < m; ++k) visible[base + k] = rays.tfar[k] == -INFINITY ? 0.f : 1.f;
+    }
+}
+
+}  // namespace inkray::accel

@@ -1,0 +1,135 @@
+// `render`: the inkray command line. See docs/cli.md.
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+
+#include "output/image_diff.h"
+#include "rib/catrib.h"
+#include "rib/parser.h"
+#include "render/job.h"
+#include "util/diagnostics.h"
+#include "version.h"
+
+using namespace inkray;
+
+namespace {
+
+int catrib(const std::string& scene) {
+    rib::CatribTarget printer(std::cout);
+    rib::DeclarationTable decls;
+    rib::Parser parser(printer, decls);
+    parser.parseFile(scene);
+    std::cout.flush();
+    return kExitOk;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{"inkray: a RenderMan-style renderer for pen-and-ink illustration"};
+    app.set_version_flag("--version", std::string("inkray ") + kInkrayVersion);
+    std::string scene;
+    render::JobOptions job;
+    std::string res;
+    std::vector<float> crop;
+    std::string statsFile;
+    bool stats = false, doCatrib = false, quiet = false;
+    app.add_option("scene", scene, "RIB file to render ('-' for standard input; may be gzip-compressed)");
+    app.add_option("-o,--output", job.output, "output file, replacing the first Display's name");
+    app.add_option("-t,--threads", job.threads, "worker threads (0 = all cores)")->check(CLI::Range(0, 1024));
+    app.add_option("--res", res, "resolution override, WxH");
+    app.add_option("--crop", crop, "crop window override: xmin xmax ymin ymax (0..1)")->expected(4);
+    app.add_option("--spp", job.samples, "samples per pixel, overriding PixelSamples")->check(CLI::Range(1, 4096));
+    app.add_option("--seed", job.seed, "random seed, overriding Option \"inkray\" \"seed\"");
+    app.add_option("--preview", job.preview, "also write an 8-bit display-transformed preview (PNG, JPEG, TIFF)");
+    app.add_option("--ocio", job.ocioConfig, "OpenColorIO config (default: $OCIO, else built in)");
+    app.add_flag("--progress", job.progress, "print 'R90000 NN%' progress lines on standard output");
+    auto* statsOpt = app.add_option("--stats", statsFile, "print statistics; with a file name, write them as JSON")->expected(0, 1);
+    app.add_flag("--catrib", doCatrib, "print the parsed RIB instead of rendering");
+    app.add_flag("--allow-procedurals", job.allowProcedurals, "allow Procedural \"RunProgram\" to run programs");
+    app.add_option("--allow-path", job.extraRoots, "another folder archives and meshes may be read from");
+    app.add_flag("-q,--quiet", quiet, "no warnings");
+
+    // render diff A B: idiff semantics.
+    auto* diff = app.add_subcommand("diff", "compare two images with idiff thresholds and exit codes");
+    std::string diffA, diffB;
+    output::DiffOptions diffOpts;
+    diff->add_option("a", diffA, "first image")->required();
+    diff->add_option("b", diffB, "second image")->required();
+    diff->add_option("--fail", diffOpts.fail, "failure threshold per value (default 1e-6)");
+    diff->add_option("--failpercent", diffOpts.failPercent, "allow this % of pixels over --fail");
+    diff->add_option("--hardfail", diffOpts.hardFail, "fail if any value differs by more than this");
+    diff->add_option("--warn", diffOpts.warn, "warning threshold per value (default 1e-6)");
+    diff->add_option("--warnpercent", diffOpts.warnPercent, "allow this % of pixels over --warn");
+    diff->add_option("-o", diffOpts.diffImage, "write the absolute difference image");
+
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForVersion& e) {
+        return app.exit(e);
+    } catch (const CLI::ParseError& e) {
+        app.exit(e);
+        return kExitUsage;
+    }
+    if (*diff) {
+        try {
+            return output::diffImages(diffA, diffB, diffOpts, std::cout);
+        } catch (const std::exception& e) {
+            std::cerr << "error: " << e.what() << "\n";
+            return output::kDiffFile;
+        }
+    }
+    stats = statsOpt->count() > 0;
+    Diagnostics::global().setQuiet(quiet);
+    if (scene.empty()) {
+        std::cerr << "error: no scene file given (try --help)\n";
+        return kExitUsage;
+    }
+    if (!res.empty()) {
+        int w = 0, h = 0;
+        char x = 0;
+        if (std::sscanf(res.c_str(), "%d%c%d", &w, &x, &h) != 3 || (x != 'x' && x != 'X') || w < 1 || h < 1 ||
+            w > 65536 || h > 65536) {
+            std::cerr << "error: --res expects WxH, e.g. 1920x1080\n";
+            return kExitUsage;
+        }
+        job.xres = w, job.yres = h;
+    }
+    if (!crop.empty()) {
+        if (!(crop[0] >= 0 && crop[0] < crop[1] && crop[1] <= 1 && crop[2] >= 0 && crop[2] < crop[3] && crop[3] <= 1)) {
+            std::cerr << "error: --crop expects xmin xmax ymin ymax with 0 <= min < max <= 1\n";
+            return kExitUsage;
+        }
+        job.cropSet = true;
+        std::copy(crop.begin(), crop.end(), job.crop);
+    }
+    job.seedSet = app.count("--seed") > 0;
+    try {
+        if (doCatrib) return catrib(scene);
+        render::JobReport report = render::runJob(scene, job);
+        if (stats) {
+            std::string json = render::reportJson(report, scene);
+            if (statsFile.empty()) {
+                std::cerr << json;
+            } else {
+                std::ofstream out(statsFile);
+                if (!out) throw InkrayError(kExitIO, "cannot write stats to '" + statsFile + "'");
+                out << json;
+            }
+        }
+        return Diagnostics::global().errorCount() > 0 ? kExitRenderedWithErrors : kExitOk;
+    } catch (const InkrayError& e) {
+        std::cerr << e.formatted() << "\n";
+        return e.code();
+    } catch (const std::bad_alloc&) {
+        std::cerr << "error: out of memory\n";
+        return kExitRenderedWithErrors;
+    } catch (const std::exception& e) {
+        std::cerr << "error: " << e.what() << "\n";
+        return kExitRenderedWithErrors;
+    }
+}

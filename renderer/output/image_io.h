@@ -1,0 +1,23 @@
+// Image files through OpenImageIO: EXR (multi-channel, half colour and float data,
+// metadata) and 8-bit formats by extension (PNG, TIFF, JPEG) through the OCIO
+// display transform. Every write goes to a temporary file renamed into place.
+#pragma once
+#include <string>
+
+#include "output/color.h"
+#include "output/image.h"
+
+namespace inkray::output {
+
+// Writes `image` to `path`; the format follows the extension. 8-bit formats get the
+// colour channels (R G B [A]) display-transformed; EXR keeps scene-linear floats.
+// Throws InkrayError(kExitIO) with the reason on failure; no partial file remains.
+void writeImage(const std::string& path, const Image& image, const ColorManager& color);
+
+// Reads any OIIO-readable image as floats.
+Image readImage(const std::string& path);
+
+// True for extensions written as 8-bit display-referred images.
+bool isDisplayFormat(const std::string& path);
+
+}  // namespace inkray::output

@@ -1,0 +1,54 @@
+#include "render/camera.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace inkray::render {
+
+CameraModel::CameraModel(const scene::Options& o, const scene::Camera& c)
+    : perspective_(c.projection == scene::ProjectionType::Perspective),
+      xres_(o.xres),
+      yres_(o.yres),
+      worldToCamera_(c.worldToCamera),
+      cameraToWorld_(c.worldToCamera.inverse()),
+      near_(c.nearClip),
+      far_(c.farClip) {
+    float aspect = o.frameAspect > 0 ? o.frameAspect : float(o.xres) * o.pixelAspect / float(o.yres);
+    if (c.screenWindowSet) {
+        std::copy(c.screenWindow, c.screenWindow + 4, screen);
+    } else if (aspect >= 1) {
+        screen[0] = -aspect, screen[1] = aspect, screen[2] = -1, screen[3] = 1;
+    } else {
+        screen[0] = -1, screen[1] = 1, screen[2] = -1 / aspect, screen[3] = 1 / aspect;
+    }
+    if (perspective_) tanHalfFov_ = std::tan(c.fov * 0.5f * kPi / 180.f);
+    // RenderMan crop: pixels from ceil(res * min) to ceil(res * max) - 1.
+    crop_.x0 = std::clamp(int(std::ceil(o.xres * o.crop[0])), 0, o.xres);
+    crop_.x1 = std::clamp(int(std::ceil(o.xres * o.crop[1])), 0, o.xres);
+    crop_.y0 = std::clamp(int(std::ceil(o.yres * o.crop[2])), 0, o.yres);
+    crop_.y1 = std::clamp(int(std::ceil(o.yres * o.crop[3])), 0, o.yres);
+    if (crop_.x1 <= crop_.x0) crop_.x1 = std::min(o.xres, crop_.x0 + 1);
+    if (crop_.y1 <= crop_.y0) crop_.y1 = std::min(o.yres, crop_.y0 + 1);
+    V3f o0, d0, ox, dx, oy, dy;
+    ray(0, 0, o0, d0);
+    ray(1, 0, ox, dx);
+    ray(0, 1, oy, dy);
+    dOdx = ox - o0, dDdx = dx - d0, dOdy = oy - o0, dDdy = dy - d0;
+}
+
+void CameraModel::ray(float x, float y, V3f& origin, V3f& direction) const {
+    float sx = screen[0] + (screen[1] - screen[0]) * (x / float(xres_));
+    float sy = screen[3] - (screen[3] - screen[2]) * (y / float(yres_));
+    V3f oc, dc;
+    if (perspective_) {
+        oc = V3f(0, 0, 0);
+        dc = V3f(sx * tanHalfFov_, sy * tanHalfFov_, 1);
+    } else {
+        oc = V3f(sx, sy, 0);
+        dc = V3f(0, 0, 1);
+    }
+    origin = xformPoint(cameraToWorld_, oc);
+    direction = xformVector(cameraToWorld_, dc);
+}
+
+}  // namespace inkray::render

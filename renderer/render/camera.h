@@ -1,0 +1,42 @@
+// The RenderMan camera: raster -> screen -> camera -> world rays, the pixel range of
+// the crop window, and the constant ray differentials of one pixel step.
+#pragma once
+#include "scene/scene_desc.h"
+
+namespace inkray::render {
+
+struct PixelRange {
+    int x0 = 0, x1 = 0, y0 = 0, y1 = 0;  // [x0, x1) x [y0, y1)
+    int width() const { return x1 - x0; }
+    int height() const { return y1 - y0; }
+};
+
+class CameraModel {
+public:
+    CameraModel(const scene::Options& options, const scene::Camera& camera);
+
+    // World-space ray through raster position (x, y); y grows downward. The
+    // direction is not normalized: its camera-space z is 1, so t is camera depth.
+    void ray(float x, float y, V3f& origin, V3f& direction) const;
+
+    PixelRange crop() const { return crop_; }
+    int xres() const { return xres_; }
+    int yres() const { return yres_; }
+    const M44d& worldToCamera() const { return worldToCamera_; }
+    const M44d& cameraToWorld() const { return cameraToWorld_; }
+    float nearClip() const { return near_; }
+    float farClip() const { return far_; }
+    // One-pixel steps of ray origin and direction, world space.
+    V3f dOdx, dOdy, dDdx, dDdy;
+    float screen[4];  // left right bottom top
+
+private:
+    bool perspective_;
+    float tanHalfFov_ = 1;
+    int xres_, yres_;
+    PixelRange crop_;
+    M44d worldToCamera_, cameraToWorld_;
+    float near_, far_;
+};
+
+}  // namespace inkray::render

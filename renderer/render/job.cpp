@@ -1,0 +1,88 @@
+#include "render/job.h"
+
+#include <chrono>
+#include <cstdio>
+#include <sstream>
+
+#include "output/color.h"
+#include "output/image_io.h"
+#include "scene/scene_builder.h"
+#include "util/diagnostics.h"
+#include "version.h"
+
+namespace inkray::render {
+
+JobReport runJob(const std::string& scenePath, const JobOptions& o) {
+    JobReport report;
+    auto start = std::chrono::steady_clock::now();
+    output::ColorManager color(o.ocioConfig);
+    scene::BuilderOptions bo;
+    bo.allowRunProgram = o.allowProcedurals;
+    bo.extraRoots = o.extraRoots;
+    auto sink = [&](scene::SceneDesc&& frame) {
+        if (o.xres > 0 && o.yres > 0) {
+            frame.options.xres = o.xres;
+            frame.options.yres = o.yres;
+        }
+        if (o.cropSet) std::copy(o.crop, o.crop + 4, frame.options.crop);
+        if (o.seedSet) frame.options.seed = o.seed;
+        RenderSettings rs;
+        rs.threads = o.threads;
+        rs.samplesOverride = o.samples;
+        rs.mainOutput = o.output;
+        if (o.progress)
+            rs.progress = [](int p) {
+                std::printf("R90000 %3d%%\n", p);
+                std::fflush(stdout);
+            };
+        Renderer renderer(frame, rs);
+        FrameReport fr;
+        fr.frame = frame.options.frame;
+        std::vector<output::Image> images = renderer.render(&fr.stats);
+        const AovTable& aovs = renderer.aovs();
+        char samples[32];
+        std::snprintf(samples, sizeof samples, "%dx%d", fr.stats.xsamples, fr.stats.ysamples);
+        for (size_t i = 0; i < images.size(); ++i) {
+            output::Image& img = images[i];
+            img.metadata["Software"] = std::string("inkray ") + kInkrayVersion;
+            img.metadata["inkray:scene"] = frame.options.sceneFile;
+            img.metadata["inkray:frame"] = std::to_string(frame.options.frame);
+            img.metadata["inkray:renderTimeMs"] = std::to_string(fr.stats.buildMs + fr.stats.renderMs);
+            img.metadata["inkray:samples"] = samples;
+            img.metadata["inkray:seed"] = std::to_string(frame.options.seed);
+            img.metadata["inkray:filter"] = frame.options.filter + " " + std::to_string(frame.options.filterWidth[0]) +
+                                            " " + std::to_string(frame.options.filterWidth[1]);
+            img.metadata["inkray:ocio"] = color.description();
+            output::writeImage(aovs.files[i].path, img, color);
+            fr.files.push_back(aovs.files[i].path);
+            if (aovs.files[i].isMain && !o.preview.empty()) {
+                output::writeImage(o.preview, img, color);
+                fr.files.push_back(o.preview);
+            }
+        }
+        report.frames.push_back(std::move(fr));
+    };
+    scene::SceneBuilder builder(sink, bo);
+    builder.parseFile(scenePath);
+    report.totalMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    return report;
+}
+
+std::string reportJson(const JobReport& r, const std::string& scene) {
+    std::ostringstream j;
+    j << "{\n  \"renderer\": \"inkray " << kInkrayVersion << "\",\n  \"scene\": \"" << scene << "\",\n";
+    j << "  \"total_ms\": " << r.totalMs << ",\n  \"frames\": [";
+    for (size_t i = 0; i < r.frames.size(); ++i) {
+        const FrameReport& f = r.frames[i];
+        j << (i ? "," : "") << "\n    {\"frame\": " << f.frame << ", \"build_ms\": " << f.stats.buildMs
+          << ", \"render_ms\": " << f.stats.renderMs << ", \"threads\": " << f.stats.threads
+          << ", \"triangles\": " << f.stats.triangles << ", \"primary_rays\": " << f.stats.primaryRays
+          << ", \"shadow_rays\": " << f.stats.shadowRays << ", \"hits\": " << f.stats.hits << ", \"files\": [";
+        for (size_t k = 0; k < f.files.size(); ++k) j << (k ? ", " : "") << "\"" << f.files[k] << "\"";
+        j << "]}";
+    }
+    j << "\n  ]\n}\n";
+    return j.str();
+}
+
+}  // namespace inkray::render

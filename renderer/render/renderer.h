@@ -1,0 +1,53 @@
+// The renderer: camera rays in 16-wide packets over 16x16-pixel tiles (TBB), hits
+// gathered into shading batches, samples reconstructed with the pixel filter into
+// every AOV. Deterministic: tiles are independent and merged in a fixed order.
+#pragma once
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "output/image.h"
+#include "render/aov.h"
+#include "scene/scene_desc.h"
+#include "shading/shading_points.h"
+
+namespace inkray::render {
+
+struct RenderSettings {
+    int threads = 0;          // 0 = all cores
+    int samplesOverride = 0;  // --spp: total samples per pixel (0 = PixelSamples)
+    std::string mainOutput;   // -o: replaces the first Display's file name
+    // Called with 0..100 as tiles complete (from worker threads, serialized).
+    std::function<void(int)> progress;
+    // Makes the shading stage for each worker; default: the built-in surface.
+    std::function<std::unique_ptr<shading::ShadingStage>()> makeStage;
+};
+
+struct RenderStats {
+    double buildMs = 0, renderMs = 0;
+    uint64_t primaryRays = 0, shadowRays = 0, hits = 0;
+    size_t triangles = 0;
+    int threads = 1;
+    int xsamples = 1, ysamples = 1;
+};
+
+class Renderer {
+public:
+    Renderer(const scene::SceneDesc& scene, RenderSettings settings);
+    ~Renderer();
+    // Renders and returns one image per output file (same order as aovs().files).
+    std::vector<output::Image> render(RenderStats* stats = nullptr);
+    const AovTable& aovs() const { return aovs_; }
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+    AovTable aovs_;
+};
+
+// Total samples -> strata (x, y) as close to square as possible.
+void samplesToStrata(int total, int& xs, int& ys);
+
+}  // namespace inkray::render

@@ -1,0 +1,332 @@
+#include "scene/mesh_io.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <unordered_map>
+
+#include "scene/tessellate.h"
+#include "util/diagnostics.h"
+
+namespace inkray::scene {
+
+namespace {
+
+std::string readFile(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) ioError("cannot open mesh '" + path + "': " + std::strerror(errno));
+    std::ostringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+SourceLoc locAt(const std::shared_ptr<const std::string>& file, int line, int col = 1) {
+    return SourceLoc{file, line, col};
+}
+
+// Builds the mesh from unwelded polygons: `corners` holds, per face corner, the
+// unique-vertex index; vertices carry P and optional N / st.
+Mesh finishPolygons(const std::string& path, const std::vector<V3f>& P, const std::vector<V3f>& N,
+                    const std::vector<V2f>& st, const std::vector<int>& faceSizes, const std::vector<int>& corners) {
+    rib::ParamList params;
+    rib::Param p;
+    p.name = "P";
+    p.decl = *rib::parseDeclaration("vertex point", nullptr);
+    p.floats.reserve(P.size() * 3);
+    for (auto& v : P) p.floats.insert(p.floats.end(), {v.x, v.y, v.z});
+    params.params.push_back(std::move(p));
+    if (!N.empty()) {
+        rib::Param n;
+        n.name = "N";
+        n.decl = *rib::parseDeclaration("varying normal", nullptr);
+        for (auto& v : N) n.floats.insert(n.floats.end(), {v.x, v.y, v.z});
+        params.params.push_back(std::move(n));
+    }
+    if (!st.empty()) {
+        rib::Param s;
+        s.name = "st";
+        s.decl = *rib::parseDeclaration("varying float[2]", nullptr);
+        for (auto& v : st) s.floats.insert(s.floats.end(), {v.x, v.y});
+        params.params.push_back(std::move(s));
+    }
+    std::vector<int> nloops(faceSizes.size(), 1);
+    SourceLoc loc{std::make_shared<const std::string>(path), 0, 0};
+    Mesh m = buildPolygonMesh(loc, "Geometry \"mesh\"", nloops, faceSizes, corners, params);
+    m.kind = "mesh " + path;
+    return m;
+}
+
+Mesh loadObj(const std::string& path) {
+    std::string text = readFile(path);
+    auto file = std::make_shared<const std::string>(path);
+    std::vector<V3f> v, vn;
+    std::vector<V2f> vt;
+    // Unique (v, vt, vn) triples become vertices.
+    std::map<std::tuple<int, int, int>, int> unique;
+    std::vector<V3f> P, N;
+    std::vector<V2f> st;
+    std::vector<int> faceSizes, corners;
+    bool anyN = false, anyT = false;
+    std::istringstream in(text);
+    std::string line;
+    int lineNo = 0;
+    auto resolve = [&](long i, size_t n, int ln, const char* what) -> int {
+        long r = i > 0 ? i - 1 : long(n) + i;
+        if (i == 0 || r < 0 || r >= long(n))
+            sceneError(locAt(file, ln), std::string("face refers to ") + what + " " + std::to_string(i) +
+                                            ", but only " + std::to_string(n) + " are defined");
+        return int(r);
+    };
+    while (std::getline(in, line)) {
+        ++lineNo;
+        if (!line.empty() && line.back() == '\r') line.pop_back();
+        std::istringstream ls(line);
+        std::string tag;
+        if (!(ls >> tag) || tag[0] == '#') continue;
+        if (tag == "v" || tag == "vn") {
+            V3f p;
+            if (!(ls >> p.x >> p.y >> p.z)) sceneError(locAt(file, lineNo), "malformed '" + tag + "' line");
+            (tag == "v" ? v : vn).push_back(p);
+        } else if (tag == "vt") {
+            V2f t;
+            if (!(ls >> t.x)) sceneError(locAt(file, lineNo), "malformed 'vt' line");
+            if (!(ls >> t.y)) t.y = 0;
+            vt.push_back(t);
+        } else if (tag == "f") {
+            int count = 0;
+            for (std::string c; ls >> c;) {
+                long iv = 0, it = 0, in_ = 0;
+                const char* s = c.c_str();
+                char* end;
+                iv = std::strtol(s, &end, 10);
+                if (end == s) sceneError(locAt(file, lineNo), "malformed face vertex '" + c + "'");
+                if (*end == '/') {
+                    s = end + 1;
+                    if (*s != '/') {
+                        it = std::strtol(s, &end, 10);
+                        s = end;
+                    }
+                    if (*s == '/') {
+                        in_ = std::strtol(s + 1, &end, 10);
+                    }
+                }
+                int a = resolve(iv, v.size(), lineNo, "vertex");
+                int b = it ? resolve(it, vt.size(), lineNo, "texture vertex") : -1;
+                int d = in_ ? resolve(in_, vn.size(), lineNo, "normal") : -1;
+                anyT |= b >= 0;
+                anyN |= d >= 0;
+                auto key = std::make_tuple(a, b, d);
+                auto found = unique.find(key);
+                int idx;
+                if (found == unique.end()) {
+                    idx = int(P.size());
+                    unique.emplace(key, idx);
+                    P.push_back(v[size_t(a)]);
+                    N.push_back(d >= 0 ? vn[size_t(d)] : V3f(0, 0, 0));
+                    st.push_back(b >= 0 ? V2f(vt[size_t(b)].x, 1 - vt[size_t(b)].y) : V2f(0, 0));
+                } else {
+                    idx = found->second;
+                }
+                corners.push_back(idx);
+                ++count;
+            }
+            if (count < 3) sceneError(locAt(file, lineNo), "face with " + std::to_string(count) + " vertices");
+            faceSizes.push_back(count);
+        }
+        // Other tags (o, g, s, usemtl, mtllib, l) are not needed for shading.
+    }
+    if (faceSizes.empty()) sceneError(locAt(file, lineNo), "mesh has no faces");
+    if (!anyN) N.clear();
+    if (!anyT) st.clear();
+    return finishPolygons(path, P, N, st, faceSizes, corners);
+}
+
+// ---- PLY
+
+enum class PlyFormat { Ascii, BinaryLE, BinaryBE };
+
+struct PlyProperty {
+    std::string name, type, countType;  // countType non-empty for lists
+};
+struct PlyElement {
+    std::string name;
+    size_t count = 0;
+    std::vector<PlyProperty> props;
+};
+
+size_t plyTypeSize(const std::string& t) {
+    if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
+    if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
+    if (t == "int" || t == "uint" || t == "float" || t == "int32" || t == "uint32" || t == "float32") return 4;
+    if (t == "double" || t == "float64") return 8;
+    return 0;
+}
+
+class PlyReader {
+public:
+    PlyReader(const std::string& data, size_t pos, PlyFormat f, std::shared_ptr<const std::string> file)
+        : data_(data), pos_(pos), fmt_(f), file_(std::move(file)) {}
+    double read(const std::string& type) {
+        if (fmt_ == PlyFormat::Ascii) {
+            while (pos_ < data_.size() && std::isspace(static_cast<unsigned char>(data_[pos_]))) ++pos_;
+            if (pos_ >= data_.size()) fail("unexpected end of data");
+            const char* s = data_.c_str() + pos_;
+            char* end;
+            double v = std::strtod(s, &end);
+            if (end == s) fail("malformed number");
+            pos_ += size_t(end - s);
+            return v;
+        }
+        size_t n = plyTypeSize(type);
+        if (pos_ + n > data_.size()) fail("unexpected end of data");
+        unsigned char b[8];
+        std::memcpy(b, data_.data() + pos_, n);
+        pos_ += n;
+        bool little = true;
+        uint16_t probe = 1;
+        std::memcpy(&little, &probe, 1);
+        bool hostLittle = *reinterpret_cast<unsigned char*>(&probe) == 1;
+        if ((fmt_ == PlyFormat::BinaryLE) != hostLittle) std::reverse(b, b + n);
+        auto as = [&](auto tag) {
+            decltype(tag) x;
+            std::memcpy(&x, b, sizeof x);
+            return double(x);
+        };
+        if (type == "char" || type == "int8") return as(int8_t());
+        if (type == "uchar" || type == "uint8") return as(uint8_t());
+        if (type == "short" || type == "int16") return as(int16_t());
+        if (type == "ushort" || type == "uint16") return as(uint16_t());
+        if (type == "int" || type == "int32") return as(int32_t());
+        if (type == "uint" || type == "uint32") return as(uint32_t());
+        if (type == "float" || type == "float32") return as(float());
+        return as(double());
+    }
+    [[noreturn]] void fail(const std::string& m) { sceneError(SourceLoc{file_, 0, 0}, "PLY data: " + m); }
+
+private:
+    const std::string& data_;
+    size_t pos_;
+    PlyFormat fmt_;
+    std::shared_ptr<const std::string> file_;
+};
+
+Mesh loadPly(const std::string& path) {
+    std::string data = readFile(path);
+    auto file = std::make_shared<const std::string>(path);
+    size_t pos = 0;
+    int lineNo = 0;
+    auto nextLine = [&]() -> std::string {
+        size_t e = data.find('\n', pos);
+        if (e == std::string::npos) sceneError(locAt(file, lineNo + 1), "truncated PLY header");
+        std::string l = data.substr(pos, e - pos);
+        pos = e + 1;
+        ++lineNo;
+        if (!l.empty() && l.back() == '\r') l.pop_back();
+        return l;
+    };
+    if (nextLine() != "ply") sceneError(locAt(file, 1), "not a PLY file");
+    PlyFormat fmt = PlyFormat::Ascii;
+    std::vector<PlyElement> elems;
+    for (;;) {
+        std::string l = nextLine();
+        std::istringstream ls(l);
+        std::string w;
+        ls >> w;
+        if (w == "end_header") break;
+        if (w == "format") {
+            std::string f;
+            ls >> f;
+            if (f == "ascii") fmt = PlyFormat::Ascii;
+            else if (f == "binary_little_endian") fmt = PlyFormat::BinaryLE;
+            else if (f == "binary_big_endian") fmt = PlyFormat::BinaryBE;
+            else sceneError(locAt(file, lineNo), "unknown PLY format '" + f + "'");
+        } else if (w == "element") {
+            PlyElement e;
+            long long c = -1;
+            ls >> e.name >> c;
+            if (c < 0 || c > (1LL << 31)) sceneError(locAt(file, lineNo), "bad element count");
+            e.count = size_t(c);
+            elems.push_back(e);
+        } else if (w == "property") {
+            if (elems.empty()) sceneError(locAt(file, lineNo), "property before element");
+            PlyProperty p;
+            ls >> p.type;
+            if (p.type == "list") {
+                ls >> p.countType >> p.type;
+                if (!plyTypeSize(p.countType)) sceneError(locAt(file, lineNo), "bad list count type");
+            }
+            ls >> p.name;
+            if (!plyTypeSize(p.type)) sceneError(locAt(file, lineNo), "unknown property type '" + p.type + "'");
+            elems.back().props.push_back(p);
+        }
+    }
+    PlyReader rd(data, pos, fmt, file);
+    std::vector<V3f> P, N;
+    std::vector<V2f> st;
+    std::vector<int> faceSizes, corners;
+    for (const PlyElement& e : elems) {
+        bool isVertex = e.name == "vertex", isFace = e.name == "face";
+        // Data must be at least as large as the element needs before reserving.
+        if (fmt != PlyFormat::Ascii && e.count > data.size()) rd.fail("element count larger than the file");
+        int ix = -1, iy = -1, iz = -1, inx = -1, iny = -1, inz = -1, iu = -1, iv = -1;
+        for (size_t k = 0; k < e.props.size(); ++k) {
+            const std::string& n = e.props[k].name;
+            int ki = int(k);
+            if (n == "x") ix = ki;
+            else if (n == "y") iy = ki;
+            else if (n == "z") iz = ki;
+            else if (n == "nx") inx = ki;
+            else if (n == "ny") iny = ki;
+            else if (n == "nz") inz = ki;
+            else if (n == "u" || n == "s" || n == "texture_u") iu = ki;
+            else if (n == "v" || n == "t" || n == "texture_v") iv = ki;
+        }
+        std::vector<double> vals(e.props.size());
+        for (size_t i = 0; i < e.count; ++i) {
+            for (size_t k = 0; k < e.props.size(); ++k) {
+                const PlyProperty& p = e.props[k];
+                if (p.countType.empty()) {
+                    vals[k] = rd.read(p.type);
+                    continue;
+                }
+                double cnt = rd.read(p.countType);
+                if (cnt < 0 || cnt > 1e6) rd.fail("bad list length");
+                int n = int(cnt);
+                bool indices = isFace && (p.name == "vertex_indices" || p.name == "vertex_index");
+                for (int j = 0; j < n; ++j) {
+                    double x = rd.read(p.type);
+                    if (indices) corners.push_back(int(x));
+                }
+                if (indices) faceSizes.push_back(n);
+            }
+            if (isVertex) {
+                if (ix < 0 || iy < 0 || iz < 0) rd.fail("vertex element lacks x, y, z");
+                P.push_back(V3f(float(vals[size_t(ix)]), float(vals[size_t(iy)]), float(vals[size_t(iz)])));
+                if (inx >= 0 && iny >= 0 && inz >= 0)
+                    N.push_back(V3f(float(vals[size_t(inx)]), float(vals[size_t(iny)]), float(vals[size_t(inz)])));
+                if (iu >= 0 && iv >= 0) st.push_back(V2f(float(vals[size_t(iu)]), 1 - float(vals[size_t(iv)])));
+            }
+        }
+    }
+    if (faceSizes.empty()) rd.fail("mesh has no faces");
+    for (int c : corners)
+        if (c < 0 || size_t(c) >= P.size()) rd.fail("face vertex index " + std::to_string(c) + " out of range");
+    for (int n : faceSizes)
+        if (n < 3) rd.fail("face with " + std::to_string(n) + " vertices");
+    return finishPolygons(path, P, N, st, faceSizes, corners);
+}
+
+}  // namespace
+
+Mesh loadMeshFile(const std::string& path) {
+    std::string ext = path.size() > 4 ? path.substr(path.size() - 4) : "";
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    if (ext == ".obj") return loadObj(path);
+    if (ext == ".ply") return loadPly(path);
+    ioError("mesh '" + path + "': unknown format (OBJ and PLY are supported)");
+}
+
+}  // namespace inkray::scene

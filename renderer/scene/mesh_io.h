@@ -1,0 +1,14 @@
+// Mesh files for `Geometry "mesh" "string filename" [...]`: Wavefront OBJ and PLY
+// (ascii, binary little and big endian), with their normals and texture coordinates.
+#pragma once
+#include <string>
+
+#include "scene/scene_desc.h"
+
+namespace inkray::scene {
+
+// Loads a mesh in its own (object) space. Throws InkrayError (kExitIO for an
+// unreadable file, kExitInvalidScene with file:line for malformed content).
+Mesh loadMeshFile(const std::string& path);
+
+}  // namespace inkray::scene

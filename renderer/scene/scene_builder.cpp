@@ -1,0 +1,832 @@
+#include "scene/scene_builder.h"
+
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <climits>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+
+#include "scene/mesh_io.h"
+#include "scene/subdiv.h"
+#include "scene/tessellate.h"
+#include "util/diagnostics.h"
+
+namespace inkray::scene {
+
+namespace fs = std::filesystem;
+using rib::Param;
+using rib::ParamList;
+
+namespace {
+
+M44d fromRib(const rib::Matrix16& m) {
+    M44d r;
+    for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 4; ++j) r[i][j] = m[size_t(i * 4 + j)];
+    return r;
+}
+
+std::string dirOf(const std::string& file) {
+    if (file.empty() || file == "<stdin>" || file[0] == '<') return fs::current_path().string();
+    fs::path p = fs::absolute(fs::path(file)).parent_path();
+    return p.string();
+}
+
+bool isUnder(const std::string& path, const std::string& root) {
+    if (root.empty()) return false;
+    std::string r = root;
+    if (r.back() != '/') r += '/';
+    return path.compare(0, r.size(), r) == 0 || path + "/" == r;
+}
+
+std::string canonical(const std::string& p) {
+    std::error_code ec;
+    fs::path c = fs::weakly_canonical(fs::path(p), ec);
+    return ec ? p : c.string();
+}
+
+}  // namespace
+
+SceneBuilder::SceneBuilder(FrameSink sink, BuilderOptions options)
+    : sink_(std::move(sink)), options_(std::move(options)) {
+    stack_.emplace_back();
+    for (auto& r : options_.extraRoots) roots_.push_back(canonical(fs::absolute(r).string()));
+}
+
+void SceneBuilder::parseFile(const std::string& path) {
+    std::string shown = path == "-" ? "<stdin>" : path;
+    topDir_ = path == "-" ? fs::current_path().string() : dirOf(path);
+    roots_.push_back(canonical(topDir_));
+    scene_.options.sceneFile = shown;
+    if (path != "-") includeStack_.push_back(canonical(fs::absolute(path).string()));
+    rib::Parser parser(*this, decls_);
+    parser.parseFile(path);
+}
+
+void SceneBuilder::parseString(const std::string& text, const std::string& name) {
+    topDir_ = fs::current_path().string();
+    roots_.push_back(canonical(topDir_));
+    scene_.options.sceneFile = name;
+    rib::Parser parser(*this, decls_);
+    parser.parseString(text, name);
+}
+
+bool SceneBuilder::skipMotionSample(const Loc&) {
+    if (motionDepth_ == 0) return false;
+    return motionSample_++ > 0;  // only the first sample of a motion block is used
+}
+
+void SceneBuilder::requireWorld(const Loc& loc, const char* request) {
+    if (!inWorld_) sceneError(loc, std::string(request) + " outside WorldBegin/WorldEnd");
+}
+
+// ---------------------------------------------------------------- options
+
+std::vector<std::string> SceneBuilder::searchPath(const std::string& kind) const {
+    std::vector<std::string> out;
+    auto it = searchPaths_.find(kind);
+    if (it == searchPaths_.end()) return out;
+    std::string s = it->second;
+    size_t start = 0;
+    while (start <= s.size()) {
+        size_t e = s.find(':', start);
+        if (e == std::string::npos) e = s.size();
+        if (e > start) out.push_back(s.substr(start, e - start));
+        start = e + 1;
+    }
+    return out;
+}
+
+void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamList& p) {
+    Options& o = scene_.options;
+    if (name == "searchpath") {
+        for (const Param& q : p.params) {
+            if (!q.isStringType() || q.strings.empty()) continue;
+            // Entries are separated by ':'; relative ones are relative to this file,
+            // '&' is the previous value and '@' the default (empty).
+            std::string joined;
+            std::string baseDir = dirOf(loc.fileName());
+            std::string value = q.strings[0];
+            size_t start = 0;
+            while (start <= value.size()) {
+                size_t e = value.find(':', start);
+                if (e == std::string::npos) e = value.size();
+                std::string entry = value.substr(start, e - start);
+                start = e + 1;
+                if (entry.empty() || entry == "@") continue;
+                if (entry == "&") {
+                    auto prev = searchPaths_.find(q.name);
+                    if (prev != searchPaths_.end() && !prev->second.empty())
+                        joined += (joined.empty() ? "" : ":") + prev->second;
+                    continue;
+                }
+                fs::path ep(entry);
+                if (ep.is_relative()) ep = fs::path(baseDir) / ep;
+                std::string c = canonical(ep.string());
+                joined += (joined.empty() ? "" : ":") + c;
+                if (std::find(roots_.begin(), roots_.end(), c) == roots_.end()) roots_.push_back(c);
+            }
+            searchPaths_[q.name] = joined;
+        }
+        return;
+    }
+    if (name == "inkray" || name == "render" || name == "limits") {
+        if (const Param* q = p.find("seed")) o.seed = uint64_t(q->ints.empty() ? 0 : q->ints[0]);
+        if (const Param* q = p.find("tessellation")) o.tessellation = std::clamp(q->ints.empty() ? int(q->floats[0]) : q->ints[0], 4, 4096);
+        if (const Param* q = p.find("subdivlevel")) o.subdivLevel = std::clamp(q->ints.empty() ? int(q->floats[0]) : q->ints[0], 1, 6);
+        if (const Param* q = p.find("background"); q && q->floats.size() >= 3)
+            o.background = V3f(q->floats[0], q->floats[1], q->floats[2]);
+        return;
+    }
+    if (name == "statistics" || name == "trace" || name == "hider" || name == "bucket" || name == "user" ||
+        name == "shadow" || name == "texture")
+        return;  // accepted; nothing to set (docs/rib.md)
+    warn(loc, "Option \"" + name + "\" is not known; ignored");
+}
+
+void SceneBuilder::frameBegin(const Loc&, int frame) {
+    frameSaved_.push_back({scene_.options, scene_.camera});
+    scene_.options.frame = frame;
+    frameOpen_ = true;
+}
+
+void SceneBuilder::frameEnd(const Loc&) {
+    if (!frameSaved_.empty()) {
+        scene_.options = frameSaved_.back().first;
+        scene_.camera = frameSaved_.back().second;
+        frameSaved_.pop_back();
+    }
+    frameOpen_ = !frameSaved_.empty();
+}
+
+void SceneBuilder::format(const Loc& loc, int x, int y, float a) {
+    if (!(a > 0)) sceneError(loc, "Format: pixel aspect ratio must be positive");
+    scene_.options.xres = x;
+    scene_.options.yres = y;
+    scene_.options.pixelAspect = a;
+}
+void SceneBuilder::frameAspectRatio(const Loc& loc, float a) {
+    if (!(a > 0)) sceneError(loc, "FrameAspectRatio: must be positive");
+    scene_.options.frameAspect = a;
+}
+void SceneBuilder::screenWindow(const Loc& loc, float l, float r, float b, float t) {
+    if (l == r || b == t) sceneError(loc, "ScreenWindow: the window is empty");
+    Camera& c = scene_.camera;
+    c.screenWindowSet = true;
+    c.screenWindow[0] = l, c.screenWindow[1] = r, c.screenWindow[2] = b, c.screenWindow[3] = t;
+}
+void SceneBuilder::cropWindow(const Loc& loc, float x0, float x1, float y0, float y1) {
+    x0 = std::clamp(x0, 0.f, 1.f), x1 = std::clamp(x1, 0.f, 1.f);
+    y0 = std::clamp(y0, 0.f, 1.f), y1 = std::clamp(y1, 0.f, 1.f);
+    if (!(x0 < x1) || !(y0 < y1)) sceneError(loc, "CropWindow: the window is empty");
+    float* c = scene_.options.crop;
+    c[0] = x0, c[1] = x1, c[2] = y0, c[3] = y1;
+}
+void SceneBuilder::clipping(const Loc& loc, float n, float f) {
+    if (!(n > 0) || !(f > n)) sceneError(loc, "Clipping: need 0 < near < far");
+    scene_.camera.nearClip = n;
+    scene_.camera.farClip = f;
+}
+void SceneBuilder::projection(const Loc& loc, const std::string& name, const ParamList& p) {
+    Camera& c = scene_.camera;
+    if (name == "perspective") {
+        c.projection = ProjectionType::Perspective;
+        c.fov = p.getFloat("fov", 90);
+        if (!(c.fov > 0 && c.fov < 180)) sceneError(loc, "Projection: fov must be between 0 and 180 degrees");
+    } else if (name == "orthographic") {
+        c.projection = ProjectionType::Orthographic;
+    } else {
+        sceneError(loc, "Projection: unknown projection '" + name + "' (perspective, orthographic)");
+    }
+    // The RenderMan spec resets the current transformation after Projection.
+    gs().ctm.makeIdentity();
+}
+void SceneBuilder::pixelSamples(const Loc& loc, float x, float y) {
+    if (!(x >= 1 && y >= 1 && x <= 64 && y <= 64)) sceneError(loc, "PixelSamples: need 1 to 64 samples in x and y");
+    scene_.options.xsamples = std::floor(x);
+    scene_.options.ysamples = std::floor(y);
+}
+void SceneBuilder::pixelFilter(const Loc& loc, const std::string& name, float x, float y) {
+    static const char* known[] = {"box", "triangle", "gaussian", "catmull-rom", "mitchell", "sinc"};
+    bool ok = false;
+    for (const char* k : known) ok |= name == k;
+    if (!ok) sceneError(loc, "PixelFilter: unknown filter '" + name + "' (box, triangle, gaussian, catmull-rom, mitchell, sinc)");
+    if (!(x > 0 && y > 0 && x <= 16 && y <= 16)) sceneError(loc, "PixelFilter: widths must be in (0, 16]");
+    scene_.options.filter = name;
+    scene_.options.filterWidth[0] = x;
+    scene_.options.filterWidth[1] = y;
+}
+void SceneBuilder::exposure(const Loc& loc, float gain, float gamma) {
+    if (!(gamma > 0)) sceneError(loc, "Exposure: gamma must be positive");
+    scene_.options.gain = gain;
+    scene_.options.gamma = gamma;
+}
+void SceneBuilder::quantize(const Loc&, const std::string&, int, int, int, float) {
+    // Accepted: 8-bit outputs are quantized after the OCIO display transform (docs/rib.md).
+}
+void SceneBuilder::display(const Loc& loc, const std::string& name, const std::string& type, const std::string& mode,
+                           const ParamList& p) {
+    Display d{name, type, mode, p, loc};
+    if (!name.empty() && name[0] == '+') {
+        d.name = name.substr(1);
+    } else {
+        scene_.options.displays.clear();  // a Display without '+' replaces the list
+    }
+    if (d.name.empty()) sceneError(loc, "Display: empty file name");
+    scene_.options.displays.push_back(d);
+}
+void SceneBuilder::displayChannel(const Loc& loc, const std::string& channel, const ParamList& p) {
+    std::string n;
+    auto d = rib::parseDeclaration(channel, &n);
+    if (!d || n.empty()) sceneError(loc, "DisplayChannel: malformed channel declaration \"" + channel + "\"");
+    scene_.options.channels.push_back({n, *d, p, loc});
+}
+void SceneBuilder::hider(const Loc& loc, const std::string& type, const ParamList&) {
+    if (type != "hidden" && type != "raytrace")
+        warn(loc, "Hider \"" + type + "\": inkray always ray traces; treated as \"raytrace\"");
+}
+void SceneBuilder::shadingRate(const Loc&, float rate) { gs().attrs.shadingRate = rate; }
+
+// ---------------------------------------------------------------- world and attributes
+
+void SceneBuilder::worldBegin(const Loc& loc) {
+    if (inWorld_) sceneError(loc, "WorldBegin inside a world block");
+    inWorld_ = true;
+    worldSeen_ = true;
+    scene_.camera.worldToCamera = gs().ctm;
+    scene_.coordinateSystems["camera"] = gs().ctm.inverse();
+    scene_.coordinateSystems["world"] = M44d();
+    gs().ctm.makeIdentity();
+}
+
+void SceneBuilder::resetFrameState() {
+    Options o = scene_.options;
+    Camera c = scene_.camera;
+    scene_ = SceneDesc();
+    scene_.options = o;
+    scene_.camera = c;
+    lightHandles_.clear();
+    objectHandles_.clear();
+    objectIds_.clear();
+    gs().attrs.lights.clear();
+}
+
+void SceneBuilder::worldEnd(const Loc& loc) {
+    if (!inWorld_) sceneError(loc, "WorldEnd without WorldBegin");
+    inWorld_ = false;
+    ++framesEmitted_;
+    SceneDesc frame = scene_;
+    resetFrameState();
+    gs().ctm = frame.camera.worldToCamera;
+    sink_(std::move(frame));
+}
+
+void SceneBuilder::endOfInput(const Loc& loc) {
+    if (!worldSeen_) warn(loc, "the scene has no WorldBegin/WorldEnd block; nothing is rendered");
+}
+
+void SceneBuilder::attributeBegin(const Loc&) { stack_.push_back(gs()); }
+void SceneBuilder::attributeEnd(const Loc& loc) {
+    if (stack_.size() <= 1) sceneError(loc, "AttributeEnd without matching AttributeBegin");
+    stack_.pop_back();
+}
+void SceneBuilder::transformBegin(const Loc&) { stack_.push_back(gs()); }
+void SceneBuilder::transformEnd(const Loc& loc) {
+    if (stack_.size() <= 1) sceneError(loc, "TransformEnd without matching TransformBegin");
+    GState top = stack_.back();
+    stack_.pop_back();
+    // TransformEnd restores only the transformation; attributes set inside persist.
+    M44d restored = gs().ctm;
+    gs() = top;
+    gs().ctm = restored;
+}
+
+void SceneBuilder::attribute(const Loc& loc, const std::string& name, const ParamList& p) {
+    Attributes& a = gs().attrs;
+    for (const Param& q : p.params) {
+        std::string key = name + ":" + q.name;
+        if (name == "identifier" && q.name == "name" && !q.strings.empty()) a.identifier = q.strings[0];
+        if (name == "light" && q.name == "shadows") {
+            // BMRT convention: Attribute "light" "shadows" "on" before LightSource.
+        }
+        if (name == "sides" && !q.ints.empty()) a.sides = q.ints[0];
+        a.extra[key] = q;
+    }
+    static const char* known[] = {"identifier", "user", "light", "visibility", "displacementbound", "trace",
+                                  "dice", "shade", "stitch", "sides", "grouping", "strokes", "inkray", "render"};
+    bool ok = false;
+    for (const char* k : known) ok |= name == k;
+    if (!ok) warn(loc, "Attribute \"" + name + "\" is not known; stored for shaders only");
+}
+
+void SceneBuilder::color(const Loc&, const V3f& c) { gs().attrs.color = c; }
+void SceneBuilder::opacity(const Loc&, const V3f& c) { gs().attrs.opacity = c; }
+void SceneBuilder::sides(const Loc&, int s) { gs().attrs.sides = s; }
+void SceneBuilder::orientation(const Loc&, const std::string& o) {
+    gs().orient = o == "outside" ? Orient::Outside : o == "inside" ? Orient::Inside : o == "lh" ? Orient::LH : Orient::RH;
+}
+void SceneBuilder::reverseOrientation(const Loc&) {
+    Orient& o = gs().orient;
+    o = o == Orient::Outside ? Orient::Inside : o == Orient::Inside ? Orient::Outside : o == Orient::LH ? Orient::RH : Orient::LH;
+}
+
+static ShaderRef makeShader(const Loc& loc, const std::string& name, const ParamList& p, const M44d& ctm) {
+    ShaderRef s;
+    s.name = name;
+    s.params = p;
+    s.shaderToWorld = ctm;
+    s.loc = loc;
+    return s;
+}
+void SceneBuilder::surface(const Loc& loc, const std::string& name, const ParamList& p) {
+    gs().attrs.surface = makeShader(loc, name, p, gs().ctm);
+}
+void SceneBuilder::displacement(const Loc& loc, const std::string& name, const ParamList& p) {
+    gs().attrs.displacement = makeShader(loc, name, p, gs().ctm);
+}
+void SceneBuilder::atmosphere(const Loc& loc, const std::string& name, const ParamList& p) {
+    gs().attrs.atmosphere = makeShader(loc, name, p, gs().ctm);
+}
+
+void SceneBuilder::lightSource(const Loc& loc, const std::string& name, const rib::Handle& h, const ParamList& p) {
+    requireWorld(loc, "LightSource");
+    Light L;
+    L.shader = name;
+    L.loc = loc;
+    L.params = p;
+    const M44d& m = gs().ctm;
+    float intensity = p.getFloat("intensity", 1);
+    V3f lc = p.getVec3("lightcolor", V3f(1, 1, 1));
+    L.color = lc * intensity;
+    V3f from = p.getVec3("from", V3f(0, 0, 0)), to = p.getVec3("to", V3f(0, 0, 1));
+    L.from = xformPoint(m, from);
+    L.to = xformPoint(m, to);
+    if (name == "distantlight") L.type = LightType::Distant;
+    else if (name == "pointlight") L.type = LightType::Point;
+    else if (name == "spotlight") L.type = LightType::Spot;
+    else if (name == "ambientlight") L.type = LightType::Ambient;
+    else {
+        warn(loc, "LightSource \"" + name + "\": light shaders arrive with the shading language; treated as a pointlight");
+        L.type = LightType::Point;
+    }
+    L.coneAngle = p.getFloat("coneangle", radians(30));
+    L.coneDeltaAngle = p.getFloat("conedeltaangle", radians(5));
+    L.beamDistribution = p.getFloat("beamdistribution", 2);
+    std::string shadowName = p.getString("shadowname", "");
+    auto sh = gs().attrs.extra.find("light:shadows");
+    bool attrShadows = sh != gs().attrs.extra.end() && !sh->second.strings.empty() && sh->second.strings[0] == "on";
+    L.shadows = shadowName == "raytrace" || attrShadows;
+    if (!shadowName.empty() && shadowName != "raytrace")
+        warn(loc, "LightSource: shadow map \"" + shadowName + "\" is not supported; using ray-traced shadows");
+    if (!shadowName.empty()) L.shadows = true;
+    uint32_t index = uint32_t(scene_.lights.size());
+    scene_.lights.push_back(L);
+    lightHandles_[h.key()] = index;
+    gs().attrs.lights.push_back(index);
+}
+
+void SceneBuilder::illuminate(const Loc& loc, const rib::Handle& h, bool on) {
+    auto it = lightHandles_.find(h.key());
+    if (it == lightHandles_.end()) {
+        warn(loc, "Illuminate: no light with handle " + h.display() + "; ignored");
+        return;
+    }
+    auto& ls = gs().attrs.lights;
+    auto pos = std::find(ls.begin(), ls.end(), it->second);
+    if (on && pos == ls.end()) ls.push_back(it->second);
+    if (!on && pos != ls.end()) ls.erase(pos);
+}
+
+// ---------------------------------------------------------------- transformations
+
+void SceneBuilder::applyTransform(const Loc& loc, const M44d& m) {
+    if (skipMotionSample(loc)) return;
+    gs().ctm = m * gs().ctm;
+}
+void SceneBuilder::identity(const Loc& loc) {
+    if (skipMotionSample(loc)) return;
+    gs().ctm.makeIdentity();
+}
+void SceneBuilder::transform(const Loc& loc, const rib::Matrix16& m) {
+    if (skipMotionSample(loc)) return;
+    // Inside the world block a Transform is relative to world space (docs/rib.md).
+    gs().ctm = fromRib(m);
+}
+void SceneBuilder::concatTransform(const Loc& loc, const rib::Matrix16& m) { applyTransform(loc, fromRib(m)); }
+void SceneBuilder::translate(const Loc& loc, float x, float y, float z) {
+    M44d m;
+    m.setTranslation(V3d(x, y, z));
+    applyTransform(loc, m);
+}
+void SceneBuilder::rotate(const Loc& loc, float angle, float x, float y, float z) {
+    V3d a(x, y, z);
+    if (a.length() == 0) {
+        warn(loc, "Rotate: zero axis; ignored");
+        return;
+    }
+    a.normalize();
+    double t = angle * M_PI / 180, c = std::cos(t), s = std::sin(t), C = 1 - c;
+    // Row-vector form of the right-handed rotation formula: Rotate 90 0 0 1 maps +x to +y.
+    M44d m(a.x * a.x * C + c, a.x * a.y * C + a.z * s, a.x * a.z * C - a.y * s, 0,
+           a.y * a.x * C - a.z * s, a.y * a.y * C + c, a.y * a.z * C + a.x * s, 0,
+           a.z * a.x * C + a.y * s, a.z * a.y * C - a.x * s, a.z * a.z * C + c, 0, 0, 0, 0, 1);
+    applyTransform(loc, m);
+}
+void SceneBuilder::scale(const Loc& loc, float x, float y, float z) {
+    M44d m;
+    m.setScale(V3d(x, y, z));
+    applyTransform(loc, m);
+}
+void SceneBuilder::skew(const Loc& loc, float angle, float x1, float y1, float z1, float x2, float y2, float z2) {
+    V3d d1(x1, y1, z1), d2(x2, y2, z2);
+    if (d1.length() == 0 || d2.length() == 0) {
+        warn(loc, "Skew: zero vector; ignored");
+        return;
+    }
+    d1.normalize();
+    d2.normalize();
+    double cosA = std::clamp(d1.dot(d2), -1.0, 1.0);
+    V3d perp = d2 - d1 * cosA;
+    if (perp.length() < 1e-9) {
+        warn(loc, "Skew: parallel vectors; ignored");
+        return;
+    }
+    perp.normalize();
+    double a1 = std::acos(cosA), a2 = a1 - angle * M_PI / 180;
+    if (a2 <= 1e-6 || a2 >= M_PI - 1e-6) {
+        warn(loc, "Skew: angle out of range for these vectors; ignored");
+        return;
+    }
+    // Shear along d1 by the component along perp, so that d2 ends at angle a2 from d1.
+    double f = std::cos(a2) / std::sin(a2) - std::cos(a1) / std::sin(a1);
+    M44d m;
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) m[i][j] += f * perp[i] * d1[j];
+    applyTransform(loc, m);
+}
+void SceneBuilder::coordinateSystem(const Loc&, const std::string& name) {
+    scene_.coordinateSystems[name] = gs().ctm;
+}
+void SceneBuilder::coordSysTransform(const Loc& loc, const std::string& name) {
+    if (name == "object") return;
+    if (name == "shader" && !gs().attrs.surface.empty()) {
+        gs().ctm = gs().attrs.surface.shaderToWorld;
+        return;
+    }
+    auto it = scene_.coordinateSystems.find(name);
+    if (it == scene_.coordinateSystems.end()) {
+        warn(loc, "CoordSysTransform: unknown space \"" + name + "\"; ignored");
+        return;
+    }
+    gs().ctm = it->second;
+}
+
+// ---------------------------------------------------------------- geometry
+
+void SceneBuilder::addMesh(Mesh&& mesh) {
+    if (mesh.indices.empty()) return;
+    const GState& g = gs();
+    // Attributes are stored once per distinct state seen at a primitive.
+    scene_.attributes.push_back(g.attrs);
+    mesh.attributes = uint32_t(scene_.attributes.size() - 1);
+    // Identifier: named primitives share an id; unnamed ones get their own.
+    std::string name = g.attrs.identifier;
+    if (name.empty()) name = mesh.kind + "@" + mesh.loc.str();
+    auto it = objectIds_.find(g.attrs.identifier);
+    if (!g.attrs.identifier.empty() && it != objectIds_.end()) {
+        mesh.objectId = it->second;
+    } else {
+        scene_.objectNames.push_back(name);
+        mesh.objectId = uint32_t(scene_.objectNames.size());
+        if (!g.attrs.identifier.empty()) objectIds_[g.attrs.identifier] = mesh.objectId;
+    }
+    // To world (or master) space. Point, vector and normal primvars transform too.
+    const M44d& m = g.ctm;
+    M44d inv = m.inverse();
+    bool identity = m == M44d();
+    if (!identity) {
+        for (V3f& p : mesh.P) p = xformPoint(m, p);
+        for (V3f& n : mesh.N) n = xformNormal(inv, n).normalized();
+        for (V3f& d : mesh.dPdu) d = xformVector(m, d);
+        for (V3f& d : mesh.dPdv) d = xformVector(m, d);
+        for (Primvar& pv : mesh.primvars) {
+            if (pv.components != 3) continue;
+            for (size_t i = 0; i + 2 < pv.data.size(); i += 3) {
+                V3f v(pv.data[i], pv.data[i + 1], pv.data[i + 2]);
+                if (pv.type == rib::ParamType::Point) v = xformPoint(m, v);
+                else if (pv.type == rib::ParamType::Vector) v = xformVector(m, v);
+                else if (pv.type == rib::ParamType::Normal) v = xformNormal(inv, v);
+                else continue;
+                pv.data[i] = v.x, pv.data[i + 1] = v.y, pv.data[i + 2] = v.z;
+            }
+        }
+    }
+    // Orientation: geometric normals follow the vertex order transformed to world
+    // space; a mirroring transform flips them, which "outside" undoes.
+    M44d toCamera = inWorld_ ? m * scene_.camera.worldToCamera : m;
+    bool rightHanded = toCamera.determinant() < 0;  // camera space is left-handed
+    bool mirrored = m.determinant() < 0;
+    bool flip = mirrored;
+    switch (g.orient) {
+        case Orient::Outside: break;
+        case Orient::Inside: flip = !flip; break;
+        case Orient::LH: flip ^= rightHanded; break;
+        case Orient::RH: flip ^= !rightHanded; break;
+    }
+    mesh.flipNormals = flip;
+    if (flip && mesh.derivedNormals)
+        for (V3f& n : mesh.N) n = -n;
+    mesh.master = currentMaster_;
+    if (currentMaster_ >= 0) scene_.masters[size_t(currentMaster_)].meshes.push_back(uint32_t(scene_.meshes.size()));
+    scene_.meshes.push_back(std::move(mesh));
+}
+
+void SceneBuilder::quadric(const Loc& loc, const char* request, const QuadricArgs& q, const ParamList& p) {
+    requireWorld(loc, request);
+    if (skipMotionSample(loc)) return;
+    addMesh(tessellateQuadric(loc, request, q, scene_.options.tessellation, p));
+}
+
+void SceneBuilder::sphere(const Loc& loc, float r, float z0, float z1, float tm, const ParamList& p) {
+    QuadricArgs q;
+    q.kind = Quadric::Sphere, q.radius = r, q.zmin = z0, q.zmax = z1, q.thetamax = tm;
+    quadric(loc, "Sphere", q, p);
+}
+void SceneBuilder::cylinder(const Loc& loc, float r, float z0, float z1, float tm, const ParamList& p) {
+    QuadricArgs q;
+    q.kind = Quadric::Cylinder, q.radius = r, q.zmin = z0, q.zmax = z1, q.thetamax = tm;
+    quadric(loc, "Cylinder", q, p);
+}
+void SceneBuilder::cone(const Loc& loc, float h, float r, float tm, const ParamList& p) {
+    QuadricArgs q;
+    q.kind = Quadric::Cone, q.height = h, q.radius = r, q.thetamax = tm;
+    quadric(loc, "Cone", q, p);
+}
+void SceneBuilder::disk(const Loc& loc, float h, float r, float tm, const ParamList& p) {
+    QuadricArgs q;
+    q.kind = Quadric::Disk, q.height = h, q.radius = r, q.thetamax = tm;
+    quadric(loc, "Disk", q, p);
+}
+void SceneBuilder::torus(const Loc& loc, float R, float r, float p0, float p1, float tm, const ParamList& p) {
+    QuadricArgs q;
+    q.kind = Quadric::Torus, q.majorRadius = R, q.minorRadius = r, q.phimin = p0, q.phimax = p1, q.thetamax = tm;
+    quadric(loc, "Torus", q, p);
+}
+void SceneBuilder::paraboloid(const Loc& loc, float r, float z0, float z1, float tm, const ParamList& p) {
+    QuadricArgs q;
+    q.kind = Quadric::Paraboloid, q.radius = r, q.zmin = z0, q.zmax = z1, q.thetamax = tm;
+    quadric(loc, "Paraboloid", q, p);
+}
+void SceneBuilder::hyperboloid(const Loc& loc, const V3f& a, const V3f& b, float tm, const ParamList& p) {
+    QuadricArgs q;
+    q.kind = Quadric::Hyperboloid, q.point1 = a, q.point2 = b, q.thetamax = tm;
+    quadric(loc, "Hyperboloid", q, p);
+}
+
+void SceneBuilder::polygon(const Loc& loc, int n, const ParamList& p) {
+    requireWorld(loc, "Polygon");
+    if (skipMotionSample(loc)) return;
+    std::vector<int> verts(size_t(std::max(n, 0)));
+    for (int i = 0; i < n; ++i) verts[size_t(i)] = i;
+    addMesh(buildPolygonMesh(loc, "Polygon", {1}, {n}, verts, p));
+}
+void SceneBuilder::generalPolygon(const Loc& loc, const std::vector<int>& nv, const ParamList& p) {
+    requireWorld(loc, "GeneralPolygon");
+    if (skipMotionSample(loc)) return;
+    size_t total = 0;
+    for (int n : nv) total += size_t(std::max(n, 0));
+    const Param* P = p.find("P");
+    if (P && total > P->floats.size() / 3)
+        sceneError(loc, "GeneralPolygon: the loops need " + std::to_string(total) + " points, \"P\" has " +
+                            std::to_string(P->floats.size() / 3));
+    std::vector<int> verts(total);
+    for (size_t i = 0; i < total; ++i) verts[i] = int(i);
+    addMesh(buildPolygonMesh(loc, "GeneralPolygon", {int(nv.size())}, nv, verts, p));
+}
+void SceneBuilder::pointsPolygons(const Loc& loc, const std::vector<int>& n, const std::vector<int>& v,
+                                  const ParamList& p) {
+    requireWorld(loc, "PointsPolygons");
+    if (skipMotionSample(loc)) return;
+    std::vector<int> ones(n.size(), 1);
+    addMesh(buildPolygonMesh(loc, "PointsPolygons", ones, n, v, p));
+}
+void SceneBuilder::pointsGeneralPolygons(const Loc& loc, const std::vector<int>& l, const std::vector<int>& n,
+                                         const std::vector<int>& v, const ParamList& p) {
+    requireWorld(loc, "PointsGeneralPolygons");
+    if (skipMotionSample(loc)) return;
+    addMesh(buildPolygonMesh(loc, "PointsGeneralPolygons", l, n, v, p));
+}
+void SceneBuilder::basis(const Loc&, const rib::Basis& u, int us, const rib::Basis& v, int vs) {
+    gs().ubasis = u, gs().ustep = us, gs().vbasis = v, gs().vstep = vs;
+}
+void SceneBuilder::patch(const Loc& loc, const std::string& type, const ParamList& p) {
+    requireWorld(loc, "Patch");
+    if (skipMotionSample(loc)) return;
+    int n = type == "bicubic" ? 4 : 2;
+    addMesh(tessellatePatchMesh(loc, "Patch", type, n, false, n, false, basisFromRib(gs().ubasis, gs().ustep),
+                                basisFromRib(gs().vbasis, gs().vstep), scene_.options.tessellation, p));
+}
+void SceneBuilder::patchMesh(const Loc& loc, const std::string& type, int nu, const std::string& uw, int nv,
+                             const std::string& vw, const ParamList& p) {
+    requireWorld(loc, "PatchMesh");
+    if (skipMotionSample(loc)) return;
+    auto wrap = [&](const std::string& w) {
+        if (w != "periodic" && w != "nonperiodic")
+            sceneError(loc, "PatchMesh: wrap mode must be \"periodic\" or \"nonperiodic\", got \"" + w + "\"");
+        return w == "periodic";
+    };
+    bool up = wrap(uw), vp = wrap(vw);
+    addMesh(tessellatePatchMesh(loc, "PatchMesh", type, nu, up, nv, vp, basisFromRib(gs().ubasis, gs().ustep),
+                                basisFromRib(gs().vbasis, gs().vstep), scene_.options.tessellation, p));
+}
+void SceneBuilder::subdivisionMesh(const Loc& loc, const std::string& scheme, const std::vector<int>& nv,
+                                   const std::vector<int>& v, const std::vector<std::string>& tags,
+                                   const std::vector<int>& nargs, const std::vector<int>& intargs,
+                                   const std::vector<float>& floatargs, const ParamList& p) {
+    requireWorld(loc, "SubdivisionMesh");
+    if (skipMotionSample(loc)) return;
+    addMesh(subdivideMesh(loc, scheme, nv, v, tags, nargs, intargs, floatargs, p, scene_.options.subdivLevel));
+}
+void SceneBuilder::geometry(const Loc& loc, const std::string& type, const ParamList& p) {
+    requireWorld(loc, "Geometry");
+    if (skipMotionSample(loc)) return;
+    if (type != "mesh") {
+        warn(loc, "Geometry \"" + type + "\" is not known; skipped");
+        return;
+    }
+    std::string file = p.getString("filename", "");
+    if (file.empty()) sceneError(loc, "Geometry \"mesh\": requires a \"string filename\" parameter");
+    std::string path = resolve(loc, "Geometry \"mesh\"", file, "archive");
+    Mesh m;
+    try {
+        m = loadMeshFile(path);
+    } catch (const InkrayError& e) {
+        if (e.hasLoc() && e.loc().line > 0) throw;
+        throw InkrayError(e.code(), loc, "Geometry \"mesh\": " + std::string(e.what()));
+    }
+    m.loc = loc;
+    addMesh(std::move(m));
+}
+
+// ---------------------------------------------------------------- instancing
+
+void SceneBuilder::objectBegin(const Loc& loc, const rib::Handle& h) {
+    requireWorld(loc, "ObjectBegin");
+    if (currentMaster_ >= 0) sceneError(loc, "ObjectBegin: object definitions cannot nest");
+    stack_.push_back(gs());
+    gs().ctm.makeIdentity();  // masters are defined in their own space
+    ObjectMaster om;
+    om.name = h.display();
+    currentMaster_ = int(scene_.masters.size());
+    scene_.masters.push_back(om);
+    objectHandles_[h.key()] = uint32_t(currentMaster_);
+}
+void SceneBuilder::objectEnd(const Loc& loc) {
+    if (currentMaster_ < 0) sceneError(loc, "ObjectEnd without ObjectBegin");
+    currentMaster_ = -1;
+    stack_.pop_back();
+}
+void SceneBuilder::objectInstance(const Loc& loc, const rib::Handle& h) {
+    requireWorld(loc, "ObjectInstance");
+    auto it = objectHandles_.find(h.key());
+    if (it == objectHandles_.end()) sceneError(loc, "ObjectInstance: no object with handle " + h.display());
+    if (currentMaster_ >= 0) sceneError(loc, "ObjectInstance inside an object definition is not supported");
+    scene_.instances.push_back({it->second, gs().ctm, loc});
+}
+
+// ---------------------------------------------------------------- archives and procedurals
+
+std::string SceneBuilder::resolve(const Loc& loc, const std::string& request, const std::string& name,
+                                  const std::string& pathKind) {
+    std::vector<std::string> candidates;
+    if (fs::path(name).is_absolute()) {
+        candidates.push_back(name);
+    } else {
+        candidates.push_back((fs::path(dirOf(loc.fileName())) / name).string());
+        for (const std::string& dir : searchPath(pathKind)) candidates.push_back((fs::path(dir) / name).string());
+    }
+    for (const std::string& c : candidates) {
+        std::error_code ec;
+        if (!fs::exists(c, ec)) continue;
+        std::string canon = canonical(c);
+        bool allowed = false;
+        for (const std::string& r : roots_) allowed |= isUnder(canon, r);
+        if (!allowed)
+            sceneError(loc, request + ": '" + name + "' resolves outside the search roots (" + canon +
+                                "); add its folder to Option \"searchpath\" \"" + pathKind + "\"");
+        return canon;
+    }
+    throw InkrayError(kExitIO, loc, request + ": cannot find '" + name + "'");
+}
+
+void SceneBuilder::includeFile(const Loc& loc, const std::string& path) {
+    if (std::find(includeStack_.begin(), includeStack_.end(), path) != includeStack_.end()) {
+        std::string chain;
+        for (auto& s : includeStack_) chain += fs::path(s).filename().string() + " -> ";
+        sceneError(loc, "ReadArchive: '" + fs::path(path).filename().string() + "' includes itself (" + chain +
+                            fs::path(path).filename().string() + ")");
+    }
+    if (includeStack_.size() > 64) sceneError(loc, "ReadArchive: archives nest deeper than 64 levels");
+    includeStack_.push_back(path);
+    rib::Parser parser(*this, decls_);
+    parser.setTopLevel(false);
+    parser.parseFile(path);
+    includeStack_.pop_back();
+}
+
+void SceneBuilder::readArchive(const Loc& loc, const std::string& name) {
+    includeFile(loc, resolve(loc, "ReadArchive", name, "archive"));
+}
+
+void SceneBuilder::procedural(const Loc& loc, const std::string& type, const std::vector<std::string>& args,
+                              const std::array<float, 6>&) {
+    if (type == "DelayedReadArchive") {
+        if (args.empty()) sceneError(loc, "Procedural \"DelayedReadArchive\": needs a file name");
+        // Read at once: the ray tracer needs the whole scene before the first ray.
+        includeFile(loc, resolve(loc, "Procedural \"DelayedReadArchive\"", args[0], "archive"));
+        return;
+    }
+    if (type == "RunProgram") {
+        if (!options_.allowRunProgram)
+            sceneError(loc, "Procedural \"RunProgram\" is refused; run with --allow-procedurals to allow programs");
+        runProgram(loc, args);
+        return;
+    }
+    if (type == "DynamicLoad")
+        sceneError(loc, "Procedural \"DynamicLoad\" is refused: inkray has no C API for procedural DSOs");
+    sceneError(loc, "Procedural: unknown type '" + type + "'");
+}
+
+void SceneBuilder::runProgram(const Loc& loc, const std::vector<std::string>& args) {
+    if (args.empty()) sceneError(loc, "Procedural \"RunProgram\": needs a program");
+    std::string prog = args[0];
+    if (prog.find('/') != std::string::npos) prog = resolve(loc, "Procedural \"RunProgram\"", prog, "procedural");
+    int toChild[2], fromChild[2];
+    if (pipe(toChild) || pipe(fromChild)) ioError("pipe failed");
+    pid_t pid = fork();
+    if (pid < 0) ioError("fork failed");
+    if (pid == 0) {
+        dup2(toChild[0], 0);
+        dup2(fromChild[1], 1);
+        close(toChild[1]);
+        close(fromChild[0]);
+        std::vector<char*> argv;
+        std::vector<std::string> words;
+        // The program string may carry its own arguments ("prog -x").
+        size_t s = 0;
+        while (s < prog.size()) {
+            size_t e = prog.find(' ', s);
+            if (e == std::string::npos) e = prog.size();
+            if (e > s) words.push_back(prog.substr(s, e - s));
+            s = e + 1;
+        }
+        for (auto& w : words) argv.push_back(w.data());
+        argv.push_back(nullptr);
+        execvp(argv[0], argv.data());
+        _exit(127);
+    }
+    close(toChild[0]);
+    close(fromChild[1]);
+    // One request: "detail data\n"; the reply is RIB ended by byte 0377.
+    std::string request = "1000000 " + (args.size() > 1 ? args[1] : std::string()) + "\n";
+    ssize_t wr = write(toChild[1], request.data(), request.size());
+    (void)wr;
+    close(toChild[1]);
+    std::string reply;
+    char buf[4096];
+    for (;;) {
+        ssize_t n = read(fromChild[0], buf, sizeof buf);
+        if (n <= 0) break;
+        reply.append(buf, size_t(n));
+        if (reply.find('\377') != std::string::npos) break;
+        if (reply.size() > (256u << 20)) break;
+    }
+    close(fromChild[0]);
+    int status = 0;
+    waitpid(pid, &status, 0);
+    size_t end = reply.find('\377');
+    if (end != std::string::npos) reply.resize(end);
+    if (!WIFEXITED(status) || (WEXITSTATUS(status) != 0 && reply.empty()))
+        sceneError(loc, "Procedural \"RunProgram\": '" + prog + "' failed");
+    rib::Parser parser(*this, decls_);
+    parser.setTopLevel(false);
+    parser.parseString(reply, "<RunProgram " + fs::path(prog).filename().string() + ">");
+}
+
+void SceneBuilder::motionBegin(const Loc& loc, const std::vector<float>&) {
+    if (motionDepth_ > 0) sceneError(loc, "MotionBegin inside a motion block");
+    ++motionDepth_;
+    motionSample_ = 0;
+}
+void SceneBuilder::motionEnd(const Loc& loc) {
+    if (motionDepth_ == 0) sceneError(loc, "MotionEnd without MotionBegin");
+    --motionDepth_;
+}
+
+}  // namespace inkray::scene

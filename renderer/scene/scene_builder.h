@@ -1,0 +1,159 @@
+// The scene builder: a RibTarget that keeps the RenderMan graphics state stack and
+// produces one plain SceneDesc per frame (at WorldEnd), handed to a FrameSink.
+#pragma once
+#include <functional>
+#include <map>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "rib/parser.h"
+#include "rib/rib_target.h"
+#include "scene/scene_desc.h"
+#include "scene/tessellate.h"
+
+namespace inkray::scene {
+
+struct BuilderOptions {
+    bool allowRunProgram = false;  // Procedural "RunProgram" runs a program: off unless asked
+    std::vector<std::string> extraRoots;  // more directories archives and meshes may come from
+};
+
+using Loc = SourceLoc;
+using FrameSink = std::function<void(SceneDesc&& frame)>;
+
+class SceneBuilder : public rib::RibTarget {
+public:
+    SceneBuilder(FrameSink sink, BuilderOptions options = {});
+
+    // Parses a top-level RIB file ("-" for stdin) and everything it includes.
+    void parseFile(const std::string& path);
+    void parseString(const std::string& text, const std::string& name);
+
+    int framesEmitted() const { return framesEmitted_; }
+
+    // --- RibTarget
+    void version(const Loc&, float) override {}
+    void declare(const Loc&, const std::string&, const std::string&) override {}
+    void option(const Loc&, const std::string& name, const rib::ParamList& p) override;
+    void attribute(const Loc&, const std::string& name, const rib::ParamList& p) override;
+    void frameBegin(const Loc&, int frame) override;
+    void frameEnd(const Loc&) override;
+    void worldBegin(const Loc&) override;
+    void worldEnd(const Loc&) override;
+    void attributeBegin(const Loc&) override;
+    void attributeEnd(const Loc&) override;
+    void transformBegin(const Loc&) override;
+    void transformEnd(const Loc&) override;
+    void format(const Loc&, int x, int y, float a) override;
+    void frameAspectRatio(const Loc&, float a) override;
+    void screenWindow(const Loc&, float l, float r, float b, float t) override;
+    void cropWindow(const Loc&, float x0, float x1, float y0, float y1) override;
+    void clipping(const Loc&, float n, float f) override;
+    void projection(const Loc&, const std::string& name, const rib::ParamList& p) override;
+    void pixelSamples(const Loc&, float x, float y) override;
+    void pixelFilter(const Loc&, const std::string& name, float x, float y) override;
+    void exposure(const Loc&, float gain, float gamma) override;
+    void quantize(const Loc&, const std::string&, int, int, int, float) override;
+    void display(const Loc&, const std::string& name, const std::string& type, const std::string& mode,
+                 const rib::ParamList& p) override;
+    void displayChannel(const Loc&, const std::string& channel, const rib::ParamList& p) override;
+    void hider(const Loc&, const std::string& type, const rib::ParamList& p) override;
+    void shadingRate(const Loc&, float rate) override;
+    void identity(const Loc&) override;
+    void transform(const Loc&, const rib::Matrix16& m) override;
+    void concatTransform(const Loc&, const rib::Matrix16& m) override;
+    void translate(const Loc&, float x, float y, float z) override;
+    void rotate(const Loc&, float a, float x, float y, float z) override;
+    void scale(const Loc&, float x, float y, float z) override;
+    void skew(const Loc&, float a, float x1, float y1, float z1, float x2, float y2, float z2) override;
+    void coordinateSystem(const Loc&, const std::string& name) override;
+    void coordSysTransform(const Loc&, const std::string& name) override;
+    void color(const Loc&, const V3f& c) override;
+    void opacity(const Loc&, const V3f& c) override;
+    void sides(const Loc&, int s) override;
+    void orientation(const Loc&, const std::string& o) override;
+    void reverseOrientation(const Loc&) override;
+    void surface(const Loc&, const std::string& name, const rib::ParamList& p) override;
+    void displacement(const Loc&, const std::string& name, const rib::ParamList& p) override;
+    void atmosphere(const Loc&, const std::string& name, const rib::ParamList& p) override;
+    void lightSource(const Loc&, const std::string& name, const rib::Handle& h, const rib::ParamList& p) override;
+    void illuminate(const Loc&, const rib::Handle& h, bool on) override;
+    void sphere(const Loc&, float r, float z0, float z1, float tm, const rib::ParamList& p) override;
+    void cylinder(const Loc&, float r, float z0, float z1, float tm, const rib::ParamList& p) override;
+    void cone(const Loc&, float h, float r, float tm, const rib::ParamList& p) override;
+    void disk(const Loc&, float h, float r, float tm, const rib::ParamList& p) override;
+    void torus(const Loc&, float R, float r, float p0, float p1, float tm, const rib::ParamList& p) override;
+    void paraboloid(const Loc&, float r, float z0, float z1, float tm, const rib::ParamList& p) override;
+    void hyperboloid(const Loc&, const V3f& a, const V3f& b, float tm, const rib::ParamList& p) override;
+    void polygon(const Loc&, int n, const rib::ParamList& p) override;
+    void generalPolygon(const Loc&, const std::vector<int>& n, const rib::ParamList& p) override;
+    void pointsPolygons(const Loc&, const std::vector<int>& n, const std::vector<int>& v,
+                        const rib::ParamList& p) override;
+    void pointsGeneralPolygons(const Loc&, const std::vector<int>& l, const std::vector<int>& n,
+                               const std::vector<int>& v, const rib::ParamList& p) override;
+    void basis(const Loc&, const rib::Basis& u, int us, const rib::Basis& v, int vs) override;
+    void patch(const Loc&, const std::string& type, const rib::ParamList& p) override;
+    void patchMesh(const Loc&, const std::string& type, int nu, const std::string& uw, int nv,
+                   const std::string& vw, const rib::ParamList& p) override;
+    void subdivisionMesh(const Loc&, const std::string& scheme, const std::vector<int>& nv,
+                         const std::vector<int>& v, const std::vector<std::string>& tags,
+                         const std::vector<int>& nargs, const std::vector<int>& intargs,
+                         const std::vector<float>& floatargs, const rib::ParamList& p) override;
+    void geometry(const Loc&, const std::string& type, const rib::ParamList& p) override;
+    void objectBegin(const Loc&, const rib::Handle& h) override;
+    void objectEnd(const Loc&) override;
+    void objectInstance(const Loc&, const rib::Handle& h) override;
+    void readArchive(const Loc&, const std::string& name) override;
+    void procedural(const Loc&, const std::string& type, const std::vector<std::string>& args,
+                    const std::array<float, 6>& bound) override;
+    void motionBegin(const Loc&, const std::vector<float>& times) override;
+    void motionEnd(const Loc&) override;
+    void endOfInput(const Loc&) override;
+
+private:
+    enum class Orient { Outside, Inside, LH, RH };
+    struct GState {
+        M44d ctm;  // object -> world inside the world block, object -> camera before it
+        Attributes attrs;
+        Orient orient = Orient::Outside;
+        rib::Basis ubasis, vbasis;
+        int ustep = 3, vstep = 3;
+    };
+    GState& gs() { return stack_.back(); }
+    bool skipMotionSample(const Loc& loc);
+    void applyTransform(const Loc& loc, const M44d& m);  // CTM = m * CTM
+    void addMesh(Mesh&& mesh);
+    void quadric(const Loc& loc, const char* request, const QuadricArgs& q, const rib::ParamList& p);
+    std::string resolve(const Loc& loc, const std::string& request, const std::string& name,
+                        const std::string& pathKind);
+    std::vector<std::string> searchPath(const std::string& kind) const;
+    void includeFile(const Loc& loc, const std::string& path);
+    void runProgram(const Loc& loc, const std::vector<std::string>& args);
+    void requireWorld(const Loc& loc, const char* request);
+    void resetFrameState();
+
+    FrameSink sink_;
+    BuilderOptions options_;
+    rib::DeclarationTable decls_;
+    SceneDesc scene_;
+    // Options saved at FrameBegin and restored at FrameEnd.
+    std::vector<std::pair<Options, Camera>> frameSaved_;
+    std::vector<GState> stack_;
+    bool inWorld_ = false;
+    int motionDepth_ = 0, motionSample_ = 0;
+    int objectDepth_ = 0;
+    int currentMaster_ = -1;
+    std::map<std::string, uint32_t> lightHandles_;   // handle key -> light index
+    std::map<std::string, uint32_t> objectHandles_;  // handle key -> master index
+    std::map<std::string, uint32_t> objectIds_;      // identifier name -> id
+    std::map<std::string, std::string> searchPaths_;  // "shader"/"archive"/"texture"/"procedural"
+    std::vector<std::string> includeStack_;           // canonical paths being read, for cycles
+    std::vector<std::string> roots_;                  // directories inputs may come from
+    std::string topDir_;
+    int framesEmitted_ = 0;
+    bool frameOpen_ = false;
+    bool worldSeen_ = false;
+};
+
+}  // namespace inkray::scene

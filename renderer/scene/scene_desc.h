@@ -1,0 +1,168 @@
+// The scene description: plain data, built from RIB by the SceneBuilder and read by
+// the Embree scene builder and the renderer. No Embree, no OIIO, no behaviour.
+#pragma once
+#include <cstdint>
+#include <limits>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "rib/params.h"
+#include "util/math.h"
+#include "util/source_loc.h"
+
+namespace inkray::scene {
+
+// How a primitive variable is stored after triangulation.
+enum class PrimvarStorage {
+    Constant,   // one item
+    Triangle,   // one item per triangle (RenderMan "uniform": per face)
+    Vertex,     // one item per vertex, interpolated ("vertex" and "varying")
+    Corner,     // three items per triangle ("facevarying")
+};
+
+struct Primvar {
+    std::string name;
+    rib::ParamType type = rib::ParamType::Float;
+    int components = 1;  // floats per item
+    PrimvarStorage storage = PrimvarStorage::Vertex;
+    std::vector<float> data;
+};
+
+// A bound shader: name, parameter values, and the "shader" space at the binding.
+struct ShaderRef {
+    std::string name;
+    rib::ParamList params;
+    M44d shaderToWorld;
+    SourceLoc loc;
+    bool empty() const { return name.empty(); }
+};
+
+struct Attributes {
+    V3f color{1, 1, 1};
+    V3f opacity{1, 1, 1};
+    int sides = 2;
+    ShaderRef surface;
+    ShaderRef displacement;
+    ShaderRef atmosphere;
+    std::vector<uint32_t> lights;  // indices into SceneDesc::lights that illuminate
+    std::string identifier;        // Attribute "identifier" "name"
+    float shadingRate = 1;
+    // Every other Attribute "group" "name" value, by "group:name" (user, visibility, ...).
+    std::map<std::string, rib::Param> extra;
+};
+
+// A triangle mesh; every RIB primitive becomes one (quadrics and patches are
+// tessellated, subdivision surfaces refined by OpenSubdiv).
+struct Mesh {
+    std::string kind;  // the request that made it, for messages ("Sphere", "PointsPolygons")
+    SourceLoc loc;
+    std::vector<V3f> P;
+    std::vector<uint32_t> indices;  // 3 per triangle
+    std::vector<V3f> N;             // per vertex, optional; empty means faceted (Ng)
+    bool derivedNormals = false;    // N computed from the surface (follows Orientation)
+    std::vector<V2f> uv;            // per vertex surface parameters, optional
+    std::vector<V3f> dPdu, dPdv;    // per vertex, optional
+    std::vector<Primvar> primvars;
+    bool flipNormals = false;  // Orientation says the geometric normal points inward
+    uint32_t attributes = 0;   // index into SceneDesc::attributes
+    uint32_t objectId = 0;     // 1-based object identifier (0 is background)
+    int master = -1;           // >= 0: part of object master `master`, in its space
+
+    size_t triangleCount() const { return indices.size() / 3; }
+    const Primvar* findPrimvar(const std::string& name) const {
+        for (auto& p : primvars)
+            if (p.name == name) return &p;
+        return nullptr;
+    }
+};
+
+enum class LightType { Ambient, Distant, Point, Spot };
+
+struct Light {
+    std::string shader;  // "distantlight", "pointlight", "spotlight", "ambientlight"
+    LightType type = LightType::Distant;
+    SourceLoc loc;
+    V3f color{1, 1, 1};  // lightcolor * intensity
+    V3f from{0, 0, 0}, to{0, 0, 1};  // world space
+    float coneAngle = 0.5236f, coneDeltaAngle = 0.0873f, beamDistribution = 2;
+    bool shadows = false;  // "shadowname" "raytrace" or Attribute "light" "shadows" "on"
+    rib::ParamList params;
+};
+
+struct ObjectMaster {
+    std::string name;
+    std::vector<uint32_t> meshes;  // indices into SceneDesc::meshes
+};
+
+struct Instance {
+    uint32_t master = 0;
+    M44d objectToWorld;
+    SourceLoc loc;
+};
+
+enum class ProjectionType { Perspective, Orthographic };
+
+struct Camera {
+    ProjectionType projection = ProjectionType::Orthographic;  // RI default
+    float fov = 90;
+    M44d worldToCamera;  // camera space: left-handed, +z forward, +y up
+    bool screenWindowSet = false;
+    float screenWindow[4] = {-1, 1, -1, 1};
+    float nearClip = 1e-4f;
+    float farClip = std::numeric_limits<float>::infinity();
+};
+
+struct Display {
+    std::string name;  // file name
+    std::string type;  // "file", "exr", "openexr", "png", "tiff", ...
+    std::string mode;  // "rgb", "rgba", "z", an AOV name, or a comma list
+    rib::ParamList params;
+    SourceLoc loc;
+};
+
+struct DisplayChannelDecl {
+    std::string name;
+    rib::ParamDecl decl;
+    rib::ParamList params;
+    SourceLoc loc;
+};
+
+struct Options {
+    int xres = 640, yres = 480;
+    float pixelAspect = 1;
+    float frameAspect = -1;  // <= 0: xres*pixelAspect/yres
+    float crop[4] = {0, 1, 0, 1};
+    float xsamples = 2, ysamples = 2;  // RI default
+    std::string filter = "gaussian";
+    float filterWidth[2] = {2, 2};
+    float gain = 1, gamma = 1;
+    std::vector<Display> displays;
+    std::vector<DisplayChannelDecl> channels;
+    uint64_t seed = 0;
+    int frame = 0;
+    int tessellation = 48;  // quadric/patch segments around a full turn
+    int subdivLevel = 3;
+    V3f background{0, 0, 0};
+    std::string sceneFile;
+};
+
+struct SceneDesc {
+    Options options;
+    Camera camera;
+    std::vector<Attributes> attributes;
+    std::vector<Mesh> meshes;
+    std::vector<Light> lights;
+    std::vector<ObjectMaster> masters;
+    std::vector<Instance> instances;
+    std::map<std::string, M44d> coordinateSystems;  // space -> world
+    std::vector<std::string> objectNames;           // objectId - 1 -> identifier name
+
+    size_t triangleCount() const {
+        size_t n = 0;
+        for (auto& m : meshes) n += m.triangleCount();
+        return n;
+    }
+};
+
+}  // namespace inkray::scene

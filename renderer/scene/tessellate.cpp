@@ -1,0 +1,649 @@
+#include "scene/tessellate.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "util/diagnostics.h"
+
+namespace inkray::scene {
+
+using rib::Param;
+using rib::ParamClass;
+using rib::ParamList;
+
+void checkPrimvarCount(const SourceLoc& loc, const std::string& request, const Param& p,
+                       size_t expectedItems) {
+    size_t per = size_t(p.decl.valuesPerItem());
+    size_t items = p.valueCount() / per;
+    if (items != expectedItems)
+        sceneError(p.loc.line ? p.loc : loc,
+                   request + ": \"" + p.name + "\" (" + rib::paramClassName(p.decl.cls) + ") needs " +
+                       std::to_string(expectedItems) + " values of " + std::to_string(per) +
+                       " floats, got " + std::to_string(items));
+}
+
+static std::vector<float> paramFloats(const Param& p) {
+    if (!p.ints.empty()) return std::vector<float>(p.ints.begin(), p.ints.end());
+    return p.floats;
+}
+
+static bool skipPrimvar(const Param& p) {
+    return p.name == "P" || p.name == "N" || p.name == "Pw" || p.name == "Pz" || p.isStringType() ||
+           p.decl.type == rib::ParamType::Matrix;
+}
+
+// ---------------------------------------------------------------- polygons
+
+namespace {
+
+// Projects loops onto the plane most perpendicular to the Newell normal.
+struct Projector {
+    int ax = 0, ay = 1;
+    bool flip = false;
+    explicit Projector(const std::vector<V3f>& outline) {
+        V3d n(0, 0, 0);
+        for (size_t i = 0; i < outline.size(); ++i) {
+            const V3f& a = outline[i];
+            const V3f& b = outline[(i + 1) % outline.size()];
+            n.x += double(a.y - b.y) * (a.z + b.z);
+            n.y += double(a.z - b.z) * (a.x + b.x);
+            n.z += double(a.x - b.x) * (a.y + b.y);
+        }
+        V3d an(std::fabs(n.x), std::fabs(n.y), std::fabs(n.z));
+        int drop = an.x >= an.y && an.x >= an.z ? 0 : (an.y >= an.z ? 1 : 2);
+        ax = (drop + 1) % 3;
+        ay = (drop + 2) % 3;
+        flip = n[drop] < 0;  // keep outline counter-clockwise in 2-D
+    }
+    V2f operator()(const V3f& p) const { return flip ? V2f(p[ay], p[ax]) : V2f(p[ax], p[ay]); }
+};
+
+double cross2(const V2f& o, const V2f& a, const V2f& b) {
+    return double(a.x - o.x) * (b.y - o.y) - double(a.y - o.y) * (b.x - o.x);
+}
+
+double signedArea(const std::vector<V2f>& pts, const std::vector<uint32_t>& ids) {
+    double a = 0;
+    for (size_t i = 0; i < ids.size(); ++i) {
+        const V2f& p = pts[ids[i]];
+        const V2f& q = pts[ids[(i + 1) % ids.size()]];
+        a += double(p.x) * q.y - double(q.x) * p.y;
+    }
+    return 0.5 * a;
+}
+
+bool segmentsCross(const V2f& a, const V2f& b, const V2f& c, const V2f& d) {
+    double d1 = cross2(c, d, a), d2 = cross2(c, d, b), d3 = cross2(a, b, c), d4 = cross2(a, b, d);
+    return ((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) && ((d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0));
+}
+
+bool pointInTriangle(const V2f& p, const V2f& a, const V2f& b, const V2f& c) {
+    return cross2(a, b, p) >= 0 && cross2(b, c, p) >= 0 && cross2(c, a, p) >= 0;
+}
+
+}  // namespace
+
+std::vector<uint32_t> triangulatePolygon(const std::vector<std::vector<V3f>>& loops) {
+    std::vector<uint32_t> tris;
+    if (loops.empty() || loops[0].size() < 3) return tris;
+    Projector proj(loops[0]);
+    std::vector<V2f> pts;
+    std::vector<std::vector<uint32_t>> ids(loops.size());
+    for (size_t l = 0; l < loops.size(); ++l)
+        for (const V3f& p : loops[l]) {
+            ids[l].push_back(uint32_t(pts.size()));
+            pts.push_back(proj(p));
+        }
+    // Fast path: a triangle, or a convex quad.
+    if (loops.size() == 1 && loops[0].size() == 3) return {0, 1, 2};
+    std::vector<uint32_t> poly = ids[0];
+    if (signedArea(pts, poly) < 0) std::reverse(poly.begin(), poly.end());
+    // Bridge each hole into the outline: from its rightmost vertex to the nearest
+    // outline vertex whose connecting segment crosses no edge.
+    std::vector<size_t> holeOrder;
+    for (size_t l = 1; l < loops.size(); ++l)
+        if (ids[l].size() >= 3) holeOrder.push_back(l);
+    auto maxX = [&](size_t l) {
+        float m = -INFINITY;
+        for (uint32_t i : ids[l]) m = std::max(m, pts[i].x);
+        return m;
+    };
+    std::sort(holeOrder.begin(), holeOrder.end(), [&](size_t a, size_t b) { return maxX(a) > maxX(b); });
+    for (size_t l : holeOrder) {
+        std::vector<uint32_t> hole = ids[l];
+        if (signedArea(pts, hole) > 0) std::reverse(hole.begin(), hole.end());  // holes clockwise
+        size_t hi = 0;
+        for (size_t i = 1; i < hole.size(); ++i)
+            if (pts[hole[i]].x > pts[hole[hi]].x) hi = i;
+        const V2f& hp = pts[hole[hi]];
+        size_t best = SIZE_MAX;
+        double bestD = INFINITY;
+        for (size_t i = 0; i < poly.size(); ++i) {
+            const V2f& op = pts[poly[i]];
+            double d = double((op - hp).length2());
+            if (d >= bestD) continue;
+            bool blocked = false;
+            auto testLoop = [&](const std::vector<uint32_t>& loop) {
+                for (size_t k = 0; k < loop.size() && !blocked; ++k)
+                    blocked = segmentsCross(hp, op, pts[loop[k]], pts[loop[(k + 1) % loop.size()]]);
+            };
+            testLoop(poly);
+            testLoop(hole);
+            for (size_t other : holeOrder)
+                if (other != l) testLoop(ids[other]);
+            if (!blocked) {
+                best = i;
+                bestD = d;
+            }
+        }
+        if (best == SIZE_MAX) continue;  // cannot bridge: drop the hole
+        std::vector<uint32_t> merged(poly.begin(), poly.begin() + long(best) + 1);
+        for (size_t k = 0; k <= hole.size(); ++k) merged.push_back(hole[(hi + k) % hole.size()]);
+        merged.push_back(poly[best]);
+        merged.insert(merged.end(), poly.begin() + long(best) + 1, poly.end());
+        poly.swap(merged);
+    }
+    // Ear clipping.
+    std::vector<uint32_t> v = poly;
+    size_t guard = 0;
+    while (v.size() > 3 && guard < v.size() * v.size() + 16) {
+        bool clipped = false;
+        for (size_t i = 0; i < v.size(); ++i) {
+            size_t ip = (i + v.size() - 1) % v.size(), in = (i + 1) % v.size();
+            const V2f &a = pts[v[ip]], &b = pts[v[i]], &c = pts[v[in]];
+            if (cross2(a, b, c) <= 0) continue;  // reflex or degenerate
+            bool inside = false;
+            for (size_t k = 0; k < v.size() && !inside; ++k) {
+                if (k == ip || k == i || k == in) continue;
+                const V2f& p = pts[v[k]];
+                if (p == a || p == b || p == c) continue;  // bridge duplicates
+                inside = pointInTriangle(p, a, b, c);
+            }
+            if (inside) continue;
+            tris.insert(tris.end(), {v[ip], v[i], v[in]});
+            v.erase(v.begin() + long(i));
+            clipped = true;
+            break;
+        }
+        if (!clipped) {
+            // Degenerate remainder (collinear or self-touching): fan it.
+            for (size_t i = 1; i + 1 < v.size(); ++i) tris.insert(tris.end(), {v[0], v[i], v[i + 1]});
+            v.clear();
+        }
+        ++guard;
+    }
+    if (v.size() == 3) tris.insert(tris.end(), {v[0], v[1], v[2]});
+    // The 2-D winding was made counter-clockwise; keep the original 3-D orientation.
+    bool reversed = signedArea(pts, ids[0]) < 0;
+    if (reversed)
+        for (size_t t = 0; t < tris.size(); t += 3) std::swap(tris[t + 1], tris[t + 2]);
+    return tris;
+}
+
+Mesh buildPolygonMesh(const SourceLoc& loc, const std::string& request, const std::vector<int>& nloops,
+                      const std::vector<int>& nverts, const std::vector<int>& verts, const ParamList& params) {
+    const Param* P = params.find("P");
+    if (!P) sceneError(loc, request + ": requires a \"P\" parameter");
+    if (P->decl.type != rib::ParamType::Point && P->decl.type != rib::ParamType::Vector &&
+        P->decl.type != rib::ParamType::Normal)
+        sceneError(P->loc, request + ": \"P\" must be a point, got " + P->decl.str());
+    size_t npoints = P->floats.size() / 3;
+
+    // Structure checks, before anything is allocated from the counts.
+    size_t loopTotal = 0;
+    for (size_t f = 0; f < nloops.size(); ++f) {
+        if (nloops[f] < 1)
+            sceneError(loc, request + ": polygon " + std::to_string(f) + " has " + std::to_string(nloops[f]) + " loops");
+        loopTotal += size_t(nloops[f]);
+    }
+    if (loopTotal != nverts.size())
+        sceneError(loc, request + ": the loop counts add up to " + std::to_string(loopTotal) + " loops, but " +
+                            std::to_string(nverts.size()) + " vertex counts are given");
+    size_t cornerTotal = 0;
+    {
+        size_t l = 0;
+        for (size_t f = 0; f < nloops.size(); ++f)
+            for (int k = 0; k < nloops[f]; ++k, ++l) {
+                if (nverts[l] < 3)
+                    sceneError(loc, request + ": polygon " + std::to_string(f) + " has " +
+                                        std::to_string(nverts[l]) + " vertices; at least 3 are needed");
+                cornerTotal += size_t(nverts[l]);
+            }
+    }
+    if (cornerTotal != verts.size())
+        sceneError(loc, request + ": the vertex counts add up to " + std::to_string(cornerTotal) +
+                            " indices, but " + std::to_string(verts.size()) + " are given");
+    for (size_t i = 0; i < verts.size(); ++i)
+        if (verts[i] < 0 || size_t(verts[i]) >= npoints)
+            sceneError(loc, request + ": vertex index " + std::to_string(verts[i]) + " is out of range (\"P\" has " +
+                                std::to_string(npoints) + " points)");
+
+    Mesh mesh;
+    mesh.kind = request;
+    mesh.loc = loc;
+    mesh.P.resize(npoints);
+    size_t badPoint = SIZE_MAX;
+    for (size_t i = 0; i < npoints; ++i) {
+        mesh.P[i] = V3f(P->floats[3 * i], P->floats[3 * i + 1], P->floats[3 * i + 2]);
+        if (!finite(mesh.P[i]) && badPoint == SIZE_MAX) badPoint = i;
+    }
+    if (badPoint != SIZE_MAX)
+        warn(P->loc, request + ": \"P\" has a NaN or infinite value (point " + std::to_string(badPoint) +
+                         "); the polygons using it are dropped");
+    const size_t nfaces = nloops.size();
+
+    // Triangulate, recording per triangle its face and its three face-corner indices.
+    std::vector<uint32_t> triFace, triCorner;
+    size_t l = 0, corner = 0;
+    for (size_t f = 0; f < nfaces; ++f) {
+        std::vector<std::vector<V3f>> loops;
+        std::vector<uint32_t> faceCorners;
+        bool bad = false;
+        for (int k = 0; k < nloops[f]; ++k, ++l) {
+            loops.emplace_back();
+            for (int j = 0; j < nverts[l]; ++j, ++corner) {
+                uint32_t vi = uint32_t(verts[corner]);
+                loops.back().push_back(mesh.P[vi]);
+                faceCorners.push_back(uint32_t(corner));
+                bad |= !finite(mesh.P[vi]);
+            }
+        }
+        if (bad) continue;
+        std::vector<uint32_t> local = triangulatePolygon(loops);
+        for (size_t t = 0; t < local.size(); t += 3) {
+            triFace.push_back(uint32_t(f));
+            for (int c = 0; c < 3; ++c) {
+                uint32_t fc = faceCorners[local[t + size_t(c)]];
+                triCorner.push_back(fc);
+                mesh.indices.push_back(uint32_t(verts[fc]));
+            }
+        }
+    }
+
+    const Param* N = params.find("N");
+    for (const Param& p : params.params) {
+        if (p.name == "P") continue;
+        if (p.isStringType() || p.decl.type == rib::ParamType::Matrix) continue;
+        if (p.name == "Pw" || p.name == "Pz") continue;
+        Primvar pv;
+        pv.name = p.name;
+        pv.type = p.decl.type;
+        pv.components = p.decl.valuesPerItem();
+        std::vector<float> raw = paramFloats(p);
+        size_t per = size_t(pv.components);
+        switch (p.decl.cls) {
+            case ParamClass::Constant:
+                checkPrimvarCount(loc, request, p, 1);
+                pv.storage = PrimvarStorage::Constant;
+                pv.data = raw;
+                break;
+            case ParamClass::Uniform:
+                checkPrimvarCount(loc, request, p, nfaces);
+                pv.storage = PrimvarStorage::Triangle;
+                for (uint32_t f : triFace) pv.data.insert(pv.data.end(), raw.begin() + long(f * per), raw.begin() + long((f + 1) * per));
+                break;
+            case ParamClass::Varying:
+            case ParamClass::Vertex:
+                checkPrimvarCount(loc, request, p, npoints);
+                pv.storage = PrimvarStorage::Vertex;
+                pv.data = raw;
+                break;
+            case ParamClass::FaceVarying:
+            case ParamClass::FaceVertex:
+                checkPrimvarCount(loc, request, p, cornerTotal);
+                pv.storage = PrimvarStorage::Corner;
+                for (uint32_t c : triCorner) pv.data.insert(pv.data.end(), raw.begin() + long(c * per), raw.begin() + long((c + 1) * per));
+                break;
+        }
+        if (&p == N && pv.storage == PrimvarStorage::Vertex && pv.components == 3) {
+            mesh.N.resize(npoints);
+            for (size_t i = 0; i < npoints; ++i) mesh.N[i] = V3f(raw[3 * i], raw[3 * i + 1], raw[3 * i + 2]);
+            continue;
+        }
+        mesh.primvars.push_back(std::move(pv));
+    }
+    return mesh;
+}
+
+// ---------------------------------------------------------------- parametric grids
+
+namespace {
+
+using SurfaceFn = std::function<V3d(double u, double v)>;
+
+// Adds the RenderMan primvars of a parametric primitive: varying values at the four
+// corners interpolate bilinearly; `vertexFn` supplies vertex-class interpolation.
+void addParametricPrimvars(Mesh& mesh, const SourceLoc& loc, const std::string& request,
+                           const ParamList& params, size_t uniformItems, size_t varyingItems, size_t vertexItems,
+                           const std::function<void(const Param&, const std::vector<float>&, size_t vertex,
+                                                    float* out)>& interpolate) {
+    for (const Param& p : params.params) {
+        if (skipPrimvar(p)) continue;
+        Primvar pv;
+        pv.name = p.name;
+        pv.type = p.decl.type;
+        pv.components = p.decl.valuesPerItem();
+        std::vector<float> raw = paramFloats(p);
+        switch (p.decl.cls) {
+            case ParamClass::Constant:
+                checkPrimvarCount(loc, request, p, 1);
+                pv.storage = PrimvarStorage::Constant;
+                pv.data = raw;
+                break;
+            case ParamClass::Uniform:
+                checkPrimvarCount(loc, request, p, uniformItems);
+                if (uniformItems == 1) {
+                    pv.storage = PrimvarStorage::Constant;
+                    pv.data = raw;
+                } else {
+                    pv.storage = PrimvarStorage::Vertex;  // filled by interpolate (per patch)
+                    pv.data.resize(mesh.P.size() * size_t(pv.components));
+                    for (size_t i = 0; i < mesh.P.size(); ++i)
+                        interpolate(p, raw, i, &pv.data[i * size_t(pv.components)]);
+                }
+                break;
+            case ParamClass::Varying:
+            case ParamClass::FaceVarying:
+            case ParamClass::FaceVertex:
+            case ParamClass::Vertex: {
+                size_t want = p.decl.cls == ParamClass::Vertex ? vertexItems : varyingItems;
+                checkPrimvarCount(loc, request, p, want);
+                pv.storage = PrimvarStorage::Vertex;
+                pv.data.resize(mesh.P.size() * size_t(pv.components));
+                for (size_t i = 0; i < mesh.P.size(); ++i)
+                    interpolate(p, raw, i, &pv.data[i * size_t(pv.components)]);
+                break;
+            }
+        }
+        mesh.primvars.push_back(std::move(pv));
+    }
+}
+
+// Builds a (nu+1) x (nv+1) grid over [0,1]^2 of a surface given by position; the
+// derivatives come from central differences, normals from dPdu x dPdv.
+void gridSurface(Mesh& mesh, int nu, int nv, const SurfaceFn& f, double u0 = 0, double u1 = 1,
+                 double v0 = 0, double v1 = 1, double paramU0 = 0, double paramU1 = 1,
+                 double paramV0 = 0, double paramV1 = 1) {
+    uint32_t base = uint32_t(mesh.P.size());
+    const double h = 1e-5;
+    for (int j = 0; j <= nv; ++j) {
+        double v = v0 + (v1 - v0) * j / nv;
+        for (int i = 0; i <= nu; ++i) {
+            double u = u0 + (u1 - u0) * i / nu;
+            V3d p = f(u, v);
+            V3d du = (f(u + h, v) - f(u - h, v)) / (2 * h);
+            V3d dv = (f(u, v + h) - f(u, v - h)) / (2 * h);
+            V3d n = du.cross(dv);
+            if (n.length() < 1e-9 * (1 + du.length() * dv.length())) {
+                // Degenerate (a pole or an apex): take the normal a little inside.
+                double vi = v < 0.5 * (v0 + v1) ? v + 1e-3 : v - 1e-3;
+                double ui = u < 0.5 * (u0 + u1) ? u + 1e-3 : u - 1e-3;
+                V3d du2 = (f(ui + h, vi) - f(ui - h, vi)) / (2 * h);
+                V3d dv2 = (f(ui, vi + h) - f(ui, vi - h)) / (2 * h);
+                n = du2.cross(dv2);
+                // At a pole of a surface of revolution the normal is the axis.
+                bool atPole = std::fabs(v - v0) < 1e-12 || std::fabs(v - v1) < 1e-12;
+                if (atPole && std::fabs(n.z) > 0.5 * n.length()) n = V3d(0, 0, n.z >= 0 ? 1 : -1);
+            }
+            mesh.P.push_back(V3f(float(p.x), float(p.y), float(p.z)));
+            V3d nn = n.length() > 0 ? n / n.length() : V3d(0, 0, 1);
+            mesh.N.push_back(V3f(float(nn.x), float(nn.y), float(nn.z)));
+            // Derivatives with respect to the primitive's own u, v in [0,1].
+            double su = (u1 - u0) / (paramU1 - paramU0), sv = (v1 - v0) / (paramV1 - paramV0);
+            mesh.dPdu.push_back(V3f(float(du.x * su), float(du.y * su), float(du.z * su)));
+            mesh.dPdv.push_back(V3f(float(dv.x * sv), float(dv.y * sv), float(dv.z * sv)));
+            double pu = paramU0 + (paramU1 - paramU0) * (double(i) / nu);
+            double pvv = paramV0 + (paramV1 - paramV0) * (double(j) / nv);
+            mesh.uv.push_back(V2f(float(pu), float(pvv)));
+        }
+    }
+    for (int j = 0; j < nv; ++j)
+        for (int i = 0; i < nu; ++i) {
+            uint32_t a = base + uint32_t(j * (nu + 1) + i), b = a + 1, c = a + uint32_t(nu + 1), d = c + 1;
+            // (u, v) -> dPdu x dPdv is the RenderMan normal; keep that winding.
+            mesh.indices.insert(mesh.indices.end(), {a, b, d, a, d, c});
+        }
+}
+
+}  // namespace
+
+Mesh tessellateQuadric(const SourceLoc& loc, const std::string& request, const QuadricArgs& q, int segments,
+                       const ParamList& params) {
+    Mesh mesh;
+    mesh.kind = request;
+    mesh.loc = loc;
+    auto bad = [&](const std::string& m) { sceneError(loc, request + ": " + m); };
+    auto checkFinite = [&](std::initializer_list<float> vals) {
+        for (float f : vals)
+            if (!std::isfinite(f)) bad("arguments must be finite numbers");
+    };
+    checkFinite({q.radius, q.zmin, q.zmax, q.thetamax, q.height, q.majorRadius, q.minorRadius, q.phimin, q.phimax});
+    double tmax = std::clamp(double(q.thetamax), -360.0, 360.0) * M_PI / 180;
+    if (tmax == 0) return mesh;
+    int nu = std::max(3, int(std::ceil(segments * std::fabs(tmax) / (2 * M_PI))));
+    int nv = 1;
+    SurfaceFn f;
+    switch (q.kind) {
+        case Quadric::Sphere: {
+            double r = q.radius;
+            if (r == 0) return mesh;
+            double ar = std::fabs(r);
+            double z0 = std::clamp(double(std::min(q.zmin, q.zmax)), -ar, ar);
+            double z1 = std::clamp(double(std::max(q.zmin, q.zmax)), -ar, ar);
+            double p0 = std::asin(z0 / ar), p1 = std::asin(z1 / ar);
+            nv = std::max(2, int(std::ceil(segments * (p1 - p0) / (2 * M_PI))));
+            f = [=](double u, double v) {
+                double th = u * tmax, ph = p0 + v * (p1 - p0);
+                return V3d(r * std::cos(th) * std::cos(ph), r * std::sin(th) * std::cos(ph), ar * std::sin(ph));
+            };
+            break;
+        }
+        case Quadric::Cylinder: {
+            double r = q.radius, z0 = q.zmin, z1 = q.zmax;
+            f = [=](double u, double v) {
+                double th = u * tmax;
+                return V3d(r * std::cos(th), r * std::sin(th), z0 + v * (z1 - z0));
+            };
+            break;
+        }
+        case Quadric::Cone: {
+            double h = q.height, r = q.radius;
+            nv = std::max(1, segments / 8);  // normals vary along v only through the apex
+            f = [=](double u, double v) {
+                double th = u * tmax;
+                return V3d(r * (1 - v) * std::cos(th), r * (1 - v) * std::sin(th), v * h);
+            };
+            break;
+        }
+        case Quadric::Disk: {
+            double h = q.height, r = q.radius;
+            nv = std::max(1, segments / 16);
+            f = [=](double u, double v) {
+                double th = u * tmax;
+                return V3d(r * (1 - v) * std::cos(th), r * (1 - v) * std::sin(th), h);
+            };
+            break;
+        }
+        case Quadric::Torus: {
+            double R = q.majorRadius, r = q.minorRadius;
+            double p0 = q.phimin * M_PI / 180, p1 = q.phimax * M_PI / 180;
+            nv = std::max(3, int(std::ceil(segments * std::fabs(p1 - p0) / (2 * M_PI))));
+            f = [=](double u, double v) {
+                double th = u * tmax, ph = p0 + v * (p1 - p0);
+                double rr = R + r * std::cos(ph);
+                return V3d(rr * std::cos(th), rr * std::sin(th), r * std::sin(ph));
+            };
+            break;
+        }
+        case Quadric::Paraboloid: {
+            double rmax = q.radius, z0 = q.zmin, z1 = q.zmax;
+            if (z1 == 0) bad("zmax must not be 0");
+            nv = std::max(2, segments / 4);
+            f = [=](double u, double v) {
+                double th = u * tmax, z = z0 + v * (z1 - z0);
+                double r = rmax * std::sqrt(std::max(0.0, z / z1));
+                return V3d(r * std::cos(th), r * std::sin(th), z);
+            };
+            break;
+        }
+        case Quadric::Hyperboloid: {
+            V3d a(q.point1.x, q.point1.y, q.point1.z), b(q.point2.x, q.point2.y, q.point2.z);
+            if (!finite(q.point1) || !finite(q.point2)) bad("arguments must be finite numbers");
+            nv = std::max(2, segments / 4);
+            f = [=](double u, double v) {
+                double th = u * tmax;
+                V3d p = a + (b - a) * v;
+                return V3d(p.x * std::cos(th) - p.y * std::sin(th), p.x * std::sin(th) + p.y * std::cos(th), p.z);
+            };
+            break;
+        }
+    }
+    gridSurface(mesh, nu, nv, f);
+    mesh.derivedNormals = true;
+    const int su = nu + 1;
+    addParametricPrimvars(mesh, loc, request, params, 1, 4, 4,
+                          [&](const Param&, const std::vector<float>& raw, size_t vi, float* out) {
+                              size_t per = raw.size() / 4;
+                              double u = double(vi % size_t(su)) / nu, v = double(vi / size_t(su)) / nv;
+                              for (size_t c = 0; c < per; ++c)
+                                  out[c] = float((1 - u) * (1 - v) * raw[c] + u * (1 - v) * raw[per + c] +
+                                                 (1 - u) * v * raw[2 * per + c] + u * v * raw[3 * per + c]);
+                          });
+    return mesh;
+}
+
+// ---------------------------------------------------------------- patches
+
+PatchBasis basisFromRib(const rib::Basis& b, int step) {
+    PatchBasis pb;
+    pb.step = step;
+    static const double bezier[4][4] = {{-1, 3, -3, 1}, {3, -6, 3, 0}, {-3, 3, 0, 0}, {1, 0, 0, 0}};
+    static const double bspline[4][4] = {{-1 / 6.0, 3 / 6.0, -3 / 6.0, 1 / 6.0},
+                                         {3 / 6.0, -6 / 6.0, 3 / 6.0, 0},
+                                         {-3 / 6.0, 0, 3 / 6.0, 0},
+                                         {1 / 6.0, 4 / 6.0, 1 / 6.0, 0}};
+    static const double catmull[4][4] = {{-0.5, 1.5, -1.5, 0.5}, {1, -2.5, 2, -0.5}, {-0.5, 0, 0.5, 0}, {0, 1, 0, 0}};
+    static const double hermite[4][4] = {{2, 1, -2, 1}, {-3, -2, 3, -1}, {0, 1, 0, 0}, {1, 0, 0, 0}};
+    static const double power[4][4] = {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 1}};
+    const double(*m)[4] = bezier;
+    if (b.name == "bspline") m = bspline;
+    else if (b.name == "catmull-rom") m = catmull;
+    else if (b.name == "hermite") m = hermite;
+    else if (b.name == "power") m = power;
+    for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 4; ++j) pb.matrix[i][j] = b.name.empty() ? b.matrix[size_t(i * 4 + j)] : m[i][j];
+    return pb;
+}
+
+namespace {
+// Weights of the four control points of a cubic segment at parameter t: T * M.
+void cubicWeights(const PatchBasis& b, double t, double w[4]) {
+    double T[4] = {t * t * t, t * t, t, 1};
+    for (int j = 0; j < 4; ++j) {
+        w[j] = 0;
+        for (int i = 0; i < 4; ++i) w[j] += T[i] * b.matrix[i][j];
+    }
+}
+}  // namespace
+
+Mesh tessellatePatchMesh(const SourceLoc& loc, const std::string& request, const std::string& type, int nu,
+                         bool uperiodic, int nv, bool vperiodic, const PatchBasis& ub, const PatchBasis& vb,
+                         int segments, const ParamList& params) {
+    if (type != "bilinear" && type != "bicubic")
+        sceneError(loc, request + ": unknown patch type '" + type + "' (bilinear or bicubic)");
+    const bool cubic = type == "bicubic";
+    const Param* P = params.find("P");
+    if (!P) sceneError(loc, request + ": requires a \"P\" parameter");
+    int order = cubic ? 4 : 2;
+    if (nu < order || nv < order) {
+        if (nu < 1 || nv < 1 || (!uperiodic && nu < order) || (!vperiodic && nv < order))
+            sceneError(loc, request + ": " + std::to_string(nu) + "x" + std::to_string(nv) +
+                                " control points are too few for a " + type + " patch");
+    }
+    checkPrimvarCount(loc, request, *P, size_t(nu) * size_t(nv));
+    int ustep = cubic ? ub.step : 1, vstep = cubic ? vb.step : 1;
+    if (ustep < 1 || vstep < 1) sceneError(loc, request + ": basis steps must be at least 1");
+    int nupatch = uperiodic ? nu / ustep : (nu - order) / ustep + 1;
+    int nvpatch = vperiodic ? nv / vstep : (nv - order) / vstep + 1;
+    if (nupatch < 1 || nvpatch < 1) sceneError(loc, request + ": no complete patch in the control mesh");
+    auto cp = [&](int i, int j) {
+        i = ((i % nu) + nu) % nu;
+        j = ((j % nv) + nv) % nv;
+        size_t k = size_t(j) * size_t(nu) + size_t(i);
+        return V3d(P->floats[3 * k], P->floats[3 * k + 1], P->floats[3 * k + 2]);
+    };
+    for (float x : P->floats)
+        if (!std::isfinite(x)) sceneError(P->loc, request + ": \"P\" has a NaN or infinite value");
+    Mesh mesh;
+    mesh.kind = request;
+    mesh.loc = loc;
+    int seg = std::max(2, cubic ? segments / 4 : 1);
+    std::vector<std::pair<int, int>> vertexPatch;  // patch (pu, pv) of each vertex, for primvars
+    for (int pv = 0; pv < nvpatch; ++pv)
+        for (int pu = 0; pu < nupatch; ++pu) {
+            int i0 = pu * ustep, j0 = pv * vstep;
+            SurfaceFn f = [&, i0, j0](double u, double v) {
+                double wu[4], wv[4];
+                if (cubic) {
+                    cubicWeights(ub, u, wu);
+                    cubicWeights(vb, v, wv);
+                } else {
+                    wu[0] = 1 - u, wu[1] = u, wv[0] = 1 - v, wv[1] = v;
+                }
+                V3d p(0, 0, 0);
+                for (int j = 0; j < order; ++j)
+                    for (int i = 0; i < order; ++i) p += cp(i0 + i, j0 + j) * (wu[i] * wv[j]);
+                return p;
+            };
+            size_t before = mesh.P.size();
+            gridSurface(mesh, seg, seg, f, 0, 1, 0, 1, 0, 1, 0, 1);
+            // uv over the whole mesh, as RenderMan defines it for patch meshes.
+            for (size_t k = before; k < mesh.P.size(); ++k) {
+                mesh.uv[k] = V2f((pu + mesh.uv[k].x) / nupatch, (pv + mesh.uv[k].y) / nvpatch);
+                vertexPatch.push_back({pu, pv});
+            }
+        }
+    mesh.derivedNormals = true;
+    int nvaryU = uperiodic ? nupatch : nupatch + 1, nvaryV = vperiodic ? nvpatch : nvpatch + 1;
+    addParametricPrimvars(
+        mesh, loc, request, params, size_t(nupatch * nvpatch), size_t(nvaryU * nvaryV), size_t(nu * nv),
+        [&](const Param& p, const std::vector<float>& raw, size_t vi, float* out) {
+            size_t per = size_t(p.decl.valuesPerItem());
+            auto [pu, pv] = vertexPatch[vi];
+            double u = mesh.uv[vi].x * nupatch - pu, v = mesh.uv[vi].y * nvpatch - pv;
+            if (p.decl.cls == ParamClass::Uniform) {
+                for (size_t c = 0; c < per; ++c) out[c] = raw[size_t(pv * nupatch + pu) * per + c];
+                return;
+            }
+            if (p.decl.cls == ParamClass::Vertex) {
+                double wu[4], wv[4];
+                if (cubic) {
+                    cubicWeights(ub, u, wu);
+                    cubicWeights(vb, v, wv);
+                } else {
+                    wu[0] = 1 - u, wu[1] = u, wv[0] = 1 - v, wv[1] = v;
+                }
+                for (size_t c = 0; c < per; ++c) {
+                    double s = 0;
+                    for (int j = 0; j < order; ++j)
+                        for (int i = 0; i < order; ++i) {
+                            int ii = ((pu * ustep + i) % nu + nu) % nu, jj = ((pv * vstep + j) % nv + nv) % nv;
+                            s += raw[size_t(jj * nu + ii) * per + c] * wu[i] * wv[j];
+                        }
+                    out[c] = float(s);
+                }
+                return;
+            }
+            auto at = [&](int i, int j, size_t c) {
+                i %= nvaryU;
+                j %= nvaryV;
+                return double(raw[size_t(j * nvaryU + i) * per + c]);
+            };
+            for (size_t c = 0; c < per; ++c)
+                out[c] = float((1 - u) * (1 - v) * at(pu, pv, c) + u * (1 - v) * at(pu + 1, pv, c) +
+                               (1 - u) * v * at(pu, pv + 1, c) + u * v * at(pu + 1, pv + 1, c));
+        });
+    return mesh;
+}
+
+}  // namespace inkray::scene

@@ -1,0 +1,58 @@
+// Turns RenderMan primitives into triangle meshes (scene_desc.h), in object space.
+// Every function validates its input and throws sceneError with the request's
+// location and name on bad counts or indices.
+#pragma once
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "rib/params.h"
+#include "rib/rib_target.h"
+#include "scene/scene_desc.h"
+
+namespace inkray::scene {
+
+// Polygons: `nloops[f]` loops per face (1 for simple polygons; the first loop is the
+// outline, the others holes), `nverts` vertices per loop, `verts` indices into "P".
+// Primvar classes follow RenderMan: constant 1, uniform per face, varying/vertex per
+// point, facevarying per face-vertex.
+Mesh buildPolygonMesh(const SourceLoc& loc, const std::string& request, const std::vector<int>& nloops,
+                      const std::vector<int>& nverts, const std::vector<int>& verts,
+                      const rib::ParamList& params);
+
+// Triangulates one planar polygon with holes given as loops of 3-D points; returns
+// indices into the concatenated loops. Exposed for tests.
+std::vector<uint32_t> triangulatePolygon(const std::vector<std::vector<V3f>>& loops);
+
+enum class Quadric { Sphere, Cylinder, Cone, Disk, Torus, Paraboloid, Hyperboloid };
+
+struct QuadricArgs {
+    Quadric kind = Quadric::Sphere;
+    float radius = 1, zmin = -1, zmax = 1, thetamax = 360;  // sphere, cylinder, paraboloid (radius=rmax)
+    float height = 0;                                       // cone, disk
+    float majorRadius = 1, minorRadius = 0.25f, phimin = 0, phimax = 360;  // torus
+    V3f point1, point2;                                     // hyperboloid
+};
+
+// `segments` is the number of segments for a full 360-degree turn.
+Mesh tessellateQuadric(const SourceLoc& loc, const std::string& request, const QuadricArgs& q,
+                       int segments, const rib::ParamList& params);
+
+struct PatchBasis {
+    double matrix[4][4];
+    int step = 3;
+};
+PatchBasis basisFromRib(const rib::Basis& b, int step);
+
+// Patch "bilinear"/"bicubic" and PatchMesh. `segments` per patch edge.
+Mesh tessellatePatchMesh(const SourceLoc& loc, const std::string& request, const std::string& type,
+                         int nu, bool uperiodic, int nv, bool vperiodic, const PatchBasis& ubasis,
+                         const PatchBasis& vbasis, int segments, const rib::ParamList& params);
+
+// Adds the primvars of `params` (other than P and N) to a mesh whose items are
+// computed by `interp`: given a primvar's raw values and components it returns
+// the per-vertex values. Used by parametric surfaces.
+void checkPrimvarCount(const SourceLoc& loc, const std::string& request, const rib::Param& p,
+                       size_t expectedItems);
+
+}  // namespace inkray::scene

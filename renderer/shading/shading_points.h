@@ -1,0 +1,89 @@
+// The seam between the renderer and the shading stage: a batch of hit points in
+// structure-of-arrays form goes in, Ci, Oi and named AOV values come out. The
+// shading-language VM (a later stage) implements the same interface as the
+// built-in default surface does now.
+#pragma once
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "scene/scene_desc.h"
+
+namespace inkray::shading {
+
+struct Vec3Array {
+    std::vector<float> x, y, z;
+    void resize(size_t n) {
+        x.resize(n);
+        y.resize(n);
+        z.resize(n);
+    }
+    size_t size() const { return x.size(); }
+    V3f get(size_t i) const { return V3f(x[i], y[i], z[i]); }
+    void set(size_t i, const V3f& v) { x[i] = v.x, y[i] = v.y, z[i] = v.z; }
+};
+
+// Where a hit point came from, for interpolating primitive variables on demand.
+struct SurfaceRef {
+    const scene::Mesh* mesh = nullptr;
+    uint32_t triangle = 0;
+    float b1 = 0, b2 = 0;            // barycentric weights of vertices 1 and 2
+    const M44d* instance = nullptr;  // instance -> world, or null
+};
+
+struct ShadingBatch {
+    size_t count = 0;
+    Vec3Array P, N, Ng, I;        // world space; N, Ng unit length; I = P - eye
+    Vec3Array dPdu, dPdv;         // surface derivatives
+    Vec3Array dPdx, dPdy;         // change of P across one pixel (ray differentials)
+    Vec3Array Cs, Os;             // primvar or attribute colour and opacity
+    std::vector<float> u, v, s, t;
+    std::vector<float> depth;     // camera-space z
+    std::vector<uint32_t> objectId;
+    std::vector<uint32_t> attributes;  // index into SceneDesc::attributes (shader binding)
+    std::vector<SurfaceRef> where;
+
+    void resize(size_t n);
+    // Interpolates primitive variable `name` at every point into `out` (count x
+    // components floats). Returns the components, or 0 when no point has it (then
+    // `out` is untouched). Point-like primvars come out in world space.
+    int primvar(const std::string& name, std::vector<float>& out, std::vector<uint8_t>* present = nullptr) const;
+};
+
+struct ShadingOutputs {
+    Vec3Array Ci, Oi;
+    // Named AOVs written by shaders: name -> count x components floats.
+    struct Aov {
+        int components = 1;
+        std::vector<float> data;
+    };
+    std::map<std::string, Aov> aovs;
+    void resize(size_t n) {
+        Ci.resize(n);
+        Oi.resize(n);
+    }
+};
+
+// Batched shadow-ray queries, answered by the Embree scene.
+class Tracer {
+public:
+    virtual ~Tracer() = default;
+    virtual void occluded(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
+                          const float* dy, const float* dz, const float* tnear, const float* tfar,
+                          float* visible) const = 0;
+};
+
+struct ShadingContext {
+    const scene::SceneDesc* scene = nullptr;
+    const Tracer* tracer = nullptr;
+};
+
+class ShadingStage {
+public:
+    virtual ~ShadingStage() = default;
+    // Fills out.Ci / out.Oi for all batch points (and any AOVs the shaders write).
+    virtual void shade(const ShadingContext& ctx, const ShadingBatch& batch, ShadingOutputs& out) = 0;
+};
+
+}  // namespace inkray::shading

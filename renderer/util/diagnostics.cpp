@@ -1,0 +1,44 @@
+#include "util/diagnostics.h"
+
+namespace inkray {
+
+std::string InkrayError::formatted() const {
+    if (hasLoc_) return loc_.str() + ": error: " + what();
+    return std::string("error: ") + what();
+}
+
+void sceneError(const SourceLoc& loc, const std::string& message) {
+    throw InkrayError(kExitInvalidScene, loc, message);
+}
+
+void ioError(const std::string& message) { throw InkrayError(kExitIO, message); }
+
+Diagnostics& Diagnostics::global() {
+    static Diagnostics instance;
+    return instance;
+}
+
+void Diagnostics::emit(const std::string& line) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (quiet_ || line == last_) return;
+    last_ = line;
+    std::fprintf(stream_, "%s\n", line.c_str());
+    std::fflush(stream_);
+}
+
+void Diagnostics::warning(const SourceLoc& loc, const std::string& message) {
+    ++warnings_;
+    emit(loc.str() + ": warning: " + message);
+}
+
+void Diagnostics::warning(const std::string& message) {
+    ++warnings_;
+    emit("warning: " + message);
+}
+
+void Diagnostics::error(const std::string& message) {
+    ++errors_;
+    emit("error: " + message);
+}
+
+}  // namespace inkray

@@ -1,0 +1,79 @@
+// Error reporting shared by every parser and the renderer.
+//
+// Fatal problems throw InkrayError carrying the documented process exit code; the
+// command line prints them as `file:line:col: error: message`. Warnings go through
+// Diagnostics::warning and never contain the word "error" in their prefix.
+#pragma once
+#include <atomic>
+#include <cstdio>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+
+#include "util/source_loc.h"
+
+namespace inkray {
+
+// Process exit codes, documented in docs/cli.md.
+enum ExitCode : int {
+    kExitOk = 0,
+    kExitRenderedWithErrors = 1,
+    kExitUsage = 2,
+    kExitInvalidScene = 3,
+    kExitIO = 4,
+};
+
+class InkrayError : public std::runtime_error {
+public:
+    InkrayError(ExitCode code, const SourceLoc& loc, const std::string& message)
+        : std::runtime_error(message), code_(code), loc_(loc), hasLoc_(true) {}
+    InkrayError(ExitCode code, const std::string& message)
+        : std::runtime_error(message), code_(code) {}
+
+    ExitCode code() const { return code_; }
+    bool hasLoc() const { return hasLoc_; }
+    const SourceLoc& loc() const { return loc_; }
+    // The full one-line diagnostic: "file:line:col: error: message".
+    std::string formatted() const;
+
+private:
+    ExitCode code_;
+    SourceLoc loc_;
+    bool hasLoc_ = false;
+};
+
+// Shorthands for the common cases.
+[[noreturn]] void sceneError(const SourceLoc& loc, const std::string& message);
+[[noreturn]] void ioError(const std::string& message);
+
+// Thread-safe warning sink. Repeated identical warnings are printed once.
+class Diagnostics {
+public:
+    static Diagnostics& global();
+
+    void warning(const SourceLoc& loc, const std::string& message);
+    void warning(const std::string& message);
+    // A non-fatal error: the render goes on, exit code becomes 1.
+    void error(const std::string& message);
+
+    int warningCount() const { return warnings_.load(); }
+    int errorCount() const { return errors_.load(); }
+    void setQuiet(bool q) { quiet_ = q; }
+    void reset() { warnings_ = 0; errors_ = 0; }
+    // Where messages go (stderr by default); tests redirect it.
+    void setStream(FILE* f) { stream_ = f; }
+
+private:
+    void emit(const std::string& line);
+    std::mutex mutex_;
+    std::atomic<int> warnings_{0};
+    std::atomic<int> errors_{0};
+    bool quiet_ = false;
+    FILE* stream_ = stderr;
+    std::string last_;
+};
+
+inline void warn(const SourceLoc& loc, const std::string& m) { Diagnostics::global().warning(loc, m); }
+inline void warn(const std::string& m) { Diagnostics::global().warning(m); }
+
+}  // namespace inkray

@@ -1,0 +1,42 @@
+// Vector and matrix types. Imath's conventions match RenderMan's: points are row
+// vectors, p' = p * M, translation in the last row, so RIB matrices load unchanged.
+#pragma once
+#include <Imath/ImathBox.h>
+#include <Imath/ImathMatrix.h>
+#include <Imath/ImathVec.h>
+
+#include <cmath>
+
+namespace inkray {
+
+using V2f = Imath::V2f;
+using V3f = Imath::V3f;
+using V3d = Imath::V3d;
+using M44f = Imath::M44f;
+using M44d = Imath::M44d;
+using Box3f = Imath::Box3f;
+
+constexpr float kPi = 3.14159265358979323846f;
+inline float radians(float deg) { return deg * (kPi / 180.0f); }
+
+inline V3f xformPoint(const M44d& m, const V3f& p) {
+    V3d r;
+    m.multVecMatrix(V3d(p.x, p.y, p.z), r);
+    return V3f(float(r.x), float(r.y), float(r.z));
+}
+inline V3f xformVector(const M44d& m, const V3f& v) {
+    V3d r;
+    m.multDirMatrix(V3d(v.x, v.y, v.z), r);
+    return V3f(float(r.x), float(r.y), float(r.z));
+}
+// Normals transform by the inverse transpose.
+inline V3f xformNormal(const M44d& inverse, const V3f& n) {
+    // n' = n * (M^-1)^T, i.e. multiply the column vector n by M^-1.
+    V3d r(inverse[0][0] * n.x + inverse[0][1] * n.y + inverse[0][2] * n.z,
+          inverse[1][0] * n.x + inverse[1][1] * n.y + inverse[1][2] * n.z,
+          inverse[2][0] * n.x + inverse[2][1] * n.y + inverse[2][2] * n.z);
+    return V3f(float(r.x), float(r.y), float(r.z));
+}
+inline bool finite(const V3f& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
+
+}  // namespace inkray

@@ -1,0 +1,38 @@
+// Counter-based random numbers: every value is a pure function of
+// (seed, frame, pixel, sample, dimension), never of thread state, so renders are
+// bit-identical whatever the thread count or tile order.
+#pragma once
+#include <cstdint>
+
+namespace inkray {
+
+// SplitMix64 finalizer: a good 64-bit mixing function.
+inline uint64_t mix64(uint64_t z) {
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    return z ^ (z >> 31);
+}
+
+inline uint64_t hashCombine(uint64_t h, uint64_t v) { return mix64(h ^ (v + 0x9e3779b97f4a7c15ULL + (h << 6) + (h >> 2))); }
+
+struct SampleKey {
+    uint64_t seed = 0;
+    int64_t frame = 0;
+    int32_t px = 0, py = 0;
+    uint32_t sample = 0;
+
+    uint64_t base() const {
+        uint64_t h = mix64(seed + 0x1234567ULL);
+        h = hashCombine(h, uint64_t(frame));
+        h = hashCombine(h, (uint64_t(uint32_t(px)) << 32) | uint32_t(py));
+        return hashCombine(h, sample);
+    }
+};
+
+// A uniform float in [0,1) for one dimension of one sample.
+inline float uniformFloat(uint64_t base, uint32_t dimension) {
+    uint64_t h = mix64(base ^ (uint64_t(dimension) * 0xd1b54a32d192ed03ULL));
+    return float(h >> 40) * (1.0f / 16777216.0f);
+}
+
+}  // namespace inkray
