@@ -2,10 +2,33 @@
 // frame, plus per-channel storage format and metadata. Plain data.
 #pragma once
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
 namespace inkray::output {
+
+// An allocator that leaves new floats uninitialized, so that large frame buffers
+// are first touched (and zeroed) by the worker threads that fill them.
+template <class T>
+struct DefaultInitAllocator : std::allocator<T> {
+    template <class U>
+    struct rebind {
+        using other = DefaultInitAllocator<U>;
+    };
+    DefaultInitAllocator() = default;
+    template <class U>
+    DefaultInitAllocator(const DefaultInitAllocator<U>&) {}
+    template <class U>
+    void construct(U* p) noexcept {
+        ::new (static_cast<void*>(p)) U;
+    }
+    template <class U, class... Args>
+    void construct(U* p, Args&&... args) {
+        ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+    }
+};
+using FloatBuffer = std::vector<float, DefaultInitAllocator<float>>;
 
 enum class ChannelFormat { Half, Float };
 
@@ -15,7 +38,7 @@ struct Image {
     int width = 0, height = 0;          // data window size
     std::vector<std::string> channelNames;
     std::vector<ChannelFormat> formats;
-    std::vector<float> pixels;  // width * height * channels
+    FloatBuffer pixels;  // width * height * channels
     std::map<std::string, std::string> metadata;
 
     int channels() const { return int(channelNames.size()); }

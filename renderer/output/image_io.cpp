@@ -79,7 +79,7 @@ void writeImage(const std::string& path, const Image& image, const ColorManager&
         spec.z_channel = image.channelIndex("Z");
         spec.attribute("compression", "zip");
         spec.attribute("oiio:ColorSpace", "lin_rec709");
-        pixels = image.pixels;
+        pixels.assign(image.pixels.begin(), image.pixels.end());
     }
     for (auto& [k, v] : image.metadata) spec.attribute(k, v);
     auto out = ImageOutput::create(tmp.string());

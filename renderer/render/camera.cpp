@@ -29,14 +29,20 @@ CameraModel::CameraModel(const scene::Options& o, const scene::Camera& c)
     crop_.y1 = std::clamp(int(std::ceil(o.yres * o.crop[3])), 0, o.yres);
     if (crop_.x1 <= crop_.x0) crop_.x1 = std::min(o.xres, crop_.x0 + 1);
     if (crop_.y1 <= crop_.y0) crop_.y1 = std::min(o.yres, crop_.y0 + 1);
+    // Origins and directions are affine in the raster position for both
+    // projections: evaluate once exactly, then step.
     V3f o0, d0, ox, dx, oy, dy;
-    ray(0, 0, o0, d0);
-    ray(1, 0, ox, dx);
-    ray(0, 1, oy, dy);
-    dOdx = ox - o0, dDdx = dx - d0, dOdy = oy - o0, dDdy = dy - d0;
+    exactRay(0, 0, o0, d0);
+    exactRay(float(xres_), 0, ox, dx);
+    exactRay(0, float(yres_), oy, dy);
+    rayOrigin_ = o0, rayDir_ = d0;
+    dOdx = (ox - o0) / float(xres_), dDdx = (dx - d0) / float(xres_);
+    dOdy = (oy - o0) / float(yres_), dDdy = (dy - d0) / float(yres_);
+    depthAxis_ = V3f(float(worldToCamera_[0][2]), float(worldToCamera_[1][2]), float(worldToCamera_[2][2]));
+    depthOffset_ = float(worldToCamera_[3][2]);
 }
 
-void CameraModel::ray(float x, float y, V3f& origin, V3f& direction) const {
+void CameraModel::exactRay(float x, float y, V3f& origin, V3f& direction) const {
     float sx = screen[0] + (screen[1] - screen[0]) * (x / float(xres_));
     float sy = screen[3] - (screen[3] - screen[2]) * (y / float(yres_));
     V3f oc, dc;

@@ -17,7 +17,12 @@ public:
 
     // World-space ray through raster position (x, y); y grows downward. The
     // direction is not normalized: its camera-space z is 1, so t is camera depth.
-    void ray(float x, float y, V3f& origin, V3f& direction) const;
+    void ray(float x, float y, V3f& origin, V3f& direction) const {
+        origin = rayOrigin_ + dOdx * x + dOdy * y;
+        direction = rayDir_ + dDdx * x + dDdy * y;
+    }
+    // Camera-space depth of a world point.
+    float depth(const V3f& p) const { return depthAxis_.dot(p) + depthOffset_; }
 
     PixelRange crop() const { return crop_; }
     int xres() const { return xres_; }
@@ -31,6 +36,10 @@ public:
     float screen[4];  // left right bottom top
 
 private:
+    void exactRay(float x, float y, V3f& origin, V3f& direction) const;
+    V3f rayOrigin_, rayDir_;  // at raster (0, 0); rays are affine in raster position
+    V3f depthAxis_;
+    float depthOffset_ = 0;
     bool perspective_;
     float tanHalfFov_ = 1;
     int xres_, yres_;

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cmath>
 #include <mutex>
+#include <set>
 #include <thread>
 
 #include "accel/embree_scene.h"
@@ -44,11 +45,6 @@ struct EmbreeTracer : shading::Tracer {
     }
 };
 
-// A tile's filtered accumulation over its pixels plus the filter's reach.
-struct TileAccum {
-    int x0 = 0, y0 = 0, w = 0, h = 0;  // padded rectangle, raster coordinates
-    std::vector<float> sum;            // w * h * (filtered components + 1 weight)
-};
 
 }  // namespace
 
@@ -65,6 +61,11 @@ struct Renderer::Impl {
     int total = 0;
     std::vector<float> missValues;
     int border = 0;
+    bool boxFastPath = false;              // box filter within the pixel: no splatting, no merge
+    std::vector<std::pair<int, int>> filterMap;  // (sample offset, accumulator offset) per filtered float
+    std::vector<int> minAovs, nearestAovs;      // AOV indices combined without the filter
+    std::set<std::string> primvarNames;         // every primvar name in the scene
+    uint32_t aovGlobals = 0;                    // globals the AOVs read
 
     Impl(const scene::SceneDesc& s, RenderSettings st, const AovTable& aovs)
         : scene(s),
@@ -92,8 +93,37 @@ struct Renderer::Impl {
             }
             if (a.source == AovSource::Z) missValues[size_t(a.offset)] = INFINITY;
         }
-        border = int(std::ceil(std::max(filter.radiusX(), filter.radiusY()) - 0.5f + 1e-4f));
+        border = int(std::ceil(std::max(filter.radiusX(), filter.radiusY()) - 0.5f - 1e-4f));
         border = std::max(border, 0);
+        boxFastPath = filter.name() == "box" && filter.radiusX() <= 0.5f && filter.radiusY() <= 0.5f;
+        for (size_t ai = 0; ai < aovs.aovs.size(); ++ai) {
+            const AovSpec& a = aovs.aovs[ai];
+            if (a.combine == PixelCombine::Filter)
+                for (int c = 0; c < a.components; ++c) filterMap.push_back({a.offset + c, filteredOffset[ai] + c});
+            else (a.combine == PixelCombine::Min ? minAovs : nearestAovs).push_back(int(ai));
+        }
+        for (const auto& m : s.meshes)
+            for (const auto& pv : m.primvars) primvarNames.insert(pv.name);
+        using namespace shading;
+        for (const AovSpec& a : aovs.aovs) {
+            switch (a.source) {
+                case AovSource::Z: aovGlobals |= kUseDepth; break;
+                case AovSource::P: aovGlobals |= kUseP; break;
+                case AovSource::N: aovGlobals |= kUseN; break;
+                case AovSource::Ng: aovGlobals |= kUseNg; break;
+                case AovSource::St:
+                case AovSource::S:
+                case AovSource::T: aovGlobals |= kUseST; break;
+                case AovSource::U:
+                case AovSource::V: aovGlobals |= kUseUV; break;
+                case AovSource::ObjectId: aovGlobals |= kUseObjectId; break;
+                case AovSource::Cs: aovGlobals |= kUseCs; break;
+                case AovSource::Os: aovGlobals |= kUseOs; break;
+                case AovSource::DPdu:
+                case AovSource::DPdv: aovGlobals |= kUseDPduv; break;
+                default: break;
+            }
+        }
     }
 };
 
@@ -106,146 +136,201 @@ Renderer::~Renderer() = default;
 
 namespace {
 
-// Fills the shading batch for the hits of one tile.
-void buildBatch(const scene::SceneDesc& scene, const accel::EmbreeScene& es, const CameraModel& cam,
-                const std::vector<uint32_t>& hitSample, const std::vector<float>& org, const std::vector<float>& dir,
-                const std::vector<RTCHit>& hits, const std::vector<float>& tHit, ShadingBatch& b) {
+// Fills the shading batch for the hits of one tile; only the globals in `use`.
+void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& primvarNames, uint32_t use,
+                const accel::EmbreeScene& es, const CameraModel& cam, const std::vector<uint32_t>& hitSample,
+                const std::vector<float>& org, const std::vector<float>& dir, const std::vector<RTCHit>& hits,
+                const std::vector<float>& tHit, ShadingBatch& b) {
+    using namespace shading;
     const size_t n = hitSample.size();
     b.resize(n);
-    const M44d& w2c = cam.worldToCamera();
+    const bool needN = use & (kUseN | kUseDPdxy), needDP = use & kUseDPduv, needUV = use & (kUseUV | kUseST);
     for (size_t k = 0; k < n; ++k) {
-        uint32_t s = hitSample[k];
+        const uint32_t s = hitSample[k];
         const RTCHit& h = hits[s];
-        unsigned inst = h.instID[0];
+        const unsigned inst = h.instID[0];
         const scene::Mesh& m = es.mesh(inst, h.geomID);
         const M44d* toWorld = es.instanceTransform(inst);
-        const M44d* toInst = es.instanceInverse(inst);
         const uint32_t tri = h.primID;
-        const uint32_t i0 = m.indices[3 * tri], i1 = m.indices[3 * tri + 1], i2 = m.indices[3 * tri + 2];
+        const uint32_t* idx = &m.indices[3 * size_t(tri)];
         const float b1 = h.u, b2 = h.v, b0 = 1 - b1 - b2;
-        V3f D(dir[3 * s], dir[3 * s + 1], dir[3 * s + 2]);
-        V3f O(org[3 * s], org[3 * s + 1], org[3 * s + 2]);
-        float t = tHit[s];
-        V3f P = O + D * t;
-        const V3f &p0 = m.P[i0], &p1 = m.P[i1], &p2 = m.P[i2];
-        V3f e1 = p1 - p0, e2 = p2 - p0;
-        V3f ng = e1.cross(e2);
-        V3f n = m.N.empty() ? ng : m.N[i0] * b0 + m.N[i1] * b1 + m.N[i2] * b2;
-        V3f dpdu, dpdv;
-        float u, v;
-        if (!m.uv.empty()) {
-            V2f uv = m.uv[i0] * b0 + m.uv[i1] * b1 + m.uv[i2] * b2;
-            u = uv.x, v = uv.y;
-        } else {
-            u = b1, v = b2;
-        }
-        if (!m.dPdu.empty()) {
-            dpdu = m.dPdu[i0] * b0 + m.dPdu[i1] * b1 + m.dPdu[i2] * b2;
-            dpdv = m.dPdv[i0] * b0 + m.dPdv[i1] * b1 + m.dPdv[i2] * b2;
-        } else {
-            dpdu = e1, dpdv = e2;
-        }
+        const V3f D(dir[3 * s], dir[3 * s + 1], dir[3 * s + 2]);
+        const V3f O(org[3 * s], org[3 * s + 1], org[3 * s + 2]);
+        const float t = tHit[s];
+        const V3f P = O + D * t;
+        // Geometric normal: Embree's for world-space meshes (its sign is the opposite
+        // of RenderMan's), from the vertices for instances.
+        V3f ng;
+        const M44d* toInst = nullptr;
         if (toWorld) {
-            ng = xformNormal(*toInst, ng);
-            n = xformNormal(*toInst, n);
-            dpdu = xformVector(*toWorld, dpdu);
-            dpdv = xformVector(*toWorld, dpdv);
-            // Mirroring instance transforms flip the winding-derived normal.
+            toInst = es.instanceInverse(inst);
+            const V3f &p0 = m.P[idx[0]], &p1 = m.P[idx[1]], &p2 = m.P[idx[2]];
+            ng = xformNormal(*toInst, (p1 - p0).cross(p2 - p0));
             if (toWorld->determinant() < 0) ng = -ng;
+        } else {
+            ng = V3f(-h.Ng_x, -h.Ng_y, -h.Ng_z);
         }
         if (m.flipNormals) ng = -ng;
-        float ngl = ng.length();
+        const float ngl = ng.length();
         ng = ngl > 0 ? ng / ngl : V3f(0, 0, 1);
-        float nl = n.length();
-        n = nl > 0 ? n / nl : ng;
         b.P.set(k, P);
         b.Ng.set(k, ng);
-        b.N.set(k, n);
         b.I.set(k, D * t);
-        b.dPdu.set(k, dpdu);
-        b.dPdv.set(k, dpdv);
-        // Ray differentials: where the neighbouring pixels' rays meet the tangent plane.
-        auto transfer = [&](const V3f& dO, const V3f& dD) {
-            V3f o2 = O + dO, d2 = D + dD;
-            float den = d2.dot(ng);
-            if (std::fabs(den) < 1e-12f) return V3f(0, 0, 0);
-            float t2 = (P - o2).dot(ng) / den;
-            return o2 + d2 * t2 - P;
-        };
-        b.dPdx.set(k, transfer(cam.dOdx, cam.dDdx));
-        b.dPdy.set(k, transfer(cam.dOdy, cam.dDdy));
-        b.u[k] = u, b.v[k] = v, b.s[k] = u, b.t[k] = v;
-        b.depth[k] = xformPoint(w2c, P).z;
+        if (needN) {
+            V3f nn = ng;
+            if (!m.N.empty()) {
+                V3f ni = m.N[idx[0]] * b0 + m.N[idx[1]] * b1 + m.N[idx[2]] * b2;
+                if (toInst) ni = xformNormal(*toInst, ni);
+                const float nl = ni.length();
+                if (nl > 0) nn = ni / nl;
+            }
+            b.N.set(k, nn);
+        }
+        if (needUV) {
+            float u = b1, v = b2;
+            if (!m.uv.empty()) {
+                V2f uv = m.uv[idx[0]] * b0 + m.uv[idx[1]] * b1 + m.uv[idx[2]] * b2;
+                u = uv.x, v = uv.y;
+            }
+            b.u[k] = u, b.v[k] = v, b.s[k] = u, b.t[k] = v;
+        }
+        if (needDP) {
+            V3f dpdu, dpdv;
+            if (!m.dPdu.empty()) {
+                dpdu = m.dPdu[idx[0]] * b0 + m.dPdu[idx[1]] * b1 + m.dPdu[idx[2]] * b2;
+                dpdv = m.dPdv[idx[0]] * b0 + m.dPdv[idx[1]] * b1 + m.dPdv[idx[2]] * b2;
+            } else {
+                dpdu = m.P[idx[1]] - m.P[idx[0]], dpdv = m.P[idx[2]] - m.P[idx[0]];
+            }
+            if (toWorld) dpdu = xformVector(*toWorld, dpdu), dpdv = xformVector(*toWorld, dpdv);
+            b.dPdu.set(k, dpdu);
+            b.dPdv.set(k, dpdv);
+        }
+        if (use & kUseDPdxy) {
+            // Where the neighbouring pixels' rays meet the tangent plane.
+            auto transfer = [&](const V3f& dO, const V3f& dD) {
+                const V3f o2 = O + dO, d2 = D + dD;
+                const float den = d2.dot(ng);
+                if (std::fabs(den) < 1e-12f) return V3f(0, 0, 0);
+                return o2 + d2 * ((P - o2).dot(ng) / den) - P;
+            };
+            b.dPdx.set(k, transfer(cam.dOdx, cam.dDdx));
+            b.dPdy.set(k, transfer(cam.dOdy, cam.dDdy));
+        }
+        if (use & kUseDepth) b.depth[k] = cam.depth(P);
         b.objectId[k] = m.objectId;
         b.attributes[k] = m.attributes;
         b.where[k] = shading::SurfaceRef{&m, tri, b1, b2, toWorld};
-        const scene::Attributes& at = scene.attributes[m.attributes];
-        b.Cs.set(k, at.color);
-        b.Os.set(k, at.opacity);
+        if (use & (kUseCs | kUseOs)) {
+            const scene::Attributes& at = scene.attributes[m.attributes];
+            b.Cs.set(k, at.color);
+            b.Os.set(k, at.opacity);
+        }
     }
-    // Primitive variables that override globals.
+    // Primitive variables that override globals (only looked up if some mesh has them).
     std::vector<float> tmp;
     std::vector<uint8_t> has;
-    if (b.primvar("Cs", tmp, &has) == 3)
+    auto any = [&](const char* name, uint32_t bit) { return (use & bit) && primvarNames.count(name) > 0; };
+    if (any("Cs", kUseCs) && b.primvar("Cs", tmp, &has) == 3)
         for (size_t k = 0; k < n; ++k)
             if (has[k]) b.Cs.set(k, V3f(tmp[3 * k], tmp[3 * k + 1], tmp[3 * k + 2]));
-    if (b.primvar("Os", tmp, &has) == 3)
+    if (any("Os", kUseOs) && b.primvar("Os", tmp, &has) == 3)
         for (size_t k = 0; k < n; ++k)
             if (has[k]) b.Os.set(k, V3f(tmp[3 * k], tmp[3 * k + 1], tmp[3 * k + 2]));
-    if (b.primvar("st", tmp, &has) == 2)
+    if (any("st", kUseST) && b.primvar("st", tmp, &has) == 2)
         for (size_t k = 0; k < n; ++k)
             if (has[k]) b.s[k] = tmp[2 * k], b.t[k] = tmp[2 * k + 1];
-    if (b.primvar("s", tmp, &has) == 1)
+    if (any("s", kUseST) && b.primvar("s", tmp, &has) == 1)
         for (size_t k = 0; k < n; ++k)
             if (has[k]) b.s[k] = tmp[k];
-    if (b.primvar("t", tmp, &has) == 1)
+    if (any("t", kUseST) && b.primvar("t", tmp, &has) == 1)
         for (size_t k = 0; k < n; ++k)
             if (has[k]) b.t[k] = tmp[k];
 }
 
-// Writes the AOV values of hit k (batch index) into `out` (one sample's vector).
-void sampleValues(const AovTable& aovs, const ShadingBatch& b, const ShadingOutputs& o, size_t k,
-                  const std::vector<std::vector<float>>& primvarData, const std::vector<int>& primvarComps,
-                  float* out) {
+// Writes every AOV of every sample into `values` (ns x C): AOV by AOV over the
+// hits (tight loops), background values for the misses.
+void fillSampleValues(const AovTable& aovs, const ShadingBatch& b, const ShadingOutputs& o,
+                      const std::vector<uint32_t>& hitSample, size_t ns, const std::vector<float>& miss,
+                      const std::vector<std::vector<float>>& primvarData, const std::vector<int>& primvarComps,
+                      std::vector<float>& values) {
+    const size_t C = miss.size(), nh = hitSample.size();
+    values.resize(ns * C);
+    for (size_t i = 0, k = 0; i < ns; ++i) {
+        if (k < nh && hitSample[k] == i) {
+            ++k;
+            continue;
+        }
+        std::copy(miss.begin(), miss.end(), values.begin() + long(i * C));
+    }
+    float* out = values.data();
     for (size_t ai = 0; ai < aovs.aovs.size(); ++ai) {
         const AovSpec& a = aovs.aovs[ai];
-        float* d = out + a.offset;
-        auto put3 = [&](const shading::Vec3Array& v) { d[0] = v.x[k], d[1] = v.y[k], d[2] = v.z[k]; };
+        const size_t off = size_t(a.offset);
+        auto put3 = [&](const shading::Vec3Array& v) {
+            for (size_t k = 0; k < nh; ++k) {
+                float* d = out + hitSample[k] * C + off;
+                d[0] = v.x[k], d[1] = v.y[k], d[2] = v.z[k];
+            }
+        };
+        auto put1 = [&](auto&& f) {
+            for (size_t k = 0; k < nh; ++k) out[hitSample[k] * C + off] = f(k);
+        };
         switch (a.source) {
             case AovSource::Ci: put3(o.Ci); break;
             case AovSource::Oi: put3(o.Oi); break;
-            case AovSource::Alpha: d[0] = (o.Oi.x[k] + o.Oi.y[k] + o.Oi.z[k]) * (1.f / 3); break;
-            case AovSource::Z: d[0] = b.depth[k]; break;
+            case AovSource::Alpha: put1([&](size_t k) { return (o.Oi.x[k] + o.Oi.y[k] + o.Oi.z[k]) * (1.f / 3); }); break;
+            case AovSource::Z: put1([&](size_t k) { return b.depth[k]; }); break;
             case AovSource::P: put3(b.P); break;
             case AovSource::N: put3(b.N); break;
             case AovSource::Ng: put3(b.Ng); break;
-            case AovSource::St: d[0] = b.s[k], d[1] = b.t[k]; break;
-            case AovSource::S: d[0] = b.s[k]; break;
-            case AovSource::T: d[0] = b.t[k]; break;
-            case AovSource::U: d[0] = b.u[k]; break;
-            case AovSource::V: d[0] = b.v[k]; break;
-            case AovSource::ObjectId: d[0] = float(b.objectId[k]); break;
+            case AovSource::St:
+                for (size_t k = 0; k < nh; ++k) {
+                    float* d = out + hitSample[k] * C + off;
+                    d[0] = b.s[k], d[1] = b.t[k];
+                }
+                break;
+            case AovSource::S: put1([&](size_t k) { return b.s[k]; }); break;
+            case AovSource::T: put1([&](size_t k) { return b.t[k]; }); break;
+            case AovSource::U: put1([&](size_t k) { return b.u[k]; }); break;
+            case AovSource::V: put1([&](size_t k) { return b.v[k]; }); break;
+            case AovSource::ObjectId: put1([&](size_t k) { return float(b.objectId[k]); }); break;
             case AovSource::Cs: put3(b.Cs); break;
             case AovSource::Os: put3(b.Os); break;
             case AovSource::DPdu: put3(b.dPdu); break;
             case AovSource::DPdv: put3(b.dPdv); break;
-            case AovSource::Primvar: {
-                int c = primvarComps[ai];
-                for (int j = 0; j < a.components; ++j)
-                    d[j] = j < c ? primvarData[ai][k * size_t(c) + size_t(j)] : 0.f;
-                break;
-            }
+            case AovSource::Primvar:
             case AovSource::ShaderAov: {
-                auto it = o.aovs.find(a.name);
-                for (int j = 0; j < a.components; ++j)
-                    d[j] = it != o.aovs.end() && j < it->second.components
-                               ? it->second.data[k * size_t(it->second.components) + size_t(j)]
-                               : 0.f;
+                const float* src = nullptr;
+                int c = 0;
+                if (a.source == AovSource::Primvar) {
+                    c = primvarComps[ai];
+                    src = c ? primvarData[ai].data() : nullptr;
+                } else if (auto it = o.aovs.find(a.name); it != o.aovs.end()) {
+                    c = it->second.components;
+                    src = it->second.data.data();
+                }
+                for (size_t k = 0; k < nh; ++k) {
+                    float* d = out + hitSample[k] * C + off;
+                    for (int j = 0; j < a.components; ++j) d[j] = j < c ? src[k * size_t(c) + size_t(j)] : 0.f;
+                }
                 break;
             }
         }
     }
 }
+
+// Per-thread buffers reused from tile to tile.
+struct TileScratch {
+    std::vector<float> rx, ry, org, dir, tHit, values;
+    std::vector<RTCHit> hits;
+    std::vector<uint32_t> hitSample;
+    ShadingBatch batch;
+    ShadingOutputs outs;
+    std::vector<std::vector<float>> pvData;
+    std::vector<int> pvComps;
+    std::unique_ptr<shading::ShadingStage> stage;
+};
 
 }  // namespace
 
@@ -265,144 +350,168 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     const int spp = I.xs * I.ys;
     const int C = I.total, CF = I.filteredComponents;
     const int W = crop.width(), H = crop.height();
-    std::vector<TileAccum> accums(static_cast<size_t>(ntiles));
-    // Unfiltered AOVs (Min / Nearest) are written straight into the final image.
-    std::vector<float> image(size_t(W) * size_t(H) * size_t(C), 0.f);
-    std::vector<float> nearestDist(size_t(W) * size_t(H), INFINITY);
-    std::vector<uint8_t> minSet(size_t(W) * size_t(H), 0);
+    const int stride = CF + 1;
+    // Filtered sums of every tile over its padded rectangle (not needed on the box fast path).
+    const int padded = kTile + 2 * I.border;
+    // Both are zeroed tile by tile by the workers (first touch).
+    output::FloatBuffer accum(I.boxFastPath ? 0 : size_t(ntiles) * size_t(padded) * size_t(padded) * size_t(stride));
+    output::FloatBuffer image(size_t(W) * size_t(H) * size_t(C));
+    std::vector<float> nearestDist(I.nearestAovs.empty() ? 0 : size_t(W) * size_t(H), INFINITY);
+    std::vector<uint8_t> minSet(I.minAovs.empty() ? 0 : size_t(W) * size_t(H), 0);
 
     EmbreeTracer tracer;
     tracer.scene = &es;
     shading::ShadingContext ctx{&I.scene, &tracer};
-    tbb::enumerable_thread_specific<std::unique_ptr<shading::ShadingStage>> stages([&] {
-        return I.settings.makeStage ? I.settings.makeStage()
-                                    : std::unique_ptr<shading::ShadingStage>(new shading::DefaultSurface());
-    });
+    tbb::enumerable_thread_specific<TileScratch> scratch;
     std::atomic<uint64_t> primary{0}, hitCount{0};
     std::atomic<int> tilesDone{0};
     std::mutex progressMutex;
     int lastPercent = -1;
-    const uint64_t seed = I.scene.options.seed;
-    const int64_t frame = I.scene.options.frame;
+    const uint64_t frameHash = SampleKey::frameHash(I.scene.options.seed, I.scene.options.frame);
+    const float frx = I.filter.radiusX(), fry = I.filter.radiusY();
+    const float tnear = I.camera.nearClip(), tfar = I.camera.farClip();
 
     auto renderTile = [&](int ti) {
+        TileScratch& S = scratch.local();
+        if (!S.stage)
+            S.stage = I.settings.makeStage ? I.settings.makeStage()
+                                           : std::unique_ptr<shading::ShadingStage>(new shading::DefaultSurface());
         const int tx = ti % tilesX, ty = ti / tilesX;
         const int px0 = crop.x0 + tx * kTile, py0 = crop.y0 + ty * kTile;
         const int px1 = std::min(px0 + kTile, crop.x1), py1 = std::min(py0 + kTile, crop.y1);
+        for (int y = py0; y < py1; ++y) {
+            float* row = &image[(size_t(y - crop.y0) * size_t(W) + size_t(px0 - crop.x0)) * size_t(C)];
+            std::fill(row, row + size_t(px1 - px0) * size_t(C), 0.f);
+        }
         // Samples in 4x4-pixel blocks, sample index outside pixel: coherent packets.
-        std::vector<float> rx, ry;
-        rx.reserve(size_t((px1 - px0) * (py1 - py0) * spp));
-        ry.reserve(rx.capacity());
+        S.rx.clear(), S.ry.clear();
+        const float invXs = 1.f / float(I.xs), invYs = 1.f / float(I.ys);
+        uint64_t pixelHash[16];
         for (int by = py0; by < py1; by += 4)
-            for (int bx = px0; bx < px1; bx += 4)
-                for (int s = 0; s < spp; ++s)
-                    for (int y = by; y < std::min(by + 4, py1); ++y)
-                        for (int x = bx; x < std::min(bx + 4, px1); ++x) {
-                            SampleKey key{seed, frame, x, y, uint32_t(s)};
-                            uint64_t h = key.base();
-                            int sx = s % I.xs, sy = s / I.xs;
-                            rx.push_back(float(x) + (float(sx) + uniformFloat(h, 0)) / float(I.xs));
-                            ry.push_back(float(y) + (float(sy) + uniformFloat(h, 1)) / float(I.ys));
+            for (int bx = px0; bx < px1; bx += 4) {
+                const int bw = std::min(4, px1 - bx), bh = std::min(4, py1 - by);
+                for (int y = 0; y < bh; ++y)
+                    for (int x = 0; x < bw; ++x) pixelHash[y * 4 + x] = SampleKey::pixelHash(frameHash, bx + x, by + y);
+                for (int s = 0; s < spp; ++s) {
+                    const float sx = float(s % I.xs), sy = float(s / I.xs);
+                    for (int y = 0; y < bh; ++y)
+                        for (int x = 0; x < bw; ++x) {
+                            const uint64_t h = SampleKey::sampleHash(pixelHash[y * 4 + x], uint32_t(s));
+                            S.rx.push_back(float(bx + x) + (sx + uniformHigh(h)) * invXs);
+                            S.ry.push_back(float(by + y) + (sy + uniformLow(h)) * invYs);
                         }
-        const size_t ns = rx.size();
-        std::vector<float> org(3 * ns), dir(3 * ns), tHit(ns);
-        std::vector<RTCHit> hits(ns);
-        std::vector<uint32_t> hitSample;
+                }
+            }
+        const size_t ns = S.rx.size();
+        S.org.resize(3 * ns), S.dir.resize(3 * ns), S.tHit.resize(ns), S.hits.resize(ns);
+        S.hitSample.clear();
         RTCIntersectContext ictx;
         rtcInitIntersectContext(&ictx);
         ictx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
         alignas(64) RTCRayHit16 rh;
         alignas(64) int valid[16];
         for (size_t base = 0; base < ns; base += 16) {
-            size_t m = std::min<size_t>(16, ns - base);
+            const size_t m = std::min<size_t>(16, ns - base);
             for (size_t k = 0; k < 16; ++k) {
-                size_t i = base + std::min(k, m - 1);
+                const size_t i = base + std::min(k, m - 1);
                 V3f o, d;
-                I.camera.ray(rx[i], ry[i], o, d);
-                if (k < m) {
-                    org[3 * i] = o.x, org[3 * i + 1] = o.y, org[3 * i + 2] = o.z;
-                    dir[3 * i] = d.x, dir[3 * i + 1] = d.y, dir[3 * i + 2] = d.z;
-                }
+                I.camera.ray(S.rx[i], S.ry[i], o, d);
+                S.org[3 * i] = o.x, S.org[3 * i + 1] = o.y, S.org[3 * i + 2] = o.z;
+                S.dir[3 * i] = d.x, S.dir[3 * i + 1] = d.y, S.dir[3 * i + 2] = d.z;
                 valid[k] = k < m ? -1 : 0;
                 rh.ray.org_x[k] = o.x, rh.ray.org_y[k] = o.y, rh.ray.org_z[k] = o.z;
                 rh.ray.dir_x[k] = d.x, rh.ray.dir_y[k] = d.y, rh.ray.dir_z[k] = d.z;
-                rh.ray.tnear[k] = I.camera.nearClip(), rh.ray.tfar[k] = I.camera.farClip();
+                rh.ray.tnear[k] = tnear, rh.ray.tfar[k] = tfar;
                 rh.ray.time[k] = 0, rh.ray.mask[k] = 0xffffffff, rh.ray.id[k] = unsigned(k), rh.ray.flags[k] = 0;
                 rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
                 rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
             }
             rtcIntersect16(valid, es.handle(), &ictx, &rh);
             for (size_t k = 0; k < m; ++k) {
-                size_t i = base + k;
-                RTCHit& h = hits[i];
+                if (rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
+                const size_t i = base + k;
+                RTCHit& h = S.hits[i];
                 h.geomID = rh.hit.geomID[k];
-                if (h.geomID == RTC_INVALID_GEOMETRY_ID) continue;
                 h.primID = rh.hit.primID[k];
                 h.instID[0] = rh.hit.instID[0][k];
                 h.u = rh.hit.u[k], h.v = rh.hit.v[k];
-                tHit[i] = rh.ray.tfar[k];
-                hitSample.push_back(uint32_t(i));
+                h.Ng_x = rh.hit.Ng_x[k], h.Ng_y = rh.hit.Ng_y[k], h.Ng_z = rh.hit.Ng_z[k];
+                S.tHit[i] = rh.ray.tfar[k];
+                S.hitSample.push_back(uint32_t(i));
             }
         }
         primary += ns;
-        hitCount += hitSample.size();
+        hitCount += S.hitSample.size();
         // Shade all hits of the tile as one batch.
-        ShadingBatch batch;
-        ShadingOutputs outs;
-        buildBatch(I.scene, es, I.camera, hitSample, org, dir, hits, tHit, batch);
-        if (batch.count) stages.local()->shade(ctx, batch, outs);
-        std::vector<std::vector<float>> pvData(aovs_.aovs.size());
-        std::vector<int> pvComps(aovs_.aovs.size(), 0);
+        ShadingBatch& batch = S.batch;
+        ShadingOutputs& outs = S.outs;
+        outs.aovs.clear();
+        buildBatch(I.scene, I.primvarNames, S.stage->globalsUsed() | I.aovGlobals, es, I.camera, S.hitSample, S.org, S.dir, S.hits, S.tHit, batch);
+        if (batch.count) S.stage->shade(ctx, batch, outs);
+        S.pvData.resize(aovs_.aovs.size());
+        S.pvComps.assign(aovs_.aovs.size(), 0);
         for (size_t ai = 0; ai < aovs_.aovs.size(); ++ai)
             if (aovs_.aovs[ai].source == AovSource::Primvar)
-                pvComps[ai] = batch.primvar(aovs_.aovs[ai].name, pvData[ai]);
-        std::vector<float> values(ns * size_t(C));
-        for (size_t i = 0; i < ns; ++i) std::copy(I.missValues.begin(), I.missValues.end(), values.begin() + long(i * size_t(C)));
-        for (size_t k = 0; k < hitSample.size(); ++k)
-            sampleValues(aovs_, batch, outs, k, pvData, pvComps, &values[size_t(hitSample[k]) * size_t(C)]);
+                S.pvComps[ai] = batch.primvar(aovs_.aovs[ai].name, S.pvData[ai]);
+        fillSampleValues(aovs_, batch, outs, S.hitSample, ns, I.missValues, S.pvData, S.pvComps, S.values);
+
         // Reconstruct.
-        TileAccum& acc = accums[size_t(ti)];
-        acc.x0 = px0 - I.border, acc.y0 = py0 - I.border;
-        acc.w = (px1 - px0) + 2 * I.border, acc.h = (py1 - py0) + 2 * I.border;
-        const int stride = CF + 1;
-        acc.sum.assign(size_t(acc.w) * size_t(acc.h) * size_t(stride), 0.f);
-        const float frx = I.filter.radiusX(), fry = I.filter.radiusY();
-        for (size_t i = 0; i < ns; ++i) {
-            const float sx = rx[i], sy = ry[i];
-            const float* val = &values[i * size_t(C)];
-            int ix0 = int(std::ceil(sx - 0.5f - frx)), ix1 = int(std::floor(sx - 0.5f + frx));
-            int iy0 = int(std::ceil(sy - 0.5f - fry)), iy1 = int(std::floor(sy - 0.5f + fry));
-            ix0 = std::max(ix0, acc.x0), iy0 = std::max(iy0, acc.y0);
-            ix1 = std::min(ix1, acc.x0 + acc.w - 1), iy1 = std::min(iy1, acc.y0 + acc.h - 1);
-            for (int py = iy0; py <= iy1; ++py)
-                for (int px = ix0; px <= ix1; ++px) {
-                    float w = I.filter.eval(float(px) + 0.5f - sx, float(py) + 0.5f - sy);
-                    if (w == 0) continue;
-                    float* a = &acc.sum[(size_t(py - acc.y0) * size_t(acc.w) + size_t(px - acc.x0)) * size_t(stride)];
-                    for (size_t ai = 0; ai < aovs_.aovs.size(); ++ai) {
-                        int fo = I.filteredOffset[ai];
-                        if (fo < 0) continue;
-                        const AovSpec& spec = aovs_.aovs[ai];
-                        for (int c = 0; c < spec.components; ++c) a[fo + c] += w * val[spec.offset + c];
+        if (I.boxFastPath) {
+            // Every sample lands in its own pixel with weight 1: average in place.
+            const float inv = 1.f / float(spp);
+            for (size_t i = 0; i < ns; ++i) {
+                const int opx = int(S.rx[i]), opy = int(S.ry[i]);
+                float* img = &image[(size_t(opy - crop.y0) * size_t(W) + size_t(opx - crop.x0)) * size_t(C)];
+                const float* val = &S.values[i * size_t(C)];
+                for (const auto& fm : I.filterMap) img[fm.first] += val[fm.first] * inv;
+            }
+        } else {
+            const int ax0 = px0 - I.border, ay0 = py0 - I.border;
+            float* acc = &accum[size_t(ti) * size_t(padded) * size_t(padded) * size_t(stride)];
+            std::fill(acc, acc + size_t(padded) * size_t(padded) * size_t(stride), 0.f);
+            for (size_t i = 0; i < ns; ++i) {
+                const float sx = S.rx[i], sy = S.ry[i];
+                const float* val = &S.values[i * size_t(C)];
+                int ix0 = std::max(int(std::ceil(sx - 0.5f - frx)), ax0);
+                int ix1 = std::min(int(std::floor(sx - 0.5f + frx)), ax0 + padded - 1);
+                int iy0 = std::max(int(std::ceil(sy - 0.5f - fry)), ay0);
+                int iy1 = std::min(int(std::floor(sy - 0.5f + fry)), ay0 + padded - 1);
+                for (int py = iy0; py <= iy1; ++py)
+                    for (int px = ix0; px <= ix1; ++px) {
+                        const float w = I.filter.eval(float(px) + 0.5f - sx, float(py) + 0.5f - sy);
+                        if (w == 0) continue;
+                        float* a = &acc[(size_t(py - ay0) * size_t(padded) + size_t(px - ax0)) * size_t(stride)];
+                        for (const auto& [src, dst] : I.filterMap) a[dst] += w * val[src];
+                        a[CF] += w;
                     }
-                    a[CF] += w;
+            }
+        }
+        // Min / Nearest use the pixel's own samples.
+        if (!I.minAovs.empty() || !I.nearestAovs.empty()) {
+            for (size_t i = 0; i < ns; ++i) {
+                const float sx = S.rx[i], sy = S.ry[i];
+                const float* val = &S.values[i * size_t(C)];
+                const int opx = int(sx), opy = int(sy);
+                const size_t pix = size_t(opy - crop.y0) * size_t(W) + size_t(opx - crop.x0);
+                float* img = &image[pix * size_t(C)];
+                if (!I.nearestAovs.empty()) {
+                    float dx = sx - float(opx) - 0.5f, dy = sy - float(opy) - 0.5f;
+                    float dc = dx * dx + dy * dy;
+                    if (dc < nearestDist[pix]) {
+                        nearestDist[pix] = dc;
+                        for (int ai : I.nearestAovs) {
+                            const AovSpec& spec = aovs_.aovs[size_t(ai)];
+                            for (int c = 0; c < spec.components; ++c) img[spec.offset + c] = val[spec.offset + c];
+                        }
+                    }
                 }
-            // Min / Nearest use the pixel's own samples.
-            int opx = int(std::floor(sx)), opy = int(std::floor(sy));
-            size_t pix = size_t(opy - crop.y0) * size_t(W) + size_t(opx - crop.x0);
-            float* img = &image[pix * size_t(C)];
-            float dc = (sx - float(opx) - 0.5f) * (sx - float(opx) - 0.5f) + (sy - float(opy) - 0.5f) * (sy - float(opy) - 0.5f);
-            bool nearer = dc < nearestDist[pix];
-            if (nearer) nearestDist[pix] = dc;
-            for (const AovSpec& spec : aovs_.aovs) {
-                if (spec.combine == PixelCombine::Nearest && nearer) {
-                    for (int c = 0; c < spec.components; ++c) img[spec.offset + c] = val[spec.offset + c];
-                } else if (spec.combine == PixelCombine::Min) {
+                for (int ai : I.minAovs) {
+                    const AovSpec& spec = aovs_.aovs[size_t(ai)];
                     if (!minSet[pix] || val[spec.offset] < img[spec.offset])
                         for (int c = 0; c < spec.components; ++c) img[spec.offset + c] = val[spec.offset + c];
                 }
+                if (!I.minAovs.empty()) minSet[pix] = 1;
             }
-            minSet[pix] = 1;
         }
         int done = ++tilesDone;
         if (I.settings.progress) {
@@ -424,36 +533,37 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                               for (int ti = r.begin(); ti != r.end(); ++ti) renderTile(ti);
                           },
                           tbb::simple_partitioner());
+        if (I.boxFastPath) return;
         // Merge the tiles' filtered sums row by row, adding tiles in index order so
         // every pixel's sum is formed in the same order whatever the thread count.
-        const int stride = CF + 1;
         tbb::parallel_for(tbb::blocked_range<int>(0, H, 4), [&](const tbb::blocked_range<int>& r) {
             std::vector<float> row(size_t(W) * size_t(stride));
             for (int yy = r.begin(); yy != r.end(); ++yy) {
-                int y = crop.y0 + yy;
+                const int y = crop.y0 + yy;
                 std::fill(row.begin(), row.end(), 0.f);
-                int tyLo = std::max(0, (yy - I.border) / kTile - 1), tyHi = std::min(tilesY - 1, (yy + I.border) / kTile + 1);
-                for (int ty = tyLo; ty <= tyHi; ++ty)
+                const int tyLo = std::max(0, (yy - I.border) / kTile - 1);
+                const int tyHi = std::min(tilesY - 1, (yy + I.border) / kTile + 1);
+                for (int ty = tyLo; ty <= tyHi; ++ty) {
+                    const int ay0 = crop.y0 + ty * kTile - I.border;
+                    if (y < ay0 || y >= ay0 + padded) continue;
                     for (int tx = 0; tx < tilesX; ++tx) {
-                        const TileAccum& a = accums[size_t(ty * tilesX + tx)];
-                        if (y < a.y0 || y >= a.y0 + a.h) continue;
-                        for (int x = std::max(a.x0, crop.x0); x < std::min(a.x0 + a.w, crop.x1); ++x) {
-                            const float* src = &a.sum[(size_t(y - a.y0) * size_t(a.w) + size_t(x - a.x0)) * size_t(stride)];
+                        const int ax0 = crop.x0 + tx * kTile - I.border;
+                        const float* a = &accum[(size_t(ty * tilesX + tx) * size_t(padded) + size_t(y - ay0)) *
+                                                size_t(padded) * size_t(stride)];
+                        const int xa = std::max(ax0, crop.x0), xb = std::min(ax0 + padded, crop.x1);
+                        for (int x = xa; x < xb; ++x) {
+                            const float* src = a + size_t(x - ax0) * size_t(stride);
                             float* dst = &row[size_t(x - crop.x0) * size_t(stride)];
                             for (int c = 0; c < stride; ++c) dst[c] += src[c];
                         }
                     }
+                }
                 for (int x = 0; x < W; ++x) {
                     const float* s = &row[size_t(x) * size_t(stride)];
-                    float w = s[CF];
-                    float inv = std::fabs(w) > 1e-12f ? 1.f / w : 0.f;
+                    const float w = s[CF];
+                    const float inv = std::fabs(w) > 1e-12f ? 1.f / w : 0.f;
                     float* img = &image[(size_t(yy) * size_t(W) + size_t(x)) * size_t(C)];
-                    for (size_t ai = 0; ai < aovs_.aovs.size(); ++ai) {
-                        int fo = I.filteredOffset[ai];
-                        if (fo < 0) continue;
-                        const AovSpec& spec = aovs_.aovs[ai];
-                        for (int c = 0; c < spec.components; ++c) img[spec.offset + c] = s[fo + c] * inv;
-                    }
+                    for (const auto& [src, dst] : I.filterMap) img[src] = s[dst] * inv;
                 }
             }
         });
@@ -476,25 +586,36 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                 }
         }
 
-    // One image per output file.
+    // One image per output file; the common single file with every AOV in table
+    // order takes the combined buffer as it is.
     std::vector<output::Image> images;
+    bool identity = aovs_.files.size() == 1;
+    if (identity) {
+        int expect = 0;
+        for (int ai : aovs_.files[0].aovs) identity &= ai == expect++;
+        identity &= expect == int(aovs_.aovs.size());
+    }
     for (const OutputFile& f : aovs_.files) {
         output::Image img;
         img.fullWidth = I.scene.options.xres, img.fullHeight = I.scene.options.yres;
         img.x = crop.x0, img.y = crop.y0, img.width = W, img.height = H;
-        std::vector<std::pair<int, int>> map;  // (offset in sample vector) per channel
+        std::vector<int> map;  // offset in the combined vector, per channel
         for (int ai : f.aovs) {
             const AovSpec& spec = aovs_.aovs[size_t(ai)];
             for (int c = 0; c < spec.components; ++c) {
                 img.channelNames.push_back(spec.channelNames[size_t(c)]);
                 img.formats.push_back(spec.format);
-                map.push_back({spec.offset + c, 0});
+                map.push_back(spec.offset + c);
             }
         }
         const size_t nc = map.size();
-        img.pixels.resize(size_t(W) * size_t(H) * nc);
-        for (size_t p = 0; p < size_t(W) * size_t(H); ++p)
-            for (size_t c = 0; c < nc; ++c) img.pixels[p * nc + c] = image[p * size_t(C) + size_t(map[c].first)];
+        if (identity) {
+            img.pixels = std::move(image);
+        } else {
+            img.pixels.resize(size_t(W) * size_t(H) * nc);
+            for (size_t p = 0; p < size_t(W) * size_t(H); ++p)
+                for (size_t c = 0; c < nc; ++c) img.pixels[p * nc + c] = image[p * size_t(C) + size_t(map[c])];
+        }
         images.push_back(std::move(img));
     }
     if (statsOut) *statsOut = stats;

@@ -9,11 +9,12 @@ void DefaultSurface::shade(const ShadingContext& ctx, const ShadingBatch& b, Sha
     const size_t n = b.count;
     const scene::SceneDesc& scene = *ctx.scene;
     out.resize(n);
-    // Accumulated irradiance factor per point (before Cs).
-    std::vector<float> rr(n, 0.f), rg(n, 0.f), rb(n, 0.f);
-    std::vector<uint8_t> lit(n, 0);
-    // Shading normal faced toward the viewer.
-    std::vector<float> nx(n), ny(n), nz(n);
+    // Accumulated irradiance factor per point (before Cs), and the shading normal
+    // faced toward the viewer.
+    auto& rr = rr_, &rg = rg_, &rb = rb_, &nx = nx_, &ny = ny_, &nz = nz_;
+    auto& lit = lit_;
+    rr.assign(n, 0.f), rg.assign(n, 0.f), rb.assign(n, 0.f), lit.assign(n, 0);
+    nx.resize(n), ny.resize(n), nz.resize(n);
     for (size_t i = 0; i < n; ++i) {
         float fx = b.N.x[i], fy = b.N.y[i], fz = b.N.z[i];
         if (fx * b.I.x[i] + fy * b.I.y[i] + fz * b.I.z[i] > 0) fx = -fx, fy = -fy, fz = -fz;
@@ -22,9 +23,15 @@ void DefaultSurface::shade(const ShadingContext& ctx, const ShadingBatch& b, Sha
     for (uint32_t li = 0; li < scene.lights.size(); ++li) {
         const scene::Light& L = scene.lights[li];
         who_.clear();
+        uint32_t lastAttr = UINT32_MAX;
+        bool lastOn = false;
         for (size_t i = 0; i < n; ++i) {
-            const auto& ls = scene.attributes[b.attributes[i]].lights;
-            if (std::find(ls.begin(), ls.end(), li) != ls.end()) who_.push_back(uint32_t(i));
+            if (b.attributes[i] != lastAttr) {  // runs of one attribute set are common
+                lastAttr = b.attributes[i];
+                const auto& ls = scene.attributes[lastAttr].lights;
+                lastOn = std::find(ls.begin(), ls.end(), li) != ls.end();
+            }
+            if (lastOn) who_.push_back(uint32_t(i));
         }
         if (who_.empty()) continue;
         if (L.type == scene::LightType::Ambient) {
@@ -34,63 +41,59 @@ void DefaultSurface::shade(const ShadingContext& ctx, const ShadingBatch& b, Sha
             }
             continue;
         }
-        size_t m = who_.size();
-        ox_.resize(m), oy_.resize(m), oz_.resize(m), dx_.resize(m), dy_.resize(m), dz_.resize(m);
-        tn_.resize(m), tf_.resize(m), vis_.assign(m, 1.f), cos_.resize(m);
+        // One pass: the cosine term, and a shadow ray only where it is positive.
+        const size_t cap = who_.size();
+        ox_.resize(cap), oy_.resize(cap), oz_.resize(cap), dx_.resize(cap), dy_.resize(cap), dz_.resize(cap);
+        tn_.resize(cap), tf_.resize(cap), vis_.resize(cap), cos_.resize(cap);
         V3f dir = (L.to - L.from);
         dir = dir.length() > 0 ? dir.normalized() : V3f(0, 0, 1);
-        float cosOuter = std::cos(L.coneAngle), cosInner = std::cos(std::max(0.f, L.coneAngle - L.coneDeltaAngle));
-        for (size_t k = 0; k < m; ++k) {
-            uint32_t i = who_[k];
+        const float cosOuter = std::cos(L.coneAngle);
+        const float cosInner = std::cos(std::max(0.f, L.coneAngle - L.coneDeltaAngle));
+        size_t m = 0;
+        for (size_t k = 0; k < cap; ++k) {
+            const uint32_t i = who_[k];
             lit[i] = 1;
-            V3f P = b.P.get(i);
+            const V3f P = b.P.get(i);
             V3f toLight;
-            float dist, atten = 1;
+            float dist = INFINITY, atten = 1;
             if (L.type == scene::LightType::Distant) {
                 toLight = -dir;
-                dist = INFINITY;
             } else {
                 toLight = L.from - P;
                 dist = toLight.length();
                 toLight = dist > 0 ? toLight / dist : V3f(0, 0, 1);
                 atten = 1.f / std::max(dist * dist, 1e-12f);
                 if (L.type == scene::LightType::Spot) {
-                    float c = -toLight.dot(dir);
-                    float cone = c <= cosOuter ? 0.f
-                                 : c >= cosInner ? 1.f
-                                                 : [&] {
-                                                       float t = (c - cosOuter) / (cosInner - cosOuter);
-                                                       return t * t * (3 - 2 * t);
-                                                   }();
+                    const float c = -toLight.dot(dir);
+                    float cone = 1;
+                    if (c <= cosOuter) cone = 0;
+                    else if (c < cosInner) {
+                        const float t = (c - cosOuter) / (cosInner - cosOuter);
+                        cone = t * t * (3 - 2 * t);
+                    }
                     atten *= std::pow(std::max(c, 0.f), L.beamDistribution) * cone;
                 }
             }
-            float cosine = nx[i] * toLight.x + ny[i] * toLight.y + nz[i] * toLight.z;
-            cos_[k] = cosine > 0 ? cosine * atten : 0.f;
-            // Shadow ray from the surface, offset along the geometric normal.
-            V3f ng = b.Ng.get(i);
-            if (ng.dot(toLight) < 0) ng = -ng;
-            float eps = 1e-4f * (1.f + std::max({std::fabs(P.x), std::fabs(P.y), std::fabs(P.z)}));
-            V3f o = P + ng * eps;
-            ox_[k] = o.x, oy_[k] = o.y, oz_[k] = o.z;
-            dx_[k] = toLight.x, dy_[k] = toLight.y, dz_[k] = toLight.z;
-            tn_[k] = 0;
-            tf_[k] = std::isfinite(dist) ? dist * (1 - 1e-4f) : INFINITY;
-            if (cos_[k] <= 0) tf_[k] = -1;  // not lit: skip its shadow ray
-        }
-        if (L.shadows) {
-            // Compact to the rays worth tracing, then trace them 16 at a time.
-            size_t q = 0;
-            for (size_t k = 0; k < m; ++k) {
-                if (tf_[k] < 0) continue;
-                ox_[q] = ox_[k], oy_[q] = oy_[k], oz_[q] = oz_[k], dx_[q] = dx_[k], dy_[q] = dy_[k], dz_[q] = dz_[k];
-                tn_[q] = tn_[k], tf_[q] = tf_[k], who_[q] = who_[k], cos_[q] = cos_[k];
-                ++q;
+            const float cosine = (nx[i] * toLight.x + ny[i] * toLight.y + nz[i] * toLight.z) * atten;
+            if (!(cosine > 0)) continue;
+            who_[m] = i;
+            cos_[m] = cosine;
+            vis_[m] = 1;
+            if (L.shadows) {
+                // Shadow ray from the surface, offset along the geometric normal.
+                V3f ng = b.Ng.get(i);
+                if (ng.dot(toLight) < 0) ng = -ng;
+                const float eps = 1e-4f * (1.f + std::max({std::fabs(P.x), std::fabs(P.y), std::fabs(P.z)}));
+                ox_[m] = P.x + ng.x * eps, oy_[m] = P.y + ng.y * eps, oz_[m] = P.z + ng.z * eps;
+                dx_[m] = toLight.x, dy_[m] = toLight.y, dz_[m] = toLight.z;
+                tn_[m] = 0;
+                tf_[m] = std::isfinite(dist) ? dist * (1 - 1e-4f) : INFINITY;
             }
-            ctx.tracer->occluded(q, ox_.data(), oy_.data(), oz_.data(), dx_.data(), dy_.data(), dz_.data(),
-                                 tn_.data(), tf_.data(), vis_.data());
-            m = q;
+            ++m;
         }
+        if (L.shadows && m)
+            ctx.tracer->occluded(m, ox_.data(), oy_.data(), oz_.data(), dx_.data(), dy_.data(), dz_.data(),
+                                 tn_.data(), tf_.data(), vis_.data());
         for (size_t k = 0; k < m; ++k) {
             uint32_t i = who_[k];
             float w = cos_[k] * vis_[k];

@@ -79,9 +79,28 @@ struct ShadingContext {
     const Tracer* tracer = nullptr;
 };
 
+// Which globals a shading stage reads; the renderer fills only those (plus what the
+// AOVs need), as a compiled shader's globals-used mask allows.
+enum GlobalsUsed : uint32_t {
+    kUseP = 1u << 0,
+    kUseN = 1u << 1,
+    kUseNg = 1u << 2,
+    kUseI = 1u << 3,
+    kUseDPduv = 1u << 4,   // dPdu, dPdv
+    kUseDPdxy = 1u << 5,   // ray differentials
+    kUseUV = 1u << 6,
+    kUseST = 1u << 7,
+    kUseCs = 1u << 8,
+    kUseOs = 1u << 9,
+    kUseDepth = 1u << 10,
+    kUseObjectId = 1u << 11,
+    kUseAll = 0xffffffffu,
+};
+
 class ShadingStage {
 public:
     virtual ~ShadingStage() = default;
+    virtual uint32_t globalsUsed() const { return kUseAll; }
     // Fills out.Ci / out.Oi for all batch points (and any AOVs the shaders write).
     virtual void shade(const ShadingContext& ctx, const ShadingBatch& batch, ShadingOutputs& out) = 0;
 };
