@@ -18,6 +18,10 @@ add_library(inkray_rib STATIC
 target_include_directories(inkray_rib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${INKRAY_GEN_DIR})
 target_link_libraries(inkray_rib PUBLIC Imath::Imath ZLIB::ZLIB)
 
+if(INKRAY_FUZZ)
+  return()  # the fuzz build needs only the RIB front end
+endif()
+
 add_library(inkray_core STATIC
   scene/tessellate.cpp scene/mesh_io.cpp scene/subdiv.cpp scene/scene_builder.cpp
   accel/embree_scene.cpp

@@ -122,7 +122,9 @@ AovTable buildAovTable(const scene::SceneDesc& scene, const std::string& mainOve
     };
     for (size_t di = 0; di < displays.size(); ++di) {
         const scene::Display& d = displays[di];
-        std::string path = di == 0 && !mainOverride.empty() ? mainOverride : d.name;
+        // -o renames the first Display's file, and with it every "+" Display that
+        // writes into that same file.
+        std::string path = !mainOverride.empty() && d.name == displays[0].name ? mainOverride : d.name;
         OutputFile* file = nullptr;
         for (auto& f : table.files)
             if (f.path == path) file = &f;

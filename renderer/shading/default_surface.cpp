@@ -80,11 +80,12 @@ void DefaultSurface::shade(const ShadingContext& ctx, const ShadingBatch& b, Sha
             cos_[m] = cosine;
             vis_[m] = 1;
             if (L.shadows) {
-                // Shadow ray from the surface, offset along the geometric normal.
+                // Shadow ray from the smoothed surface, offset along the geometric normal.
                 V3f ng = b.Ng.get(i);
                 if (ng.dot(toLight) < 0) ng = -ng;
-                const float eps = 1e-4f * (1.f + std::max({std::fabs(P.x), std::fabs(P.y), std::fabs(P.z)}));
-                ox_[m] = P.x + ng.x * eps, oy_[m] = P.y + ng.y * eps, oz_[m] = P.z + ng.z * eps;
+                const V3f o = b.shadowOrigin(i, toLight);
+                const float eps = 1e-4f * (1.f + std::max({std::fabs(o.x), std::fabs(o.y), std::fabs(o.z)}));
+                ox_[m] = o.x + ng.x * eps, oy_[m] = o.y + ng.y * eps, oz_[m] = o.z + ng.z * eps;
                 dx_[m] = toLight.x, dy_[m] = toLight.y, dz_[m] = toLight.z;
                 tn_[m] = 0;
                 tf_[m] = std::isfinite(dist) ? dist * (1 - 1e-4f) : INFINITY;

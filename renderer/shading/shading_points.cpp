@@ -1,5 +1,7 @@
 #include "shading/shading_points.h"
 
+#include <algorithm>
+
 namespace inkray::shading {
 
 void ShadingBatch::resize(size_t n) {
@@ -53,6 +55,26 @@ int ShadingBatch::primvar(const std::string& name, std::vector<float>& out, std:
         }
     }
     return comps;
+}
+
+V3f ShadingBatch::shadowOrigin(size_t i, const V3f& towards) const {
+    const SurfaceRef& w = where[i];
+    const scene::Mesh& m = *w.mesh;
+    if (m.N.empty()) return P.get(i);
+    const uint32_t* tri = &m.indices[3 * size_t(w.triangle)];
+    const float b[3] = {1 - w.b1 - w.b2, w.b1, w.b2};
+    V3f p(0, 0, 0);
+    for (int k = 0; k < 3; ++k) p += m.P[tri[k]] * b[k];
+    // Side: the interpolated normal in world space against `towards`.
+    const float side = N.get(i).dot(towards) >= 0 ? 1.f : -1.f;
+    V3f shift(0, 0, 0);
+    for (int k = 0; k < 3; ++k) {
+        const V3f n = m.N[tri[k]] * side;
+        float d = std::min(0.f, (p - m.P[tri[k]]).dot(n));
+        shift -= n * (d * b[k]);
+    }
+    if (w.instance) return xformPoint(*w.instance, p + shift);
+    return P.get(i) + shift;
 }
 
 }  // namespace inkray::shading

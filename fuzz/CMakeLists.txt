@@ -1,0 +1,4 @@
+# libFuzzer targets; configure with clang and -DINKRAY_FUZZ=ON (scripts/test.sh does).
+add_executable(rib_fuzz rib_fuzz.cpp)
+target_link_libraries(rib_fuzz PRIVATE inkray_rib)
+target_link_options(rib_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)

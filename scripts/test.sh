@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# Quick start 2 (and CI): install what is missing, build, run every test; then the
+# unit tests again under AddressSanitizer + UndefinedBehaviorSanitizer, and the
+# RIB fuzzer for 60 seconds.
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+bash "$root/scripts/install-deps.sh"
+
+echo "== Release build and full test suite"
+bash "$root/scripts/build.sh" "$root/build"
+(cd "$root/build" && ctest --output-on-failure -j 2)
+
+echo "== ASan + UBSan build, unit tests"
+bash "$root/scripts/build.sh" "$root/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DINKRAY_SANITIZE=ON -DINKRAY_BENCH=OFF
+(cd "$root/build-asan" && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ctest --output-on-failure -j 2 -L unit)
+
+echo "== libFuzzer: RIB tokenizer + parser, 60 s"
+bash "$root/scripts/build.sh" "$root/build-fuzz" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang \
+  -DCMAKE_CXX_COMPILER=clang++ -DINKRAY_FUZZ=ON -DINKRAY_TESTS=OFF -DINKRAY_BENCH=OFF
+bash "$root/fuzz/run.sh" "$root/build-fuzz" 60
