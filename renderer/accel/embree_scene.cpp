@@ -44,10 +44,10 @@ void oneSidedFilter(const RTCFilterFunctionNArguments* args) {
               ngz = RTCHitN_Ng_z(args->hit, args->N, i);
         float dx = RTCRayN_dir_x(args->ray, args->N, i), dy = RTCRayN_dir_y(args->ray, args->N, i),
               dz = RTCRayN_dir_z(args->ray, args->N, i);
-        // Embree's Ng is (p0-p1)x(p2-p0), the opposite of the RenderMan (p1-p0)x(p2-p0).
+        // Embree's Ng is (p1-p0)x(p2-p0), as RenderMan's; front faces face the ray.
         float facing = -(ngx * dx + ngy * dy + ngz * dz);
         if (data->flip) facing = -facing;
-        if (facing > 0) args->valid[i] = 0;
+        if (facing < 0) args->valid[i] = 0;
     }
 }
 

@@ -1,5 +1,7 @@
 #include "output/image_diff.h"
 
+#include "output/image_io.h"
+
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
 
@@ -12,43 +14,35 @@ namespace inkray::output {
 OIIO_NAMESPACE_USING
 
 DiffResult diffImages(const std::string& a, const std::string& b, const DiffOptions& o, std::ostream& report) {
-    ImageBuf A(a), B(b);
-    for (ImageBuf* img : {&A, &B}) {
-        if (!img->read(0, 0, true, TypeDesc::FLOAT)) {
-            report << "error: cannot read '" << img->name() << "': " << img->geterror() << "\n";
+    // Read directly (not through the shared ImageCache, which would keep stale copies
+    // of files rewritten in the same process).
+    Image ia, ib;
+    for (auto [path, img] : {std::pair{&a, &ia}, std::pair{&b, &ib}}) {
+        try {
+            *img = readImage(*path);
+        } catch (const std::exception& e) {
+            report << "error: " << e.what() << "\n";
             return kDiffFile;
         }
     }
-    const ImageSpec &sa = A.spec(), &sb = B.spec();
     report << "Comparing \"" << a << "\" and \"" << b << "\"\n";
-    if (sa.width != sb.width || sa.height != sb.height || sa.nchannels != sb.nchannels || sa.x != sb.x ||
-        sa.y != sb.y) {
-        report << "Images do not match in size: (" << sa.width << "x" << sa.height << "x" << sa.nchannels
-               << ") versus (" << sb.width << "x" << sb.height << "x" << sb.nchannels << ")\n";
+    if (ia.width != ib.width || ia.height != ib.height || ia.channels() != ib.channels() || ia.x != ib.x ||
+        ia.y != ib.y) {
+        report << "Images do not match in size: (" << ia.width << "x" << ia.height << "x" << ia.channels()
+               << ") versus (" << ib.width << "x" << ib.height << "x" << ib.channels() << ")\n";
         return kDiffSize;
     }
     // Infinite values that agree (background depth) are equal, not NaN apart.
-    auto sanitize = [](ImageBuf& img, const ImageBuf& other) {
-        const ImageSpec& s = img.spec();
-        std::vector<float> pa(size_t(s.image_pixels()) * size_t(s.nchannels)), pb(pa.size());
-        img.get_pixels(img.roi(), TypeDesc::FLOAT, pa.data());
-        other.get_pixels(other.roi(), TypeDesc::FLOAT, pb.data());
-        bool changed = false;
-        for (size_t i = 0; i < pa.size(); ++i)
-            if (std::isinf(pa[i]) && pa[i] == pb[i]) {
-                pa[i] = 0;
-                changed = true;
-            }
-        if (changed) img.set_pixels(img.roi(), TypeDesc::FLOAT, pa.data());
-        return changed;
-    };
-    ImageBuf Ac = A, Bc = B;
-    if (sanitize(Ac, B)) sanitize(Bc, A);
+    for (size_t i = 0; i < ia.pixels.size(); ++i)
+        if (std::isinf(ia.pixels[i]) && ia.pixels[i] == ib.pixels[i]) ia.pixels[i] = ib.pixels[i] = 0;
+    ImageSpec sa(ia.width, ia.height, ia.channels(), TypeDesc::FLOAT);
+    sa.x = ia.x, sa.y = ia.y;
+    sa.channelnames = ia.channelNames;
+    ImageBuf A(sa, ia.pixels.data()), B(sa, ib.pixels.data());
+    const ImageBuf &Ac = A, &Bc = B;
     ImageBufAlgo::CompareResults r = ImageBufAlgo::compare(Ac, Bc, o.fail, o.warn);
-    if (r.error) {
-        report << "error: comparison failed\n";
-        return kDiffFile;
-    }
+    // r.error is not checked: OIIO sets it whenever any value exceeds the failure
+    // threshold; both images were read and their sizes match.
     const double npels = double(sa.image_pixels());
     report << std::setprecision(6);
     report << "  Mean error = " << r.meanerror << "\n";

@@ -54,7 +54,9 @@ struct Renderer::Impl {
     CameraModel camera;
     PixelFilter filter;
     int xs = 1, ys = 1;
-    PixelRange crop;
+    PixelRange crop;    // the pixels written out
+    PixelRange region;  // the pixels sampled: the crop plus the filter's reach, so a
+                        // crop render matches the same pixels of a full render
     // Per-AOV layout in a sample's value vector and in the filtered accumulator.
     std::vector<int> filteredOffset;  // per AOV: offset among filtered comps, or -1
     int filteredComponents = 0;
@@ -104,6 +106,9 @@ struct Renderer::Impl {
         }
         for (const auto& m : s.meshes)
             for (const auto& pv : m.primvars) primvarNames.insert(pv.name);
+        region = crop;
+        region.x0 = std::max(0, crop.x0 - border), region.y0 = std::max(0, crop.y0 - border);
+        region.x1 = std::min(s.options.xres, crop.x1 + border), region.y1 = std::min(s.options.yres, crop.y1 + border);
         using namespace shading;
         for (const AovSpec& a : aovs.aovs) {
             switch (a.source) {
@@ -158,8 +163,8 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
         const V3f O(org[3 * s], org[3 * s + 1], org[3 * s + 2]);
         const float t = tHit[s];
         const V3f P = O + D * t;
-        // Geometric normal: Embree's for world-space meshes (its sign is the opposite
-        // of RenderMan's), from the vertices for instances.
+        // Geometric normal: Embree's for world-space meshes (the same (p1-p0)x(p2-p0)
+        // as RenderMan's), from the vertices for instances.
         V3f ng;
         const M44d* toInst = nullptr;
         if (toWorld) {
@@ -168,7 +173,7 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
             ng = xformNormal(*toInst, (p1 - p0).cross(p2 - p0));
             if (toWorld->determinant() < 0) ng = -ng;
         } else {
-            ng = V3f(-h.Ng_x, -h.Ng_y, -h.Ng_z);
+            ng = V3f(h.Ng_x, h.Ng_y, h.Ng_z);
         }
         if (m.flipNormals) ng = -ng;
         const float ngl = ng.length();
@@ -323,6 +328,8 @@ void fillSampleValues(const AovTable& aovs, const ShadingBatch& b, const Shading
 // Per-thread buffers reused from tile to tile.
 struct TileScratch {
     std::vector<float> rx, ry, org, dir, tHit, values;
+    std::vector<uint16_t> sampleIndex;
+    std::vector<uint32_t> order;
     std::vector<RTCHit> hits;
     std::vector<uint32_t> hitSample;
     ShadingBatch batch;
@@ -344,8 +351,11 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     stats.triangles = es.triangleCount();
     stats.xsamples = I.xs, stats.ysamples = I.ys;
 
-    const PixelRange crop = I.crop;
-    const int tilesX = (crop.width() + kTile - 1) / kTile, tilesY = (crop.height() + kTile - 1) / kTile;
+    const PixelRange crop = I.region;  // sampling region; I.crop is written out
+    // Tiles sit on a grid anchored at raster (0, 0), so a crop render forms every
+    // pixel's sums in the same order as the full frame.
+    const int tileX0 = crop.x0 / kTile, tileY0 = crop.y0 / kTile;
+    const int tilesX = (crop.x1 + kTile - 1) / kTile - tileX0, tilesY = (crop.y1 + kTile - 1) / kTile - tileY0;
     const int ntiles = tilesX * tilesY;
     const int spp = I.xs * I.ys;
     const int C = I.total, CF = I.filteredComponents;
@@ -377,14 +387,15 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
             S.stage = I.settings.makeStage ? I.settings.makeStage()
                                            : std::unique_ptr<shading::ShadingStage>(new shading::DefaultSurface());
         const int tx = ti % tilesX, ty = ti / tilesX;
-        const int px0 = crop.x0 + tx * kTile, py0 = crop.y0 + ty * kTile;
-        const int px1 = std::min(px0 + kTile, crop.x1), py1 = std::min(py0 + kTile, crop.y1);
+        const int gx0 = (tileX0 + tx) * kTile, gy0 = (tileY0 + ty) * kTile;  // grid cell origin
+        const int px0 = std::max(gx0, crop.x0), py0 = std::max(gy0, crop.y0);
+        const int px1 = std::min(gx0 + kTile, crop.x1), py1 = std::min(gy0 + kTile, crop.y1);
         for (int y = py0; y < py1; ++y) {
             float* row = &image[(size_t(y - crop.y0) * size_t(W) + size_t(px0 - crop.x0)) * size_t(C)];
             std::fill(row, row + size_t(px1 - px0) * size_t(C), 0.f);
         }
         // Samples in 4x4-pixel blocks, sample index outside pixel: coherent packets.
-        S.rx.clear(), S.ry.clear();
+        S.rx.clear(), S.ry.clear(), S.sampleIndex.clear();
         const float invXs = 1.f / float(I.xs), invYs = 1.f / float(I.ys);
         uint64_t pixelHash[16];
         for (int by = py0; by < py1; by += 4)
@@ -399,6 +410,7 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                             const uint64_t h = SampleKey::sampleHash(pixelHash[y * 4 + x], uint32_t(s));
                             S.rx.push_back(float(bx + x) + (sx + uniformHigh(h)) * invXs);
                             S.ry.push_back(float(by + y) + (sy + uniformLow(h)) * invYs);
+                            S.sampleIndex.push_back(uint16_t(s));
                         }
                 }
             }
@@ -466,10 +478,19 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                 for (const auto& fm : I.filterMap) img[fm.first] += val[fm.first] * inv;
             }
         } else {
-            const int ax0 = px0 - I.border, ay0 = py0 - I.border;
+            const int ax0 = gx0 - I.border, ay0 = gy0 - I.border;
             float* acc = &accum[size_t(ti) * size_t(padded) * size_t(padded) * size_t(stride)];
             std::fill(acc, acc + size_t(padded) * size_t(padded) * size_t(stride), 0.f);
+            // Splat in (y, x, sample) order, whatever order the packets took.
+            const int tw = px1 - px0;
+            S.order.resize(ns);
             for (size_t i = 0; i < ns; ++i) {
+                const int x = int(S.rx[i]), y = int(S.ry[i]);
+                const int s = int(S.sampleIndex[i]);
+                S.order[(size_t(y - py0) * size_t(tw) + size_t(x - px0)) * size_t(spp) + size_t(s)] = uint32_t(i);
+            }
+            for (size_t j = 0; j < ns; ++j) {
+                const size_t i = S.order[j];
                 const float sx = S.rx[i], sy = S.ry[i];
                 const float* val = &S.values[i * size_t(C)];
                 int ix0 = std::max(int(std::ceil(sx - 0.5f - frx)), ax0);
@@ -541,13 +562,13 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
             for (int yy = r.begin(); yy != r.end(); ++yy) {
                 const int y = crop.y0 + yy;
                 std::fill(row.begin(), row.end(), 0.f);
-                const int tyLo = std::max(0, (yy - I.border) / kTile - 1);
-                const int tyHi = std::min(tilesY - 1, (yy + I.border) / kTile + 1);
+                const int tyLo = std::max(0, (y - I.border) / kTile - tileY0 - 1);
+                const int tyHi = std::min(tilesY - 1, (y + I.border) / kTile - tileY0 + 1);
                 for (int ty = tyLo; ty <= tyHi; ++ty) {
-                    const int ay0 = crop.y0 + ty * kTile - I.border;
+                    const int ay0 = (tileY0 + ty) * kTile - I.border;
                     if (y < ay0 || y >= ay0 + padded) continue;
                     for (int tx = 0; tx < tilesX; ++tx) {
-                        const int ax0 = crop.x0 + tx * kTile - I.border;
+                        const int ax0 = (tileX0 + tx) * kTile - I.border;
                         const float* a = &accum[(size_t(ty * tilesX + tx) * size_t(padded) + size_t(y - ay0)) *
                                                 size_t(padded) * size_t(stride)];
                         const int xa = std::max(ax0, crop.x0), xb = std::min(ax0 + padded, crop.x1);
@@ -589,7 +610,10 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     // One image per output file; the common single file with every AOV in table
     // order takes the combined buffer as it is.
     std::vector<output::Image> images;
-    bool identity = aovs_.files.size() == 1;
+    const PixelRange out = I.crop;
+    const int OW = out.width(), OH = out.height();
+    const bool sameRegion = out.x0 == crop.x0 && out.y0 == crop.y0 && OW == W && OH == H;
+    bool identity = aovs_.files.size() == 1 && sameRegion;
     if (identity) {
         int expect = 0;
         for (int ai : aovs_.files[0].aovs) identity &= ai == expect++;
@@ -598,7 +622,7 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     for (const OutputFile& f : aovs_.files) {
         output::Image img;
         img.fullWidth = I.scene.options.xres, img.fullHeight = I.scene.options.yres;
-        img.x = crop.x0, img.y = crop.y0, img.width = W, img.height = H;
+        img.x = out.x0, img.y = out.y0, img.width = OW, img.height = OH;
         std::vector<int> map;  // offset in the combined vector, per channel
         for (int ai : f.aovs) {
             const AovSpec& spec = aovs_.aovs[size_t(ai)];
@@ -612,9 +636,13 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
         if (identity) {
             img.pixels = std::move(image);
         } else {
-            img.pixels.resize(size_t(W) * size_t(H) * nc);
-            for (size_t p = 0; p < size_t(W) * size_t(H); ++p)
-                for (size_t c = 0; c < nc; ++c) img.pixels[p * nc + c] = image[p * size_t(C) + size_t(map[c])];
+            img.pixels.resize(size_t(OW) * size_t(OH) * nc);
+            for (int y = 0; y < OH; ++y)
+                for (int x = 0; x < OW; ++x) {
+                    const size_t src = size_t(y + out.y0 - crop.y0) * size_t(W) + size_t(x + out.x0 - crop.x0);
+                    const size_t dst = size_t(y) * size_t(OW) + size_t(x);
+                    for (size_t c = 0; c < nc; ++c) img.pixels[dst * nc + c] = image[src * size_t(C) + size_t(map[c])];
+                }
         }
         images.push_back(std::move(img));
     }

@@ -141,7 +141,7 @@ struct Options {
     std::vector<DisplayChannelDecl> channels;
     uint64_t seed = 0;
     int frame = 0;
-    int tessellation = 48;  // quadric/patch segments around a full turn
+    int tessellation = 128;  // quadric/patch segments around a full turn
     int subdivLevel = 3;
     V3f background{0, 0, 0};
     std::string sceneFile;

@@ -118,7 +118,9 @@ Mesh subdivideMesh(const SourceLoc& loc, const std::string& scheme, const std::v
         Factory::Create(desc, Factory::Options(Sdc::SCHEME_CATMARK, sdcOptions)));
     if (!refiner) sceneError(loc, req + ": OpenSubdiv rejected the topology (non-manifold?)");
     level = std::max(1, std::min(level, 6));
-    refiner->RefineUniform(Far::TopologyRefiner::UniformOptions(level));
+    Far::TopologyRefiner::UniformOptions uniform(level);
+    uniform.fullTopologyInLastLevel = true;  // PrimvarRefiner::Limit needs it
+    refiner->RefineUniform(uniform);
     Far::PrimvarRefiner primvarRefiner(*refiner);
 
     // Refine every interpolated channel: P, then each vertex/varying/uniform primvar.

@@ -1,0 +1,38 @@
+# Unit tests (label "unit", also run under ASan/UBSan), CLI and bad-input tests
+# ("cli"), and image-diff render cases ("render").
+add_executable(unit_tests
+  unit/test_rib.cpp unit/test_scene.cpp unit/test_render.cpp unit/test_output.cpp)
+target_link_libraries(unit_tests PRIVATE inkray_core GTest::gtest_main)
+target_compile_definitions(unit_tests PRIVATE INKRAY_SHARED_DIR="${INKRAY_SHARED_DIR}")
+include(GoogleTest)
+gtest_discover_tests(unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
+set(RENDER_BIN $<TARGET_FILE:render>)
+
+# Bad input: each tests/bad/<case>.rib has <case>.expect: the exit code on the first
+# line, the exact standard error after it.
+file(GLOB BAD_CASES ${CMAKE_CURRENT_SOURCE_DIR}/bad/*.rib)
+foreach(rib ${BAD_CASES})
+  get_filename_component(name ${rib} NAME_WE)
+  add_test(NAME bad.${name}
+    COMMAND ${CMAKE_COMMAND} -DRENDER=${RENDER_BIN} -DCASE=${name} -DDIR=${CMAKE_CURRENT_SOURCE_DIR}/bad
+            -DOUT=${CMAKE_CURRENT_BINARY_DIR}/bad-out -P ${CMAKE_CURRENT_SOURCE_DIR}/bad/run_bad.cmake)
+  set_tests_properties(bad.${name} PROPERTIES LABELS cli)
+endforeach()
+
+# Image-diff cases: tests/render/<case>/scene.rib, ref/*.exr, diff.txt thresholds.
+file(GLOB RENDER_CASES LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/render/*)
+foreach(dir ${RENDER_CASES})
+  if(IS_DIRECTORY ${dir} AND EXISTS ${dir}/scene.rib)
+    get_filename_component(name ${dir} NAME)
+    add_test(NAME render.${name}
+      COMMAND ${CMAKE_COMMAND} -DRENDER=${RENDER_BIN} -DCASE_DIR=${dir}
+              -DOUT=${CMAKE_CURRENT_BINARY_DIR}/render-out/${name} -P ${CMAKE_CURRENT_SOURCE_DIR}/render/run_case.cmake)
+    set_tests_properties(render.${name} PROPERTIES LABELS render)
+  endif()
+endforeach()
+
+# Command-line behaviour.
+add_test(NAME cli.suite COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.sh ${RENDER_BIN}
+         ${CMAKE_CURRENT_BINARY_DIR}/cli-out ${INKRAY_SHARED_DIR})
+set_tests_properties(cli.suite PROPERTIES LABELS cli)

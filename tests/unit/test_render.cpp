@@ -1,0 +1,235 @@
+// The renderer against answers known in advance: silhouettes, depths, Lambert
+// tones, filter normalization; plus determinism, crop, AOVs and instancing.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "render/camera.h"
+#include "render/filter.h"
+#include "test_util.h"
+
+using namespace inkray;
+using inkray::testing::channel;
+using inkray::testing::renderRib;
+
+namespace {
+
+double sumChannel(const output::Image& img, const std::string& name) {
+    int c = img.channelIndex(name);
+    double s = 0;
+    for (int y = 0; y < img.height; ++y)
+        for (int x = 0; x < img.width; ++x) s += img.at(x, y)[c];
+    return s;
+}
+
+const char* kHeader = "Format 200 200 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\n";
+
+}  // namespace
+
+TEST(Filters, WeightsAndSupport) {
+    for (const char* name : {"box", "triangle", "gaussian", "catmull-rom", "mitchell", "sinc"}) {
+        render::PixelFilter f(name, 4, 4);
+        EXPECT_GT(f.eval(0, 0), 0.f) << name;
+        EXPECT_EQ(f.eval(2.01f, 0), 0.f) << name;
+        EXPECT_FLOAT_EQ(f.eval(0.7f, 0.3f), f.eval(-0.7f, -0.3f)) << name;
+    }
+    render::PixelFilter g("gaussian", 2, 2);
+    EXPECT_FLOAT_EQ(g.eval(0.5f, 0), std::exp(-2.f * 0.25f));  // RiGaussianFilter at x = 1/2 width
+    render::PixelFilter m("mitchell", 4, 4);
+    EXPECT_NEAR(m.eval(1, 0) / m.eval(0, 0), (1.f / 18) / (16.f / 18), 1e-5f);
+}
+
+// A constant colour stays constant through every filter: the weights are normalized.
+TEST(Filters, ConstantImageStaysConstant) {
+    for (const char* name : {"box", "triangle", "gaussian", "catmull-rom", "mitchell", "sinc"}) {
+        std::string rib = std::string("Format 48 32 1\nPixelSamples 2 2\nPixelFilter \"") + name +
+                          "\" 3 3\nProjection \"orthographic\"\nWorldBegin\n"
+                          "LightSource \"ambientlight\" 1 \"intensity\" [1]\nColor [0.3 0.6 0.9]\n"
+                          "Polygon \"P\" [-5 -5 1  5 -5 1  5 5 1  -5 5 1]\nWorldEnd\n";
+        auto img = renderRib(rib);
+        for (int y = 0; y < img[0].height; ++y)
+            for (int x = 0; x < img[0].width; ++x) {
+                ASSERT_NEAR(channel(img[0], x, y, "R"), 0.3f, 1e-5f) << name << " " << x << "," << y;
+                ASSERT_NEAR(channel(img[0], x, y, "B"), 0.9f, 1e-5f) << name;
+                ASSERT_NEAR(channel(img[0], x, y, "A"), 1.f, 1e-5f) << name;
+            }
+    }
+}
+
+TEST(Render, OrthographicSphereSilhouette) {
+    // Screen window 4 units over 200 pixels: radius 1 is 50 pixels, area pi 50^2.
+    auto img = renderRib(std::string(kHeader) +
+                         "Projection \"orthographic\"\nScreenWindow -2 2 -2 2\nTranslate 0 0 5\n"
+                         "WorldBegin\nSphere 1 -1 1 360\nWorldEnd\n");
+    double area = sumChannel(img[0], "A");
+    EXPECT_NEAR(area, M_PI * 2500, 0.005 * M_PI * 2500);
+}
+
+TEST(Render, PerspectiveSphereSilhouette) {
+    // Silhouette radius tan(asin(r/d)) / tan(fov/2) in half-widths.
+    const double r = 1, d = 5, fov = 40;
+    double radius = std::tan(std::asin(r / d)) / std::tan(fov * M_PI / 360) * 100;
+    auto img = renderRib(std::string(kHeader) + "Projection \"perspective\" \"fov\" [40]\nTranslate 0 0 5\n"
+                                                "WorldBegin\nSphere 1 -1 1 360\nWorldEnd\n");
+    EXPECT_NEAR(sumChannel(img[0], "A"), M_PI * radius * radius, 0.005 * M_PI * radius * radius) << radius;
+}
+
+TEST(Render, DepthOfAPlane) {
+    auto img = renderRib(std::string(kHeader) + "Display \"x.exr\" \"exr\" \"rgbaz\"\n"
+                                                "Projection \"perspective\" \"fov\" [60]\nWorldBegin\n"
+                                                "Polygon \"P\" [-10 -10 3  10 -10 3  10 10 3  -10 10 3]\n"
+                                                "Rotate 90 1 0 0\nWorldEnd\n");
+    for (int y = 0; y < 200; y += 17)
+        for (int x = 0; x < 200; x += 13) ASSERT_NEAR(channel(img[0], x, y, "Z"), 3.f, 1e-5f);
+}
+
+TEST(Render, BackgroundDepthIsInfinite) {
+    auto img = renderRib("Format 8 8 1\nDisplay \"x.exr\" \"exr\" \"z\"\nWorldBegin\nWorldEnd\n");
+    EXPECT_TRUE(std::isinf(channel(img[0], 3, 3, "Z")));
+}
+
+TEST(Render, LambertTone) {
+    // A distant light 60 degrees off the normal: Cs * intensity * cos(60).
+    auto img = renderRib(std::string(kHeader) +
+                         "Projection \"orthographic\"\nWorldBegin\n"
+                         "LightSource \"distantlight\" 1 \"intensity\" [0.8] \"from\" [0 0.8660254 0] \"to\" [0 0 0.5]\n"
+                         "Color [1 0.5 0.25]\nPolygon \"P\" [-5 -5 2  5 -5 2  5 5 2  -5 5 2]\nWorldEnd\n");
+    // The polygon's normal faces the camera (-z); the light comes from (0, .866, -.5): cos = 0.5.
+    EXPECT_NEAR(channel(img[0], 100, 100, "R"), 0.8f * 0.5f, 1e-4f);
+    EXPECT_NEAR(channel(img[0], 100, 100, "G"), 0.8f * 0.25f, 1e-4f);
+}
+
+TEST(Render, RayTracedShadow) {
+    std::string rib = std::string(kHeader) +
+                      "Projection \"orthographic\"\nScreenWindow -2 2 -2 2\nWorldBegin\n"
+                      "LightSource \"distantlight\" 1 \"from\" [0 0 0] \"to\" [0 0 1] \"string shadowname\" [\"raytrace\"]\n"
+                      "AttributeBegin\nTranslate 0 0 2\nSphere 0.5 -0.5 0.5 360\nAttributeEnd\n"
+                      "Polygon \"P\" [-5 -5 4  5 -5 4  5 5 4  -5 5 4]\nWorldEnd\n";
+    auto img = renderRib(rib);
+    // Light along +z from the camera: the sphere is lit, the plane behind it shadowed
+    // in a disc of radius 0.5 (25 pixels) - the ring around it is lit.
+    EXPECT_GT(channel(img[0], 100, 100, "R"), 0.9f);  // sphere centre faces the light
+    EXPECT_GT(channel(img[0], 100, 60, "R"), 0.99f);  // plane, outside the shadow
+    std::string noShadow = rib;
+    noShadow.replace(noShadow.find(" \"string shadowname\" [\"raytrace\"]"), 34, "");
+    auto lit = renderRib(noShadow);
+    EXPECT_NEAR(sumChannel(lit[0], "R") - sumChannel(img[0], "R"), 0, 1);  // the sphere hides its own shadow
+    // Move the light sideways: the shadow leaves the sphere's silhouette.
+    std::string side = rib;
+    side.replace(side.find("\"from\" [0 0 0] \"to\" [0 0 1]"), 28, "\"from\" [0 0 0] \"to\" [0.5 0 1]");
+    auto img2 = renderRib(side);
+    // The shadow's centre moves to x = 2 * 0.5 = 1 on the plane z = 4 (pixel 150).
+    EXPECT_LT(channel(img2[0], 150, 100, "R"), 0.01f);
+    EXPECT_GT(channel(img2[0], 60, 100, "R"), 0.8f);
+}
+
+TEST(Render, DeterministicAcrossThreadCounts) {
+    std::string rib =
+        "Format 96 64 1\nPixelSamples 3 3\nPixelFilter \"gaussian\" 2.5 2.5\nProjection \"perspective\" \"fov\" [40]\n"
+        "Display \"x.exr\" \"exr\" \"rgbaz\"\nDisplay \"+x.exr\" \"exr\" \"N\"\nDisplay \"+x.exr\" \"exr\" \"id\"\n"
+        "Translate 0 0 6\nWorldBegin\nLightSource \"distantlight\" 1 \"from\" [1 1 -1] \"to\" [0 0 0] \"string shadowname\" [\"raytrace\"]\n"
+        "Sphere 1 -1 1 360\nTranslate 1 0.5 -0.5\nTorus 0.6 0.2 0 360 360\nPolygon \"P\" [-5 -1 -5 5 -1 -5 5 -1 5 -5 -1 5]\nWorldEnd\n";
+    auto a = renderRib(rib, 1), b = renderRib(rib, 2), c = renderRib(rib, 2);
+    ASSERT_EQ(a[0].pixels.size(), b[0].pixels.size());
+    EXPECT_TRUE(std::equal(a[0].pixels.begin(), a[0].pixels.end(), b[0].pixels.begin()));
+    EXPECT_TRUE(std::equal(b[0].pixels.begin(), b[0].pixels.end(), c[0].pixels.begin()));
+    // A different seed gives different samples.
+    auto d = renderRib("Option \"inkray\" \"int seed\" [9]\n" + rib, 2);
+    EXPECT_FALSE(std::equal(a[0].pixels.begin(), a[0].pixels.end(), d[0].pixels.begin()));
+}
+
+TEST(Render, CropMatchesTheFullFrame) {
+    std::string body = "PixelSamples 2 2\nPixelFilter \"gaussian\" 2 2\nProjection \"perspective\" \"fov\" [40]\n"
+                       "Translate 0 0 4\nWorldBegin\nSphere 1 -1 1 360\nWorldEnd\n";
+    auto full = renderRib("Format 64 48 1\n" + body);
+    auto crop = renderRib("Format 64 48 1\nCropWindow 0.25 0.75 0.5 1\n" + body);
+    const auto& c = crop[0];
+    EXPECT_EQ(c.x, 16);
+    EXPECT_EQ(c.y, 24);
+    EXPECT_EQ(c.width, 32);
+    EXPECT_EQ(c.height, 24);
+    EXPECT_EQ(c.fullWidth, 64);
+    for (int y = 0; y < c.height; ++y)
+        for (int x = 0; x < c.width; ++x)
+            for (int k = 0; k < c.channels(); ++k) ASSERT_EQ(c.at(x, y)[k], full[0].at(x + 16, y + 24)[k]);
+}
+
+TEST(Render, GeometryAovs) {
+    auto img = renderRib(std::string(kHeader) +
+                         "Projection \"orthographic\"\nScreenWindow -2 2 -2 2\nTranslate 0 0 5\n"
+                         "Display \"x.exr\" \"exr\" \"rgba\"\nDisplay \"+x.exr\" \"exr\" \"N\"\nDisplay \"+x.exr\" \"exr\" \"P\"\n"
+                         "Display \"+x.exr\" \"exr\" \"id\"\nDisplay \"+x.exr\" \"exr\" \"st\"\n"
+                         "Display \"+x.exr\" \"exr\" \"Ng\"\n"
+                         "WorldBegin\nAttribute \"identifier\" \"name\" [\"ball\"]\nSphere 1 -1 1 360\n"
+                         "Attribute \"identifier\" \"name\" [\"quad\"]\n"
+                         "Patch \"bilinear\" \"P\" [1.2 -1 0  2 -1 0  1.2 1 0  2 1 0]\nWorldEnd\n");
+    const auto& m = img[0];
+    // Sphere centre faces the camera: N = (0, 0, -1) in world (camera at z = -5).
+    EXPECT_NEAR(channel(m, 100, 100, "N.B"), -1.f, 1e-3f);
+    EXPECT_NEAR(channel(m, 100, 100, "P.B"), -1.f, 2e-3f);
+    float idBall = channel(m, 100, 100, "id"), idQuad = channel(m, 190, 100, "id");
+    EXPECT_GT(idBall, 0.f);
+    EXPECT_GT(idQuad, 0.f);
+    EXPECT_NE(idBall, idQuad);
+    EXPECT_EQ(channel(m, 5, 5, "id"), 0.f);
+    EXPECT_NEAR(channel(m, 100, 100, "Ng.B"), -1.f, 1e-2f);
+    // st on the patch: s runs with x from 1.2 to 2 (pixels 160 to 200).
+    EXPECT_NEAR(channel(m, 180, 100, "st.R"), (180.5f / 50 - 2 - 1.2f) / 0.8f, 0.03f);
+}
+
+TEST(Render, InstancesMatchDirectGeometry) {
+    std::string head = std::string(kHeader) + "Projection \"perspective\" \"fov\" [50]\nTranslate 0 0 6\nWorldBegin\n";
+    auto direct = renderRib(head + "Translate -1 0 0\nRotate 30 0 1 0\nTorus 0.6 0.25 0 360 360\nWorldEnd\n");
+    auto inst = renderRib(head + "ObjectBegin 1\nTorus 0.6 0.25 0 360 360\nObjectEnd\n"
+                                 "Translate -1 0 0\nRotate 30 0 1 0\nObjectInstance 1\nWorldEnd\n");
+    EXPECT_NEAR(sumChannel(direct[0], "A"), sumChannel(inst[0], "A"), 1.0);
+    EXPECT_NEAR(sumChannel(direct[0], "R"), sumChannel(inst[0], "R"), 0.5);
+}
+
+TEST(Render, OneSidedSurfacesCull) {
+    std::string head = std::string(kHeader) + "Projection \"orthographic\"\nWorldBegin\n";
+    auto facing = renderRib(head + "Sides 1\nPolygon \"P\" [-1 -1 1  -1 1 1  1 1 1  1 -1 1]\nWorldEnd\n");
+    auto away = renderRib(head + "Sides 1\nPolygon \"P\" [-1 -1 1  1 -1 1  1 1 1  -1 1 1]\nWorldEnd\n");
+    auto twoSided = renderRib(head + "Polygon \"P\" [-1 -1 1  1 -1 1  1 1 1  -1 1 1]\nWorldEnd\n");
+    EXPECT_GT(sumChannel(facing[0], "A"), 1000);
+    EXPECT_EQ(sumChannel(away[0], "A"), 0);
+    EXPECT_GT(sumChannel(twoSided[0], "A"), 1000);
+}
+
+TEST(Render, ExposureAndBackground) {
+    std::string body = "Format 8 8 1\nProjection \"orthographic\"\nWorldBegin\nLightSource \"ambientlight\" 1\n"
+                       "Color [0.25 0.25 0.25]\nPolygon \"P\" [-5 -5 1  5 -5 1  5 5 1  -5 5 1]\nWorldEnd\n";
+    auto plain = renderRib(body);
+    auto bright = renderRib("Exposure 2 1\n" + body);
+    EXPECT_NEAR(channel(bright[0], 4, 4, "R"), 2 * channel(plain[0], 4, 4, "R"), 1e-6f);
+    auto bg = renderRib("Format 8 8 1\nOption \"inkray\" \"color background\" [1 1 1]\nWorldBegin\nWorldEnd\n");
+    EXPECT_EQ(channel(bg[0], 2, 2, "R"), 1.f);
+    EXPECT_EQ(channel(bg[0], 2, 2, "A"), 0.f);
+}
+
+TEST(Render, SubdivisionAndMeshesRender) {
+    auto img = renderRib(std::string(kHeader) +
+                         "Projection \"orthographic\"\nScreenWindow -2 2 -2 2\nTranslate 0 0 5\nWorldBegin\n"
+                         "SubdivisionMesh \"catmull-clark\" [4 4 4 4 4 4] [0 1 3 2 2 3 5 4 4 5 7 6 6 7 1 0 1 7 5 3 6 0 2 4]"
+                         " \"P\" [-1 -1 1 1 -1 1 -1 1 1 1 1 1 -1 1 -1 1 1 -1 -1 -1 -1 1 -1 -1]\nWorldEnd\n");
+    double area = sumChannel(img[0], "A");
+    EXPECT_GT(area, M_PI * 0.5 * 0.5 * 2500);  // bigger than a radius-0.5 disc
+    EXPECT_LT(area, 4 * 2500);                 // smaller than the cage's 2x2 square
+}
+
+TEST(Camera, ScreenWindowAndRays) {
+    scene::Options o;
+    o.xres = 400, o.yres = 200;
+    scene::Camera c;
+    c.projection = scene::ProjectionType::Perspective;
+    c.fov = 90;
+    render::CameraModel cam(o, c);
+    EXPECT_FLOAT_EQ(cam.screen[0], -2.f);  // aspect 2: [-2, 2] x [-1, 1]
+    V3f org, dir;
+    cam.ray(200, 100, org, dir);
+    EXPECT_NEAR(dir.x, 0, 1e-6f);
+    EXPECT_NEAR(dir.z, 1, 1e-6f);
+    cam.ray(400, 0, org, dir);  // top right corner: (2 tan45, 1 tan45, 1)
+    EXPECT_NEAR(dir.x, 2, 1e-5f);
+    EXPECT_NEAR(dir.y, 1, 1e-5f);
+}

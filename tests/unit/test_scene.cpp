@@ -1,0 +1,340 @@
+// Scene builder (graphics state, transforms, lights, archives, procedurals) and
+// tessellation (quadrics with partial sweeps, polygons with holes, patches,
+// subdivision, mesh files).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "scene/mesh_io.h"
+#include "scene/tessellate.h"
+#include "test_util.h"
+
+using namespace inkray;
+using namespace inkray::scene;
+using inkray::testing::buildScene;
+using inkray::testing::errorOf;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string world(const std::string& body) { return "WorldBegin\n" + body + "\nWorldEnd\n"; }
+
+double meshArea(const Mesh& m) {
+    double a = 0;
+    for (size_t t = 0; t < m.indices.size(); t += 3) {
+        V3f p0 = m.P[m.indices[t]], p1 = m.P[m.indices[t + 1]], p2 = m.P[m.indices[t + 2]];
+        a += 0.5 * double((p1 - p0).cross(p2 - p0).length());
+    }
+    return a;
+}
+
+std::string tempDir(const std::string& name) {
+    fs::path d = fs::path(::testing::TempDir()) / ("inkray_" + name);
+    fs::remove_all(d);
+    fs::create_directories(d);
+    return d.string();
+}
+
+void writeFile(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
+
+}  // namespace
+
+TEST(Quadrics, SphereVerticesLieOnTheSphere) {
+    SceneDesc s = buildScene(world("Sphere 2 -2 2 360"));
+    ASSERT_EQ(s.meshes.size(), 1u);
+    for (const V3f& p : s.meshes[0].P) EXPECT_NEAR(p.length(), 2.f, 1e-5f);
+    for (size_t i = 0; i < s.meshes[0].P.size(); ++i)  // normals point outward
+        EXPECT_GT(s.meshes[0].N[i].dot(s.meshes[0].P[i]), 0.99f * 2.f);
+    // Area approaches 4 pi r^2 from below.
+    double a = meshArea(s.meshes[0]);
+    EXPECT_NEAR(a, 4 * M_PI * 4, 0.01 * 4 * M_PI * 4);
+}
+
+TEST(Quadrics, PartialSweeps) {
+    SceneDesc s = buildScene(world("Sphere 1 -0.5 0.5 180\nCylinder 1 0 2 90\nTorus 2 0.5 0 180 360\nParaboloid 1 0 2 360\nDisk 1 2 360\nCone 2 1 360\nHyperboloid 1 0 0  1 1 1 360"));
+    ASSERT_EQ(s.meshes.size(), 7u);
+    for (const V3f& p : s.meshes[0].P) {
+        EXPECT_GE(p.z, -0.5f - 1e-5f);
+        EXPECT_LE(p.z, 0.5f + 1e-5f);
+        EXPECT_GE(p.y, -1e-5f);  // theta in [0, 180]
+    }
+    for (const V3f& p : s.meshes[1].P) {
+        EXPECT_GE(p.x, -1e-5f);
+        EXPECT_GE(p.y, -1e-5f);
+    }
+    for (const V3f& p : s.meshes[2].P) EXPECT_GE(p.z, -1e-5f);  // phi in [0, 180]: upper half
+    // Disk of radius 2: area 4 pi; paraboloid points satisfy z = zmax (r / rmax)^2.
+    EXPECT_NEAR(meshArea(s.meshes[4]), 4 * M_PI, 0.01 * 4 * M_PI);
+    for (const V3f& p : s.meshes[3].P) EXPECT_NEAR(p.z, 2 * (p.x * p.x + p.y * p.y), 1e-4f);
+    // Cylinder 90 degrees, radius 1, height 2: area pi.
+    EXPECT_NEAR(meshArea(s.meshes[1]), M_PI, 0.01 * M_PI);
+}
+
+TEST(Quadrics, UvAndPrimvarsInterpolate) {
+    SceneDesc s = buildScene(world("Sphere 1 -1 1 360 \"varying float foo\" [0 1 0 1]"));
+    const Mesh& m = s.meshes[0];
+    const Primvar* foo = m.findPrimvar("foo");
+    ASSERT_TRUE(foo);
+    for (size_t i = 0; i < m.P.size(); ++i) EXPECT_NEAR(foo->data[i], m.uv[i].x, 1e-5f);  // foo = u
+}
+
+TEST(Polygons, TriangulationKeepsArea) {
+    // A concave L shape: area 3.
+    auto tris = triangulatePolygon({{V3f(0, 0, 0), V3f(2, 0, 0), V3f(2, 1, 0), V3f(1, 1, 0), V3f(1, 2, 0), V3f(0, 2, 0)}});
+    EXPECT_EQ(tris.size(), 12u);
+    // A square with a square hole: 16 - 4 = 12.
+    SceneDesc s = buildScene(world(
+        "GeneralPolygon [4 4] \"P\" [0 0 0 4 0 0 4 4 0 0 4 0  1 1 0 1 3 0 3 3 0 3 1 0]"));
+    ASSERT_EQ(s.meshes.size(), 1u);
+    EXPECT_NEAR(meshArea(s.meshes[0]), 12.0, 1e-4);
+    // Every triangle keeps the outline's orientation (+z normal for this winding).
+    const Mesh& m = s.meshes[0];
+    for (size_t t = 0; t < m.indices.size(); t += 3) {
+        V3f n = (m.P[m.indices[t + 1]] - m.P[m.indices[t]]).cross(m.P[m.indices[t + 2]] - m.P[m.indices[t]]);
+        EXPECT_GE(n.z, -1e-6f);
+    }
+}
+
+TEST(Polygons, PrimvarClasses) {
+    SceneDesc s = buildScene(world(
+        "PointsPolygons [3 4] [0 1 2  0 2 3 4] \"P\" [0 0 0 1 0 0 1 1 0 0 1 0 -1 0.5 0]"
+        " \"uniform float f\" [1 2] \"varying float v\" [0 1 2 3 4] \"facevarying float fv\" [0 1 2 3 4 5 6]"
+        " \"constant color c\" [1 0 0]"));
+    const Mesh& m = s.meshes[0];
+    EXPECT_EQ(m.triangleCount(), 3u);
+    EXPECT_EQ(m.findPrimvar("f")->storage, PrimvarStorage::Triangle);
+    EXPECT_EQ(m.findPrimvar("f")->data, (std::vector<float>{1, 2, 2}));
+    EXPECT_EQ(m.findPrimvar("v")->storage, PrimvarStorage::Vertex);
+    EXPECT_EQ(m.findPrimvar("fv")->data.size(), 9u);
+    EXPECT_EQ(m.findPrimvar("c")->storage, PrimvarStorage::Constant);
+}
+
+TEST(Polygons, BadInput) {
+    Diagnostics::global().setQuiet(true);
+    EXPECT_EQ(errorOf([] { buildScene(world("PointsPolygons [3] [0 1 5] \"P\" [0 0 0 1 0 0 1 1 0]")); }),
+              "test.rib:2:1: error: PointsPolygons: vertex index 5 is out of range (\"P\" has 3 points)");
+    EXPECT_EQ(errorOf([] { buildScene(world("PointsPolygons [2] [0 1] \"P\" [0 0 0 1 0 0 1 1 0]")); }),
+              "test.rib:2:1: error: PointsPolygons: polygon 0 has 2 vertices; at least 3 are needed");
+    EXPECT_EQ(errorOf([] { buildScene(world("PointsPolygons [4] [0 1 2] \"P\" [0 0 0 1 0 0 1 1 0]")); }),
+              "test.rib:2:1: error: PointsPolygons: the vertex counts add up to 4 indices, but 3 are given");
+    EXPECT_EQ(errorOf([] { buildScene(world("PointsPolygons [3] [0 1 2] \"P\" [0 0 0 1 0 0 1 1 0] \"varying float v\" [1 2]")); }),
+              "test.rib:2:52: error: PointsPolygons: \"v\" (varying) needs 3 values of 1 floats, got 2");
+    Diagnostics::global().setQuiet(false);
+}
+
+TEST(Patches, BilinearAndBezier) {
+    SceneDesc s = buildScene(world(
+        "Patch \"bilinear\" \"P\" [0 0 0 1 0 0 0 1 0 1 1 0]\n"
+        "Basis \"bezier\" 3 \"bezier\" 3\n"
+        "Patch \"bicubic\" \"P\" [0 0 0 1 0 0 2 0 0 3 0 0  0 1 0 1 1 1 2 1 1 3 1 0  0 2 0 1 2 1 2 2 1 3 2 0  0 3 0 1 3 0 2 3 0 3 3 0]"));
+    ASSERT_EQ(s.meshes.size(), 2u);
+    EXPECT_NEAR(meshArea(s.meshes[0]), 1.0, 1e-5);
+    // Bezier patch interpolates its corners and stays in the control hull.
+    float maxz = 0;
+    for (const V3f& p : s.meshes[1].P) maxz = std::max(maxz, p.z);
+    EXPECT_GT(maxz, 0.4f);
+    EXPECT_LT(maxz, 0.6f);  // (3/4)^2 * 1 at the centre = 0.5625
+}
+
+TEST(Subdivision, CubeRefinesInsideItsCage) {
+    const char* cube =
+        "SubdivisionMesh \"catmull-clark\" [4 4 4 4 4 4] [0 1 3 2 2 3 5 4 4 5 7 6 6 7 1 0 1 7 5 3 6 0 2 4]"
+        " \"P\" [-1 -1 1 1 -1 1 -1 1 1 1 1 1 -1 1 -1 1 1 -1 -1 -1 -1 1 -1 -1]";
+    SceneDesc s = buildScene(world(cube));
+    ASSERT_EQ(s.meshes.size(), 1u);
+    const Mesh& m = s.meshes[0];
+    EXPECT_EQ(m.triangleCount(), 6u * 64u * 2u);  // level 3: 64 quads per face
+    for (const V3f& p : m.P) {
+        EXPECT_LT(p.length(), std::sqrt(3.f));
+        EXPECT_GT(p.length(), 0.5f);
+        EXPECT_LE(std::max({std::fabs(p.x), std::fabs(p.y), std::fabs(p.z)}), 1.f);
+    }
+    // A hole removes a face's share of the refined mesh.
+    std::string holed = std::string(cube);
+    holed.insert(holed.find(" \"P\""), " [\"hole\"] [1 0] [2] []");
+    SceneDesc h = buildScene(world(holed));
+    EXPECT_EQ(h.meshes[0].triangleCount(), 5u * 64u * 2u);
+    // An infinitely sharp corner stays at its cage vertex; a sharp crease pulls the
+    // surface towards its edge.
+    auto nearest = [](const Mesh& m, const V3f& q) {
+        float best = 10;
+        for (const V3f& p : m.P) best = std::min(best, (p - q).length());
+        return best;
+    };
+    std::string cornered = std::string(cube);
+    cornered.insert(cornered.find(" \"P\""), " [\"corner\"] [1 1] [0] [10]");
+    EXPECT_LT(nearest(buildScene(world(cornered)).meshes[0], V3f(-1, -1, 1)), 1e-4f);
+    EXPECT_GT(nearest(m, V3f(-1, -1, 1)), 0.2f);
+    std::string creased = std::string(cube);
+    creased.insert(creased.find(" \"P\""), " [\"crease\"] [2 1] [0 1] [10]");
+    EXPECT_LT(nearest(buildScene(world(creased)).meshes[0], V3f(0, -1, 1)), nearest(m, V3f(0, -1, 1)) - 0.05f);
+}
+
+TEST(Transforms, RotateTranslateScale) {
+    SceneDesc s = buildScene(world("Translate 1 0 0\nRotate 90 0 0 1\nScale 2 2 2\nPolygon \"P\" [1 0 0 0 1 0 0 0 1]"));
+    const Mesh& m = s.meshes[0];
+    // (1,0,0) -> scale (2,0,0) -> rotate 90 about z (0,2,0) -> translate (1,2,0)
+    EXPECT_NEAR((m.P[0] - V3f(1, 2, 0)).length(), 0, 1e-5);
+    EXPECT_NEAR((m.P[1] - V3f(-1, 0, 0)).length(), 0, 1e-5);
+}
+
+TEST(Transforms, SkewMovesAlongTheFirstVector) {
+    SceneDesc s = buildScene(world("Skew 45 0 1 0 1 0 0\nPolygon \"P\" [0 1 0 1 0 0 0 0 1]"));
+    // Points along the first vector stay; (1,0,0), 90 degrees from it, ends 45
+    // degrees from it: (1,1,0).
+    EXPECT_NEAR((s.meshes[0].P[0] - V3f(0, 1, 0)).length(), 0.f, 1e-5f);
+    EXPECT_NEAR((s.meshes[0].P[1] - V3f(1, 1, 0)).length(), 0.f, 1e-5f);
+}
+
+TEST(Transforms, OrientationFlipsNormals) {
+    SceneDesc a = buildScene(world("Polygon \"P\" [0 0 0 0 1 0 1 0 0]"));
+    SceneDesc b = buildScene(world("ReverseOrientation\nPolygon \"P\" [0 0 0 0 1 0 1 0 0]"));
+    SceneDesc c = buildScene(world("Scale 1 1 -1\nPolygon \"P\" [0 0 0 0 1 0 1 0 0]"));
+    EXPECT_FALSE(a.meshes[0].flipNormals);
+    EXPECT_TRUE(b.meshes[0].flipNormals);
+    EXPECT_TRUE(c.meshes[0].flipNormals);  // the mirror flips the winding back to "outside"
+    SceneDesc sph = buildScene(world("Orientation \"inside\"\nSphere 1 -1 1 360"));
+    EXPECT_LT(sph.meshes[0].N[0].dot(sph.meshes[0].P[0]), 0.f);
+}
+
+TEST(Transforms, CoordinateSystemsAndShaderSpace) {
+    SceneDesc s = buildScene(world(
+        "Translate 0 0 3\nCoordinateSystem \"here\"\nIdentity\nSurface \"x\"\nCoordSysTransform \"here\"\n"
+        "Polygon \"P\" [0 0 0 1 0 0 0 1 0]"));
+    EXPECT_NEAR(s.meshes[0].P[0].z, 3.f, 1e-6f);
+    EXPECT_NEAR(float(s.coordinateSystems.at("here")[3][2]), 3.f, 1e-6f);
+    EXPECT_EQ(s.attributes[s.meshes[0].attributes].surface.name, "x");
+}
+
+TEST(Lights, HandlesAndIlluminate) {
+    SceneDesc s = buildScene(world(
+        "LightSource \"distantlight\" 1 \"intensity\" [2]\n"
+        "LightSource \"pointlight\" \"key\" \"from\" [0 5 0] \"lightcolor\" [1 0 0]\n"
+        "AttributeBegin\nIlluminate 1 0\nSphere 1 -1 1 360\nAttributeEnd\n"
+        "AttributeBegin\nIlluminate \"key\" 0\nSphere 1 -1 1 360\nAttributeEnd\n"
+        "Sphere 1 -1 1 360"));
+    ASSERT_EQ(s.lights.size(), 2u);
+    EXPECT_EQ(s.lights[0].color, V3f(2, 2, 2));
+    EXPECT_EQ(s.lights[1].type, LightType::Point);
+    EXPECT_EQ(s.lights[1].from, V3f(0, 5, 0));
+    EXPECT_EQ(s.attributes[s.meshes[0].attributes].lights, (std::vector<uint32_t>{1}));
+    EXPECT_EQ(s.attributes[s.meshes[1].attributes].lights, (std::vector<uint32_t>{0}));
+    EXPECT_EQ(s.attributes[s.meshes[2].attributes].lights, (std::vector<uint32_t>{0, 1}));
+}
+
+TEST(Builder, IdentifiersMotionAndInstances) {
+    SceneDesc s = buildScene(world(
+        "Attribute \"identifier\" \"name\" [\"a\"]\nSphere 1 -1 1 360\nSphere 2 -2 2 360\n"
+        "Attribute \"identifier\" \"name\" [\"b\"]\nMotionBegin [0 1]\nTranslate 1 0 0\nTranslate 5 0 0\nMotionEnd\n"
+        "Sphere 1 -1 1 360\nObjectBegin \"thing\"\nDisk 0 1 360\nObjectEnd\nObjectInstance \"thing\""));
+    EXPECT_EQ(s.meshes[0].objectId, s.meshes[1].objectId);
+    EXPECT_NE(s.meshes[0].objectId, s.meshes[2].objectId);
+    // The first motion sample is used.
+    Box3f box;
+    for (const V3f& p : s.meshes[2].P) box.extendBy(p);
+    EXPECT_NEAR(box.center().x, 1.f, 1e-3f);
+    ASSERT_EQ(s.masters.size(), 1u);
+    ASSERT_EQ(s.instances.size(), 1u);
+    EXPECT_EQ(s.meshes[3].master, 0);
+}
+
+TEST(Builder, FramesRestoreOptions) {
+    auto frames = inkray::testing::buildScenes(
+        "Format 100 50 1\nFrameBegin 1\nFormat 20 10 1\nWorldBegin\nWorldEnd\nFrameEnd\n"
+        "FrameBegin 2\nWorldBegin\nWorldEnd\nFrameEnd\n");
+    ASSERT_EQ(frames.size(), 2u);
+    EXPECT_EQ(frames[0].options.xres, 20);
+    EXPECT_EQ(frames[0].options.frame, 1);
+    EXPECT_EQ(frames[1].options.xres, 100);
+    EXPECT_EQ(frames[1].options.frame, 2);
+}
+
+TEST(Archives, SearchPathCyclesAndRoots) {
+    std::string dir = tempDir("archives");
+    fs::create_directories(dir + "/lib");
+    writeFile(dir + "/lib/part.rib", "Sphere 1 -1 1 360\n");
+    writeFile(dir + "/main.rib", "Option \"searchpath\" \"string archive\" [\"lib\"]\nWorldBegin\nReadArchive \"part.rib\"\n"
+                                 "Procedural \"DelayedReadArchive\" [\"part.rib\"] [-1 1 -1 1 -1 1]\nWorldEnd\n");
+    writeFile(dir + "/self.rib", "WorldBegin\nReadArchive \"self.rib\"\nWorldEnd\n");
+    writeFile(dir + "/escape.rib", "WorldBegin\nReadArchive \"../outside.rib\"\nWorldEnd\n");
+    writeFile(fs::path(dir).parent_path().string() + "/outside.rib", "\n");
+    writeFile(dir + "/run.rib", "WorldBegin\nProcedural \"RunProgram\" [\"echo\" \"\"] [-1 1 -1 1 -1 1]\nWorldEnd\n");
+    std::vector<SceneDesc> frames;
+    SceneBuilder b([&](SceneDesc&& f) { frames.push_back(std::move(f)); });
+    b.parseFile(dir + "/main.rib");
+    ASSERT_EQ(frames.size(), 1u);
+    EXPECT_EQ(frames[0].meshes.size(), 2u);
+    auto err = [&](const std::string& file, BuilderOptions o = {}) {
+        return errorOf([&] {
+            SceneBuilder sb([](SceneDesc&&) {}, o);
+            sb.parseFile(dir + "/" + file);
+        });
+    };
+    EXPECT_EQ(err("self.rib"), dir + "/self.rib:2:1: error: ReadArchive: 'self.rib' includes itself (self.rib -> self.rib)");
+    EXPECT_NE(err("escape.rib").find("error: ReadArchive: '../outside.rib' resolves outside the search roots"),
+              std::string::npos);
+    EXPECT_EQ(err("run.rib"), dir + "/run.rib:2:1: error: Procedural \"RunProgram\" is refused; run with "
+                                    "--allow-procedurals to allow programs");
+}
+
+TEST(Archives, RunProgramWhenAllowed) {
+    std::string dir = tempDir("runprogram");
+    writeFile(dir + "/gen.sh", "#!/bin/sh\nread line\nprintf 'Sphere 1 -1 1 360\\n\\377'\n");
+    fs::permissions(dir + "/gen.sh", fs::perms::owner_all);
+    writeFile(dir + "/run.rib", "WorldBegin\nProcedural \"RunProgram\" [\"" + dir + "/gen.sh\" \"\"] [-1 1 -1 1 -1 1]\nWorldEnd\n");
+    BuilderOptions o;
+    o.allowRunProgram = true;
+    std::vector<SceneDesc> frames;
+    SceneBuilder b([&](SceneDesc&& f) { frames.push_back(std::move(f)); }, o);
+    b.parseFile(dir + "/run.rib");
+    ASSERT_EQ(frames.size(), 1u);
+    EXPECT_EQ(frames[0].meshes.size(), 1u);
+}
+
+TEST(MeshFiles, ObjAndPly) {
+    std::string dir = tempDir("meshes");
+    writeFile(dir + "/quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 0 1\n"
+                                 "f 1/1/1 2/2/1 3/3/1 4/4/1\n");
+    Mesh m = loadMeshFile(dir + "/quad.obj");
+    EXPECT_EQ(m.triangleCount(), 2u);
+    EXPECT_EQ(m.N.size(), 4u);
+    ASSERT_TRUE(m.findPrimvar("st"));
+    writeFile(dir + "/tri.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                                "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+    EXPECT_EQ(loadMeshFile(dir + "/tri.ply").triangleCount(), 1u);
+    {  // binary little endian
+        std::ofstream out(dir + "/bin.ply", std::ios::binary);
+        out << "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+               "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n";
+        float v[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+        out.write(reinterpret_cast<char*>(v), sizeof v);
+        unsigned char n = 3;
+        int idx[3] = {0, 1, 2};
+        out.write(reinterpret_cast<char*>(&n), 1);
+        out.write(reinterpret_cast<char*>(idx), sizeof idx);
+    }
+    Mesh b = loadMeshFile(dir + "/bin.ply");
+    EXPECT_EQ(b.triangleCount(), 1u);
+    EXPECT_EQ(b.P[1], V3f(1, 0, 0));
+    writeFile(dir + "/bad.obj", "v 0 0 0\nf 1 2 3\n");
+    EXPECT_EQ(errorOf([&] { loadMeshFile(dir + "/bad.obj"); }),
+              dir + "/bad.obj:2:1: error: face refers to vertex 2, but only 1 are defined");
+    EXPECT_EQ(errorOf([&] { loadMeshFile(dir + "/none.obj"); }),
+              "error: cannot open mesh '" + dir + "/none.obj': No such file or directory");
+}
+
+TEST(MeshFiles, SharedModels) {
+    std::string models = INKRAY_SHARED_DIR "/models";
+    if (!fs::exists(models + "/spot.obj")) GTEST_SKIP() << "no shared models";
+    Mesh spot = loadMeshFile(models + "/spot.obj");
+    EXPECT_EQ(spot.triangleCount(), 5856u);
+    EXPECT_TRUE(spot.findPrimvar("st"));
+    Mesh suzanne = loadMeshFile(models + "/suzanne.obj");
+    EXPECT_EQ(suzanne.triangleCount(), 968u);  // 500 faces, quads and triangles
+    EXPECT_FALSE(suzanne.N.empty());
+    Mesh beetle = loadMeshFile(models + "/beetle.obj");
+    EXPECT_GE(beetle.triangleCount(), 2053u);
+}
