@@ -55,7 +55,7 @@ struct Parser::Request {
     }
     float checkedFloat(double v, const Loc& at) const {
         if (std::fabs(v) > std::numeric_limits<float>::max() && std::isfinite(v))
-            fail(at, "number " + std::to_string(v) + " is out of range");
+            fail(at, "number " + formatNumber(v) + " is out of range for a float");
         return float(v);
     }
     int toInt(double v, const Loc& at) const {

@@ -59,9 +59,9 @@ Mesh finishPolygons(const std::string& path, const std::vector<V3f>& P, const st
     return m;
 }
 
-Mesh loadObj(const std::string& path) {
+Mesh loadObj(const std::string& path, const std::string& shown) {
     std::string text = readFile(path);
-    auto file = std::make_shared<const std::string>(path);
+    auto file = std::make_shared<const std::string>(shown);
     std::vector<V3f> v, vn;
     std::vector<V2f> vt;
     // Unique (v, vt, vn) triples become vertices.
@@ -141,7 +141,7 @@ Mesh loadObj(const std::string& path) {
     if (faceSizes.empty()) sceneError(locAt(file, lineNo), "mesh has no faces");
     if (!anyN) N.clear();
     if (!anyT) st.clear();
-    return finishPolygons(path, P, N, st, faceSizes, corners);
+    return finishPolygons(shown, P, N, st, faceSizes, corners);
 }
 
 // ---- PLY
@@ -213,9 +213,9 @@ private:
     std::shared_ptr<const std::string> file_;
 };
 
-Mesh loadPly(const std::string& path) {
+Mesh loadPly(const std::string& path, const std::string& shown) {
     std::string data = readFile(path);
-    auto file = std::make_shared<const std::string>(path);
+    auto file = std::make_shared<const std::string>(shown);
     size_t pos = 0;
     int lineNo = 0;
     auto nextLine = [&]() -> std::string {
@@ -316,17 +316,18 @@ Mesh loadPly(const std::string& path) {
         if (c < 0 || size_t(c) >= P.size()) rd.fail("face vertex index " + std::to_string(c) + " out of range");
     for (int n : faceSizes)
         if (n < 3) rd.fail("face with " + std::to_string(n) + " vertices");
-    return finishPolygons(path, P, N, st, faceSizes, corners);
+    return finishPolygons(shown, P, N, st, faceSizes, corners);
 }
 
 }  // namespace
 
-Mesh loadMeshFile(const std::string& path) {
+Mesh loadMeshFile(const std::string& path, const std::string& shownName) {
+    const std::string& shown = shownName.empty() ? path : shownName;
     std::string ext = path.size() > 4 ? path.substr(path.size() - 4) : "";
     std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-    if (ext == ".obj") return loadObj(path);
-    if (ext == ".ply") return loadPly(path);
-    ioError("mesh '" + path + "': unknown format (OBJ and PLY are supported)");
+    if (ext == ".obj") return loadObj(path, shown);
+    if (ext == ".ply") return loadPly(path, shown);
+    ioError("mesh '" + shown + "': unknown format (OBJ and PLY are supported)");
 }
 
 }  // namespace inkray::scene

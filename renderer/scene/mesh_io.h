@@ -9,6 +9,7 @@ namespace inkray::scene {
 
 // Loads a mesh in its own (object) space. Throws InkrayError (kExitIO for an
 // unreadable file, kExitInvalidScene with file:line for malformed content).
-Mesh loadMeshFile(const std::string& path);
+// `shownName` is the name messages use (default: `path`).
+Mesh loadMeshFile(const std::string& path, const std::string& shownName = "");
 
 }  // namespace inkray::scene

@@ -665,7 +665,7 @@ void SceneBuilder::geometry(const Loc& loc, const std::string& type, const Param
     std::string path = resolve(loc, "Geometry \"mesh\"", file, "archive");
     Mesh m;
     try {
-        m = loadMeshFile(path);
+        m = loadMeshFile(path, file);
     } catch (const InkrayError& e) {
         if (e.hasLoc() && e.loc().line > 0) throw;
         throw InkrayError(e.code(), loc, "Geometry \"mesh\": " + std::string(e.what()));
@@ -718,8 +718,8 @@ std::string SceneBuilder::resolve(const Loc& loc, const std::string& request, co
         bool allowed = false;
         for (const std::string& r : roots_) allowed |= isUnder(canon, r);
         if (!allowed)
-            sceneError(loc, request + ": '" + name + "' resolves outside the search roots (" + canon +
-                                "); add its folder to Option \"searchpath\" \"" + pathKind + "\"");
+            sceneError(loc, request + ": '" + name + "' resolves outside the search roots; add its folder to "
+                                "Option \"searchpath\" \"" + pathKind + "\" or pass --allow-path");
         return canon;
     }
     throw InkrayError(kExitIO, loc, request + ": cannot find '" + name + "'");

@@ -1,0 +1,100 @@
+#!/usr/bin/env bash
+# Command-line tests of `render`: options, exit codes, stdin/gzip input, catrib
+# round trips, progress and stats output, determinism across thread counts, and
+# the diff subcommand. Usage: cli_test.sh RENDER OUTDIR SHARED_DIR
+set -u
+RENDER="$1"
+OUT="$2"
+SHARED="${3:-}"
+HERE="$(cd "$(dirname "$0")" && pwd)"
+ROOT="$(cd "$HERE/../.." && pwd)"
+rm -rf "$OUT" && mkdir -p "$OUT"
+cd "$OUT"
+passed=0
+failed=0
+check() {  # check NAME COMMAND...: the command must succeed
+    local name="$1"
+    shift
+    if "$@" >"$OUT/last.log" 2>&1; then
+        passed=$((passed + 1))
+    else
+        failed=$((failed + 1))
+        echo "FAIL: $name"
+        sed 's/^/    /' "$OUT/last.log" | head -20
+    fi
+}
+exit_code() {  # exit_code EXPECTED COMMAND...
+    local want="$1"
+    shift
+    "$@" >/dev/null 2>&1
+    local got=$?
+    [ "$got" -eq "$want" ] || { echo "exit code $got, expected $want: $*"; return 1; }
+}
+
+cat >scene.rib <<'RIB'
+Format 64 48 1
+PixelSamples 2 2
+PixelFilter "gaussian" 2 2
+Projection "perspective" "fov" [40]
+Display "scene.exr" "openexr" "rgba"
+Display "+scene.exr" "openexr" "z"
+Display "+scene_n.exr" "openexr" "N"
+Translate 0 0 5
+WorldBegin
+  LightSource "distantlight" 1 "from" [1 1 -1] "to" [0 0 0] "string shadowname" ["raytrace"]
+  Sphere 1 -1 1 360
+  Translate 0 -1 0
+  Polygon "P" [-3 0 -3  3 0 -3  3 0 3  -3 0 3]
+WorldEnd
+RIB
+
+check "version" bash -c "'$RENDER' --version | grep -qx 'inkray 0.1.0'"
+check "help exits 0" exit_code 0 "$RENDER" --help
+check "unknown option exits 2" exit_code 2 "$RENDER" --frobnicate scene.rib
+check "no scene exits 2" exit_code 2 "$RENDER"
+check "bad --res exits 2" exit_code 2 "$RENDER" scene.rib --res 12by4
+check "bad --crop exits 2" exit_code 2 "$RENDER" scene.rib --crop 0.5 0.2 0 1
+check "missing scene exits 4" bash -c "'$RENDER' nope.rib 2>err.txt; [ \$? -eq 4 ] && grep -qx \"error: cannot open 'nope.rib': No such file or directory\" err.txt"
+check "renders" exit_code 0 "$RENDER" scene.rib
+check "multi-file displays" test -f scene.exr -a -f scene_n.exr
+check "-o renames the main file and its + displays" bash -c "'$RENDER' scene.rib -o main.exr && test -f main.exr && oiiotool --info main.exr | grep -q '5 channel'"
+check "same bits with 1 and 2 threads" bash -c "'$RENDER' scene.rib -t 1 -o t1.exr && '$RENDER' scene.rib -t 2 -o t2.exr && '$RENDER' diff t1.exr t2.exr --fail 0 --warn 0"
+check "stdin input" bash -c "'$RENDER' - -o stdin.exr < scene.rib && '$RENDER' diff stdin.exr t1.exr --fail 0"
+check "gzip input" bash -c "gzip -c scene.rib > scene.rib.gz && '$RENDER' scene.rib.gz -o gz.exr && '$RENDER' diff gz.exr t1.exr --fail 0"
+check "catrib round trip" bash -c "'$RENDER' --catrib scene.rib > a.rib && '$RENDER' --catrib a.rib > b.rib && cmp a.rib b.rib && '$RENDER' a.rib -o cat.exr && '$RENDER' diff cat.exr t1.exr --fail 0"
+check "progress lines" bash -c "'$RENDER' scene.rib --progress -o p.exr > progress.txt && grep -Eq '^R90000 +[0-9]+%$' progress.txt && tail -n1 progress.txt | grep -qx 'R90000 100%' && ! grep -vEq '^R90000 +[0-9]+%$' progress.txt"
+check "stats json" bash -c "'$RENDER' scene.rib --stats stats.json -o s.exr && grep -q '\"primary_rays\": 12288' stats.json"
+check "--res and --spp" bash -c "'$RENDER' scene.rib --res 32x24 --spp 9 -o r.exr && oiiotool --info -v r.exr | grep -Eq '32 x +24' && oiiotool --info -v r.exr | grep -q 'inkray:samples: \"3x3\"'"
+check "--crop writes the data window" bash -c "'$RENDER' scene.rib --crop 0.5 1 0 0.5 -o c.exr && oiiotool --info -v c.exr | grep -Eq '32 x +24' && oiiotool --info -v c.exr | grep -Eq 'full/display size: +64 x 48'"
+check "metadata" bash -c "oiiotool --info -v t1.exr | grep -q 'Software: \"inkray 0.1.0\"' && oiiotool --info -v t1.exr | grep -q 'inkray:seed'"
+check "png preview" bash -c "'$RENDER' scene.rib --preview prev.png -o pv.exr && oiiotool --info prev.png | grep -q '64 x   48, 4 channel, uint8 png'"
+check "png display" bash -c "sed 's/\"+scene_n.exr\" \"openexr\" \"N\"/\"+shot.png\" \"png\" \"rgb\"/' scene.rib > png.rib && '$RENDER' png.rib && test -f shot.png"
+check "deep nesting from stdin" bash -c "yes AttributeBegin | head -n 1000000 | '$RENDER' - 2>deep.txt; [ \$? -eq 3 ] && grep -qx '<stdin>:10001:1: error: AttributeBegin: nesting deeper than 10000 blocks' deep.txt"
+cat >gen.sh <<'SH'
+#!/bin/sh
+read request
+printf 'Sphere 0.5 -0.5 0.5 360\n\377'
+SH
+chmod +x gen.sh
+cat >run.rib <<RIB
+Format 16 16 1
+Translate 0 0 3
+WorldBegin
+Procedural "RunProgram" ["$OUT/gen.sh" ""] [-1 1 -1 1 -1 1]
+WorldEnd
+RIB
+check "RunProgram refused by default" exit_code 3 "$RENDER" run.rib -o run.exr
+check "RunProgram with --allow-procedurals" bash -c "'$RENDER' run.rib -o run.exr --allow-procedurals --allow-path '$OUT' --stats 2>&1 | grep -q '\"hits\": [1-9]'"
+check "diff identical exits 0" exit_code 0 "$RENDER" diff t1.exr t2.exr
+check "a new seed changes the noise" "$RENDER" scene.rib --seed 5 -o seed5.exr
+check "diff different exits 2" exit_code 2 "$RENDER" diff t1.exr seed5.exr -o d.exr
+check "diff --failpercent turns it into a warning" exit_code 1 "$RENDER" diff t1.exr seed5.exr --failpercent 100
+check "diff thresholds pass it" exit_code 0 "$RENDER" diff t1.exr seed5.exr --fail 1 --warn 1 --failpercent 2 --warnpercent 2
+cp t1.exr same.exr
+check "diff different sizes exits 3" exit_code 3 "$RENDER" diff t1.exr r.exr
+check "diff missing file exits 4" exit_code 4 "$RENDER" diff t1.exr nothere.exr
+if [ -n "$SHARED" ] && [ -f "$SHARED/models/stanford-bunny.obj" ]; then
+    check "demo scene (bunny from shared/models)" bash -c "'$RENDER' '$ROOT/scenes/demo.rib' --res 240x135 --spp 1 -o demo.exr --preview demo.png && oiiotool --info demo.exr | grep -q '9 channel'"
+fi
+echo "cli: $passed passed, $failed failed"
+[ "$failed" -eq 0 ]

@@ -1,0 +1,28 @@
+# Runs one bad-input case: RENDER, CASE, DIR, OUT. Compares the exit code and the
+# exact standard error with DIR/CASE.expect (first line: code; then the text).
+# With INKRAY_UPDATE_REFS=1 in the environment, writes the .expect file instead.
+file(MAKE_DIRECTORY ${OUT})
+set(args -o ${OUT}/${CASE}.exr)
+if(EXISTS ${DIR}/${CASE}.args)
+  file(READ ${DIR}/${CASE}.args argtext)
+  string(STRIP "${argtext}" argtext)
+  separate_arguments(args UNIX_COMMAND "${argtext}")
+endif()
+execute_process(COMMAND ${RENDER} ${CASE}.rib ${args}
+  WORKING_DIRECTORY ${DIR} RESULT_VARIABLE rc ERROR_VARIABLE err OUTPUT_VARIABLE out TIMEOUT 60)
+set(actual "${rc}\n${err}")
+if("$ENV{INKRAY_UPDATE_REFS}" STREQUAL "1")
+  file(WRITE ${DIR}/${CASE}.expect "${actual}")
+  message(STATUS "updated ${CASE}.expect")
+  return()
+endif()
+if(NOT EXISTS ${DIR}/${CASE}.expect)
+  message(FATAL_ERROR "missing ${CASE}.expect; got:\n${actual}")
+endif()
+file(READ ${DIR}/${CASE}.expect expected)
+if(NOT actual STREQUAL expected)
+  message(FATAL_ERROR "${CASE}: expected\n---\n${expected}---\ngot\n---\n${actual}---")
+endif()
+if(NOT rc EQUAL 0 AND EXISTS ${OUT}/${CASE}.exr)
+  message(FATAL_ERROR "${CASE}: failed, yet left ${OUT}/${CASE}.exr")
+endif()
