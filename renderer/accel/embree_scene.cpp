@@ -146,7 +146,7 @@ void EmbreeScene::occluded(size_t n, const float* ox, const float* oy, const flo
                            float* visible) const {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
-    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    ctx.flags = contextFlags();
     alignas(64) RTCRay16 rays;
     alignas(64) int valid[16];
     for (size_t base = 0; base < n; base += 16) {

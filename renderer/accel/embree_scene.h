@@ -53,6 +53,13 @@ public:
 
     size_t triangleCount() const { return triangles_; }
 
+    // Coherent traversal for packets, except with instances: Embree 3.13.5 can loop
+    // forever in rtcOccluded16 on instanced scenes with the coherent flag (seen on
+    // tests/render/instancing).
+    RTCIntersectContextFlags contextFlags() const {
+        return instances_.empty() ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+    }
+
 private:
     struct Inst {
         uint32_t master;

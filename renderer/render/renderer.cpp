@@ -419,7 +419,7 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
         S.hitSample.clear();
         RTCIntersectContext ictx;
         rtcInitIntersectContext(&ictx);
-        ictx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+        ictx.flags = es.contextFlags();
         alignas(64) RTCRayHit16 rh;
         alignas(64) int valid[16];
         for (size_t base = 0; base < ns; base += 16) {
