@@ -27,6 +27,15 @@ static std::vector<float> paramFloats(const Param& p) {
     return p.floats;
 }
 
+// A primvar named and typed after its parameter, with no data yet.
+static Primvar primvarFor(const Param& p) {
+    Primvar pv;
+    pv.name = p.name;
+    pv.type = p.decl.type;
+    pv.components = p.decl.valuesPerItem();
+    return pv;
+}
+
 static bool skipPrimvar(const Param& p) {
     return p.name == "P" || p.name == "N" || p.name == "Pw" || p.name == "Pz" || p.isStringType() ||
            p.decl.type == rib::ParamType::Matrix;
@@ -262,13 +271,8 @@ Mesh buildPolygonMesh(const SourceLoc& loc, const std::string& request, const st
 
     const Param* N = params.find("N");
     for (const Param& p : params.params) {
-        if (p.name == "P") continue;
-        if (p.isStringType() || p.decl.type == rib::ParamType::Matrix) continue;
-        if (p.name == "Pw" || p.name == "Pz") continue;
-        Primvar pv;
-        pv.name = p.name;
-        pv.type = p.decl.type;
-        pv.components = p.decl.valuesPerItem();
+        if (p.name != "N" && skipPrimvar(p)) continue;
+        Primvar pv = primvarFor(p);
         std::vector<float> raw = paramFloats(p);
         size_t per = size_t(pv.components);
         switch (p.decl.cls) {
@@ -319,10 +323,7 @@ void addParametricPrimvars(Mesh& mesh, const SourceLoc& loc, const std::string& 
                                                     float* out)>& interpolate) {
     for (const Param& p : params.params) {
         if (skipPrimvar(p)) continue;
-        Primvar pv;
-        pv.name = p.name;
-        pv.type = p.decl.type;
-        pv.components = p.decl.valuesPerItem();
+        Primvar pv = primvarFor(p);
         std::vector<float> raw = paramFloats(p);
         switch (p.decl.cls) {
             case ParamClass::Constant:

@@ -55,7 +55,7 @@ TEST(ImageIo, ExrChannelsFormatsMetadataAndWindow) {
     Image img = solid(16, 8, 0.5f);
     img.fullWidth = 32, img.fullHeight = 16, img.x = 4, img.y = 2;
     img.metadata["inkray:seed"] = "7";
-    std::string path = tmp("io_test.exr");
+    std::string path = tmp("io_exr_test.exr");
     writeImage(path, img, ColorManager());
     auto in = OIIO::ImageInput::open(path);
     ASSERT_TRUE(in);
@@ -69,13 +69,13 @@ TEST(ImageIo, ExrChannelsFormatsMetadataAndWindow) {
     EXPECT_EQ(s.get_string_attribute("inkray:seed"), "7");
     // No temporary is left behind.
     for (auto& e : fs::directory_iterator(fs::path(path).parent_path()))
-        EXPECT_EQ(e.path().filename().string().find(".io_test.tmp"), std::string::npos);
+        EXPECT_EQ(e.path().filename().string().find(".io_exr_test.tmp"), std::string::npos);
 }
 
 TEST(ImageIo, PngIsDisplayTransformed) {
     Image img = solid(4, 4, 0.18f);
     for (size_t p = 0; p < 16; ++p) img.pixels[p * 5 + 3] = 1;  // opaque
-    std::string path = tmp("io_test.png");
+    std::string path = tmp("io_png_test.png");
     writeImage(path, img, ColorManager());
     Image back = readImage(path);
     EXPECT_EQ(back.channels(), 4);
