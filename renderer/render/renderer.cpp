@@ -176,8 +176,7 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
             ng = V3f(h.Ng_x, h.Ng_y, h.Ng_z);
         }
         if (m.flipNormals) ng = -ng;
-        const float ngl = ng.length();
-        ng = ngl > 0 ? ng / ngl : V3f(0, 0, 1);
+        ng = normalizedOr(ng, V3f(0, 0, 1));
         b.P.set(k, P);
         b.Ng.set(k, ng);
         b.I.set(k, D * t);
@@ -186,8 +185,7 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
             if (!m.N.empty()) {
                 V3f ni = m.N[idx[0]] * b0 + m.N[idx[1]] * b1 + m.N[idx[2]] * b2;
                 if (toInst) ni = xformNormal(*toInst, ni);
-                const float nl = ni.length();
-                if (nl > 0) nn = ni / nl;
+                nn = normalizedOr(ni, ng);
             }
             b.N.set(k, nn);
         }
@@ -395,26 +393,27 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
             std::fill(row, row + size_t(px1 - px0) * size_t(C), 0.f);
         }
         // Samples in 4x4-pixel blocks, sample index outside pixel: coherent packets.
-        S.rx.clear(), S.ry.clear(), S.sampleIndex.clear();
-        const float invXs = 1.f / float(I.xs), invYs = 1.f / float(I.ys);
-        uint64_t pixelHash[16];
-        for (int by = py0; by < py1; by += 4)
-            for (int bx = px0; bx < px1; bx += 4) {
-                const int bw = std::min(4, px1 - bx), bh = std::min(4, py1 - by);
-                for (int y = 0; y < bh; ++y)
-                    for (int x = 0; x < bw; ++x) pixelHash[y * 4 + x] = SampleKey::pixelHash(frameHash, bx + x, by + y);
-                for (int s = 0; s < spp; ++s) {
-                    const float sx = float(s % I.xs), sy = float(s / I.xs);
-                    for (int y = 0; y < bh; ++y)
-                        for (int x = 0; x < bw; ++x) {
-                            const uint64_t h = SampleKey::sampleHash(pixelHash[y * 4 + x], uint32_t(s));
-                            S.rx.push_back(float(bx + x) + (sx + uniformHigh(h)) * invXs);
-                            S.ry.push_back(float(by + y) + (sy + uniformLow(h)) * invYs);
-                            S.sampleIndex.push_back(uint16_t(s));
-                        }
+        const size_t ns = size_t(px1 - px0) * size_t(py1 - py0) * size_t(spp);
+        S.rx.resize(ns), S.ry.resize(ns), S.sampleIndex.resize(ns);
+        {
+            const float invXs = 1.f / float(I.xs), invYs = 1.f / float(I.ys);
+            size_t i = 0;
+            for (int by = py0; by < py1; by += 4)
+                for (int bx = px0; bx < px1; bx += 4) {
+                    const int bw = std::min(4, px1 - bx), bh = std::min(4, py1 - by);
+                    for (int s = 0; s < spp; ++s) {
+                        const float sx = float(s % I.xs), sy = float(s / I.xs);
+                        for (int y = by; y < by + bh; ++y)
+                            for (int x = bx; x < bx + bw; ++x, ++i) {
+                                const uint64_t h =
+                                    SampleKey::sampleHash(SampleKey::pixelHash(frameHash, x, y), uint32_t(s));
+                                S.rx[i] = float(x) + (sx + uniformHigh(h)) * invXs;
+                                S.ry[i] = float(y) + (sy + uniformLow(h)) * invYs;
+                                S.sampleIndex[i] = uint16_t(s);
+                            }
+                    }
                 }
-            }
-        const size_t ns = S.rx.size();
+        }
         S.org.resize(3 * ns), S.dir.resize(3 * ns), S.tHit.resize(ns), S.hits.resize(ns);
         S.hitSample.clear();
         RTCIntersectContext ictx;

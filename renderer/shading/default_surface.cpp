@@ -61,7 +61,7 @@ void DefaultSurface::shade(const ShadingContext& ctx, const ShadingBatch& b, Sha
             } else {
                 toLight = L.from - P;
                 dist = toLight.length();
-                toLight = dist > 0 ? toLight / dist : V3f(0, 0, 1);
+                toLight = dist > 0 ? toLight * (1.f / dist) : V3f(0, 0, 1);
                 atten = 1.f / std::max(dist * dist, 1e-12f);
                 if (L.type == scene::LightType::Spot) {
                     const float c = -toLight.dot(dir);
@@ -80,10 +80,13 @@ void DefaultSurface::shade(const ShadingContext& ctx, const ShadingBatch& b, Sha
             cos_[m] = cosine;
             vis_[m] = 1;
             if (L.shadows) {
-                // Shadow ray from the smoothed surface, offset along the geometric normal.
+                // Shadow ray offset along the geometric normal; near the terminator
+                // (the facet at 60 degrees or more from the light) it leaves from the
+                // smooth surface instead, or the neighbouring facets would shadow it.
                 V3f ng = b.Ng.get(i);
-                if (ng.dot(toLight) < 0) ng = -ng;
-                const V3f o = b.shadowOrigin(i, toLight);
+                float ngl = ng.dot(toLight);
+                if (ngl < 0) ng = -ng, ngl = -ngl;
+                const V3f o = ngl < 0.5f ? b.shadowOrigin(i, toLight) : P;
                 const float eps = 1e-4f * (1.f + std::max({std::fabs(o.x), std::fabs(o.y), std::fabs(o.z)}));
                 ox_[m] = o.x + ng.x * eps, oy_[m] = o.y + ng.y * eps, oz_[m] = o.z + ng.z * eps;
                 dx_[m] = toLight.x, dy_[m] = toLight.y, dz_[m] = toLight.z;

@@ -65,12 +65,12 @@ V3f ShadingBatch::shadowOrigin(size_t i, const V3f& towards) const {
     const float b[3] = {1 - w.b1 - w.b2, w.b1, w.b2};
     V3f p(0, 0, 0);
     for (int k = 0; k < 3; ++k) p += m.P[tri[k]] * b[k];
-    // Side: the interpolated normal in world space against `towards`.
+    // The side: the interpolated world normal against `towards`.
     const float side = N.get(i).dot(towards) >= 0 ? 1.f : -1.f;
     V3f shift(0, 0, 0);
     for (int k = 0; k < 3; ++k) {
         const V3f n = m.N[tri[k]] * side;
-        float d = std::min(0.f, (p - m.P[tri[k]]).dot(n));
+        const float d = std::min(0.f, (p - m.P[tri[k]]).dot(n));
         shift -= n * (d * b[k]);
     }
     if (w.instance) return xformPoint(*w.instance, p + shift);

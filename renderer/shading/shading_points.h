@@ -51,8 +51,8 @@ struct ShadingBatch {
     int primvar(const std::string& name, std::vector<float>& out, std::vector<uint8_t>* present = nullptr) const;
     // P moved onto the smooth surface the vertex normals describe (Hanika, "Hacking
     // the Shadow Terminator", Ray Tracing Gems II): shadow rays leaving from there
-    // do not hit the flat facets near the terminator. World space. `towards` is the
-    // side the ray leaves from: the normals are flipped to face it first.
+    // miss the flat facets near the terminator. World space. `towards` is the side
+    // the ray leaves from: the normals are flipped to face it first.
     V3f shadowOrigin(size_t i, const V3f& towards) const;
 };
 

@@ -37,6 +37,12 @@ inline V3f xformNormal(const M44d& inverse, const V3f& n) {
           inverse[2][0] * n.x + inverse[2][1] * n.y + inverse[2][2] * n.z);
     return V3f(float(r.x), float(r.y), float(r.z));
 }
+// v / |v| with one division (Imath divides each component); `fallback` for zero.
+inline V3f normalizedOr(const V3f& v, const V3f& fallback) {
+    const float l2 = v.dot(v);
+    if (!(l2 > 0)) return fallback;
+    return v * (1.f / std::sqrt(l2));
+}
 inline bool finite(const V3f& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
 
 }  // namespace inkray

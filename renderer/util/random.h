@@ -26,22 +26,23 @@ struct SampleKey {
     static uint64_t frameHash(uint64_t seed, int64_t frame) {
         return mix64(mix64(seed + 0x1234567ULL) ^ (uint64_t(frame) * 0x9e3779b97f4a7c15ULL));
     }
+    // Not mixed itself: sampleHash mixes the pixel key and the sample index together.
     static uint64_t pixelHash(uint64_t frameHash, int32_t px, int32_t py) {
-        return mix64(frameHash ^ ((uint64_t(uint32_t(px)) << 32) | uint32_t(py)));
+        return frameHash ^ ((uint64_t(uint32_t(px)) << 32) | uint32_t(py));
     }
     static uint64_t sampleHash(uint64_t pixelHash, uint32_t sample) {
         return mix64(pixelHash + (uint64_t(sample) + 1) * 0xd1b54a32d192ed03ULL);
     }
 };
 
+// Two uniform floats in [0,1) from the two halves of one hashed sample key.
+// (24-bit values go through int32 so the conversion is one instruction.)
+inline float uniformHigh(uint64_t h) { return float(int32_t(h >> 40)) * (1.0f / 16777216.0f); }
+inline float uniformLow(uint64_t h) { return float(int32_t((h >> 8) & 0xffffff)) * (1.0f / 16777216.0f); }
+
 // A uniform float in [0,1) for one dimension of one sample.
 inline float uniformFloat(uint64_t base, uint32_t dimension) {
-    uint64_t h = mix64(base ^ (uint64_t(dimension) * 0xd1b54a32d192ed03ULL));
-    return float(h >> 40) * (1.0f / 16777216.0f);
+    return uniformHigh(mix64(base ^ (uint64_t(dimension) * 0xd1b54a32d192ed03ULL)));
 }
-
-// Two uniform floats in [0,1) from the two halves of one hashed sample key.
-inline float uniformHigh(uint64_t h) { return float(h >> 40) * (1.0f / 16777216.0f); }
-inline float uniformLow(uint64_t h) { return float((h >> 8) & 0xffffff) * (1.0f / 16777216.0f); }
 
 }  // namespace inkray
