@@ -68,8 +68,13 @@ double traceOnly(const scene::SceneDesc& s, const accel::EmbreeScene& es, int th
                             if (valid[k] != -1 || rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
                             float t = rh.ray.tfar[k];
                             float ngx = rh.hit.Ng_x[k], ngy = rh.hit.Ng_y[k], ngz = rh.hit.Ng_z[k];
+                            // Like the renderer, only surfaces facing the light (on the
+                            // viewer's side) send a shadow ray.
+                            float towardEye = -(ngx * rh.ray.dir_x[k] + ngy * rh.ray.dir_y[k] + ngz * rh.ray.dir_z[k]);
+                            float towardLight = ngx * lightDir.x + ngy * lightDir.y + ngz * lightDir.z;
+                            if ((towardEye > 0) != (towardLight > 0)) continue;
                             float l = std::sqrt(ngx * ngx + ngy * ngy + ngz * ngz);
-                            float side = (ngx * lightDir.x + ngy * lightDir.y + ngz * lightDir.z) > 0 ? 1e-4f : -1e-4f;
+                            float side = towardLight > 0 ? 1e-4f : -1e-4f;
                             ox.push_back(rh.ray.org_x[k] + t * rh.ray.dir_x[k] + side * ngx / l);
                             oy.push_back(rh.ray.org_y[k] + t * rh.ray.dir_y[k] + side * ngy / l);
                             oz.push_back(rh.ray.org_z[k] + t * rh.ray.dir_z[k] + side * ngz / l);
@@ -104,7 +109,7 @@ int main(int argc, char** argv) {
     std::printf("scene=%s triangles=%zu resolution=%dx%d spp=1 runs=%d\n", sceneFile.c_str(), es.triangleCount(),
                 scene.options.xres, scene.options.yres, runs);
     std::vector<double> trace2, render2, trace1, render1;
-    uint64_t hits = 0;
+    uint64_t hits = 0, renderShadowRays = 0;
     for (int r = 0; r < runs; ++r) {
         for (int threads : {2, 1}) {
             double tr = traceOnly(scene, es, threads, &hits);
@@ -115,10 +120,12 @@ int main(int argc, char** argv) {
             renderer.render(&st);
             (threads == 2 ? trace2 : trace1).push_back(tr);
             (threads == 2 ? render2 : render1).push_back(st.renderMs);
+            renderShadowRays = st.shadowRays;
         }
     }
     double t2 = median(trace2), r2 = median(render2), t1 = median(trace1), r1 = median(render1);
-    std::printf("shadow_rays=%llu\n", (unsigned long long)hits);
+    std::printf("shadow_rays_trace_only=%llu shadow_rays_render=%llu\n", (unsigned long long)hits,
+                (unsigned long long)renderShadowRays);
     std::printf("trace_only_ms=%.1f\nrender_ms=%.1f\nrender_over_trace=%.3f\n", t2, r2, r2 / t2);
     std::printf("trace_only_1t_ms=%.1f\nrender_1t_ms=%.1f\nrender_over_trace_1t=%.3f\nscaling_2t=%.3f\n", t1, r1,
                 r1 / t1, r1 / r2);

@@ -470,11 +470,15 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
         if (I.boxFastPath) {
             // Every sample lands in its own pixel with weight 1: average in place.
             const float inv = 1.f / float(spp);
+            const bool allFiltered = I.filterMap.size() == size_t(C);  // then the map is 0..C-1
             for (size_t i = 0; i < ns; ++i) {
                 const int opx = int(S.rx[i]), opy = int(S.ry[i]);
                 float* img = &image[(size_t(opy - crop.y0) * size_t(W) + size_t(opx - crop.x0)) * size_t(C)];
                 const float* val = &S.values[i * size_t(C)];
-                for (const auto& fm : I.filterMap) img[fm.first] += val[fm.first] * inv;
+                if (allFiltered)
+                    for (int c = 0; c < C; ++c) img[c] += val[c] * inv;
+                else
+                    for (const auto& fm : I.filterMap) img[fm.first] += val[fm.first] * inv;
             }
         } else {
             const int ax0 = gx0 - I.border, ay0 = gy0 - I.border;
