@@ -22,7 +22,8 @@ void DefaultSurface::shade(const ShadingContext& ctx, const ShadingBatch& b, Sha
     }
     for (uint32_t li = 0; li < scene.lights.size(); ++li) {
         const scene::Light& L = scene.lights[li];
-        who_.clear();
+        who_.resize(n);
+        size_t count = 0;
         uint32_t lastAttr = UINT32_MAX;
         bool lastOn = false;
         for (size_t i = 0; i < n; ++i) {
@@ -31,8 +32,10 @@ void DefaultSurface::shade(const ShadingContext& ctx, const ShadingBatch& b, Sha
                 const auto& ls = scene.attributes[lastAttr].lights;
                 lastOn = std::find(ls.begin(), ls.end(), li) != ls.end();
             }
-            if (lastOn) who_.push_back(uint32_t(i));
+            who_[count] = uint32_t(i);
+            count += lastOn;
         }
+        who_.resize(count);
         if (who_.empty()) continue;
         if (L.type == scene::LightType::Ambient) {
             for (uint32_t i : who_) {
