@@ -70,6 +70,24 @@ std::vector<std::string> modeVariables(const std::string& mode) {
     return out;
 }
 
+// A file name without an extension takes the one of its display type, as prman's
+// drivers do ("tiff" -> .tif); the framebuffer drivers write an EXR instead.
+std::string withExtension(const std::string& path, const std::string& type, const SourceLoc& loc) {
+    size_t slash = path.find_last_of('/');
+    size_t dot = path.find_last_of('.');
+    if (dot != std::string::npos && (slash == std::string::npos || dot > slash)) return path;
+    static const std::pair<const char*, const char*> ext[] = {
+        {"openexr", ".exr"}, {"exr", ".exr"}, {"file", ".exr"}, {"tiff", ".tif"}, {"tif", ".tif"},
+        {"png", ".png"}, {"jpeg", ".jpg"}, {"jpg", ".jpg"}, {"null", ".exr"}};
+    for (auto& [t, e] : ext)
+        if (type == t) return path + e;
+    if (type == "framebuffer" || type == "it" || type == "x11")
+        warn(loc, "Display \"" + type + "\": no framebuffer here; writing " + path + ".exr");
+    else
+        warn(loc, "Display: unknown type \"" + type + "\"; writing " + path + ".exr");
+    return path + ".exr";
+}
+
 }  // namespace
 
 AovTable buildAovTable(const scene::SceneDesc& scene, const std::string& mainOverride) {
@@ -125,6 +143,7 @@ AovTable buildAovTable(const scene::SceneDesc& scene, const std::string& mainOve
         // -o renames the first Display's file, and with it every "+" Display that
         // writes into that same file.
         std::string path = !mainOverride.empty() && d.name == displays[0].name ? mainOverride : d.name;
+        path = withExtension(path, d.type, d.loc);
         OutputFile* file = nullptr;
         for (auto& f : table.files)
             if (f.path == path) file = &f;

@@ -53,8 +53,10 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
             img.metadata["inkray:filter"] = frame.options.filter + " " + std::to_string(frame.options.filterWidth[0]) +
                                             " " + std::to_string(frame.options.filterWidth[1]);
             img.metadata["inkray:ocio"] = color.description();
-            output::writeImage(aovs.files[i].path, img, color);
-            fr.files.push_back(aovs.files[i].path);
+            if (aovs.files[i].type != "null") {  // the "null" driver discards its image
+                output::writeImage(aovs.files[i].path, img, color);
+                fr.files.push_back(aovs.files[i].path);
+            }
             if (aovs.files[i].isMain && !o.preview.empty()) {
                 output::writeImage(o.preview, img, color);
                 fr.files.push_back(o.preview);

@@ -103,8 +103,7 @@ Token Tokenizer::lex() {
         for (;;) {
             if (pos_ >= text_.size()) sceneError(t.loc, "unterminated string");
             char d = get();
-            if (d == '"') break;
-            if (d == '\n') sceneError(t.loc, "unterminated string");
+            if (d == '"') break;  // strings may span lines; only the end of input leaves one open
             if (d == '\\') {
                 if (pos_ >= text_.size()) sceneError(t.loc, "unterminated string");
                 char e = get();

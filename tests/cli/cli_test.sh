@@ -69,6 +69,7 @@ check "--crop writes the data window" bash -c "'$RENDER' scene.rib --crop 0.5 1 
 check "metadata" bash -c "oiiotool --info -v t1.exr | grep -q 'Software: \"inkray 0.1.0\"' && oiiotool --info -v t1.exr | grep -q 'inkray:seed'"
 check "png preview" bash -c "'$RENDER' scene.rib --preview prev.png -o pv.exr && oiiotool --info prev.png | grep -q '64 x   48, 4 channel, uint8 png'"
 check "png display" bash -c "sed 's/\"+scene_n.exr\" \"openexr\" \"N\"/\"+shot.png\" \"png\" \"rgb\"/' scene.rib > png.rib && '$RENDER' png.rib && test -f shot.png"
+check "display type gives the extension; null writes nothing" bash -c "sed -e 's/\"+scene_n.exr\" \"openexr\" \"N\"/\"+noext\" \"tiff\" \"rgba\"/' -e 's/Display \"+scene.exr\" \"openexr\" \"z\"/Display \"+gone\" \"null\" \"z\"/' scene.rib > ext.rib && '$RENDER' ext.rib -o ext.exr && test -f noext.tif && ! test -e gone && ! test -e gone.exr"
 check "deep nesting from stdin" bash -c "yes AttributeBegin | head -n 1000000 | '$RENDER' - 2>deep.txt; [ \$? -eq 3 ] && grep -qx '<stdin>:10001:1: error: AttributeBegin: nesting deeper than 10000 blocks' deep.txt"
 cat >gen.sh <<'SH'
 #!/bin/sh

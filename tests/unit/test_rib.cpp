@@ -69,6 +69,10 @@ TEST(Tokenizer, StringEscapes) {
     auto t = lexAll(R"("a\"b\\c\n")");
     ASSERT_EQ(t.size(), 1u);
     EXPECT_EQ(t[0].text, "a\"b\\c\n");
+    auto multi = lexAll("\"two\nlines\" 1");
+    ASSERT_EQ(multi.size(), 2u);
+    EXPECT_EQ(multi[0].text, "two\nlines");
+    EXPECT_EQ(multi[1].loc.line, 2);
 }
 
 TEST(Tokenizer, Errors) {
