@@ -77,6 +77,7 @@ unsigned EmbreeScene::attachMesh(RTCScene target, const scene::Mesh& m) {
         rtcSetGeometryUserData(g, const_cast<OneSided*>(&kOneSided[m.flipNormals ? 1 : 0]));
         rtcSetGeometryIntersectFilterFunction(g, oneSidedFilter);
     }
+    rtcSetGeometryMask(g, (m.cameraVisible ? kCameraRays : 0u) | (m.castsShadows ? kShadowRays : 0u));
     rtcCommitGeometry(g);
     unsigned id = rtcAttachGeometry(target, g);
     rtcReleaseGeometry(g);
@@ -157,7 +158,7 @@ void EmbreeScene::occluded(size_t n, const float* ox, const float* oy, const flo
             rays.org_x[k] = ox[i], rays.org_y[k] = oy[i], rays.org_z[k] = oz[i];
             rays.dir_x[k] = dx[i], rays.dir_y[k] = dy[i], rays.dir_z[k] = dz[i];
             rays.tnear[k] = tnear[i], rays.tfar[k] = tfar[i];
-            rays.time[k] = 0, rays.mask[k] = 0xffffffff, rays.id[k] = unsigned(k), rays.flags[k] = 0;
+            rays.time[k] = 0, rays.mask[k] = kShadowRays, rays.id[k] = unsigned(k), rays.flags[k] = 0;
         }
         rtcOccluded16(valid, scene_, &ctx, &rays);
         for (size_t k = 0; k < m; ++k) visible[base + k] = rays.tfar[k] == -INFINITY ? 0.f : 1.f;

@@ -13,11 +13,8 @@ namespace inkray::accel {
 // The process-wide Embree device; errors raise InkrayError.
 RTCDevice device();
 
-struct HitMesh {
-    const scene::Mesh* mesh = nullptr;
-    const M44d* instanceToWorld = nullptr;  // null for world-space meshes
-    M44d worldToInstance;
-};
+// Geometry masks: which rays see a mesh (Attribute "visibility").
+constexpr unsigned kCameraRays = 1u, kShadowRays = 2u;
 
 class EmbreeScene {
 public:

@@ -251,33 +251,31 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
             if (has[k]) b.t[k] = tmp[k];
 }
 
-// Writes every AOV of every sample into `values` (ns x C): AOV by AOV over the
-// hits (tight loops), background values for the misses.
+// Writes every AOV of every sample to dst[sample] (C floats each): AOV by AOV over
+// the hits (tight loops), background values for the misses.
 void fillSampleValues(const AovTable& aovs, const ShadingBatch& b, const ShadingOutputs& o,
                       const std::vector<uint32_t>& hitSample, size_t ns, const std::vector<float>& miss,
                       const std::vector<std::vector<float>>& primvarData, const std::vector<int>& primvarComps,
-                      std::vector<float>& values) {
-    const size_t C = miss.size(), nh = hitSample.size();
-    values.resize(ns * C);
+                      const std::vector<float*>& dst) {
+    const size_t nh = hitSample.size();
     for (size_t i = 0, k = 0; i < ns; ++i) {
         if (k < nh && hitSample[k] == i) {
             ++k;
             continue;
         }
-        std::copy(miss.begin(), miss.end(), values.begin() + long(i * C));
+        std::copy(miss.begin(), miss.end(), dst[i]);
     }
-    float* out = values.data();
     for (size_t ai = 0; ai < aovs.aovs.size(); ++ai) {
         const AovSpec& a = aovs.aovs[ai];
         const size_t off = size_t(a.offset);
         auto put3 = [&](const shading::Vec3Array& v) {
             for (size_t k = 0; k < nh; ++k) {
-                float* d = out + hitSample[k] * C + off;
+                float* d = dst[hitSample[k]] + off;
                 d[0] = v.x[k], d[1] = v.y[k], d[2] = v.z[k];
             }
         };
         auto put1 = [&](auto&& f) {
-            for (size_t k = 0; k < nh; ++k) out[hitSample[k] * C + off] = f(k);
+            for (size_t k = 0; k < nh; ++k) dst[hitSample[k]][off] = f(k);
         };
         switch (a.source) {
             case AovSource::Ci: put3(o.Ci); break;
@@ -289,7 +287,7 @@ void fillSampleValues(const AovTable& aovs, const ShadingBatch& b, const Shading
             case AovSource::Ng: put3(b.Ng); break;
             case AovSource::St:
                 for (size_t k = 0; k < nh; ++k) {
-                    float* d = out + hitSample[k] * C + off;
+                    float* d = dst[hitSample[k]] + off;
                     d[0] = b.s[k], d[1] = b.t[k];
                 }
                 break;
@@ -314,7 +312,7 @@ void fillSampleValues(const AovTable& aovs, const ShadingBatch& b, const Shading
                     src = it->second.data.data();
                 }
                 for (size_t k = 0; k < nh; ++k) {
-                    float* d = out + hitSample[k] * C + off;
+                    float* d = dst[hitSample[k]] + off;
                     for (int j = 0; j < a.components; ++j) d[j] = j < c ? src[k * size_t(c) + size_t(j)] : 0.f;
                 }
                 break;
@@ -328,6 +326,7 @@ struct TileScratch {
     std::vector<float> rx, ry, org, dir, tHit, values;
     std::vector<uint16_t> sampleIndex;
     std::vector<uint32_t> order;
+    std::vector<float*> dst;
     std::vector<RTCHit> hits;
     std::vector<uint32_t> hitSample;
     ShadingBatch batch;
@@ -433,7 +432,7 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                 rh.ray.org_x[k] = o.x, rh.ray.org_y[k] = o.y, rh.ray.org_z[k] = o.z;
                 rh.ray.dir_x[k] = d.x, rh.ray.dir_y[k] = d.y, rh.ray.dir_z[k] = d.z;
                 rh.ray.tnear[k] = tnear, rh.ray.tfar[k] = tfar;
-                rh.ray.time[k] = 0, rh.ray.mask[k] = 0xffffffff, rh.ray.id[k] = unsigned(k), rh.ray.flags[k] = 0;
+                rh.ray.time[k] = 0, rh.ray.mask[k] = accel::kCameraRays, rh.ray.id[k] = unsigned(k), rh.ray.flags[k] = 0;
                 rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
                 rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
             }
@@ -464,10 +463,23 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
         for (size_t ai = 0; ai < aovs_.aovs.size(); ++ai)
             if (aovs_.aovs[ai].source == AovSource::Primvar)
                 S.pvComps[ai] = batch.primvar(aovs_.aovs[ai].name, S.pvData[ai]);
-        fillSampleValues(aovs_, batch, outs, S.hitSample, ns, I.missValues, S.pvData, S.pvComps, S.values);
+        // One sample per pixel with a box filter: the samples are the pixels, so their
+        // values go straight into the image. Otherwise into the tile's sample buffer.
+        const bool direct = I.boxFastPath && spp == 1;
+        S.dst.resize(ns);
+        if (direct) {
+            for (size_t i = 0; i < ns; ++i)
+                S.dst[i] = &image[(size_t(int(S.ry[i]) - crop.y0) * size_t(W) + size_t(int(S.rx[i]) - crop.x0)) * size_t(C)];
+        } else {
+            S.values.resize(ns * size_t(C));
+            for (size_t i = 0; i < ns; ++i) S.dst[i] = &S.values[i * size_t(C)];
+        }
+        fillSampleValues(aovs_, batch, outs, S.hitSample, ns, I.missValues, S.pvData, S.pvComps, S.dst);
 
         // Reconstruct.
-        if (I.boxFastPath) {
+        if (direct) {
+            // Done: every channel of every pixel holds its one sample.
+        } else if (I.boxFastPath) {
             // Every sample lands in its own pixel with weight 1: average in place.
             const float inv = 1.f / float(spp);
             const bool allFiltered = I.filterMap.size() == size_t(C);  // then the map is 0..C-1
@@ -511,7 +523,7 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
             }
         }
         // Min / Nearest use the pixel's own samples.
-        if (!I.minAovs.empty() || !I.nearestAovs.empty()) {
+        if (!direct && (!I.minAovs.empty() || !I.nearestAovs.empty())) {
             for (size_t i = 0; i < ns; ++i) {
                 const float sx = S.rx[i], sy = S.ry[i];
                 const float* val = &S.values[i * size_t(C)];

@@ -204,6 +204,10 @@ DeclarationTable::DeclarationTable() {
     d("tessellation", "uniform integer");
     d("background", "uniform color");
     d("sides", "uniform integer");
+    d("camera", "uniform integer");
+    d("transmission", "uniform integer");
+    d("diffuse", "uniform integer");
+    d("specular", "uniform integer");
 }
 
 const ParamDecl* DeclarationTable::find(const std::string& name) const {

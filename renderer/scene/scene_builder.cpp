@@ -318,6 +318,14 @@ void SceneBuilder::attribute(const Loc& loc, const std::string& name, const Para
         if (name == "sides" && !q.ints.empty()) a.sides = q.ints[0];
         a.extra[key] = q;
     }
+    if (name == "visibility") {
+        for (const Param& q : p.params) {
+            static const char* rays[] = {"camera", "transmission", "diffuse", "specular", "photon", "indirect", "trace"};
+            bool ok = false;
+            for (const char* r : rays) ok |= q.name == r;
+            if (!ok) warn(q.loc, "Attribute \"visibility\": unknown ray type '" + q.name + "'; ignored");
+        }
+    }
     static const char* known[] = {"identifier", "user", "light", "visibility", "displacementbound", "trace",
                                   "dice", "shade", "stitch", "sides", "grouping", "strokes", "inkray", "render"};
     bool ok = false;
@@ -540,6 +548,19 @@ void SceneBuilder::addMesh(Mesh&& mesh) {
         case Orient::RH: flip ^= !rightHanded; break;
     }
     mesh.flipNormals = flip;
+    // Visibility to camera and shadow rays (prman's "visibility" attributes; the older
+    // "string transmission" ["transparent"] means no shadow).
+    auto flag = [&](const char* key, bool def) {
+        auto it = g.attrs.extra.find(key);
+        if (it == g.attrs.extra.end()) return def;
+        const rib::Param& p = it->second;
+        if (!p.ints.empty()) return p.ints[0] != 0;
+        if (!p.floats.empty()) return p.floats[0] != 0;
+        if (!p.strings.empty()) return p.strings[0] != "transparent" && p.strings[0] != "off";
+        return def;
+    };
+    mesh.cameraVisible = flag("visibility:camera", true);
+    mesh.castsShadows = flag("visibility:transmission", true);
     if (flip && mesh.derivedNormals)
         for (V3f& n : mesh.N) n = -n;
     mesh.master = currentMaster_;

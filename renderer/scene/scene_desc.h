@@ -65,6 +65,8 @@ struct Mesh {
     std::vector<V3f> dPdu, dPdv;    // per vertex, optional
     std::vector<Primvar> primvars;
     bool flipNormals = false;  // Orientation says the geometric normal points inward
+    bool cameraVisible = true;  // Attribute "visibility" "int camera" [1]
+    bool castsShadows = true;   // Attribute "visibility" "int transmission" [1]
     uint32_t attributes = 0;   // index into SceneDesc::attributes
     uint32_t objectId = 0;     // 1-based object identifier (0 is background)
     int master = -1;           // >= 0: part of object master `master`, in its space

@@ -123,6 +123,31 @@ TEST(Render, RayTracedShadow) {
     EXPECT_GT(channel(img2[0], 60, 100, "R"), 0.8f);
 }
 
+TEST(Render, VisibilityAttributes) {
+    std::string head = std::string(kHeader) +
+                       "Projection \"orthographic\"\nScreenWindow -2 2 -2 2\nWorldBegin\n"
+                       "LightSource \"distantlight\" 1 \"from\" [0 0 0] \"to\" [0 0 1] \"string shadowname\" [\"raytrace\"]\n";
+    std::string plane = "Polygon \"P\" [-5 -5 4  5 -5 4  5 5 4  -5 5 4]\nWorldEnd\n";
+    std::string ball = "AttributeBegin\nTranslate 0 0 2\n%s\nSphere 0.5 -0.5 0.5 360\nAttributeEnd\n";
+    auto with = [&](const std::string& attr) {
+        std::string b = ball;
+        b.replace(b.find("%s"), 2, attr);
+        return renderRib(head + b + plane);
+    };
+    // Invisible to the camera, the sphere still shadows the plane.
+    auto hidden = with("Attribute \"visibility\" \"int camera\" [0]");
+    EXPECT_LT(channel(hidden[0], 100, 100, "R"), 0.01f);
+    EXPECT_GT(channel(hidden[0], 100, 40, "R"), 0.99f);
+    // Casting no shadow, it is seen and the plane behind it is lit: the sum grows
+    // by nothing from the sphere (it faces the light), so compare the plane only.
+    auto noShadow = with("Attribute \"visibility\" \"int transmission\" [0]");
+    auto normal = with("");
+    EXPECT_GT(channel(noShadow[0], 100, 100, "R"), 0.99f);  // sphere centre, lit
+    EXPECT_EQ(sumChannel(noShadow[0], "A"), sumChannel(normal[0], "A"));
+    auto alsoHidden = with("Attribute \"visibility\" \"int camera\" [0] \"int transmission\" [0]");
+    EXPECT_GT(channel(alsoHidden[0], 100, 100, "R"), 0.99f);  // plane, unshadowed
+}
+
 TEST(Render, DeterministicAcrossThreadCounts) {
     std::string rib =
         "Format 96 64 1\nPixelSamples 3 3\nPixelFilter \"gaussian\" 2.5 2.5\nProjection \"perspective\" \"fov\" [40]\n"
