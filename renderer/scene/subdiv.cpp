@@ -4,6 +4,8 @@
 #include <opensubdiv/far/topologyDescriptor.h>
 #include <opensubdiv/far/topologyRefinerFactory.h>
 
+#include <algorithm>
+#include <map>
 #include <memory>
 
 #include "scene/tessellate.h"
@@ -51,6 +53,7 @@ Mesh subdivideMesh(const SourceLoc& loc, const std::string& scheme, const std::v
     std::vector<float> creaseW, cornerW;
     Sdc::Options sdcOptions;
     sdcOptions.SetVtxBoundaryInterpolation(Sdc::Options::VTX_BOUNDARY_NONE);
+    sdcOptions.SetFVarLinearInterpolation(Sdc::Options::FVAR_LINEAR_CORNERS_ONLY);
     if (nargs.size() != 2 * tags.size())
         sceneError(loc, req + ": " + std::to_string(tags.size()) + " tags need " + std::to_string(2 * tags.size()) +
                             " argument counts, got " + std::to_string(nargs.size()));
@@ -91,8 +94,15 @@ Mesh subdivideMesh(const SourceLoc& loc, const std::string& scheme, const std::v
             int mode = ni > 0 ? ia[0] : 1;
             sdcOptions.SetVtxBoundaryInterpolation(mode == 2 ? Sdc::Options::VTX_BOUNDARY_EDGE_ONLY
                                                              : Sdc::Options::VTX_BOUNDARY_EDGE_AND_CORNER);
-        } else if (tags[t] == "facevaryinginterpolateboundary" || tags[t] == "facevaryingpropagatecorners") {
-            // Face-varying data is interpolated linearly here; nothing to set.
+        } else if (tags[t] == "facevaryinginterpolateboundary") {
+            // RenderMan 0..3 -> OpenSubdiv's face-varying linear interpolation modes.
+            static const Sdc::Options::FVarLinearInterpolation modes[] = {
+                Sdc::Options::FVAR_LINEAR_NONE, Sdc::Options::FVAR_LINEAR_CORNERS_ONLY,
+                Sdc::Options::FVAR_LINEAR_CORNERS_PLUS1, Sdc::Options::FVAR_LINEAR_BOUNDARIES};
+            int mode = ni > 0 ? std::clamp(ia[0], 0, 3) : 1;
+            sdcOptions.SetFVarLinearInterpolation(modes[mode]);
+        } else if (tags[t] == "facevaryingpropagatecorners") {
+            // Accepted: OpenSubdiv's corner rules already apply.
         } else {
             warn(loc, req + ": unknown tag '" + tags[t] + "'; ignored");
         }
@@ -100,7 +110,42 @@ Mesh subdivideMesh(const SourceLoc& loc, const std::string& scheme, const std::v
         fi += size_t(nf);
     }
 
+    // Face-varying primvars become OpenSubdiv face-varying channels; equal values at
+    // a vertex are welded so the data stays continuous where it is continuous.
+    struct FVar {
+        const rib::Param* param;
+        int n;
+        std::vector<int> indices;   // per face corner
+        std::vector<float> values;  // per welded value, n floats each
+    };
+    std::vector<FVar> fvars;
+    for (const rib::Param& p : params.params) {
+        if (p.decl.cls != rib::ParamClass::FaceVarying && p.decl.cls != rib::ParamClass::FaceVertex) continue;
+        if (p.isStringType() || p.decl.type == rib::ParamType::Matrix) continue;
+        FVar fv{&p, p.decl.valuesPerItem(), {}, {}};
+        std::vector<float> raw = p.ints.empty() ? p.floats : std::vector<float>(p.ints.begin(), p.ints.end());
+        std::map<std::pair<int, std::vector<float>>, int> welded;  // (vertex, value) -> index
+        for (size_t c = 0; c < verts.size(); ++c) {
+            std::vector<float> v(raw.begin() + long(c) * fv.n, raw.begin() + long(c + 1) * fv.n);
+            auto key = std::make_pair(verts[c], v);
+            auto it = welded.find(key);
+            if (it == welded.end()) {
+                it = welded.emplace(key, int(fv.values.size()) / fv.n).first;
+                fv.values.insert(fv.values.end(), v.begin(), v.end());
+            }
+            fv.indices.push_back(it->second);
+        }
+        fvars.push_back(std::move(fv));
+    }
+    std::vector<Far::TopologyDescriptor::FVarChannel> fvarChannels(fvars.size());
+    for (size_t k = 0; k < fvars.size(); ++k) {
+        fvarChannels[k].numValues = int(fvars[k].values.size()) / fvars[k].n;
+        fvarChannels[k].valueIndices = fvars[k].indices.data();
+    }
+
     Far::TopologyDescriptor desc;
+    desc.numFVarChannels = int(fvarChannels.size());
+    desc.fvarChannels = fvarChannels.data();
     desc.numVertices = nP;
     desc.numFaces = int(nverts.size());
     desc.numVertsPerFace = nverts.data();
@@ -133,10 +178,7 @@ Mesh subdivideMesh(const SourceLoc& loc, const std::string& scheme, const std::v
     channels.push_back({P, 3, P->floats});
     for (const rib::Param& p : params.params) {
         if (p.name == "P" || p.isStringType() || p.decl.type == rib::ParamType::Matrix) continue;
-        if (p.decl.cls == rib::ParamClass::FaceVarying || p.decl.cls == rib::ParamClass::FaceVertex) {
-            warn(p.loc, req + ": facevarying \"" + p.name + "\" is not supported on subdivision surfaces yet; ignored");
-            continue;
-        }
+        if (p.decl.cls == rib::ParamClass::FaceVarying || p.decl.cls == rib::ParamClass::FaceVertex) continue;
         if (p.decl.cls == rib::ParamClass::Constant) continue;
         std::vector<float> raw = p.ints.empty() ? p.floats : std::vector<float>(p.ints.begin(), p.ints.end());
         channels.push_back({&p, p.decl.valuesPerItem(), raw});
@@ -218,6 +260,35 @@ Mesh subdivideMesh(const SourceLoc& loc, const std::string& scheme, const std::v
             pv.data.assign(base, base + size_t(nv) * size_t(c.n));
         }
         if (pv.name == "N") continue;  // the limit normal wins
+        mesh.primvars.push_back(std::move(pv));
+    }
+    for (size_t ch = 0; ch < fvars.size(); ++ch) {
+        const FVar& fv = fvars[ch];
+        // Refine the channel level by level, then read each triangle corner's value.
+        std::vector<size_t> start{0};
+        for (int l = 0; l <= level; ++l)
+            start.push_back(start.back() + size_t(refiner->GetLevel(l).GetNumFVarValues(int(ch))));
+        std::vector<float> data(start.back() * size_t(fv.n));
+        std::copy(fv.values.begin(), fv.values.end(), data.begin());
+        for (int l = 1; l <= level; ++l) {
+            Buffer src{data.data() + start[size_t(l - 1)] * size_t(fv.n), fv.n};
+            Buffer dst{data.data() + start[size_t(l)] * size_t(fv.n), fv.n};
+            primvarRefiner.InterpolateFaceVarying(l, src, dst, int(ch));
+        }
+        const float* base = data.data() + start[size_t(level)] * size_t(fv.n);
+        Primvar pv;
+        pv.name = fv.param->name;
+        pv.type = fv.param->decl.type;
+        pv.components = fv.n;
+        pv.storage = PrimvarStorage::Corner;
+        for (int f = 0; f < last.GetNumFaces(); ++f) {
+            if (last.IsFaceHole(f)) continue;
+            auto fvv = last.GetFaceFVarValues(f, int(ch));
+            for (int k = 1; k + 1 < fvv.size(); ++k)
+                for (int corner : {0, k, k + 1})
+                    pv.data.insert(pv.data.end(), base + size_t(fvv[corner]) * size_t(fv.n),
+                                   base + size_t(fvv[corner] + 1) * size_t(fv.n));
+        }
         mesh.primvars.push_back(std::move(pv));
     }
     for (const Primvar& pv : cage.primvars)

@@ -172,6 +172,25 @@ TEST(Subdivision, CubeRefinesInsideItsCage) {
     EXPECT_LT(nearest(buildScene(world(creased)).meshes[0], V3f(0, -1, 1)), nearest(m, V3f(0, -1, 1)) - 0.05f);
 }
 
+TEST(Subdivision, FacevaryingPrimvars) {
+    // A flat 2x2 grid of quads with st = (x, y) per corner: refined st stays (x, y).
+    SceneDesc s = buildScene(world(
+        "SubdivisionMesh \"catmull-clark\" [4 4 4 4] [0 1 4 3 1 2 5 4 3 4 7 6 4 5 8 7] [\"interpolateboundary\" \"facevaryinginterpolateboundary\"] [1 0 1 0] [1 3] []"
+        " \"P\" [0 0 0 1 0 0 2 0 0 0 1 0 1 1 0 2 1 0 0 2 0 1 2 0 2 2 0]"
+        " \"facevarying float[2] st\" [0 0 1 0 1 1 0 1  1 0 2 0 2 1 1 1  0 1 1 1 1 2 0 2  1 1 2 1 2 2 1 2]"));
+    const Mesh& m = s.meshes[0];
+    const Primvar* st = m.findPrimvar("st");
+    ASSERT_TRUE(st);
+    EXPECT_EQ(st->storage, PrimvarStorage::Corner);
+    ASSERT_EQ(st->data.size(), m.triangleCount() * 6);
+    for (size_t t = 0; t < m.triangleCount(); ++t)
+        for (int c = 0; c < 3; ++c) {
+            const V3f& p = m.P[m.indices[3 * t + size_t(c)]];
+            EXPECT_NEAR(st->data[(3 * t + size_t(c)) * 2], p.x, 0.02f);
+            EXPECT_NEAR(st->data[(3 * t + size_t(c)) * 2 + 1], p.y, 0.02f);
+        }
+}
+
 TEST(Transforms, RotateTranslateScale) {
     SceneDesc s = buildScene(world("Translate 1 0 0\nRotate 90 0 0 1\nScale 2 2 2\nPolygon \"P\" [1 0 0 0 1 0 0 0 1]"));
     const Mesh& m = s.meshes[0];
