@@ -297,8 +297,6 @@ ParamList Parser::readParams(Request& r) {
 
 void Parser::dispatch(Request& r) {
     using Fn = std::function<void(Parser&, Request&)>;
-    RibTarget* T = &target_;
-    (void)T;
     static const std::unordered_map<std::string, Fn> table = {
         {"version", [](Parser& P, Request& r) { P.target_.version(r.loc, r.number("a version number")); }},
         {"Declare",

@@ -1,6 +1,8 @@
 #include "scene/scene_builder.h"
 
 #include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -312,9 +314,6 @@ void SceneBuilder::attribute(const Loc& loc, const std::string& name, const Para
     for (const Param& q : p.params) {
         std::string key = name + ":" + q.name;
         if (name == "identifier" && q.name == "name" && !q.strings.empty()) a.identifier = q.strings[0];
-        if (name == "light" && q.name == "shadows") {
-            // BMRT convention: Attribute "light" "shadows" "on" before LightSource.
-        }
         if (name == "sides" && !q.ints.empty()) a.sides = q.ints[0];
         a.extra[key] = q;
     }
@@ -354,6 +353,9 @@ static ShaderRef makeShader(const Loc& loc, const std::string& name, const Param
 }
 void SceneBuilder::surface(const Loc& loc, const std::string& name, const ParamList& p) {
     gs().attrs.surface = makeShader(loc, name, p, gs().ctm);
+    // Once per shader name: the binding is kept, but shaders do not run yet.
+    if (name != "defaultsurface" && warnedShaders_.insert(name).second)
+        warn(loc, "Surface \"" + name + "\": shading-language shaders do not run yet; using the default surface");
 }
 void SceneBuilder::displacement(const Loc& loc, const std::string& name, const ParamList& p) {
     gs().attrs.displacement = makeShader(loc, name, p, gs().ctm);
@@ -816,12 +818,23 @@ void SceneBuilder::runProgram(const Loc& loc, const std::vector<std::string>& ar
     close(fromChild[1]);
     // One request: "detail data\n"; the reply is RIB ended by byte 0377.
     std::string request = "1000000 " + (args.size() > 1 ? args[1] : std::string()) + "\n";
-    ssize_t wr = write(toChild[1], request.data(), request.size());
-    (void)wr;
+    // A program that exits without reading its request must not kill us with SIGPIPE.
+    struct sigaction ignore {}, previous {};
+    ignore.sa_handler = SIG_IGN;
+    sigaction(SIGPIPE, &ignore, &previous);
+    bool requestSent = write(toChild[1], request.data(), request.size()) == ssize_t(request.size());
+    sigaction(SIGPIPE, &previous, nullptr);
     close(toChild[1]);
     std::string reply;
     char buf[4096];
+    bool timedOut = false;
     for (;;) {
+        // Never hang on a program that stops talking: give up after 5 minutes of silence.
+        pollfd pfd{fromChild[0], POLLIN, 0};
+        if (poll(&pfd, 1, 300000) <= 0) {
+            timedOut = true;
+            break;
+        }
         ssize_t n = read(fromChild[0], buf, sizeof buf);
         if (n <= 0) break;
         reply.append(buf, size_t(n));
@@ -829,8 +842,11 @@ void SceneBuilder::runProgram(const Loc& loc, const std::vector<std::string>& ar
         if (reply.size() > (256u << 20)) break;
     }
     close(fromChild[0]);
+    if (timedOut) kill(pid, SIGKILL);
     int status = 0;
     waitpid(pid, &status, 0);
+    if (timedOut) sceneError(loc, "Procedural \"RunProgram\": '" + prog + "' sent nothing for 300 s; stopped");
+    if (!requestSent && reply.empty()) sceneError(loc, "Procedural \"RunProgram\": '" + prog + "' did not read its request");
     size_t end = reply.find('\377');
     if (end != std::string::npos) reply.resize(end);
     if (!WIFEXITED(status) || (WEXITSTATUS(status) != 0 && reply.empty()))

@@ -151,6 +151,7 @@ private:
     std::vector<std::string> includeStack_;           // canonical paths being read, for cycles
     std::vector<std::string> roots_;                  // directories inputs may come from
     std::string topDir_;
+    std::set<std::string> warnedShaders_;
     int framesEmitted_ = 0;
     bool frameOpen_ = false;
     bool worldSeen_ = false;
