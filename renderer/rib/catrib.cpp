@@ -1,5 +1,6 @@
 #include "rib/catrib.h"
 
+#include <cmath>
 #include <cstdio>
 
 namespace inkray::rib {
@@ -135,6 +136,33 @@ void CatribTarget::hider(const Loc&, const std::string& t, const ParamList& p) {
     params(p);
 }
 void CatribTarget::shadingRate(const Loc&, float r) { line() << "ShadingRate " << num(r) << '\n'; }
+void CatribTarget::shadingInterpolation(const Loc&, const std::string& t) {
+    line() << "ShadingInterpolation " << quote(t) << '\n';
+}
+void CatribTarget::pixelVariance(const Loc&, float v) { line() << "PixelVariance " << num(v) << '\n'; }
+void CatribTarget::shutter(const Loc&, float o, float c) { line() << "Shutter " << num(o) << ' ' << num(c) << '\n'; }
+void CatribTarget::depthOfField(const Loc&, float f, float l, float d) {
+    if (!std::isfinite(f)) {  // the pinhole form, without arguments
+        line() << "DepthOfField\n";
+        return;
+    }
+    line() << "DepthOfField " << num(f) << ' ' << num(l) << ' ' << num(d) << '\n';
+}
+void CatribTarget::camera(const Loc&, const std::string& n, const ParamList& p) {
+    line() << "Camera " << quote(n);
+    params(p);
+}
+void CatribTarget::imager(const Loc&, const std::string& n, const ParamList& p) {
+    line() << "Imager " << quote(n);
+    params(p);
+}
+void CatribTarget::matte(const Loc&, bool on) { line() << "Matte " << (on ? 1 : 0) << '\n'; }
+void CatribTarget::bound(const Loc&, const std::array<float, 6>& b) {
+    line() << "Bound " << array(std::vector<float>(b.begin(), b.end())) << '\n';
+}
+void CatribTarget::geometricApproximation(const Loc&, const std::string& t, float v) {
+    line() << "GeometricApproximation " << quote(t) << ' ' << num(v) << '\n';
+}
 void CatribTarget::identity(const Loc&) { line() << "Identity\n"; }
 void CatribTarget::transform(const Loc&, const Matrix16& m) {
     line() << "Transform " << array(std::vector<float>(m.begin(), m.end())) << '\n';

@@ -39,6 +39,15 @@ public:
     void displayChannel(const Loc&, const std::string& channel, const ParamList& p) override;
     void hider(const Loc&, const std::string& type, const ParamList& p) override;
     void shadingRate(const Loc&, float rate) override;
+    void shadingInterpolation(const Loc&, const std::string& type) override;
+    void pixelVariance(const Loc&, float v) override;
+    void shutter(const Loc&, float open, float close) override;
+    void depthOfField(const Loc&, float fstop, float focalLength, float focalDistance) override;
+    void camera(const Loc&, const std::string& name, const ParamList& p) override;
+    void imager(const Loc&, const std::string& name, const ParamList& p) override;
+    void matte(const Loc&, bool on) override;
+    void bound(const Loc&, const std::array<float, 6>& b) override;
+    void geometricApproximation(const Loc&, const std::string& type, float value) override;
     void identity(const Loc&) override;
     void transform(const Loc&, const Matrix16& m) override;
     void concatTransform(const Loc&, const Matrix16& m) override;

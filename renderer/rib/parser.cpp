@@ -353,6 +353,31 @@ void Parser::dispatch(Request& r) {
         {"DisplayChannel", [](Parser& P, Request& r) { auto c = r.string("a channel declaration"); P.target_.displayChannel(r.loc, c, P.readParams(r)); }},
         {"Hider", [](Parser& P, Request& r) { auto t = r.string("a hider type"); P.target_.hider(r.loc, t, P.readParams(r)); }},
         {"ShadingRate", [](Parser& P, Request& r) { P.target_.shadingRate(r.loc, r.number("a shading rate")); }},
+        {"ShadingInterpolation", [](Parser& P, Request& r) { P.target_.shadingInterpolation(r.loc, r.string("\"constant\" or \"smooth\"")); }},
+        {"PixelVariance", [](Parser& P, Request& r) { P.target_.pixelVariance(r.loc, r.number("a variance")); }},
+        {"Shutter", [](Parser& P, Request& r) { float o = r.number("the open time"); float c = r.number("the close time"); P.target_.shutter(r.loc, o, c); }},
+        {"DepthOfField",
+         [](Parser& P, Request& r) {
+             if (r.atEnd()) return P.target_.depthOfField(r.loc, INFINITY, 0, 0);  // pinhole
+             auto v = r.numbers(3, "3 numbers (fstop focallength focaldistance)");
+             P.target_.depthOfField(r.loc, v[0], v[1], v[2]);
+         }},
+        {"Camera", [](Parser& P, Request& r) { auto n = r.string("a camera name"); P.target_.camera(r.loc, n, P.readParams(r)); }},
+        {"Imager", [](Parser& P, Request& r) { auto n = r.string("an imager name"); P.target_.imager(r.loc, n, P.readParams(r)); }},
+        {"Matte", [](Parser& P, Request& r) { P.target_.matte(r.loc, r.integer("0 or 1") != 0); }},
+        {"Bound",
+         [](Parser& P, Request& r) {
+             auto b = r.numbers(6, "a bound of 6 numbers");
+             std::array<float, 6> a;
+             std::copy(b.begin(), b.end(), a.begin());
+             P.target_.bound(r.loc, a);
+         }},
+        {"GeometricApproximation",
+         [](Parser& P, Request& r) {
+             auto t = r.string("an approximation type");
+             float v = r.number("a value");
+             P.target_.geometricApproximation(r.loc, t, v);
+         }},
         {"Identity", [](Parser& P, Request& r) { P.target_.identity(r.loc); }},
         {"Transform", [](Parser& P, Request& r) { auto v = r.numbers(16, "16 numbers"); Matrix16 m; std::copy(v.begin(), v.end(), m.begin()); P.target_.transform(r.loc, m); }},
         {"ConcatTransform", [](Parser& P, Request& r) { auto v = r.numbers(16, "16 numbers"); Matrix16 m; std::copy(v.begin(), v.end(), m.begin()); P.target_.concatTransform(r.loc, m); }},

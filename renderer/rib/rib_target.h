@@ -65,6 +65,12 @@ public:
     virtual void displayChannel(const Loc&, const std::string& channel, const ParamList& params) = 0;
     virtual void hider(const Loc&, const std::string& type, const ParamList& params) = 0;
     virtual void shadingRate(const Loc&, float rate) = 0;
+    virtual void shadingInterpolation(const Loc&, const std::string& type) = 0;
+    virtual void pixelVariance(const Loc&, float variance) = 0;
+    virtual void shutter(const Loc&, float open, float close) = 0;
+    virtual void depthOfField(const Loc&, float fstop, float focalLength, float focalDistance) = 0;
+    virtual void camera(const Loc&, const std::string& name, const ParamList& params) = 0;
+    virtual void imager(const Loc&, const std::string& name, const ParamList& params) = 0;
 
     // --- transformations
     virtual void identity(const Loc&) = 0;
@@ -84,6 +90,9 @@ public:
     virtual void sides(const Loc&, int sides) = 0;
     virtual void orientation(const Loc&, const std::string& orientation) = 0;
     virtual void reverseOrientation(const Loc&) = 0;
+    virtual void matte(const Loc&, bool on) = 0;
+    virtual void bound(const Loc&, const std::array<float, 6>& bound) = 0;
+    virtual void geometricApproximation(const Loc&, const std::string& type, float value) = 0;
     virtual void surface(const Loc&, const std::string& name, const ParamList& params) = 0;
     virtual void displacement(const Loc&, const std::string& name, const ParamList& params) = 0;
     virtual void atmosphere(const Loc&, const std::string& name, const ParamList& params) = 0;

@@ -254,6 +254,15 @@ void SceneBuilder::hider(const Loc& loc, const std::string& type, const ParamLis
         warn(loc, "Hider \"" + type + "\": inkray always ray traces; treated as \"raytrace\"");
 }
 void SceneBuilder::shadingRate(const Loc&, float rate) { gs().attrs.shadingRate = rate; }
+void SceneBuilder::depthOfField(const Loc& loc, float fstop, float, float) {
+    if (std::isfinite(fstop)) warn(loc, "DepthOfField: depth of field is not rendered; pinhole camera used");
+}
+void SceneBuilder::imager(const Loc& loc, const std::string& name, const ParamList&) {
+    if (name != "null" && !name.empty()) warn(loc, "Imager \"" + name + "\": imager shaders do not run; ignored");
+}
+void SceneBuilder::matte(const Loc& loc, bool on) {
+    if (on) warn(loc, "Matte: matte objects are not supported yet; rendered as ordinary surfaces");
+}
 
 // ---------------------------------------------------------------- world and attributes
 

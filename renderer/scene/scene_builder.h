@@ -60,6 +60,16 @@ public:
     void displayChannel(const Loc&, const std::string& channel, const rib::ParamList& p) override;
     void hider(const Loc&, const std::string& type, const rib::ParamList& p) override;
     void shadingRate(const Loc&, float rate) override;
+    // Accepted without effect (docs/rib.md): inkray ray traces every pixel sample.
+    void shadingInterpolation(const Loc&, const std::string&) override {}
+    void pixelVariance(const Loc&, float) override {}
+    void shutter(const Loc&, float, float) override {}
+    void depthOfField(const Loc& loc, float fstop, float, float) override;
+    void camera(const Loc&, const std::string&, const rib::ParamList&) override {}
+    void imager(const Loc& loc, const std::string& name, const rib::ParamList&) override;
+    void matte(const Loc& loc, bool on) override;
+    void bound(const Loc&, const std::array<float, 6>&) override {}
+    void geometricApproximation(const Loc&, const std::string&, float) override {}
     void identity(const Loc&) override;
     void transform(const Loc&, const rib::Matrix16& m) override;
     void concatTransform(const Loc&, const rib::Matrix16& m) override;

@@ -187,6 +187,13 @@ Display "+b.exr" "openexr" "N"
 DisplayChannel "color edge"
 Hider "hidden" "int jitter" [1]
 ShadingRate 1
+ShadingInterpolation "smooth"
+PixelVariance 0.01
+Shutter 0 1
+DepthOfField
+DepthOfField 2.8 0.05 4
+Camera "main" "float[2] shutteropening" [0 1]
+Imager "null"
 Translate 0 0 5
 WorldBegin
 LightSource "distantlight" 1 "intensity" [2]
@@ -239,6 +246,9 @@ MotionBegin [0 1]
 Translate 0 0 0
 Translate 1 0 0
 MotionEnd
+Matte 0
+Bound [-1 1 -1 1 -1 1]
+GeometricApproximation "flatness" 0.5
 WorldEnd
 FrameEnd
 )";
@@ -247,7 +257,11 @@ FrameEnd
     EXPECT_EQ(once, twice);
     // Every request survives the trip.
     for (const char* req : {"Quantize", "DisplayChannel", "Skew", "Hyperboloid", "PointsGeneralPolygons", "PatchMesh",
-                            "SubdivisionMesh", "Procedural", "MotionBegin", "Illuminate", "CoordSysTransform"})
+                            "SubdivisionMesh", "Procedural", "MotionBegin", "Illuminate", "CoordSysTransform",
+                            "Shutter", "DepthOfField", "Camera", "Imager", "Matte", "Bound", "GeometricApproximation",
+                            "PixelVariance", "ShadingInterpolation"})
         EXPECT_NE(once.find(req), std::string::npos) << req;
     EXPECT_NE(once.find("LightSource \"pointlight\" \"key\""), std::string::npos);
+    EXPECT_NE(once.find("DepthOfField\n"), std::string::npos);
+    EXPECT_EQ(once.find("inf"), std::string::npos);
 }
