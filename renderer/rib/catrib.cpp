@@ -8,6 +8,7 @@ namespace inkray::rib {
 namespace {
 
 std::string num(double v) {
+    if (std::isinf(v)) return v > 0 ? "1e999" : "-1e999";  // parses back to infinity
     char buf[32];
     std::snprintf(buf, sizeof buf, "%.9g", v);
     return buf;
