@@ -2,3 +2,7 @@
 add_executable(rib_fuzz rib_fuzz.cpp)
 target_link_libraries(rib_fuzz PRIVATE inkray_rib)
 target_link_options(rib_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
+
+add_executable(scene_fuzz scene_fuzz.cpp)
+target_link_libraries(scene_fuzz PRIVATE inkray_scene)
+target_link_options(scene_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)

@@ -18,17 +18,21 @@ add_library(inkray_rib STATIC
 target_include_directories(inkray_rib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${INKRAY_GEN_DIR})
 target_link_libraries(inkray_rib PUBLIC Imath::Imath ZLIB::ZLIB)
 
+# The scene description and its builder: RIB to plain data (no Embree, no OIIO).
+add_library(inkray_scene STATIC
+  scene/tessellate.cpp scene/mesh_io.cpp scene/subdiv.cpp scene/scene_builder.cpp)
+target_link_libraries(inkray_scene PUBLIC inkray_rib inkray_osd)
+
 if(INKRAY_FUZZ)
-  return()  # the fuzz build needs only the RIB front end
+  return()  # the fuzz build needs only the front end and the scene builder
 endif()
 
 add_library(inkray_core STATIC
-  scene/tessellate.cpp scene/mesh_io.cpp scene/subdiv.cpp scene/scene_builder.cpp
   accel/embree_scene.cpp
   shading/shading_points.cpp shading/default_surface.cpp
   render/camera.cpp render/filter.cpp render/aov.cpp render/renderer.cpp render/job.cpp
   output/color.cpp output/image_io.cpp output/image_diff.cpp)
-target_link_libraries(inkray_core PUBLIC inkray_rib embree TBB::tbb PkgConfig::OIIO PkgConfig::OCIO inkray_osd)
+target_link_libraries(inkray_core PUBLIC inkray_scene embree TBB::tbb PkgConfig::OIIO PkgConfig::OCIO)
 
 add_executable(render cmd/render_main.cpp)
 target_link_libraries(render PRIVATE inkray_core CLI11::CLI11)

@@ -152,7 +152,6 @@ private:
     std::vector<GState> stack_;
     bool inWorld_ = false;
     int motionDepth_ = 0, motionSample_ = 0;
-    int objectDepth_ = 0;
     int currentMaster_ = -1;
     std::map<std::string, uint32_t> lightHandles_;   // handle key -> light index
     std::map<std::string, uint32_t> objectHandles_;  // handle key -> master index
