@@ -144,7 +144,7 @@ namespace {
 // Fills the shading batch for the hits of one tile; only the globals in `use`.
 void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& primvarNames, uint32_t use,
                 const accel::EmbreeScene& es, const CameraModel& cam, const std::vector<uint32_t>& hitSample,
-                const std::vector<float>& org, const std::vector<float>& dir, const std::vector<RTCHit>& hits,
+                const std::vector<float>& rx, const std::vector<float>& ry, const std::vector<RTCHit>& hits,
                 const std::vector<float>& tHit, ShadingBatch& b) {
     using namespace shading;
     const size_t n = hitSample.size();
@@ -159,8 +159,10 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
         const uint32_t tri = h.primID;
         const uint32_t* idx = &m.indices[3 * size_t(tri)];
         const float b1 = h.u, b2 = h.v, b0 = 1 - b1 - b2;
-        const V3f D(dir[3 * s], dir[3 * s + 1], dir[3 * s + 2]);
-        const V3f O(org[3 * s], org[3 * s + 1], org[3 * s + 2]);
+        // The camera ray again: it is affine in the raster position, cheaper to
+        // recompute for the hits than to store for every sample.
+        V3f O, D;
+        cam.ray(rx[s], ry[s], O, D);
         const float t = tHit[s];
         const V3f P = O + D * t;
         // Geometric normal: Embree's for world-space meshes (the same (p1-p0)x(p2-p0)
@@ -323,7 +325,7 @@ void fillSampleValues(const AovTable& aovs, const ShadingBatch& b, const Shading
 
 // Per-thread buffers reused from tile to tile.
 struct TileScratch {
-    std::vector<float> rx, ry, org, dir, tHit, values;
+    std::vector<float> rx, ry, tHit, values;
     std::vector<uint16_t> sampleIndex;
     std::vector<uint32_t> order;
     std::vector<float*> dst;
@@ -404,8 +406,8 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                         const float sx = float(s % I.xs), sy = float(s / I.xs);
                         for (int y = by; y < by + bh; ++y)
                             for (int x = bx; x < bx + bw; ++x, ++i) {
-                                const uint64_t h =
-                                    SampleKey::sampleHash(SampleKey::pixelHash(frameHash, x, y), uint32_t(s));
+                                const uint32_t h =
+                                    SampleKey::sampleHash(SampleKey::pixelKey(frameHash, x, y), uint32_t(s));
                                 S.rx[i] = float(x) + (sx + uniformHigh(h)) * invXs;
                                 S.ry[i] = float(y) + (sy + uniformLow(h)) * invYs;
                                 S.sampleIndex[i] = uint16_t(s);
@@ -413,7 +415,7 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                     }
                 }
         }
-        S.org.resize(3 * ns), S.dir.resize(3 * ns), S.tHit.resize(ns), S.hits.resize(ns);
+        S.tHit.resize(ns), S.hits.resize(ns);
         S.hitSample.clear();
         RTCIntersectContext ictx;
         rtcInitIntersectContext(&ictx);
@@ -426,8 +428,6 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                 const size_t i = base + std::min(k, m - 1);
                 V3f o, d;
                 I.camera.ray(S.rx[i], S.ry[i], o, d);
-                S.org[3 * i] = o.x, S.org[3 * i + 1] = o.y, S.org[3 * i + 2] = o.z;
-                S.dir[3 * i] = d.x, S.dir[3 * i + 1] = d.y, S.dir[3 * i + 2] = d.z;
                 valid[k] = k < m ? -1 : 0;
                 rh.ray.org_x[k] = o.x, rh.ray.org_y[k] = o.y, rh.ray.org_z[k] = o.z;
                 rh.ray.dir_x[k] = d.x, rh.ray.dir_y[k] = d.y, rh.ray.dir_z[k] = d.z;
@@ -456,7 +456,7 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
         ShadingBatch& batch = S.batch;
         ShadingOutputs& outs = S.outs;
         outs.aovs.clear();
-        buildBatch(I.scene, I.primvarNames, S.stage->globalsUsed() | I.aovGlobals, es, I.camera, S.hitSample, S.org, S.dir, S.hits, S.tHit, batch);
+        buildBatch(I.scene, I.primvarNames, S.stage->globalsUsed() | I.aovGlobals, es, I.camera, S.hitSample, S.rx, S.ry, S.hits, S.tHit, batch);
         if (batch.count) S.stage->shade(ctx, batch, outs);
         S.pvData.resize(aovs_.aovs.size());
         S.pvComps.assign(aovs_.aovs.size(), 0);

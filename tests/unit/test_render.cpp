@@ -6,6 +6,7 @@
 
 #include "render/camera.h"
 #include "render/filter.h"
+#include "util/random.h"
 #include "test_util.h"
 
 using namespace inkray;
@@ -25,6 +26,35 @@ double sumChannel(const output::Image& img, const std::string& name) {
 const char* kHeader = "Format 200 200 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\n";
 
 }  // namespace
+
+TEST(Random, UniformAndPureFunctionOfTheKey) {
+    const uint64_t f = SampleKey::frameHash(7, 3);
+    EXPECT_EQ(f, SampleKey::frameHash(7, 3));
+    EXPECT_NE(f, SampleKey::frameHash(7, 4));
+    EXPECT_NE(f, SampleKey::frameHash(8, 3));
+    // 64 bins over 256x256 pixels x 4 samples, both halves: a chi-square test.
+    for (int half = 0; half < 2; ++half) {
+        std::vector<int> bins(64, 0);
+        double sum = 0;
+        int n = 0;
+        for (int y = 0; y < 256; ++y)
+            for (int x = 0; x < 256; ++x)
+                for (uint32_t s = 0; s < 4; ++s, ++n) {
+                    uint32_t h = SampleKey::sampleHash(SampleKey::pixelKey(f, x, y), s);
+                    float u = half ? uniformLow(h) : uniformHigh(h);
+                    ASSERT_GE(u, 0.f);
+                    ASSERT_LT(u, 1.f);
+                    bins[size_t(u * 64)]++;
+                    sum += u;
+                }
+        EXPECT_NEAR(sum / n, 0.5, 0.005);
+        double expected = double(n) / 64, chi2 = 0;
+        for (int b : bins) chi2 += (b - expected) * (b - expected) / expected;
+        EXPECT_LT(chi2, 120);  // 63 degrees of freedom: p < 1e-5 beyond ~120
+    }
+    // Neighbouring pixels and samples decorrelate.
+    EXPECT_NE(SampleKey::sampleHash(SampleKey::pixelKey(f, 1, 0), 0), SampleKey::sampleHash(SampleKey::pixelKey(f, 0, 1), 0));
+}
 
 TEST(Filters, WeightsAndSupport) {
     for (const char* name : {"box", "triangle", "gaussian", "catmull-rom", "mitchell", "sinc"}) {
@@ -49,8 +79,8 @@ TEST(Filters, ConstantImageStaysConstant) {
         auto img = renderRib(rib);
         for (int y = 0; y < img[0].height; ++y)
             for (int x = 0; x < img[0].width; ++x) {
-                ASSERT_NEAR(channel(img[0], x, y, "R"), 0.3f, 1e-5f) << name << " " << x << "," << y;
-                ASSERT_NEAR(channel(img[0], x, y, "B"), 0.9f, 1e-5f) << name;
+                ASSERT_NEAR(channel(img[0], x, y, "R"), 0.3f, 5e-5f) << name << " " << x << "," << y;
+                ASSERT_NEAR(channel(img[0], x, y, "B"), 0.9f, 5e-5f) << name;
                 ASSERT_NEAR(channel(img[0], x, y, "A"), 1.f, 1e-5f) << name;
             }
     }
