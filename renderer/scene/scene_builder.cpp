@@ -253,7 +253,7 @@ void SceneBuilder::hider(const Loc& loc, const std::string& type, const ParamLis
     if (type != "hidden" && type != "raytrace")
         warn(loc, "Hider \"" + type + "\": inkray always ray traces; treated as \"raytrace\"");
 }
-void SceneBuilder::shadingRate(const Loc&, float rate) { gs().attrs.shadingRate = rate; }
+void SceneBuilder::shadingRate(const Loc&, float rate) { mutAttrs().shadingRate = rate; }
 void SceneBuilder::depthOfField(const Loc& loc, float fstop, float, float) {
     if (std::isfinite(fstop)) warn(loc, "DepthOfField: depth of field is not rendered; pinhole camera used");
 }
@@ -285,7 +285,8 @@ void SceneBuilder::resetFrameState() {
     lightHandles_.clear();
     objectHandles_.clear();
     objectIds_.clear();
-    gs().attrs.lights.clear();
+    storedVersion_ = 0;
+    mutAttrs().lights.clear();
 }
 
 void SceneBuilder::worldEnd(const Loc& loc) {
@@ -319,7 +320,7 @@ void SceneBuilder::transformEnd(const Loc& loc) {
 }
 
 void SceneBuilder::attribute(const Loc& loc, const std::string& name, const ParamList& p) {
-    Attributes& a = gs().attrs;
+    Attributes& a = mutAttrs();
     for (const Param& q : p.params) {
         std::string key = name + ":" + q.name;
         if (name == "identifier" && q.name == "name" && !q.strings.empty()) a.identifier = q.strings[0];
@@ -341,9 +342,9 @@ void SceneBuilder::attribute(const Loc& loc, const std::string& name, const Para
     if (!ok) warn(loc, "Attribute \"" + name + "\" is not known; stored for shaders only");
 }
 
-void SceneBuilder::color(const Loc&, const V3f& c) { gs().attrs.color = c; }
-void SceneBuilder::opacity(const Loc&, const V3f& c) { gs().attrs.opacity = c; }
-void SceneBuilder::sides(const Loc&, int s) { gs().attrs.sides = s; }
+void SceneBuilder::color(const Loc&, const V3f& c) { mutAttrs().color = c; }
+void SceneBuilder::opacity(const Loc&, const V3f& c) { mutAttrs().opacity = c; }
+void SceneBuilder::sides(const Loc&, int s) { mutAttrs().sides = s; }
 void SceneBuilder::orientation(const Loc&, const std::string& o) {
     gs().orient = o == "outside" ? Orient::Outside : o == "inside" ? Orient::Inside : o == "lh" ? Orient::LH : Orient::RH;
 }
@@ -361,16 +362,16 @@ static ShaderRef makeShader(const Loc& loc, const std::string& name, const Param
     return s;
 }
 void SceneBuilder::surface(const Loc& loc, const std::string& name, const ParamList& p) {
-    gs().attrs.surface = makeShader(loc, name, p, gs().ctm);
+    mutAttrs().surface = makeShader(loc, name, p, gs().ctm);
     // Once per shader name: the binding is kept, but shaders do not run yet.
     if (name != "defaultsurface" && warnedShaders_.insert(name).second)
         warn(loc, "Surface \"" + name + "\": shading-language shaders do not run yet; using the default surface");
 }
 void SceneBuilder::displacement(const Loc& loc, const std::string& name, const ParamList& p) {
-    gs().attrs.displacement = makeShader(loc, name, p, gs().ctm);
+    mutAttrs().displacement = makeShader(loc, name, p, gs().ctm);
 }
 void SceneBuilder::atmosphere(const Loc& loc, const std::string& name, const ParamList& p) {
-    gs().attrs.atmosphere = makeShader(loc, name, p, gs().ctm);
+    mutAttrs().atmosphere = makeShader(loc, name, p, gs().ctm);
 }
 
 void SceneBuilder::lightSource(const Loc& loc, const std::string& name, const rib::Handle& h, const ParamList& p) {
@@ -398,8 +399,8 @@ void SceneBuilder::lightSource(const Loc& loc, const std::string& name, const ri
     L.coneDeltaAngle = p.getFloat("conedeltaangle", radians(5));
     L.beamDistribution = p.getFloat("beamdistribution", 2);
     std::string shadowName = p.getString("shadowname", "");
-    auto sh = gs().attrs.extra.find("light:shadows");
-    bool attrShadows = sh != gs().attrs.extra.end() && !sh->second.strings.empty() && sh->second.strings[0] == "on";
+    auto sh = mutAttrs().extra.find("light:shadows");
+    bool attrShadows = sh != mutAttrs().extra.end() && !sh->second.strings.empty() && sh->second.strings[0] == "on";
     L.shadows = shadowName == "raytrace" || attrShadows;
     if (!shadowName.empty() && shadowName != "raytrace")
         warn(loc, "LightSource: shadow map \"" + shadowName + "\" is not supported; using ray-traced shadows");
@@ -407,7 +408,7 @@ void SceneBuilder::lightSource(const Loc& loc, const std::string& name, const ri
     uint32_t index = uint32_t(scene_.lights.size());
     scene_.lights.push_back(L);
     lightHandles_[h.key()] = index;
-    gs().attrs.lights.push_back(index);
+    mutAttrs().lights.push_back(index);
 }
 
 void SceneBuilder::illuminate(const Loc& loc, const rib::Handle& h, bool on) {
@@ -416,7 +417,7 @@ void SceneBuilder::illuminate(const Loc& loc, const rib::Handle& h, bool on) {
         warn(loc, "Illuminate: no light with handle " + h.display() + "; ignored");
         return;
     }
-    auto& ls = gs().attrs.lights;
+    auto& ls = mutAttrs().lights;
     auto pos = std::find(ls.begin(), ls.end(), it->second);
     if (on && pos == ls.end()) ls.push_back(it->second);
     if (!on && pos != ls.end()) ls.erase(pos);
@@ -494,8 +495,8 @@ void SceneBuilder::coordinateSystem(const Loc&, const std::string& name) {
 }
 void SceneBuilder::coordSysTransform(const Loc& loc, const std::string& name) {
     if (name == "object") return;
-    if (name == "shader" && !gs().attrs.surface.empty()) {
-        gs().ctm = gs().attrs.surface.shaderToWorld;
+    if (name == "shader" && !mutAttrs().surface.empty()) {
+        gs().ctm = mutAttrs().surface.shaderToWorld;
         return;
     }
     auto it = scene_.coordinateSystems.find(name);
@@ -511,8 +512,12 @@ void SceneBuilder::coordSysTransform(const Loc& loc, const std::string& name) {
 void SceneBuilder::addMesh(Mesh&& mesh) {
     if (mesh.indices.empty()) return;
     const GState& g = gs();
-    // Attributes are stored once per distinct state seen at a primitive.
-    scene_.attributes.push_back(g.attrs);
+    // Attributes are stored once per distinct state seen at a primitive: a state
+    // keeps its version number until something changes it.
+    if (g.attrsVersion != storedVersion_ || scene_.attributes.empty()) {
+        scene_.attributes.push_back(g.attrs);
+        storedVersion_ = g.attrsVersion;
+    }
     mesh.attributes = uint32_t(scene_.attributes.size() - 1);
     // Identifier: named primitives share an id; unnamed ones get their own.
     std::string name = g.attrs.identifier;

@@ -126,11 +126,17 @@ private:
     struct GState {
         M44d ctm;  // object -> world inside the world block, object -> camera before it
         Attributes attrs;
+        uint64_t attrsVersion = 0;  // changes whenever attrs may have changed
         Orient orient = Orient::Outside;
         rib::Basis ubasis, vbasis;
         int ustep = 3, vstep = 3;
     };
     GState& gs() { return stack_.back(); }
+    // The attributes, for changing: gives the state a new version number.
+    Attributes& mutAttrs() {
+        gs().attrsVersion = ++versionCounter_;
+        return gs().attrs;
+    }
     bool skipMotionSample(const Loc& loc);
     void applyTransform(const Loc& loc, const M44d& m);  // CTM = m * CTM
     void addMesh(Mesh&& mesh);
@@ -161,6 +167,7 @@ private:
     std::vector<std::string> roots_;                  // directories inputs may come from
     std::string topDir_;
     std::set<std::string> warnedShaders_;
+    uint64_t versionCounter_ = 0, storedVersion_ = 0;
     int framesEmitted_ = 0;
     bool frameOpen_ = false;
     bool worldSeen_ = false;

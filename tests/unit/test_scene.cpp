@@ -259,6 +259,19 @@ TEST(Builder, IdentifiersMotionAndInstances) {
     EXPECT_EQ(s.meshes[3].master, 0);
 }
 
+TEST(Builder, AttributesStoredOncePerState) {
+    SceneDesc s = buildScene(world(
+        "Sphere 1 -1 1 360\nSphere 2 -2 2 360\nAttributeBegin\nSphere 1 -1 1 360\nColor [1 0 0]\nSphere 1 -1 1 360\n"
+        "AttributeEnd\nSphere 3 -3 3 360"));
+    ASSERT_EQ(s.meshes.size(), 5u);
+    EXPECT_EQ(s.meshes[0].attributes, s.meshes[1].attributes);
+    EXPECT_EQ(s.meshes[1].attributes, s.meshes[2].attributes);  // AttributeBegin alone changes nothing
+    EXPECT_NE(s.meshes[2].attributes, s.meshes[3].attributes);
+    EXPECT_EQ(s.attributes[s.meshes[3].attributes].color, V3f(1, 0, 0));
+    EXPECT_EQ(s.attributes[s.meshes[4].attributes].color, V3f(1, 1, 1));
+    EXPECT_EQ(s.attributes.size(), 3u);
+}
+
 TEST(Builder, FramesRestoreOptions) {
     auto frames = inkray::testing::buildScenes(
         "Format 100 50 1\nFrameBegin 1\nFormat 20 10 1\nWorldBegin\nWorldEnd\nFrameEnd\n"
