@@ -13,14 +13,7 @@ CameraModel::CameraModel(const scene::Options& o, const scene::Camera& c)
       cameraToWorld_(c.worldToCamera.inverse()),
       near_(c.nearClip),
       far_(c.farClip) {
-    float aspect = o.frameAspect > 0 ? o.frameAspect : float(o.xres) * o.pixelAspect / float(o.yres);
-    if (c.screenWindowSet) {
-        std::copy(c.screenWindow, c.screenWindow + 4, screen);
-    } else if (aspect >= 1) {
-        screen[0] = -aspect, screen[1] = aspect, screen[2] = -1, screen[3] = 1;
-    } else {
-        screen[0] = -1, screen[1] = 1, screen[2] = -1 / aspect, screen[3] = 1 / aspect;
-    }
+    scene::effectiveScreenWindow(o, c, screen);
     if (perspective_) tanHalfFov_ = std::tan(c.fov * 0.5f * kPi / 180.f);
     // RenderMan crop: pixels from ceil(res * min) to ceil(res * max) - 1.
     crop_.x0 = std::clamp(int(std::ceil(o.xres * o.crop[0])), 0, o.xres);

@@ -140,7 +140,8 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
     }
     if (name == "inkray" || name == "render" || name == "limits") {
         if (const Param* q = p.find("seed")) o.seed = uint64_t(q->ints.empty() ? 0 : q->ints[0]);
-        if (const Param* q = p.find("tessellation")) o.tessellation = std::clamp(q->ints.empty() ? int(q->floats[0]) : q->ints[0], 4, 4096);
+        if (const Param* q = p.find("tessellation")) o.tessellation = std::clamp(q->ints.empty() ? int(q->floats[0]) : q->ints[0], 0, 4096);
+        if (const Param* q = p.find("maxtessellation")) o.maxTessellation = std::clamp(q->ints.empty() ? int(q->floats[0]) : q->ints[0], 8, 4096);
         if (const Param* q = p.find("subdivlevel")) o.subdivLevel = std::clamp(q->ints.empty() ? int(q->floats[0]) : q->ints[0], 1, 6);
         if (const Param* q = p.find("background"); q && q->floats.size() >= 3)
             o.background = V3f(q->floats[0], q->floats[1], q->floats[2]);
@@ -584,10 +585,69 @@ void SceneBuilder::addMesh(Mesh&& mesh) {
     scene_.meshes.push_back(std::move(mesh));
 }
 
+int SceneBuilder::segmentsFor(const V3f& center, float radius) const {
+    const Options& o = scene_.options;
+    if (o.tessellation > 0) return o.tessellation;
+    // Inside an object definition the placement is not known yet.
+    if (currentMaster_ >= 0 || !std::isfinite(radius)) return std::min(128, o.maxTessellation);
+    const M44d toCamera = gs().ctm * scene_.camera.worldToCamera;
+    double scale = 0;
+    for (int r = 0; r < 3; ++r)
+        scale = std::max(scale, V3d(toCamera[r][0], toCamera[r][1], toCamera[r][2]).length());
+    const V3f c = xformPoint(toCamera, center);
+    const double R = double(radius) * scale;
+    float screen[4];
+    effectiveScreenWindow(o, scene_.camera, screen);
+    double unitsAcross = double(screen[1] - screen[0]);
+    double pixelsPerUnit;
+    if (scene_.camera.projection == ProjectionType::Perspective) {
+        double nearest = double(c.z) - R;
+        if (double(c.z) + R < 0) return 8;                   // wholly behind the camera
+        if (nearest < 1e-3 * R) return o.maxTessellation;   // around the camera
+        unitsAcross *= std::tan(double(scene_.camera.fov) * M_PI / 360);
+        pixelsPerUnit = o.xres / (unitsAcross * nearest);
+    } else {
+        pixelsPerUnit = o.xres / unitsAcross;
+    }
+    // Chord error r (1 - cos(pi / n)) ~ r pi^2 / (2 n^2) within the tolerance.
+    const double tolerance = 0.05 * std::max(0.01, double(gs().attrs.shadingRate));
+    const double rpx = R * pixelsPerUnit;
+    const int n = int(std::ceil(M_PI * std::sqrt(std::max(rpx, 0.0) / (2 * tolerance))));
+    return std::clamp(n, 8, o.maxTessellation);
+}
+
 void SceneBuilder::quadric(const Loc& loc, const char* request, const QuadricArgs& q, const ParamList& p) {
     requireWorld(loc, request);
     if (skipMotionSample(loc)) return;
-    addMesh(tessellateQuadric(loc, request, q, scene_.options.tessellation, p));
+    // A bounding sphere in object space, for the size on screen.
+    V3f center(0, 0, 0);
+    float radius = std::fabs(q.radius);
+    auto hyp = [](float a, float b) { return std::sqrt(a * a + b * b); };
+    switch (q.kind) {
+        case Quadric::Sphere: break;
+        case Quadric::Cylinder:
+        case Quadric::Paraboloid:
+            center.z = 0.5f * (q.zmin + q.zmax);
+            radius = hyp(q.radius, 0.5f * (q.zmax - q.zmin));
+            break;
+        case Quadric::Cone:
+            center.z = 0.5f * q.height;
+            radius = hyp(q.radius, 0.5f * q.height);
+            break;
+        case Quadric::Disk: center.z = q.height; break;
+        case Quadric::Torus: radius = std::fabs(q.majorRadius) + std::fabs(q.minorRadius); break;
+        case Quadric::Hyperboloid: radius = std::max(q.point1.length(), q.point2.length()); break;
+    }
+    addMesh(tessellateQuadric(loc, request, q, segmentsFor(center, radius), p));
+}
+
+// The bounding sphere of a patch mesh's control points.
+static void controlBound(const ParamList& p, V3f& center, float& radius) {
+    Box3f box;
+    if (const Param* P = p.find("P"))
+        for (size_t i = 0; i + 2 < P->floats.size(); i += 3) box.extendBy(V3f(P->floats[i], P->floats[i + 1], P->floats[i + 2]));
+    center = box.isEmpty() ? V3f(0, 0, 0) : box.center();
+    radius = box.isEmpty() ? 0.f : 0.5f * box.size().length();
 }
 
 void SceneBuilder::sphere(const Loc& loc, float r, float z0, float z1, float tm, const ParamList& p) {
@@ -666,8 +726,11 @@ void SceneBuilder::patch(const Loc& loc, const std::string& type, const ParamLis
     requireWorld(loc, "Patch");
     if (skipMotionSample(loc)) return;
     int n = type == "bicubic" ? 4 : 2;
+    V3f center;
+    float radius;
+    controlBound(p, center, radius);
     addMesh(tessellatePatchMesh(loc, "Patch", type, n, false, n, false, basisFromRib(gs().ubasis, gs().ustep),
-                                basisFromRib(gs().vbasis, gs().vstep), scene_.options.tessellation, p));
+                                basisFromRib(gs().vbasis, gs().vstep), segmentsFor(center, radius), p));
 }
 void SceneBuilder::patchMesh(const Loc& loc, const std::string& type, int nu, const std::string& uw, int nv,
                              const std::string& vw, const ParamList& p) {
@@ -679,8 +742,13 @@ void SceneBuilder::patchMesh(const Loc& loc, const std::string& type, int nu, co
         return w == "periodic";
     };
     bool up = wrap(uw), vp = wrap(vw);
+    V3f center;
+    float radius;
+    controlBound(p, center, radius);
+    // Segments per patch: the mesh's share of the turn.
+    int perPatch = std::max(8, segmentsFor(center, radius) / std::max(1, std::max(nu, nv) / 3) * 4);
     addMesh(tessellatePatchMesh(loc, "PatchMesh", type, nu, up, nv, vp, basisFromRib(gs().ubasis, gs().ustep),
-                                basisFromRib(gs().vbasis, gs().vstep), scene_.options.tessellation, p));
+                                basisFromRib(gs().vbasis, gs().vstep), perPatch, p));
 }
 void SceneBuilder::subdivisionMesh(const Loc& loc, const std::string& scheme, const std::vector<int>& nv,
                                    const std::vector<int>& v, const std::vector<std::string>& tags,

@@ -132,6 +132,7 @@ private:
         int ustep = 3, vstep = 3;
     };
     GState& gs() { return stack_.back(); }
+    const GState& gs() const { return stack_.back(); }
     // The attributes, for changing: gives the state a new version number.
     Attributes& mutAttrs() {
         gs().attrsVersion = ++versionCounter_;
@@ -141,6 +142,8 @@ private:
     void applyTransform(const Loc& loc, const M44d& m);  // CTM = m * CTM
     void addMesh(Mesh&& mesh);
     void quadric(const Loc& loc, const char* request, const QuadricArgs& q, const rib::ParamList& p);
+    // Segments per full turn for a primitive bounded by (center, radius) in object space.
+    int segmentsFor(const V3f& center, float radius) const;
     std::string resolve(const Loc& loc, const std::string& request, const std::string& name,
                         const std::string& pathKind);
     std::vector<std::string> searchPath(const std::string& kind) const;

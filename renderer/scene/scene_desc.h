@@ -143,11 +143,26 @@ struct Options {
     std::vector<DisplayChannelDecl> channels;
     uint64_t seed = 0;
     int frame = 0;
-    int tessellation = 128;  // quadric/patch segments around a full turn
+    // Quadric and patch segments around a full turn: 0 picks them from the size on
+    // screen (chords within 0.05 pixel x ShadingRate), else this fixed number.
+    int tessellation = 0;
+    int maxTessellation = 512;
     int subdivLevel = 3;
     V3f background{0, 0, 0};
     std::string sceneFile;
 };
+
+// The screen window in effect: ScreenWindow if given, else RenderMan's default
+// from the frame aspect ratio ([-a, a] x [-1, 1] for a >= 1).
+inline void effectiveScreenWindow(const Options& o, const Camera& c, float out[4]) {
+    if (c.screenWindowSet) {
+        for (int i = 0; i < 4; ++i) out[i] = c.screenWindow[i];
+        return;
+    }
+    float aspect = o.frameAspect > 0 ? o.frameAspect : float(o.xres) * o.pixelAspect / float(o.yres);
+    if (aspect >= 1) out[0] = -aspect, out[1] = aspect, out[2] = -1, out[3] = 1;
+    else out[0] = -1, out[1] = 1, out[2] = -1 / aspect, out[3] = 1 / aspect;
+}
 
 struct SceneDesc {
     Options options;

@@ -233,7 +233,9 @@ TEST(Render, GeometryAovs) {
 }
 
 TEST(Render, InstancesMatchDirectGeometry) {
-    std::string head = std::string(kHeader) + "Projection \"perspective\" \"fov\" [50]\nTranslate 0 0 6\nWorldBegin\n";
+    // The same fixed tessellation for both (masters cannot size themselves on screen).
+    std::string head = std::string(kHeader) + "Option \"inkray\" \"int tessellation\" [64]\n"
+                       "Projection \"perspective\" \"fov\" [50]\nTranslate 0 0 6\nWorldBegin\n";
     auto direct = renderRib(head + "Translate -1 0 0\nRotate 30 0 1 0\nTorus 0.6 0.25 0 360 360\nWorldEnd\n");
     auto inst = renderRib(head + "ObjectBegin 1\nTorus 0.6 0.25 0 360 360\nObjectEnd\n"
                                  "Translate -1 0 0\nRotate 30 0 1 0\nObjectInstance 1\nWorldEnd\n");
@@ -260,6 +262,22 @@ TEST(Render, ExposureAndBackground) {
     auto bg = renderRib("Format 8 8 1\nOption \"inkray\" \"color background\" [1 1 1]\nWorldBegin\nWorldEnd\n");
     EXPECT_EQ(channel(bg[0], 2, 2, "R"), 1.f);
     EXPECT_EQ(channel(bg[0], 2, 2, "A"), 0.f);
+}
+
+TEST(Render, QuadricsTessellateForTheirSizeOnScreen) {
+    auto frames = inkray::testing::buildScenes(
+        "Format 400 400 1\nProjection \"perspective\" \"fov\" [40]\nWorldBegin\n"
+        "AttributeBegin\nTranslate 0 0 5\nSphere 1 -1 1 360\nAttributeEnd\n"         // ~110 pixels radius
+        "AttributeBegin\nTranslate 0 0 500\nSphere 1 -1 1 360\nAttributeEnd\n"       // ~1 pixel
+        "AttributeBegin\nTranslate 0 0 -50\nSphere 1 -1 1 360\nAttributeEnd\n"       // behind the camera
+        "AttributeBegin\nTranslate 0 0 5\nShadingRate 4\nSphere 1 -1 1 360\nAttributeEnd\nWorldEnd\n");
+    ASSERT_EQ(frames.size(), 1u);
+    const auto& m = frames[0].meshes;
+    ASSERT_EQ(m.size(), 4u);
+    EXPECT_GT(m[0].triangleCount(), 3 * m[3].triangleCount());  // ShadingRate 4: half the segments each way
+    EXPECT_GT(m[0].triangleCount(), 50 * m[1].triangleCount());
+    EXPECT_LE(m[1].triangleCount(), 12u * 6u * 2u);
+    EXPECT_EQ(m[2].triangleCount(), 8u * 4u * 2u);  // the minimum
 }
 
 TEST(Render, SubdivisionAndMeshesRender) {
