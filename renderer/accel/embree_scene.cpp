@@ -51,11 +51,17 @@ void oneSidedFilter(const RTCFilterFunctionNArguments* args) {
     }
 }
 
+int deviceThreads = 0;  // set before the device is made
+
 }  // namespace
+
+void setDeviceThreads(int threads) { deviceThreads = threads; }
 
 RTCDevice device() {
     static RTCDevice dev = [] {
-        RTCDevice d = rtcNewDevice("verbose=0");
+        std::string config = "verbose=0";
+        if (deviceThreads > 0) config += ",threads=" + std::to_string(deviceThreads);
+        RTCDevice d = rtcNewDevice(config.c_str());
         if (!d) throw InkrayError(kExitRenderedWithErrors, "Embree: cannot create a device");
         rtcSetDeviceErrorFunction(d, errorCallback, nullptr);
         return d;

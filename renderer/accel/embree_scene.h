@@ -12,6 +12,8 @@ namespace inkray::accel {
 
 // The process-wide Embree device; errors raise InkrayError.
 RTCDevice device();
+// Limits the threads Embree builds BVHs with (0 = all); call before the first scene.
+void setDeviceThreads(int threads);
 
 // Geometry masks: which rays see a mesh (Attribute "visibility").
 constexpr unsigned kCameraRays = 1u, kShadowRays = 2u;

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <sstream>
 
+#include "accel/embree_scene.h"
 #include "output/color.h"
 #include "output/image_io.h"
 #include "scene/scene_builder.h"
@@ -16,6 +17,7 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
     JobReport report;
     auto start = std::chrono::steady_clock::now();
     output::ColorManager color(o.ocioConfig);
+    accel::setDeviceThreads(o.threads);
     scene::BuilderOptions bo;
     bo.allowRunProgram = o.allowProcedurals;
     bo.extraRoots = o.extraRoots;
