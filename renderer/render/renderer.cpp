@@ -225,7 +225,7 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
         if (use & kUseDepth) b.depth[k] = cam.depth(P);
         b.objectId[k] = m.objectId;
         b.attributes[k] = m.attributes;
-        b.where[k] = shading::SurfaceRef{&m, tri, b1, b2, toWorld};
+        b.where[k] = shading::SurfaceRef{&m, tri, b1, b2, toWorld, toWorld ? es.instanceInverse(inst) : nullptr};
         if (use & (kUseCs | kUseOs)) {
             const scene::Attributes& at = scene.attributes[m.attributes];
             b.Cs.set(k, at.color);

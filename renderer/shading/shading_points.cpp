@@ -50,7 +50,7 @@ int ShadingBatch::primvar(const std::string& name, std::vector<float>& out, std:
             V3f v(o[0], o[1], o[2]);
             if (pv->type == rib::ParamType::Point) v = xformPoint(*w.instance, v);
             else if (pv->type == rib::ParamType::Vector) v = xformVector(*w.instance, v);
-            else if (pv->type == rib::ParamType::Normal) v = xformNormal(w.instance->inverse(), v);
+            else if (pv->type == rib::ParamType::Normal) v = xformNormal(*w.instanceInverse, v);
             o[0] = v.x, o[1] = v.y, o[2] = v.z;
         }
     }

@@ -29,7 +29,8 @@ struct SurfaceRef {
     const scene::Mesh* mesh = nullptr;
     uint32_t triangle = 0;
     float b1 = 0, b2 = 0;            // barycentric weights of vertices 1 and 2
-    const M44d* instance = nullptr;  // instance -> world, or null
+    const M44d* instance = nullptr;         // instance -> world, or null
+    const M44d* instanceInverse = nullptr;  // world -> instance, or null
 };
 
 struct ShadingBatch {
