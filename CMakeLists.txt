@@ -56,6 +56,7 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(INKRAY_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "Shared test material (models)")
 
 add_subdirectory(renderer)
+add_subdirectory(sl_compiler)
 if(INKRAY_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)

@@ -6,3 +6,7 @@ target_link_options(rib_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
 add_executable(scene_fuzz scene_fuzz.cpp)
 target_link_libraries(scene_fuzz PRIVATE inkray_scene)
 target_link_options(scene_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
+
+add_executable(sl_fuzz sl_fuzz.cpp)
+target_link_libraries(sl_fuzz PRIVATE inkray_slc_front)
+target_link_options(sl_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)

@@ -9,9 +9,10 @@ corpus="$build/fuzz-corpus"
 findings="$build/fuzz-findings"
 mkdir -p "$corpus" "$findings"
 find "$root/tests" "$root/scenes" "$root/bench" -name '*.rib' -exec cp {} "$corpus/" \; 2>/dev/null || true
-# The time is shared between the targets: the parser alone, then the scene builder.
-half=$(( (seconds + 1) / 2 ))
-for target in rib_fuzz scene_fuzz; do
+# The time is shared between the targets: the RIB parser, the scene builder, and
+# the shading-language preprocessor (seeded with the RIB files too: any text will do).
+half=$(( (seconds + 2) / 3 ))
+for target in rib_fuzz scene_fuzz sl_fuzz; do
   mkdir -p "$corpus/$target"
   cp "$corpus"/*.rib "$corpus/$target/" 2>/dev/null || true
   (cd "$findings" && "$build/bin/$target" -max_total_time="$half" -max_len=16384 -timeout=10 -rss_limit_mb=2048 \

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Quick start 2 (and CI): install what is missing, build, run every test; then the
 # unit tests again under AddressSanitizer + UndefinedBehaviorSanitizer, and the
-# RIB fuzzers (parser, scene builder) for 60 seconds in all.
+# fuzzers (RIB parser, scene builder, shading-language preprocessor) for 60 seconds in all.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 bash "$root/scripts/install-deps.sh"
@@ -14,7 +14,7 @@ echo "== ASan + UBSan build, unit tests"
 bash "$root/scripts/build.sh" "$root/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DINKRAY_SANITIZE=ON -DINKRAY_BENCH=OFF
 (cd "$root/build-asan" && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ctest --output-on-failure -j 2 -L unit)
 
-echo "== libFuzzer: RIB parser and scene builder, 60 s"
+echo "== libFuzzer: RIB parser, scene builder, SL preprocessor, 60 s"
 bash "$root/scripts/build.sh" "$root/build-fuzz" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang \
   -DCMAKE_CXX_COMPILER=clang++ -DINKRAY_FUZZ=ON -DINKRAY_TESTS=OFF -DINKRAY_BENCH=OFF
 bash "$root/fuzz/run.sh" "$root/build-fuzz" 60

@@ -1,0 +1,51 @@
+#include "diagnostics.h"
+
+namespace inkray::sl {
+
+std::shared_ptr<const std::string> SourceFiles::add(const std::string& name, std::string text) {
+    auto n = std::make_shared<const std::string>(name);
+    files_.push_back({n, std::move(text)});
+    return n;
+}
+
+std::string SourceFiles::line(const Loc& loc) const {
+    for (const File& f : files_) {
+        if (f.name != loc.file) continue;
+        size_t start = 0;
+        for (int l = 1; l < loc.line; ++l) {
+            start = f.text.find('\n', start);
+            if (start == std::string::npos) return "";
+            ++start;
+        }
+        size_t end = f.text.find('\n', start);
+        return f.text.substr(start, end == std::string::npos ? std::string::npos : end - start);
+    }
+    return "";
+}
+
+void Diagnostics::add(Severity s, const Loc& loc, const std::string& m) {
+    list_.push_back({s, loc, m});
+    if (s == Severity::Error) ++errors_;
+}
+
+std::vector<std::string> Diagnostics::headlines() const {
+    std::vector<std::string> out;
+    for (const Diagnostic& d : list_)
+        out.push_back(d.loc.str() + (d.severity == Severity::Error ? ": error: " : ": warning: ") + d.message);
+    return out;
+}
+
+void Diagnostics::print(std::ostream& out) const {
+    std::vector<std::string> heads = headlines();
+    for (size_t i = 0; i < list_.size(); ++i) {
+        out << heads[i] << "\n";
+        if (!sources_) continue;
+        std::string src = sources_->line(list_[i].loc);
+        if (src.empty()) continue;
+        out << "  " << src << "\n  ";
+        for (int c = 1; c < list_[i].loc.column; ++c) out << (c - 1 < int(src.size()) && src[size_t(c - 1)] == '\t' ? '\t' : ' ');
+        out << "^\n";
+    }
+}
+
+}  // namespace inkray::sl

@@ -1,0 +1,160 @@
+// Shading-language front end: lexer and preprocessor (macros, conditionals,
+// includes) with exact diagnostics.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "preprocessor.h"
+
+using namespace inkray::sl;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Run {
+    SourceFiles sources;
+    Diagnostics diags{&sources};
+    std::vector<Token> tokens;
+    std::string text() const { return spell(tokens); }
+    std::vector<std::string> errors() const { return diags.headlines(); }
+};
+
+std::unique_ptr<Run> pp(const std::string& src, PreprocessOptions o = {}) {
+    auto r = std::make_unique<Run>();
+    Preprocessor p(r->sources, r->diags, o);
+    r->tokens = p.runText(src, "t.sl");
+    return r;
+}
+
+std::string tempDir(const std::string& name) {
+    fs::path d = fs::path(::testing::TempDir()) / ("inkray_sl_" + name);
+    fs::remove_all(d);
+    fs::create_directories(d);
+    return d.string();
+}
+
+}  // namespace
+
+TEST(SlLexer, TokensAndLocations) {
+    SourceFiles s;
+    Diagnostics d(&s);
+    auto f = s.add("x.sl", "");
+    auto t = lex("surface foo(float Kd = 0.5;)\n{ Ci = Cs ^ N . I; /* c */ x += 1e-3; // end\n \"s\\n\" }", f, d);
+    EXPECT_EQ(d.errorCount(), 0);
+    ASSERT_GE(t.size(), 20u);
+    EXPECT_TRUE(t[0].isIdent("surface"));
+    EXPECT_TRUE(t[4].isIdent("Kd"));  // surface foo ( float Kd = 0.5 ; ) {
+    EXPECT_TRUE(t[5].is("="));
+    EXPECT_DOUBLE_EQ(t[6].number, 0.5);
+    EXPECT_TRUE(t[9].lineStart);  // '{' starts line 2
+    EXPECT_EQ(t[9].loc.str(), "x.sl:2:1");
+    bool sawCross = false, sawDot = false, sawPlusEq = false;
+    for (auto& k : t) {
+        sawCross |= k.is("^");
+        sawDot |= k.is(".");
+        sawPlusEq |= k.is("+=");
+    }
+    EXPECT_TRUE(sawCross && sawDot && sawPlusEq);
+    EXPECT_EQ(t[t.size() - 2].kind, Tok::String);
+    EXPECT_EQ(t[t.size() - 2].text, "s\n");
+}
+
+TEST(SlLexer, Errors) {
+    SourceFiles s;
+    Diagnostics d(&s);
+    auto f = s.add("x.sl", "a @ b\n\"open\n/* never");
+    lex("a @ b\n\"open\n/* never", f, d);
+    EXPECT_EQ(d.headlines(), (std::vector<std::string>{"x.sl:1:3: error: unexpected character '@'",
+                                                       "x.sl:2:1: error: unterminated string",
+                                                       "x.sl:3:1: error: unterminated comment"}));
+    std::ostringstream out;
+    d.print(out);
+    EXPECT_NE(out.str().find("x.sl:1:3: error: unexpected character '@'\n  a @ b\n    ^\n"), std::string::npos) << out.str();
+}
+
+TEST(SlPreprocessor, ObjectAndFunctionMacros) {
+    auto r = pp("#define PI 3.14159\n#define SQR(x) ((x)*(x))\n#define MAX2(a, b) ((a) > (b) ? (a) : (b))\n"
+                "float a = SQR(PI + 1);\nfloat b = MAX2(SQR(2), 3);\nfloat SQR;\n");
+    EXPECT_EQ(r->errors(), std::vector<std::string>{});
+    std::string t = r->text();
+    EXPECT_NE(t.find("float a = ((3.14159 + 1)*(3.14159 + 1));"), std::string::npos) << t;
+    EXPECT_NE(t.find("float b = ((((2)*(2))) > (3) ? (((2)*(2))) : (3));"), std::string::npos) << t;
+    EXPECT_NE(t.find("float SQR;"), std::string::npos) << t;  // not a call: left alone
+    // A macro's tokens take the location of its use.
+    for (const Token& k : r->tokens) {
+        if (k.text == "3.14159") {
+            EXPECT_EQ(k.loc.line, 4);
+        }
+    }
+}
+
+TEST(SlPreprocessor, StringizePasteAndRecursion) {
+    auto r = pp("#define STR(x) #x\n#define CAT(a, b) a ## b\n#define SELF SELF + 1\nSTR(hello world) CAT(foo, bar) SELF\n");
+    EXPECT_EQ(r->errors(), std::vector<std::string>{});
+    EXPECT_EQ(r->text(), "\"hello world\" foobar SELF + 1");
+}
+
+TEST(SlPreprocessor, Conditionals) {
+    PreprocessOptions o;
+    o.defines = {{"FAST", ""}, {"LEVEL", "3"}};
+    auto r = pp("#ifdef FAST\nfast\n#else\nslow\n#endif\n"
+                "#if LEVEL > 2 && defined(FAST)\nhigh\n#elif LEVEL > 1\nmid\n#else\nlow\n#endif\n"
+                "#ifndef NOPE\nyes\n#endif\n#if 0\n#error not reached\n#endif\n"
+                "#if (1 + 2) * 3 == 9 ? !UNDEFINED : 0\nmath\n#endif\n",
+                o);
+    EXPECT_EQ(r->errors(), std::vector<std::string>{});
+    EXPECT_EQ(r->text(), "fast high yes math");
+}
+
+TEST(SlPreprocessor, Includes) {
+    std::string dir = tempDir("inc");
+    fs::create_directories(dir + "/lib");
+    std::ofstream(dir + "/local.h") << "#define LOCAL 1\nlocal\n";
+    std::ofstream(dir + "/lib/sys.h") << "sys\n";
+    std::ofstream(dir + "/main.sl") << "#include \"local.h\"\n#include <sys.h>\nLOCAL\n";
+    std::ofstream(dir + "/loop.h") << "#include \"loop.h\"\n";
+    std::ofstream(dir + "/loop.sl") << "#include \"loop.h\"\n";
+    SourceFiles s;
+    Diagnostics d(&s);
+    PreprocessOptions o;
+    o.includeDirs = {dir + "/lib"};
+    Preprocessor p(s, d, o);
+    auto toks = p.runFile(dir + "/main.sl");
+    EXPECT_EQ(d.errorCount(), 0);
+    EXPECT_EQ(spell(toks), "local sys 1");
+    EXPECT_EQ(p.filesRead().size(), 3u);
+    EXPECT_EQ(toks[0].loc.str(), dir + "/local.h:2:1");
+    SourceFiles s2;
+    Diagnostics d2(&s2);
+    Preprocessor p2(s2, d2, {});
+    p2.runFile(dir + "/loop.sl");
+    ASSERT_EQ(d2.errorCount(), 1);
+    EXPECT_EQ(d2.headlines()[0], dir + "/loop.h:1:1: error: #include of 'loop.h' includes itself");
+    // Angle brackets do not look beside the including file.
+    std::ofstream(dir + "/angled.sl") << "#include <local.h>\n";
+    SourceFiles s3;
+    Diagnostics d3(&s3);
+    Preprocessor p3(s3, d3, {});
+    p3.runFile(dir + "/angled.sl");
+    EXPECT_EQ(d3.headlines(), std::vector<std::string>{dir + "/angled.sl:1:10: error: cannot find include file 'local.h'"});
+}
+
+TEST(SlPreprocessor, Errors) {
+    auto r = pp("#if 1\nx\n#endif\n#endif\n#else\n#if\n#endif\n#define F(a, b) a\nF(1)\n#foo\n#error stop here\n"
+                "#if 1\n#else\n#else\n#endif\n#if 1 / 0\n#endif\nF(2, 3\n");
+    EXPECT_EQ(r->errors(), (std::vector<std::string>{
+                               "t.sl:4:1: error: #endif without #if",
+                               "t.sl:5:1: error: #else without #if",
+                               "t.sl:6:2: error: #if needs an expression",
+                               "t.sl:9:1: error: macro 'F' takes 2 arguments, got 1",
+                               "t.sl:10:2: error: unknown preprocessor directive '#foo'",
+                               "t.sl:11:1: error: #error stop here",
+                               "t.sl:14:1: error: #else after #else",
+                               "t.sl:16:7: error: division by zero in #if expression",
+                               "t.sl:18:1: error: unterminated call of macro 'F'",
+                           }));
+    auto open = pp("#ifdef X\n");
+    EXPECT_EQ(open->errors(), std::vector<std::string>{"t.sl:1:1: error: unterminated #if (no #endif before the end of the file)"});
+}
