@@ -1,10 +1,11 @@
-// libFuzzer target: the shading-language lexer and preprocessor (the parser, type
+// libFuzzer target: the shading-language lexer, preprocessor and parser (the type
 // checker and code generator join it as they land). Includes resolve only against
 // the fuzzer's working folder.
 #include <cstddef>
 #include <cstdint>
 #include <string>
 
+#include "parser.h"
 #include "preprocessor.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -12,6 +13,6 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     inkray::sl::SourceFiles sources;
     inkray::sl::Diagnostics diags(&sources);
     inkray::sl::Preprocessor pp(sources, diags, {});
-    pp.runText(text, "fuzz.sl");
+    inkray::sl::parse(pp.runText(text, "fuzz.sl"), diags);
     return 0;
 }

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "parser.h"
 #include "preprocessor.h"
 
 using namespace inkray::sl;
@@ -157,4 +158,88 @@ TEST(SlPreprocessor, Errors) {
                            }));
     auto open = pp("#ifdef X\n");
     EXPECT_EQ(open->errors(), std::vector<std::string>{"t.sl:1:1: error: unterminated #if (no #endif before the end of the file)"});
+}
+
+namespace {
+
+std::string parseDump(const std::string& src, std::vector<std::string>* errors = nullptr) {
+    SourceFiles s;
+    Diagnostics d(&s);
+    Preprocessor p(s, d, {});
+    auto toks = p.runText(src, "p.sl");
+    Program prog = parse(toks, d);
+    if (errors) *errors = d.headlines();
+    else EXPECT_EQ(d.headlines(), std::vector<std::string>{});
+    return dump(prog);
+}
+
+}  // namespace
+
+TEST(SlParser, ShaderWithLightingAndFunctions) {
+    std::string d = parseDump(R"(
+#define SQR(x) ((x)*(x))
+float luminance(color c; output float maxc) {
+    maxc = max(comp(c, 0), max(comp(c, 1), comp(c, 2)));
+    return .2126 * comp(c, 0) + .7152 * comp(c, 1) + .0722 * comp(c, 2);
+}
+surface hatch(float Ka = 1, Kd = .5; color ink = color "rgb" (0, 0, 0);
+              string space = "shader"; float widths[3] = {0.1, 0.2, 0.3};
+              output varying color edge = 0)
+{
+    normal Nf = faceforward(normalize(N), I);
+    point PP = transform(space, P) * 4;
+    uniform float i;
+    color C = 0;
+    illuminance(P, Nf, PI / 2) {
+        C += Cl * (normalize(L) . Nf);
+    }
+    for (i = 0; i < 3; i += 1) {
+        if (comp(PP, 0) - floor(comp(PP, 0)) < SQR(0.5)) break;
+        else continue 1;
+    }
+    vector T = Nf ^ vector (0, 1, 0);
+    float m;
+    Ci = Os * (Ka * ambient() + Kd * C) * (luminance(Cs, m) > 0.5 ? 1 : -1);
+    Oi = Os;
+}
+)");
+    EXPECT_NE(d.find("function float luminance(color c; output float maxc)"), std::string::npos) << d;
+    EXPECT_NE(d.find("surface hatch(float Ka = 1; float Kd = 0.5; color ink = color \"rgb\" (0, 0, 0);"), std::string::npos) << d;
+    EXPECT_NE(d.find("decl normal Nf = faceforward(normalize(N), I)"), std::string::npos) << d;
+    EXPECT_NE(d.find("illuminance P; Nf; (PI / 2)"), std::string::npos) << d;
+    EXPECT_NE(d.find("(C += (Cl * (normalize(L) . Nf)))"), std::string::npos) << d;
+    EXPECT_NE(d.find("if ((comp(PP, 0) - floor(comp(PP, 0))) < (0.5 * 0.5))"), std::string::npos) << d;
+    EXPECT_NE(d.find("continue 1"), std::string::npos) << d;
+    EXPECT_NE(d.find("decl vector T = (Nf ^ vector (0, 1, 0))"), std::string::npos) << d;
+    EXPECT_NE(d.find("output varying color edge = 0"), std::string::npos) << d;
+}
+
+TEST(SlParser, PrecedenceFollowsTheSpec) {
+    // '.' binds tighter than '*', which binds tighter than '^', then '+'.
+    std::string d = parseDump("surface s() { float x = a + b * c . d ^ e - f; }");
+    EXPECT_NE(d.find("decl float x = ((a + ((b * (c . d)) ^ e)) - f)"), std::string::npos) << d;
+}
+
+TEST(SlParser, RecoversAndReportsEveryError) {
+    std::vector<std::string> errors;
+    parseDump("surface s(float Kd) {\n  float x = ;\n  y = 1\n  z = (1, 2);\n  3 = x;\n}\nsurface t() { Ci = 1; }\n",
+              &errors);
+    EXPECT_EQ(errors, (std::vector<std::string>{
+                          "p.sl:1:19: error: shader parameter 'Kd' needs a default value",
+                      }));
+    errors.clear();
+    std::string d = parseDump("surface s() {\n  float x = ;\n  y = 1\n  z = (1, 2);\n  3 = x;\n}\nsurface t() { Ci = 1; }\n", &errors);
+    EXPECT_EQ(errors, (std::vector<std::string>{
+                          "p.sl:2:13: error: expected an expression, got ';'",
+                          "p.sl:4:3: error: expected ';' after the expression, got 'z'",
+                          "p.sl:5:5: error: the left side of '=' must be a variable or an array element",
+                      }));
+    EXPECT_NE(d.find("surface t()"), std::string::npos) << d;  // parsing went on
+    errors.clear();
+    parseDump("surface s() { z = (1, 2); }", &errors);
+    EXPECT_EQ(errors, std::vector<std::string>{"p.sl:1:19: error: a tuple has 3 (point, color...) or 16 (matrix) values, not 2"});
+    errors.clear();
+    parseDump("surface s() {\n  if (x {\n", &errors);
+    ASSERT_FALSE(errors.empty());
+    EXPECT_EQ(errors[0], "p.sl:2:9: error: expected ')' after the condition, got '{'");
 }
