@@ -11,15 +11,14 @@ void DefaultSurface::shade(const ShadingContext& ctx, const ShadingBatch& b, Sha
     out.resize(n);
     // Accumulated irradiance factor per point (before Cs), and the shading normal
     // faced toward the viewer.
-    auto& rr = rr_, &rg = rg_, &rb = rb_, &nx = nx_, &ny = ny_, &nz = nz_;
+    auto& rr = rr_, &rg = rg_, &rb = rb_;
     auto& lit = lit_;
     rr.assign(n, 0.f), rg.assign(n, 0.f), rb.assign(n, 0.f), lit.assign(n, 0);
-    nx.resize(n), ny.resize(n), nz.resize(n);
-    for (size_t i = 0; i < n; ++i) {
-        float fx = b.N.x[i], fy = b.N.y[i], fz = b.N.z[i];
-        if (fx * b.I.x[i] + fy * b.I.y[i] + fz * b.I.z[i] > 0) fx = -fx, fy = -fy, fz = -fz;
-        nx[i] = fx, ny[i] = fy, nz[i] = fz;
-    }
+    // The shading normal faced toward the viewer (faceforward(N, I)).
+    auto facing = [&](size_t i) {
+        const V3f nn = b.N.get(i);
+        return nn.dot(b.I.get(i)) > 0 ? -nn : nn;
+    };
     for (uint32_t li = 0; li < scene.lights.size(); ++li) {
         const scene::Light& L = scene.lights[li];
         who_.resize(n);
@@ -77,7 +76,7 @@ void DefaultSurface::shade(const ShadingContext& ctx, const ShadingBatch& b, Sha
                     atten *= std::pow(std::max(c, 0.f), L.beamDistribution) * cone;
                 }
             }
-            const float cosine = (nx[i] * toLight.x + ny[i] * toLight.y + nz[i] * toLight.z) * atten;
+            const float cosine = facing(i).dot(toLight) * atten;
             if (!(cosine > 0)) continue;
             who_[m] = i;
             cos_[m] = cosine;
@@ -111,7 +110,7 @@ void DefaultSurface::shade(const ShadingContext& ctx, const ShadingBatch& b, Sha
         if (!lit[i]) {
             // Headlight: light from the eye.
             float il = std::sqrt(b.I.x[i] * b.I.x[i] + b.I.y[i] * b.I.y[i] + b.I.z[i] * b.I.z[i]);
-            float c = il > 0 ? -(nx[i] * b.I.x[i] + ny[i] * b.I.y[i] + nz[i] * b.I.z[i]) / il : 1.f;
+            float c = il > 0 ? -facing(i).dot(b.I.get(i)) / il : 1.f;
             rr[i] = rg[i] = rb[i] = std::max(c, 0.f);
         }
         float ox = b.Os.x[i], oy = b.Os.y[i], oz = b.Os.z[i];

@@ -14,7 +14,7 @@ public:
 private:
     // Scratch arrays reused across batches (one DefaultSurface per thread).
     std::vector<float> ox_, oy_, oz_, dx_, dy_, dz_, tn_, tf_, vis_, cos_;
-    std::vector<float> rr_, rg_, rb_, nx_, ny_, nz_;
+    std::vector<float> rr_, rg_, rb_;
     std::vector<uint8_t> lit_;
     std::vector<uint32_t> who_;
 };
