@@ -24,6 +24,12 @@ namespace inkray::render {
 using shading::ShadingBatch;
 using shading::ShadingOutputs;
 
+float stratumPosition(int pixel, float stratum, float invStrata, float u) {
+    // Rounding pixel + 0.99999 can give pixel + 1: keep the sample in its pixel.
+    const float p = float(pixel) + (stratum + u) * invStrata;
+    return std::min(p, std::nextafter(float(pixel + 1), float(pixel)));
+}
+
 void samplesToStrata(int total, int& xs, int& ys) {
     total = std::max(1, total);
     xs = int(std::sqrt(double(total)));
@@ -34,6 +40,7 @@ void samplesToStrata(int total, int& xs, int& ys) {
 namespace {
 
 constexpr int kTile = 16;
+
 
 struct EmbreeTracer : shading::Tracer {
     const accel::EmbreeScene* scene;
@@ -408,8 +415,8 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                             for (int x = bx; x < bx + bw; ++x, ++i) {
                                 const uint32_t h =
                                     SampleKey::sampleHash(SampleKey::pixelKey(frameHash, x, y), uint32_t(s));
-                                S.rx[i] = float(x) + (sx + uniformHigh(h)) * invXs;
-                                S.ry[i] = float(y) + (sy + uniformLow(h)) * invYs;
+                                S.rx[i] = stratumPosition(x, sx, invXs, uniformHigh(h));
+                                S.ry[i] = stratumPosition(y, sy, invYs, uniformLow(h));
                                 S.sampleIndex[i] = uint16_t(s);
                             }
                     }

@@ -47,6 +47,10 @@ private:
     AovTable aovs_;
 };
 
+// A sample's raster coordinate: stratum `stratum` of 1/invStrata in the pixel,
+// jittered by u in [0, 1); always inside [pixel, pixel + 1).
+float stratumPosition(int pixel, float stratum, float invStrata, float u);
+
 // Total samples -> strata (x, y) as close to square as possible.
 void samplesToStrata(int total, int& xs, int& ys);
 

@@ -56,6 +56,19 @@ TEST(Random, UniformAndPureFunctionOfTheKey) {
     EXPECT_NE(SampleKey::sampleHash(SampleKey::pixelKey(f, 1, 0), 0), SampleKey::sampleHash(SampleKey::pixelKey(f, 0, 1), 0));
 }
 
+TEST(Random, SamplesStayInsideTheirPixel) {
+    // The largest jitter in the last stratum used to round up into the next pixel
+    // (x + 0.999995 in float is x + 1 from x = 256 on), which wrote out of bounds.
+    const float uMax = uniformHigh(0xffffffffu);
+    for (int strata : {1, 2, 3, 7, 64})
+        for (int x = 0; x < 65536; x += 1 + x / 64) {
+            float p = render::stratumPosition(x, float(strata - 1), 1.f / float(strata), uMax);
+            ASSERT_LT(p, float(x + 1)) << x << " " << strata;
+            ASSERT_GE(p, float(x));
+            ASSERT_EQ(int(p), x);
+        }
+}
+
 TEST(Filters, WeightsAndSupport) {
     for (const char* name : {"box", "triangle", "gaussian", "catmull-rom", "mitchell", "sinc"}) {
         render::PixelFilter f(name, 4, 4);
