@@ -14,6 +14,16 @@ echo "== ASan + UBSan build, unit tests"
 bash "$root/scripts/build.sh" "$root/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DINKRAY_SANITIZE=ON -DINKRAY_BENCH=OFF
 (cd "$root/build-asan" && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ctest --output-on-failure -j 2 -L unit)
 
+echo "== ASan + UBSan: the demo and every render case"
+asan_out="$root/build-asan/scene-out"
+mkdir -p "$asan_out"
+for scene in "$root/scenes/demo.rib" "$root"/tests/render/*/scene.rib; do
+  (cd "$asan_out" && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+    "$root/build-asan/bin/render" "$scene" --res 320x180 -q -o "$asan_out/out.exr") \
+    || { echo "sanitized render failed: $scene"; exit 1; }
+done
+echo "sanitized renders: ok"
+
 echo "== libFuzzer: RIB parser, scene builder, SL preprocessor, 60 s"
 bash "$root/scripts/build.sh" "$root/build-fuzz" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang \
   -DCMAKE_CXX_COMPILER=clang++ -DINKRAY_FUZZ=ON -DINKRAY_TESTS=OFF -DINKRAY_BENCH=OFF
