@@ -192,10 +192,7 @@ private:
                 v.output = proto.output;
                 v.loc = peek().loc;
                 v.name = expectName("a parameter name");
-                if (accept("[")) {
-                    v.type.arraySize = accept("]") ? -1 : int(arraySize());
-                    if (v.type.arraySize != -1) expect("]");
-                }
+                arraySuffix(v.type);
                 if (accept("=")) v.init = initializer();
                 else if (shader) fail(peek(), "shader parameter '" + v.name + "' needs a default value");
                 out.push_back(std::move(v));
@@ -211,6 +208,13 @@ private:
         }
         expect(")");
         return out;
+    }
+
+    // An optional "[n]" (or "[]": sized by the initializer) after a name.
+    void arraySuffix(TypeSpec& type) {
+        if (!accept("[")) return;
+        type.arraySize = accept("]") ? -1 : int(arraySize());
+        if (type.arraySize != -1) expect("]");
     }
 
     double arraySize() {
@@ -319,10 +323,7 @@ private:
                 v.isExtern = isExtern;
                 v.loc = peek().loc;
                 v.name = expectName("a variable name");
-                if (accept("[")) {
-                    v.type.arraySize = accept("]") ? -1 : int(arraySize());
-                    if (v.type.arraySize != -1) expect("]");
-                }
+                arraySuffix(v.type);
                 if (accept("=")) v.init = initializer();
                 s->decls.push_back(std::move(v));
                 if (!accept(",")) break;
