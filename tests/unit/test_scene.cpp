@@ -3,6 +3,8 @@
 // subdivision, mesh files).
 #include <gtest/gtest.h>
 
+#include "temp_dir.h"
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -16,6 +18,7 @@ using namespace inkray::scene;
 using inkray::testing::buildScene;
 using inkray::testing::errorOf;
 namespace fs = std::filesystem;
+using inkray::testing::tempDir;
 
 namespace {
 
@@ -30,12 +33,6 @@ double meshArea(const Mesh& m) {
     return a;
 }
 
-std::string tempDir(const std::string& name) {
-    fs::path d = fs::path(::testing::TempDir()) / ("inkray_" + name);
-    fs::remove_all(d);
-    fs::create_directories(d);
-    return d.string();
-}
 
 void writeFile(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
 

@@ -2,6 +2,8 @@
 // includes) with exact diagnostics.
 #include <gtest/gtest.h>
 
+#include "temp_dir.h"
+
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -11,6 +13,7 @@
 
 using namespace inkray::sl;
 namespace fs = std::filesystem;
+using inkray::testing::tempDir;
 
 namespace {
 
@@ -29,12 +32,6 @@ std::unique_ptr<Run> pp(const std::string& src, PreprocessOptions o = {}) {
     return r;
 }
 
-std::string tempDir(const std::string& name) {
-    fs::path d = fs::path(::testing::TempDir()) / ("inkray_sl_" + name);
-    fs::remove_all(d);
-    fs::create_directories(d);
-    return d.string();
-}
 
 }  // namespace
 
@@ -110,7 +107,7 @@ TEST(SlPreprocessor, Conditionals) {
 }
 
 TEST(SlPreprocessor, Includes) {
-    std::string dir = tempDir("inc");
+    std::string dir = tempDir("sl_inc");
     fs::create_directories(dir + "/lib");
     std::ofstream(dir + "/local.h") << "#define LOCAL 1\nlocal\n";
     std::ofstream(dir + "/lib/sys.h") << "sys\n";
