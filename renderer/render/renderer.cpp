@@ -5,6 +5,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <cstring>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -16,6 +17,7 @@
 #include "render/camera.h"
 #include "render/filter.h"
 #include "shading/default_surface.h"
+#include "shading/sl_shading.h"
 #include "util/diagnostics.h"
 #include "util/random.h"
 
@@ -378,6 +380,9 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     EmbreeTracer tracer;
     tracer.scene = &es;
     shading::ShadingContext ctx{&I.scene, &tracer};
+    // Shading-language shaders: found and compiled once, shared by the workers.
+    std::shared_ptr<shading::SlScene> slScene;
+    if (!I.settings.makeStage) slScene = std::make_shared<shading::SlScene>(I.scene, I.camera.worldToCamera());
     tbb::enumerable_thread_specific<TileScratch> scratch;
     std::atomic<uint64_t> primary{0}, hitCount{0};
     std::atomic<int> tilesDone{0};
@@ -391,7 +396,7 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
         TileScratch& S = scratch.local();
         if (!S.stage)
             S.stage = I.settings.makeStage ? I.settings.makeStage()
-                                           : std::unique_ptr<shading::ShadingStage>(new shading::DefaultSurface());
+                                           : std::unique_ptr<shading::ShadingStage>(new shading::SlShading(slScene));
         const int tx = ti % tilesX, ty = ti / tilesX;
         const int gx0 = (tileX0 + tx) * kTile, gy0 = (tileY0 + ty) * kTile;  // grid cell origin
         const int px0 = std::max(gx0, crop.x0), py0 = std::max(gy0, crop.y0);
@@ -464,6 +469,14 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
         ShadingOutputs& outs = S.outs;
         outs.aovs.clear();
         buildBatch(I.scene, I.primvarNames, S.stage->globalsUsed() | I.aovGlobals, es, I.camera, S.hitSample, S.rx, S.ry, S.hits, S.tHit, batch);
+        for (size_t k = 0; k < batch.count; ++k) {
+            // random(): from the sample's raster position, itself a function of
+            // (seed, frame, pixel, sample).
+            uint32_t bx, by;
+            std::memcpy(&bx, &S.rx[S.hitSample[k]], 4);
+            std::memcpy(&by, &S.ry[S.hitSample[k]], 4);
+            batch.sampleKey[k] = SampleKey::sampleHash(bx * 0x9e3779b1u ^ by, uint32_t(frameHash));
+        }
         if (batch.count) S.stage->shade(ctx, batch, outs);
         S.pvData.resize(aovs_.aovs.size());
         S.pvComps.assign(aovs_.aovs.size(), 0);

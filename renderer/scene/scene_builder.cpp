@@ -135,6 +135,8 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
                 if (std::find(roots_.begin(), roots_.end(), c) == roots_.end()) roots_.push_back(c);
             }
             searchPaths_[q.name] = joined;
+            if (q.name == "shader") o.shaderPath = searchPath("shader");
+            if (q.name == "texture") o.texturePath = searchPath("texture");
         }
         return;
     }
@@ -364,9 +366,6 @@ static ShaderRef makeShader(const Loc& loc, const std::string& name, const Param
 }
 void SceneBuilder::surface(const Loc& loc, const std::string& name, const ParamList& p) {
     mutAttrs().surface = makeShader(loc, name, p, gs().ctm);
-    // Once per shader name: the binding is kept, but shaders do not run yet.
-    if (name != "defaultsurface" && warnedShaders_.insert(name).second)
-        warn(loc, "Surface \"" + name + "\": shading-language shaders do not run yet; using the default surface");
 }
 void SceneBuilder::displacement(const Loc& loc, const std::string& name, const ParamList& p) {
     mutAttrs().displacement = makeShader(loc, name, p, gs().ctm);
@@ -382,6 +381,7 @@ void SceneBuilder::lightSource(const Loc& loc, const std::string& name, const ri
     L.loc = loc;
     L.params = p;
     const M44d& m = gs().ctm;
+    L.shaderToWorld = m;
     float intensity = p.getFloat("intensity", 1);
     V3f lc = p.getVec3("lightcolor", V3f(1, 1, 1));
     L.color = lc * intensity;
@@ -392,10 +392,7 @@ void SceneBuilder::lightSource(const Loc& loc, const std::string& name, const ri
     else if (name == "pointlight") L.type = LightType::Point;
     else if (name == "spotlight") L.type = LightType::Spot;
     else if (name == "ambientlight") L.type = LightType::Ambient;
-    else {
-        warn(loc, "LightSource \"" + name + "\": light shaders arrive with the shading language; treated as a pointlight");
-        L.type = LightType::Point;
-    }
+    else L.type = LightType::Point;  // a shader found at render time replaces it
     L.coneAngle = p.getFloat("coneangle", radians(30));
     L.coneDeltaAngle = p.getFloat("conedeltaangle", radians(5));
     L.beamDistribution = p.getFloat("beamdistribution", 2);
@@ -533,6 +530,7 @@ void SceneBuilder::addMesh(Mesh&& mesh) {
     }
     // To world (or master) space. Point, vector and normal primvars transform too.
     const M44d& m = g.ctm;
+    mesh.objectToWorld = m;
     M44d inv = m.inverse();
     bool identity = m == M44d();
     if (!identity) {

@@ -70,6 +70,7 @@ struct Mesh {
     uint32_t attributes = 0;   // index into SceneDesc::attributes
     uint32_t objectId = 0;     // 1-based object identifier (0 is background)
     int master = -1;           // >= 0: part of object master `master`, in its space
+    M44d objectToWorld;        // "object" space of the request (master space for masters)
 
     size_t triangleCount() const { return indices.size() / 3; }
     const Primvar* findPrimvar(const std::string& name) const {
@@ -89,6 +90,7 @@ struct Light {
     V3f from{0, 0, 0}, to{0, 0, 1};  // world space
     float coneAngle = 0.5236f, coneDeltaAngle = 0.0873f, beamDistribution = 2;
     bool shadows = false;  // "shadowname" "raytrace" or Attribute "light" "shadows" "on"
+    M44d shaderToWorld;    // the light shader's "shader" space
     rib::ParamList params;
 };
 
@@ -150,6 +152,8 @@ struct Options {
     int subdivLevel = 3;
     V3f background{0, 0, 0};
     std::string sceneFile;
+    // Option "searchpath": folders for shaders and textures.
+    std::vector<std::string> shaderPath, texturePath;
 };
 
 // The screen window in effect: ScreenWindow if given, else RenderMan's default

@@ -8,7 +8,7 @@ void ShadingBatch::resize(size_t n) {
     count = n;
     for (Vec3Array* a : {&P, &N, &Ng, &I, &dPdu, &dPdv, &dPdx, &dPdy, &Cs, &Os}) a->resize(n);
     u.resize(n), v.resize(n), s.resize(n), t.resize(n), depth.resize(n);
-    objectId.resize(n), attributes.resize(n), where.resize(n);
+    objectId.resize(n), attributes.resize(n), where.resize(n), sampleKey.resize(n);
 }
 
 int ShadingBatch::primvar(const std::string& name, std::vector<float>& out, std::vector<uint8_t>* present) const {

@@ -44,6 +44,7 @@ struct ShadingBatch {
     std::vector<uint32_t> objectId;
     std::vector<uint32_t> attributes;  // index into SceneDesc::attributes (shader binding)
     std::vector<SurfaceRef> where;
+    std::vector<uint32_t> sampleKey;   // hash of (seed, frame, pixel, sample), for random()
 
     void resize(size_t n);
     // Interpolates primitive variable `name` at every point into `out` (count x

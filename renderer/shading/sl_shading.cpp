@@ -1,0 +1,528 @@
+#include "shading/sl_shading.h"
+
+#include <OpenImageIO/texture.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "compiler.h"
+#include "util/diagnostics.h"
+
+namespace fs = std::filesystem;
+
+namespace inkray::shading {
+
+namespace {
+
+uint64_t fnv1a(const std::string& s, uint64_t h = 1469598103934665603ull) {
+    for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
+    return h;
+}
+
+// Process-wide: shaders compiled once per content (the preprocessed text), so
+// animation frames and re-renders do not recompile.
+std::mutex gCacheMutex;
+std::map<uint64_t, std::shared_ptr<const vm::Program>>& compiledCache() {
+    static std::map<uint64_t, std::shared_ptr<const vm::Program>> cache;
+    return cache;
+}
+
+std::shared_ptr<const vm::Program> compileSource(const std::string& path, const std::vector<std::string>& includeDirs,
+                                                 std::string& why) {
+    sl::SourceFiles sources;
+    sl::Diagnostics diags(&sources);
+    sl::CompileOptions options;
+    options.preprocess.includeDirs = includeDirs;
+    sl::Preprocessor pp(sources, diags, options.preprocess);
+    std::vector<sl::Token> tokens = pp.runFile(path);
+    std::string key = std::to_string(slo::kBytecodeVersion) + "\n" + sl::spell(tokens);
+    for (const sl::Token& t : tokens) key += t.loc.file ? *t.loc.file : "";
+    const uint64_t h = fnv1a(key);
+    {
+        std::lock_guard<std::mutex> lock(gCacheMutex);
+        auto it = compiledCache().find(h);
+        if (it != compiledCache().end() && !diags.errorCount()) return it->second;
+    }
+    sl::CompileOutput out;
+    if (!diags.errorCount()) out = sl::compileTokens(tokens, pp.filesRead(), options, diags);
+    if (diags.errorCount() || !out.ok || out.shaders.empty()) {
+        std::ostringstream msg;
+        diags.print(msg);
+        why = msg.str();
+        if (!why.empty() && why.back() == '\n') why.pop_back();
+        return nullptr;
+    }
+    try {
+        auto prog = vm::Program::create(std::move(out.shaders.front()), path);
+        std::lock_guard<std::mutex> lock(gCacheMutex);
+        compiledCache()[h] = prog;
+        return prog;
+    } catch (const slo::BytecodeError& e) {
+        why = path + ": error: " + e.what();
+        return nullptr;
+    }
+}
+
+std::shared_ptr<const vm::Program> loadSlo(const std::string& path, std::string& why) {
+    std::ifstream in(path, std::ios::binary);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    try {
+        return vm::Program::create(slo::deserialize(ss.str()), path);
+    } catch (const slo::BytecodeError& e) {
+        why = path + ": error: " + e.what();
+        return nullptr;
+    }
+}
+
+}  // namespace
+
+ShaderLibrary::ShaderLibrary(std::vector<std::string> searchPath) : path_(std::move(searchPath)) {}
+
+std::shared_ptr<const vm::Program> ShaderLibrary::find(const std::string& name, std::string& why) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (auto it = byName_.find(name); it != byName_.end()) return it->second;
+    if (auto it = failures_.find(name); it != failures_.end()) {
+        why = it->second;
+        return nullptr;
+    }
+    std::shared_ptr<const vm::Program> prog;
+    why.clear();
+    std::vector<std::string> candidates;
+    const fs::path np(name);
+    if (np.has_extension() && (np.extension() == ".sl" || np.extension() == ".slo")) {
+        if (np.is_absolute()) candidates.push_back(name);
+        for (const std::string& dir : path_) candidates.push_back((fs::path(dir) / np).string());
+    } else {
+        // A compiled .slo beside its source is used only when it is newer.
+        for (const std::string& dir : path_) {
+            candidates.push_back((fs::path(dir) / (name + ".slo")).string());
+            candidates.push_back((fs::path(dir) / (name + ".sl")).string());
+        }
+    }
+    for (size_t i = 0; i < candidates.size() && !prog && why.empty(); ++i) {
+        const std::string& c = candidates[i];
+        std::error_code ec;
+        if (!fs::is_regular_file(c, ec)) continue;
+        if (fs::path(c).extension() == ".slo") {
+            const std::string src = fs::path(c).replace_extension(".sl").string();
+            if (fs::is_regular_file(src, ec) && fs::last_write_time(src, ec) > fs::last_write_time(c, ec)) continue;
+            prog = loadSlo(c, why);
+        } else {
+            prog = compileSource(c, path_, why);
+        }
+    }
+    if (!prog && why.empty()) {
+        std::string dirs;
+        for (const std::string& d : path_) dirs += (dirs.empty() ? "" : ":") + d;
+        why = "not found on the shader search path (" + dirs + ")";
+    }
+    if (prog) byName_[name] = prog;
+    else failures_[name] = why;
+    return prog;
+}
+
+// ---------------------------------------------------------------------------
+// Parameter binding
+
+std::shared_ptr<vm::ShaderInstance> bindShader(std::shared_ptr<const vm::Program> program, const scene::ShaderRef& ref) {
+    auto inst = std::make_shared<vm::ShaderInstance>();
+    inst->program = program;
+    inst->shaderToWorld = ref.shaderToWorld;
+    inst->name = ref.name;
+    inst->loc = ref.loc;
+    const slo::Module& m = program->module;
+    const M44d toWorldInvT = ref.shaderToWorld.inverse();
+    for (const rib::Param& p : ref.params.params) {
+        const int pi = program->param(p.name);
+        const std::string what = "shader \"" + ref.name + "\": parameter \"" + p.name + "\"";
+        if (pi < 0) {
+            warn(p.loc, what + " is not a parameter of the shader; ignored");
+            continue;
+        }
+        const slo::Symbol& s = m.symbols[m.params[size_t(pi)].symbol];
+        vm::ShaderInstance::Bound b;
+        b.param = pi;
+        using rib::ParamType;
+        const ParamType t = p.decl.type;
+        bool ok;
+        switch (s.type) {
+            case slo::Type::Float: ok = t == ParamType::Float || t == ParamType::Integer; break;
+            case slo::Type::String: ok = t == ParamType::String; break;
+            case slo::Type::Color: ok = t == ParamType::Color; break;
+            case slo::Type::Point:
+            case slo::Type::Vector:
+            case slo::Type::Normal: ok = t == ParamType::Point || t == ParamType::Vector || t == ParamType::Normal || t == ParamType::HPoint; break;
+            case slo::Type::Matrix: ok = t == ParamType::Matrix; break;
+            default: ok = false;
+        }
+        if (!ok) {
+            warn(p.loc, what + " is declared " + p.decl.str() + " in RIB but " + slo::typeName(s.type) + " in the shader; ignored");
+            continue;
+        }
+        if (s.type == slo::Type::String) {
+            b.strings = p.strings;
+            if (int(b.strings.size()) != s.elements()) {
+                warn(p.loc, what + " has " + std::to_string(b.strings.size()) + " values, the shader expects " + std::to_string(s.elements()));
+                continue;
+            }
+            inst->bound.push_back(std::move(b));
+            continue;
+        }
+        std::vector<float> v = p.isIntType() ? std::vector<float>(p.ints.begin(), p.ints.end()) : p.floats;
+        if (t == ParamType::HPoint) {
+            std::vector<float> q;
+            for (size_t i = 0; i + 3 < v.size(); i += 4) {
+                const float w = v[i + 3] != 0 ? v[i + 3] : 1;
+                q.insert(q.end(), {v[i] / w, v[i + 1] / w, v[i + 2] / w});
+            }
+            v = q;
+        }
+        if (int(v.size()) != s.comps()) {
+            warn(p.loc, what + " has " + std::to_string(v.size()) + " numbers, the shader expects " + std::to_string(s.comps()));
+            continue;
+        }
+        // RISpec: point-like parameters are given in the space current at the
+        // binding (shader space) and used in "current" (world) space.
+        for (int e = 0; e < s.elements(); ++e) {
+            float* x = v.data() + size_t(e) * size_t(slo::typeComps(s.type));
+            if (s.type == slo::Type::Point || s.type == slo::Type::Vector || s.type == slo::Type::Normal) {
+                const V3f in(x[0], x[1], x[2]);
+                const ParamType declared = t == ParamType::HPoint ? ParamType::Point : t;
+                V3f o = declared == ParamType::Point    ? xformPoint(ref.shaderToWorld, in)
+                        : declared == ParamType::Vector ? xformVector(ref.shaderToWorld, in)
+                                                        : xformNormal(toWorldInvT, in);
+                x[0] = o.x, x[1] = o.y, x[2] = o.z;
+            } else if (s.type == slo::Type::Matrix) {
+                M44d mm;
+                for (int k = 0; k < 16; ++k) (&mm[0][0])[k] = x[k];
+                mm = mm * ref.shaderToWorld;
+                for (int k = 0; k < 16; ++k) x[k] = float((&mm[0][0])[k]);
+            }
+        }
+        b.floats = std::move(v);
+        inst->bound.push_back(std::move(b));
+    }
+    return inst;
+}
+
+// ---------------------------------------------------------------------------
+// The shared scene state
+
+namespace {
+void warnOnce(const std::string& m) { Diagnostics::global().warning(m); }
+void errorOnce(const std::string& m) { Diagnostics::global().error(m); }
+
+std::string resolveTexture(const vm::Services& sv, const std::string& name) {
+    if (name.empty() || fs::path(name).is_absolute()) return name;
+    for (const std::string& d : sv.texturePath) {
+        const fs::path p = fs::path(d) / name;
+        std::error_code ec;
+        if (fs::is_regular_file(p, ec)) return p.string();
+    }
+    return name;
+}
+
+uint32_t usesFor(const vm::Program& p) {
+    using slo::Global;
+    uint32_t u = kUseP | kUseNg | kUseN;  // lights and shadow rays need them
+    const uint32_t g = p.module.globalsUsed;
+    auto has = [&](Global x) { return (g & slo::globalBit(x)) != 0; };
+    if (has(Global::I)) u |= kUseI;
+    if (has(Global::dPdu) || has(Global::dPdv) || has(Global::du) || has(Global::dv)) u |= kUseDPduv | kUseDPdxy;
+    if (has(Global::u) || has(Global::v)) u |= kUseUV;
+    if (has(Global::s) || has(Global::t)) u |= kUseST;
+    if (has(Global::Cs)) u |= kUseCs;
+    if (has(Global::Os) || has(Global::Oi)) u |= kUseOs;
+    if (p.hasDerivs) u |= kUseDPdxy | kUseDPduv | kUseUV | kUseST | kUseI;
+    return u;
+}
+}  // namespace
+
+void SlScene::reportOnce(const std::string& key, const std::string& message, bool isError) {
+    {
+        std::lock_guard<std::mutex> lock(reportMutex);
+        if (!reported.emplace(key, true).second) return;
+    }
+    if (isError) Diagnostics::global().error(message);
+    else Diagnostics::global().warning(message);
+}
+
+SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s) {
+    std::vector<std::string> path = s.options.shaderPath;
+    if (path.empty() && !s.options.sceneFile.empty()) path.push_back(fs::path(s.options.sceneFile).parent_path().string());
+    if (const char* env = std::getenv("INKRAY_SHADERPATH")) {
+        std::string e = env;
+        size_t start = 0;
+        while (start <= e.size()) {
+            size_t c = e.find(':', start);
+            if (c == std::string::npos) c = e.size();
+            if (c > start) path.push_back(e.substr(start, c - start));
+            start = c + 1;
+        }
+    }
+#ifdef INKRAY_SHADER_DIR
+    path.push_back(INKRAY_SHADER_DIR);
+#endif
+    for (auto& d : path)
+        if (d.empty()) d = ".";
+    library = std::make_unique<ShaderLibrary>(path);
+
+    services.scene = &s;
+    services.warn = warnOnce;
+    services.error = errorOnce;
+    services.worldToCamera = worldToCamera;
+    services.seed = s.options.seed;
+    services.frame = s.options.frame;
+    services.nearClip = s.camera.nearClip;
+    services.farClip = s.camera.farClip;
+    services.texturePath = s.options.texturePath;
+    if (!s.options.sceneFile.empty()) services.texturePath.push_back(fs::path(s.options.sceneFile).parent_path().string());
+    services.resolveTexture = resolveTexture;
+    // Screen and raster spaces (RISpec 3.2 section 4.1.1).
+    {
+        float sw[4];
+        scene::effectiveScreenWindow(s.options, s.camera, sw);
+        M44d proj;
+        if (s.camera.projection == scene::ProjectionType::Perspective) {
+            const double t = std::tan(double(s.camera.fov) * M_PI / 360.0);
+            const double n = s.camera.nearClip;
+            const double f = std::isfinite(s.camera.farClip) ? double(s.camera.farClip) : 1e30;
+            proj = M44d(1 / t, 0, 0, 0, 0, 1 / t, 0, 0, 0, 0, f / (f - n), 1, 0, 0, -f * n / (f - n), 0);
+        }
+        services.cameraToScreen = proj;
+        M44d toRaster;
+        const double sx = double(s.options.xres) / double(sw[1] - sw[0]), sy = double(s.options.yres) / double(sw[3] - sw[2]);
+        toRaster = M44d(sx, 0, 0, 0, 0, -sy, 0, 0, 0, 0, 1, 0, -sw[0] * sx, sw[3] * sy, 0, 1);
+        services.screenToRaster = toRaster;
+    }
+    auto* ts = OIIO::TextureSystem::create(false);
+    ts->attribute("automip", 1);
+    services.textureSystem = ts;
+
+    globalsUsed = 0;
+    surfaces.resize(s.attributes.size());
+    for (size_t ai = 0; ai < s.attributes.size(); ++ai) {
+        const scene::ShaderRef& ref = s.attributes[ai].surface;
+        if (ref.empty() || ref.name == "defaultsurface") continue;
+        std::string why;
+        auto prog = library->find(ref.name, why);
+        if (!prog) {
+            const bool compileError = why.find(": error:") != std::string::npos;
+            reportOnce("surface:" + ref.name,
+                       compileError ? why + "\n" + ref.loc.str() + ": error: Surface \"" + ref.name +
+                                          "\" did not compile; using the default surface"
+                                    : ref.loc.str() + ": warning: Surface \"" + ref.name + "\": " + why + "; using the default surface",
+                       compileError);
+            continue;
+        }
+        if (prog->module.kind != slo::ShaderKind::Surface) {
+            reportOnce("kind:" + ref.name,
+                       ref.loc.str() + ": warning: Surface \"" + ref.name + "\" is a " + slo::shaderKindName(prog->module.kind) +
+                           " shader; using the default surface",
+                       false);
+            continue;
+        }
+        surfaces[ai] = bindShader(prog, ref);
+        globalsUsed |= usesFor(*prog);
+        anyShader = true;
+    }
+    services.lights.resize(s.lights.size());
+    for (size_t li = 0; li < s.lights.size(); ++li) {
+        const scene::Light& L = s.lights[li];
+        vm::LightInstance& inst = services.lights[li];
+        inst.desc = &L;
+        std::string why;
+        auto prog = library->find(L.shader, why);
+        if (prog && prog->module.kind == slo::ShaderKind::Light) {
+            scene::ShaderRef ref;
+            ref.name = L.shader;
+            ref.params = L.params;
+            ref.shaderToWorld = L.shaderToWorld;
+            ref.loc = L.loc;
+            auto bound = bindShader(prog, ref);
+            // Attribute "light" "shadows" "on" (or shadowname "raytrace") turns on
+            // ray-traced shadows in the standard lights' shadowname parameter.
+            const int sn = prog->param("shadowname");
+            if (L.shadows && sn >= 0 && prog->module.symbols[prog->module.params[size_t(sn)].symbol].type == slo::Type::String) {
+                bool given = false;
+                for (auto& b : bound->bound) given |= b.param == sn && !b.strings.empty() && !b.strings[0].empty();
+                if (!given) {
+                    vm::ShaderInstance::Bound b;
+                    b.param = sn;
+                    b.strings = {"raytrace"};
+                    bound->bound.push_back(b);
+                }
+            }
+            inst.shader = bound;
+            inst.category = L.params.getString("__category", "");
+            anyShader = true;
+        } else if (L.type == scene::LightType::Point && L.shader != "pointlight") {
+            const bool compileError = why.find(": error:") != std::string::npos;
+            reportOnce("light:" + L.shader,
+                       compileError ? why + "\n" + L.loc.str() + ": error: LightSource \"" + L.shader + "\" did not compile; treated as a pointlight"
+                                    : L.loc.str() + ": warning: LightSource \"" + L.shader + "\": " + why + "; treated as a pointlight",
+                       compileError);
+        }
+    }
+}
+
+SlScene::~SlScene() {
+    if (services.textureSystem) OIIO::TextureSystem::destroy(static_cast<OIIO::TextureSystem*>(services.textureSystem));
+}
+
+// ---------------------------------------------------------------------------
+// Shading a batch
+
+void SlShading::shade(const ShadingContext& ctx, const ShadingBatch& b, ShadingOutputs& out) {
+    SlScene& S = *shared_;
+    const size_t n = b.count;
+    out.resize(n);
+    // Points with a default surface: all of them is the common case of old scenes.
+    bool anySl = false;
+    for (size_t i = 0; i < n && !anySl; ++i) anySl = S.surfaces[b.attributes[i]] != nullptr;
+    if (!anySl) {
+        fallback_.shade(ctx, b, out);
+        return;
+    }
+    vm::Services sv = S.services;
+    sv.tracer = ctx.tracer;
+    // Group by binding and instance (and mesh, for shaders that use "object" space).
+    keys_.resize(n);
+    order_.resize(n);
+    for (size_t i = 0; i < n; ++i) {
+        const auto& inst = S.surfaces[b.attributes[i]];
+        uint64_t k = uint64_t(b.attributes[i]) << 32;
+        if (inst) {
+            k ^= uint64_t(reinterpret_cast<uintptr_t>(b.where[i].instance)) * 0x9e3779b97f4a7c15ull >> 32;
+            if (inst->program->usesObjectSpace) k ^= (uint64_t(reinterpret_cast<uintptr_t>(b.where[i].mesh)) >> 4) & 0xffffffffull;
+        }
+        keys_[i] = k;
+        order_[i] = uint32_t(i);
+    }
+    std::stable_sort(order_.begin(), order_.end(), [&](uint32_t a, uint32_t c) { return keys_[a] < keys_[c]; });
+    fallbackIdx_.clear();
+    std::map<std::string, std::pair<std::vector<float>, std::vector<uint8_t>>> primvarCache;
+    std::map<std::string, int> primvarComps;
+    size_t start = 0;
+    while (start < n) {
+        size_t end = start;
+        while (end < n && keys_[order_[end]] == keys_[order_[start]]) ++end;
+        const uint32_t first = order_[start];
+        const auto& inst = S.surfaces[b.attributes[first]];
+        if (!inst) {
+            fallbackIdx_.insert(fallbackIdx_.end(), order_.begin() + long(start), order_.begin() + long(end));
+            start = end;
+            continue;
+        }
+        const vm::Program& prog = *inst->program;
+        vm::Group g;
+        g.batch = &b;
+        g.attributes = b.attributes[first];
+        g.lights = &S.scene.attributes[g.attributes].lights;
+        g.sampleKeys = b.sampleKey.empty() ? nullptr : b.sampleKey.data();
+        const SurfaceRef& w = b.where[first];
+        g.shaderToWorld = w.instance ? inst->shaderToWorld * *w.instance : inst->shaderToWorld;
+        g.objectToWorld = w.mesh->objectToWorld;
+        if (w.instance) g.objectToWorld = g.objectToWorld * *w.instance;
+        // Primitive variables named like varying parameters override them.
+        for (size_t pi = 0; pi < prog.module.params.size(); ++pi) {
+            const slo::Symbol& s = prog.module.symbols[prog.module.params[pi].symbol];
+            if (s.type == slo::Type::String || s.output) continue;
+            auto it = primvarCache.find(s.name);
+            if (it == primvarCache.end()) {
+                auto& slot = primvarCache[s.name];
+                primvarComps[s.name] = b.primvar(s.name, slot.first, &slot.second);
+                it = primvarCache.find(s.name);
+            }
+            const int comps = primvarComps[s.name];
+            if (!comps) continue;
+            if (!s.varying) {
+                S.reportOnce("uniformpv:" + inst->name + ":" + s.name,
+                             "shader \"" + inst->name + "\": primitive variable \"" + s.name +
+                                 "\" overrides a uniform parameter; declare the parameter varying to use it",
+                             false);
+                continue;
+            }
+            if (comps != s.comps()) continue;
+            vm::Group::PrimvarValue v;
+            v.param = int(pi);
+            v.comps = comps;
+            v.data = it->second.first.data();
+            v.present = it->second.second.data();
+            g.primvars.push_back(v);
+        }
+        for (size_t c0 = start; c0 < end; c0 += vm::kWidth) {
+            const size_t c1 = std::min(end, c0 + size_t(vm::kWidth));
+            g.points = order_.data() + c0;
+            g.n = int(c1 - c0);
+            try {
+                machine_.runSurface(sv, *inst, g);
+            } catch (const vm::RunError& e) {
+                S.reportOnce("run:" + inst->name, e.message + "; using the default surface there", true);
+                fallbackIdx_.insert(fallbackIdx_.end(), g.points, g.points + g.n);
+                continue;
+            }
+            if (machine_.sawNaN())
+                S.reportOnce("nan:" + inst->name, "shader \"" + inst->name + "\" produced NaN in Ci; those samples are black", false);
+            // Ci and Oi back into the batch order.
+            for (slo::Global gl : {slo::Global::Ci, slo::Global::Oi}) {
+                Vec3Array& dst = gl == slo::Global::Ci ? out.Ci : out.Oi;
+                if (!machine_.readGlobal(gl, tmp_)) {
+                    for (int i = 0; i < g.n; ++i) {
+                        const uint32_t bi = g.points[i];
+                        if (gl == slo::Global::Ci) dst.set(bi, V3f(0, 0, 0));
+                        else dst.set(bi, b.Os.get(bi));
+                    }
+                    continue;
+                }
+                const size_t stride = tmp_.size() / 3;
+                for (int i = 0; i < g.n; ++i) {
+                    const uint32_t bi = g.points[i];
+                    V3f v(tmp_[size_t(i)], tmp_[stride + size_t(i)], tmp_[2 * stride + size_t(i)]);
+                    for (int c = 0; c < 3; ++c)
+                        if (std::isnan(v[c])) v[c] = 0;
+                    dst.set(bi, v);
+                }
+            }
+            // Output parameters feed AOVs of the same name.
+            for (const slo::Param& prm : prog.module.params) {
+                const slo::Symbol& s = prog.module.symbols[prm.symbol];
+                if (!s.output || s.type == slo::Type::String) continue;
+                const int comps = machine_.readOutput(s.name, tmp_);
+                if (!comps) continue;
+                ShadingOutputs::Aov& aov = out.aovs[s.name];
+                if (aov.data.size() != n * size_t(comps)) aov.components = comps, aov.data.assign(n * size_t(comps), 0.f);
+                for (int i = 0; i < g.n; ++i)
+                    for (int c = 0; c < comps; ++c) aov.data[size_t(g.points[i]) * size_t(comps) + size_t(c)] = tmp_[size_t(i) * size_t(comps) + size_t(c)];
+            }
+        }
+        start = end;
+    }
+    if (fallbackIdx_.empty()) return;
+    // The rest: the default surface on a compact copy.
+    const size_t m = fallbackIdx_.size();
+    sub_.resize(m);
+    for (size_t k = 0; k < m; ++k) {
+        const uint32_t i = fallbackIdx_[k];
+        for (auto [dst, src] : {std::pair<Vec3Array*, const Vec3Array*>{&sub_.P, &b.P}, {&sub_.N, &b.N}, {&sub_.Ng, &b.Ng}, {&sub_.I, &b.I},
+                                {&sub_.dPdu, &b.dPdu}, {&sub_.dPdv, &b.dPdv}, {&sub_.dPdx, &b.dPdx}, {&sub_.dPdy, &b.dPdy},
+                                {&sub_.Cs, &b.Cs}, {&sub_.Os, &b.Os}})
+            dst->set(k, src->get(i));
+        sub_.u[k] = b.u[i], sub_.v[k] = b.v[i], sub_.s[k] = b.s[i], sub_.t[k] = b.t[i];
+        sub_.depth[k] = b.depth[i], sub_.objectId[k] = b.objectId[i], sub_.attributes[k] = b.attributes[i];
+        sub_.where[k] = b.where[i];
+    }
+    subOut_.aovs.clear();
+    fallback_.shade(ctx, sub_, subOut_);
+    for (size_t k = 0; k < m; ++k) {
+        out.Ci.set(fallbackIdx_[k], subOut_.Ci.get(k));
+        out.Oi.set(fallbackIdx_[k], subOut_.Oi.get(k));
+    }
+}
+
+}  // namespace inkray::shading

@@ -1,0 +1,72 @@
+// Shading-language shaders in the renderer: finds each shader the scene names on
+// the "shader" search path (a .slo, or a .sl compiled on the fly and cached by
+// content hash), binds RIB parameter values, and runs the VM over each batch,
+// grouped by binding. Points without a shader get the built-in default surface.
+#pragma once
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "shading/default_surface.h"
+#include "shading/shading_points.h"
+#include "shading/vm/vm.h"
+
+namespace inkray::shading {
+
+// Finds and compiles shaders by name; shared by all threads (thread-safe).
+class ShaderLibrary {
+public:
+    explicit ShaderLibrary(std::vector<std::string> searchPath);
+    // The program for `name`, or null (with a message in `why`). Compiling a .sl
+    // prints its diagnostics; a compile error counts as a render error.
+    std::shared_ptr<const vm::Program> find(const std::string& name, std::string& why);
+    const std::vector<std::string>& searchPath() const { return path_; }
+
+private:
+    std::vector<std::string> path_;
+    std::mutex mutex_;
+    std::map<std::string, std::shared_ptr<const vm::Program>> byName_;
+    std::map<std::string, std::string> failures_;
+    std::map<uint64_t, std::shared_ptr<const vm::Program>> byHash_;
+};
+
+// Everything shared by the per-thread stages of one render.
+struct SlScene {
+    SlScene(const scene::SceneDesc& scene, const M44d& worldToCamera);
+    ~SlScene();
+    const scene::SceneDesc& scene;
+    std::unique_ptr<ShaderLibrary> library;
+    std::vector<std::shared_ptr<const vm::ShaderInstance>> surfaces;  // by attributes index (null: default)
+    vm::Services services;
+    uint32_t globalsUsed = 0;
+    bool anyShader = false;
+    // Problems reported once per shader.
+    std::mutex reportMutex;
+    std::map<std::string, bool> reported;
+    void reportOnce(const std::string& key, const std::string& message, bool isError);
+};
+
+class SlShading : public ShadingStage {
+public:
+    explicit SlShading(std::shared_ptr<SlScene> shared) : shared_(std::move(shared)) {}
+    uint32_t globalsUsed() const override { return shared_->globalsUsed; }
+    void shade(const ShadingContext& ctx, const ShadingBatch& batch, ShadingOutputs& out) override;
+
+private:
+    std::shared_ptr<SlScene> shared_;
+    vm::Machine machine_;
+    DefaultSurface fallback_;
+    ShadingBatch sub_;
+    ShadingOutputs subOut_;
+    std::vector<uint64_t> keys_;
+    std::vector<uint32_t> order_, fallbackIdx_;
+    std::vector<float> tmp_;
+};
+
+// Binds RIB parameters to a program's parameters (RISpec types; points, vectors and
+// normals from shader space to world). Mismatches are warned about and skipped.
+std::shared_ptr<vm::ShaderInstance> bindShader(std::shared_ptr<const vm::Program> program, const scene::ShaderRef& ref);
+
+}  // namespace inkray::shading

@@ -1,0 +1,11 @@
+/* pointlight: light from one point, falling off with the square of the distance. */
+light pointlight(float intensity = 1; color lightcolor = 1;
+                 point from = point "shader" (0, 0, 0);
+                 string shadowname = "";)
+{
+    illuminate(from) {
+        Cl = intensity * lightcolor / (L . L);
+        if (shadowname != "")
+            Cl *= 1 - shadow(shadowname, Ps);
+    }
+}

@@ -1,0 +1,196 @@
+// After code generation: dead-code removal (-O2), compaction of code and symbols,
+// the derivative analysis (which registers carry neighbour values), and the
+// globals-used mask.
+#include <algorithm>
+#include <map>
+
+#include "codegen_internal.h"
+
+namespace inkray::sl {
+
+using namespace slo;
+
+namespace {
+
+// The signature letter of operand k.
+char letter(Op op, int k) {
+    const char* sig = opInfo(op).signature;
+    int i = 0;
+    for (const char* p = sig; *p; ++p) {
+        if (*p == '?' || *p == '*') continue;
+        if (i == k) return *p;
+        ++i;
+    }
+    return 'r';  // a '*' tail
+}
+
+bool reads(char c) { return c == 'r' || c == 's' || c == 'm'; }
+bool writes(char c) { return c == 'w' || c == 'm'; }
+
+void removeDeadCode(Module& m) {
+    std::vector<bool> dead(m.code.size(), false);
+    for (bool changed = true; changed;) {
+        changed = false;
+        std::vector<int> readCount(m.symbols.size(), 0);
+        for (size_t pc = 0; pc < m.code.size(); ++pc) {
+            if (dead[pc]) continue;
+            const Instr& in = m.code[pc];
+            for (int k = 0; k < in.nargs; ++k)
+                if (reads(letter(in.op, k))) ++readCount[m.args[in.arg + uint32_t(k)]];
+        }
+        for (size_t pc = 0; pc < m.code.size(); ++pc) {
+            if (dead[pc]) continue;
+            const Instr& in = m.code[pc];
+            const OpInfo& info = opInfo(in.op);
+            if (in.op == Op::If) {
+                const uint32_t* a = m.operands(in);
+                if (a[1] == pc + 1 && a[2] == pc + 1) dead[pc] = changed = true;
+                continue;
+            }
+            if (!(info.flags & kPure) || (info.flags & kControl)) continue;
+            bool removable = true, anyWrite = false;
+            for (int k = 0; k < in.nargs && removable; ++k) {
+                const char c = letter(in.op, k);
+                if (!writes(c)) continue;
+                anyWrite = true;
+                const uint32_t s = m.args[in.arg + uint32_t(k)];
+                const Symbol& sym = m.symbols[s];
+                const bool internal = sym.kind == SymKind::Temp || sym.kind == SymKind::Local ||
+                                      (sym.kind == SymKind::Param && !sym.output);
+                int self = 0;
+                for (int j = 0; j < in.nargs; ++j)
+                    if (reads(letter(in.op, j)) && m.args[in.arg + uint32_t(j)] == s) ++self;
+                if (!internal || readCount[s] - self > 0) removable = false;
+            }
+            if (removable && anyWrite) dead[pc] = changed = true;
+        }
+        // An If whose bodies are all dead goes too: mark emptiness by remapping below.
+        for (size_t pc = 0; pc < m.code.size(); ++pc) {
+            if (dead[pc] || m.code[pc].op != Op::If) continue;
+            const uint32_t* a = m.operands(m.code[pc]);
+            bool empty = true;
+            for (uint32_t k = uint32_t(pc) + 1; k < a[2] && empty; ++k) empty = dead[k];
+            if (empty) {
+                dead[pc] = true;
+                changed = true;
+            }
+        }
+    }
+    for (size_t pc = 0; pc < m.code.size(); ++pc)
+        if (dead[pc]) m.code[pc].op = Op::Nop, m.code[pc].nargs = 0;
+}
+
+void compactCode(Module& m) {
+    std::vector<uint32_t> newIndex(m.code.size() + 1);
+    uint32_t count = 0;
+    for (size_t pc = 0; pc < m.code.size(); ++pc) {
+        newIndex[pc] = count;
+        if (m.code[pc].op != Op::Nop) ++count;
+    }
+    newIndex[m.code.size()] = count;
+    std::vector<Instr> code;
+    std::vector<uint32_t> args;
+    for (size_t pc = 0; pc < m.code.size(); ++pc) {
+        Instr in = m.code[pc];
+        if (in.op == Op::Nop) continue;
+        const uint32_t first = uint32_t(args.size());
+        for (int k = 0; k < in.nargs; ++k) {
+            uint32_t a = m.args[in.arg + uint32_t(k)];
+            if (letter(in.op, k) == 'j') a = newIndex[a];
+            args.push_back(a);
+        }
+        in.arg = first;
+        code.push_back(in);
+    }
+    for (Param& p : m.params) p.initBegin = newIndex[p.initBegin], p.initEnd = newIndex[p.initEnd];
+    m.mainBegin = newIndex[m.mainBegin];
+    m.mainEnd = newIndex[m.mainEnd];
+    m.code = std::move(code);
+    m.args = std::move(args);
+}
+
+void compactSymbols(Module& m) {
+    std::vector<bool> used(m.symbols.size(), false);
+    for (const Instr& in : m.code)
+        for (int k = 0; k < in.nargs; ++k)
+            if (letter(in.op, k) != 'j') used[m.args[in.arg + uint32_t(k)]] = true;
+    for (const Param& p : m.params) used[p.symbol] = true;
+    std::vector<uint32_t> remap(m.symbols.size(), 0);
+    std::vector<Symbol> syms;
+    std::vector<float> constants;
+    std::vector<std::string> strings;
+    for (size_t i = 0; i < m.symbols.size(); ++i) {
+        if (!used[i]) continue;
+        Symbol s = m.symbols[i];
+        if (s.kind == SymKind::Const) {
+            if (s.type == Type::String) {
+                const uint32_t at = uint32_t(strings.size());
+                for (int e = 0; e < s.elements(); ++e) strings.push_back(m.strings[s.data + uint32_t(e)]);
+                s.data = at;
+            } else {
+                const uint32_t at = uint32_t(constants.size());
+                for (int c = 0; c < s.comps(); ++c) constants.push_back(m.constants[s.data + uint32_t(c)]);
+                s.data = at;
+            }
+        }
+        remap[i] = uint32_t(syms.size());
+        syms.push_back(s);
+    }
+    for (const Instr& in : m.code)
+        for (int k = 0; k < in.nargs; ++k)
+            if (letter(in.op, k) != 'j') m.args[in.arg + uint32_t(k)] = remap[m.args[in.arg + uint32_t(k)]];
+    for (Param& p : m.params) p.symbol = remap[p.symbol];
+    m.symbols = std::move(syms);
+    m.constants = std::move(constants);
+    m.strings = std::move(strings);
+}
+
+// Registers whose derivatives something asks for, and everything they are computed
+// from: those carry their values at the neighbouring pixels too.
+void markDerivatives(Module& m) {
+    std::vector<bool> need(m.symbols.size(), false);
+    for (const Instr& in : m.code) {
+        const uint32_t* a = m.operands(in);
+        switch (in.op) {
+            case Op::Du: case Op::Dv: case Op::FilterWidth: case Op::Area: case Op::CalcNormal:
+                need[a[1]] = true;
+                break;
+            case Op::Deriv: need[a[1]] = need[a[2]] = true; break;
+            case Op::Texture: need[a[2]] = need[a[3]] = true; break;
+            default: break;
+        }
+    }
+    for (bool changed = true; changed;) {
+        changed = false;
+        for (const Instr& in : m.code) {
+            const OpInfo& info = opInfo(in.op);
+            if (!(info.flags & kPure) || (info.flags & (kControl | kNeedsPoints))) continue;
+            bool writesNeeded = false;
+            for (int k = 0; k < in.nargs; ++k)
+                if (writes(letter(in.op, k)) && need[m.args[in.arg + uint32_t(k)]]) writesNeeded = true;
+            if (!writesNeeded) continue;
+            for (int k = 0; k < in.nargs; ++k) {
+                const uint32_t s = m.args[in.arg + uint32_t(k)];
+                if (reads(letter(in.op, k)) && !need[s]) need[s] = changed = true;
+            }
+        }
+    }
+    for (size_t i = 0; i < m.symbols.size(); ++i) {
+        Symbol& s = m.symbols[i];
+        s.derivs = need[i] && s.varying && s.kind != SymKind::Const && s.type != Type::String;
+    }
+}
+
+}  // namespace
+
+void finish(Module& m, int optimize) {
+    if (optimize) removeDeadCode(m);
+    compactCode(m);
+    compactSymbols(m);
+    markDerivatives(m);
+    m.globalsUsed = 0;
+    for (const Symbol& s : m.symbols)
+        if (s.kind == SymKind::Global) m.globalsUsed |= globalBit(Global(s.data));
+}
+
+}  // namespace inkray::sl
