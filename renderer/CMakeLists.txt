@@ -29,7 +29,7 @@ endif()
 
 add_library(inkray_core STATIC
   accel/embree_scene.cpp
-  shading/shading_points.cpp shading/default_surface.cpp shading/sl_shading.cpp shading/vm/vm.cpp
+  shading/shading_points.cpp shading/default_surface.cpp shading/sl_shading.cpp shading/testshade.cpp shading/vm/vm.cpp
   render/camera.cpp render/filter.cpp render/aov.cpp render/renderer.cpp render/job.cpp
   output/color.cpp output/image_io.cpp output/image_diff.cpp)
 target_link_libraries(inkray_core PUBLIC inkray_scene inkray_slc_front embree TBB::tbb PkgConfig::OIIO PkgConfig::OCIO)

@@ -144,6 +144,8 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
         if (const Param* q = p.find("seed")) o.seed = uint64_t(q->ints.empty() ? 0 : q->ints[0]);
         if (const Param* q = p.find("tessellation")) o.tessellation = std::clamp(q->ints.empty() ? int(q->floats[0]) : q->ints[0], 0, 4096);
         if (const Param* q = p.find("maxtessellation")) o.maxTessellation = std::clamp(q->ints.empty() ? int(q->floats[0]) : q->ints[0], 8, 4096);
+        if (const Param* q = p.find("shaderoptimize"))
+            o.shaderOptimize = (q->ints.empty() ? int(q->floats[0]) : q->ints[0]) > 0 ? 2 : 0;
         if (const Param* q = p.find("subdivlevel")) o.subdivLevel = std::clamp(q->ints.empty() ? int(q->floats[0]) : q->ints[0], 1, 6);
         if (const Param* q = p.find("background"); q && q->floats.size() >= 3)
             o.background = V3f(q->floats[0], q->floats[1], q->floats[2]);

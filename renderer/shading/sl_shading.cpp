@@ -32,14 +32,15 @@ std::map<uint64_t, std::shared_ptr<const vm::Program>>& compiledCache() {
 }
 
 std::shared_ptr<const vm::Program> compileSource(const std::string& path, const std::vector<std::string>& includeDirs,
-                                                 std::string& why) {
+                                                 int optimize, std::string& why) {
     sl::SourceFiles sources;
     sl::Diagnostics diags(&sources);
     sl::CompileOptions options;
     options.preprocess.includeDirs = includeDirs;
+    options.optimize = optimize;
     sl::Preprocessor pp(sources, diags, options.preprocess);
     std::vector<sl::Token> tokens = pp.runFile(path);
-    std::string key = std::to_string(slo::kBytecodeVersion) + "\n" + sl::spell(tokens);
+    std::string key = std::to_string(slo::kBytecodeVersion) + ":" + std::to_string(optimize) + "\n" + sl::spell(tokens);
     for (const sl::Token& t : tokens) key += t.loc.file ? *t.loc.file : "";
     const uint64_t h = fnv1a(key);
     {
@@ -81,7 +82,8 @@ std::shared_ptr<const vm::Program> loadSlo(const std::string& path, std::string&
 
 }  // namespace
 
-ShaderLibrary::ShaderLibrary(std::vector<std::string> searchPath) : path_(std::move(searchPath)) {}
+ShaderLibrary::ShaderLibrary(std::vector<std::string> searchPath, int optimize)
+    : path_(std::move(searchPath)), optimize_(optimize) {}
 
 std::shared_ptr<const vm::Program> ShaderLibrary::find(const std::string& name, std::string& why) {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -113,7 +115,7 @@ std::shared_ptr<const vm::Program> ShaderLibrary::find(const std::string& name, 
             if (fs::is_regular_file(src, ec) && fs::last_write_time(src, ec) > fs::last_write_time(c, ec)) continue;
             prog = loadSlo(c, why);
         } else {
-            prog = compileSource(c, path_, why);
+            prog = compileSource(c, path_, optimize_, why);
         }
     }
     if (!prog && why.empty()) {
@@ -270,7 +272,7 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s
 #endif
     for (auto& d : path)
         if (d.empty()) d = ".";
-    library = std::make_unique<ShaderLibrary>(path);
+    library = std::make_unique<ShaderLibrary>(path, s.options.shaderOptimize);
 
     services.scene = &s;
     services.warn = warnOnce;
@@ -456,8 +458,8 @@ void SlShading::shade(const ShadingContext& ctx, const ShadingBatch& b, ShadingO
             v.present = it->second.second.data();
             g.primvars.push_back(v);
         }
-        for (size_t c0 = start; c0 < end; c0 += vm::kWidth) {
-            const size_t c1 = std::min(end, c0 + size_t(vm::kWidth));
+        for (size_t c0 = start; c0 < end; c0 += size_t(runWidth_)) {
+            const size_t c1 = std::min(end, c0 + size_t(runWidth_));
             g.points = order_.data() + c0;
             g.n = int(c1 - c0);
             try {

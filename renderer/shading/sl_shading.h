@@ -3,6 +3,7 @@
 // content hash), binds RIB parameter values, and runs the VM over each batch,
 // grouped by binding. Points without a shader get the built-in default surface.
 #pragma once
+#include <algorithm>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -18,7 +19,7 @@ namespace inkray::shading {
 // Finds and compiles shaders by name; shared by all threads (thread-safe).
 class ShaderLibrary {
 public:
-    explicit ShaderLibrary(std::vector<std::string> searchPath);
+    explicit ShaderLibrary(std::vector<std::string> searchPath, int optimize = 2);
     // The program for `name`, or null (with a message in `why`). Compiling a .sl
     // prints its diagnostics; a compile error counts as a render error.
     std::shared_ptr<const vm::Program> find(const std::string& name, std::string& why);
@@ -26,6 +27,7 @@ public:
 
 private:
     std::vector<std::string> path_;
+    int optimize_;
     std::mutex mutex_;
     std::map<std::string, std::shared_ptr<const vm::Program>> byName_;
     std::map<std::string, std::string> failures_;
@@ -51,8 +53,10 @@ struct SlScene {
 class SlShading : public ShadingStage {
 public:
     explicit SlShading(std::shared_ptr<SlScene> shared) : shared_(std::move(shared)) {}
-    uint32_t globalsUsed() const override { return shared_->globalsUsed; }
+    uint32_t globalsUsed() const override { return shared_->globalsUsed | fallback_.globalsUsed(); }
     void shade(const ShadingContext& ctx, const ShadingBatch& batch, ShadingOutputs& out) override;
+    // Points per VM run (tests run them one at a time to compare with whole batches).
+    void setRunWidth(int w) { runWidth_ = std::max(1, std::min(w, vm::kWidth)); }
 
 private:
     std::shared_ptr<SlScene> shared_;
@@ -63,6 +67,7 @@ private:
     std::vector<uint64_t> keys_;
     std::vector<uint32_t> order_, fallbackIdx_;
     std::vector<float> tmp_;
+    int runWidth_ = vm::kWidth;
 };
 
 // Binds RIB parameters to a program's parameters (RISpec types; points, vectors and

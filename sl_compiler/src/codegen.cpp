@@ -304,6 +304,7 @@ bool Gen::lookupGlobal(const std::string& name, Global& g) const {
 // Checks that `var` may take a value of rate `varyingValue` here, promoting inferred
 // variables to varying (another pass then regenerates the code).
 bool Gen::checkWrite(Var& var, bool varyingValue, const Loc& loc) {
+    knownConst_.erase(var.sym);
     if (var.readonly) {
         diags_.error(loc, "cannot assign to '" + var.name + "': " + var.readonlyWhy);
         return false;
@@ -407,6 +408,7 @@ void Gen::store(Var& var, const Val& value, const Loc& loc) {
     Val v = convert(value, s.type, s.arrayLen, loc, "assignment to '" + var.name + "'");
     if (!checkWrite(var, v.varying, loc)) return;
     if (v.sym == var.sym) return;
+    if (optimize_ && controlDepth_ == 0 && isConst(v) && m_.symbols[size_t(var.sym)].kind == SymKind::Local) knownConst_[var.sym] = v.sym;
     // Write the last instruction's result straight into the variable when it made
     // this value (no copy).
     if (optimize_ && lastDest_ >= 0 && v.sym == lastDest_ && m_.symbols[size_t(v.sym)].kind == SymKind::Temp &&
@@ -437,8 +439,8 @@ Val Gen::expr(const Expr& e, const Type* hint) {
         case Expr::String: return constString(e.text);
         case Expr::Ident: {
             if (Var* v = lookup(e.text, false)) {
-                Val r = valOf(v->sym);
-                return r;
+                if (auto it = knownConst_.find(v->sym); it != knownConst_.end()) return valOf(it->second);
+                return valOf(v->sym);
             }
             Global g;
             if (lookupGlobal(e.text, g)) return globalVal(g);
@@ -544,6 +546,7 @@ Val Gen::binary(const Expr& e, const Type* hint) {
     }
     if (o == ".") {
         if (!isTriple(a.type) || !isTriple(b.type) || a.arr || b.arr) return bad();
+        if ((a.type == Type::Color) != (b.type == Type::Color) && !a.flex && !b.flex) return bad();
         return op(Op::Dot, Type::Float, {a, b}, e.loc);
     }
     if (o == "^") {
@@ -593,6 +596,7 @@ Val Gen::ternary(const Expr& e, const Type* hint) {
     Val resultTmp;
     const uint32_t at = emit(Op::If, {uint32_t(c.sym), 0, 0}, e.loc);
     varyingControl_ += c.varying;
+    ++controlDepth_;
     Val a = expr(*e.args[1], hint);
     t = a.type;
     resultTmp = temp(t, 0, true);
@@ -602,6 +606,7 @@ Val Gen::ternary(const Expr& e, const Type* hint) {
     emit(Op::Mov, {uint32_t(resultTmp.sym), uint32_t(convert(b, t, 0, e.loc, "'?:'").sym)}, e.loc);
     patch(at, 2, uint32_t(m_.code.size()));
     varyingControl_ -= c.varying;
+    --controlDepth_;
     return resultTmp;
 }
 
@@ -653,8 +658,6 @@ Val Gen::assign(const Expr& e) {
             return poison();
         }
         Val idx = convert(expr(*lhs.args[1], nullptr), Type::Float, 0, lhs.args[1]->loc, "array index");
-        Val elem = valOf(var->sym);
-        elem.arr = 0;
         if (e.text != "=") {
             Val cur = op(Op::ARef, s.type, {valOf(var->sym), idx}, e.loc);
             Type t;
@@ -737,7 +740,9 @@ void Gen::block(const std::vector<StmtPtr>& list, size_t from) {
             Val alive = aliveFlag(list[i + 1]->loc);
             const uint32_t at = emit(Op::If, {uint32_t(alive.sym), 0, 0}, list[i + 1]->loc);
             varyingControl_ += alive.varying;
+            ++controlDepth_;
             block(list, i + 1);
+            --controlDepth_;
             varyingControl_ -= alive.varying;
             patch(at, 1, uint32_t(m_.code.size()));
             patch(at, 2, uint32_t(m_.code.size()));
@@ -835,10 +840,12 @@ void Gen::statement(const Stmt& s) {
             }
             const uint32_t at = emit(Op::If, {uint32_t(c.sym), 0, 0}, s.loc);
             varyingControl_ += c.varying;
+            ++controlDepth_;
             scoped(*s.body[0]);
             patch(at, 1, uint32_t(m_.code.size()));
             if (s.body.size() > 1) scoped(*s.body[1]);
             patch(at, 2, uint32_t(m_.code.size()));
+            --controlDepth_;
             varyingControl_ -= c.varying;
             break;
         }
@@ -912,6 +919,8 @@ void Gen::loop(const Expr* init, const Expr* cond, const Expr* step, const Stmt&
         bool inf;
         ctx.cont = declareLocal("$continue", Type::Float, 0, Detail::Default, body.loc, inf, ctx.contKey, SymKind::Local);
     }
+    knownConst_.clear();  // the condition and body may run after writes in the body
+    ++controlDepth_;
     const uint32_t at = emit(Op::Loop, {0, 0, 0, 0}, loc);
     // A loop whose flags or condition vary runs its whole body under varying
     // control; decide before generating it (inference settles the flags' rates).
@@ -948,10 +957,9 @@ void Gen::loop(const Expr* init, const Expr* cond, const Expr* step, const Stmt&
         }
     }
     patch(at, 3, uint32_t(m_.code.size()));
-    const LoopCtx done = loops_.back();
     loops_.pop_back();
     varyingControl_ -= vary;
-    (void)done;
+    --controlDepth_;
 }
 
 void Gen::returnStmt(const Stmt& s) {
@@ -1028,6 +1036,8 @@ void Gen::lightLoop(const Stmt& s) {
     }
     const Op o = s.kind == Stmt::Illuminance ? Op::Illuminance : s.kind == Stmt::Illuminate ? Op::Illuminate : Op::Solar;
     const uint32_t at = emit(o, ops, s.loc);
+    knownConst_.clear();  // the body runs once per light
+    ++controlDepth_;
     ++varyingControl_;
     ++illuminanceDepth_;
     lightLoopLoops_.push_back(loops_.size());
@@ -1035,6 +1045,7 @@ void Gen::lightLoop(const Stmt& s) {
     lightLoopLoops_.pop_back();
     --illuminanceDepth_;
     --varyingControl_;
+    --controlDepth_;
     patch(at, int(ops.size() - 1), uint32_t(m_.code.size()));
     if (s.kind == Stmt::Illuminance) globalVal(Global::L), globalVal(Global::Cl);
 }

@@ -150,6 +150,11 @@ private:
     int illuminanceDepth_ = 0;
     int instance_ = 0, instanceCounter_ = 0;
     int lastDest_ = -1;  // the temp the last instruction wrote (store() may retarget it)
+    // -O2 constant propagation: variables known to hold a constant here (set by a
+    // store outside any control flow; forgotten on any other write, and all of
+    // them at the start of a loop, whose body may run again after a write).
+    std::map<int, int> knownConst_;
+    int controlDepth_ = 0;
 };
 
 }  // namespace inkray::sl

@@ -1,0 +1,392 @@
+// The shading language end to end: code generation (golden opcode listings),
+// compile errors (exact text), the bytecode file (round trip, stale and corrupt
+// files), and the VM through testshade (batched vs one point at a time, -O0 vs
+// -O2, defined values, the step budget) and in renders (the analytic matte test).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+#include "compiler.h"
+#include "shading/testshade.h"
+#include "temp_dir.h"
+#include "test_util.h"
+
+using namespace inkray;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Compiled {
+    std::vector<slo::Module> shaders;
+    std::vector<std::string> errors;  // headlines
+};
+
+Compiled compile(const std::string& src, int opt = 2, const std::string& name = "t.sl") {
+    sl::SourceFiles sources;
+    sl::Diagnostics diags(&sources);
+    sl::CompileOptions o;
+    o.optimize = opt;
+    sl::CompileOutput out = sl::compileText(src, name, o, sources, diags);
+    return {out.shaders, diags.headlines()};
+}
+
+// The main code of the first shader, one instruction per line.
+std::string listing(const std::string& src, int opt = 2) {
+    Compiled c = compile(src, opt);
+    EXPECT_TRUE(c.errors.empty()) << (c.errors.empty() ? "" : c.errors[0]);
+    if (c.shaders.empty()) return "";
+    const slo::Module& m = c.shaders[0];
+    std::string s;
+    for (uint32_t pc = m.mainBegin; pc < m.mainEnd; ++pc) s += slo::instrText(m, m.code[pc]) + "\n";
+    return s;
+}
+
+std::string firstError(const std::string& src) {
+    Compiled c = compile(src);
+    return c.errors.empty() ? "<no error>" : c.errors[0];
+}
+
+fs::path shaderDir() { return fs::path(INKRAY_SOURCE_DIR) / "shaders"; }
+
+}  // namespace
+
+// ---------------------------------------------------------------------------
+// Code generation
+
+TEST(SlCodegen, GoldenMatte) {
+    const std::string src =
+        "surface matte(float Ka = 1; float Kd = 1;) {\n"
+        "  normal Nf = faceforward(normalize(N), I);\n"
+        "  Oi = Os;\n"
+        "  Ci = Os * Cs * (Ka * ambient() + Kd * diffuse(Nf));\n"
+        "}\n";
+    EXPECT_EQ(listing(src),
+              "Normalize $t5, N\n"
+              "Faceforward Nf, $t5, I, Ng\n"
+              "Mov Oi, Os\n"
+              "Mul $t13, Os, Cs\n"
+              "Ambient $t14\n"
+              "Mul $t15, Ka, $t14\n"
+              "Diffuse $t16, Nf\n"
+              "Mul $t17, Kd, $t16\n"
+              "Add $t18, $t15, $t17\n"
+              "Mul Ci, $t13, $t18\n");
+}
+
+TEST(SlCodegen, ConstantFoldingOnlyAtO2) {
+    const std::string src = "surface t() { float a = 1 + 2 * 3; Ci = color(a, a - 7, 2 / 0); }\n";
+    EXPECT_EQ(listing(src, 2), "Mov Ci, (7, 0, 0)\n");
+    const std::string o0 = listing(src, 0);
+    EXPECT_NE(o0.find("Mul"), std::string::npos) << o0;
+    EXPECT_NE(o0.find("MakeTriple"), std::string::npos) << o0;
+}
+
+TEST(SlCodegen, DeadCodeRemovedAtO2) {
+    const std::string src = "surface t() { float unused = sin(u) * 3; Ci = Cs; }\n";
+    EXPECT_EQ(listing(src, 2), "Mov Ci, Cs\n");
+    EXPECT_NE(listing(src, 0).find("Sin"), std::string::npos);
+}
+
+TEST(SlCodegen, BreakBecomesRunFlags) {
+    const std::string src =
+        "surface t() { float i, x = 0;\n"
+        "  for (i = 0; i < 4; i += 1) { if (u > i) break; x += 1; }\n"
+        "  Ci = x; }\n";
+    EXPECT_EQ(listing(src),
+              "Mov x, 0\n"
+              "Mov i, 0\n"
+              "Mov $break, 0\n"
+              "Loop $t7, @7, @13, @16\n"
+              "Lt $t5, i, 4\n"
+              "Not $t6, $break\n"
+              "And $t7, $t5, $t6\n"
+              "Gt $t9, u, i\n"
+              "If $t9, @10, @10\n"
+              "Mov $break, 1\n"
+              "Not $t9, $break\n"
+              "If $t9, @13, @13\n"
+              "Add x, x, 1\n"
+              "Not $t11, $break\n"
+              "If $t11, @16, @16\n"
+              "Add i, i, 1\n"
+              "Mov Ci, x\n");
+}
+
+TEST(SlCodegen, RatesAreInferred) {
+    // `k` only ever holds uniform values; `x` takes a varying one.
+    Compiled c = compile("surface t(float Kd = 1;) { float k = Kd * 2; float x = k * u; Ci = x; }\n", 0);
+    ASSERT_EQ(c.shaders.size(), 1u);
+    for (const slo::Symbol& s : c.shaders[0].symbols) {
+        if (s.name == "k") { EXPECT_FALSE(s.varying); }
+        if (s.name == "x") { EXPECT_TRUE(s.varying); }
+    }
+}
+
+TEST(SlCodegen, FunctionsInlineWithOutputParameters) {
+    const std::string src =
+        "void split(float v; output float lo; output float hi) { lo = floor(v); hi = v - lo; }\n"
+        "surface t() { float a, b; split(u * 4, a, b); Ci = color(a, b, 0); }\n";
+    EXPECT_EQ(listing(src),
+              "Mul $t4, u, 4\n"
+              "Floor a, $t4\n"
+              "Sub b, $t4, a\n"
+              "MakeTriple Ci, a, b, 0\n");
+}
+
+TEST(SlCodegen, DerivativesMarkTheirInputs) {
+    Compiled c = compile("surface t() { float f = s * 10; Ci = filterwidth(f); }\n");
+    ASSERT_EQ(c.shaders.size(), 1u);
+    for (const slo::Symbol& sym : c.shaders[0].symbols) {
+        if (sym.name == "f" || sym.name == "s") { EXPECT_TRUE(sym.derivs) << sym.name; }
+        if (sym.name == "Ci") { EXPECT_FALSE(sym.derivs); }
+    }
+}
+
+TEST(SlCodegen, ShaderLibraryCompilesAtBothLevels) {
+    int count = 0;
+    for (const auto& e : fs::directory_iterator(shaderDir())) {
+        if (e.path().extension() != ".sl") continue;
+        ++count;
+        for (int opt : {0, 2}) {
+            sl::SourceFiles sources;
+            sl::Diagnostics diags(&sources);
+            sl::CompileOptions o;
+            o.optimize = opt;
+            o.preprocess.includeDirs = {shaderDir().string()};
+            sl::CompileOutput out = sl::compileFile(e.path().string(), o, sources, diags);
+            EXPECT_TRUE(out.ok) << e.path() << " -O" << opt << ": " << (diags.headlines().empty() ? "" : diags.headlines()[0]);
+        }
+    }
+    EXPECT_GE(count, 10);
+}
+
+// ---------------------------------------------------------------------------
+// Compile errors: exact text.
+
+TEST(SlErrors, Messages) {
+    EXPECT_EQ(firstError("surface t() { Ci = x; }"), "t.sl:1:20: error: unknown variable 'x'");
+    EXPECT_EQ(firstError("surface t() { color c = point(1, 2, 3); }"),
+              "t.sl:1:21: error: assignment to 'c': cannot convert point to color");
+    EXPECT_EQ(firstError("surface t() { uniform float k = u; }"),
+              "t.sl:1:29: error: cannot assign a varying value to uniform variable 'k'");
+    EXPECT_EQ(firstError("surface t() { uniform float k = 0; if (u > 0.5) k = 1; }"),
+              "t.sl:1:51: error: cannot assign to uniform variable 'k' under a varying condition");
+    EXPECT_EQ(firstError("surface t() { Ci = frobnicate(P); }"), "t.sl:1:20: error: unknown function 'frobnicate'");
+    EXPECT_EQ(firstError("surface t() { Ci = sqrt(\"a\"); }"), "t.sl:1:20: error: sqrt(): no version takes (string)");
+    EXPECT_EQ(firstError("float f(float x) { return f(x); }\nsurface t() { Ci = f(1); }"),
+              "t.sl:1:27: error: recursive call of function 'f': shading-language functions cannot recurse");
+    EXPECT_EQ(firstError("surface t() { break; }"), "t.sl:1:15: error: 'break 1' is not inside 1 loop(s)");
+    EXPECT_EQ(firstError("surface t() { illuminate(P) { Cl = 1; } }"),
+              "t.sl:1:15: error: illuminate is only allowed in light shaders");
+    EXPECT_EQ(firstError("surface t() { float a[2] = {1, 2, 3}; }"),
+              "t.sl:1:28: error: array 'a' has 2 elements; the initializer has 3");
+    EXPECT_EQ(firstError("surface t() { E = P; }"), "t.sl:1:17: error: cannot assign to 'E': it is a uniform global");
+    EXPECT_EQ(firstError("void g(float x) { x = 1; }\nsurface t() { g(u); }"),
+              "t.sl:1:21: error: cannot assign to 'x': it is a parameter not declared output");
+    EXPECT_EQ(firstError("surface t() { Ci = P . Cs + 1; }"), "t.sl:1:22: error: operator '.' cannot take point and color");
+    EXPECT_EQ(firstError("surface t() { Ci = occlusion(P, N); }"), "t.sl:1:20: error: occlusion(): not supported by inkray");
+    EXPECT_EQ(firstError("float helper() { return 1; }"),
+              "t.sl:1:1: error: no shader definition (surface, light, displacement, volume or imager) in the file");
+}
+
+TEST(SlErrors, SeveralErrorsInOneFile) {
+    Compiled c = compile("surface t() {\n  Ci = a;\n  Oi = b;\n  float x = \"s\";\n}\n");
+    ASSERT_EQ(c.errors.size(), 3u);
+    EXPECT_EQ(c.errors[0], "t.sl:2:8: error: unknown variable 'a'");
+    EXPECT_EQ(c.errors[1], "t.sl:3:8: error: unknown variable 'b'");
+    EXPECT_EQ(c.errors[2], "t.sl:4:9: error: assignment to 'x': cannot convert string to float");
+}
+
+// ---------------------------------------------------------------------------
+// The .slo file
+
+TEST(SlBytecode, RoundTripAndRejections) {
+    Compiled c = compile("surface t(float Kd = 0.5; output varying color edge = 0;) { edge = color(N); Ci = Kd * Cs; }\n");
+    ASSERT_EQ(c.shaders.size(), 1u);
+    const std::string bytes = slo::serialize(c.shaders[0]);
+    EXPECT_EQ(slo::disassemble(slo::deserialize(bytes)), slo::disassemble(c.shaders[0]));
+    auto rejection = [](const std::string& b) {
+        try {
+            slo::deserialize(b);
+        } catch (const slo::BytecodeError& e) {
+            return std::string(e.what());
+        }
+        return std::string("<accepted>");
+    };
+    std::string corrupt = bytes;
+    corrupt[corrupt.size() - 5] ^= 0x40;
+    EXPECT_EQ(rejection(corrupt), "corrupt compiled shader (checksum mismatch)");
+    std::string stale = bytes;
+    stale[8] = char(slo::kBytecodeVersion + 1);
+    EXPECT_EQ(rejection(stale), "stale compiled shader: bytecode version " + std::to_string(slo::kBytecodeVersion + 1) +
+                                    ", this renderer reads " + std::to_string(slo::kBytecodeVersion) + "; recompile it with slc");
+    EXPECT_EQ(rejection(bytes.substr(0, bytes.size() / 2)), "truncated file");
+    EXPECT_EQ(rejection("hello"), "not a compiled shader (bad magic)");
+    // A well-formed file with a bad operand: the verifier names the instruction.
+    slo::Module bad = c.shaders[0];
+    bad.args[bad.code[bad.mainBegin].arg + 1] = 999;
+    EXPECT_EQ(rejection(slo::serialize(bad)), "invalid bytecode: instruction " + std::to_string(bad.mainBegin) +
+                                                  " (Mov at t.sl:1): register 999 out of range");
+}
+
+// ---------------------------------------------------------------------------
+// The VM through testshade
+
+namespace {
+
+shading::TestShadeResult shadeSource(const std::string& src, int width = 0, int opt = 2, int res = 12) {
+    const std::string name = "case" + std::to_string(std::hash<std::string>()(src) % 100000);
+    const fs::path dir = inkray::testing::tempDir("sl_" + name + "_" + std::to_string(width) + std::to_string(opt));
+    std::ofstream(dir / (name + ".sl")) << src;
+    shading::TestShadeOptions o;
+    o.xres = o.yres = res;
+    o.width = width;
+    o.optimize = opt;
+    o.searchPath = {dir.string(), shaderDir().string()};
+    return shading::testShade(name, o);
+}
+
+bool sameBits(const std::vector<float>& a, const std::vector<float>& b) {
+    return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+}
+
+}  // namespace
+
+// Every opcode family, batched and one point at a time, -O0 and -O2: the same bits.
+TEST(SlVm, BatchedEqualsOneAtATimeAndO0EqualsO2) {
+    const char* exprs[] = {
+        "color(u + v, u - v, u * v)", "color(u / (v - 0.5), mod(u * 7, 0.3), -u)", "color(min(u, v), max(u, v), pow(u, 2.5))",
+        "color(atan(u, v - 0.5), log(u, 2), step(0.5, u))", "color(clamp(u * 2 - 0.5, 0, 1), mix(u, v, 0.3), smoothstep(0.2, 0.8, v))",
+        "color(sin(u * 7), cos(v * 7), tan(u))", "color(asin(u), acos(v), atan(u * 3))", "color(exp(u), log(v), sqrt(u - 0.3))",
+        "color(inversesqrt(u), abs(u - 0.5), sign(v - 0.5))", "color(floor(u * 5), ceil(v * 5), round(u * 5))",
+        "color(radians(u * 90), degrees(v), u > 0.5 ? 1 : 0)", "color(u == v, u != v, u <= v && v < 0.7 || u >= 0.9)",
+        "color(P . N, length(P), distance(P, point(0.2, 0.1, 0)))", "color(normalize(P ^ vector(0.3, 1, 0.2)))",
+        "color(faceforward(N, I) + reflect(normalize(I), N))", "color(refract(normalize(I), N, 0.7))",
+        "color(comp(P, 0), xcomp(P) * ycomp(P), zcomp(N))",
+        "color(transform(\"camera\", P)) + color(vtransform(\"world\", \"camera\", vector(1, 0, 0)))",
+        "color(ntransform(\"camera\", N))", "color(noise(P * 3), noise(u * 5), noise(u * 4, v * 4))",
+        "color noise(P * 4) + color noise(P, u) * 0.5", "color(pnoise(u * 8, 4), cellnoise(P * 4), cellnoise(u * 3))",
+        "color \"hsv\" (u, v, 1)", "ctransform(\"hsl\", color(u, v, 0.5))", "color(spline(u, 0, 1, 0.3, 0.9, 0.2, 1))",
+        "color(filterwidth(u * 10), area(P) * 100, Du(u * 3))", "color(Dv(v * v), Deriv(u * u, u), depth(P))",
+        "diffuse(N) + 0.5 * specular(N, -normalize(I), 0.2) + phong(N, -normalize(I), 10) + ambient()",
+        "specularbrdf(vector(0, 0, -1), N, -normalize(I), 0.3)", "color(random())",
+        "color(determinant(matrix(2) * matrix(u)), comp(translate(matrix(1), vector(u, 0, 0)), 3, 0), 0)",
+        "color(comp(rotate(scale(matrix(1), vector(2, 1, 1)), u, vector(0, 0, 1)), 0, 1))",
+        "color(filterstep(0.5, u), filterstep(0.3, v, v + 0.1), 0)", "transmission(P, P + vector(0, 0, -1))",
+    };
+    for (const char* e : exprs) {
+        const std::string src = std::string("surface t() { Ci = ") + e + "; }\n";
+        auto batched = shadeSource(src, 0, 2);
+        ASSERT_TRUE(batched.ok) << e << ": " << batched.messages;
+        auto single = shadeSource(src, 1, 2);
+        auto o0 = shadeSource(src, 0, 0);
+        EXPECT_TRUE(sameBits(batched.Ci, single.Ci)) << "batched vs one at a time: " << e;
+        EXPECT_TRUE(sameBits(batched.Ci, o0.Ci)) << "-O2 vs -O0: " << e;
+    }
+}
+
+TEST(SlVm, ControlFlowMasks) {
+    // Varying if/else, loops with break and continue, an inlined function with an
+    // early return: each point takes its own path.
+    const std::string src =
+        "float f(float x) { if (x > 0.5) return 1; return 0.25; }\n"
+        "surface t() {\n"
+        "  float n = 0, i;\n"
+        "  for (i = 0; i < 10; i += 1) {\n"
+        "    if (i >= u * 10) break;\n"
+        "    if (mod(i, 2) == 1) continue;\n"
+        "    n += 1;\n"
+        "  }\n"
+        "  float w = 0; while (w < v * 3) w += 1;\n"
+        "  Ci = color(n, w, f(u));\n"
+        "}\n";
+    for (int width : {0, 1, 5}) {
+        auto r = shadeSource(src, width, 2, 10);
+        ASSERT_TRUE(r.ok) << r.messages;
+        for (int y = 0; y < 10; ++y)
+            for (int x = 0; x < 10; ++x) {
+                const float u = (x + 0.5f) / 10, v = 1 - (y + 0.5f) / 10;
+                float n = 0;
+                for (int i = 0; i < 10; ++i) {
+                    if (i >= u * 10) break;
+                    if (i % 2 == 1) continue;
+                    n += 1;
+                }
+                float w = 0;
+                while (w < v * 3) w += 1;
+                const float* c = &r.Ci[size_t(y * 10 + x) * 3];
+                EXPECT_EQ(c[0], n) << x << "," << y;
+                EXPECT_EQ(c[1], w) << x << "," << y;
+                EXPECT_EQ(c[2], u > 0.5f ? 1.f : 0.25f) << x << "," << y;
+            }
+    }
+}
+
+TEST(SlVm, DefinedValuesInsteadOfTraps) {
+    auto r = shadeSource("surface t() { Ci = color(1 / (u - u), sqrt(-u), log(-u)) + color(mod(u, 0), asin(2), inversesqrt(-1)); }\n");
+    ASSERT_TRUE(r.ok) << r.messages;
+    EXPECT_EQ(r.Ci[0], 0.f + 0.f);
+    EXPECT_EQ(r.Ci[1], 0.f + float(M_PI / 2));
+    EXPECT_EQ(r.Ci[2], -FLT_MAX + 0.f);
+}
+
+TEST(SlVm, StepBudgetStopsEndlessLoops) {
+    Diagnostics::global().setQuiet(true);
+    const int before = Diagnostics::global().errorCount();
+    auto r = shadeSource("surface stuck() {\n  float x = 0;\n  while (x < 1) { x *= 1; }\n  Ci = x;\n}\n", 0, 2, 4);
+    Diagnostics::global().setQuiet(false);
+    EXPECT_FALSE(r.ok);
+    EXPECT_EQ(Diagnostics::global().errorCount(), before + 1);
+    // The default surface shades those points instead: lit, not black.
+    EXPECT_GT(r.Ci[0], 0.1f);
+}
+
+TEST(SlVm, OutputParametersAndMessages) {
+    const fs::path dir = inkray::testing::tempDir("sl_outs");
+    std::ofstream(dir / "outs.sl") << "surface outs(output varying color edge = 0; output varying float f = 0;) {\n"
+                                             "  edge = color(u, v, 0); f = 2;\n"
+                                             "  string r = \"\"; float ok = rendererinfo(\"renderer\", r);\n"
+                                             "  uniform float fmt[3]; option(\"Format\", fmt);\n"
+                                             "  Ci = color(ok * (r == \"inkray\"), fmt[0], 0); }\n";
+    shading::TestShadeOptions o;
+    o.xres = o.yres = 4;
+    o.searchPath = {dir.string(), shaderDir().string()};
+    o.outputs = {"edge", "f"};
+    auto r = shading::testShade("outs", o);
+    ASSERT_TRUE(r.ok) << r.messages;
+    ASSERT_EQ(r.outputComps[0], 3);
+    ASSERT_EQ(r.outputComps[1], 1);
+    EXPECT_FLOAT_EQ(r.outputs[0][0], 0.125f);
+    EXPECT_FLOAT_EQ(r.outputs[1][5], 2.f);
+    EXPECT_EQ(r.Ci[0], 1.f);
+    EXPECT_EQ(r.Ci[1], 4.f);
+}
+
+// ---------------------------------------------------------------------------
+// Renders
+
+// A matte sphere under one distant light is Kd * (N . L) at every pixel.
+TEST(SlRender, MatteSphereIsLambert) {
+    const std::string rib =
+        "Format 96 96 1\nPixelSamples 1 1\nPixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" [30]\n"
+        "Display \"m.exr\" \"openexr\" \"rgba\"\nDisplay \"+m.exr\" \"openexr\" \"N\"\n"
+        "Translate 0 0 5\nWorldBegin\n"
+        "LightSource \"distantlight\" 1 \"from\" [1 1 -1] \"to\" [0 0 0] \"intensity\" [1]\n"
+        "Surface \"matte\" \"float Kd\" [0.8] \"float Ka\" [0]\nSphere 1 -1 1 360\nWorldEnd\n";
+    auto img = inkray::testing::renderRib(rib);
+    ASSERT_FALSE(img.empty());
+    const V3f L = V3f(1, 1, -1).normalized();
+    int checked = 0;
+    for (int y = 0; y < 96; ++y)
+        for (int x = 0; x < 96; ++x) {
+            if (inkray::testing::channel(img[0], x, y, "A") < 1) continue;
+            const V3f n(inkray::testing::channel(img[0], x, y, "N.R"), inkray::testing::channel(img[0], x, y, "N.G"), inkray::testing::channel(img[0], x, y, "N.B"));
+            const float expect = 0.8f * std::max(0.f, n.normalized().dot(L));
+            ASSERT_NEAR(inkray::testing::channel(img[0], x, y, "R"), expect, 1e-3f) << x << "," << y;
+            ++checked;
+        }
+    EXPECT_GT(checked, 2000);
+}
