@@ -1,3 +1,7 @@
 add_executable(render_bench render_bench.cpp)
 target_link_libraries(render_bench PRIVATE inkray_core)
 target_compile_definitions(render_bench PRIVATE INKRAY_BENCH_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+
+add_executable(vm_bench vm_bench.cpp)
+target_link_libraries(vm_bench PRIVATE inkray_core)
+target_compile_definitions(vm_bench PRIVATE INKRAY_BENCH_DIR="${CMAKE_CURRENT_SOURCE_DIR}")

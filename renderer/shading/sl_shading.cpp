@@ -307,6 +307,8 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s
     services.textureSystem = ts;
 
     globalsUsed = 0;
+    for (const scene::Mesh& mesh : s.meshes)
+        for (const scene::Primvar& pv : mesh.primvars) primvarNames.insert(pv.name);
     surfaces.resize(s.attributes.size());
     for (size_t ai = 0; ai < s.attributes.size(); ++ai) {
         const scene::ShaderRef& ref = s.attributes[ai].surface;
@@ -434,7 +436,7 @@ void SlShading::shade(const ShadingContext& ctx, const ShadingBatch& b, ShadingO
         // Primitive variables named like varying parameters override them.
         for (size_t pi = 0; pi < prog.module.params.size(); ++pi) {
             const slo::Symbol& s = prog.module.symbols[prog.module.params[pi].symbol];
-            if (s.type == slo::Type::String || s.output) continue;
+            if (s.type == slo::Type::String || s.output || !S.primvarNames.count(s.name)) continue;
             auto it = primvarCache.find(s.name);
             if (it == primvarCache.end()) {
                 auto& slot = primvarCache[s.name];

@@ -7,6 +7,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -44,6 +45,7 @@ struct SlScene {
     vm::Services services;
     uint32_t globalsUsed = 0;
     bool anyShader = false;
+    std::set<std::string> primvarNames;  // every primitive variable in the scene
     // Problems reported once per shader.
     std::mutex reportMutex;
     std::map<std::string, bool> reported;

@@ -7,10 +7,13 @@
 #include <cmath>
 #include <cstdint>
 
+// Forced inline so loops over points (noise_batch.cpp) vectorize.
+#define INKRAY_NOISE_INLINE inline __attribute__((always_inline))
+
 namespace inkray::vm::noise {
 
 // A 32-bit integer hash of lattice coordinates (a murmur3-style finalizer).
-inline uint32_t hash(uint32_t a, uint32_t b = 0, uint32_t c = 0, uint32_t d = 0, uint32_t seed = 0) {
+INKRAY_NOISE_INLINE uint32_t hash(uint32_t a, uint32_t b = 0, uint32_t c = 0, uint32_t d = 0, uint32_t seed = 0) {
     uint32_t h = seed * 0x9e3779b9u + 0x7f4a7c15u;
     h ^= a * 0xcc9e2d51u;
     h = (h << 13) | (h >> 19);
@@ -30,40 +33,40 @@ inline uint32_t hash(uint32_t a, uint32_t b = 0, uint32_t c = 0, uint32_t d = 0,
     return h;
 }
 
-inline float fade(float t) { return t * t * t * (t * (t * 6 - 15) + 10); }
-inline float lerp(float t, float a, float b) { return a + t * (b - a); }
+INKRAY_NOISE_INLINE float fade(float t) { return t * t * t * (t * (t * 6 - 15) + 10); }
+INKRAY_NOISE_INLINE float lerp(float t, float a, float b) { return a + t * (b - a); }
 
 // Perlin's gradient selection, branch free.
-inline float grad1(uint32_t h, float x) { return (h & 8) ? -x * float(1 + (h & 7)) / 8 : x * float(1 + (h & 7)) / 8; }
-inline float grad2(uint32_t h, float x, float y) {
+INKRAY_NOISE_INLINE float grad1(uint32_t h, float x) { return (h & 8) ? -x * float(1 + (h & 7)) / 8 : x * float(1 + (h & 7)) / 8; }
+INKRAY_NOISE_INLINE float grad2(uint32_t h, float x, float y) {
     const float u = (h & 1) ? x : y, v = (h & 1) ? y : x;
     return ((h & 2) ? -u : u) + ((h & 4) ? -2 * v : 2 * v) * 0.5f;
 }
-inline float grad3(uint32_t h, float x, float y, float z) {
+INKRAY_NOISE_INLINE float grad3(uint32_t h, float x, float y, float z) {
     const uint32_t k = h & 15;
     const float u = k < 8 ? x : y;
     const float v = k < 4 ? y : ((k == 12 || k == 14) ? x : z);
     return ((k & 1) ? -u : u) + ((k & 2) ? -v : v);
 }
-inline float grad4(uint32_t h, float x, float y, float z, float w) {
+INKRAY_NOISE_INLINE float grad4(uint32_t h, float x, float y, float z, float w) {
     const uint32_t k = h & 31;
     const float a = k < 24 ? x : y, b = k < 16 ? y : z, c = k < 8 ? z : w;
     return ((k & 1) ? -a : a) + ((k & 2) ? -b : b) + ((k & 4) ? -c : c);
 }
 
-inline int floorInt(float x) {
+INKRAY_NOISE_INLINE int floorInt(float x) {
     const int i = int(x);
     return i - (x < float(i));
 }
 // The lattice coordinate, wrapped to a period (0: none).
-inline uint32_t wrap(int i, int period) {
+INKRAY_NOISE_INLINE uint32_t wrap(int i, int period) {
     if (period <= 0) return uint32_t(i);
     int r = i % period;
     return uint32_t(r < 0 ? r + period : r);
 }
 
 // Signed noise, about [-1, 1]; `seed` selects an independent noise (triple results).
-inline float perlin1(float x, uint32_t seed, int px = 0) {
+INKRAY_NOISE_INLINE float perlin1(float x, uint32_t seed, int px = 0) {
     const int ix = floorInt(x);
     const float fx = x - float(ix);
     const float u = fade(fx);
@@ -72,7 +75,7 @@ inline float perlin1(float x, uint32_t seed, int px = 0) {
     return lerp(u, a, b) * 2.0f;
 }
 
-inline float perlin2(float x, float y, uint32_t seed, int px = 0, int py = 0) {
+INKRAY_NOISE_INLINE float perlin2(float x, float y, uint32_t seed, int px = 0, int py = 0) {
     const int ix = floorInt(x), iy = floorInt(y);
     const float fx = x - float(ix), fy = y - float(iy);
     const float u = fade(fx), v = fade(fy);
@@ -84,7 +87,7 @@ inline float perlin2(float x, float y, uint32_t seed, int px = 0, int py = 0) {
     return lerp(v, lerp(u, n00, n10), lerp(u, n01, n11));
 }
 
-inline float perlin3(float x, float y, float z, uint32_t seed, int px = 0, int py = 0, int pz = 0) {
+INKRAY_NOISE_INLINE float perlin3(float x, float y, float z, uint32_t seed, int px = 0, int py = 0, int pz = 0) {
     const int ix = floorInt(x), iy = floorInt(y), iz = floorInt(z);
     const float fx = x - float(ix), fy = y - float(iy), fz = z - float(iz);
     const float u = fade(fx), v = fade(fy), w = fade(fz);
@@ -103,7 +106,7 @@ inline float perlin3(float x, float y, float z, uint32_t seed, int px = 0, int p
     return lerp(w, a, b) * 0.982f;
 }
 
-inline float perlin4(float x, float y, float z, float t, uint32_t seed, int px = 0, int py = 0, int pz = 0, int pt = 0) {
+INKRAY_NOISE_INLINE float perlin4(float x, float y, float z, float t, uint32_t seed, int px = 0, int py = 0, int pz = 0, int pt = 0) {
     const int ix = floorInt(x), iy = floorInt(y), iz = floorInt(z), it = floorInt(t);
     const float f[4] = {x - float(ix), y - float(iy), z - float(iz), t - float(it)};
     const float u = fade(f[0]), v = fade(f[1]), w = fade(f[2]), s = fade(f[3]);
@@ -124,12 +127,12 @@ inline float perlin4(float x, float y, float z, float t, uint32_t seed, int px =
 }
 
 // RSL noise: [0, 1] around 0.5.
-inline float unsignedNoise(float signedValue) {
+INKRAY_NOISE_INLINE float unsignedNoise(float signedValue) {
     const float v = 0.5f + 0.5f * signedValue;
     return v < 0 ? 0 : (v > 1 ? 1 : v);
 }
 
 // Cell noise: one value in [0, 1) per unit cell.
-inline float cell(uint32_t h) { return float(h >> 8) * (1.0f / 16777216.0f); }
+INKRAY_NOISE_INLINE float cell(uint32_t h) { return float(h >> 8) * (1.0f / 16777216.0f); }
 
 }  // namespace inkray::vm::noise

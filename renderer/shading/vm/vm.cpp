@@ -13,6 +13,7 @@
 #include <mutex>
 
 #include "shading/vm/noise.h"
+#include "shading/vm/noise_batch.h"
 
 namespace inkray::vm {
 
@@ -997,6 +998,16 @@ void Exec::custom(const Instr& in, const Mask& mk) {
                                                                      inputs > 1 ? uint32_t(noise::floorInt(y(0, i))) : 0u, seed + 7);
                             D(c, i) = noise::cell(h);
                         });
+                        continue;
+                    }
+                    // Dense runs of varying inputs go through the vectorized loops.
+                    const bool dense = mm.all && !periodic && slot(d).varying && slot(a[1]).varying &&
+                                       (inputs == 1 || slot(a[2]).varying) && !(xc == 3 && inputs == 2);
+                    if (dense) {
+                        float* o = ptr(d, c, pl);
+                        if (xc == 1 && inputs == 1) noise::batch1(mm.n, x.p, seed, o);
+                        else if (xc == 1) noise::batch2(mm.n, x.p, y.p, seed, o);
+                        else noise::batch3(mm.n, x.p, x.p + kWidth, x.p + 2 * kWidth, seed, o);
                         continue;
                     }
                     if (xc == 1 && inputs == 1) {

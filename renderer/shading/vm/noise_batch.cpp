@@ -1,0 +1,25 @@
+// Noise over whole runs of points: plain loops over the inline noise functions,
+// built for AVX2 and for the baseline, picked at load time (GCC target_clones), so
+// the loops vectorize where the machine allows. Same IEEE operations either way.
+#include "shading/vm/noise_batch.h"
+
+#include "shading/vm/noise.h"
+
+namespace inkray::vm::noise {
+
+__attribute__((target_clones("avx2", "default"))) void batch1(int n, const float* __restrict x, uint32_t seed,
+                                                              float* __restrict out) {
+    for (int i = 0; i < n; ++i) out[i] = unsignedNoise(perlin1(x[i], seed));
+}
+
+__attribute__((target_clones("avx2", "default"))) void batch2(int n, const float* __restrict x, const float* __restrict y,
+                                                              uint32_t seed, float* __restrict out) {
+    for (int i = 0; i < n; ++i) out[i] = unsignedNoise(perlin2(x[i], y[i], seed));
+}
+
+__attribute__((target_clones("avx2", "default"))) void batch3(int n, const float* __restrict x, const float* __restrict y,
+                                                              const float* __restrict z, uint32_t seed, float* __restrict out) {
+    for (int i = 0; i < n; ++i) out[i] = unsignedNoise(perlin3(x[i], y[i], z[i], seed));
+}
+
+}  // namespace inkray::vm::noise
