@@ -115,7 +115,13 @@ std::shared_ptr<const vm::Program> ShaderLibrary::find(const std::string& name, 
             if (fs::is_regular_file(src, ec) && fs::last_write_time(src, ec) > fs::last_write_time(c, ec)) continue;
             prog = loadSlo(c, why);
         } else {
-            prog = compileSource(c, path_, optimize_, why);
+            // #include looks in the search path folders and their include/ subfolders.
+            std::vector<std::string> inc;
+            for (const std::string& d : path_) {
+                inc.push_back(d);
+                if (fs::is_directory(fs::path(d) / "include", ec)) inc.push_back((fs::path(d) / "include").string());
+            }
+            prog = compileSource(c, inc, optimize_, why);
         }
     }
     if (!prog && why.empty()) {
@@ -310,30 +316,35 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s
     for (const scene::Mesh& mesh : s.meshes)
         for (const scene::Primvar& pv : mesh.primvars) primvarNames.insert(pv.name);
     surfaces.resize(s.attributes.size());
-    for (size_t ai = 0; ai < s.attributes.size(); ++ai) {
-        const scene::ShaderRef& ref = s.attributes[ai].surface;
-        if (ref.empty() || ref.name == "defaultsurface") continue;
+    displacements.resize(s.attributes.size());
+    auto resolve = [&](const scene::ShaderRef& ref, slo::ShaderKind kind, const char* request, const char* fallback)
+        -> std::shared_ptr<const vm::ShaderInstance> {
+        if (ref.empty() || ref.name == "defaultsurface" || ref.name == "null") return nullptr;
         std::string why;
         auto prog = library->find(ref.name, why);
         if (!prog) {
             const bool compileError = why.find(": error:") != std::string::npos;
-            reportOnce("surface:" + ref.name,
-                       compileError ? why + "\n" + ref.loc.str() + ": error: Surface \"" + ref.name +
-                                          "\" did not compile; using the default surface"
-                                    : ref.loc.str() + ": warning: Surface \"" + ref.name + "\": " + why + "; using the default surface",
+            reportOnce(std::string(request) + ":" + ref.name,
+                       compileError ? why + "\n" + ref.loc.str() + ": error: " + request + " \"" + ref.name + "\" did not compile; " + fallback
+                                    : ref.loc.str() + ": warning: " + request + " \"" + ref.name + "\": " + why + "; " + fallback,
                        compileError);
-            continue;
+            return nullptr;
         }
-        if (prog->module.kind != slo::ShaderKind::Surface) {
-            reportOnce("kind:" + ref.name,
-                       ref.loc.str() + ": warning: Surface \"" + ref.name + "\" is a " + slo::shaderKindName(prog->module.kind) +
-                           " shader; using the default surface",
+        if (prog->module.kind != kind) {
+            reportOnce(std::string("kind:") + request + ref.name,
+                       ref.loc.str() + ": warning: " + request + " \"" + ref.name + "\" is a " + slo::shaderKindName(prog->module.kind) +
+                           " shader; " + fallback,
                        false);
-            continue;
+            return nullptr;
         }
-        surfaces[ai] = bindShader(prog, ref);
         globalsUsed |= usesFor(*prog);
         anyShader = true;
+        return bindShader(prog, ref);
+    };
+    for (size_t ai = 0; ai < s.attributes.size(); ++ai) {
+        surfaces[ai] = resolve(s.attributes[ai].surface, slo::ShaderKind::Surface, "Surface", "using the default surface");
+        displacements[ai] = resolve(s.attributes[ai].displacement, slo::ShaderKind::Displacement, "Displacement", "not displaced");
+        if (displacements[ai]) globalsUsed |= kUseDPdxy | kUseDPduv;
     }
     services.lights.resize(s.lights.size());
     for (size_t li = 0; li < s.lights.size(); ++li) {
@@ -382,130 +393,177 @@ SlScene::~SlScene() {
 // ---------------------------------------------------------------------------
 // Shading a batch
 
-void SlShading::shade(const ShadingContext& ctx, const ShadingBatch& b, ShadingOutputs& out) {
+// Runs one shader over points order_[start, end) of `b` in VM-sized runs. Surfaces
+// write Ci, Oi and output parameters into `out`; displacements write P and N
+// into `displaced`.
+void SlShading::runGroup(const vm::Services& sv, const vm::ShaderInstance& inst, const ShadingBatch& b, size_t start,
+                         size_t end, ShadingOutputs* out, ShadingBatch* displaced) {
     SlScene& S = *shared_;
     const size_t n = b.count;
+    const vm::Program& prog = *inst.program;
+    const uint32_t first = order_[start];
+    vm::Group g;
+    g.batch = &b;
+    g.attributes = b.attributes[first];
+    g.lights = &S.scene.attributes[g.attributes].lights;
+    g.sampleKeys = b.sampleKey.empty() ? nullptr : b.sampleKey.data();
+    const SurfaceRef& w = b.where[first];
+    g.shaderToWorld = w.instance ? inst.shaderToWorld * *w.instance : inst.shaderToWorld;
+    g.objectToWorld = w.mesh->objectToWorld;
+    if (w.instance) g.objectToWorld = g.objectToWorld * *w.instance;
+    // Primitive variables named like varying parameters override them.
+    for (size_t pi = 0; pi < prog.module.params.size(); ++pi) {
+        const slo::Symbol& s = prog.module.symbols[prog.module.params[pi].symbol];
+        if (s.type == slo::Type::String || s.output || !S.primvarNames.count(s.name)) continue;
+        auto it = primvarCache_.find(s.name);
+        if (it == primvarCache_.end()) {
+            PrimvarData& d = primvarCache_[s.name];
+            d.comps = b.primvar(s.name, d.data, &d.present);
+            it = primvarCache_.find(s.name);
+        }
+        const PrimvarData& d = it->second;
+        if (!d.comps) continue;
+        if (!s.varying) {
+            S.reportOnce("uniformpv:" + inst.name + ":" + s.name,
+                         "shader \"" + inst.name + "\": primitive variable \"" + s.name +
+                             "\" overrides a uniform parameter; declare the parameter varying to use it",
+                         false);
+            continue;
+        }
+        if (d.comps != s.comps()) continue;
+        vm::Group::PrimvarValue v;
+        v.param = int(pi);
+        v.comps = d.comps;
+        v.data = d.data.data();
+        v.present = d.present.data();
+        g.primvars.push_back(v);
+    }
+    for (size_t c0 = start; c0 < end; c0 += size_t(runWidth_)) {
+        const size_t c1 = std::min(end, c0 + size_t(runWidth_));
+        g.points = order_.data() + c0;
+        g.n = int(c1 - c0);
+        try {
+            machine_.runSurface(sv, inst, g);
+        } catch (const vm::RunError& e) {
+            S.reportOnce("run:" + inst.name, e.message + (out ? "; using the default surface there" : "; not displaced there"), true);
+            if (out) fallbackIdx_.insert(fallbackIdx_.end(), g.points, g.points + g.n);
+            continue;
+        }
+        if (displaced) {
+            for (slo::Global gl : {slo::Global::P, slo::Global::N}) {
+                if (!machine_.readGlobal(gl, tmp_)) continue;
+                Vec3Array& dst = gl == slo::Global::P ? displaced->P : displaced->N;
+                for (int i = 0; i < g.n; ++i) {
+                    V3f v(tmp_[size_t(i)], tmp_[size_t(g.n) + size_t(i)], tmp_[2 * size_t(g.n) + size_t(i)]);
+                    if (!finite(v)) continue;
+                    if (gl == slo::Global::N) v = normalizedOr(v, displaced->N.get(g.points[i]));
+                    dst.set(g.points[i], v);
+                    if (gl == slo::Global::P) {
+                        const V3f eye = b.P.get(g.points[i]) - b.I.get(g.points[i]);
+                        displaced->I.set(g.points[i], v - eye);
+                    }
+                }
+            }
+            continue;
+        }
+        if (machine_.sawNaN())
+            S.reportOnce("nan:" + inst.name, "shader \"" + inst.name + "\" produced NaN in Ci; those samples are black", false);
+        // Ci and Oi back into the batch order.
+        for (slo::Global gl : {slo::Global::Ci, slo::Global::Oi}) {
+            Vec3Array& dst = gl == slo::Global::Ci ? out->Ci : out->Oi;
+            if (!machine_.readGlobal(gl, tmp_)) {
+                for (int i = 0; i < g.n; ++i) {
+                    const uint32_t bi = g.points[i];
+                    if (gl == slo::Global::Ci) dst.set(bi, V3f(0, 0, 0));
+                    else dst.set(bi, b.Os.get(bi));
+                }
+                continue;
+            }
+            const size_t stride = tmp_.size() / 3;
+            for (int i = 0; i < g.n; ++i) {
+                const uint32_t bi = g.points[i];
+                V3f v(tmp_[size_t(i)], tmp_[stride + size_t(i)], tmp_[2 * stride + size_t(i)]);
+                for (int c = 0; c < 3; ++c)
+                    if (std::isnan(v[c])) v[c] = 0;
+                dst.set(bi, v);
+            }
+        }
+        // Output parameters feed AOVs of the same name.
+        for (const slo::Param& prm : prog.module.params) {
+            const slo::Symbol& s = prog.module.symbols[prm.symbol];
+            if (!s.output || s.type == slo::Type::String) continue;
+            const int comps = machine_.readOutput(s.name, tmp_);
+            if (!comps) continue;
+            ShadingOutputs::Aov& aov = out->aovs[s.name];
+            if (aov.data.size() != n * size_t(comps)) aov.components = comps, aov.data.assign(n * size_t(comps), 0.f);
+            for (int i = 0; i < g.n; ++i)
+                for (int c = 0; c < comps; ++c)
+                    aov.data[size_t(g.points[i]) * size_t(comps) + size_t(c)] = tmp_[size_t(i) * size_t(comps) + size_t(c)];
+        }
+    }
+}
+
+void SlShading::shade(const ShadingContext& ctx, const ShadingBatch& b0, ShadingOutputs& out) {
+    SlScene& S = *shared_;
+    const size_t n = b0.count;
     out.resize(n);
     // Points with a default surface: all of them is the common case of old scenes.
-    bool anySl = false;
-    for (size_t i = 0; i < n && !anySl; ++i) anySl = S.surfaces[b.attributes[i]] != nullptr;
-    if (!anySl) {
-        fallback_.shade(ctx, b, out);
+    bool anySl = false, anyDisp = false;
+    for (size_t i = 0; i < n; ++i) {
+        anySl |= S.surfaces[b0.attributes[i]] != nullptr;
+        anyDisp |= S.displacements[b0.attributes[i]] != nullptr;
+    }
+    if (!anySl && !anyDisp) {
+        fallback_.shade(ctx, b0, out);
         return;
     }
     vm::Services sv = S.services;
     sv.tracer = ctx.tracer;
-    // Group by binding and instance (and mesh, for shaders that use "object" space).
-    keys_.resize(n);
+    primvarCache_.clear();
+    // Groups: same attributes (shader binding), same instance, and the same mesh when
+    // a shader uses "object" space, so that every space is uniform over a run.
     order_.resize(n);
-    for (size_t i = 0; i < n; ++i) {
-        const auto& inst = S.surfaces[b.attributes[i]];
-        uint64_t k = uint64_t(b.attributes[i]) << 32;
-        if (inst) {
-            k ^= uint64_t(reinterpret_cast<uintptr_t>(b.where[i].instance)) * 0x9e3779b97f4a7c15ull >> 32;
-            if (inst->program->usesObjectSpace) k ^= (uint64_t(reinterpret_cast<uintptr_t>(b.where[i].mesh)) >> 4) & 0xffffffffull;
+    for (size_t i = 0; i < n; ++i) order_[i] = uint32_t(i);
+    auto byObject = [&](uint32_t i) {
+        const uint32_t a = b0.attributes[i];
+        const bool obj = (S.surfaces[a] && S.surfaces[a]->program->usesObjectSpace) ||
+                         (S.displacements[a] && S.displacements[a]->program->usesObjectSpace);
+        return obj ? b0.where[i].mesh : nullptr;
+    };
+    auto less = [&](uint32_t x, uint32_t y) {
+        if (b0.attributes[x] != b0.attributes[y]) return b0.attributes[x] < b0.attributes[y];
+        if (b0.where[x].instance != b0.where[y].instance) return std::less<const M44d*>()(b0.where[x].instance, b0.where[y].instance);
+        return std::less<const scene::Mesh*>()(byObject(x), byObject(y));
+    };
+    std::stable_sort(order_.begin(), order_.end(), less);
+    groupStarts_.clear();
+    for (size_t k = 0; k < n; ++k)
+        if (k == 0 || less(order_[k - 1], order_[k])) groupStarts_.push_back(k);
+    groupStarts_.push_back(n);
+
+    // Displacement first: it moves P (for shading only: the tracer keeps the
+    // geometry) and changes N; surfaces then shade the displaced points.
+    const ShadingBatch* B = &b0;
+    if (anyDisp) {
+        disp_ = b0;
+        for (size_t gi = 0; gi + 1 < groupStarts_.size(); ++gi) {
+            const size_t start = groupStarts_[gi], end = groupStarts_[gi + 1];
+            const auto& inst = S.displacements[b0.attributes[order_[start]]];
+            if (!inst) continue;
+            runGroup(sv, *inst, b0, start, end, nullptr, &disp_);
         }
-        keys_[i] = k;
-        order_[i] = uint32_t(i);
+        B = &disp_;
     }
-    std::stable_sort(order_.begin(), order_.end(), [&](uint32_t a, uint32_t c) { return keys_[a] < keys_[c]; });
+    const ShadingBatch& b = *B;
     fallbackIdx_.clear();
-    std::map<std::string, std::pair<std::vector<float>, std::vector<uint8_t>>> primvarCache;
-    std::map<std::string, int> primvarComps;
-    size_t start = 0;
-    while (start < n) {
-        size_t end = start;
-        while (end < n && keys_[order_[end]] == keys_[order_[start]]) ++end;
-        const uint32_t first = order_[start];
-        const auto& inst = S.surfaces[b.attributes[first]];
+    for (size_t gi = 0; gi + 1 < groupStarts_.size(); ++gi) {
+        const size_t start = groupStarts_[gi], end = groupStarts_[gi + 1];
+        const auto& inst = S.surfaces[b.attributes[order_[start]]];
         if (!inst) {
             fallbackIdx_.insert(fallbackIdx_.end(), order_.begin() + long(start), order_.begin() + long(end));
-            start = end;
             continue;
         }
-        const vm::Program& prog = *inst->program;
-        vm::Group g;
-        g.batch = &b;
-        g.attributes = b.attributes[first];
-        g.lights = &S.scene.attributes[g.attributes].lights;
-        g.sampleKeys = b.sampleKey.empty() ? nullptr : b.sampleKey.data();
-        const SurfaceRef& w = b.where[first];
-        g.shaderToWorld = w.instance ? inst->shaderToWorld * *w.instance : inst->shaderToWorld;
-        g.objectToWorld = w.mesh->objectToWorld;
-        if (w.instance) g.objectToWorld = g.objectToWorld * *w.instance;
-        // Primitive variables named like varying parameters override them.
-        for (size_t pi = 0; pi < prog.module.params.size(); ++pi) {
-            const slo::Symbol& s = prog.module.symbols[prog.module.params[pi].symbol];
-            if (s.type == slo::Type::String || s.output || !S.primvarNames.count(s.name)) continue;
-            auto it = primvarCache.find(s.name);
-            if (it == primvarCache.end()) {
-                auto& slot = primvarCache[s.name];
-                primvarComps[s.name] = b.primvar(s.name, slot.first, &slot.second);
-                it = primvarCache.find(s.name);
-            }
-            const int comps = primvarComps[s.name];
-            if (!comps) continue;
-            if (!s.varying) {
-                S.reportOnce("uniformpv:" + inst->name + ":" + s.name,
-                             "shader \"" + inst->name + "\": primitive variable \"" + s.name +
-                                 "\" overrides a uniform parameter; declare the parameter varying to use it",
-                             false);
-                continue;
-            }
-            if (comps != s.comps()) continue;
-            vm::Group::PrimvarValue v;
-            v.param = int(pi);
-            v.comps = comps;
-            v.data = it->second.first.data();
-            v.present = it->second.second.data();
-            g.primvars.push_back(v);
-        }
-        for (size_t c0 = start; c0 < end; c0 += size_t(runWidth_)) {
-            const size_t c1 = std::min(end, c0 + size_t(runWidth_));
-            g.points = order_.data() + c0;
-            g.n = int(c1 - c0);
-            try {
-                machine_.runSurface(sv, *inst, g);
-            } catch (const vm::RunError& e) {
-                S.reportOnce("run:" + inst->name, e.message + "; using the default surface there", true);
-                fallbackIdx_.insert(fallbackIdx_.end(), g.points, g.points + g.n);
-                continue;
-            }
-            if (machine_.sawNaN())
-                S.reportOnce("nan:" + inst->name, "shader \"" + inst->name + "\" produced NaN in Ci; those samples are black", false);
-            // Ci and Oi back into the batch order.
-            for (slo::Global gl : {slo::Global::Ci, slo::Global::Oi}) {
-                Vec3Array& dst = gl == slo::Global::Ci ? out.Ci : out.Oi;
-                if (!machine_.readGlobal(gl, tmp_)) {
-                    for (int i = 0; i < g.n; ++i) {
-                        const uint32_t bi = g.points[i];
-                        if (gl == slo::Global::Ci) dst.set(bi, V3f(0, 0, 0));
-                        else dst.set(bi, b.Os.get(bi));
-                    }
-                    continue;
-                }
-                const size_t stride = tmp_.size() / 3;
-                for (int i = 0; i < g.n; ++i) {
-                    const uint32_t bi = g.points[i];
-                    V3f v(tmp_[size_t(i)], tmp_[stride + size_t(i)], tmp_[2 * stride + size_t(i)]);
-                    for (int c = 0; c < 3; ++c)
-                        if (std::isnan(v[c])) v[c] = 0;
-                    dst.set(bi, v);
-                }
-            }
-            // Output parameters feed AOVs of the same name.
-            for (const slo::Param& prm : prog.module.params) {
-                const slo::Symbol& s = prog.module.symbols[prm.symbol];
-                if (!s.output || s.type == slo::Type::String) continue;
-                const int comps = machine_.readOutput(s.name, tmp_);
-                if (!comps) continue;
-                ShadingOutputs::Aov& aov = out.aovs[s.name];
-                if (aov.data.size() != n * size_t(comps)) aov.components = comps, aov.data.assign(n * size_t(comps), 0.f);
-                for (int i = 0; i < g.n; ++i)
-                    for (int c = 0; c < comps; ++c) aov.data[size_t(g.points[i]) * size_t(comps) + size_t(c)] = tmp_[size_t(i) * size_t(comps) + size_t(c)];
-            }
-        }
-        start = end;
+        runGroup(sv, *inst, b, start, end, &out, nullptr);
     }
     if (fallbackIdx_.empty()) return;
     // The rest: the default surface on a compact copy.
@@ -513,6 +571,7 @@ void SlShading::shade(const ShadingContext& ctx, const ShadingBatch& b, ShadingO
     sub_.resize(m);
     for (size_t k = 0; k < m; ++k) {
         const uint32_t i = fallbackIdx_[k];
+        const ShadingBatch& b = anyDisp ? disp_ : b0;
         for (auto [dst, src] : {std::pair<Vec3Array*, const Vec3Array*>{&sub_.P, &b.P}, {&sub_.N, &b.N}, {&sub_.Ng, &b.Ng}, {&sub_.I, &b.I},
                                 {&sub_.dPdu, &b.dPdu}, {&sub_.dPdv, &b.dPdv}, {&sub_.dPdx, &b.dPdx}, {&sub_.dPdy, &b.dPdy},
                                 {&sub_.Cs, &b.Cs}, {&sub_.Os, &b.Os}})

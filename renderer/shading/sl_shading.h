@@ -42,6 +42,7 @@ struct SlScene {
     const scene::SceneDesc& scene;
     std::unique_ptr<ShaderLibrary> library;
     std::vector<std::shared_ptr<const vm::ShaderInstance>> surfaces;  // by attributes index (null: default)
+    std::vector<std::shared_ptr<const vm::ShaderInstance>> displacements;  // by attributes index (null: none)
     vm::Services services;
     uint32_t globalsUsed = 0;
     bool anyShader = false;
@@ -61,13 +62,22 @@ public:
     void setRunWidth(int w) { runWidth_ = std::max(1, std::min(w, vm::kWidth)); }
 
 private:
+    void runGroup(const vm::Services& sv, const vm::ShaderInstance& inst, const ShadingBatch& b, size_t start, size_t end,
+                  ShadingOutputs* out, ShadingBatch* displaced);
     std::shared_ptr<SlScene> shared_;
     vm::Machine machine_;
     DefaultSurface fallback_;
     ShadingBatch sub_;
     ShadingOutputs subOut_;
-    std::vector<uint64_t> keys_;
+    ShadingBatch disp_;  // the batch after displacement
     std::vector<uint32_t> order_, fallbackIdx_;
+    std::vector<size_t> groupStarts_;
+    struct PrimvarData {
+        int comps = 0;
+        std::vector<float> data;
+        std::vector<uint8_t> present;
+    };
+    std::map<std::string, PrimvarData> primvarCache_;  // per shade() call
     std::vector<float> tmp_;
     int runWidth_ = vm::kWidth;
 };

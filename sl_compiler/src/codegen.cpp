@@ -967,20 +967,23 @@ void Gen::returnStmt(const Stmt& s) {
         diags_.error(s.loc, "'return' outside a function or shader");
         return;
     }
-    FuncCtx& f = funcs_.back();
-    if (illuminanceDepth_ > f.illuminanceBase) {
+    // By index: generating the value may inline calls, which grow funcs_.
+    const size_t fi = funcs_.size() - 1;
+    if (illuminanceDepth_ > funcs_[fi].illuminanceBase) {
         diags_.error(s.loc, "'return' inside illuminance/illuminate/solar is not supported");
         return;
     }
-    if (f.returnType.base == BaseType::Void || f.isShader) {
-        if (!s.exprs.empty()) diags_.error(s.loc, f.isShader ? "a shader returns no value" : "a void function returns no value");
+    if (funcs_[fi].returnType.base == BaseType::Void || funcs_[fi].isShader) {
+        if (!s.exprs.empty())
+            diags_.error(s.loc, funcs_[fi].isShader ? "a shader returns no value" : "a void function returns no value");
     } else if (s.exprs.empty()) {
-        diags_.error(s.loc, "'return' needs a value of type " + std::string(baseTypeName(f.returnType.base)));
+        diags_.error(s.loc, "'return' needs a value of type " + std::string(baseTypeName(funcs_[fi].returnType.base)));
     } else {
-        Type hint = fromBase(f.returnType.base);
+        Type hint = fromBase(funcs_[fi].returnType.base);
         Val v = expr(*s.exprs[0], &hint);
-        store(f.result, v, s.loc);
+        store(funcs_[fi].result, v, s.loc);
     }
+    FuncCtx& f = funcs_[fi];
     for (size_t i = f.loopBase; i < loops_.size(); ++i) {
         setFlag(loops_[i].brk, loops_[i].brkKey, s.loc);
         ++loops_[i].exits;

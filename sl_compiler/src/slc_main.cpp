@@ -62,8 +62,9 @@ int main(int argc, char** argv) {
     bool disasm = false, ast = false;
     app.add_option("shader", input, "shader source (.sl), or a compiled .slo with --disasm")->required();
     app.add_option("-o,--output", output, "output file (default: <shader name>.slo in the current folder)");
-    app.add_option("-I,--include", includes, "folder searched by #include");
-    app.add_option("-D,--define", defines, "preprocessor macro NAME or NAME=VALUE");
+    // One value per flag (-I a -I b), so a following file name is not taken as a folder.
+    app.add_option("-I,--include", includes, "folder searched by #include")->allow_extra_args(false);
+    app.add_option("-D,--define", defines, "preprocessor macro NAME or NAME=VALUE")->allow_extra_args(false);
     app.add_option("-O", optLevel, "optimization: 0 (none) or 2 (constant folding, dead code)")->check(CLI::IsMember({0, 2}));
     app.add_flag("--disasm", disasm, "print the bytecode as text with source lines (writes no file unless -o is given)");
     app.add_flag("--ast", ast, "print the syntax tree");

@@ -155,12 +155,12 @@ TEST(SlCodegen, ShaderLibraryCompilesAtBothLevels) {
             sl::Diagnostics diags(&sources);
             sl::CompileOptions o;
             o.optimize = opt;
-            o.preprocess.includeDirs = {shaderDir().string()};
+            o.preprocess.includeDirs = {(shaderDir() / "include").string()};
             sl::CompileOutput out = sl::compileFile(e.path().string(), o, sources, diags);
             EXPECT_TRUE(out.ok) << e.path() << " -O" << opt << ": " << (diags.headlines().empty() ? "" : diags.headlines()[0]);
         }
     }
-    EXPECT_GE(count, 10);
+    EXPECT_GE(count, 30);
 }
 
 // ---------------------------------------------------------------------------

@@ -93,6 +93,10 @@ struct Mask {
         all = true;
         for (int i = 0; i < lanes; ++i) on[i] = 1, idx[i] = uint16_t(i);
     }
+    void clear(int lanes) {
+        n = lanes;
+        std::memset(on, 0, sizeof on);
+    }
     void finish() {
         count = 0;
         for (int i = 0; i < n; ++i)
@@ -133,6 +137,7 @@ struct Frame {
     std::vector<LightResult> lights;
     int currentLight = -1;
     float Psurf[3][kWidth];  // the shaded points, for lights (the shader may not name P)
+    float uvx[4][kWidth];     // du/dx, du/dy, dv/dx, dv/dy: how u and v change across a pixel
     uint32_t randomCounter = 0;
 };
 
@@ -548,9 +553,8 @@ void Exec::run(uint32_t begin, uint32_t end, const Mask& mk) {
                 } else {
                     const float* cv = ptr(a[0]);
                     Mask t, e;
-                    t.n = e.n = mk.n;
-                    std::memset(t.on, 0, size_t(mk.n));
-                    std::memset(e.on, 0, size_t(mk.n));
+                    t.clear(mk.n);
+                    e.clear(mk.n);
                     each(mk, [&](int i) { (cv[i] != 0 ? t.on[i] : e.on[i]) = 1; });
                     t.finish(), e.finish();
                     if (t.count && a[1] > pc + 1) run(pc + 1, a[1], t);
@@ -569,8 +573,7 @@ void Exec::run(uint32_t begin, uint32_t end, const Mask& mk) {
                         // Lanes whose condition fails leave the loop for good.
                         const float* cv = ptr(a[0]);
                         Mask next;
-                        next.n = lm.n;
-                        std::memset(next.on, 0, size_t(lm.n));
+                        next.clear(lm.n);
                         each(lm, [&](int i) { next.on[i] = cv[i] != 0; });
                         next.finish();
                         if (!next.count) break;
@@ -1198,18 +1201,9 @@ void Exec::derivative(const Instr& in, const Mask& mk) {
     const In x0 = this->in(a[1], 0), x1 = this->in(a[1], 1), x2 = this->in(a[1], 2);
     const bool has = slot(a[1]).planes == 3;
     const uint32_t n = slot(a[1]).comps;
-    // du/dx etc. per lane, from the u and v planes when the shader has them.
-    const int uSym = p.global[size_t(Global::u)], vSym = p.global[size_t(Global::v)];
+    // du/dx etc. per lane (filled when the run starts).
     auto uvDeriv = [&](int i, float& dudx, float& dudy, float& dvdx, float& dvdy) {
-        dudx = dudy = dvdx = dvdy = 0;
-        if (uSym >= 0 && slot(uint32_t(uSym)).planes == 3) {
-            const float* u = ptr(uint32_t(uSym), 0, 0);
-            dudx = ptr(uint32_t(uSym), 0, 1)[i] - u[i], dudy = ptr(uint32_t(uSym), 0, 2)[i] - u[i];
-        }
-        if (vSym >= 0 && slot(uint32_t(vSym)).planes == 3) {
-            const float* v = ptr(uint32_t(vSym), 0, 0);
-            dvdx = ptr(uint32_t(vSym), 0, 1)[i] - v[i], dvdy = ptr(uint32_t(vSym), 0, 2)[i] - v[i];
-        }
+        dudx = f.uvx[0][i], dudy = f.uvx[1][i], dvdx = f.uvx[2][i], dvdy = f.uvx[3][i];
     };
     switch (in.op) {
         case Op::FilterWidth:
@@ -1238,9 +1232,20 @@ void Exec::derivative(const Instr& in, const Mask& mk) {
                 D(0, i) = dx.cross(dy).length();
             });
             break;
+        case Op::CalcNormal:
+            // dP/dx x dP/dy, on the side of the surface normal (as dPdu x dPdv is).
+            each(mm, [&](int i) {
+                const V3f px(x1(0, i) - x0(0, i), x1(1, i) - x0(1, i), x1(2, i) - x0(2, i));
+                const V3f py(x2(0, i) - x0(0, i), x2(1, i) - x0(1, i), x2(2, i) - x0(2, i));
+                V3f c = has ? px.cross(py) : V3f(0, 0, 0);
+                const V3f ref = g.batch->N.get(point(i));
+                if (c.dot(ref) < 0) c = -c;
+                if (!(c.length2() > 0)) c = ref;
+                D(0, i) = c.x, D(1, i) = c.y, D(2, i) = c.z;
+            });
+            break;
         case Op::Du:
         case Op::Dv:
-        case Op::CalcNormal:
             each(mm, [&](int i) {
                 float dudx, dudy, dvdx, dvdy;
                 uvDeriv(i, dudx, dudy, dvdx, dvdy);
@@ -1252,12 +1257,7 @@ void Exec::derivative(const Instr& in, const Mask& mk) {
                         du[c] = (fx * dvdy - fy * dvdx) / det;
                         dv[c] = (fy * dudx - fx * dudy) / det;
                     }
-                if (in.op == Op::CalcNormal) {
-                    const V3f c = V3f(du[0], du[1], du[2]).cross(V3f(dv[0], dv[1], dv[2]));
-                    D(0, i) = c.x, D(1, i) = c.y, D(2, i) = c.z;
-                } else {
-                    for (uint32_t c = 0; c < n; ++c) D(c, i) = in.op == Op::Du ? du[c] : dv[c];
-                }
+                for (uint32_t c = 0; c < n; ++c) D(c, i) = in.op == Op::Du ? du[c] : dv[c];
             });
             break;
         case Op::Deriv: {
@@ -1316,7 +1316,7 @@ void Exec::nativeLight(const scene::Light& L, LightResult& r, const Mask& mk) {
     });
     if (!L.shadows || L.type == scene::LightType::Ambient) return;
     float target[3][kWidth];
-    bool inf[kWidth];
+    bool inf[kWidth] = {};
     each(mk, [&](int i) {
         for (int c = 0; c < 3; ++c) target[c][i] = L.type == scene::LightType::Distant ? r.L[c][i] : L.from[c];
         inf[i] = L.type == scene::LightType::Distant;
@@ -1325,8 +1325,7 @@ void Exec::nativeLight(const scene::Light& L, LightResult& r, const Mask& mk) {
     const float* t[3] = {target[0], target[1], target[2]};
     float vis[kWidth];
     Mask lit;  // shadow rays only where the light reaches
-    lit.n = mk.n;
-    std::memset(lit.on, 0, size_t(mk.n));
+    lit.clear(mk.n);
     each(mk, [&](int i) { lit.on[i] = r.lit[i] && (r.Cl[0][i] > 0 || r.Cl[1][i] > 0 || r.Cl[2][i] > 0); });
     lit.finish();
     occlusion(lit, o, t, inf, true, vis);
@@ -1467,8 +1466,7 @@ void Exec::illuminance(const Instr& in, uint32_t pc, const Mask& mk) {
         if (!cat.empty() && !categoryMatch(L.category, cat)) continue;
         LightResult& r = light(li, this->in(a[1]), mk);
         Mask lm;
-        lm.n = mk.n;
-        std::memset(lm.on, 0, size_t(mk.n));
+        lm.clear(mk.n);
         each(mk, [&](int i) {
             if (!r.lit[i]) return;
             const float ax[3] = {axis(0, i), axis(1, i), axis(2, i)};
@@ -1505,8 +1503,7 @@ void Exec::lightBody(const Instr& in, uint32_t pc, const Mask& mk) {
     const In axis = this->in(a[isSolar ? 0 : 1]), angle = this->in(a[isSolar ? 1 : 2]);
     const int Ls = p.global[size_t(Global::L)], Pss = p.global[size_t(Global::Ps)];
     Mask lm;
-    lm.n = mk.n;
-    std::memset(lm.on, 0, size_t(mk.n));
+    lm.clear(mk.n);
     float Lv[3][kWidth];
     each(mk, [&](int i) {
         const float ax[3] = {axis(0, i), axis(1, i), axis(2, i)};
@@ -1902,8 +1899,25 @@ void Machine::runSurface(const Services& sv, const ShaderInstance& shader, const
     setV3(Global::dPdv, b.dPdv, nullptr);
     setV3(Global::Cs, b.Cs, nullptr);
     setV3(Global::Os, b.Os, nullptr);
-    // u, v, s, t neighbours: the surface parameters change across the pixel as
-    // dPdx projects onto (dPdu, dPdv).
+    // How u and v change across the pixel: dPdx and dPdy projected onto (dPdu, dPdv)
+    // in the least-squares sense.
+    for (int i = 0; i < g.n; ++i) {
+        const uint32_t bi = g.points[i];
+        const V3f du = b.dPdu.get(bi), dv = b.dPdv.get(bi);
+        const float uu = du.dot(du), uv = du.dot(dv), vv = dv.dot(dv);
+        const float det = uu * vv - uv * uv;
+        for (int k = 0; k < 2; ++k) {
+            const V3f dp = k == 0 ? b.dPdx.get(bi) : b.dPdy.get(bi);
+            float da = 0, dc = 0;
+            if (det > 0) {
+                const float pu = dp.dot(du), pv = dp.dot(dv);
+                da = (pu * vv - pv * uv) / det, dc = (pv * uu - pu * uv) / det;
+            }
+            f.uvx[k][i] = da;      // du/dx, du/dy
+            f.uvx[2 + k][i] = dc;  // dv/dx, dv/dy
+        }
+    }
+    // u, v, s, t at the neighbouring pixels.
     auto setF = [&](Global gl, const std::vector<float>& src, int which) {
         const int s = p.global[size_t(gl)];
         if (s < 0) return;
@@ -1913,18 +1927,7 @@ void Machine::runSurface(const Services& sv, const ShaderInstance& shader, const
             for (int i = 0; i < g.n; ++i) {
                 const uint32_t bi = g.points[i];
                 float v = src[bi];
-                if (pl) {
-                    const V3f dp = pl == 1 ? b.dPdx.get(bi) : b.dPdy.get(bi);
-                    const V3f du = b.dPdu.get(bi), dv = b.dPdv.get(bi);
-                    // Solve dp = a du + c dv in the least-squares sense.
-                    const float uu = du.dot(du), uv = du.dot(dv), vv = dv.dot(dv);
-                    const float det = uu * vv - uv * uv;
-                    if (det > 0) {
-                        const float pu = dp.dot(du), pv = dp.dot(dv);
-                        const float da = (pu * vv - pv * uv) / det, dc = (pv * uu - pu * uv) / det;
-                        v += which == 0 ? da : dc;
-                    }
-                }
+                if (pl) v += f.uvx[(which == 0 ? 0 : 2) + (pl - 1)][i];
                 o[i] = v;
             }
         }
