@@ -1,21 +1,41 @@
 #!/usr/bin/env bash
-# Runs the RIB fuzzer: fuzz/run.sh BUILD_DIR SECONDS. The seed corpus is every RIB
-# file of the tests and scenes; findings are written to BUILD_DIR/fuzz-findings.
+# Runs the fuzzers: fuzz/run.sh BUILD_DIR [SECONDS]. The RIB parser and the scene
+# builder get a third of SECONDS each; the shading-language compiler (sl_fuzz) and
+# the verifier + VM (vm_fuzz) get SECONDS each. Seeds: every RIB file of the tests
+# and scenes; every shader of the library (sources, and for vm_fuzz their compiled
+# bytecode, by the Release build's slc when it is there). Findings go to
+# BUILD_DIR/fuzz-findings.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="$(cd "$1" && pwd)"
 seconds="${2:-60}"
 corpus="$build/fuzz-corpus"
 findings="$build/fuzz-findings"
-mkdir -p "$corpus" "$findings"
-find "$root/tests" "$root/scenes" "$root/bench" -name '*.rib' -exec cp {} "$corpus/" \; 2>/dev/null || true
-# The time is shared between the targets: the RIB parser, the scene builder, and
-# the shading-language preprocessor (seeded with the RIB files too: any text will do).
-half=$(( (seconds + 2) / 3 ))
-for target in rib_fuzz scene_fuzz sl_fuzz; do
-  mkdir -p "$corpus/$target"
-  cp "$corpus"/*.rib "$corpus/$target/" 2>/dev/null || true
-  (cd "$findings" && "$build/bin/$target" -max_total_time="$half" -max_len=16384 -timeout=10 -rss_limit_mb=2048 \
-    -artifact_prefix="$findings/$target-" -print_final_stats=1 "$corpus/$target" 2>&1 | tail -n 8)
-  echo "fuzz: $target: no crash in ${half}s"
+mkdir -p "$corpus"/{rib_fuzz,scene_fuzz,sl_fuzz,vm_fuzz} "$findings"
+for t in rib_fuzz scene_fuzz; do
+  find "$root/tests" "$root/scenes" "$root/bench" -name '*.rib' -exec cp {} "$corpus/$t/" \; 2>/dev/null || true
 done
+find "$root/shaders" "$root/tests" -name '*.sl' -exec cp {} "$corpus/sl_fuzz/" \; 2>/dev/null || true
+find "$root/shaders/include" -name '*.h' -exec cp {} "$corpus/sl_fuzz/" \; 2>/dev/null || true
+slc="$root/build/bin/slc"
+if [ -x "$slc" ]; then
+  tmp="$(mktemp -d)"
+  for sl in "$root"/shaders/*.sl; do
+    name="$(basename "$sl" .sl)"
+    if "$slc" -I "$root/shaders/include" "$sl" -o "$tmp/$name.slo" 2>/dev/null; then
+      tail -c +21 "$tmp/$name.slo" > "$corpus/vm_fuzz/$name.payload"   # the 20-byte header is the harness's
+    fi
+  done
+  rm -rf "$tmp"
+fi
+run() {
+  local target="$1" secs="$2"
+  (cd "$findings" && "$build/bin/$target" -max_total_time="$secs" -max_len=16384 -timeout=10 -rss_limit_mb=2048 \
+    -artifact_prefix="$findings/$target-" -print_final_stats=1 "$corpus/$target" 2>&1 | tail -n 8)
+  echo "fuzz: $target: no crash in ${secs}s"
+}
+third=$(( (seconds + 2) / 3 ))
+run rib_fuzz "$third"
+run scene_fuzz "$third"
+run sl_fuzz "$seconds"
+run vm_fuzz "$seconds"

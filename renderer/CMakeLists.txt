@@ -23,20 +23,24 @@ add_library(inkray_scene STATIC
   scene/tessellate.cpp scene/mesh_io.cpp scene/subdiv.cpp scene/scene_builder.cpp)
 target_link_libraries(inkray_scene PUBLIC inkray_rib inkray_osd)
 
+# The shading-language VM: bytecode in, shaded points out (no Embree).
+add_library(inkray_vm STATIC shading/shading_points.cpp shading/vm/vm.cpp shading/vm/noise_batch.cpp)
+target_link_libraries(inkray_vm PUBLIC inkray_scene inkray_bytecode PkgConfig::OIIO)
+# Same floating-point results whichever loop (vector or scalar tail) a lane runs in.
+set_source_files_properties(shading/vm/vm.cpp shading/vm/noise_batch.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+
 if(INKRAY_FUZZ)
-  return()  # the fuzz build needs only the front end and the scene builder
+  return()  # the fuzz build needs only the front end, the scene builder and the VM
 endif()
 
 add_library(inkray_core STATIC
   accel/embree_scene.cpp
-  shading/shading_points.cpp shading/default_surface.cpp shading/sl_shading.cpp shading/testshade.cpp shading/vm/vm.cpp shading/vm/noise_batch.cpp
+  shading/default_surface.cpp shading/sl_shading.cpp shading/testshade.cpp
   render/camera.cpp render/filter.cpp render/aov.cpp render/renderer.cpp render/job.cpp
   output/color.cpp output/image_io.cpp output/image_diff.cpp)
-target_link_libraries(inkray_core PUBLIC inkray_scene inkray_slc_front embree TBB::tbb PkgConfig::OIIO PkgConfig::OCIO)
+target_link_libraries(inkray_core PUBLIC inkray_scene inkray_vm inkray_slc_front embree TBB::tbb PkgConfig::OIIO PkgConfig::OCIO)
 # The shipped shader library is the last folder on the default shader search path.
 target_compile_definitions(inkray_core PRIVATE INKRAY_SHADER_DIR="${PROJECT_SOURCE_DIR}/shaders")
-# Same floating-point results whichever loop (vector or scalar tail) a lane runs in.
-set_source_files_properties(shading/vm/vm.cpp shading/vm/noise_batch.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 
 add_executable(render cmd/render_main.cpp)
 target_link_libraries(render PRIVATE inkray_core CLI11::CLI11)

@@ -577,7 +577,8 @@ struct Verifier {
             if (s.kind == SymKind::Global) {
                 if (s.data >= uint32_t(Global::Count)) throw BytecodeError("invalid bytecode: unknown global " + s.name);
                 const GlobalInfo& g = globalInfo(Global(s.data));
-                if (s.type != g.type || s.arrayLen) throw BytecodeError("invalid bytecode: global " + s.name + " has the wrong type");
+                if (s.type != g.type || s.arrayLen || s.varying != g.varying)
+                    throw BytecodeError("invalid bytecode: global " + s.name + " has the wrong type or rate");
                 if (!(m.globalsUsed & globalBit(Global(s.data))))
                     throw BytecodeError("invalid bytecode: global " + s.name + " missing from the globals-used mask");
             }

@@ -303,7 +303,7 @@ bool Gen::builtin(const Expr& e, const std::string& name, std::vector<Val>& args
         Var scratch;
         Var* v = outputVar(*e.args[0], name, 1, scratch);
         if (!v) return result = poison(), true;
-        const Symbol& s = m_.symbols[size_t(v->sym)];
+        const Symbol s = m_.symbols[size_t(v->sym)];
         if (s.type == Type::Matrix && !named && n == 4) {
             Val r = F(1), c = F(2), x = F(3);
             if (!checkWrite(*v, r.varying || c.varying || x.varying, loc)) return result = poison(), true;

@@ -72,7 +72,7 @@ int Gen::addSymbol(Symbol s) {
 }
 
 Val Gen::valOf(int sym) const {
-    const Symbol& s = m_.symbols[size_t(sym)];
+    const Symbol s = m_.symbols[size_t(sym)];
     Val v;
     v.sym = sym;
     v.type = s.type;
@@ -150,7 +150,7 @@ void Gen::releaseTemps(size_t mark) {
     while (liveTemps_.size() > mark) {
         const int id = liveTemps_.back();
         liveTemps_.pop_back();
-        const Symbol& s = m_.symbols[size_t(id)];
+        const Symbol s = m_.symbols[size_t(id)];
         freeTemps_[int(s.type) * 2 + (s.varying ? 1 : 0) + s.arrayLen * 64].push_back(id);
     }
 }
@@ -242,7 +242,8 @@ bool Gen::fold(Op o, Type t, const std::vector<Val>& srcs, std::vector<float>& o
             for (int c = 0; c < 3; ++c) out[size_t(c)] = at(size_t(c), 0);
             return true;
         case Op::Comp: {
-            const int i = std::clamp(int(at(1, 0)), 0, 2);
+            const float k = at(1, 0);
+            const int i = k >= 2 ? 2 : (k >= 1 ? 1 : 0);
             out[0] = at(0, i);
             return true;
         }
@@ -404,7 +405,7 @@ bool Gen::arithType(const Val& a, const Val& b, const std::string& opText, Type&
 // Assignment
 
 void Gen::store(Var& var, const Val& value, const Loc& loc) {
-    const Symbol& s = m_.symbols[size_t(var.sym)];
+    const Symbol s = m_.symbols[size_t(var.sym)];
     Val v = convert(value, s.type, s.arrayLen, loc, "assignment to '" + var.name + "'");
     if (!checkWrite(var, v.varying, loc)) return;
     if (v.sym == var.sym) return;
@@ -415,7 +416,7 @@ void Gen::store(Var& var, const Val& value, const Loc& loc) {
         !m_.code.empty()) {
         Instr& last = m_.code.back();
         const OpInfo& info = opInfo(last.op);
-        const Symbol& t = m_.symbols[size_t(v.sym)];
+        const Symbol t = m_.symbols[size_t(v.sym)];
         const bool sameShape = t.comps() == s.comps() || (info.shape == Shape::Elem && t.comps() == 1 && !s.arrayLen && s.type != Type::Matrix);
         if (info.signature[0] == 'w' && m_.args[last.arg] == uint32_t(v.sym) && sameShape && (s.varying || !t.varying)) {
             bool readsVar = false;  // d = f(d...) rewrites are fine per component only for Elem ops
@@ -649,7 +650,7 @@ Val Gen::assign(const Expr& e) {
         diags_.error(lhs.loc, "unknown variable '" + name + "'");
         return poison();
     }
-    const Symbol& s = m_.symbols[size_t(var->sym)];
+    const Symbol s = m_.symbols[size_t(var->sym)];
     Type hintT = s.type;
     Val rhs = expr(*e.args[1], &hintT);
     if (lhs.kind == Expr::Index) {
@@ -1090,7 +1091,7 @@ void Gen::declare(const Stmt& s) {
 }
 
 void Gen::initialize(Var& v, const Expr& init, const Loc& loc) {
-    const Symbol& s = m_.symbols[size_t(v.sym)];
+    const Symbol s = m_.symbols[size_t(v.sym)];
     if (init.kind == Expr::Tuple && init.text == "{}") {
         if (!s.arrayLen) {
             diags_.error(init.loc, "an array initializer {...} for '" + v.name + "', which is not an array");
@@ -1188,7 +1189,7 @@ Val Gen::inlineCall(const FunctionDef& f, const Expr& call, std::vector<Val>& ar
                 instance_ = savedInstance;
                 return poison();
             }
-            const Symbol& ts = m_.symbols[size_t(target->sym)];
+            const Symbol ts = m_.symbols[size_t(target->sym)];
             if (ts.type != pt && !(pointLike(ts.type) && pointLike(pt))) {
                 diags_.error(a.loc, "output argument " + std::to_string(i + 1) + " of '" + f.name + "' is " + typeText(valOf(target->sym)) +
                                         ", the parameter is " + typeName(pt));

@@ -55,6 +55,8 @@ INKRAY_NOISE_INLINE float grad4(uint32_t h, float x, float y, float z, float w) 
 }
 
 INKRAY_NOISE_INLINE int floorInt(float x) {
+    // Far from the origin noise repeats anyway; clamping keeps the conversion defined.
+    x = std::fmin(std::fmax(x, -1.0e9f), 1.0e9f);
     const int i = int(x);
     return i - (x < float(i));
 }

@@ -5,19 +5,26 @@
 
 #include "shading/vm/noise.h"
 
+// Clang builds (the fuzzers) take the baseline only.
+#if defined(__clang__)
+#define INKRAY_CLONES
+#else
+#define INKRAY_CLONES __attribute__((target_clones("avx2", "default")))
+#endif
+
 namespace inkray::vm::noise {
 
-__attribute__((target_clones("avx2", "default"))) void batch1(int n, const float* __restrict x, uint32_t seed,
+INKRAY_CLONES void batch1(int n, const float* __restrict x, uint32_t seed,
                                                               float* __restrict out) {
     for (int i = 0; i < n; ++i) out[i] = unsignedNoise(perlin1(x[i], seed));
 }
 
-__attribute__((target_clones("avx2", "default"))) void batch2(int n, const float* __restrict x, const float* __restrict y,
+INKRAY_CLONES void batch2(int n, const float* __restrict x, const float* __restrict y,
                                                               uint32_t seed, float* __restrict out) {
     for (int i = 0; i < n; ++i) out[i] = unsignedNoise(perlin2(x[i], y[i], seed));
 }
 
-__attribute__((target_clones("avx2", "default"))) void batch3(int n, const float* __restrict x, const float* __restrict y,
+INKRAY_CLONES void batch3(int n, const float* __restrict x, const float* __restrict y,
                                                               const float* __restrict z, uint32_t seed, float* __restrict out) {
     for (int i = 0; i < n; ++i) out[i] = unsignedNoise(perlin3(x[i], y[i], z[i], seed));
 }

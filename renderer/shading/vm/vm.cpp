@@ -273,6 +273,13 @@ void loop3(const Mask& m, float* d, const float* a, bool va, const float* b, boo
 
 std::atomic<int> gPrintBudget{256};
 
+// A float as an int, saturating (NaN gives 0): indices and periods from shaders.
+inline int toInt(float x) {
+    if (!(x > -2147483520.f)) return x != x ? 0 : INT32_MIN / 2;
+    if (!(x < 2147483520.f)) return INT32_MAX / 2;
+    return int(x);
+}
+
 inline float dot3(const float a[3], const float b[3]) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 
 // Colour spaces for ctransform and color "space" (...).
@@ -282,7 +289,7 @@ void toRgb(const std::string& space, const float in[3], float out[3], bool& ok) 
         std::copy_n(in, 3, out);
     } else if (space == "hsv") {
         const float h = (in[0] - std::floor(in[0])) * 6, s = in[1], v = in[2];
-        const int i = int(std::floor(h)) % 6;
+        const int i = std::clamp(toInt(std::floor(h)), 0, 5);
         const float f = h - std::floor(h), p = v * (1 - s), q = v * (1 - s * f), t = v * (1 - s * (1 - f));
         const float tbl[6][3] = {{v, t, p}, {q, v, p}, {p, v, t}, {p, q, v}, {t, p, v}, {v, p, q}};
         std::copy_n(tbl[i], 3, out);
@@ -541,7 +548,7 @@ static void bindParams(Exec& x, const ShaderInstance& si, const Mask& all);
 void Exec::run(uint32_t begin, uint32_t end, const Mask& mk) {
     uint32_t pc = begin;
     while (pc < end) {
-        if (++M.steps_ > kStepBudget) stop(m.code[pc], "stopped after " + std::to_string(kStepBudget) + " steps (an endless loop?)");
+        if (++M.steps_ > sv.stepBudget) stop(m.code[pc], "stopped after " + std::to_string(sv.stepBudget) + " steps (an endless loop?)");
         const Instr& in = m.code[pc];
         const uint32_t* a = m.operands(in);
         switch (in.op) {
@@ -789,25 +796,25 @@ void Exec::custom(const Instr& in, const Mask& mk) {
             }
             case Op::Comp: {
                 const In x = A(1), k = A(2);
-                each(mm, [&](int i) { D(0, i) = x(uint32_t(std::clamp(int(k(0, i)), 0, 2)), i); });
+                each(mm, [&](int i) { D(0, i) = x(uint32_t(std::clamp(toInt(k(0, i)), 0, 2)), i); });
                 break;
             }
             case Op::SetComp: {
                 const In k = A(1), v = A(2);
-                each(mm, [&](int i) { D(uint32_t(std::clamp(int(k(0, i)), 0, 2)), i) = v(0, i); });
+                each(mm, [&](int i) { D(uint32_t(std::clamp(toInt(k(0, i)), 0, 2)), i) = v(0, i); });
                 break;
             }
             case Op::MComp: {
                 const In x = A(1), r = A(2), c = A(3);
                 each(mm, [&](int i) {
-                    D(0, i) = x(uint32_t(std::clamp(int(r(0, i)), 0, 3) * 4 + std::clamp(int(c(0, i)), 0, 3)), i);
+                    D(0, i) = x(uint32_t(std::clamp(toInt(r(0, i)), 0, 3) * 4 + std::clamp(toInt(c(0, i)), 0, 3)), i);
                 });
                 break;
             }
             case Op::MSetComp: {
                 const In r = A(1), c = A(2), v = A(3);
                 each(mm, [&](int i) {
-                    D(uint32_t(std::clamp(int(r(0, i)), 0, 3) * 4 + std::clamp(int(c(0, i)), 0, 3)), i) = v(0, i);
+                    D(uint32_t(std::clamp(toInt(r(0, i)), 0, 3) * 4 + std::clamp(toInt(c(0, i)), 0, 3)), i) = v(0, i);
                 });
                 break;
             }
@@ -953,12 +960,12 @@ void Exec::custom(const Instr& in, const Mask& mk) {
                 const uint32_t ec = uint32_t(slo::typeComps(arr.type));
                 const int len = arr.elements();
                 if (slot(d).isString) {
-                    str(d) = str(a[1], uint32_t(std::clamp(int(*ptr(a[2])), 0, len - 1)));
+                    str(d) = str(a[1], uint32_t(std::clamp(toInt(*ptr(a[2])), 0, len - 1)));
                     return;
                 }
                 const In x = A(1), k = A(2);
                 each(mm, [&](int i) {
-                    const uint32_t e = uint32_t(std::clamp(int(k(0, i)), 0, len - 1));
+                    const uint32_t e = uint32_t(std::clamp(toInt(k(0, i)), 0, len - 1));
                     for (uint32_t q = 0; q < ec; ++q) D(q, i) = x(e * ec + q, i);
                 });
                 break;
@@ -968,13 +975,13 @@ void Exec::custom(const Instr& in, const Mask& mk) {
                 const uint32_t ec = uint32_t(slo::typeComps(arr.type));
                 const int len = arr.elements();
                 if (slot(d).isString) {
-                    str(d, uint32_t(std::clamp(int(*ptr(a[1])), 0, len - 1))) = str(a[2]);
+                    str(d, uint32_t(std::clamp(toInt(*ptr(a[1])), 0, len - 1))) = str(a[2]);
                     return;
                 }
                 const In k = A(1), v = A(2);
                 const uint32_t vc = slot(a[2]).comps;
                 each(mm, [&](int i) {
-                    const uint32_t e = uint32_t(std::clamp(int(k(0, i)), 0, len - 1));
+                    const uint32_t e = uint32_t(std::clamp(toInt(k(0, i)), 0, len - 1));
                     for (uint32_t q = 0; q < ec; ++q) D(e * ec + q, i) = v(vc == 1 ? 0 : q, i);
                 });
                 break;
@@ -1015,23 +1022,23 @@ void Exec::custom(const Instr& in, const Mask& mk) {
                     }
                     if (xc == 1 && inputs == 1) {
                         each(mm, [&](int i) {
-                            D(c, i) = noise::unsignedNoise(noise::perlin1(x(0, i), seed, periodic ? int(px(0, i)) : 0));
+                            D(c, i) = noise::unsignedNoise(noise::perlin1(x(0, i), seed, periodic ? toInt(px(0, i)) : 0));
                         });
                     } else if (xc == 1) {
                         each(mm, [&](int i) {
-                            D(c, i) = noise::unsignedNoise(noise::perlin2(x(0, i), y(0, i), seed, periodic ? int(px(0, i)) : 0,
-                                                                          periodic ? int(py(0, i)) : 0));
+                            D(c, i) = noise::unsignedNoise(noise::perlin2(x(0, i), y(0, i), seed, periodic ? toInt(px(0, i)) : 0,
+                                                                          periodic ? toInt(py(0, i)) : 0));
                         });
                     } else if (inputs == 1) {
                         each(mm, [&](int i) {
-                            D(c, i) = noise::unsignedNoise(noise::perlin3(x(0, i), x(1, i), x(2, i), seed, periodic ? int(px(0, i)) : 0,
-                                                                          periodic ? int(px(1, i)) : 0, periodic ? int(px(2, i)) : 0));
+                            D(c, i) = noise::unsignedNoise(noise::perlin3(x(0, i), x(1, i), x(2, i), seed, periodic ? toInt(px(0, i)) : 0,
+                                                                          periodic ? toInt(px(1, i)) : 0, periodic ? toInt(px(2, i)) : 0));
                         });
                     } else {
                         each(mm, [&](int i) {
                             D(c, i) = noise::unsignedNoise(noise::perlin4(x(0, i), x(1, i), x(2, i), y(0, i), seed,
-                                                                          periodic ? int(px(0, i)) : 0, periodic ? int(px(1, i)) : 0,
-                                                                          periodic ? int(px(2, i)) : 0, periodic ? int(py(0, i)) : 0));
+                                                                          periodic ? toInt(px(0, i)) : 0, periodic ? toInt(px(1, i)) : 0,
+                                                                          periodic ? toInt(px(2, i)) : 0, periodic ? toInt(py(0, i)) : 0));
                         });
                     }
                 }
@@ -1060,7 +1067,7 @@ void Exec::custom(const Instr& in, const Mask& mk) {
                     };
                     const int segs = nv - 3;
                     float x = std::clamp(t(0, i), 0.f, 1.f) * float(segs);
-                    int s = std::min(int(x), segs - 1);
+                    int s = std::min(toInt(x), segs - 1);
                     const float u = x - float(s);
                     for (uint32_t c = 0; c < dc; ++c) {
                         const float p0 = value(s, c), p1 = value(s + 1, c), p2 = value(s + 2, c), p3 = value(s + 3, c);
@@ -1677,7 +1684,7 @@ void Exec::texture(const Instr& in, const Mask& mk) {
         else if (name == "swidth") opt.swidth = v;
         else if (name == "twidth") opt.twidth = v;
         else if (name == "fill") opt.fill = v;
-        else if (name == "firstchannel") opt.firstchannel = int(v);
+        else if (name == "firstchannel") opt.firstchannel = std::clamp(toInt(v), 0, 64);
     }
     opt.sblur = opt.tblur = blur;
     opt.swidth *= width, opt.twidth *= width;

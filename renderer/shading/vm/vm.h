@@ -80,6 +80,7 @@ struct Services {
     float nearClip = 1e-4f, farClip = 1e30f;
     uint64_t seed = 0;
     int frame = 0;
+    uint64_t stepBudget = kStepBudget;
     // Reports a shader problem once per message (warnings) or as an error (exit 1).
     void (*warn)(const std::string&) = nullptr;
     void (*error)(const std::string&) = nullptr;
