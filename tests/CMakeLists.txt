@@ -36,3 +36,15 @@ endforeach()
 add_test(NAME cli.suite COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.sh ${RENDER_BIN}
          ${CMAKE_CURRENT_BINARY_DIR}/cli-out ${INKRAY_SHARED_DIR})
 set_tests_properties(cli.suite PROPERTIES LABELS cli)
+
+# The shading-language compiler's command line: each tests/slc/<case>.expect names a
+# case (input <case>.sl or <case>.slo, arguments in <case>.args): exit code, exact
+# standard output (--disasm listings) and standard error.
+file(GLOB SLC_CASES ${CMAKE_CURRENT_SOURCE_DIR}/slc/*.expect)
+foreach(expect ${SLC_CASES})
+  get_filename_component(name ${expect} NAME_WE)
+  add_test(NAME slc.${name}
+    COMMAND ${CMAKE_COMMAND} -DSLC=$<TARGET_FILE:slc> -DCASE=${name} -DDIR=${CMAKE_CURRENT_SOURCE_DIR}/slc
+            -DOUT=${CMAKE_CURRENT_BINARY_DIR}/slc-out -P ${CMAKE_CURRENT_SOURCE_DIR}/slc/run_slc.cmake)
+  set_tests_properties(slc.${name} PROPERTIES LABELS cli)
+endforeach()

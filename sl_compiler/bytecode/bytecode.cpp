@@ -664,9 +664,9 @@ std::string disassemble(const Module& m, std::string (*sourceLine)(const std::st
         if (s.kind == SymKind::Const) o << " = " << constText(m, s);
         o << "\n";
     }
+    std::string lastKey;  // the source line last printed
     auto listing = [&](uint32_t begin, uint32_t end, int indentBase) {
         std::vector<int> closes;  // instruction indices where an indented range ends
-        std::string lastKey;
         for (uint32_t pc = begin; pc < end; ++pc) {
             const Instr& in = m.code[pc];
             while (!closes.empty() && uint32_t(closes.back()) <= pc) closes.pop_back();

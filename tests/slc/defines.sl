@@ -1,0 +1,11 @@
+/* -D sets macros: compiled with -D KD=0.25 -D USE_SPEC. */
+#ifndef KD
+#error "compile with -D KD=..."
+#endif
+surface defines() {
+#ifdef USE_SPEC
+    Ci = KD * Cs + specular(faceforward(normalize(N), I), -normalize(I), 0.1);
+#else
+    Ci = KD * Cs;
+#endif
+}

@@ -1,0 +1,2 @@
+#include "no/such/header.h"
+surface missing_include() { Ci = Cs; }

@@ -1,0 +1,35 @@
+# Runs one slc case: SLC, CASE, DIR, OUT. The input is DIR/CASE.sl (or CASE.slo);
+# DIR/CASE.args holds extra arguments (default: -o OUT/CASE.slo). Compares the exit
+# code, standard output and standard error with DIR/CASE.expect:
+#   <code>\n--- stdout\n<text>--- stderr\n<text>
+# With INKRAY_UPDATE_REFS=1 in the environment, writes the .expect file instead.
+file(MAKE_DIRECTORY ${OUT})
+set(input ${CASE}.sl)
+if(EXISTS ${DIR}/${CASE}.slo)
+  set(input ${CASE}.slo)
+endif()
+set(args -o ${OUT}/${CASE}.slo)
+if(EXISTS ${DIR}/${CASE}.args)
+  file(READ ${DIR}/${CASE}.args argtext)
+  string(STRIP "${argtext}" argtext)
+  separate_arguments(args UNIX_COMMAND "${argtext}")
+endif()
+file(REMOVE ${OUT}/${CASE}.slo)
+execute_process(COMMAND ${SLC} ${input} ${args}
+  WORKING_DIRECTORY ${DIR} RESULT_VARIABLE rc ERROR_VARIABLE err OUTPUT_VARIABLE out TIMEOUT 60)
+set(actual "${rc}\n--- stdout\n${out}--- stderr\n${err}")
+if("$ENV{INKRAY_UPDATE_REFS}" STREQUAL "1")
+  file(WRITE ${DIR}/${CASE}.expect "${actual}")
+  message(STATUS "updated ${CASE}.expect")
+  return()
+endif()
+if(NOT EXISTS ${DIR}/${CASE}.expect)
+  message(FATAL_ERROR "missing ${CASE}.expect; got:\n${actual}")
+endif()
+file(READ ${DIR}/${CASE}.expect expected)
+if(NOT actual STREQUAL expected)
+  message(FATAL_ERROR "${CASE}: expected\n---\n${expected}---\ngot\n---\n${actual}---")
+endif()
+if(NOT rc EQUAL 0 AND EXISTS ${OUT}/${CASE}.slo)
+  message(FATAL_ERROR "${CASE}: failed, yet left ${OUT}/${CASE}.slo")
+endif()
