@@ -9,6 +9,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <mutex>
 #include <set>
 #include <thread>
@@ -46,12 +47,28 @@ constexpr int kTile = 16;
 
 struct EmbreeTracer : shading::Tracer {
     const accel::EmbreeScene* scene;
+    const scene::SceneDesc* desc = nullptr;
+    const std::set<std::string>* primvarNames = nullptr;
+    const CameraModel* camera = nullptr;
+    std::function<std::unique_ptr<shading::ShadingStage>()> makeStage;
     mutable std::atomic<uint64_t> rays{0};
+    // Per thread and bounce: the stage shading trace() hits, and its buffers.
+    struct Bounce {
+        std::unique_ptr<shading::ShadingStage> stage;
+        shading::ShadingBatch batch;
+        shading::ShadingOutputs outs;
+        std::vector<RTCHit> hits;
+        std::vector<float> tHit;
+        std::vector<uint32_t> hitIndex;
+    };
+    mutable tbb::enumerable_thread_specific<std::vector<std::unique_ptr<Bounce>>> bounces;
     void occluded(size_t n, const float* ox, const float* oy, const float* oz, const float* dx, const float* dy,
                   const float* dz, const float* tn, const float* tf, float* vis) const override {
         rays += n;
         scene->occluded(n, ox, oy, oz, dx, dy, dz, tn, tf, vis);
     }
+    void trace(size_t n, const float* ox, const float* oy, const float* oz, const float* dx, const float* dy,
+               const float* dz, int depth, float* rgb) const override;
 };
 
 
@@ -150,11 +167,33 @@ Renderer::~Renderer() = default;
 
 namespace {
 
+// Camera rays, recomputed from the raster positions: they are affine in the
+// raster position, cheaper to recompute for the hits than to store for every sample.
+struct CameraRays {
+    const CameraModel& cam;
+    const std::vector<float>& rx;
+    const std::vector<float>& ry;
+    void ray(uint32_t s, V3f& O, V3f& D) const { cam.ray(rx[s], ry[s], O, D); }
+    bool differentials(V3f& dOdx, V3f& dDdx, V3f& dOdy, V3f& dDdy) const {
+        dOdx = cam.dOdx, dDdx = cam.dDdx, dOdy = cam.dOdy, dDdy = cam.dDdy;
+        return true;
+    }
+};
+
+// Rays given one by one (trace()): unit directions, no differentials.
+struct GivenRays {
+    const float *ox, *oy, *oz, *dx, *dy, *dz;
+    void ray(uint32_t s, V3f& O, V3f& D) const { O = V3f(ox[s], oy[s], oz[s]), D = V3f(dx[s], dy[s], dz[s]); }
+    bool differentials(V3f&, V3f&, V3f&, V3f&) const { return false; }
+};
+
 // Fills the shading batch for the hits of one tile; only the globals in `use`.
+template <class Rays>
 void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& primvarNames, uint32_t use,
                 const accel::EmbreeScene& es, const CameraModel& cam, const std::vector<uint32_t>& hitSample,
-                const std::vector<float>& rx, const std::vector<float>& ry, const std::vector<RTCHit>& hits,
-                const std::vector<float>& tHit, ShadingBatch& b) {
+                const Rays& rays, const std::vector<RTCHit>& hits, const std::vector<float>& tHit, ShadingBatch& b) {
+    V3f dOdx, dDdx, dOdy, dDdy;
+    const bool hasDifferentials = rays.differentials(dOdx, dDdx, dOdy, dDdy);
     using namespace shading;
     const size_t n = hitSample.size();
     b.resize(n);
@@ -168,10 +207,8 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
         const uint32_t tri = h.primID;
         const uint32_t* idx = &m.indices[3 * size_t(tri)];
         const float b1 = h.u, b2 = h.v, b0 = 1 - b1 - b2;
-        // The camera ray again: it is affine in the raster position, cheaper to
-        // recompute for the hits than to store for every sample.
         V3f O, D;
-        cam.ray(rx[s], ry[s], O, D);
+        rays.ray(s, O, D);
         const float t = tHit[s];
         const V3f P = O + D * t;
         // Geometric normal: Embree's for world-space meshes (the same (p1-p0)x(p2-p0)
@@ -220,7 +257,10 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
             b.dPdu.set(k, dpdu);
             b.dPdv.set(k, dpdv);
         }
-        if (use & kUseDPdxy) {
+        if ((use & kUseDPdxy) && !hasDifferentials) {
+            b.dPdx.set(k, V3f(0, 0, 0));
+            b.dPdy.set(k, V3f(0, 0, 0));
+        } else if (use & kUseDPdxy) {
             // Where the neighbouring pixels' rays meet the tangent plane.
             auto transfer = [&](const V3f& dO, const V3f& dD) {
                 const V3f o2 = O + dO, d2 = D + dD;
@@ -228,8 +268,8 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
                 if (std::fabs(den) < 1e-12f) return V3f(0, 0, 0);
                 return o2 + d2 * ((P - o2).dot(ng) / den) - P;
             };
-            b.dPdx.set(k, transfer(cam.dOdx, cam.dDdx));
-            b.dPdy.set(k, transfer(cam.dOdy, cam.dDdy));
+            b.dPdx.set(k, transfer(dOdx, dDdx));
+            b.dPdy.set(k, transfer(dOdy, dDdy));
         }
         if (use & kUseDepth) b.depth[k] = cam.depth(P);
         b.objectId[k] = m.objectId;
@@ -260,6 +300,48 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
     if (any("t", kUseST) && b.primvar("t", tmp, &has) == 1)
         for (size_t k = 0; k < n; ++k)
             if (has[k]) b.t[k] = tmp[k];
+}
+
+void EmbreeTracer::trace(size_t n, const float* ox, const float* oy, const float* oz, const float* dx, const float* dy,
+                         const float* dz, int depth, float* rgb) const {
+    rays += n;
+    auto& perDepth = bounces.local();
+    while (perDepth.size() <= size_t(depth)) perDepth.push_back(std::make_unique<Bounce>());
+    Bounce& B = *perDepth[size_t(depth)];
+    if (!B.stage) B.stage = makeStage ? makeStage() : std::unique_ptr<shading::ShadingStage>(new shading::DefaultSurface());
+    B.hits.resize(n);
+    B.tHit.resize(n);
+    B.hitIndex.clear();
+    RTCIntersectContext ictx;
+    rtcInitIntersectContext(&ictx);
+    for (size_t i = 0; i < n; ++i) {
+        RTCRayHit rh;
+        rh.ray.org_x = ox[i], rh.ray.org_y = oy[i], rh.ray.org_z = oz[i];
+        rh.ray.dir_x = dx[i], rh.ray.dir_y = dy[i], rh.ray.dir_z = dz[i];
+        rh.ray.tnear = 0, rh.ray.tfar = INFINITY, rh.ray.time = 0;
+        rh.ray.mask = accel::kCameraRays, rh.ray.id = unsigned(i), rh.ray.flags = 0;
+        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+        rtcIntersect1(scene->handle(), &ictx, &rh);
+        const V3f bg = desc->options.background;
+        rgb[3 * i] = bg.x, rgb[3 * i + 1] = bg.y, rgb[3 * i + 2] = bg.z;
+        if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
+        B.hits[i] = rh.hit;
+        B.tHit[i] = rh.ray.tfar;
+        B.hitIndex.push_back(uint32_t(i));
+    }
+    if (B.hitIndex.empty()) return;
+    buildBatch(*desc, *primvarNames, B.stage->globalsUsed(), *scene, *camera, B.hitIndex, GivenRays{ox, oy, oz, dx, dy, dz},
+               B.hits, B.tHit, B.batch);
+    for (size_t k = 0; k < B.batch.count; ++k) B.batch.sampleKey[k] = uint32_t(B.hitIndex[k]) * 2654435761u + uint32_t(depth);
+    B.outs.aovs.clear();
+    shading::ShadingContext ctx{desc, this, depth};
+    B.stage->shade(ctx, B.batch, B.outs);
+    for (size_t k = 0; k < B.batch.count; ++k) {
+        const V3f c = B.outs.Ci.get(k);
+        const size_t i = B.hitIndex[k];
+        rgb[3 * i] = c.x, rgb[3 * i + 1] = c.y, rgb[3 * i + 2] = c.z;
+    }
 }
 
 // Writes every AOV of every sample to dst[sample] (C floats each): AOV by AOV over
@@ -379,10 +461,18 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
 
     EmbreeTracer tracer;
     tracer.scene = &es;
+    tracer.desc = &I.scene;
+    tracer.primvarNames = &I.primvarNames;
+    tracer.camera = &I.camera;
     shading::ShadingContext ctx{&I.scene, &tracer};
     // Shading-language shaders: found and compiled once, shared by the workers.
     std::shared_ptr<shading::SlScene> slScene;
     if (!I.settings.makeStage) slScene = std::make_shared<shading::SlScene>(I.scene, I.camera.worldToCamera());
+    auto makeStage = [&]() {
+        return I.settings.makeStage ? I.settings.makeStage()
+                                    : std::unique_ptr<shading::ShadingStage>(new shading::SlShading(slScene));
+    };
+    tracer.makeStage = makeStage;
     tbb::enumerable_thread_specific<TileScratch> scratch;
     std::atomic<uint64_t> primary{0}, hitCount{0};
     std::atomic<int> tilesDone{0};
@@ -395,8 +485,7 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     auto renderTile = [&](int ti) {
         TileScratch& S = scratch.local();
         if (!S.stage)
-            S.stage = I.settings.makeStage ? I.settings.makeStage()
-                                           : std::unique_ptr<shading::ShadingStage>(new shading::SlShading(slScene));
+            S.stage = makeStage();
         const int tx = ti % tilesX, ty = ti / tilesX;
         const int gx0 = (tileX0 + tx) * kTile, gy0 = (tileY0 + ty) * kTile;  // grid cell origin
         const int px0 = std::max(gx0, crop.x0), py0 = std::max(gy0, crop.y0);
@@ -468,7 +557,8 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
         ShadingBatch& batch = S.batch;
         ShadingOutputs& outs = S.outs;
         outs.aovs.clear();
-        buildBatch(I.scene, I.primvarNames, S.stage->globalsUsed() | I.aovGlobals, es, I.camera, S.hitSample, S.rx, S.ry, S.hits, S.tHit, batch);
+        buildBatch(I.scene, I.primvarNames, S.stage->globalsUsed() | I.aovGlobals, es, I.camera, S.hitSample,
+                   CameraRays{I.camera, S.rx, S.ry}, S.hits, S.tHit, batch);
         for (size_t k = 0; k < batch.count; ++k) {
             // random(): from the sample's raster position, itself a function of
             // (seed, frame, pixel, sample).

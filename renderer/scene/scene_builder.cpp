@@ -151,7 +151,12 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
             o.background = V3f(q->floats[0], q->floats[1], q->floats[2]);
         return;
     }
-    if (name == "statistics" || name == "trace" || name == "hider" || name == "bucket" || name == "user" ||
+    if (name == "trace") {
+        if (const Param* q = p.find("maxdepth"))
+            o.traceMaxDepth = std::clamp(q->ints.empty() ? (q->floats.empty() ? 2 : int(q->floats[0])) : q->ints[0], 0, 16);
+        return;
+    }
+    if (name == "statistics" || name == "hider" || name == "bucket" || name == "user" ||
         name == "shadow" || name == "texture")
         return;  // accepted; nothing to set (docs/rib.md)
     warn(loc, "Option \"" + name + "\" is not known; ignored");

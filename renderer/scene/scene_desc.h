@@ -154,7 +154,8 @@ struct Options {
     std::string sceneFile;
     // Option "searchpath": folders for shaders and textures.
     std::vector<std::string> shaderPath, texturePath;
-    int shaderOptimize = 2;  // Option "inkray" "int shaderoptimize": slc's -O level for .sl compiled on the fly
+    int shaderOptimize = 2;
+    int traceMaxDepth = 2;   // Option "trace" "int maxdepth": reflections of reflections stop there  // Option "inkray" "int shaderoptimize": slc's -O level for .sl compiled on the fly
 };
 
 // The screen window in effect: ScreenWindow if given, else RenderMan's default

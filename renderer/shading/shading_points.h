@@ -3,6 +3,7 @@
 // shading-language VM (a later stage) implements the same interface as the
 // built-in default surface does now.
 #pragma once
+#include <algorithm>
 #include <cstdint>
 #include <map>
 #include <string>
@@ -79,11 +80,19 @@ public:
     virtual void occluded(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
                           const float* dy, const float* dz, const float* tnear, const float* tfar,
                           float* visible) const = 0;
+    // The colour seen along each ray (shaded at the first hit, `depth` bounces from
+    // the camera), or the background where it escapes: 3 floats per ray in rgb.
+    virtual void trace(size_t n, const float* ox, const float* oy, const float* oz, const float* dx, const float* dy,
+                       const float* dz, int depth, float* rgb) const {
+        (void)ox, (void)oy, (void)oz, (void)dx, (void)dy, (void)dz, (void)depth;
+        std::fill(rgb, rgb + 3 * n, 0.f);
+    }
 };
 
 struct ShadingContext {
     const scene::SceneDesc* scene = nullptr;
     const Tracer* tracer = nullptr;
+    int rayDepth = 0;  // 0 for camera rays; trace() adds one per bounce
 };
 
 // Which globals a shading stage reads; the renderer fills only those (plus what the

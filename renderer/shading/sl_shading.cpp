@@ -519,6 +519,8 @@ void SlShading::shade(const ShadingContext& ctx, const ShadingBatch& b0, Shading
     }
     vm::Services sv = S.services;
     sv.tracer = ctx.tracer;
+    sv.rayDepth = ctx.rayDepth;
+    sv.maxRayDepth = S.scene.options.traceMaxDepth;
     primvarCache_.clear();
     // Groups: same attributes (shader binding), same instance, and the same mesh when
     // a shader uses "object" space, so that every space is uniform over a run.

@@ -1614,19 +1614,31 @@ void Exec::shadowRays(const Instr& in, const Mask& mk) {
     bool inf[kWidth];
     const bool isLight = m.kind == slo::ShaderKind::Light;
     if (in.op == Op::Trace) {
-        // Ray-traced reflections need shading at the hit: not yet supported, so
-        // trace() returns the background where the ray escapes and black where it hits.
+        // The colour along P + t R: the renderer shades the hits (recursively, up to
+        // Option "trace" "maxdepth"); black beyond the depth, like other renderers.
+        each(mk, [&](int i) { D(0, i) = D(1, i) = D(2, i) = 0; });
+        if (!sv.tracer || sv.rayDepth >= sv.maxRayDepth || !mk.count) return flatPlanes(d, mk);
         const In P = this->in(a[1]), R = this->in(a[2]);
+        const shading::ShadingBatch& b = *g.batch;
+        std::vector<float> buf(size_t(mk.count) * 9);
+        float *Ox = buf.data(), *Oy = Ox + mk.count, *Oz = Oy + mk.count, *Dx = Oz + mk.count, *Dy = Dx + mk.count,
+              *Dz = Dy + mk.count, *rgb = Dz + mk.count;
+        int k = 0;
         each(mk, [&](int i) {
-            for (uint32_t c = 0; c < 3; ++c) src[c][i] = P(c, i), dst[c][i] = R(c, i);
-            inf[i] = true;
+            V3f o(P(0, i), P(1, i), P(2, i));
+            V3f dir(R(0, i), R(1, i), R(2, i));
+            dir = dir.length() > 0 ? dir.normalized() : V3f(0, 0, 1);
+            const V3f ng = b.Ng.get(point(i));
+            const float scale = 1e-4f * (1 + std::max({std::fabs(o.x), std::fabs(o.y), std::fabs(o.z)}));
+            o += (ng.dot(dir) >= 0 ? ng : -ng) * scale;
+            Ox[k] = o.x, Oy[k] = o.y, Oz[k] = o.z, Dx[k] = dir.x, Dy[k] = dir.y, Dz[k] = dir.z;
+            ++k;
         });
-        const float* o[3] = {src[0], src[1], src[2]};
-        const float* t[3] = {dst[0], dst[1], dst[2]};
-        occlusion(mk, o, t, inf, true, vis);
-        const V3f bg = sv.scene->options.background;
+        sv.tracer->trace(size_t(mk.count), Ox, Oy, Oz, Dx, Dy, Dz, sv.rayDepth + 1, rgb);
+        k = 0;
         each(mk, [&](int i) {
-            for (uint32_t c = 0; c < 3; ++c) D(c, i) = vis[i] * bg[c];
+            for (uint32_t c = 0; c < 3; ++c) D(c, i) = rgb[size_t(k) * 3 + c];
+            ++k;
         });
         return flatPlanes(d, mk);
     }

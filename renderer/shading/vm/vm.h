@@ -81,6 +81,7 @@ struct Services {
     uint64_t seed = 0;
     int frame = 0;
     uint64_t stepBudget = kStepBudget;
+    int rayDepth = 0, maxRayDepth = 2;  // trace() returns black beyond the maximum
     // Reports a shader problem once per message (warnings) or as an error (exit 1).
     void (*warn)(const std::string&) = nullptr;
     void (*error)(const std::string&) = nullptr;
