@@ -97,8 +97,10 @@ private:
 int main(int argc, char** argv) {
     std::string sceneFile = INKRAY_BENCH_DIR "/torus_hatch.rib";
     int runs = 5;
+    bool vmOnly = false;  // --vm-only: just the batched VM's shading (for profiling)
     for (int i = 1; i < argc; ++i) {
         if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs = std::max(1, std::atoi(argv[++i]));
+        else if (!std::strcmp(argv[i], "--vm-only")) vmOnly = true;
         else sceneFile = argv[i];
     }
     scene::SceneDesc scene;
@@ -111,6 +113,21 @@ int main(int argc, char** argv) {
     auto shared = std::make_shared<shading::SlScene>(scene, w2c);
     std::vector<double> trace, renderMs, nativeMs, vmMs, vmOneMs;
     uint64_t hits = 0;
+    if (vmOnly) {
+        for (int r = 0; r < runs; ++r) {
+            std::atomic<int64_t> ns{0};
+            render::RenderSettings rs;
+            rs.threads = 1;
+            rs.makeStage = [&] {
+                return std::unique_ptr<shading::ShadingStage>(new TimedStage(std::make_unique<shading::SlShading>(shared), &ns));
+            };
+            render::Renderer renderer(scene, rs);
+            renderer.render();
+            vmMs.push_back(double(ns.load()) * 1e-6);
+        }
+        std::printf("vm_ms=%.1f\n", bench::median(vmMs));
+        return 0;
+    }
     for (int r = 0; r < runs; ++r) {
         trace.push_back(bench::traceOnly(scene, es, 2, &hits));
         {

@@ -345,6 +345,10 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s
         surfaces[ai] = resolve(s.attributes[ai].surface, slo::ShaderKind::Surface, "Surface", "using the default surface");
         displacements[ai] = resolve(s.attributes[ai].displacement, slo::ShaderKind::Displacement, "Displacement", "not displaced");
         if (displacements[ai]) globalsUsed |= kUseDPdxy | kUseDPduv;
+        const scene::ShaderRef& atm = s.attributes[ai].atmosphere;
+        if (!atm.empty() && atm.name != "null")
+            reportOnce("atmosphere:" + atm.name,
+                       atm.loc.str() + ": warning: Atmosphere \"" + atm.name + "\": volume shaders do not run; ignored", false);
     }
     services.lights.resize(s.lights.size());
     for (size_t li = 0; li < s.lights.size(); ++li) {
@@ -524,23 +528,37 @@ void SlShading::shade(const ShadingContext& ctx, const ShadingBatch& b0, Shading
     primvarCache_.clear();
     // Groups: same attributes (shader binding), same instance, and the same mesh when
     // a shader uses "object" space, so that every space is uniform over a run.
-    order_.resize(n);
-    for (size_t i = 0; i < n; ++i) order_[i] = uint32_t(i);
-    auto byObject = [&](uint32_t i) {
+    // Each point gets a key: attributes, then the instance and mesh numbered in order
+    // of first appearance in the batch (deterministic), then its index.
+    sortKeys_.resize(n);
+    slots_.clear();
+    auto slotOf = [&](const void* p) {
+        for (size_t k = 0; k < slots_.size(); ++k)
+            if (slots_[k] == p) return uint64_t(k);
+        slots_.push_back(p);
+        return uint64_t(slots_.size() - 1);
+    };
+    const void* lastInst = nullptr;
+    const void* lastMesh = nullptr;
+    uint64_t lastInstSlot = slotOf(nullptr), lastMeshSlot = lastInstSlot;
+    for (size_t i = 0; i < n; ++i) {
         const uint32_t a = b0.attributes[i];
         const bool obj = (S.surfaces[a] && S.surfaces[a]->program->usesObjectSpace) ||
                          (S.displacements[a] && S.displacements[a]->program->usesObjectSpace);
-        return obj ? b0.where[i].mesh : nullptr;
-    };
-    auto less = [&](uint32_t x, uint32_t y) {
-        if (b0.attributes[x] != b0.attributes[y]) return b0.attributes[x] < b0.attributes[y];
-        if (b0.where[x].instance != b0.where[y].instance) return std::less<const M44d*>()(b0.where[x].instance, b0.where[y].instance);
-        return std::less<const scene::Mesh*>()(byObject(x), byObject(y));
-    };
-    std::stable_sort(order_.begin(), order_.end(), less);
+        const void* inst = b0.where[i].instance;
+        const void* mesh = obj ? b0.where[i].mesh : nullptr;
+        if (inst != lastInst) lastInst = inst, lastInstSlot = slotOf(inst);
+        if (mesh != lastMesh) lastMesh = mesh, lastMeshSlot = slotOf(mesh);
+        const uint64_t group = (uint64_t(a) << 24) | (std::min<uint64_t>(lastInstSlot, 4095) << 12) | std::min<uint64_t>(lastMeshSlot, 4095);
+        sortKeys_[i] = (group << 20) | i;  // batches stay far below 2^20 points
+    }
+    std::sort(sortKeys_.begin(), sortKeys_.end());
+    order_.resize(n);
     groupStarts_.clear();
-    for (size_t k = 0; k < n; ++k)
-        if (k == 0 || less(order_[k - 1], order_[k])) groupStarts_.push_back(k);
+    for (size_t k = 0; k < n; ++k) {
+        order_[k] = uint32_t(sortKeys_[k] & 0xfffff);
+        if (k == 0 || (sortKeys_[k] >> 20) != (sortKeys_[k - 1] >> 20)) groupStarts_.push_back(k);
+    }
     groupStarts_.push_back(n);
 
     // Displacement first: it moves P (for shading only: the tracer keeps the

@@ -72,6 +72,8 @@ private:
     ShadingBatch disp_;  // the batch after displacement
     std::vector<uint32_t> order_, fallbackIdx_;
     std::vector<size_t> groupStarts_;
+    std::vector<uint64_t> sortKeys_;
+    std::vector<const void*> slots_;
     struct PrimvarData {
         int comps = 0;
         std::vector<float> data;

@@ -288,6 +288,21 @@ TEST(SlVm, BatchedEqualsOneAtATimeAndO0EqualsO2) {
     }
 }
 
+// Noise of a dense run (vectorized loops) and of a partial one (one point at a
+// time) are the same function: same bits.
+TEST(SlVm, NoiseSameUnderMasks) {
+    const std::string src =
+        "surface t() {\n"
+        "  color a = noise(P * 7.3); float fa = noise(u * 5.1, v * 3.3); float ga = noise(u * 9.7);\n"
+        "  color b = 0; float fb = 0, gb = 0;\n"
+        "  if (u > 0.3) { b = noise(P * 7.3); fb = noise(u * 5.1, v * 3.3); gb = noise(u * 9.7); }\n"
+        "  Ci = u > 0.3 ? color(a == b, fa == fb, ga == gb) : color(1);\n"
+        "}\n";
+    auto r = shadeSource(src, 0, 2, 16);
+    ASSERT_TRUE(r.ok) << r.messages;
+    for (float c : r.Ci) ASSERT_EQ(c, 1.f);
+}
+
 TEST(SlVm, ControlFlowMasks) {
     // Varying if/else, loops with break and continue, an inlined function with an
     // early return: each point takes its own path.

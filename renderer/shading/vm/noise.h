@@ -56,7 +56,7 @@ INKRAY_NOISE_INLINE float grad4(uint32_t h, float x, float y, float z, float w) 
 
 INKRAY_NOISE_INLINE int floorInt(float x) {
     // Far from the origin noise repeats anyway; clamping keeps the conversion defined.
-    x = std::fmin(std::fmax(x, -1.0e9f), 1.0e9f);
+    x = !(x >= -1.0e9f) ? -1.0e9f : (x > 1.0e9f ? 1.0e9f : x);  // NaN too
     const int i = int(x);
     return i - (x < float(i));
 }

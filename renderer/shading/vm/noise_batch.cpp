@@ -1,5 +1,5 @@
 // Noise over whole runs of points: plain loops over the inline noise functions,
-// built for AVX2 and for the baseline, picked at load time (GCC target_clones), so
+// built for AVX-512, AVX2 and the baseline, picked at load time (GCC target_clones), so
 // the loops vectorize where the machine allows. Same IEEE operations either way.
 #include "shading/vm/noise_batch.h"
 
@@ -9,7 +9,7 @@
 #if defined(__clang__)
 #define INKRAY_CLONES
 #else
-#define INKRAY_CLONES __attribute__((target_clones("avx2", "default")))
+#define INKRAY_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
 #endif
 
 namespace inkray::vm::noise {

@@ -54,6 +54,12 @@ std::shared_ptr<const Program> Program::create(slo::Module m, std::string path) 
         if (s.varying) {
             sl.offset = p->varyingRows;
             p->varyingRows += sl.comps * sl.planes;
+            if (s.kind != SymKind::Temp) {
+                if (!p->clearRows.empty() && p->clearRows.back().first + p->clearRows.back().second == sl.offset)
+                    p->clearRows.back().second += sl.comps * sl.planes;
+                else
+                    p->clearRows.push_back({sl.offset, sl.comps * sl.planes});
+            }
         } else {
             sl.offset = p->uniformFloats;
             p->uniformFloats += sl.comps;
@@ -150,7 +156,9 @@ Frame& Machine::push(const Program& p, int n) {
     f.prog = &p;
     f.n = n;
     f.uni = p.uniformInit;
-    f.var.assign(size_t(p.varyingRows) * kWidth, 0.f);
+    f.var.resize(size_t(p.varyingRows) * kWidth);
+    for (const auto& [row, rows] : p.clearRows)
+        for (uint32_t r = 0; r < rows; ++r) std::fill_n(f.var.data() + size_t(row + r) * kWidth, n, 0.f);
     f.str = p.stringInit;
     f.currentLight = -1;
     f.randomCounter = 0;
@@ -368,8 +376,7 @@ M44d spaceToWorld(const Services& sv, const Group& g, const std::string& name, b
     if (name == "current" || name == "world" || name.empty()) return M44d();
     if (name == "shader") return g.shaderToWorld;
     if (name == "object") return g.objectToWorld;
-    const M44d camToWorld = sv.worldToCamera.inverse();
-    if (name == "camera" || name == "eye") return camToWorld;
+    if (name == "camera" || name == "eye") return sv.worldToCamera.inverse();
     if (name == "screen") return (sv.worldToCamera * sv.cameraToScreen).inverse();
     if (name == "raster") return (sv.worldToCamera * sv.cameraToScreen * sv.screenToRaster).inverse();
     if (name == "NDC") {
@@ -897,7 +904,8 @@ void Exec::custom(const Instr& in, const Mask& mk) {
                 const M44d from = spaceToWorld(sv, g, str(a[1]), ok1), to = spaceToWorld(sv, g, str(a[2]), ok2);
                 if ((!ok1 || !ok2) && sv.warn)
                     sv.warn("shader \"" + m.name + "\": unknown space \"" + (!ok1 ? str(a[1]) : str(a[2])) + "\"; using world space");
-                const M44d r = from * to.inverse();
+                const std::string& toName = str(a[2]);
+                const M44d r = (toName == "current" || toName == "world") ? from : from * to.inverse();
                 each(mm, [&](int i) {
                     for (uint32_t k = 0; k < 16; ++k) D(k, i) = float((&r[0][0])[k]);
                 });

@@ -35,6 +35,9 @@ struct Program {
     uint32_t uniformFloats = 0, varyingRows = 0, stringSlots = 0;
     std::vector<float> uniformInit;
     std::vector<std::string> stringInit;
+    // Varying rows zeroed at the start of a run: every register but temporaries,
+    // which are always written before they are read.
+    std::vector<std::pair<uint32_t, uint32_t>> clearRows;  // (first row, rows)
     std::array<int, size_t(slo::Global::Count)> global{};
     bool ambientLight = false;  // a light shader without illuminate or solar
     bool hasDerivs = false;
