@@ -124,11 +124,7 @@ std::shared_ptr<const vm::Program> ShaderLibrary::find(const std::string& name, 
             prog = compileSource(c, inc, optimize_, why);
         }
     }
-    if (!prog && why.empty()) {
-        std::string dirs;
-        for (const std::string& d : path_) dirs += (dirs.empty() ? "" : ":") + d;
-        why = "not found on the shader search path (" + dirs + ")";
-    }
+    if (!prog && why.empty()) why = "not found on the shader search path";
     if (prog) byName_[name] = prog;
     else failures_[name] = why;
     return prog;
@@ -251,13 +247,20 @@ uint32_t usesFor(const vm::Program& p) {
 }
 }  // namespace
 
-void SlScene::reportOnce(const std::string& key, const std::string& message, bool isError) {
+void SlScene::reportOnce(const std::string& key, const std::string& message, bool isError, const SourceLoc* loc,
+                         const std::string& before) {
     {
         std::lock_guard<std::mutex> lock(reportMutex);
         if (!reported.emplace(key, true).second) return;
     }
-    if (isError) Diagnostics::global().error(message);
-    else Diagnostics::global().warning(message);
+    if (!before.empty()) Diagnostics::global().formatted(before, isError);
+    if (isError) {
+        if (loc) Diagnostics::global().formatted(loc->str() + ": error: " + message, true);
+        else Diagnostics::global().error(message);
+    } else {
+        if (loc) Diagnostics::global().warning(*loc, message);
+        else Diagnostics::global().warning(message);
+    }
 }
 
 SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s) {
@@ -324,17 +327,18 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s
         auto prog = library->find(ref.name, why);
         if (!prog) {
             const bool compileError = why.find(": error:") != std::string::npos;
-            reportOnce(std::string(request) + ":" + ref.name,
-                       compileError ? why + "\n" + ref.loc.str() + ": error: " + request + " \"" + ref.name + "\" did not compile; " + fallback
-                                    : ref.loc.str() + ": warning: " + request + " \"" + ref.name + "\": " + why + "; " + fallback,
-                       compileError);
+            if (compileError)
+                reportOnce(std::string(request) + ":" + ref.name,
+                           std::string(request) + " \"" + ref.name + "\" did not compile; " + fallback, true, &ref.loc, why);
+            else
+                reportOnce(std::string(request) + ":" + ref.name, std::string(request) + " \"" + ref.name + "\": " + why + "; " + fallback,
+                           false, &ref.loc);
             return nullptr;
         }
         if (prog->module.kind != kind) {
             reportOnce(std::string("kind:") + request + ref.name,
-                       ref.loc.str() + ": warning: " + request + " \"" + ref.name + "\" is a " + slo::shaderKindName(prog->module.kind) +
-                           " shader; " + fallback,
-                       false);
+                       std::string(request) + " \"" + ref.name + "\" is a " + slo::shaderKindName(prog->module.kind) + " shader; " + fallback,
+                       false, &ref.loc);
             return nullptr;
         }
         globalsUsed |= usesFor(*prog);
@@ -347,8 +351,8 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s
         if (displacements[ai]) globalsUsed |= kUseDPdxy | kUseDPduv;
         const scene::ShaderRef& atm = s.attributes[ai].atmosphere;
         if (!atm.empty() && atm.name != "null")
-            reportOnce("atmosphere:" + atm.name,
-                       atm.loc.str() + ": warning: Atmosphere \"" + atm.name + "\": volume shaders do not run; ignored", false);
+            reportOnce("atmosphere:" + atm.name, "Atmosphere \"" + atm.name + "\": volume shaders do not run; ignored", false,
+                       &atm.loc);
     }
     services.lights.resize(s.lights.size());
     for (size_t li = 0; li < s.lights.size(); ++li) {
@@ -382,10 +386,10 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s
             anyShader = true;
         } else if (L.type == scene::LightType::Point && L.shader != "pointlight") {
             const bool compileError = why.find(": error:") != std::string::npos;
-            reportOnce("light:" + L.shader,
-                       compileError ? why + "\n" + L.loc.str() + ": error: LightSource \"" + L.shader + "\" did not compile; treated as a pointlight"
-                                    : L.loc.str() + ": warning: LightSource \"" + L.shader + "\": " + why + "; treated as a pointlight",
-                       compileError);
+            if (compileError)
+                reportOnce("light:" + L.shader, "LightSource \"" + L.shader + "\" did not compile; treated as a pointlight", true, &L.loc, why);
+            else
+                reportOnce("light:" + L.shader, "LightSource \"" + L.shader + "\": " + why + "; treated as a pointlight", false, &L.loc);
         }
     }
 }
@@ -447,9 +451,12 @@ void SlShading::runGroup(const vm::Services& sv, const vm::ShaderInstance& inst,
         g.points = order_.data() + c0;
         g.n = int(c1 - c0);
         try {
+            if (inst.stopped) throw vm::RunError{};
             machine_.runSurface(sv, inst, g);
         } catch (const vm::RunError& e) {
-            S.reportOnce("run:" + inst.name, e.message + (out ? "; using the default surface there" : "; not displaced there"), true);
+            // Once stopped, a shader is not run again in this render.
+            if (!inst.stopped.exchange(true))
+                S.reportOnce("run:" + inst.name, e.message + (out ? "; using the default surface there" : "; not displaced there"), true);
             if (out) fallbackIdx_.insert(fallbackIdx_.end(), g.points, g.points + g.n);
             continue;
         }

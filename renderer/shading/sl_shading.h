@@ -50,7 +50,10 @@ struct SlScene {
     // Problems reported once per shader.
     std::mutex reportMutex;
     std::map<std::string, bool> reported;
-    void reportOnce(const std::string& key, const std::string& message, bool isError);
+    // `message` as a warning or error (with `loc` when given), after `before` (lines
+    // already formatted, such as compiler diagnostics); once per key.
+    void reportOnce(const std::string& key, const std::string& message, bool isError, const SourceLoc* loc = nullptr,
+                    const std::string& before = "");
 };
 
 class SlShading : public ShadingStage {

@@ -36,6 +36,13 @@ void Diagnostics::warning(const std::string& message) {
     emit("warning: " + message);
 }
 
+void Diagnostics::formatted(const std::string& lines, bool isError) {
+    if (isError) ++errors_;
+    else ++warnings_;
+    if (!isError && quiet_) return;
+    emit(lines);
+}
+
 void Diagnostics::error(const std::string& message) {
     ++errors_;
     emit("error: " + message);

@@ -55,6 +55,9 @@ public:
     void warning(const std::string& message);
     // A non-fatal error: the render goes on, exit code becomes 1.
     void error(const std::string& message);
+    // Lines already formatted by another tool (the shader compiler's diagnostics),
+    // counted as an error or a warning.
+    void formatted(const std::string& lines, bool isError);
 
     int warningCount() const { return warnings_.load(); }
     int errorCount() const { return errors_.load(); }

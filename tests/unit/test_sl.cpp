@@ -9,6 +9,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include <OpenImageIO/imageio.h>
+
 #include "compiler.h"
 #include "shading/testshade.h"
 #include "temp_dir.h"
@@ -380,8 +382,59 @@ TEST(SlVm, OutputParametersAndMessages) {
     EXPECT_EQ(r.Ci[1], 4.f);
 }
 
+TEST(SlVm, TexturesThroughOiio) {
+    // A 16x16 texture: red on the left half, blue on the right.
+    const fs::path dir = inkray::testing::tempDir("sl_texture");
+    const std::string file = (dir / "halves.exr").string();
+    {
+        OIIO::ImageSpec spec(16, 16, 3, OIIO::TypeDesc::FLOAT);
+        std::vector<float> px(16 * 16 * 3, 0.f);
+        for (int y = 0; y < 16; ++y)
+            for (int x = 0; x < 16; ++x) px[size_t(y * 16 + x) * 3 + (x < 8 ? 0 : 2)] = 1;
+        auto out = OIIO::ImageOutput::create(file);
+        ASSERT_TRUE(out && out->open(file, spec));
+        out->write_image(OIIO::TypeDesc::FLOAT, px.data());
+        out->close();
+    }
+    std::ofstream(dir / "tex.sl") << "surface tex(string name = \"\";) { Ci = color texture(name, s, t); }\n";
+    shading::TestShadeOptions o;
+    o.xres = o.yres = 8;
+    o.searchPath = {dir.string()};
+    rib::Param p;
+    p.name = "name", p.decl.type = rib::ParamType::String, p.strings = {file};
+    o.params.params = {p};
+    auto r = shading::testShade("tex", o);
+    ASSERT_TRUE(r.ok) << r.messages;
+    const float* left = &r.Ci[size_t(4 * 8 + 1) * 3];   // s = 0.19
+    const float* right = &r.Ci[size_t(4 * 8 + 6) * 3];  // s = 0.81
+    EXPECT_GT(left[0], 0.9f);
+    EXPECT_LT(left[2], 0.1f);
+    EXPECT_GT(right[2], 0.9f);
+    EXPECT_LT(right[0], 0.1f);
+}
+
 // ---------------------------------------------------------------------------
 // Renders
+
+// A primitive variable named like a varying parameter overrides it (Pref).
+TEST(SlRender, PrimvarOverridesParameter) {
+    const fs::path dir = inkray::testing::tempDir("sl_pref");
+    std::ofstream(dir / "showpref.sl") << "surface showpref(varying point Pref = point(0, 0, 0);) { Ci = color(Pref); }\n";
+    const std::string rib = "Option \"searchpath\" \"string shader\" [\"" + dir.string() + "\"]\n"
+        "Format 64 64 1\nPixelSamples 1 1\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+        "Display \"p.exr\" \"openexr\" \"rgba\"\nTranslate 0 0 5\nWorldBegin\n"
+        "Surface \"showpref\"\n"
+        "Polygon \"P\" [-1 -1 0  1 -1 0  1 1 0  -1 1 0] \"vertex point Pref\" [0 0 0  1 0 0  1 1 0  0 1 0]\n"
+        "AttributeBegin Translate 0 0 -0.5 Surface \"showpref\" Disk 0 0.05 360 AttributeEnd\n"
+        "WorldEnd\n";
+    auto img = inkray::testing::renderRib(rib);
+    ASSERT_FALSE(img.empty());
+    // Pixel (48, 16) sees x = 0.516, y = 0.484 of the polygon: Pref = ((x+1)/2, (y+1)/2, 0).
+    EXPECT_NEAR(inkray::testing::channel(img[0], 48, 16, "R"), 0.758f, 0.005f);
+    EXPECT_NEAR(inkray::testing::channel(img[0], 48, 16, "G"), 0.742f, 0.005f);
+    // The disk has no Pref: the parameter's default (black).
+    EXPECT_EQ(inkray::testing::channel(img[0], 32, 32, "R"), 0.f);
+}
 
 // A matte sphere under one distant light is Kd * (N . L) at every pixel.
 TEST(SlRender, MatteSphereIsLambert) {

@@ -5,6 +5,7 @@
 // masks. The VM knows only the bytecode header (bytecode.h), never the compiler.
 #pragma once
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -61,6 +62,8 @@ struct ShaderInstance {
     M44d shaderToWorld;
     std::string name;
     SourceLoc loc;
+    // Set when a run had to be stopped (step budget): later runs skip it.
+    mutable std::atomic<bool> stopped{false};
 };
 
 // A light as the VM sees it: a shader instance, or (no shader found) the built-in

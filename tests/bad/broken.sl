@@ -1,0 +1,4 @@
+surface broken(float Kd = 1;)
+{
+    Ci = Kd * undefined_colour;
+}
