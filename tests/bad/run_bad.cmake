@@ -1,5 +1,6 @@
 # Runs one bad-input case: RENDER, CASE, DIR, OUT. Compares the exit code and the
 # exact standard error with DIR/CASE.expect (first line: code; then the text).
+# Exit 1 ("rendered with errors") writes the image; codes 2 and up must leave none.
 # With INKRAY_UPDATE_REFS=1 in the environment, writes the .expect file instead.
 file(MAKE_DIRECTORY ${OUT})
 set(args -o ${OUT}/${CASE}.exr)
@@ -23,6 +24,6 @@ file(READ ${DIR}/${CASE}.expect expected)
 if(NOT actual STREQUAL expected)
   message(FATAL_ERROR "${CASE}: expected\n---\n${expected}---\ngot\n---\n${actual}---")
 endif()
-if(NOT rc EQUAL 0 AND EXISTS ${OUT}/${CASE}.exr)
-  message(FATAL_ERROR "${CASE}: failed, yet left ${OUT}/${CASE}.exr")
+if(rc GREATER 1 AND EXISTS ${OUT}/${CASE}.exr)
+  message(FATAL_ERROR "${CASE}: failed (exit ${rc}), yet left ${OUT}/${CASE}.exr")
 endif()
