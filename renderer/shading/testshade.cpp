@@ -20,7 +20,7 @@ TestShadeResult testShade(const std::string& shader, const TestShadeOptions& o) 
     at.surface.params = o.params;
     for (size_t i = 0; i < o.lights.size(); ++i) {
         scene::Light L;
-        L.shader = "distantlight";
+        L.shader = o.lights[i].shader;
         L.type = scene::LightType::Distant;
         L.from = o.lights[i].from, L.to = o.lights[i].to;
         L.color = V3f(o.lights[i].intensity);

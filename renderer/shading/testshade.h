@@ -19,6 +19,7 @@ struct TestShadeOptions {
     struct DistantLight {
         V3f from{0, 0, -1}, to{0, 0, 0};
         float intensity = 1;
+        std::string shader = "distantlight";  // any light shader taking from, to, intensity
     };
     std::vector<DistantLight> lights{DistantLight()};
     std::vector<std::string> outputs;  // output parameters to read back

@@ -457,6 +457,10 @@ Val Gen::expr(const Expr& e, const Type* hint) {
                 return poison();
             }
             idx = convert(idx, Type::Float, 0, e.args[1]->loc, "array index");
+            if (base.type == Type::String && idx.varying) {
+                diags_.error(e.args[1]->loc, "a varying index into a string array: strings are uniform");
+                return poison();
+            }
             if (isConst(idx) && (constData(idx)[0] < 0 || constData(idx)[0] >= base.arr))
                 diags_.error(e.args[1]->loc, "array index " + std::to_string(int(constData(idx)[0])) + " is outside [0, " +
                                                  std::to_string(base.arr - 1) + "]");

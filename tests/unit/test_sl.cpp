@@ -12,6 +12,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include "compiler.h"
+#include "shading/sl_shading.h"
 #include "shading/testshade.h"
 #include "temp_dir.h"
 #include "test_util.h"
@@ -190,6 +191,8 @@ TEST(SlErrors, Messages) {
               "t.sl:1:21: error: cannot assign to 'x': it is a parameter not declared output");
     EXPECT_EQ(firstError("surface t() { Ci = P . Cs + 1; }"), "t.sl:1:22: error: operator '.' cannot take point and color");
     EXPECT_EQ(firstError("surface t() { Ci = occlusion(P, N); }"), "t.sl:1:20: error: occlusion(): not supported by inkray");
+    EXPECT_EQ(firstError("surface t() { string names[2] = {\"a\", \"b\"}; string n = names[u * 2]; }"),
+              "t.sl:1:64: error: a varying index into a string array: strings are uniform");
     EXPECT_EQ(firstError("float helper() { return 1; }"),
               "t.sl:1:1: error: no shader definition (surface, light, displacement, volume or imager) in the file");
 }
@@ -413,8 +416,72 @@ TEST(SlVm, TexturesThroughOiio) {
     EXPECT_LT(right[0], 0.1f);
 }
 
+TEST(SlVm, LightShaderOutputsAndSurfaceMessages) {
+    // lightsource() reads boostlight's output parameter inside illuminance.
+    const fs::path dir = inkray::testing::tempDir("sl_lightsource");
+    std::ofstream(dir / "reader.sl") << "surface reader() { float b = 0, got = 0;\n"
+                                        "  illuminance(P) { got = lightsource(\"boost\", b); }\n"
+                                        "  Ci = color(b, got, comp(Cl, 0)); }\n";
+    shading::TestShadeOptions o;
+    o.xres = o.yres = 2;
+    o.searchPath = {dir.string(), shaderDir().string()};
+    o.lights[0].shader = "boostlight";
+    o.lights[0].intensity = 0.5f;
+    auto r = shading::testShade("reader", o);
+    ASSERT_TRUE(r.ok) << r.messages;
+    EXPECT_EQ(r.Ci[0], 2.f);
+    EXPECT_EQ(r.Ci[1], 1.f);
+    EXPECT_EQ(r.Ci[2], 0.5f);
+}
+
+TEST(SlBinding, PointParametersComeFromShaderSpace) {
+    Compiled c = compile("light l(point from = 0; vector dir = 0; normal n = 0; float k = 0; float arr[2] = {0, 0};) { Cl = k; }\n");
+    ASSERT_EQ(c.shaders.size(), 1u);
+    auto prog = vm::Program::create(c.shaders[0], "l.sl");
+    scene::ShaderRef ref;
+    ref.name = "l";
+    M44d m;
+    m.setTranslation(Imath::V3d(10, 0, 0));
+    m = M44d().setScale(Imath::V3d(2, 2, 2)) * m;  // scale by 2, then move by 10 in x
+    ref.shaderToWorld = m;
+    auto param = [&](const char* name, rib::ParamType t, std::vector<float> v) {
+        rib::Param p;
+        p.name = name, p.decl.type = t, p.floats = std::move(v);
+        if (p.name == "arr") p.decl.arraySize = 2;
+        ref.params.params.push_back(p);
+    };
+    param("from", rib::ParamType::Point, {1, 0, 0});
+    param("dir", rib::ParamType::Vector, {1, 0, 0});
+    param("n", rib::ParamType::Normal, {0, 1, 0});
+    param("k", rib::ParamType::Float, {3});
+    param("arr", rib::ParamType::Float, {4, 5});
+    auto inst = shading::bindShader(prog, ref);
+    ASSERT_EQ(inst->bound.size(), 5u);
+    EXPECT_EQ(inst->bound[0].floats, (std::vector<float>{12, 0, 0}));  // points move
+    EXPECT_EQ(inst->bound[1].floats, (std::vector<float>{2, 0, 0}));   // vectors do not
+    EXPECT_EQ(inst->bound[2].floats, (std::vector<float>{0, 0.5f, 0}));  // normals: inverse transpose
+    EXPECT_EQ(inst->bound[3].floats, (std::vector<float>{3}));
+    EXPECT_EQ(inst->bound[4].floats, (std::vector<float>{4, 5}));
+}
+
 // ---------------------------------------------------------------------------
 // Renders
+
+// Shaded renders are the same bits with 1 and 2 threads (random() included).
+TEST(SlRender, DeterministicAcrossThreads) {
+    const fs::path dir = inkray::testing::tempDir("sl_threads");
+    std::ofstream(dir / "grain.sl") << "surface grain() { Ci = Cs * diffuse(faceforward(normalize(N), I)) * (0.5 + 0.5 * random())"
+                                       " + color noise(P * 9); }\n";
+    const std::string rib = "Option \"searchpath\" \"string shader\" [\"" + dir.string() + ":&\"]\n"
+        "Format 96 64 1\nPixelSamples 2 2\nProjection \"perspective\" \"fov\" [40]\nDisplay \"t.exr\" \"openexr\" \"rgba\"\n"
+        "Translate 0 0 4\nWorldBegin\nLightSource \"distantlight\" 1 \"from\" [1 1 -1] \"to\" [0 0 0] \"string shadowname\" [\"raytrace\"]\n"
+        "AttributeBegin Surface \"grain\" Sphere 1 -1 1 360 AttributeEnd\n"
+        "AttributeBegin Surface \"checker\" Polygon \"P\" [-3 -1 -3 3 -1 -3 3 -1 3 -3 -1 3] AttributeEnd\nWorldEnd\n";
+    auto one = inkray::testing::renderRib(rib, 1), two = inkray::testing::renderRib(rib, 2);
+    ASSERT_EQ(one.size(), 1u);
+    ASSERT_EQ(one[0].pixels.size(), two[0].pixels.size());
+    EXPECT_EQ(std::memcmp(one[0].pixels.data(), two[0].pixels.data(), one[0].pixels.size() * sizeof(float)), 0);
+}
 
 // A primitive variable named like a varying parameter overrides it (Pref).
 TEST(SlRender, PrimvarOverridesParameter) {
