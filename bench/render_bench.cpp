@@ -26,11 +26,7 @@ using bench::traceOnly;
 
 int main(int argc, char** argv) {
     std::string sceneFile = INKRAY_BENCH_DIR "/torus_bench.rib";
-    int runs = 5;
-    for (int i = 1; i < argc; ++i) {
-        if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs = std::max(1, std::atoi(argv[++i]));
-        else sceneFile = argv[i];
-    }
+    const int runs = bench::parseRuns(argc, argv, sceneFile);
     scene::SceneDesc scene;
     scene::SceneBuilder builder([&](scene::SceneDesc&& f) { scene = std::move(f); });
     builder.parseFile(sceneFile);

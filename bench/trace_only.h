@@ -8,6 +8,9 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <string>
 #include <vector>
 
 #include "accel/embree_scene.h"
@@ -15,6 +18,17 @@
 #include "scene/scene_desc.h"
 
 namespace inkray::bench {
+
+// `--runs N` (default 5) and an optional scene file; `flag` names one more switch.
+inline int parseRuns(int argc, char** argv, std::string& scene, const char* flag = nullptr, bool* flagSet = nullptr) {
+    int runs = 5;
+    for (int i = 1; i < argc; ++i) {
+        if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs = std::max(1, std::atoi(argv[++i]));
+        else if (flag && !std::strcmp(argv[i], flag)) *flagSet = true;
+        else scene = argv[i];
+    }
+    return runs;
+}
 
 inline double median(std::vector<double> v) {
     std::sort(v.begin(), v.end());

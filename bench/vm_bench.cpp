@@ -96,13 +96,8 @@ private:
 
 int main(int argc, char** argv) {
     std::string sceneFile = INKRAY_BENCH_DIR "/torus_hatch.rib";
-    int runs = 5;
     bool vmOnly = false;  // --vm-only: just the batched VM's shading (for profiling)
-    for (int i = 1; i < argc; ++i) {
-        if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs = std::max(1, std::atoi(argv[++i]));
-        else if (!std::strcmp(argv[i], "--vm-only")) vmOnly = true;
-        else sceneFile = argv[i];
-    }
+    const int runs = bench::parseRuns(argc, argv, sceneFile, "--vm-only", &vmOnly);
     scene::SceneDesc scene;
     scene::SceneBuilder builder([&](scene::SceneDesc&& f) { scene = std::move(f); });
     builder.parseFile(sceneFile);

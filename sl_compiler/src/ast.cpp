@@ -19,17 +19,6 @@ const char* baseTypeName(BaseType t) {
     return "?";
 }
 
-const char* shaderKindName(ShaderKind k) {
-    switch (k) {
-        case ShaderKind::Surface: return "surface";
-        case ShaderKind::Light: return "light";
-        case ShaderKind::Displacement: return "displacement";
-        case ShaderKind::Volume: return "volume";
-        case ShaderKind::Imager: return "imager";
-    }
-    return "?";
-}
-
 namespace {
 
 std::string typeText(const TypeSpec& t) {

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "bytecode.h"
 #include "diagnostics.h"
 
 namespace inkray::sl {
@@ -80,8 +81,9 @@ struct FunctionDef {
     Loc loc;
 };
 
-enum class ShaderKind { Surface, Light, Displacement, Volume, Imager };
-const char* shaderKindName(ShaderKind k);
+// The shader types are the bytecode's (one list for the compiler and the VM).
+using slo::ShaderKind;
+using slo::shaderKindName;
 
 struct ShaderDef {
     ShaderKind kind = ShaderKind::Surface;

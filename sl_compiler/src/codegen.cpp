@@ -663,33 +663,26 @@ Val Gen::assign(const Expr& e) {
             return poison();
         }
         Val idx = convert(expr(*lhs.args[1], nullptr), Type::Float, 0, lhs.args[1]->loc, "array index");
-        if (e.text != "=") {
-            Val cur = op(Op::ARef, s.type, {valOf(var->sym), idx}, e.loc);
-            Type t;
-            if (!arithType(cur, rhs, e.text.substr(0, 1), t)) {
-                diags_.error(e.loc, "operator '" + e.text + "' cannot take " + typeText(cur) + " and " + typeText(rhs));
-                return poison();
-            }
-            const char c = e.text[0];
-            rhs = op(c == '+' ? Op::Add : c == '-' ? Op::Sub : c == '*' ? Op::Mul : Op::Div, t, {cur, rhs}, e.loc);
-        }
+        if (e.text != "=") rhs = compound(e, op(Op::ARef, s.type, {valOf(var->sym), idx}, e.loc), rhs);
         Val v = convert(rhs, s.type, 0, e.loc, "assignment to '" + name + "[]'");
         if (!checkWrite(*var, v.varying || idx.varying, e.loc)) return poison();
         emit(Op::ASet, {uint32_t(var->sym), uint32_t(idx.sym), uint32_t(v.sym)}, e.loc);
         return v;
     }
-    if (e.text != "=") {
-        Val cur = valOf(var->sym);
-        Type t;
-        if (!arithType(cur, rhs, e.text.substr(0, 1), t)) {
-            diags_.error(e.loc, "operator '" + e.text + "' cannot take " + typeText(cur) + " and " + typeText(rhs));
-            return poison();
-        }
-        const char c = e.text[0];
-        rhs = op(c == '+' ? Op::Add : c == '-' ? Op::Sub : c == '*' ? Op::Mul : Op::Div, t, {cur, rhs}, e.loc);
-    }
+    if (e.text != "=") rhs = compound(e, valOf(var->sym), rhs);
     store(*var, rhs, e.loc);
     return valOf(var->sym);
+}
+
+// cur op rhs for a compound assignment (+= -= *= /=).
+Val Gen::compound(const Expr& e, const Val& cur, const Val& rhs) {
+    Type t;
+    if (!arithType(cur, rhs, e.text.substr(0, 1), t)) {
+        diags_.error(e.loc, "operator '" + e.text + "' cannot take " + typeText(cur) + " and " + typeText(rhs));
+        return poison();
+    }
+    const char c = e.text[0];
+    return op(c == '+' ? Op::Add : c == '-' ? Op::Sub : c == '*' ? Op::Mul : Op::Div, t, {cur, rhs}, e.loc);
 }
 
 Val Gen::cast(const Expr& e) {
@@ -1244,7 +1237,7 @@ Val Gen::inlineCall(const FunctionDef& f, const Expr& call, std::vector<Val>& ar
 // Shaders
 
 Module Gen::shader(const ShaderDef& sd) {
-    kind_ = slo::ShaderKind(int(sd.kind));
+    kind_ = sd.kind;
     m_.kind = kind_;
     m_.name = sd.name;
     scopes_.emplace_back();

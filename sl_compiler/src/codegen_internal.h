@@ -109,6 +109,7 @@ private:
     static bool hasEffects(const Expr& e);
     Val assign(const Expr& e);
     Val cast(const Expr& e);
+    Val compound(const Expr& e, const Val& cur, const Val& rhs);
     Val call(const Expr& e, const slo::Type* hint);
     bool builtin(const Expr& e, const std::string& name, std::vector<Val>& args, const slo::Type* hint, Val& result);
     Var* outputVar(const Expr& e, const std::string& fn, int argNo, Var& scratch);
