@@ -1,0 +1,16 @@
+# Shared by the bad-input and slc runners: compares `actual` with DIR/CASE.expect,
+# or writes it when INKRAY_UPDATE_REFS=1 (returns then).
+macro(compare_with_expect actual)
+  if("$ENV{INKRAY_UPDATE_REFS}" STREQUAL "1")
+    file(WRITE ${DIR}/${CASE}.expect "${actual}")
+    message(STATUS "updated ${CASE}.expect")
+    return()
+  endif()
+  if(NOT EXISTS ${DIR}/${CASE}.expect)
+    message(FATAL_ERROR "missing ${CASE}.expect; got:\n${actual}")
+  endif()
+  file(READ ${DIR}/${CASE}.expect expected)
+  if(NOT "${actual}" STREQUAL "${expected}")
+    message(FATAL_ERROR "${CASE}: expected\n---\n${expected}---\ngot\n---\n${actual}---")
+  endif()
+endmacro()
