@@ -68,8 +68,39 @@ struct EmbreeTracer : shading::Tracer {
         scene->occluded(n, ox, oy, oz, dx, dy, dz, tn, tf, vis);
     }
     void trace(size_t n, const float* ox, const float* oy, const float* oz, const float* dx, const float* dy,
-               const float* dz, int depth, float* rgb) const override;
+               const float* dz, int depth, float* rgb) const override {
+        traceLayers(n, ox, oy, oz, dx, dy, dz, depth, 0, rgb, nullptr);
+    }
+    // Shades the first hits of the rays, and behind partly transparent ones (Oi < 1)
+    // the next surfaces, up to kMaxLayers deep, composited front to back. `alpha`
+    // (optional) receives the accumulated opacity.
+    static constexpr int kMaxLayers = 16;
+    void traceLayers(size_t n, const float* ox, const float* oy, const float* oz, const float* dx, const float* dy,
+                     const float* dz, int depth, int layer, float* rgb, float* alpha) const;
 };
+
+// Where rays that passed through partly transparent surfaces continue: a little
+// beyond each hit, in the same direction. Returns how many; fills the index list.
+size_t transparentHits(const shading::ShadingBatch& b, const shading::ShadingOutputs& o, std::vector<uint32_t>& which,
+                       std::vector<float>& buf) {
+    which.clear();
+    for (size_t k = 0; k < b.count; ++k) {
+        const V3f oi = o.Oi.get(k);
+        if (oi.x < 1 - 1e-6f || oi.y < 1 - 1e-6f || oi.z < 1 - 1e-6f) which.push_back(uint32_t(k));
+    }
+    const size_t m = which.size();
+    buf.resize(m * 6);
+    for (size_t j = 0; j < m; ++j) {
+        const uint32_t k = which[j];
+        const V3f P = b.P.get(k);
+        const V3f d = normalizedOr(b.I.get(k), V3f(0, 0, 1));
+        const float eps = 1e-4f * (1 + std::max({std::fabs(P.x), std::fabs(P.y), std::fabs(P.z)}));
+        const V3f o2 = P + d * eps;
+        buf[j] = o2.x, buf[m + j] = o2.y, buf[2 * m + j] = o2.z;
+        buf[3 * m + j] = d.x, buf[4 * m + j] = d.y, buf[5 * m + j] = d.z;
+    }
+    return m;
+}
 
 
 }  // namespace
@@ -302,12 +333,13 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
             if (has[k]) b.t[k] = tmp[k];
 }
 
-void EmbreeTracer::trace(size_t n, const float* ox, const float* oy, const float* oz, const float* dx, const float* dy,
-                         const float* dz, int depth, float* rgb) const {
+void EmbreeTracer::traceLayers(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
+                               const float* dy, const float* dz, int depth, int layer, float* rgb, float* alpha) const {
     rays += n;
     auto& perDepth = bounces.local();
-    while (perDepth.size() <= size_t(depth)) perDepth.push_back(std::make_unique<Bounce>());
-    Bounce& B = *perDepth[size_t(depth)];
+    const size_t slot = size_t(depth) * (kMaxLayers + 1) + size_t(layer);
+    while (perDepth.size() <= slot) perDepth.push_back(std::make_unique<Bounce>());
+    Bounce& B = *perDepth[slot];
     if (!B.stage) B.stage = makeStage ? makeStage() : std::unique_ptr<shading::ShadingStage>(new shading::DefaultSurface());
     B.hits.resize(n);
     B.tHit.resize(n);
@@ -325,6 +357,7 @@ void EmbreeTracer::trace(size_t n, const float* ox, const float* oy, const float
         rtcIntersect1(scene->handle(), &ictx, &rh);
         const V3f bg = desc->options.background;
         rgb[3 * i] = bg.x, rgb[3 * i + 1] = bg.y, rgb[3 * i + 2] = bg.z;
+        if (alpha) alpha[i] = 0;
         if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
         B.hits[i] = rh.hit;
         B.tHit[i] = rh.ray.tfar;
@@ -338,9 +371,28 @@ void EmbreeTracer::trace(size_t n, const float* ox, const float* oy, const float
     shading::ShadingContext ctx{desc, this, depth};
     B.stage->shade(ctx, B.batch, B.outs);
     for (size_t k = 0; k < B.batch.count; ++k) {
-        const V3f c = B.outs.Ci.get(k);
+        const V3f c = B.outs.Ci.get(k), oi = B.outs.Oi.get(k);
         const size_t i = B.hitIndex[k];
         rgb[3 * i] = c.x, rgb[3 * i + 1] = c.y, rgb[3 * i + 2] = c.z;
+        if (alpha) alpha[i] = (oi.x + oi.y + oi.z) * (1.f / 3);
+    }
+    if (layer >= kMaxLayers) return;
+    std::vector<uint32_t> which;
+    std::vector<float> buf;
+    const size_t m = transparentHits(B.batch, B.outs, which, buf);
+    if (!m) return;
+    std::vector<float> behind(3 * m), behindAlpha(m), oi(3 * m);
+    for (size_t j = 0; j < m; ++j) {
+        const V3f o = B.outs.Oi.get(which[j]);
+        oi[3 * j] = o.x, oi[3 * j + 1] = o.y, oi[3 * j + 2] = o.z;
+        which[j] = B.hitIndex[which[j]];  // ray index: B is reused by the next layer
+    }
+    traceLayers(m, buf.data(), buf.data() + m, buf.data() + 2 * m, buf.data() + 3 * m, buf.data() + 4 * m,
+                buf.data() + 5 * m, depth, layer + 1, behind.data(), behindAlpha.data());
+    for (size_t j = 0; j < m; ++j) {
+        const size_t i = which[j];
+        for (int c = 0; c < 3; ++c) rgb[3 * i + size_t(c)] += (1 - oi[3 * j + size_t(c)]) * behind[3 * j + size_t(c)];
+        if (alpha) alpha[i] += (1 - alpha[i]) * behindAlpha[j];
     }
 }
 
@@ -427,6 +479,8 @@ struct TileScratch {
     std::vector<std::vector<float>> pvData;
     std::vector<int> pvComps;
     std::unique_ptr<shading::ShadingStage> stage;
+    std::vector<uint32_t> layerWhich;  // transparent hits and the rays behind them
+    std::vector<float> layerRays, layerRgb, layerAlpha;
 };
 
 }  // namespace
@@ -568,6 +622,22 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
             batch.sampleKey[k] = SampleKey::sampleHash(bx * 0x9e3779b1u ^ by, uint32_t(frameHash));
         }
         if (batch.count) S.stage->shade(ctx, batch, outs);
+        // Partly transparent surfaces: what lies behind them, composited.
+        if (const size_t m = batch.count ? transparentHits(batch, outs, S.layerWhich, S.layerRays) : 0) {
+            S.layerRgb.resize(3 * m), S.layerAlpha.resize(m);
+            const float* r = S.layerRays.data();
+            tracer.traceLayers(m, r, r + m, r + 2 * m, r + 3 * m, r + 4 * m, r + 5 * m, 0, 1, S.layerRgb.data(), S.layerAlpha.data());
+            for (size_t j = 0; j < m; ++j) {
+                const uint32_t k = S.layerWhich[j];
+                V3f ci = outs.Ci.get(k), oi = outs.Oi.get(k);
+                for (int c = 0; c < 3; ++c) {
+                    ci[c] += (1 - oi[c]) * S.layerRgb[3 * j + size_t(c)];
+                    oi[c] += (1 - oi[c]) * S.layerAlpha[j];
+                }
+                outs.Ci.set(k, ci);
+                outs.Oi.set(k, oi);
+            }
+        }
         S.pvData.resize(aovs_.aovs.size());
         S.pvComps.assign(aovs_.aovs.size(), 0);
         for (size_t ai = 0; ai < aovs_.aovs.size(); ++ai)
