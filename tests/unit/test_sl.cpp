@@ -321,7 +321,13 @@ TEST(SlVm, ControlFlowMasks) {
         "    n += 1;\n"
         "  }\n"
         "  float w = 0; while (w < v * 3) w += 1;\n"
-        "  Ci = color(n, w, f(u));\n"
+        "  float j, k, m = 0;\n"
+        "  for (j = 0; j < 4; j += 1) for (k = 0; k < 4; k += 1) {\n"
+        "    if (k > j) continue 2;\n"
+        "    if (j + k > u * 8) break 2;\n"
+        "    m += 1;\n"
+        "  }\n"
+        "  Ci = color(n, w, f(u)) + color(0, 0, m * 10);\n"
         "}\n";
     for (int width : {0, 1, 5}) {
         auto r = shadeSource(src, width, 2, 10);
@@ -337,10 +343,18 @@ TEST(SlVm, ControlFlowMasks) {
                 }
                 float w = 0;
                 while (w < v * 3) w += 1;
+                float m = 0;
+                for (int j = 0; j < 4; ++j)
+                    for (int k = 0; k < 4; ++k) {
+                        if (k > j) break;            // continue 2: the next j
+                        if (j + k > u * 8) goto out;  // break 2
+                        m += 1;
+                    }
+            out:
                 const float* c = &r.Ci[size_t(y * 10 + x) * 3];
                 EXPECT_EQ(c[0], n) << x << "," << y;
                 EXPECT_EQ(c[1], w) << x << "," << y;
-                EXPECT_EQ(c[2], u > 0.5f ? 1.f : 0.25f) << x << "," << y;
+                EXPECT_EQ(c[2], (u > 0.5f ? 1.f : 0.25f) + m * 10) << x << "," << y;
             }
     }
 }
@@ -370,7 +384,8 @@ TEST(SlVm, OutputParametersAndMessages) {
                                              "  edge = color(u, v, 0); f = 2;\n"
                                              "  string r = \"\"; float ok = rendererinfo(\"renderer\", r);\n"
                                              "  uniform float fmt[3]; option(\"Format\", fmt);\n"
-                                             "  Ci = color(ok * (r == \"inkray\"), fmt[0], 0); }\n";
+                                             "  string f = format(\"%d-%s\", fmt[0], concat(\"a\", \"b\"));\n"
+                                             "  Ci = color(ok * (r == \"inkray\"), fmt[0], f == \"4-ab\"); }\n";
     shading::TestShadeOptions o;
     o.xres = o.yres = 4;
     o.searchPath = {dir.string(), shaderDir().string()};
@@ -383,6 +398,7 @@ TEST(SlVm, OutputParametersAndMessages) {
     EXPECT_FLOAT_EQ(r.outputs[1][5], 2.f);
     EXPECT_EQ(r.Ci[0], 1.f);
     EXPECT_EQ(r.Ci[1], 4.f);
+    EXPECT_EQ(r.Ci[2], 1.f);
 }
 
 TEST(SlVm, TexturesThroughOiio) {

@@ -534,6 +534,7 @@ struct Exec {
     void run(uint32_t begin, uint32_t end, const Mask& mk);
     void exec(const Instr& in, uint32_t pc, const Mask& mk);
     void custom(const Instr& in, const Mask& mk);
+    bool dense(const Instr& in, int n, int pl);
     void derivative(const Instr& in, const Mask& mk);
     void lighting(const Instr& in, const Mask& mk);
     void message(const Instr& in, const Mask& mk);
@@ -664,12 +665,115 @@ void Exec::exec(const Instr& in, uint32_t pc, const Mask& mk) {
 }
 
 // Pure opcodes with their own shapes, plane by plane.
+// The common geometric and logical opcodes over a whole run whose operands are all
+// varying (a uniform matrix for transforms): plain loops over the registers, which
+// vectorize. Returns false when the opcode or its operands are not covered.
+bool Exec::dense(const Instr& in, int n, int pl) {
+    const uint32_t* a = m.operands(in);
+    for (int k = 1; k < in.nargs; ++k) {
+        const Program::Slot& s = slot(a[k]);
+        const bool matrixOk = k == 1 && (in.op == Op::XformPoint || in.op == Op::XformVector) && !s.varying;
+        if ((!s.varying && !matrixOk) || s.isString || m.symbols[a[k]].arrayLen) return false;
+    }
+    auto R = [&](int k, uint32_t c) -> const float* { return ptr(a[k], c, pl); };
+    auto W = [&](uint32_t c) -> float* { return ptr(a[0], c, pl); };
+    switch (in.op) {
+        case Op::Dot: {
+            const float *x0 = R(1, 0), *x1 = R(1, 1), *x2 = R(1, 2), *y0 = R(2, 0), *y1 = R(2, 1), *y2 = R(2, 2);
+            float* o = W(0);
+            for (int i = 0; i < n; ++i) o[i] = x0[i] * y0[i] + x1[i] * y1[i] + x2[i] * y2[i];
+            return true;
+        }
+        case Op::Normalize: {
+            const float *x0 = R(1, 0), *x1 = R(1, 1), *x2 = R(1, 2);
+            float *o0 = W(0), *o1 = W(1), *o2 = W(2);
+            for (int i = 0; i < n; ++i) {
+                const float v0 = x0[i], v1 = x1[i], v2 = x2[i];
+                const float l = std::sqrt(v0 * v0 + v1 * v1 + v2 * v2);
+                const float s = l > 0 ? 1 / l : 0;
+                o0[i] = v0 * s, o1[i] = v1 * s, o2[i] = v2 * s;
+            }
+            return true;
+        }
+        case Op::Faceforward: {
+            const float *n0 = R(1, 0), *n1 = R(1, 1), *n2 = R(1, 2), *i0 = R(2, 0), *i1 = R(2, 1), *i2 = R(2, 2);
+            const float *r0 = R(3, 0), *r1 = R(3, 1), *r2 = R(3, 2);
+            float *o0 = W(0), *o1 = W(1), *o2 = W(2);
+            for (int i = 0; i < n; ++i) {
+                const float s = -(i0[i] * r0[i] + i1[i] * r1[i] + i2[i] * r2[i]) < 0 ? -1.f : 1.f;
+                const float v0 = n0[i], v1 = n1[i], v2 = n2[i];
+                o0[i] = v0 * s, o1[i] = v1 * s, o2[i] = v2 * s;
+            }
+            return true;
+        }
+        case Op::XformPoint:
+        case Op::XformVector: {
+            if (slot(a[1]).varying) return false;
+            float M[16];
+            for (uint32_t k = 0; k < 16; ++k) M[k] = *ptr(a[1], k, 0);
+            const float *x0 = R(2, 0), *x1 = R(2, 1), *x2 = R(2, 2);
+            float *o0 = W(0), *o1 = W(1), *o2 = W(2);
+            const bool point = in.op == Op::XformPoint;
+            const bool affine = M[3] == 0 && M[7] == 0 && M[11] == 0 && M[15] == 1;
+            if (point && !affine) return false;
+            const float t0 = point ? M[12] : 0, t1 = point ? M[13] : 0, t2 = point ? M[14] : 0;
+            for (int i = 0; i < n; ++i) {
+                const float p0 = x0[i], p1 = x1[i], p2 = x2[i];
+                const float r0 = p0 * M[0] + p1 * M[4] + p2 * M[8] + t0;
+                const float r1 = p0 * M[1] + p1 * M[5] + p2 * M[9] + t1;
+                const float r2 = p0 * M[2] + p1 * M[6] + p2 * M[10] + t2;
+                o0[i] = r0, o1[i] = r1, o2[i] = r2;
+            }
+            return true;
+        }
+        case Op::Lt: case Op::Le: case Op::Gt: case Op::Ge: case Op::And: case Op::Or: {
+            const float *x = R(1, 0), *y = R(2, 0);
+            float* o = W(0);
+            switch (in.op) {
+                case Op::Lt: for (int i = 0; i < n; ++i) o[i] = x[i] < y[i] ? 1.f : 0.f; break;
+                case Op::Le: for (int i = 0; i < n; ++i) o[i] = x[i] <= y[i] ? 1.f : 0.f; break;
+                case Op::Gt: for (int i = 0; i < n; ++i) o[i] = x[i] > y[i] ? 1.f : 0.f; break;
+                case Op::Ge: for (int i = 0; i < n; ++i) o[i] = x[i] >= y[i] ? 1.f : 0.f; break;
+                case Op::And: for (int i = 0; i < n; ++i) o[i] = (x[i] != 0 && y[i] != 0) ? 1.f : 0.f; break;
+                default: for (int i = 0; i < n; ++i) o[i] = (x[i] != 0 || y[i] != 0) ? 1.f : 0.f; break;
+            }
+            return true;
+        }
+        case Op::Not: {
+            const float* x = R(1, 0);
+            float* o = W(0);
+            for (int i = 0; i < n; ++i) o[i] = x[i] == 0 ? 1.f : 0.f;
+            return true;
+        }
+        case Op::Select: {
+            if (slot(a[0]).isString) return false;
+            const float* c = R(1, 0);
+            for (uint32_t k = 0; k < slot(a[0]).comps; ++k) {
+                const float *x = R(2, k), *y = R(3, k);
+                float* o = W(k);
+                for (int i = 0; i < n; ++i) o[i] = c[i] != 0 ? x[i] : y[i];
+            }
+            return true;
+        }
+        case Op::MakeTriple: {
+            for (uint32_t k = 0; k < 3; ++k) {
+                const float* x = R(int(k) + 1, 0);
+                float* o = W(k);
+                for (int i = 0; i < n; ++i) o[i] = x[i];
+            }
+            return true;
+        }
+        default: return false;
+    }
+}
+
 void Exec::custom(const Instr& in, const Mask& mk) {
     const uint32_t* a = m.operands(in);
     const uint32_t d = a[0];
     const Mask& mm = maskFor(d, mk);
     const int planes = planesOf(d);
     for (int pl = 0; pl < planes; ++pl) {
+        if (mm.all && slot(d).varying && dense(in, mm.n, pl)) continue;
         Out D = out(d, pl);
         auto A = [&](int k) { return this->in(a[k], pl); };
         switch (in.op) {
