@@ -8,6 +8,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include <OpenImageIO/imageio.h>
 
@@ -540,4 +541,28 @@ TEST(SlRender, MatteSphereIsLambert) {
             ++checked;
         }
     EXPECT_GT(checked, 2000);
+}
+
+// The whole gallery renders to the same bits with shaders compiled at -O0 and -O2.
+TEST(SlRender, GalleryIdenticalAtO0AndO2) {
+    std::ifstream in(fs::path(INKRAY_SOURCE_DIR) / "scenes" / "shaders.rib");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    std::string rib = ss.str();
+    auto replace = [&](const std::string& a, const std::string& b) {
+        const size_t at = rib.find(a);
+        ASSERT_NE(at, std::string::npos) << a;
+        rib.replace(at, a.size(), b);
+    };
+    replace("Format 960 540 1", "Format 160 90 1");
+    replace("PixelSamples 2 2", "PixelSamples 1 1");
+    const int warnings = Diagnostics::global().warningCount(), errors = Diagnostics::global().errorCount();
+    auto o2 = inkray::testing::renderRib(rib);
+    auto o0 = inkray::testing::renderRib("Option \"inkray\" \"int shaderoptimize\" [0]\n" + rib);
+    // Every shader was found and compiled (else both would be the default surface).
+    EXPECT_EQ(Diagnostics::global().warningCount(), warnings);
+    EXPECT_EQ(Diagnostics::global().errorCount(), errors);
+    ASSERT_EQ(o2.size(), 1u);
+    ASSERT_EQ(o0[0].pixels.size(), o2[0].pixels.size());
+    EXPECT_EQ(std::memcmp(o0[0].pixels.data(), o2[0].pixels.data(), o2[0].pixels.size() * sizeof(float)), 0);
 }
