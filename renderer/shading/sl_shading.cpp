@@ -311,7 +311,9 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s
         toRaster = M44d(sx, 0, 0, 0, 0, -sy, 0, 0, 0, 0, 1, 0, -sw[0] * sx, sw[3] * sy, 0, 1);
         services.screenToRaster = toRaster;
     }
-    auto* ts = OIIO::TextureSystem::create(false);
+    // OIIO's process-wide texture system: its cache serves every render of the
+    // process (animation frames, re-renders); it is never destroyed.
+    auto* ts = OIIO::TextureSystem::create(true);
     ts->attribute("automip", 1);
     services.textureSystem = ts;
 
@@ -394,9 +396,7 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s
     }
 }
 
-SlScene::~SlScene() {
-    if (services.textureSystem) OIIO::TextureSystem::destroy(static_cast<OIIO::TextureSystem*>(services.textureSystem));
-}
+SlScene::~SlScene() = default;
 
 // ---------------------------------------------------------------------------
 // Shading a batch
