@@ -106,6 +106,16 @@ int main(int argc, char** argv) {
                 scene.options.xres, scene.options.yres, runs);
     const M44d w2c = render::CameraModel(scene.options, scene.camera).worldToCamera();
     auto shared = std::make_shared<shading::SlScene>(scene, w2c);
+    // The same frame without shadow rays: the shading alone, with no ray casts on
+    // either side (the native shader casts one ray per hit, the VM a batch).
+    scene::SceneDesc unshadowed = scene;
+    for (scene::Light& L : unshadowed.lights) {
+        L.shadows = false;
+        auto& ps = L.params.params;
+        ps.erase(std::remove_if(ps.begin(), ps.end(), [](const rib::Param& p) { return p.name == "shadowname"; }), ps.end());
+    }
+    auto sharedUnshadowed = std::make_shared<shading::SlScene>(unshadowed, w2c);
+    std::vector<double> nativeFlat, vmFlat;
     std::vector<double> trace, renderMs, nativeMs, vmMs, vmOneMs;
     uint64_t hits = 0;
     if (vmOnly) {
@@ -133,17 +143,20 @@ int main(int argc, char** argv) {
             renderer.render(&st);
             renderMs.push_back(st.renderMs);
         }
-        auto shadingTime = [&](std::function<std::unique_ptr<shading::ShadingStage>()> make) {
+        auto shadingTime = [&](std::function<std::unique_ptr<shading::ShadingStage>()> make, const scene::SceneDesc* s = nullptr) {
             std::atomic<int64_t> ns{0};
             render::RenderSettings rs;
             rs.threads = 1;
             rs.makeStage = [&] { return std::unique_ptr<shading::ShadingStage>(new TimedStage(make(), &ns)); };
-            render::Renderer renderer(scene, rs);
+            render::Renderer renderer(s ? *s : scene, rs);
             renderer.render();
             return double(ns.load()) * 1e-6;
         };
         nativeMs.push_back(shadingTime([] { return std::unique_ptr<shading::ShadingStage>(new NativeHatch()); }));
         vmMs.push_back(shadingTime([&] { return std::unique_ptr<shading::ShadingStage>(new shading::SlShading(shared)); }));
+        nativeFlat.push_back(shadingTime([] { return std::unique_ptr<shading::ShadingStage>(new NativeHatch()); }, &unshadowed));
+        vmFlat.push_back(
+            shadingTime([&] { return std::unique_ptr<shading::ShadingStage>(new shading::SlShading(sharedUnshadowed)); }, &unshadowed));
         vmOneMs.push_back(shadingTime([&] {
             auto s = std::make_unique<shading::SlShading>(shared);
             s->setRunWidth(1);
@@ -155,5 +168,7 @@ int main(int argc, char** argv) {
     std::printf("trace_only_ms=%.1f\nrender_ms=%.1f\nrender_over_trace=%.3f\n", t, rm, rm / t);
     std::printf("native_ms=%.1f\nvm_ms=%.1f\nvm_over_native=%.3f\n", nm, vmm, vmm / nm);
     std::printf("vm_one_point_ms=%.1f\nvm_one_point_over_native=%.3f\n", v1, v1 / nm);
+    const double nf = bench::median(nativeFlat), vf = bench::median(vmFlat);
+    std::printf("native_unshadowed_ms=%.1f\nvm_unshadowed_ms=%.1f\nvm_over_native_unshadowed=%.3f\n", nf, vf, vf / nf);
     return 0;
 }

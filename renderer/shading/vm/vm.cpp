@@ -2031,8 +2031,8 @@ void Machine::runSurface(const Services& sv, const ShaderInstance& shader, const
     setV3(Global::Cs, b.Cs, nullptr);
     setV3(Global::Os, b.Os, nullptr);
     // How u and v change across the pixel: dPdx and dPdy projected onto (dPdu, dPdv)
-    // in the least-squares sense.
-    for (int i = 0; i < g.n; ++i) {
+    // in the least-squares sense (for shaders that take derivatives).
+    for (int i = 0; i < (p.hasDerivs ? g.n : 0); ++i) {
         const uint32_t bi = g.points[i];
         const V3f du = b.dPdu.get(bi), dv = b.dPdv.get(bi);
         const float uu = du.dot(du), uv = du.dot(dv), vv = dv.dot(dv);
@@ -2106,11 +2106,13 @@ void Machine::runSurface(const Services& sv, const ShaderInstance& shader, const
     bindParams(x, shader, all);
     x.run(p.module.mainBegin, p.module.mainEnd, all);
     const int ci = p.global[size_t(Global::Ci)];
-    if (ci >= 0) {
-        const float* c = x.ptr(uint32_t(ci));
-        for (int k = 0; k < 3 * kWidth; ++k)
-            if ((k % kWidth) < g.n && std::isnan(c[k])) sawNaN_ = true;
-    }
+    if (ci >= 0)
+        for (uint32_t c = 0; c < 3; ++c) {
+            const float* v = x.ptr(uint32_t(ci), c);
+            bool nan = false;
+            for (int i = 0; i < g.n; ++i) nan |= v[i] != v[i];
+            sawNaN_ |= nan;
+        }
 }
 
 bool Machine::readGlobal(slo::Global gl, std::vector<float>& outv) const {
