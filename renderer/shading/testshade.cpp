@@ -7,6 +7,7 @@ namespace inkray::shading {
 
 TestShadeResult testShade(const std::string& shader, const TestShadeOptions& o) {
     TestShadeResult res;
+    const int errorsBefore = Diagnostics::global().errorCount();  // compile errors count too
     scene::SceneDesc sc;
     sc.options.xres = o.xres, sc.options.yres = o.yres;
     sc.options.shaderPath = o.searchPath;
@@ -87,7 +88,6 @@ TestShadeResult testShade(const std::string& shader, const TestShadeOptions& o) 
         }
     ShadingContext ctx{&sc, nullptr};
     ShadingOutputs out;
-    const int errorsBefore = Diagnostics::global().errorCount();
     stage.shade(ctx, b, out);
     res.Ci.resize(n * 3), res.Oi.resize(n * 3);
     for (size_t i = 0; i < n; ++i)

@@ -120,7 +120,7 @@ enum OpFlags : uint8_t {
     X(ARef, "wrr", Custom, kPure, "d = array a[b] (index clamped)")                                  \
     X(ASet, "mrr", Custom, kPure, "array d[a] = b (index clamped)")                                  \
     X(Noise, "wrr?", Custom, kPure, "d = Perlin noise of a (and b) in [0,1]")                        \
-    X(PNoise, "wrrr?", Custom, kPure, "d = periodic noise of a (and b), periods after them")         \
+    X(PNoise, "wrrr?r?", Custom, kPure, "d = periodic noise of a (and b), periods after them")         \
     X(CellNoise, "wrr?", Custom, kPure, "d = value constant on unit cells of a (and b)")             \
     X(Random, "w", Custom, kNeedsPoints, "d = random in [0,1) from (seed, frame, pixel, sample)")    \
     X(Spline, "wrr*", Custom, kPure, "d = Catmull-Rom spline through the values at t")               \

@@ -562,6 +562,9 @@ Val Gen::binary(const Expr& e, const Type* hint) {
     Type t;
     if (!arithType(a, b, o, t)) return bad();
     if (t == Type::Matrix) {
+        // A float stands for that multiple of the identity: 1 / m is m's inverse.
+        if (a.type == Type::Float) a = convert(a, Type::Matrix, 0, e.loc, "operator '" + o + "'");
+        if (b.type == Type::Float) b = convert(b, Type::Matrix, 0, e.loc, "operator '" + o + "'");
         if (a.type != Type::Matrix || b.type != Type::Matrix) return bad();
         if (o == "*") return op(Op::MatMul, t, {a, b}, e.loc);
         if (o == "/") return op(Op::MatMul, t, {a, op(Op::MatInverse, t, {b}, e.loc)}, e.loc);

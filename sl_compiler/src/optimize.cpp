@@ -55,8 +55,8 @@ void removeDeadCode(Module& m) {
                 anyWrite = true;
                 const uint32_t s = m.args[in.arg + uint32_t(k)];
                 const Symbol& sym = m.symbols[s];
-                const bool internal = sym.kind == SymKind::Temp || sym.kind == SymKind::Local ||
-                                      (sym.kind == SymKind::Param && !sym.output);
+                // Parameters keep their defaults: lights read them with surface().
+                const bool internal = sym.kind == SymKind::Temp || sym.kind == SymKind::Local;
                 int self = 0;
                 for (int j = 0; j < in.nargs; ++j)
                     if (reads(letter(in.op, j)) && m.args[in.arg + uint32_t(j)] == s) ++self;

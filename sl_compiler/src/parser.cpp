@@ -476,7 +476,10 @@ private:
             ++pos_;
             return make(Expr::String, t.loc, t.text);
         }
-        if (t.kind == Tok::Identifier && !isReserved(t.text)) {
+        // surface("name", v) and friends: message passing named like shader types.
+        const bool message = t.kind == Tok::Identifier && peek(1).is("(") &&
+                             (t.text == "surface" || t.text == "displacement" || t.text == "atmosphere");
+        if (t.kind == Tok::Identifier && (!isReserved(t.text) || message)) {
             ++pos_;
             if (peek().is("(")) {
                 auto call = make(Expr::Call, t.loc, t.text);

@@ -8,6 +8,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
 
 #include <OpenImageIO/imageio.h>
@@ -268,7 +269,7 @@ TEST(SlVm, BatchedEqualsOneAtATimeAndO0EqualsO2) {
         "color(atan(u, v - 0.5), log(u, 2), step(0.5, u))", "color(clamp(u * 2 - 0.5, 0, 1), mix(u, v, 0.3), smoothstep(0.2, 0.8, v))",
         "color(sin(u * 7), cos(v * 7), tan(u))", "color(asin(u), acos(v), atan(u * 3))", "color(exp(u), log(v), sqrt(u - 0.3))",
         "color(inversesqrt(u), abs(u - 0.5), sign(v - 0.5))", "color(floor(u * 5), ceil(v * 5), round(u * 5))",
-        "color(radians(u * 90), degrees(v), u > 0.5 ? 1 : 0)", "color(u == v, u != v, u <= v && v < 0.7 || u >= 0.9)",
+        "color(radians(u * 90), degrees(v), u > 0.5 ? 1 : 0)", "color(u == v, u != v, u <= v && v < 0.7 || u >= 0.9 || !(v > 0.2))",
         "color(P . N, length(P), distance(P, point(0.2, 0.1, 0)))", "color(normalize(P ^ vector(0.3, 1, 0.2)))",
         "color(faceforward(N, I) + reflect(normalize(I), N))", "color(refract(normalize(I), N, 0.7))",
         "color(comp(P, 0), xcomp(P) * ycomp(P), zcomp(N))",
@@ -283,15 +284,48 @@ TEST(SlVm, BatchedEqualsOneAtATimeAndO0EqualsO2) {
         "color(comp(rotate(scale(matrix(1), vector(2, 1, 1)), u, vector(0, 0, 1)), 0, 1))",
         "color(filterstep(0.5, u), filterstep(0.3, v, v + 0.1), 0)", "transmission(P, P + vector(0, 0, -1))",
     };
-    for (const char* e : exprs) {
-        const std::string src = std::string("surface t() { Ci = ") + e + "; }\n";
+    // Statements for the opcodes an expression alone does not reach.
+    const char* bodies[] = {
+        "float kr, kt; vector R, T; fresnel(normalize(I), N, 0.6, kr, kt, R, T); Ci = color(kr, kt, comp(R, 0) + comp(T, 1));",
+        "matrix m = matrix(1, 0, 0, 0, 0, 2, 0, 0, 0, 0, 3, 0, u, v, 0, 1); matrix mi = 1 / m;"
+        " Ci = color(comp(mi, 3, 0), comp(m * mi, 1, 1), determinant(mi));",
+        "matrix m = 1; setcomp(m, 0, 1, u); color c = 0; setcomp(c, 1, v); setxcomp(c, u); Ci = c + comp(m, 0, 1);",
+        "float a[4] = {u, v, u * v, 1}; float i = floor(u * 4); a[i] = 7; Ci = color(a[i], a[floor(v * 4)], spline(u, a));",
+        "Ci = ctransform(\"hsv\", \"xyz\", color(u, v, 0.5)) + ctransform(\"YIQ\", color(u, v, 1)) + color \"xyY\" (0.3, 0.3, v);",
+        "Ci = color(pnoise(P * 4, vector(2, 2, 2)), pnoise(u * 4, v * 4, 2, 2), cellnoise(u * 4, v * 4))"
+        " + color noise(P * 3, u) + color cellnoise(P * 2, v) + color pnoise(P * 3, u * 2, vector(2, 2, 2), 2);",
+        "uniform float k = 1; string s = format(\"%g\", k); Ci = color(s == \"1\", concat(\"a\", s) != \"a0\", u);",
+        "float f = 0, g = 0; uniform float ok = attribute(\"Sides\", f); Ci = color(ok * f, option(\"Frame\", g), g);",
+        "float s = 0; illuminance(P) { s += shadow(\"raytrace\", P); } Ci = color(s) + trace(P, N) + color(calculatenormal(P));",
+    };
+    std::vector<std::string> sources;
+    for (const char* e : exprs) sources.push_back(std::string("surface t() { Ci = ") + e + "; }\n");
+    for (const char* b : bodies) sources.push_back(std::string("surface t() { ") + b + " }\n");
+    std::set<slo::Op> seen;
+    for (const std::string& src : sources) {
         auto batched = shadeSource(src, 0, 2);
-        ASSERT_TRUE(batched.ok) << e << ": " << batched.messages;
+        ASSERT_TRUE(batched.ok) << src << ": " << batched.messages;
         auto single = shadeSource(src, 1, 2);
         auto o0 = shadeSource(src, 0, 0);
-        EXPECT_TRUE(sameBits(batched.Ci, single.Ci)) << "batched vs one at a time: " << e;
-        EXPECT_TRUE(sameBits(batched.Ci, o0.Ci)) << "-O2 vs -O0: " << e;
+        EXPECT_TRUE(sameBits(batched.Ci, single.Ci)) << "batched vs one at a time: " << src;
+        EXPECT_TRUE(sameBits(batched.Ci, o0.Ci)) << "-O2 vs -O0: " << src;
+        for (int opt : {0, 2})
+            for (const slo::Module& m : compile(src, opt).shaders)
+                for (const slo::Instr& in : m.code) seen.insert(in.op);
     }
+    // Every opcode is exercised, but for those with tests of their own.
+    const std::set<slo::Op> elsewhere = {
+        slo::Op::Nop,                                          // never emitted
+        slo::Op::If, slo::Op::Loop,                            // SlVm.ControlFlowMasks
+        slo::Op::Illuminate, slo::Op::Solar,                   // light shaders: the render cases
+        slo::Op::Texture, slo::Op::Environment,                // SlVm.TexturesThroughOiio (a file)
+        slo::Op::Printf,                                       // prints
+        slo::Op::LightSource, slo::Op::SurfaceParam,           // SlVm.LightShaderOutputsAndSurfaceMessages
+        slo::Op::RendererInfo,                                 // SlVm.OutputParametersAndMessages
+    };
+    for (size_t o = 0; o < slo::kOpCount; ++o)
+        if (!seen.count(slo::Op(o)) && !elsewhere.count(slo::Op(o)))
+            ADD_FAILURE() << "opcode " << slo::opInfo(slo::Op(o)).name << " is not exercised";
 }
 
 // Noise of a dense run (vectorized loops) and of a partial one (one point at a
@@ -434,8 +468,22 @@ TEST(SlVm, TexturesThroughOiio) {
 }
 
 TEST(SlVm, LightShaderOutputsAndSurfaceMessages) {
-    // lightsource() reads boostlight's output parameter inside illuminance.
+    // lightsource() reads boostlight's output parameter inside illuminance; a light
+    // reads the surface's parameter with surface().
     const fs::path dir = inkray::testing::tempDir("sl_lightsource");
+    std::ofstream(dir / "probe.sl") << "light probe(point from = 0; point to = point(0, 0, 1); float intensity = 1;) {\n"
+                                       "  solar(to - from, 0) { float k = -1; float got = surface(\"Kd\", k); Cl = color(k, got, 0); } }\n";
+    std::ofstream(dir / "kd.sl") << "surface kd(float Kd = 0.25;) { color c = 0; illuminance(P) { c += Cl; } Ci = c; }\n";
+    {
+        shading::TestShadeOptions o;
+        o.xres = o.yres = 2;
+        o.searchPath = {dir.string(), shaderDir().string()};
+        o.lights[0].shader = "probe";
+        auto r = shading::testShade("kd", o);
+        ASSERT_TRUE(r.ok) << r.messages;
+        EXPECT_EQ(r.Ci[0], 0.25f);
+        EXPECT_EQ(r.Ci[1], 1.f);
+    }
     std::ofstream(dir / "reader.sl") << "surface reader() { float b = 0, got = 0;\n"
                                         "  illuminance(P) { got = lightsource(\"boost\", b); }\n"
                                         "  Ci = color(b, got, comp(Cl, 0)); }\n";
