@@ -17,7 +17,7 @@
 
 namespace inkray::vm {
 
-constexpr int kWidth = 128;  // points per VM run
+constexpr int kWidth = 256;  // points per VM run
 // Instructions one run may execute before it is stopped as stuck (docs/sl_language.md).
 constexpr uint64_t kStepBudget = 20'000'000;
 
