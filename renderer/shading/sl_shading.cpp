@@ -559,7 +559,7 @@ void SlShading::shade(const ShadingContext& ctx, const ShadingBatch& b0, Shading
         const uint64_t group = (uint64_t(a) << 24) | (std::min<uint64_t>(lastInstSlot, 4095) << 12) | std::min<uint64_t>(lastMeshSlot, 4095);
         sortKeys_[i] = (group << 20) | i;  // batches stay far below 2^20 points
     }
-    std::sort(sortKeys_.begin(), sortKeys_.end());
+    if (!std::is_sorted(sortKeys_.begin(), sortKeys_.end())) std::sort(sortKeys_.begin(), sortKeys_.end());
     order_.resize(n);
     groupStarts_.clear();
     for (size_t k = 0; k < n; ++k) {

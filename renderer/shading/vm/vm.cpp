@@ -1586,6 +1586,8 @@ void Exec::illuminance(const Instr& in, uint32_t pc, const Mask& mk) {
         LightResult& r = light(li, this->in(a[1]), mk);
         Mask lm;
         lm.clear(mk.n);
+        const bool uniformAngle = !slot(a[3]).varying;
+        const float cosUniform = uniformAngle ? std::cos(angle(0, 0)) : 0.f;
         each(mk, [&](int i) {
             if (!r.lit[i]) return;
             const float ax[3] = {axis(0, i), axis(1, i), axis(2, i)};
@@ -1593,7 +1595,7 @@ void Exec::illuminance(const Instr& in, uint32_t pc, const Mask& mk) {
             if (ang < float(M_PI) - 1e-6f && (ax[0] != 0 || ax[1] != 0 || ax[2] != 0)) {
                 const float Lv[3] = {r.L[0][i], r.L[1][i], r.L[2][i]};
                 const float ll = std::sqrt(dot3(Lv, Lv)), al = std::sqrt(dot3(ax, ax));
-                if (!(dot3(Lv, ax) >= std::cos(ang) * ll * al)) return;
+                if (!(dot3(Lv, ax) >= (uniformAngle ? cosUniform : std::cos(ang)) * ll * al)) return;
             }
             lm.on[i] = 1;
         });
@@ -1624,6 +1626,8 @@ void Exec::lightBody(const Instr& in, uint32_t pc, const Mask& mk) {
     Mask lm;
     lm.clear(mk.n);
     float Lv[3][kWidth];
+    const bool uniformAngle = !slot(a[isSolar ? 1 : 2]).varying;
+    const float cosUniform = uniformAngle ? std::cos(angle(0, 0)) : 0.f;
     each(mk, [&](int i) {
         const float ax[3] = {axis(0, i), axis(1, i), axis(2, i)};
         if (isSolar) {
@@ -1643,7 +1647,8 @@ void Exec::lightBody(const Instr& in, uint32_t pc, const Mask& mk) {
         const float ang = angle(0, i);
         if (ang < float(M_PI) - 1e-6f && (ax[0] != 0 || ax[1] != 0 || ax[2] != 0)) {
             const float l[3] = {Lv[0][i], Lv[1][i], Lv[2][i]};
-            if (!(dot3(l, ax) >= std::cos(ang) * std::sqrt(dot3(l, l)) * std::sqrt(dot3(ax, ax)))) return;
+            const float c = uniformAngle ? cosUniform : std::cos(ang);
+            if (!(dot3(l, ax) >= c * std::sqrt(dot3(l, l)) * std::sqrt(dot3(ax, ax)))) return;
         }
         lm.on[i] = 1;
     });
