@@ -5,3 +5,6 @@ target_compile_definitions(render_bench PRIVATE INKRAY_BENCH_DIR="${CMAKE_CURREN
 add_executable(vm_bench vm_bench.cpp)
 target_link_libraries(vm_bench PRIVATE inkray_core)
 target_compile_definitions(vm_bench PRIVATE INKRAY_BENCH_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+
+add_executable(tone_bench tone_bench.cpp)
+target_link_libraries(tone_bench PRIVATE inkray_core)

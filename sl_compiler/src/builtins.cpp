@@ -517,7 +517,9 @@ bool Gen::builtin(const Expr& e, const std::string& name, std::vector<Val>& args
         Var scratch;
         Var* v = outputVar(*e.args[1], name, 2, scratch);
         if (!v) return result = poison(), true;
-        const bool perPoint = it->second == Op::LightSource || it->second == Op::SurfaceParam;
+        // The object's number differs between the primitives of one attribute set.
+        const bool objectNumber = it->second == Op::Attribute && isConst(args[0]) && constStringOf(args[0]) == "identifier:id";
+        const bool perPoint = it->second == Op::LightSource || it->second == Op::SurfaceParam || objectNumber;
         if (!checkWrite(*v, perPoint, loc)) return result = poison(), true;
         Val found = temp(Type::Float, 0, perPoint || varyingControl_ > 0);
         emit(it->second, {uint32_t(found.sym), uint32_t(args[0].sym), uint32_t(v->sym)}, loc);

@@ -1866,6 +1866,12 @@ void Exec::message(const Instr& in, const Mask& mk) {
     switch (in.op) {
         case Op::Attribute: {
             const scene::Attributes& at = sv.scene->attributes[g.attributes];
+            if (name == "identifier:id" && ds.type == Type::Float && !ds.arrayLen && slot(dst).varying) {
+                // Per point: the primitive's object number (1-based; named primitives share one).
+                Out o = out(dst);
+                each(maskFor(dst, mk), [&](int i) { o(0, i) = float(g.batch->objectId[point(i)]); });
+                return setFound(true);
+            }
             if (name == "identifier:name") {
                 std::vector<std::string> s{at.identifier};
                 return give({}, &s);

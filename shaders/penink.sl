@@ -1,0 +1,104 @@
+/* penink: pen-and-ink hatching as a solid texture.
+ *
+ * Up to three families of parallel planes in shader space cut the surface into ink
+ * and paper. For each family: the signed distance of the point to the planes
+ * (P . n in shader space) times `detail` gives a line coordinate; the point is
+ * ink where its fractional part is below the line's width. The light decides the
+ * width: from `widthofink` (a full line) in the dark, tapering to nothing as the
+ * diffuse light reaches the family's `clipvalue` (`taperinitialise` is how long
+ * before the clip value the taper starts). Every other line of a family is
+ * clipped at half the value, which adds tones. Noise bends the lines like a hand's.
+ *
+ * The lines are box-filtered over the pixel (the analytic integral of the pulse
+ * train), so one sample per pixel draws clean lines and distant surfaces settle
+ * to their tone instead of moire. With a Pref primitive variable the hatching
+ * follows a deforming mesh.
+ *
+ * Outputs: `ink` (the ink coverage, 0..1) and `edge`, the edge buffer: R the facing
+ * ratio (its variation reduced with depth), G the depth between `near` and `far`,
+ * B a value per object.
+ */
+#include "inkray/patterns.h"
+
+/* The integral of a period-2 pulse train: line 0 of each pair is `wa` wide, line 1
+ * is `wb` wide (widths as fractions of the line spacing). */
+float pairintegral(float x; float wa; float wb)
+{
+    float pair = floor(x / 2);
+    float f = x - 2 * pair;
+    return pair * (wa + wb) + min(f, wa) + clamp(f - 1, 0, wb);
+}
+
+/* Ink coverage of one plane family over a pixel footprint `fw` of the line
+ * coordinate `d`. */
+float family(float d; float fw; float wa; float wb)
+{
+    float w = max(fw, 1e-6);
+    float x0 = d - w / 2, x1 = d + w / 2;
+    return clamp((pairintegral(x1, wa, wb) - pairintegral(x0, wa, wb)) / w, 0, 1);
+}
+
+/* How wide a line of a family is at light `lit`. */
+float linewidth(float lit; float clipvalue; float taperinitialise; float widthofink)
+{
+    float start = clipvalue - max(taperinitialise, 1e-4);
+    return widthofink * (1 - smoothstep(start, clipvalue, lit));
+}
+
+surface penink(float planes = 3;
+               vector direction1 = vector(1, 0.15, 0.1);
+               float clipvalue1 = 1; float taperinitialise1 = 0.35; float widthofink1 = 0.66;
+               vector direction2 = vector(0.1, 0.25, 1);
+               float clipvalue2 = 0.7; float taperinitialise2 = 0.63; float widthofink2 = 0.58;
+               vector direction3 = vector(0.2, 1, -0.3);
+               float clipvalue3 = 0.25; float taperinitialise3 = 0.27; float widthofink3 = 0.93;
+               float detail = 6;           /* lines per unit of (scaled) shader space */
+               float scale = 3;            /* scales shader space: spacing and noise together */
+               float levelofdetail = 1;    /* density multiplier for this object */
+               float noisefreq = 10; float noiseamp = 0.1;
+               color pencolor = 0; color papercolor = 1;
+               float outline = 1;          /* edge-buffer strength */
+               float near = 0; float far = 30;
+               varying point Pref = point(1e30, 1e30, 1e30);
+               output varying float ink = 0;
+               output varying color edge = 0;)
+{
+    /* The surface point in shader space, or its reference position. */
+    point Pw = xcomp(Pref) < 1e29 ? Pref : P;
+    point PP = transform("shader", Pw) * scale;
+    PP += vector noise(PP * noisefreq) * noiseamp;
+
+    normal Nf = faceforward(normalize(N), I);
+    float lit = 0;
+    illuminance(P, Nf, PI / 2) {
+        lit += comp(Cl, 0) * (normalize(L) . Nf);
+    }
+
+    float freq = detail * levelofdetail;
+    float paper = 1;   /* the product of what each family leaves uncovered */
+    uniform float i;
+    for (i = 1; i <= 3; i += 1) {
+        if (i > planes)
+            break;
+        vector dir = i == 1 ? direction1 : (i == 2 ? direction2 : direction3);
+        float clipv = i == 1 ? clipvalue1 : (i == 2 ? clipvalue2 : clipvalue3);
+        float taper = i == 1 ? taperinitialise1 : (i == 2 ? taperinitialise2 : taperinitialise3);
+        float widthv = i == 1 ? widthofink1 : (i == 2 ? widthofink2 : widthofink3);
+        float d = (PP . normalize(dir)) * freq;
+        float fw = filterwidth(d);
+        float wa = linewidth(lit, clipv, taper, widthv);
+        float wb = linewidth(lit, clipv * 0.5, taper * 0.5, widthv);
+        paper *= 1 - family(d, fw, wa, wb);
+    }
+    ink = 1 - paper;
+
+    /* The edge buffer. */
+    float facing = abs(normalize(N) . normalize(I));
+    float depthn = clamp((zcomp(transform("camera", P)) - near) / (far - near), 0, 1);
+    float objectid = 0;
+    attribute("identifier:id", objectid);
+    edge = color(mix(0.5, facing, (1 - depthn) * outline), depthn, cellnoise(objectid + 0.5));
+
+    Oi = Os;
+    Ci = Os * mix(papercolor, pencolor, ink);
+}
