@@ -12,7 +12,7 @@ int main(int argc, char** argv) {
     const int res = argc > 1 ? std::atoi(argv[1]) : 400;
     // The line spacing on screen: the sphere's radius in pixels over the lines per unit.
     const float radiusPx = float(res) / 2 / std::tan(15 * float(M_PI) / 180) / 5;
-    const float spacingPx = radiusPx / (6 * 3);  // penink's detail x scale
+    const float spacingPx = radiusPx / 18;  // penink's detail x scale
     const output::Image img = tone::render(tone::sphereScene("Surface \"penink\"", res, 1));
     const tone::Result t = tone::measure(img, spacingPx);
     std::printf("resolution=%d line_spacing_px=%.1f pixels=%d\ntone_mae=%.4f\n", res, spacingPx, t.pixels, t.mae);

@@ -48,17 +48,18 @@ float linewidth(float lit; float clipvalue; float taperinitialise; float widthof
 surface penink(float planes = 3;
                vector direction1 = vector(1, 0.15, 0.1);
                float clipvalue1 = 1; float taperinitialise1 = 0.35; float widthofink1 = 0.66;
-               vector direction2 = vector(0.1, 0.25, 1);
+               vector direction2 = vector(0.1, 1, 0.25);
                float clipvalue2 = 0.7; float taperinitialise2 = 0.63; float widthofink2 = 0.58;
-               vector direction3 = vector(0.2, 1, -0.3);
+               vector direction3 = vector(1, -1, 0.2);
                float clipvalue3 = 0.25; float taperinitialise3 = 0.27; float widthofink3 = 0.93;
-               float detail = 6;           /* lines per unit of (scaled) shader space */
-               float scale = 3;            /* scales shader space: spacing and noise together */
+               float detail = 18;          /* lines per unit of (scaled) shader space */
+               float scale = 1;            /* scales shader space: spacing and noise together */
                float levelofdetail = 1;    /* density multiplier for this object */
-               float noisefreq = 10; float noiseamp = 0.1;
+               float noisefreq = 4; float noiseamp = 0.012;  /* wobble: 1/4 unit long, 1/5 of a spacing */
                color pencolor = 0; color papercolor = 1;
                float outline = 1;          /* edge-buffer strength */
                float near = 0; float far = 30;
+               float filterscale = 2;      /* line filtering over this many pixel footprints */
                varying point Pref = point(1e30, 1e30, 1e30);
                output varying float ink = 0;
                output varying color edge = 0;)
@@ -66,7 +67,9 @@ surface penink(float planes = 3;
     /* The surface point in shader space, or its reference position. */
     point Pw = xcomp(Pref) < 1e29 ? Pref : P;
     point PP = transform("shader", Pw) * scale;
-    PP += vector noise(PP * noisefreq) * noiseamp;
+    /* The wobble fades where it would be finer than the pixels (it would alias). */
+    float noisefw = filterwidth(PP) * noisefreq;
+    PP += vector noise(PP * noisefreq) * noiseamp * (1 - smoothstep(0.15, 0.5, noisefw));
 
     normal Nf = faceforward(normalize(N), I);
     float lit = 0;
@@ -85,7 +88,7 @@ surface penink(float planes = 3;
         float taper = i == 1 ? taperinitialise1 : (i == 2 ? taperinitialise2 : taperinitialise3);
         float widthv = i == 1 ? widthofink1 : (i == 2 ? widthofink2 : widthofink3);
         float d = (PP . normalize(dir)) * freq;
-        float fw = filterwidth(d);
+        float fw = filterwidth(d) * filterscale;
         float wa = linewidth(lit, clipv, taper, widthv);
         float wb = linewidth(lit, clipv * 0.5, taper * 0.5, widthv);
         paper *= 1 - family(d, fw, wa, wb);

@@ -553,6 +553,10 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
         S.rx.resize(ns), S.ry.resize(ns), S.sampleIndex.resize(ns);
         {
             const float invXs = 1.f / float(I.xs), invYs = 1.f / float(I.ys);
+            // One sample per pixel sits at the pixel centre unless jitter is asked for:
+            // shaders that filter over the pixel then match a supersampled render.
+            const int jitterOpt = I.scene.options.jitter;
+            const bool jitter = jitterOpt == 1 || (jitterOpt == -1 && spp > 1);
             size_t i = 0;
             for (int by = py0; by < py1; by += 4)
                 for (int bx = px0; bx < px1; bx += 4) {
@@ -563,8 +567,8 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                             for (int x = bx; x < bx + bw; ++x, ++i) {
                                 const uint32_t h =
                                     SampleKey::sampleHash(SampleKey::pixelKey(frameHash, x, y), uint32_t(s));
-                                S.rx[i] = stratumPosition(x, sx, invXs, uniformHigh(h));
-                                S.ry[i] = stratumPosition(y, sy, invYs, uniformLow(h));
+                                S.rx[i] = stratumPosition(x, sx, invXs, jitter ? uniformHigh(h) : 0.5f);
+                                S.ry[i] = stratumPosition(y, sy, invYs, jitter ? uniformLow(h) : 0.5f);
                                 S.sampleIndex[i] = uint16_t(s);
                             }
                     }

@@ -259,9 +259,11 @@ void SceneBuilder::displayChannel(const Loc& loc, const std::string& channel, co
     if (!d || n.empty()) sceneError(loc, "DisplayChannel: malformed channel declaration \"" + channel + "\"");
     scene_.options.channels.push_back({n, *d, p, loc});
 }
-void SceneBuilder::hider(const Loc& loc, const std::string& type, const ParamList&) {
+void SceneBuilder::hider(const Loc& loc, const std::string& type, const ParamList& p) {
     if (type != "hidden" && type != "raytrace")
         warn(loc, "Hider \"" + type + "\": inkray always ray traces; treated as \"raytrace\"");
+    if (const Param* q = p.find("jitter"); q && (!q->ints.empty() || !q->floats.empty()))
+        scene_.options.jitter = (q->ints.empty() ? q->floats[0] != 0 : q->ints[0] != 0) ? 1 : 0;
 }
 void SceneBuilder::shadingRate(const Loc&, float rate) { mutAttrs().shadingRate = rate; }
 void SceneBuilder::depthOfField(const Loc& loc, float fstop, float, float) {

@@ -155,7 +155,10 @@ struct Options {
     // Option "searchpath": folders for shaders and textures.
     std::vector<std::string> shaderPath, texturePath;
     int shaderOptimize = 2;
-    int traceMaxDepth = 2;   // Option "trace" "int maxdepth": reflections of reflections stop there  // Option "inkray" "int shaderoptimize": slc's -O level for .sl compiled on the fly
+    int traceMaxDepth = 2;
+    // Hider "hidden" "int jitter": -1 (default) jitters the samples unless there is
+    // one per pixel (then the pixel centre is sampled); 0 never, 1 always.
+    int jitter = -1;   // Option "trace" "int maxdepth": reflections of reflections stop there  // Option "inkray" "int shaderoptimize": slc's -O level for .sl compiled on the fly
 };
 
 // The screen window in effect: ScreenWindow if given, else RenderMan's default

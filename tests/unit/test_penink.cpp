@@ -1,0 +1,75 @@
+// The pen-and-ink shader (shaders/penink.sl): tone fidelity on a lit sphere, one
+// filtered sample per pixel against 64, and its parameter edge cases.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "test_util.h"
+#include "tone.h"
+
+using namespace inkray;
+
+namespace {
+
+// A square facing the camera, lit head-on with intensity `light`, hatched by penink
+// with `params`; the mean ink coverage over its middle.
+float meanInk(const std::string& params, float light) {
+    const std::string rib =
+        "Format 64 64 1\nPixelSamples 1 1\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+        "Display \"p.exr\" \"openexr\" \"rgba\"\nDisplayChannel \"float ink\"\nDisplay \"+p.exr\" \"openexr\" \"ink\"\n"
+        "Translate 0 0 5\nWorldBegin\n"
+        "LightSource \"distantlight\" 1 \"from\" [0 0 -1] \"to\" [0 0 0] \"intensity\" [" + std::to_string(light) + "]\n"
+        "Surface \"penink\" " + params + "\nPolygon \"P\" [-1 -1 0  1 -1 0  1 1 0  -1 1 0]\nWorldEnd\n";
+    auto img = inkray::testing::renderRib(rib);
+    double sum = 0;
+    int n = 0;
+    for (int y = 16; y < 48; ++y)
+        for (int x = 16; x < 48; ++x) sum += inkray::testing::channel(img[0], x, y, "ink"), ++n;
+    return float(sum / n);
+}
+
+}  // namespace
+
+// Blurred ink coverage against 1 - N.L over a lit sphere (issue: <= 0.08, goal 0.05).
+TEST(Penink, ToneFollowsTheLight) {
+    const int res = 200;
+    const float radiusPx = float(res) / 2 / std::tan(15 * float(M_PI) / 180) / 5;
+    const output::Image img = tone::render(tone::sphereScene("Surface \"penink\"", res, 1));
+    const tone::Result t = tone::measure(img, radiusPx / 18);
+    EXPECT_GT(t.pixels, 15000);
+    EXPECT_LE(t.mae, 0.05);
+}
+
+// One filtered sample per pixel against 64: at most 2% of pixels differ by more than 0.1.
+TEST(Penink, OneFilteredSampleMatchesSupersampling) {
+    const std::string rib =
+        "Format 160 120 1\nPixelSamples 1 1\nPixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" [40]\n"
+        "Display \"aa.exr\" \"openexr\" \"rgba\"\nTranslate 0 -0.5 6\nRotate -15 1 0 0\nWorldBegin\n"
+        "LightSource \"distantlight\" 1 \"from\" [-1 1.5 -1] \"to\" [0 0 0]\n"
+        "AttributeBegin Surface \"penink\" Sphere 1 -1 1 360 AttributeEnd\n"
+        "AttributeBegin Surface \"penink\" \"float detail\" [6]\n"
+        "Polygon \"P\" [-30 -1 -4  30 -1 -4  30 -1 60  -30 -1 60] AttributeEnd\nWorldEnd\n";
+    auto one = inkray::testing::renderRib(rib);
+    std::string super = rib;
+    super.replace(super.find("PixelSamples 1 1"), 16, "PixelSamples 8 8");
+    auto many = inkray::testing::renderRib(super);
+    int over = 0, total = 0;
+    for (int y = 0; y < 120; ++y)
+        for (int x = 0; x < 160; ++x, ++total)
+            over += std::fabs(inkray::testing::channel(one[0], x, y, "R") - inkray::testing::channel(many[0], x, y, "R")) > 0.1f;
+    EXPECT_LE(double(over) / total, 0.02) << over << " of " << total << " pixels differ by more than 0.1";
+}
+
+TEST(Penink, ParameterEdgeCases) {
+    // No planes, or no ink width: paper only.
+    EXPECT_EQ(meanInk("\"float planes\" [0]", 0), 0.f);
+    EXPECT_EQ(meanInk("\"float widthofink1\" [0] \"float widthofink2\" [0] \"float widthofink3\" [0]", 0), 0.f);
+    // One plane at full width in the dark: solid ink.
+    EXPECT_GT(meanInk("\"float planes\" [1] \"float widthofink1\" [1]", 0), 0.99f);
+    // Clip values outside [0, 1]: above, lines even in full light; below, none even in the dark.
+    EXPECT_GT(meanInk("\"float planes\" [1] \"float clipvalue1\" [3] \"float taperinitialise1\" [0.1]", 1), 0.5f);
+    EXPECT_EQ(meanInk("\"float planes\" [1] \"float clipvalue1\" [-1] \"float taperinitialise1\" [0.1]", 0), 0.f);
+    // More light, less ink.
+    EXPECT_GT(meanInk("", 0.2f), meanInk("", 0.6f));
+    EXPECT_GT(meanInk("", 0.6f), meanInk("", 0.95f));
+}
