@@ -16,5 +16,9 @@ int main(int argc, char** argv) {
     const output::Image img = tone::render(tone::sphereScene("Surface \"penink\"", res, 1));
     const tone::Result t = tone::measure(img, spacingPx);
     std::printf("resolution=%d line_spacing_px=%.1f pixels=%d\ntone_mae=%.4f\n", res, spacingPx, t.pixels, t.mae);
+    // uvhatch on the same sphere, its poles on the screen's left and right: lines
+    // of latitude 20 to a half turn.
+    const output::Image uv = tone::render(tone::sphereScene("Rotate 90 1 0 0 Surface \"uvhatch\"", res, 1));
+    std::printf("uvhatch_tone_mae=%.4f\n", tone::measure(uv, radiusPx * float(M_PI) / 20).mae);
     return 0;
 }

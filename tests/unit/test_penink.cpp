@@ -41,6 +41,13 @@ TEST(Penink, ToneFollowsTheLight) {
 }
 
 // One filtered sample per pixel against 64: at most 2% of pixels differ by more than 0.1.
+TEST(Penink, UvHatchToneFollowsTheLight) {
+    const int res = 200;
+    const float radiusPx = float(res) / 2 / std::tan(15 * float(M_PI) / 180) / 5;
+    const output::Image img = tone::render(tone::sphereScene("Rotate 90 1 0 0 Surface \"uvhatch\"", res, 1));
+    EXPECT_LE(tone::measure(img, radiusPx * float(M_PI) / 20).mae, 0.05);
+}
+
 TEST(Penink, OneFilteredSampleMatchesSupersampling) {
     const std::string rib =
         "Format 160 120 1\nPixelSamples 1 1\nPixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" [40]\n"
