@@ -87,6 +87,10 @@ surface penink(float planes = 3;
         float clipv = i == 1 ? clipvalue1 : (i == 2 ? clipvalue2 : clipvalue3);
         float taper = i == 1 ? taperinitialise1 : (i == 2 ? taperinitialise2 : taperinitialise3);
         float widthv = i == 1 ? widthofink1 : (i == 2 ? widthofink2 : widthofink3);
+        if (length(dir) == 0) {
+            printf("penink: direction%d is a zero vector, so that family of planes draws no lines\n", i);
+            continue;
+        }
         float d = (PP . normalize(dir)) * freq;
         float fw = filterwidth(d) * filterscale;
         float wa = linewidth(lit, clipv, taper, widthv);

@@ -76,6 +76,12 @@ TEST(Penink, ParameterEdgeCases) {
     // Clip values outside [0, 1]: above, lines even in full light; below, none even in the dark.
     EXPECT_GT(meanInk("\"float planes\" [1] \"float clipvalue1\" [3] \"float taperinitialise1\" [0.1]", 1), 0.5f);
     EXPECT_EQ(meanInk("\"float planes\" [1] \"float clipvalue1\" [-1] \"float taperinitialise1\" [0.1]", 0), 0.f);
+    // A zero plane normal: that family draws nothing, and the shader says so once.
+    ::testing::internal::CaptureStdout();
+    const float zero = meanInk("\"float planes\" [1] \"vector direction1\" [0 0 0] \"float widthofink1\" [1]", 0);
+    const std::string said = ::testing::internal::GetCapturedStdout();
+    EXPECT_EQ(zero, 0.f);
+    EXPECT_EQ(said, "penink: direction1 is a zero vector, so that family of planes draws no lines\n");
     // More light, less ink.
     EXPECT_GT(meanInk("", 0.2f), meanInk("", 0.6f));
     EXPECT_GT(meanInk("", 0.6f), meanInk("", 0.95f));

@@ -11,6 +11,7 @@
 #include <cstring>
 #include <map>
 #include <mutex>
+#include <set>
 
 #include "shading/vm/noise.h"
 #include "shading/vm/noise_batch.h"
@@ -279,7 +280,10 @@ void loop3(const Mask& m, float* d, const float* a, bool va, const float* b, boo
     }
 }
 
-std::atomic<int> gPrintBudget{256};
+// Shader printf: at most 256 lines per process, each distinct line once.
+std::mutex gPrintMutex;
+int gPrintBudget = 256;
+std::set<std::string> gPrinted;
 
 // A float as an int, saturating (NaN gives 0): indices and periods from shaders.
 inline int toInt(float x) {
@@ -1237,12 +1241,23 @@ void Exec::custom(const Instr& in, const Mask& mk) {
             case Op::Format: str(d) = format(in, 1, 0); return;
             case Op::Printf: {
                 if (pl) break;
-                each(mk, [&](int i) {
-                    if (gPrintBudget.fetch_sub(1) <= 0) return;
-                    std::string s = format(in, 0, i);
+                // Uniform arguments print once per run, not once per point; a line
+                // already printed is not printed again.
+                bool uniformArgs = true;
+                for (int k = 0; k < in.nargs; ++k) uniformArgs &= !slot(a[k]).varying;
+                auto print = [&](int lane) {
+                    std::string s = format(in, 0, lane);
+                    std::lock_guard<std::mutex> lock(gPrintMutex);
+                    if (gPrinted.size() < 4096 && !gPrinted.insert(s).second) return;
+                    if (gPrintBudget <= 0) return;
                     std::fputs(s.c_str(), stdout);
-                    if (gPrintBudget.load() == 0) std::fputs("[printf: further shader output suppressed]\n", stdout);
-                });
+                    if (--gPrintBudget == 0) std::fputs("[printf: further shader output suppressed]\n", stdout);
+                };
+                if (uniformArgs) {
+                    if (mk.count) print(mk.all ? 0 : int(mk.idx[0]));
+                } else {
+                    each(mk, [&](int i) { print(i); });
+                }
                 return;
             }
             default: stop(in, std::string("opcode ") + slo::opInfo(in.op).name + " is not implemented by this VM");
