@@ -138,6 +138,25 @@ AovTable buildAovTable(const scene::SceneDesc& scene, const std::string& mainOve
         table.aovs.push_back(spec);
         return int(table.aovs.size() - 1);
     };
+    // The pen-and-ink pass reads the beauty, the edge buffer and the ink coverage.
+    if (scene.options.penink.composite) {
+        const SourceLoc none;
+        for (const char* n : {"Ci", "a"}) findAov(n, none);
+        for (const auto& [name, comps] : {std::pair<const char*, int>{"edge", 3}, {"ink", 1}}) {
+            bool declared = false;
+            for (auto& c : scene.options.channels) declared |= c.name == name;
+            if (declared) {
+                findAov(name, none);
+                continue;
+            }
+            AovSpec spec;  // written by the shaders as output varying parameters
+            spec.name = name, spec.source = AovSource::ShaderAov, spec.components = comps;
+            spec.format = comps == 3 ? output::ChannelFormat::Half : output::ChannelFormat::Float;
+            spec.offset = table.totalComponents;
+            table.totalComponents += comps;
+            table.aovs.push_back(spec);
+        }
+    }
     for (size_t di = 0; di < displays.size(); ++di) {
         const scene::Display& d = displays[di];
         // -o renames the first Display's file, and with it every "+" Display that

@@ -17,6 +17,7 @@
 #include "accel/embree_scene.h"
 #include "render/camera.h"
 #include "render/filter.h"
+#include "render/penink_pass.h"
 #include "shading/default_surface.h"
 #include "shading/sl_shading.h"
 #include "util/diagnostics.h"
@@ -806,13 +807,33 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                 }
         }
 
+    // The pen-and-ink pass: outlines from the edge buffer, paper, the composite.
+    PeninkLayers penink;
+    int edgeAov = -1;
+    const bool peninkOn = I.scene.options.penink.composite;
+    if (peninkOn) {
+        auto offsetOf = [&](const char* name) {
+            for (size_t k = 0; k < aovs_.aovs.size(); ++k)
+                if (aovs_.aovs[k].name == name) return int(k);
+            return -1;
+        };
+        const int ci = offsetOf("Ci"), al = offsetOf("a"), ink = offsetOf("ink");
+        edgeAov = offsetOf("edge");
+        if (ci >= 0 && al >= 0 && ink >= 0 && edgeAov >= 0 && aovs_.aovs[size_t(edgeAov)].components == 3 &&
+            aovs_.aovs[size_t(ink)].components == 1)
+            penink = peninkPass(I.scene.options.penink, image.data(), W, H, C, aovs_.aovs[size_t(ci)].offset,
+                                aovs_.aovs[size_t(al)].offset, aovs_.aovs[size_t(edgeAov)].offset, aovs_.aovs[size_t(ink)].offset);
+        else
+            Diagnostics::global().warning("Option \"penink\" \"composite\": the edge and ink outputs must be a color and a float; no pass");
+    }
+
     // One image per output file; the common single file with every AOV in table
     // order takes the combined buffer as it is.
     std::vector<output::Image> images;
     const PixelRange out = I.crop;
     const int OW = out.width(), OH = out.height();
     const bool sameRegion = out.x0 == crop.x0 && out.y0 == crop.y0 && OW == W && OH == H;
-    bool identity = aovs_.files.size() == 1 && sameRegion;
+    bool identity = aovs_.files.size() == 1 && sameRegion && penink.outline.empty();
     if (identity) {
         int expect = 0;
         for (int ai : aovs_.files[0].aovs) identity &= ai == expect++;
@@ -831,8 +852,37 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                 map.push_back(spec.offset + c);
             }
         }
-        const size_t nc = map.size();
-        if (identity) {
+        // The pass's layers go into the main file: hatch, outline, paper (and the edge
+        // buffer, if no Display asked for it).
+        const bool layers = f.isMain && !penink.outline.empty();
+        const size_t base = map.size();
+        if (layers) {
+            for (const char* name : {"hatch", "outline", "paper.R", "paper.G", "paper.B"}) {
+                img.channelNames.push_back(name);
+                img.formats.push_back(name[0] == 'p' ? output::ChannelFormat::Half : output::ChannelFormat::Float);
+            }
+            if (std::find(f.aovs.begin(), f.aovs.end(), edgeAov) == f.aovs.end()) {
+                const AovSpec& spec = aovs_.aovs[size_t(edgeAov)];
+                for (int c = 0; c < 3; ++c) {
+                    img.channelNames.push_back("edge." + std::string(1, "RGB"[c]));
+                    img.formats.push_back(output::ChannelFormat::Half);
+                    map.push_back(spec.offset + c);
+                }
+            }
+        }
+        const size_t nc = img.channelNames.size();
+        if (layers) {
+            img.pixels.resize(size_t(OW) * size_t(OH) * nc);
+            for (int y = 0; y < OH; ++y)
+                for (int x = 0; x < OW; ++x) {
+                    const size_t s = size_t(y + out.y0 - crop.y0) * size_t(W) + size_t(x + out.x0 - crop.x0);
+                    float* dst = &img.pixels[(size_t(y) * size_t(OW) + size_t(x)) * nc];
+                    for (size_t c = 0; c < base; ++c) dst[c] = image[s * size_t(C) + size_t(map[c])];
+                    dst[base] = penink.hatch[s], dst[base + 1] = penink.outline[s];
+                    for (size_t c = 0; c < 3; ++c) dst[base + 2 + c] = penink.paper[3 * s + c];
+                    for (size_t c = base; c < map.size(); ++c) dst[c + 5] = image[s * size_t(C) + size_t(map[c])];
+                }
+        } else if (identity) {
             img.pixels = std::move(image);
         } else {
             img.pixels.resize(size_t(OW) * size_t(OH) * nc);

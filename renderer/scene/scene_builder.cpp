@@ -151,6 +151,30 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
             o.background = V3f(q->floats[0], q->floats[1], q->floats[2]);
         return;
     }
+    if (name == "penink") {
+        PeninkOptions& pk = o.penink;
+        auto num = [&](const char* n, float& v) {
+            if (const Param* q = p.find(n)) v = q->ints.empty() ? (q->floats.empty() ? v : q->floats[0]) : float(q->ints[0]);
+        };
+        float composite = pk.composite ? 1 : 0;
+        num("composite", composite);
+        pk.composite = composite != 0;
+        num("facingthreshold", pk.facingThreshold);
+        num("depththreshold", pk.depthThreshold);
+        num("objectthreshold", pk.objectThreshold);
+        num("outlinewidth", pk.outlineWidth);
+        num("outlinesoftness", pk.outlineSoftness);
+        num("outlinestrength", pk.outlineStrength);
+        num("papergrain", pk.paperGrain);
+        pk.outlineWidth = std::clamp(pk.outlineWidth, 0.f, 64.f);
+        pk.outlineSoftness = std::clamp(pk.outlineSoftness, 0.f, 16.f);
+        pk.paperColor = p.getVec3("papercolor", pk.paperColor);
+        pk.penColor = p.getVec3("pencolor", pk.penColor);
+        pk.paperTexture = p.getString("papertexture", pk.paperTexture);
+        if (!pk.paperTexture.empty() && fs::path(pk.paperTexture).is_relative())
+            pk.paperTexture = (fs::path(dirOf(loc.fileName())) / pk.paperTexture).string();
+        return;
+    }
     if (name == "trace") {
         if (const Param* q = p.find("maxdepth"))
             o.traceMaxDepth = std::clamp(q->ints.empty() ? (q->floats.empty() ? 2 : int(q->floats[0])) : q->ints[0], 0, 16);

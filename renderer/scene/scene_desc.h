@@ -132,6 +132,21 @@ struct DisplayChannelDecl {
     SourceLoc loc;
 };
 
+// Option "penink": the renderer's own outline and paper pass (docs/penink.md).
+struct PeninkOptions {
+    bool composite = false;          // "int composite"
+    float facingThreshold = 0.25f;   // edge buffer R (facing ratio) gradient per pixel
+    float depthThreshold = 0.05f;    // edge buffer G (depth) gradient per pixel
+    float objectThreshold = 0.02f;   // edge buffer B (object) difference
+    float outlineWidth = 1.5f;       // pixels
+    float outlineSoftness = 0.5f;    // Gaussian sigma in pixels; 0: hard
+    float outlineStrength = 1;
+    V3f paperColor{1, 1, 1};
+    V3f penColor{0, 0, 0};
+    std::string paperTexture;        // an image stretched over the frame
+    float paperGrain = 0;            // 0..1: a procedural grain
+};
+
 struct Options {
     int xres = 640, yres = 480;
     float pixelAspect = 1;
@@ -158,7 +173,8 @@ struct Options {
     int traceMaxDepth = 2;
     // Hider "hidden" "int jitter": -1 (default) jitters the samples unless there is
     // one per pixel (then the pixel centre is sampled); 0 never, 1 always.
-    int jitter = -1;   // Option "trace" "int maxdepth": reflections of reflections stop there  // Option "inkray" "int shaderoptimize": slc's -O level for .sl compiled on the fly
+    int jitter = -1;
+    PeninkOptions penink;   // Option "trace" "int maxdepth": reflections of reflections stop there  // Option "inkray" "int shaderoptimize": slc's -O level for .sl compiled on the fly
 };
 
 // The screen window in effect: ScreenWindow if given, else RenderMan's default
