@@ -86,3 +86,31 @@ TEST(Penink, ParameterEdgeCases) {
     EXPECT_GT(meanInk("", 0.2f), meanInk("", 0.6f));
     EXPECT_GT(meanInk("", 0.6f), meanInk("", 0.95f));
 }
+
+// The renderer's pen-and-ink pass: an outline ring at the silhouette of a sphere,
+// none inside it; paper where nothing is; the layers in the main file.
+TEST(Penink, OutlinesAndPaperLayers) {
+    const std::string rib =
+        "Option \"penink\" \"int composite\" [1] \"float outlinewidth\" [2] \"float outlinesoftness\" [0]"
+        " \"color papercolor\" [0.9 0.85 0.8]\n"
+        "Format 96 96 1\nPixelSamples 1 1\nPixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" [30]\n"
+        "Display \"o.exr\" \"openexr\" \"rgba\"\nTranslate 0 0 5\nWorldBegin\n"
+        "LightSource \"distantlight\" 1 \"from\" [0 0 -1] \"to\" [0 0 0] \"intensity\" [2]\n"
+        "Surface \"penink\" \"float planes\" [0]\nSphere 1 -1 1 360\nWorldEnd\n";
+    auto img = inkray::testing::renderRib(rib);
+    ASSERT_EQ(img.size(), 1u);
+    const output::Image& o = img[0];
+    for (const char* c : {"hatch", "outline", "paper.R", "paper.G", "paper.B", "edge.R", "edge.G", "edge.B"})
+        EXPECT_GE(o.channelIndex(c), 0) << c;
+    // The sphere's radius on screen: 48 / tan(15 deg) / 5 = 35.8 pixels.
+    auto outline = [&](int x, int y) { return inkray::testing::channel(o, x, y, "outline"); };
+    EXPECT_EQ(outline(48, 48), 0.f);          // the middle of the sphere
+    EXPECT_EQ(outline(5, 5), 0.f);            // far from it
+    EXPECT_EQ(outline(48 + 36, 48), 1.f);     // on the silhouette
+    EXPECT_EQ(outline(48, 48 - 36), 1.f);
+    // Outlines are pen colour (black); paper shows where nothing is, and the frame is opaque.
+    EXPECT_EQ(inkray::testing::channel(o, 48 + 36, 48, "R"), 0.f);
+    EXPECT_NEAR(inkray::testing::channel(o, 5, 5, "R"), 0.9f, 1e-3f);
+    EXPECT_NEAR(inkray::testing::channel(o, 5, 5, "B"), 0.8f, 1e-3f);
+    EXPECT_EQ(inkray::testing::channel(o, 5, 5, "A"), 1.f);
+}
