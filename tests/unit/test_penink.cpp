@@ -114,3 +114,76 @@ TEST(Penink, OutlinesAndPaperLayers) {
     EXPECT_NEAR(inkray::testing::channel(o, 5, 5, "B"), 0.8f, 1e-3f);
     EXPECT_EQ(inkray::testing::channel(o, 5, 5, "A"), 1.f);
 }
+
+namespace {
+
+// A 20x20 grid bent by a travelling wave (frame f), with Pref the flat grid; the ink
+// coverage binned by the surface coordinates (s, t) into a 32x32 map.
+std::vector<float> inkInSurfaceCoordinates(int frame, bool withPref) {
+    const int N = 20;
+    std::string P, Pref, st, idx, nv;
+    for (int j = 0; j <= N; ++j)
+        for (int i = 0; i <= N; ++i) {
+            const float s = float(i) / N, t = float(j) / N;
+            const float x = -1 + 2 * s, y = -1 + 2 * t;
+            // The deformation: a wave along x and a stretch; depth changes too.
+            const float xd = x * (1 + 0.15f * float(frame)), z = 0.3f * std::sin(3 * x + float(frame));
+            P += std::to_string(xd) + " " + std::to_string(y) + " " + std::to_string(z) + " ";
+            Pref += std::to_string(x) + " " + std::to_string(y) + " 0 ";
+            st += std::to_string(s) + " " + std::to_string(t) + " ";
+        }
+    for (int j = 0; j < N; ++j)
+        for (int i = 0; i < N; ++i) {
+            const int a = j * (N + 1) + i;
+            nv += "4 ";
+            idx += std::to_string(a) + " " + std::to_string(a + 1) + " " + std::to_string(a + N + 2) + " " + std::to_string(a + N + 1) + " ";
+        }
+    const std::string rib =
+        "Format 400 400 1\nPixelSamples 3 3\nProjection \"orthographic\"\nScreenWindow -1.6 1.6 -1.6 1.6\n"
+        "Display \"d.exr\" \"openexr\" \"rgba\"\nDisplayChannel \"float ink\"\nDisplay \"+d.exr\" \"openexr\" \"ink\"\n"
+        "Display \"+d.exr\" \"openexr\" \"st\"\nTranslate 0 0 5\nWorldBegin\n"
+        "LightSource \"distantlight\" 1 \"from\" [0 0 -1] \"to\" [0 0 0]\n"
+        // Constant line widths (the clip value far above any light): only positions matter.
+        "Surface \"penink\" \"float planes\" [2] \"float clipvalue1\" [5] \"float clipvalue2\" [5] \"float detail\" [6]"
+        " \"float widthofink1\" [0.4] \"float widthofink2\" [0.4] \"float noiseamp\" [0.02]\n"
+        "PointsPolygons [" + nv + "] [" + idx + "] \"P\" [" + P + "] \"facevarying float[2] st\" [] " +
+        (withPref ? "\"vertex point Pref\" [" + Pref + "] " : "") + "\"vertex float[2] st\" [" + st + "]\nWorldEnd\n";
+    std::string fixed = rib;
+    fixed.erase(fixed.find("\"facevarying float[2] st\" [] "), std::string("\"facevarying float[2] st\" [] ").size());
+    auto img = inkray::testing::renderRib(fixed);
+    const int M = 32;
+    std::vector<float> sum(M * M, 0.f), cnt(M * M, 0.f);
+    const output::Image& o = img.at(0);
+    for (int y = 0; y < o.height; ++y)
+        for (int x = 0; x < o.width; ++x) {
+            if (inkray::testing::channel(o, x, y, "A") < 1) continue;
+            const float s = inkray::testing::channel(o, x, y, "st.R"), t = inkray::testing::channel(o, x, y, "st.G");
+            const int bi = std::clamp(int(s * M), 0, M - 1), bj = std::clamp(int(t * M), 0, M - 1);
+            sum[size_t(bj * M + bi)] += inkray::testing::channel(o, x, y, "ink"), cnt[size_t(bj * M + bi)] += 1;
+        }
+    for (size_t k = 0; k < sum.size(); ++k) sum[k] = cnt[k] > 0 ? sum[k] / cnt[k] : -1;
+    return sum;
+}
+
+float drift(const std::vector<float>& a, const std::vector<float>& b) {
+    double d = 0;
+    int n = 0;
+    for (size_t k = 0; k < a.size(); ++k)
+        if (a[k] >= 0 && b[k] >= 0) d += std::fabs(a[k] - b[k]), ++n;
+    return n ? float(d / n) : 1.f;
+}
+
+}  // namespace
+
+// Hatching through Pref follows a deforming mesh: the ink stays where it was in
+// surface coordinates; hatching through P slides over the surface.
+TEST(Penink, HatchingFollowsADeformingMesh) {
+    const auto a = inkInSurfaceCoordinates(0, true), b = inkInSurfaceCoordinates(2, true);
+    const auto pa = inkInSurfaceCoordinates(0, false), pb = inkInSurfaceCoordinates(2, false);
+    const float withPref = drift(a, b), withoutPref = drift(pa, pb);
+    EXPECT_LT(withPref, 0.04f);  // sampling differences only: the lines stay put
+    EXPECT_GT(withoutPref, 5 * withPref) << "without Pref " << withoutPref << ", with Pref " << withPref;
+    RecordProperty("drift_with_pref", std::to_string(withPref));
+    RecordProperty("drift_without_pref", std::to_string(withoutPref));
+    std::printf("drift_with_pref=%.4f drift_without_pref=%.4f\n", withPref, withoutPref);
+}
