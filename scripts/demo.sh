@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Quick start 1: install what is missing, build, render the demo scene to
-# out/demo.exr (scene-linear, multi-layer) and out/demo.png (sRGB preview).
+# out/demo.exr (scene-linear, multi-layer) and out/demo.png (sRGB preview); then
+# the pictures of docs/penink.md (docs/images/penink/).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 bash "$root/scripts/install-deps.sh"
@@ -8,3 +9,5 @@ bash "$root/scripts/build.sh" "$root/build"
 mkdir -p "$root/out"
 "$root/build/bin/render" "$root/scenes/demo.rib" -o "$root/out/demo.exr" --preview "$root/out/demo.png" --stats
 echo "demo: wrote $root/out/demo.exr and $root/out/demo.png"
+# The pictures of docs/penink.md, rendered from their scenes.
+bash "$root/scripts/docs_images.sh" "$root/build"

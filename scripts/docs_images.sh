@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Renders the pictures docs/penink.md shows: every pen-and-ink study scene and the
+# pen-and-ink scene, as PNGs in docs/images/penink/ (generated, not committed).
+# scripts/docs_images.sh [BUILD_DIR]   (default: build)
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+build="${1:-$root/build}"
+out="$root/docs/images/penink"
+mkdir -p "$out"
+tmp="$(mktemp -d)"
+trap 'rm -rf "$tmp"' EXIT
+for rib in "$root"/scenes/penink/*.rib "$root/scenes/penink.rib"; do
+  name="$(basename "$rib" .rib)"
+  [ "$name" = setup ] && continue
+  (cd "$(dirname "$rib")" && "$build/bin/render" -q "$rib" -o "$tmp/$name.exr" --preview "$out/$name.png")
+done
+echo "docs images: $(ls "$out" | wc -l) pictures in docs/images/penink/"
