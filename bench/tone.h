@@ -28,6 +28,8 @@ inline std::string sphereScene(const std::string& surface, int res, int spp) {
 struct Result {
     double mae = 0;  // mean |blurred ink - (1 - N.L)| over the sphere
     int pixels = 0;
+    // Per pixel (W x H, -1 off the sphere): the blurred ink and the target tone.
+    std::vector<float> blurred, target;
 };
 
 // `sigma` in pixels. The blur is normalized over the sphere's pixels only, so the
@@ -61,6 +63,7 @@ inline Result measure(const output::Image& img, float sigma) {
             tm[size_t(y * W + x)] = sm, tv[size_t(y * W + x)] = sv;
         }
     double sum = 0;
+    r.blurred.assign(size_t(W * H), -1.f), r.target.assign(size_t(W * H), -1.f);
     for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x) {
             if (m[size_t(y * W + x)] < 1) continue;
@@ -73,6 +76,7 @@ inline Result measure(const output::Image& img, float sigma) {
             const V3f n = V3f(at(x, y, nx), at(x, y, ny), at(x, y, nz)).normalized();
             const float target = 1 - std::max(0.f, n.dot(L));
             sum += std::fabs(sv / sm - target);
+            r.blurred[size_t(y * W + x)] = sv / sm, r.target[size_t(y * W + x)] = target;
             ++r.pixels;
         }
     r.mae = r.pixels ? sum / r.pixels : 0;

@@ -1,21 +1,54 @@
 // Tone fidelity of the pen-and-ink shader (docs/penink.md): prints tone_mae, the
 // mean difference between the blurred ink coverage on a lit sphere and 1 - N.L,
 // and the antialiasing comparison: one filtered sample per pixel against 64.
+#include <OpenImageIO/imageio.h>
+
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 
 #include "tone.h"
 
 using namespace inkray;
 
+namespace {
+
+// A grey PNG of a W x H plane (-1: the paper colour around the sphere).
+void writeGrey(const std::string& path, const std::vector<float>& v, int W, int H) {
+    std::vector<unsigned char> px(v.size());
+    for (size_t i = 0; i < v.size(); ++i) px[i] = v[i] < 0 ? 235 : (unsigned char)(255 * (1 - std::clamp(v[i], 0.f, 1.f)));
+    auto out = OIIO::ImageOutput::create(path);
+    OIIO::ImageSpec spec(W, H, 1, OIIO::TypeDesc::UINT8);
+    if (out && out->open(path, spec)) out->write_image(OIIO::TypeDesc::UINT8, px.data()), out->close();
+}
+
+}  // namespace
+
+// tone_bench [resolution] [--images DIR]: with --images, also writes the beauty, the
+// blurred ink and the target tone as PNGs (docs/penink.md shows them).
 int main(int argc, char** argv) {
-    const int res = argc > 1 ? std::atoi(argv[1]) : 400;
+    int res = 400;
+    std::string images;
+    for (int i = 1; i < argc; ++i) {
+        if (!std::strcmp(argv[i], "--images") && i + 1 < argc) images = argv[++i];
+        else res = std::atoi(argv[i]);
+    }
     // The line spacing on screen: the sphere's radius in pixels over the lines per unit.
     const float radiusPx = float(res) / 2 / std::tan(15 * float(M_PI) / 180) / 5;
     const float spacingPx = radiusPx / 18;  // penink's detail x scale
     const output::Image img = tone::render(tone::sphereScene("Surface \"penink\"", res, 1));
     const tone::Result t = tone::measure(img, spacingPx);
     std::printf("resolution=%d line_spacing_px=%.1f pixels=%d\ntone_mae=%.4f\n", res, spacingPx, t.pixels, t.mae);
+    if (!images.empty()) {
+        std::vector<float> ink(size_t(res * res), -1.f);
+        const int ic = img.channelIndex("ink"), ac = img.channelIndex("A");
+        for (int y = 0; y < res; ++y)
+            for (int x = 0; x < res; ++x)
+                if (img.at(x, y)[ac] > 0.5f) ink[size_t(y * res + x)] = img.at(x, y)[ic];
+        writeGrey(images + "/tone_ink.png", ink, res, res);
+        writeGrey(images + "/tone_blurred.png", t.blurred, res, res);
+        writeGrey(images + "/tone_target.png", t.target, res, res);
+    }
     // uvhatch on the same sphere, its poles on the screen's left and right: lines
     // of latitude 20 to a half turn.
     const output::Image uv = tone::render(tone::sphereScene("Rotate 90 1 0 0 Surface \"uvhatch\"", res, 1));

@@ -14,4 +14,5 @@ for rib in "$root"/scenes/penink/*.rib "$root/scenes/penink.rib"; do
   [ "$name" = setup ] && continue
   (cd "$(dirname "$rib")" && "$build/bin/render" -q "$rib" -o "$tmp/$name.exr" --preview "$out/$name.png")
 done
+"$build/bin/tone_bench" 400 --images "$out" > /dev/null
 echo "docs images: $(ls "$out" | wc -l) pictures in docs/images/penink/"
