@@ -187,7 +187,11 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
 }
 
 void SceneBuilder::frameBegin(const Loc&, int frame) {
+    // RISpec: a frame saves the options and the graphics state (the camera
+    // transformation of one frame must not carry into the next).
     frameSaved_.push_back({scene_.options, scene_.camera});
+    frameStackDepth_.push_back(stack_.size());
+    stack_.push_back(gs());
     scene_.options.frame = frame;
     frameOpen_ = true;
 }
@@ -197,6 +201,11 @@ void SceneBuilder::frameEnd(const Loc&) {
         scene_.options = frameSaved_.back().first;
         scene_.camera = frameSaved_.back().second;
         frameSaved_.pop_back();
+    }
+    if (!frameStackDepth_.empty()) {
+        // Whatever the frame left open is closed with it.
+        if (stack_.size() > frameStackDepth_.back()) stack_.resize(frameStackDepth_.back());
+        frameStackDepth_.pop_back();
     }
     frameOpen_ = !frameSaved_.empty();
 }

@@ -165,7 +165,8 @@ private:
     std::map<std::string, uint32_t> lightHandles_;   // handle key -> light index
     std::map<std::string, uint32_t> objectHandles_;  // handle key -> master index
     std::map<std::string, uint32_t> objectIds_;      // identifier name -> id
-    std::map<std::string, std::string> searchPaths_;  // "shader"/"archive"/"texture"/"procedural"
+    std::map<std::string, std::string> searchPaths_;
+    std::vector<size_t> frameStackDepth_;  // graphics-state depth at each open FrameBegin  // "shader"/"archive"/"texture"/"procedural"
     std::vector<std::string> includeStack_;           // canonical paths being read, for cycles
     std::vector<std::string> roots_;                  // directories inputs may come from
     std::string topDir_;

@@ -367,3 +367,14 @@ TEST(MeshFiles, SharedModels) {
     Mesh beetle = loadMeshFile(models + "/beetle.obj");
     EXPECT_GE(beetle.triangleCount(), 2053u);
 }
+
+// FrameBegin saves the graphics state: one frame's camera transformation does not
+// carry into the next.
+TEST(SceneBuilder, FramesDoNotInheritTransformations) {
+    auto frames = inkray::testing::buildScenes(
+        "FrameBegin 1\nTranslate 0 0 5\nWorldBegin\nSphere 1 -1 1 360\nWorldEnd\nFrameEnd\n"
+        "FrameBegin 2\nTranslate 0 0 5\nWorldBegin\nSphere 1 -1 1 360\nWorldEnd\nFrameEnd\n");
+    ASSERT_EQ(frames.size(), 2u);
+    EXPECT_EQ(frames[0].camera.worldToCamera, frames[1].camera.worldToCamera);
+    EXPECT_EQ(frames[1].options.frame, 2);
+}
