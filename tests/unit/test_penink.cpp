@@ -2,8 +2,11 @@
 // filtered sample per pixel against 64, and its parameter edge cases.
 #include <gtest/gtest.h>
 
+#include <OpenImageIO/imageio.h>
+
 #include <cmath>
 
+#include "temp_dir.h"
 #include "test_util.h"
 #include "tone.h"
 
@@ -186,4 +189,25 @@ TEST(Penink, HatchingFollowsADeformingMesh) {
     RecordProperty("drift_with_pref", std::to_string(withPref));
     RecordProperty("drift_without_pref", std::to_string(withoutPref));
     std::printf("drift_with_pref=%.4f drift_without_pref=%.4f\n", withPref, withoutPref);
+}
+
+// Paper from an image: the paper layer is the image times the paper colour.
+TEST(Penink, PaperFromAnImage) {
+    const std::string dir = inkray::testing::tempDir("penink_paper");
+    const std::string file = dir + "/paper.png";
+    {
+        std::vector<unsigned char> px(8 * 8 * 3, 128);  // mid grey
+        auto out = OIIO::ImageOutput::create(file);
+        OIIO::ImageSpec spec(8, 8, 3, OIIO::TypeDesc::UINT8);
+        ASSERT_TRUE(out && out->open(file, spec));
+        out->write_image(OIIO::TypeDesc::UINT8, px.data());
+        out->close();
+    }
+    const std::string rib = "Option \"penink\" \"int composite\" [1] \"string papertexture\" [\"" + file + "\"] \"color papercolor\" [1 1 0.5]\n"
+                            "Format 32 32 1\nPixelSamples 1 1\nDisplay \"p.exr\" \"openexr\" \"rgba\"\nWorldBegin\nWorldEnd\n";
+    auto img = inkray::testing::renderRib(rib);
+    const float grey = 128.f / 255.f;
+    EXPECT_NEAR(inkray::testing::channel(img[0], 10, 10, "paper.R"), grey, 2e-3f);
+    EXPECT_NEAR(inkray::testing::channel(img[0], 10, 10, "paper.B"), grey * 0.5f, 2e-3f);
+    EXPECT_NEAR(inkray::testing::channel(img[0], 10, 10, "G"), grey, 2e-3f);  // the empty frame is paper
 }
