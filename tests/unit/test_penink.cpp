@@ -211,3 +211,33 @@ TEST(Penink, PaperFromAnImage) {
     EXPECT_NEAR(inkray::testing::channel(img[0], 10, 10, "paper.B"), grey * 0.5f, 2e-3f);
     EXPECT_NEAR(inkray::testing::channel(img[0], 10, 10, "G"), grey, 2e-3f);  // the empty frame is paper
 }
+
+// Rigid motion: with the shader bound inside the object's transformation, the
+// hatching moves with the object (shader space); bound outside, it stays behind.
+TEST(Penink, HatchingMovesWithTheObject) {
+    auto ink = [&](float dx, bool inside) {
+        const std::string move = "Translate " + std::to_string(dx) + " 0 0\n";
+        const std::string surface = "Surface \"penink\" \"float detail\" [8]\n";
+        const std::string rib =
+            "Format 200 200 1\nPixelSamples 1 1\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+            "ScreenWindow -2 2 -2 2\nDisplay \"m.exr\" \"openexr\" \"rgba\"\nDisplayChannel \"float ink\"\n"
+            "Display \"+m.exr\" \"openexr\" \"ink\"\nTranslate 0 0 5\nWorldBegin\n"
+            "LightSource \"distantlight\" 1 \"from\" [0 0 -1] \"to\" [0 0 0] \"intensity\" [0.6]\n"
+            "AttributeBegin\n" + (inside ? move + surface : surface + move) +
+            "Polygon \"P\" [-1 -1 0  1 -1 0  1 1 0  -1 1 0]\nAttributeEnd\nWorldEnd\n";
+        return inkray::testing::renderRib(rib).at(0);
+    };
+    // 0.52 units is 26 pixels (not a whole number of line spacings).
+    auto difference = [&](bool inside) {
+        const output::Image a = ink(0, inside), b = ink(0.52f, inside);
+        double d = 0;
+        int n = 0;
+        for (int y = 60; y < 140; ++y)
+            for (int x = 60; x < 140; ++x, ++n)
+                d += std::fabs(inkray::testing::channel(a, x, y, "ink") - inkray::testing::channel(b, x + 26, y, "ink"));
+        return d / n;
+    };
+    const double moving = difference(true), fixed = difference(false);
+    EXPECT_LT(moving, 0.01);
+    EXPECT_GT(fixed, 0.1);
+}
