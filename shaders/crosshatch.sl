@@ -5,13 +5,13 @@
 
 float hatchfamily(point PP; vector dir; float detail; float darkness; float fw; output float phase)
 {
-    float d = (PP . normalize(dir)) * detail;
+    float d = (PP . normalize(vtransform("shader", dir))) * detail;  /* dir is in current space */
     phase = d - floor(d);
     return filteredpulsetrain(d, darkness, fw * detail);
 }
 
 surface crosshatch(float detail = 30; float noiseamp = 0.08; float noisefreq = 8;
-                   vector dir1 = vector(1, 0.2, 0); vector dir2 = vector(0, 0.3, 1);
+                   vector dir1 = vector "shader" (1, 0.2, 0); vector dir2 = vector "shader" (0, 0.3, 1);
                    float secondfrom = 0.5; color ink = 0; color paper = 1;)
 {
     point PP = transform("shader", P);

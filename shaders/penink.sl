@@ -46,11 +46,11 @@ float linewidth(float lit; float clipvalue; float taperinitialise; float widthof
 }
 
 surface penink(float planes = 3;
-               vector direction1 = vector(1, 0.15, 0.1);
+               vector direction1 = vector "shader" (1, 0.15, 0.1);
                float clipvalue1 = 1; float taperinitialise1 = 0.35; float widthofink1 = 0.66;
-               vector direction2 = vector(0.1, 1, 0.25);
+               vector direction2 = vector "shader" (0.1, 1, 0.25);
                float clipvalue2 = 0.7; float taperinitialise2 = 0.63; float widthofink2 = 0.58;
-               vector direction3 = vector(1, -1, 0.2);
+               vector direction3 = vector "shader" (1, -1, 0.2);
                float clipvalue3 = 0.25; float taperinitialise3 = 0.27; float widthofink3 = 0.93;
                float detail = 18;          /* lines per unit of (scaled) shader space */
                float scale = 1;            /* scales shader space: spacing and noise together */
@@ -83,7 +83,8 @@ surface penink(float planes = 3;
     for (i = 1; i <= 3; i += 1) {
         if (i > planes)
             break;
-        vector dir = i == 1 ? direction1 : (i == 2 ? direction2 : direction3);
+        /* Directions arrive in "current" space (RIB values and defaults alike). */
+        vector dir = vtransform("shader", i == 1 ? direction1 : (i == 2 ? direction2 : direction3));
         float clipv = i == 1 ? clipvalue1 : (i == 2 ? clipvalue2 : clipvalue3);
         float taper = i == 1 ? taperinitialise1 : (i == 2 ? taperinitialise2 : taperinitialise3);
         float widthv = i == 1 ? widthofink1 : (i == 2 ? widthofink2 : widthofink3);
