@@ -29,6 +29,10 @@ target_link_libraries(inkray_vm PUBLIC inkray_scene inkray_bytecode PkgConfig::O
 # Same floating-point results whichever loop (vector or scalar tail) a lane runs in.
 set_source_files_properties(shading/vm/vm.cpp shading/vm/noise_batch.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 
+# Object-space strokes: curvature fields and streamlines on meshes (issue 5).
+add_library(inkray_strokes STATIC strokes/curvature.cpp)
+target_link_libraries(inkray_strokes PUBLIC inkray_rib Eigen3::Eigen)
+
 if(INKRAY_FUZZ)
   return()  # the fuzz build needs only the front end, the scene builder and the VM
 endif()
@@ -38,7 +42,7 @@ add_library(inkray_core STATIC
   shading/default_surface.cpp shading/sl_shading.cpp shading/testshade.cpp
   render/camera.cpp render/filter.cpp render/aov.cpp render/renderer.cpp render/penink_pass.cpp render/job.cpp
   output/color.cpp output/image_io.cpp output/image_diff.cpp)
-target_link_libraries(inkray_core PUBLIC inkray_scene inkray_vm inkray_slc_front embree TBB::tbb PkgConfig::OIIO PkgConfig::OCIO)
+target_link_libraries(inkray_core PUBLIC inkray_scene inkray_vm inkray_strokes inkray_slc_front embree TBB::tbb PkgConfig::OIIO PkgConfig::OCIO)
 # The shipped shader library is the last folder on the default shader search path.
 target_compile_definitions(inkray_core PRIVATE INKRAY_SHADER_DIR="${PROJECT_SOURCE_DIR}/shaders")
 
