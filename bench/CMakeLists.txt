@@ -8,3 +8,7 @@ target_compile_definitions(vm_bench PRIVATE INKRAY_BENCH_DIR="${CMAKE_CURRENT_SO
 
 add_executable(tone_bench tone_bench.cpp)
 target_link_libraries(tone_bench PRIVATE inkray_core)
+
+add_executable(field_bench field_bench.cpp)
+target_link_libraries(field_bench PRIVATE inkray_scene inkray_strokes)
+target_compile_definitions(field_bench PRIVATE INKRAY_SHARED_DIR="${INKRAY_SHARED_DIR}")

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "strokes/curvature.h"
+#include "strokes/field.h"
 
 using namespace inkray;
 
@@ -120,4 +121,68 @@ TEST(Curvature, DegenerateFacesAndLooseVerticesDoNotBreakIt) {
         EXPECT_NEAR(v.d1.length(), 1, 1e-4);
     }
     EXPECT_EQ(c[0].k1, 0.f);  // a flat triangle
+}
+
+namespace {
+
+// How well neighbouring vertices' lines agree: the mean |cos| of the angle between
+// them over the mesh edges (1: parallel everywhere).
+double smoothness(const strokes::DirectionField& f, const std::vector<uint32_t>& idx) {
+    double sum = 0;
+    int n = 0;
+    for (size_t t = 0; t + 2 < idx.size(); t += 3)
+        for (int k = 0; k < 3; ++k) {
+            const V3f a = f.direction[idx[t + size_t(k)]], b = f.direction[idx[t + size_t((k + 1) % 3)]];
+            sum += std::fabs(a.dot(b)), ++n;
+        }
+    return sum / n;
+}
+
+}  // namespace
+
+TEST(DirectionField, CylinderKeepsItsCurvatureDirections) {
+    const float r = 0.5f, pi = float(M_PI);
+    auto m = grid(48, 16, true, [&](float s, float t) { return V3f(r * std::cos(2 * pi * s), r * std::sin(2 * pi * s), 3 * t); },
+                  [&](float s, float) { return V3f(std::cos(2 * pi * s), std::sin(2 * pi * s), 0); });
+    auto f = strokes::curvatureField(m.P, m.indices, m.N);
+    double angle = 0;
+    int n = 0, kept = 0;
+    for (size_t i = 0; i < m.P.size(); ++i) {
+        if (m.P[i].z < 0.3f || m.P[i].z > 2.7f) continue;
+        angle += std::asin(std::min(1.f, std::fabs(f.direction[i].z))) * 180 / M_PI;
+        kept += f.kept[i];
+        ++n;
+    }
+    EXPECT_LT(angle / n, 2.0);   // lines go around the circumference
+    EXPECT_GT(kept, n * 9 / 10);  // homogeneous: kept as measured
+}
+
+TEST(DirectionField, UmbilicAndFlatRegionsComeOutSmooth) {
+    const float pi = float(M_PI);
+    // A sphere: every direction is principal, the raw field is noise.
+    auto sphere = grid(48, 24, true,
+                       [&](float s, float t) {
+                           const float th = 2 * pi * s, ph = pi * (0.1f + 0.8f * t);
+                           return V3f(std::sin(ph) * std::cos(th), std::sin(ph) * std::sin(th), std::cos(ph));
+                       },
+                       [&](float s, float t) {
+                           const float th = 2 * pi * s, ph = pi * (0.1f + 0.8f * t);
+                           return V3f(std::sin(ph) * std::cos(th), std::sin(ph) * std::sin(th), std::cos(ph));
+                       });
+    auto fs = strokes::curvatureField(sphere.P, sphere.indices, sphere.N);
+    EXPECT_GT(smoothness(fs, sphere.indices), 0.97);
+    // A plane: no curvature at all.
+    auto plane = grid(20, 20, false, [](float s, float t) { return V3f(s * 2, t * 2, 0); },
+                      [](float, float) { return V3f(0, 0, 1); });
+    auto fp = strokes::curvatureField(plane.P, plane.indices, plane.N);
+    EXPECT_GT(smoothness(fp, plane.indices), 0.999);
+    for (const V3f& d : fp.direction) EXPECT_NEAR(d.z, 0, 1e-4);  // tangent
+}
+
+TEST(DirectionField, InterpolationAlignsLineSigns) {
+    strokes::DirectionField f;
+    f.direction = {V3f(1, 0, 0), V3f(-1, 0.1f, 0), V3f(-1, -0.1f, 0)};
+    const std::vector<uint32_t> idx = {0, 1, 2};
+    const V3f d = strokes::fieldAt(f, idx, 0, 1.f / 3, 1.f / 3);
+    EXPECT_GT(d.x, 0.99f);  // not cancelled out by the flipped corners
 }
