@@ -1,6 +1,8 @@
 // Object-space strokes benchmark (issue 5, growing with it): the curvature
-// direction field on the Stanford bunny (../shared/models) and a 100k-triangle
-// torus. Prints field_ms per mesh, medians of --runs runs (default 5).
+// direction field and evenly spaced streamlines (spacing: the bounding box's
+// diagonal / 150) on the Stanford bunny (../shared/models) and a 100k-triangle
+// torus. Prints field_ms, streamlines_ms, lines and samples per mesh, medians of
+// --runs runs (default 5).
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -8,6 +10,7 @@
 
 #include "scene/mesh_io.h"
 #include "strokes/field.h"
+#include "strokes/streamlines.h"
 #include "trace_only.h"
 
 using namespace inkray;
@@ -31,15 +34,27 @@ scene::Mesh torus(int nu, int nv) {
     return m;
 }
 
-double timeField(const scene::Mesh& m, int runs) {
-    std::vector<double> t;
+void measure(const char* name, const scene::Mesh& m, int runs) {
+    std::vector<double> tf, ts;
+    size_t lines = 0, samples = 0;
+    V3f lo(1e30f), hi(-1e30f);
+    for (const V3f& p : m.P)
+        for (int c = 0; c < 3; ++c) lo[c] = std::min(lo[c], p[c]), hi[c] = std::max(hi[c], p[c]);
+    strokes::StreamlineOptions o;
+    o.spacing = (hi - lo).length() / 150;
     for (int r = 0; r < runs; ++r) {
         const auto t0 = std::chrono::steady_clock::now();
         auto f = strokes::curvatureField(m.P, m.indices, m.N);
-        t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-        if (f.direction.size() != m.P.size()) std::printf("error: field size\n");
+        const auto t1 = std::chrono::steady_clock::now();
+        auto ls = strokes::traceStreamlines(m.P, m.indices, f, o);
+        const auto t2 = std::chrono::steady_clock::now();
+        tf.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+        ts.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
+        lines = ls.size(), samples = 0;
+        for (auto& l : ls) samples += l.points.size();
     }
-    return bench::median(t);
+    std::printf("%s_triangles=%zu\n%s_field_ms=%.1f\n%s_streamlines_ms=%.1f\n%s_lines=%zu\n%s_samples=%zu\n", name, m.triangleCount(),
+                name, bench::median(tf), name, bench::median(ts), name, lines, name, samples);
 }
 
 }  // namespace
@@ -49,7 +64,7 @@ int main(int argc, char** argv) {
     const int runs = bench::parseRuns(argc, argv, unused);
     const scene::Mesh bunny = scene::loadMeshFile(INKRAY_SHARED_DIR "/models/stanford-bunny.obj");
     const scene::Mesh ring = torus(320, 160);
-    std::printf("bunny_triangles=%zu\nbunny_field_ms=%.1f\n", bunny.triangleCount(), timeField(bunny, runs));
-    std::printf("torus_triangles=%zu\ntorus_field_ms=%.1f\n", ring.triangleCount(), timeField(ring, runs));
+    measure("bunny", bunny, runs);
+    measure("torus", ring, runs);
     return 0;
 }

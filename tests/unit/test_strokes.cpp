@@ -6,6 +6,7 @@
 
 #include "strokes/curvature.h"
 #include "strokes/field.h"
+#include "strokes/streamlines.h"
 
 using namespace inkray;
 
@@ -185,4 +186,100 @@ TEST(DirectionField, InterpolationAlignsLineSigns) {
     const std::vector<uint32_t> idx = {0, 1, 2};
     const V3f d = strokes::fieldAt(f, idx, 0, 1.f / 3, 1.f / 3);
     EXPECT_GT(d.x, 0.99f);  // not cancelled out by the flipped corners
+}
+
+namespace {
+
+// For every line sample, the distance to the nearest sample of another line.
+std::vector<float> nearestOtherLine(const std::vector<strokes::Streamline>& lines) {
+    std::vector<float> out;
+    for (size_t a = 0; a < lines.size(); ++a)
+        for (const V3f& p : lines[a].points) {
+            float best = 1e30f;
+            for (size_t b = 0; b < lines.size(); ++b) {
+                if (b == a) continue;
+                for (const V3f& q : lines[b].points) best = std::min(best, (p - q).length());
+            }
+            out.push_back(best);
+        }
+    return out;
+}
+
+}  // namespace
+
+TEST(Streamlines, TriangleNeighbours) {
+    // Two triangles sharing an edge, a third hanging off one of them by a vertex only.
+    const std::vector<uint32_t> idx = {0, 1, 2, 2, 1, 3, 3, 4, 5};
+    auto nb = strokes::triangleNeighbors(idx);
+    EXPECT_EQ(nb[1], 1);   // edge 1-2 of triangle 0
+    EXPECT_EQ(nb[3], 0);   // edge 2-1 of triangle 1
+    EXPECT_EQ(nb[0], -1);  // a boundary
+    EXPECT_EQ(nb[6], -1);
+    // Three triangles on one edge: non-manifold, no neighbours across it.
+    auto fan = strokes::triangleNeighbors({0, 1, 2, 1, 0, 3, 0, 1, 4});
+    EXPECT_EQ(fan[0], -1);
+    EXPECT_EQ(fan[3], -1);
+}
+
+TEST(Streamlines, CylinderLinesGoAround) {
+    const float r = 0.5f, pi = float(M_PI);
+    auto m = grid(64, 32, true, [&](float s, float t) { return V3f(r * std::cos(2 * pi * s), r * std::sin(2 * pi * s), 3 * t); },
+                  [&](float s, float) { return V3f(std::cos(2 * pi * s), std::sin(2 * pi * s), 0); });
+    auto field = strokes::curvatureField(m.P, m.indices, m.N);
+    strokes::StreamlineOptions o;
+    o.spacing = 0.1f;
+    auto lines = strokes::traceStreamlines(m.P, m.indices, field, o);
+    ASSERT_GT(lines.size(), 10u);
+    double angle = 0;
+    int n = 0;
+    for (const auto& l : lines)
+        for (size_t k = 1; k < l.points.size(); ++k) {
+            const V3f d = l.points[k] - l.points[k - 1];
+            if (d.length() < 1e-6f) continue;
+            angle += std::asin(std::min(1.f, std::fabs(d.normalized().z))) * 180 / M_PI;
+            ++n;
+        }
+    EXPECT_LT(angle / n, 2.0) << "mean angle between the lines and the circumference";
+    // Rings about 0.1 apart up the height of 3: close to 30 lines.
+    EXPECT_GE(lines.size(), 20u);
+    EXPECT_LE(lines.size(), 40u);
+}
+
+TEST(Streamlines, EvenSpacingOnASphereAndATorus) {
+    const float pi = float(M_PI);
+    auto sphere = grid(96, 48, true,
+                       [&](float s, float t) {
+                           const float th = 2 * pi * s, ph = pi * (0.02f + 0.96f * t);
+                           return V3f(std::sin(ph) * std::cos(th), std::sin(ph) * std::sin(th), std::cos(ph));
+                       },
+                       [&](float s, float t) {
+                           const float th = 2 * pi * s, ph = pi * (0.02f + 0.96f * t);
+                           return V3f(std::sin(ph) * std::cos(th), std::sin(ph) * std::sin(th), std::cos(ph));
+                       });
+    const float R = 1.2f, a = 0.45f;
+    auto torus = grid(128, 48, true,
+                      [&](float s, float t) {
+                          const float u = 2 * pi * s, v = 2 * pi * t;
+                          return V3f((R + a * std::cos(v)) * std::cos(u), (R + a * std::cos(v)) * std::sin(u), a * std::sin(v));
+                      },
+                      [&](float s, float t) {
+                          const float u = 2 * pi * s, v = 2 * pi * t;
+                          return V3f(std::cos(v) * std::cos(u), std::cos(v) * std::sin(u), std::sin(v));
+                      });
+    for (const TestMesh* m : {&sphere, &torus}) {
+        auto field = strokes::curvatureField(m->P, m->indices, m->N);
+        strokes::StreamlineOptions o;
+        o.spacing = 0.12f;
+        auto lines = strokes::traceStreamlines(m->P, m->indices, field, o);
+        ASSERT_GT(lines.size(), 10u);
+        auto d = nearestOtherLine(lines);
+        int within = 0;
+        float closest = 1e30f;
+        for (float x : d) within += x >= 0.8f * o.spacing * 0.99f && x <= 1.6f * o.spacing, closest = std::min(closest, x);
+        std::printf("%s: lines=%zu samples=%zu spacing_within=%.3f closest=%.3f\n", m == &sphere ? "sphere" : "torus", lines.size(),
+                    d.size(), double(within) / double(d.size()), double(closest / o.spacing));
+        EXPECT_GE(double(within) / double(d.size()), 0.95) << (m == &sphere ? "sphere" : "torus");
+        // Lines never cross: every sample keeps its distance from the other lines.
+        EXPECT_GT(closest, 0.5f * o.spacing);
+    }
 }

@@ -1,0 +1,266 @@
+#include "strokes/streamlines.h"
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <numeric>
+#include <unordered_map>
+
+namespace inkray::strokes {
+
+std::vector<int32_t> triangleNeighbors(const std::vector<uint32_t>& indices) {
+    const size_t nt = indices.size() / 3;
+    std::vector<int32_t> nb(nt * 3, -1);
+    // Every (triangle, edge) by its sorted vertex pair; an edge with exactly two
+    // uses joins them, one use is a boundary, more are non-manifold (no neighbours).
+    std::vector<std::pair<uint64_t, uint32_t>> uses;
+    uses.reserve(indices.size());
+    for (size_t t = 0; t < nt; ++t)
+        for (int k = 0; k < 3; ++k) {
+            uint32_t a = indices[3 * t + size_t(k)], b = indices[3 * t + size_t((k + 1) % 3)];
+            if (a == b) continue;
+            if (a > b) std::swap(a, b);
+            uses.push_back({uint64_t(a) << 32 | b, uint32_t(3 * t + size_t(k))});
+        }
+    std::sort(uses.begin(), uses.end());
+    for (size_t i = 0; i < uses.size();) {
+        size_t j = i;
+        while (j < uses.size() && uses[j].first == uses[i].first) ++j;
+        if (j - i == 2) {
+            nb[uses[i].second] = int32_t(uses[i + 1].second / 3);
+            nb[uses[i + 1].second] = int32_t(uses[i].second / 3);
+        }
+        i = j;
+    }
+    return nb;
+}
+
+namespace {
+
+struct Location {
+    uint32_t tri = 0;
+    float b[3] = {1, 0, 0};  // barycentric weights of the corners
+};
+
+class Tracer {
+public:
+    Tracer(const std::vector<V3f>& P, const std::vector<uint32_t>& idx, const DirectionField& f, const StreamlineOptions& o)
+        : P_(P), idx_(idx), f_(f), o_(o), nb_(triangleNeighbors(idx)), cell_(std::max(o.spacing, 1e-6f)) {
+        const float a = o.rotation * float(M_PI) / 180;
+        cosA_ = std::cos(a), sinA_ = std::sin(a);
+        normals_.resize(idx.size() / 3);
+        for (size_t t = 0; t < normals_.size(); ++t) {
+            const V3f n = (P[idx[3 * t + 1]] - P[idx[3 * t]]).cross(P[idx[3 * t + 2]] - P[idx[3 * t]]);
+            normals_[t] = n;  // zero for degenerate triangles
+        }
+    }
+
+    std::vector<Streamline> run() {
+        std::vector<Streamline> lines;
+        const size_t nt = idx_.size() / 3;
+        // Face centroids in a scattered order (a fixed stride through the faces).
+        size_t stride = 7919 % std::max<size_t>(nt, 1);
+        if (stride == 0) stride = 1;
+        while (nt > 1 && std::gcd(stride, nt) != 1) ++stride;
+        size_t nextFace = 0, facesTried = 0;
+        std::deque<Location> seeds;
+        for (;;) {
+            Location seed;
+            if (!seeds.empty()) {
+                seed = seeds.front();
+                seeds.pop_front();
+            } else {
+                if (facesTried >= nt) break;
+                const size_t t = nextFace;
+                nextFace = (nextFace + stride) % nt;
+                ++facesTried;
+                if (!(normals_[t].length2() > 0)) continue;
+                seed.tri = uint32_t(t);
+                seed.b[0] = seed.b[1] = seed.b[2] = 1.f / 3;
+            }
+            const V3f p = position(seed);
+            if (nearOthers(p, o_.spacing * 0.999f, -1)) continue;
+            Streamline line = traceFrom(seed, int(lines.size()));
+            float length = 0;
+            for (size_t k = 1; k < line.points.size(); ++k) length += (line.points[k] - line.points[k - 1]).length();
+            if (length < o_.minLength * o_.spacing) continue;
+            const int id = int(lines.size());
+            for (const V3f& q : line.points) insert(q, id);
+            spawnSeeds(line, seeds);
+            lines.push_back(std::move(line));
+        }
+        return lines;
+    }
+
+private:
+    V3f position(const Location& l) const {
+        const uint32_t* t = &idx_[3 * size_t(l.tri)];
+        return P_[t[0]] * l.b[0] + P_[t[1]] * l.b[1] + P_[t[2]] * l.b[2];
+    }
+    V3f unitNormal(uint32_t t) const { return normalizedOr(normals_[t], V3f(0, 0, 1)); }
+
+    // The field's line direction at a location, turned by the layer's rotation and
+    // laid into the triangle's plane; zero if there is none.
+    V3f fieldDirection(const Location& l) const {
+        const V3f n = unitNormal(l.tri);
+        V3f d = fieldAt(f_, idx_, l.tri, l.b[1], l.b[2]);
+        d = d * cosA_ + n.cross(d) * sinA_;
+        d -= n * d.dot(n);
+        return d.length2() > 1e-12f ? d.normalized() : V3f(0, 0, 0);
+    }
+
+    // Walks `h` along direction `dir` (re-laid into each triangle's plane),
+    // crossing edges; appends the crossings to `line` when given. Returns false at a
+    // boundary.
+    bool walk(Location& l, V3f dir, float h, Streamline* line) const {
+        for (int guard = 0; guard < 64 && h > 0; ++guard) {
+            const uint32_t* t = &idx_[3 * size_t(l.tri)];
+            const V3f n = unitNormal(l.tri);
+            dir -= n * dir.dot(n);
+            if (!(dir.length2() > 1e-12f)) return false;
+            dir.normalize();
+            const V3f p0 = P_[t[0]], e1 = P_[t[1]] - p0, e2 = P_[t[2]] - p0;
+            // Barycentric change per unit of motion along dir (in the plane).
+            const float d11 = e1.dot(e1), d12 = e1.dot(e2), d22 = e2.dot(e2);
+            const float det = d11 * d22 - d12 * d12;
+            if (!(det > 0)) return false;
+            const float r1 = dir.dot(e1), r2 = dir.dot(e2);
+            const float db1 = (d22 * r1 - d12 * r2) / det, db2 = (d11 * r2 - d12 * r1) / det;
+            const float db[3] = {-db1 - db2, db1, db2};
+            // The first corner weight to reach zero.
+            float s = h;
+            int exitCorner = -1;
+            for (int k = 0; k < 3; ++k)
+                if (db[k] < 0) {
+                    const float sk = -l.b[k] / db[k];
+                    if (sk < s) s = sk, exitCorner = k;
+                }
+            for (int k = 0; k < 3; ++k) l.b[k] = std::max(0.f, l.b[k] + db[k] * s);
+            const float sum = l.b[0] + l.b[1] + l.b[2];
+            for (float& w : l.b) w /= sum;
+            h -= s;
+            if (exitCorner < 0) return true;
+            // Across the edge opposite the exit corner, into the neighbour.
+            l.b[exitCorner] = 0;
+            const int edge = (exitCorner + 1) % 3;
+            const int32_t next = nb_[3 * size_t(l.tri) + size_t(edge)];
+            if (next < 0) return false;
+            if (line) line->points.push_back(position(l)), line->triangles.push_back(l.tri);
+            const uint32_t va = t[(exitCorner + 1) % 3], vb = t[(exitCorner + 2) % 3];
+            const float wa = l.b[(exitCorner + 1) % 3], wb = l.b[(exitCorner + 2) % 3];
+            Location m;
+            m.tri = uint32_t(next);
+            const uint32_t* u = &idx_[3 * size_t(next)];
+            for (int k = 0; k < 3; ++k) m.b[k] = u[k] == va ? wa : (u[k] == vb ? wb : 0.f);
+            l = m;
+            if (!(normals_[l.tri].length2() > 0)) return false;
+        }
+        return h <= 0;
+    }
+
+    // One line through the seed, forward then backward.
+    Streamline traceFrom(const Location& seed, int id) {
+        Streamline halves[2];
+        for (int side = 0; side < 2; ++side) {
+            Streamline& s = halves[side];
+            Location l = seed;
+            V3f prev = fieldDirection(l) * (side ? -1.f : 1.f);
+            if (!(prev.length2() > 0)) break;
+            s.points.push_back(position(l)), s.triangles.push_back(l.tri);
+            const float h = o_.step * o_.spacing;
+            while (s.points.size() < o_.maxPoints / 2) {
+                // Midpoint step: the direction half a step ahead.
+                Location mid = l;
+                if (!walk(mid, prev, h * 0.5f, nullptr)) break;
+                V3f d = fieldDirection(mid);
+                if (d.dot(prev) < 0) d = -d;
+                if (!(d.length2() > 0) || d.dot(prev) < 0.5f) break;  // a singularity or a U-turn
+                if (!walk(l, d, h, &s)) break;
+                const V3f p = position(l);
+                if (nearOthers(p, o_.stopDistance * o_.spacing, id)) break;
+                s.points.push_back(p), s.triangles.push_back(l.tri);
+                prev = d;
+            }
+        }
+        Streamline line;
+        for (size_t k = halves[1].points.size(); k-- > 1;)
+            line.points.push_back(halves[1].points[k]), line.triangles.push_back(halves[1].triangles[k]);
+        line.points.insert(line.points.end(), halves[0].points.begin(), halves[0].points.end());
+        line.triangles.insert(line.triangles.end(), halves[0].triangles.begin(), halves[0].triangles.end());
+        return line;
+    }
+
+    // Seed candidates a spacing to either side of the line, about every spacing.
+    void spawnSeeds(const Streamline& line, std::deque<Location>& seeds) const {
+        float along = o_.spacing;
+        for (size_t k = 1; k < line.points.size(); ++k) {
+            along += (line.points[k] - line.points[k - 1]).length();
+            if (along < o_.spacing) continue;
+            along = 0;
+            Location l;
+            l.tri = line.triangles[k];
+            if (!locate(line.points[k], l)) continue;
+            const V3f d = line.points[k] - line.points[k - 1];
+            const V3f side = unitNormal(l.tri).cross(d);
+            for (float sign : {1.f, -1.f}) {
+                Location s = l;
+                if (walk(s, side * sign, o_.spacing, nullptr)) seeds.push_back(s);
+            }
+        }
+    }
+
+    // Barycentrics of a point of triangle l.tri.
+    bool locate(const V3f& p, Location& l) const {
+        const uint32_t* t = &idx_[3 * size_t(l.tri)];
+        const V3f p0 = P_[t[0]], e1 = P_[t[1]] - p0, e2 = P_[t[2]] - p0, w = p - p0;
+        const float d11 = e1.dot(e1), d12 = e1.dot(e2), d22 = e2.dot(e2), det = d11 * d22 - d12 * d12;
+        if (!(det > 0)) return false;
+        const float w1 = w.dot(e1), w2 = w.dot(e2);
+        const float b1 = (d22 * w1 - d12 * w2) / det, b2 = (d11 * w2 - d12 * w1) / det;
+        l.b[1] = std::clamp(b1, 0.f, 1.f), l.b[2] = std::clamp(b2, 0.f, 1.f - l.b[1]), l.b[0] = 1 - l.b[1] - l.b[2];
+        return true;
+    }
+
+    // The spatial hash of every accepted line's points.
+    struct Sample {
+        V3f p;
+        int line;
+    };
+    int64_t key(int x, int y, int z) const { return (int64_t(x) * 73856093) ^ (int64_t(y) * 19349663) ^ (int64_t(z) * 83492791); }
+    void insert(const V3f& p, int line) {
+        grid_[key(int(std::floor(p.x / cell_)), int(std::floor(p.y / cell_)), int(std::floor(p.z / cell_)))].push_back({p, line});
+    }
+    bool nearOthers(const V3f& p, float r, int self) const {
+        const int cx = int(std::floor(p.x / cell_)), cy = int(std::floor(p.y / cell_)), cz = int(std::floor(p.z / cell_));
+        const int reach = int(std::ceil(r / cell_));
+        for (int dz = -reach; dz <= reach; ++dz)
+            for (int dy = -reach; dy <= reach; ++dy)
+                for (int dx = -reach; dx <= reach; ++dx) {
+                    auto it = grid_.find(key(cx + dx, cy + dy, cz + dz));
+                    if (it == grid_.end()) continue;
+                    for (const Sample& s : it->second)
+                        if (s.line != self && (s.p - p).length2() < r * r) return true;
+                }
+        return false;
+    }
+
+    const std::vector<V3f>& P_;
+    const std::vector<uint32_t>& idx_;
+    const DirectionField& f_;
+    StreamlineOptions o_;
+    std::vector<int32_t> nb_;
+    std::vector<V3f> normals_;
+    float cell_;
+    float cosA_ = 1, sinA_ = 0;
+    std::unordered_map<int64_t, std::vector<Sample>> grid_;
+};
+
+}  // namespace
+
+std::vector<Streamline> traceStreamlines(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
+                                         const DirectionField& field, const StreamlineOptions& options) {
+    if (indices.size() < 3 || field.direction.size() != P.size() || !(options.spacing > 0)) return {};
+    return Tracer(P, indices, field, options).run();
+}
+
+}  // namespace inkray::strokes

@@ -1,0 +1,37 @@
+// Evenly spaced streamlines of a direction field, traced on the mesh itself
+// (issue 5): a point walks through the triangles along the field with midpoint
+// steps, a vertex is inserted at every edge crossing (lines never cut through the
+// mesh), and a line stops at a boundary, at a sharp turn (a singularity), or where
+// it comes nearer than `stopDistance` to another line. Seeds start beside finished
+// lines at `spacing`, then at face centroids (Jobard and Lefer's strategy), so
+// lines fill the surface at an even spacing.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "strokes/field.h"
+
+namespace inkray::strokes {
+
+// Triangle adjacency: neighbor[3 t + k] is the triangle across edge k of t (from
+// corner k to corner k + 1), or -1 at a boundary or a non-manifold edge.
+std::vector<int32_t> triangleNeighbors(const std::vector<uint32_t>& indices);
+
+struct StreamlineOptions {
+    float spacing = 0.05f;      // distance between neighbouring lines (object units)
+    float stopDistance = 0.8f;  // a line stops this close to another, times `spacing`
+    float step = 0.25f;         // integration step, times `spacing`
+    float minLength = 3;        // shorter lines are dropped, times `spacing`
+    float rotation = 0;         // degrees: the field turned about the normal (cross-hatching layers)
+    size_t maxPoints = 4000;    // per line
+};
+
+struct Streamline {
+    std::vector<V3f> points;
+    std::vector<uint32_t> triangles;  // the triangle each point lies in
+};
+
+std::vector<Streamline> traceStreamlines(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
+                                         const DirectionField& field, const StreamlineOptions& options = {});
+
+}  // namespace inkray::strokes
