@@ -35,6 +35,7 @@ std::vector<VertexCurvature> vertexCurvatures(const std::vector<V3f>& P, const s
     } else {
         for (size_t f = 0; f < nf; ++f) {
             const uint32_t* t = &indices[3 * f];
+            if (t[0] >= nv || t[1] >= nv || t[2] >= nv) continue;
             const V3f n = (P[t[1]] - P[t[0]]).cross(P[t[2]] - P[t[0]]);
             for (int k = 0; k < 3; ++k) normal[t[k]] += n;
         }
@@ -45,6 +46,7 @@ std::vector<VertexCurvature> vertexCurvatures(const std::vector<V3f>& P, const s
     std::vector<bool> framed(nv, false);
     for (size_t f = 0; f < nf; ++f) {
         const uint32_t* t = &indices[3 * f];
+        if (t[0] >= nv || t[1] >= nv || t[2] >= nv) continue;
         for (int k = 0; k < 3; ++k) {
             const uint32_t i = t[k];
             if (framed[i]) continue;
@@ -68,6 +70,7 @@ std::vector<VertexCurvature> vertexCurvatures(const std::vector<V3f>& P, const s
     std::vector<double> weight(nv, 0.0);
     for (size_t f = 0; f < nf; ++f) {
         const uint32_t* t = &indices[3 * f];
+        if (t[0] >= nv || t[1] >= nv || t[2] >= nv) continue;  // a bad index: the face is skipped
         const V3f p[3] = {P[t[0]], P[t[1]], P[t[2]]};
         const V3f n[3] = {normal[t[0]], normal[t[1]], normal[t[2]]};
         const V3f e[3] = {p[2] - p[1], p[0] - p[2], p[1] - p[0]};  // edge k is opposite vertex k

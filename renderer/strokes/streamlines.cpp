@@ -259,7 +259,10 @@ private:
 
 std::vector<Streamline> traceStreamlines(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
                                          const DirectionField& field, const StreamlineOptions& options) {
-    if (indices.size() < 3 || field.direction.size() != P.size() || !(options.spacing > 0)) return {};
+    if (indices.size() < 3 || field.direction.size() != P.size() || !(options.spacing > 0) || !std::isfinite(options.spacing))
+        return {};
+    for (uint32_t i : indices)
+        if (i >= P.size()) return {};  // documented: a mesh with bad indices gets no lines
     return Tracer(P, indices, field, options).run();
 }
 

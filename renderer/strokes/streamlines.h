@@ -31,6 +31,8 @@ struct Streamline {
     std::vector<uint32_t> triangles;  // the triangle each point lies in
 };
 
+// A mesh whose indices point past its vertices, or a spacing that is not a
+// positive number, gives no lines.
 std::vector<Streamline> traceStreamlines(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
                                          const DirectionField& field, const StreamlineOptions& options = {});
 

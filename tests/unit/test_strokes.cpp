@@ -283,3 +283,33 @@ TEST(Streamlines, EvenSpacingOnASphereAndATorus) {
         EXPECT_GT(closest, 0.5f * o.spacing);
     }
 }
+
+// Meshes with holes, non-manifold edges, degenerate faces and bad indices: finite
+// results or no lines, never a crash.
+TEST(Streamlines, AwkwardMeshesAreHandled) {
+    const float pi = float(M_PI);
+    auto m = grid(32, 16, true, [&](float s, float t) { return V3f(std::cos(2 * pi * s), std::sin(2 * pi * s), 2 * t); },
+                  [&](float s, float) { return V3f(std::cos(2 * pi * s), std::sin(2 * pi * s), 0); });
+    // A hole: drop a band of faces; a fan: three faces on one edge; degenerate faces.
+    std::vector<uint32_t> idx;
+    for (size_t f = 0; f < m.indices.size() / 3; ++f)
+        if (f % 64 < 8 || f % 64 > 12) idx.insert(idx.end(), m.indices.begin() + long(3 * f), m.indices.begin() + long(3 * f + 3));
+    m.P.push_back(V3f(5, 5, 5));
+    const uint32_t extra = uint32_t(m.P.size() - 1);
+    idx.insert(idx.end(), {0, 1, extra, 1, 0, extra, 2, 2, 3, 4, 4, 4});
+    auto field = strokes::curvatureField(m.P, idx);
+    for (const V3f& d : field.direction) ASSERT_TRUE(finite(d));
+    strokes::StreamlineOptions o;
+    o.spacing = 0.15f;
+    auto lines = strokes::traceStreamlines(m.P, idx, field, o);
+    EXPECT_GT(lines.size(), 0u);
+    for (const auto& l : lines)
+        for (const V3f& p : l.points) ASSERT_TRUE(finite(p));
+    // Bad indices: no lines (and the field skips those faces).
+    idx.push_back(999999), idx.push_back(0), idx.push_back(1);
+    auto bad = strokes::curvatureField(m.P, idx);
+    EXPECT_EQ(bad.direction.size(), m.P.size());
+    EXPECT_TRUE(strokes::traceStreamlines(m.P, idx, bad, o).empty());
+    o.spacing = 0;
+    EXPECT_TRUE(strokes::traceStreamlines(m.P, m.indices, field, o).empty());
+}
