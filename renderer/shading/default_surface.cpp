@@ -1,5 +1,7 @@
 #include "shading/default_surface.h"
 
+#include "shading/builtin_lights.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -47,10 +49,8 @@ void DefaultSurface::shade(const ShadingContext& ctx, const ShadingBatch& b, Sha
         const size_t cap = who_.size();
         ox_.resize(cap), oy_.resize(cap), oz_.resize(cap), dx_.resize(cap), dy_.resize(cap), dz_.resize(cap);
         tn_.resize(cap), tf_.resize(cap), vis_.resize(cap), cos_.resize(cap);
-        V3f dir = (L.to - L.from);
-        dir = dir.length() > 0 ? dir.normalized() : V3f(0, 0, 1);
-        const float cosOuter = std::cos(L.coneAngle);
-        const float cosInner = std::cos(std::max(0.f, L.coneAngle - L.coneDeltaAngle));
+        const LightCone cone(L);
+        const V3f dir = cone.dir;
         size_t m = 0;
         for (size_t k = 0; k < cap; ++k) {
             const uint32_t i = who_[k];
@@ -65,16 +65,7 @@ void DefaultSurface::shade(const ShadingContext& ctx, const ShadingBatch& b, Sha
                 dist = toLight.length();
                 toLight = dist > 0 ? toLight * (1.f / dist) : V3f(0, 0, 1);
                 atten = 1.f / std::max(dist * dist, 1e-12f);
-                if (L.type == scene::LightType::Spot) {
-                    const float c = -toLight.dot(dir);
-                    float cone = 1;
-                    if (c <= cosOuter) cone = 0;
-                    else if (c < cosInner) {
-                        const float t = (c - cosOuter) / (cosInner - cosOuter);
-                        cone = t * t * (3 - 2 * t);
-                    }
-                    atten *= std::pow(std::max(c, 0.f), L.beamDistribution) * cone;
-                }
+                if (L.type == scene::LightType::Spot) atten *= cone.spot(L, -toLight.dot(dir));
             }
             const float cosine = facing(i).dot(toLight) * atten;
             if (!(cosine > 0)) continue;

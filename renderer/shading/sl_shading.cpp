@@ -41,7 +41,7 @@ std::shared_ptr<const vm::Program> compileSource(const std::string& path, const 
     sl::Preprocessor pp(sources, diags, options.preprocess);
     std::vector<sl::Token> tokens = pp.runFile(path);
     std::string key = std::to_string(slo::kBytecodeVersion) + ":" + std::to_string(optimize) + "\n" + sl::spell(tokens);
-    for (const sl::Token& t : tokens) key += t.loc.file ? *t.loc.file : "";
+    for (const std::string& f : pp.filesRead()) key += "\n" + f;  // locations name them
     const uint64_t h = fnv1a(key);
     {
         std::lock_guard<std::mutex> lock(gCacheMutex);
@@ -287,6 +287,8 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s
     services.warn = warnOnce;
     services.error = errorOnce;
     services.worldToCamera = worldToCamera;
+    services.cameraToWorld = worldToCamera.inverse();
+    services.eye = xformPoint(services.cameraToWorld, V3f(0, 0, 0));
     services.seed = s.options.seed;
     services.frame = s.options.frame;
     services.nearClip = s.camera.nearClip;

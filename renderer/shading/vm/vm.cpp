@@ -13,6 +13,7 @@
 #include <mutex>
 #include <set>
 
+#include "shading/builtin_lights.h"
 #include "shading/vm/noise.h"
 #include "shading/vm/noise_batch.h"
 
@@ -380,7 +381,7 @@ M44d spaceToWorld(const Services& sv, const Group& g, const std::string& name, b
     if (name == "current" || name == "world" || name.empty()) return M44d();
     if (name == "shader") return g.shaderToWorld;
     if (name == "object") return g.objectToWorld;
-    if (name == "camera" || name == "eye") return sv.worldToCamera.inverse();
+    if (name == "camera" || name == "eye") return sv.cameraToWorld;
     if (name == "screen") return (sv.worldToCamera * sv.cameraToScreen).inverse();
     if (name == "raster") return (sv.worldToCamera * sv.cameraToScreen * sv.screenToRaster).inverse();
     if (name == "NDC") {
@@ -1416,10 +1417,8 @@ void Exec::derivative(const Instr& in, const Mask& mk) {
 // Lights
 
 void Exec::nativeLight(const scene::Light& L, LightResult& r, const Mask& mk) {
-    V3f dir = L.to - L.from;
-    dir = dir.length() > 0 ? dir.normalized() : V3f(0, 0, 1);
-    const float cosOuter = std::cos(L.coneAngle);
-    const float cosInner = std::cos(std::max(0.f, L.coneAngle - L.coneDeltaAngle));
+    const shading::LightCone cone(L);
+    const V3f dir = cone.dir;
     each(mk, [&](int i) {
         const V3f P(r.P[0][i], r.P[1][i], r.P[2][i]);
         V3f toLight;
@@ -1430,16 +1429,7 @@ void Exec::nativeLight(const scene::Light& L, LightResult& r, const Mask& mk) {
             toLight = L.from - P;
             const float dist2 = toLight.length2();
             atten = 1.f / std::max(dist2, 1e-12f);
-            if (L.type == scene::LightType::Spot) {
-                const float c = -toLight.normalized().dot(dir);
-                float cone = 1;
-                if (c <= cosOuter) cone = 0;
-                else if (c < cosInner) {
-                    const float t = (c - cosOuter) / (cosInner - cosOuter);
-                    cone = t * t * (3 - 2 * t);
-                }
-                atten *= std::pow(std::max(c, 0.f), L.beamDistribution) * cone;
-            }
+            if (L.type == scene::LightType::Spot) atten *= cone.spot(L, -toLight.normalized().dot(dir));
         }
         for (int c = 0; c < 3; ++c) {
             r.L[c][i] = toLight[c];
@@ -1546,9 +1536,8 @@ LightResult& Exec::light(uint32_t li, const In& P, const Mask& mk) {
     };
     setGlobal(Global::Ps, r.P);
     if (lp.global[size_t(Global::E)] >= 0) {
-        const V3f eye = xformPoint(sv.worldToCamera.inverse(), V3f(0, 0, 0));
         float* e = x.ptr(uint32_t(lp.global[size_t(Global::E)]));
-        e[0] = eye.x, e[1] = eye.y, e[2] = eye.z;
+        e[0] = sv.eye.x, e[1] = sv.eye.y, e[2] = sv.eye.z;
     }
     Mask all;
     all.setAll(f.n);
@@ -2117,9 +2106,8 @@ void Machine::runSurface(const Services& sv, const ShaderInstance& shader, const
         }
     }
     if (p.global[size_t(Global::E)] >= 0) {
-        const V3f eye = xformPoint(sv.worldToCamera.inverse(), V3f(0, 0, 0));
         float* e = x.ptr(uint32_t(p.global[size_t(Global::E)]));
-        e[0] = eye.x, e[1] = eye.y, e[2] = eye.z;
+        e[0] = sv.eye.x, e[1] = sv.eye.y, e[2] = sv.eye.z;
     }
     if (p.global[size_t(Global::Oi)] >= 0) {
         // Oi starts as Os (opaque unless the shader says otherwise).

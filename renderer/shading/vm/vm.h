@@ -83,6 +83,8 @@ struct Services {
     std::string (*resolveTexture)(const Services&, const std::string& name) = nullptr;
     std::vector<std::string> texturePath;
     M44d worldToCamera, cameraToScreen, screenToRaster;
+    M44d cameraToWorld;  // the inverse of worldToCamera
+    V3f eye{0, 0, 0};    // the camera position, world space (the global E)
     float nearClip = 1e-4f, farClip = 1e30f;
     uint64_t seed = 0;
     int frame = 0;
