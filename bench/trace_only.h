@@ -15,6 +15,7 @@
 
 #include "accel/embree_scene.h"
 #include "render/camera.h"
+#include "scene/scene_builder.h"
 #include "scene/scene_desc.h"
 
 namespace inkray::bench {
@@ -28,6 +29,14 @@ inline int parseRuns(int argc, char** argv, std::string& scene, const char* flag
         else scene = argv[i];
     }
     return runs;
+}
+
+// The first frame of a RIB file, as the benchmarks render it.
+inline scene::SceneDesc loadScene(const std::string& file) {
+    scene::SceneDesc scene;
+    scene::SceneBuilder builder([&](scene::SceneDesc&& f) { scene = std::move(f); });
+    builder.parseFile(file);
+    return scene;
 }
 
 inline double median(std::vector<double> v) {

@@ -98,9 +98,7 @@ int main(int argc, char** argv) {
     std::string sceneFile = INKRAY_BENCH_DIR "/torus_hatch.rib";
     bool vmOnly = false;  // --vm-only: just the batched VM's shading (for profiling)
     const int runs = bench::parseRuns(argc, argv, sceneFile, "--vm-only", &vmOnly);
-    scene::SceneDesc scene;
-    scene::SceneBuilder builder([&](scene::SceneDesc&& f) { scene = std::move(f); });
-    builder.parseFile(sceneFile);
+    const scene::SceneDesc scene = bench::loadScene(sceneFile);
     accel::EmbreeScene es(scene);
     std::printf("scene=%s triangles=%zu resolution=%dx%d spp=1 runs=%d\n", sceneFile.c_str(), es.triangleCount(),
                 scene.options.xres, scene.options.yres, runs);

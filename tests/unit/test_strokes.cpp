@@ -38,20 +38,43 @@ TestMesh grid(int nu, int nv, bool wrapU, F f, G g) {
     return m;
 }
 
+// A sphere of radius r, latitudes from pi*lo to pi*(lo + span) (open at the poles).
+TestMesh sphereMesh(int nu, int nv, float r, float lo, float span) {
+    const float pi = float(M_PI);
+    auto unit = [=](float s, float t) {
+        const float th = 2 * pi * s, ph = pi * (lo + span * t);
+        return V3f(std::sin(ph) * std::cos(th), std::sin(ph) * std::sin(th), std::cos(ph));
+    };
+    return grid(nu, nv, true, [&](float s, float t) { return unit(s, t) * r; }, unit);
+}
+
+// A cylinder of radius r around z, from 0 to `height`, open at the ends.
+TestMesh cylinderMesh(int nu, int nv, float r, float height) {
+    const float pi = float(M_PI);
+    return grid(nu, nv, true, [&](float s, float t) { return V3f(r * std::cos(2 * pi * s), r * std::sin(2 * pi * s), height * t); },
+                [&](float s, float) { return V3f(std::cos(2 * pi * s), std::sin(2 * pi * s), 0); });
+}
+
+// A torus: tube radius a around a circle of radius R in the xy plane. Its last
+// row repeats the first (not welded).
+TestMesh torusMesh(int nu, int nv, float R, float a) {
+    const float pi = float(M_PI);
+    return grid(nu, nv, true,
+                [&](float s, float t) {
+                    const float u = 2 * pi * s, v = 2 * pi * t;
+                    return V3f((R + a * std::cos(v)) * std::cos(u), (R + a * std::cos(v)) * std::sin(u), a * std::sin(v));
+                },
+                [&](float s, float t) {
+                    const float u = 2 * pi * s, v = 2 * pi * t;
+                    return V3f(std::cos(v) * std::cos(u), std::cos(v) * std::sin(u), std::sin(v));
+                });
+}
+
 }  // namespace
 
 TEST(Curvature, SphereIsUmbilic) {
     const float r = 2;
-    const float pi = float(M_PI);
-    auto m = grid(64, 32, true,
-                  [&](float s, float t) {
-                      const float th = 2 * pi * s, ph = pi * (0.05f + 0.9f * t);
-                      return V3f(std::sin(ph) * std::cos(th), std::sin(ph) * std::sin(th), std::cos(ph)) * r;
-                  },
-                  [&](float s, float t) {
-                      const float th = 2 * pi * s, ph = pi * (0.05f + 0.9f * t);
-                      return V3f(std::sin(ph) * std::cos(th), std::sin(ph) * std::sin(th), std::cos(ph));
-                  });
+    auto m = sphereMesh(64, 32, r, 0.05f, 0.9f);
     auto c = strokes::vertexCurvatures(m.P, m.indices, m.N);
     int checked = 0;
     for (size_t i = 0; i < c.size(); ++i) {
@@ -65,9 +88,8 @@ TEST(Curvature, SphereIsUmbilic) {
 }
 
 TEST(Curvature, CylinderBendsAroundItsAxis) {
-    const float r = 0.5f, pi = float(M_PI);
-    auto m = grid(48, 16, true, [&](float s, float t) { return V3f(r * std::cos(2 * pi * s), r * std::sin(2 * pi * s), 3 * t); },
-                  [&](float s, float) { return V3f(std::cos(2 * pi * s), std::sin(2 * pi * s), 0); });
+    const float r = 0.5f;
+    auto m = cylinderMesh(48, 16, r, 3);
     auto c = strokes::vertexCurvatures(m.P, m.indices, m.N);
     double angleSum = 0;
     int n = 0;
@@ -87,15 +109,7 @@ TEST(Curvature, TorusMatchesItsFormula) {
     // Tube radius a around a circle of radius R: k across the tube is 1/a; along it
     // cos(v) / (R + a cos(v)).
     const float R = 2, a = 0.5f, pi = float(M_PI);
-    auto m = grid(160, 48, true,
-                  [&](float s, float t) {
-                      const float u = 2 * pi * s, v = 2 * pi * t;
-                      return V3f((R + a * std::cos(v)) * std::cos(u), (R + a * std::cos(v)) * std::sin(u), a * std::sin(v));
-                  },
-                  [&](float s, float t) {
-                      const float u = 2 * pi * s, v = 2 * pi * t;
-                      return V3f(std::cos(v) * std::cos(u), std::cos(v) * std::sin(u), std::sin(v));
-                  });
+    auto m = torusMesh(160, 48, R, a);
     // The grid repeats row 0 as the last row (not welded): skip those rows.
     auto c = strokes::vertexCurvatures(m.P, m.indices, m.N);
     int n = 0;
@@ -142,9 +156,8 @@ double smoothness(const strokes::DirectionField& f, const std::vector<uint32_t>&
 }  // namespace
 
 TEST(DirectionField, CylinderKeepsItsCurvatureDirections) {
-    const float r = 0.5f, pi = float(M_PI);
-    auto m = grid(48, 16, true, [&](float s, float t) { return V3f(r * std::cos(2 * pi * s), r * std::sin(2 * pi * s), 3 * t); },
-                  [&](float s, float) { return V3f(std::cos(2 * pi * s), std::sin(2 * pi * s), 0); });
+    const float r = 0.5f;
+    auto m = cylinderMesh(48, 16, r, 3);
     auto f = strokes::curvatureField(m.P, m.indices, m.N);
     double angle = 0;
     int n = 0, kept = 0;
@@ -159,17 +172,8 @@ TEST(DirectionField, CylinderKeepsItsCurvatureDirections) {
 }
 
 TEST(DirectionField, UmbilicAndFlatRegionsComeOutSmooth) {
-    const float pi = float(M_PI);
     // A sphere: every direction is principal, the raw field is noise.
-    auto sphere = grid(48, 24, true,
-                       [&](float s, float t) {
-                           const float th = 2 * pi * s, ph = pi * (0.1f + 0.8f * t);
-                           return V3f(std::sin(ph) * std::cos(th), std::sin(ph) * std::sin(th), std::cos(ph));
-                       },
-                       [&](float s, float t) {
-                           const float th = 2 * pi * s, ph = pi * (0.1f + 0.8f * t);
-                           return V3f(std::sin(ph) * std::cos(th), std::sin(ph) * std::sin(th), std::cos(ph));
-                       });
+    auto sphere = sphereMesh(48, 24, 1, 0.1f, 0.8f);
     auto fs = strokes::curvatureField(sphere.P, sphere.indices, sphere.N);
     EXPECT_GT(smoothness(fs, sphere.indices), 0.97);
     // A plane: no curvature at all.
@@ -222,9 +226,7 @@ TEST(Streamlines, TriangleNeighbours) {
 }
 
 TEST(Streamlines, CylinderLinesGoAround) {
-    const float r = 0.5f, pi = float(M_PI);
-    auto m = grid(64, 32, true, [&](float s, float t) { return V3f(r * std::cos(2 * pi * s), r * std::sin(2 * pi * s), 3 * t); },
-                  [&](float s, float) { return V3f(std::cos(2 * pi * s), std::sin(2 * pi * s), 0); });
+    auto m = cylinderMesh(64, 32, 0.5f, 3);
     auto field = strokes::curvatureField(m.P, m.indices, m.N);
     strokes::StreamlineOptions o;
     o.spacing = 0.1f;
@@ -246,26 +248,8 @@ TEST(Streamlines, CylinderLinesGoAround) {
 }
 
 TEST(Streamlines, EvenSpacingOnASphereAndATorus) {
-    const float pi = float(M_PI);
-    auto sphere = grid(96, 48, true,
-                       [&](float s, float t) {
-                           const float th = 2 * pi * s, ph = pi * (0.02f + 0.96f * t);
-                           return V3f(std::sin(ph) * std::cos(th), std::sin(ph) * std::sin(th), std::cos(ph));
-                       },
-                       [&](float s, float t) {
-                           const float th = 2 * pi * s, ph = pi * (0.02f + 0.96f * t);
-                           return V3f(std::sin(ph) * std::cos(th), std::sin(ph) * std::sin(th), std::cos(ph));
-                       });
-    const float R = 1.2f, a = 0.45f;
-    auto torus = grid(128, 48, true,
-                      [&](float s, float t) {
-                          const float u = 2 * pi * s, v = 2 * pi * t;
-                          return V3f((R + a * std::cos(v)) * std::cos(u), (R + a * std::cos(v)) * std::sin(u), a * std::sin(v));
-                      },
-                      [&](float s, float t) {
-                          const float u = 2 * pi * s, v = 2 * pi * t;
-                          return V3f(std::cos(v) * std::cos(u), std::cos(v) * std::sin(u), std::sin(v));
-                      });
+    auto sphere = sphereMesh(96, 48, 1, 0.02f, 0.96f);
+    auto torus = torusMesh(128, 48, 1.2f, 0.45f);
     for (const TestMesh* m : {&sphere, &torus}) {
         auto field = strokes::curvatureField(m->P, m->indices, m->N);
         strokes::StreamlineOptions o;
@@ -287,9 +271,7 @@ TEST(Streamlines, EvenSpacingOnASphereAndATorus) {
 // Meshes with holes, non-manifold edges, degenerate faces and bad indices: finite
 // results or no lines, never a crash.
 TEST(Streamlines, AwkwardMeshesAreHandled) {
-    const float pi = float(M_PI);
-    auto m = grid(32, 16, true, [&](float s, float t) { return V3f(std::cos(2 * pi * s), std::sin(2 * pi * s), 2 * t); },
-                  [&](float s, float) { return V3f(std::cos(2 * pi * s), std::sin(2 * pi * s), 0); });
+    auto m = cylinderMesh(32, 16, 1, 2);
     // A hole: drop a band of faces; a fan: three faces on one edge; degenerate faces.
     std::vector<uint32_t> idx;
     for (size_t f = 0; f < m.indices.size() / 3; ++f)
