@@ -30,7 +30,7 @@ target_link_libraries(inkray_vm PUBLIC inkray_scene inkray_bytecode PkgConfig::O
 set_source_files_properties(shading/vm/vm.cpp shading/vm/noise_batch.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 
 # Object-space strokes: curvature fields and streamlines on meshes (issue 5).
-add_library(inkray_strokes STATIC strokes/curvature.cpp strokes/field.cpp strokes/streamlines.cpp)
+add_library(inkray_strokes STATIC strokes/curvature.cpp strokes/field.cpp strokes/streamlines.cpp strokes/line_cache.cpp)
 target_link_libraries(inkray_strokes PUBLIC inkray_rib Eigen3::Eigen)
 
 if(INKRAY_FUZZ)
@@ -40,9 +40,9 @@ endif()
 add_library(inkray_core STATIC
   accel/embree_scene.cpp
   shading/default_surface.cpp shading/sl_shading.cpp shading/testshade.cpp
-  render/camera.cpp render/filter.cpp render/aov.cpp render/renderer.cpp render/penink_pass.cpp render/job.cpp
+  render/camera.cpp render/filter.cpp render/aov.cpp render/renderer.cpp render/penink_pass.cpp render/stroke_pass.cpp render/job.cpp output/stroke_draw.cpp
   output/color.cpp output/image_io.cpp output/image_diff.cpp)
-target_link_libraries(inkray_core PUBLIC inkray_scene inkray_vm inkray_strokes inkray_slc_front embree TBB::tbb PkgConfig::OIIO PkgConfig::OCIO)
+target_link_libraries(inkray_core PUBLIC inkray_scene inkray_vm inkray_strokes inkray_slc_front embree TBB::tbb PkgConfig::OIIO PkgConfig::OCIO PkgConfig::CAIRO)
 # The shipped shader library is the last folder on the default shader search path.
 target_compile_definitions(inkray_core PRIVATE INKRAY_SHADER_DIR="${PROJECT_SOURCE_DIR}/shaders")
 

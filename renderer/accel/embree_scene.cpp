@@ -150,7 +150,7 @@ EmbreeScene::~EmbreeScene() {
 
 void EmbreeScene::occluded(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
                            const float* dy, const float* dz, const float* tnear, const float* tfar,
-                           float* visible) const {
+                           float* visible, unsigned mask) const {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     ctx.flags = contextFlags();
@@ -164,7 +164,7 @@ void EmbreeScene::occluded(size_t n, const float* ox, const float* oy, const flo
             rays.org_x[k] = ox[i], rays.org_y[k] = oy[i], rays.org_z[k] = oz[i];
             rays.dir_x[k] = dx[i], rays.dir_y[k] = dy[i], rays.dir_z[k] = dz[i];
             rays.tnear[k] = tnear[i], rays.tfar[k] = tfar[i];
-            rays.time[k] = 0, rays.mask[k] = kShadowRays, rays.id[k] = unsigned(k), rays.flags[k] = 0;
+            rays.time[k] = 0, rays.mask[k] = mask, rays.id[k] = unsigned(k), rays.flags[k] = 0;
         }
         rtcOccluded16(valid, scene_, &ctx, &rays);
         for (size_t k = 0; k < m; ++k) visible[base + k] = rays.tfar[k] == -INFINITY ? 0.f : 1.f;

@@ -48,7 +48,7 @@ public:
     // visible[i] is set to 1 when nothing blocks ray i, 0 otherwise.
     void occluded(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
                   const float* dy, const float* dz, const float* tnear, const float* tfar,
-                  float* visible) const;
+                  float* visible, unsigned mask = kShadowRays) const;
 
     size_t triangleCount() const { return triangles_; }
 

@@ -45,6 +45,8 @@ int main(int argc, char** argv) {
     app.add_option("--seed", job.seed, "random seed, overriding Option \"inkray\" \"seed\"");
     app.add_option("--preview", job.preview, "also write an 8-bit display-transformed preview (PNG, JPEG, TIFF)");
     app.add_option("--ocio", job.ocioConfig, "OpenColorIO config (default: $OCIO, else built in)");
+    app.add_option("--svg", job.svg, "also write the object-space strokes as SVG");
+    app.add_option("--pdf", job.pdf, "also write the object-space strokes as PDF");
     app.add_flag("--progress", job.progress, "print 'R90000 NN%' progress lines on standard output");
     auto* statsOpt = app.add_option("--stats", statsFile, "print statistics; with a file name, write them as JSON")->expected(0, 1);
     app.add_flag("--catrib", doCatrib, "print the parsed RIB instead of rendering");

@@ -35,6 +35,21 @@ CameraModel::CameraModel(const scene::Options& o, const scene::Camera& c)
     depthOffset_ = float(worldToCamera_[3][2]);
 }
 
+bool CameraModel::project(const V3f& p, V2f& raster, float& depth) const {
+    const V3f c = xformPoint(worldToCamera_, p);
+    depth = c.z;
+    if (perspective_ && !(c.z > 1e-6f)) return false;
+    const float sx = perspective_ ? c.x / (c.z * tanHalfFov_) : c.x;
+    const float sy = perspective_ ? c.y / (c.z * tanHalfFov_) : c.y;
+    raster.x = (sx - screen[0]) / (screen[1] - screen[0]) * float(xres_);
+    raster.y = (screen[3] - sy) / (screen[3] - screen[2]) * float(yres_);
+    return std::isfinite(raster.x) && std::isfinite(raster.y);
+}
+
+float CameraModel::pixelSizeAt(float depth) const {
+    return perspective_ ? dDdx.length() * std::max(depth, 0.f) : dOdx.length();
+}
+
 void CameraModel::exactRay(float x, float y, V3f& origin, V3f& direction) const {
     float sx = screen[0] + (screen[1] - screen[0]) * (x / float(xres_));
     float sy = screen[3] - (screen[3] - screen[2]) * (y / float(yres_));

@@ -24,6 +24,12 @@ public:
     // Camera-space depth of a world point.
     float depth(const V3f& p) const { return depthAxis_.dot(p) + depthOffset_; }
 
+    // Raster position (y down) and camera depth of a world point; false behind the
+    // near plane.
+    bool project(const V3f& p, V2f& raster, float& depth) const;
+    bool perspective() const { return perspective_; }
+    // World-space size of one pixel at camera depth `depth` (the footprint of a pixel).
+    float pixelSizeAt(float depth) const;
     PixelRange crop() const { return crop_; }
     int xres() const { return xres_; }
     int yres() const { return yres_; }

@@ -7,6 +7,7 @@
 #include "accel/embree_scene.h"
 #include "output/color.h"
 #include "output/image_io.h"
+#include "output/stroke_draw.h"
 #include "scene/scene_builder.h"
 #include "util/diagnostics.h"
 #include "version.h"
@@ -64,6 +65,14 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
                 fr.files.push_back(o.preview);
             }
         }
+        if (!o.svg.empty()) {
+            output::writeStrokeVectors(renderer.strokes(), o.svg, output::VectorFormat::Svg);
+            fr.files.push_back(o.svg);
+        }
+        if (!o.pdf.empty()) {
+            output::writeStrokeVectors(renderer.strokes(), o.pdf, output::VectorFormat::Pdf);
+            fr.files.push_back(o.pdf);
+        }
         report.frames.push_back(std::move(fr));
     };
     scene::SceneBuilder builder(sink, bo);
@@ -81,7 +90,14 @@ std::string reportJson(const JobReport& r, const std::string& scene) {
         j << (i ? "," : "") << "\n    {\"frame\": " << f.frame << ", \"build_ms\": " << f.stats.buildMs
           << ", \"render_ms\": " << f.stats.renderMs << ", \"threads\": " << f.stats.threads
           << ", \"triangles\": " << f.stats.triangles << ", \"primary_rays\": " << f.stats.primaryRays
-          << ", \"shadow_rays\": " << f.stats.shadowRays << ", \"hits\": " << f.stats.hits << ", \"files\": [";
+          << ", \"shadow_rays\": " << f.stats.shadowRays << ", \"hits\": " << f.stats.hits;
+        if (f.stats.strokes.lines)
+            j << ", \"stroke_lines\": " << f.stats.strokes.lines << ", \"stroke_samples\": " << f.stats.strokes.samples
+              << ", \"stroke_visible_samples\": " << f.stats.strokes.visibleSamples << ", \"stroke_pieces\": "
+              << f.stats.strokes.pieces << ", \"stroke_dots\": " << f.stats.strokes.dots << ", \"stroke_field_ms\": "
+              << f.stats.strokes.fieldMs << ", \"stroke_streamlines_ms\": " << f.stats.strokes.streamlinesMs
+              << ", \"stroke_draw_ms\": " << f.stats.strokes.evalMs;
+        j << ", \"files\": [";
         for (size_t k = 0; k < f.files.size(); ++k) j << (k ? ", " : "") << "\"" << f.files[k] << "\"";
         j << "]}";
     }

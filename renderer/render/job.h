@@ -22,6 +22,7 @@ struct JobOptions {
     bool progress = false;           // R90000 lines on stdout
     bool allowProcedurals = false;   // Procedural "RunProgram"
     std::vector<std::string> extraRoots;
+    std::string svg, pdf;            // --svg, --pdf: the strokes as vectors
 };
 
 struct FrameReport {

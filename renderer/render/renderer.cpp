@@ -17,7 +17,9 @@
 #include "accel/embree_scene.h"
 #include "render/camera.h"
 #include "render/filter.h"
+#include "output/stroke_draw.h"
 #include "render/penink_pass.h"
+#include "render/stroke_pass.h"
 #include "shading/default_surface.h"
 #include "shading/sl_shading.h"
 #include "util/diagnostics.h"
@@ -827,13 +829,42 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
             Diagnostics::global().warning("Option \"penink\" \"composite\": the edge and ink outputs must be a color and a float; no pass");
     }
 
+    // Object-space strokes, drawn and composited over the frame (docs/strokes.md).
+    std::vector<float> strokeLayer;
+    strokes_ = strokes::StrokeSet();
+    if (sceneHasStrokes(I.scene)) {
+        strokes_ = strokePass(I.scene, es, I.camera, slScene, threads);
+        strokeLayer = output::rasterizeStrokes(strokes_, crop.x0, crop.y0, W, H);
+        int ci = -1, al = -1;
+        for (size_t k = 0; k < aovs_.aovs.size(); ++k) {
+            if (aovs_.aovs[k].name == "Ci") ci = aovs_.aovs[k].offset;
+            if (aovs_.aovs[k].name == "a") al = aovs_.aovs[k].offset;
+        }
+        const scene::StrokeComposite mode = I.scene.options.strokes.composite;
+        const V3f bg = I.scene.options.strokes.background;
+        for (size_t s = 0; s < size_t(W) * size_t(H) && ci >= 0; ++s) {
+            const float* k = &strokeLayer[4 * s];
+            float* c = &image[s * size_t(C) + size_t(ci)];
+            for (int j = 0; j < 3; ++j) {
+                if (mode == scene::StrokeComposite::Over) c[j] = k[j] + c[j] * (1 - k[3]);
+                else if (mode == scene::StrokeComposite::Multiply) c[j] *= 1 - k[3] + k[j];
+                else c[j] = k[j] + bg[j] * (1 - k[3]);
+            }
+            if (al >= 0) {
+                float& a = image[s * size_t(C) + size_t(al)];
+                a = mode == scene::StrokeComposite::Replace ? 1.f : k[3] + a * (1 - k[3]);
+            }
+        }
+        stats.strokes = strokes_.stats;
+    }
+
     // One image per output file; the common single file with every AOV in table
     // order takes the combined buffer as it is.
     std::vector<output::Image> images;
     const PixelRange out = I.crop;
     const int OW = out.width(), OH = out.height();
     const bool sameRegion = out.x0 == crop.x0 && out.y0 == crop.y0 && OW == W && OH == H;
-    bool identity = aovs_.files.size() == 1 && sameRegion && penink.outline.empty();
+    bool identity = aovs_.files.size() == 1 && sameRegion && penink.outline.empty() && strokeLayer.empty();
     if (identity) {
         int expect = 0;
         for (int ai : aovs_.files[0].aovs) identity &= ai == expect++;
@@ -852,35 +883,42 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                 map.push_back(spec.offset + c);
             }
         }
-        // The pass's layers go into the main file: hatch, outline, paper (and the edge
-        // buffer, if no Display asked for it).
-        const bool layers = f.isMain && !penink.outline.empty();
-        const size_t base = map.size();
-        if (layers) {
-            for (const char* name : {"hatch", "outline", "paper.R", "paper.G", "paper.B"}) {
-                img.channelNames.push_back(name);
-                img.formats.push_back(name[0] == 'p' ? output::ChannelFormat::Half : output::ChannelFormat::Float);
-            }
+        // The passes' layers go into the main file: hatch, outline, paper (and the
+        // edge buffer, if no Display asked for it), strokes.
+        struct Extra {
+            std::string name;
+            const float* data;
+            size_t stride;
+        };
+        std::vector<Extra> extras;
+        if (f.isMain && !penink.outline.empty()) {
+            extras.push_back({"hatch", penink.hatch.data(), 1});
+            extras.push_back({"outline", penink.outline.data(), 1});
+            for (int c = 0; c < 3; ++c)
+                extras.push_back({std::string("paper.") + "RGB"[c], penink.paper.data() + c, 3});
             if (std::find(f.aovs.begin(), f.aovs.end(), edgeAov) == f.aovs.end()) {
                 const AovSpec& spec = aovs_.aovs[size_t(edgeAov)];
-                for (int c = 0; c < 3; ++c) {
-                    img.channelNames.push_back("edge." + std::string(1, "RGB"[c]));
-                    img.formats.push_back(output::ChannelFormat::Half);
-                    map.push_back(spec.offset + c);
-                }
+                for (int c = 0; c < 3; ++c)
+                    extras.push_back({std::string("edge.") + "RGB"[c], image.data() + spec.offset + c, size_t(C)});
             }
         }
+        if (f.isMain && !strokeLayer.empty())
+            for (int c = 0; c < 4; ++c) extras.push_back({std::string("strokes.") + "RGBA"[c], strokeLayer.data() + c, 4});
+        const size_t base = map.size();
+        for (const Extra& e : extras) {
+            img.channelNames.push_back(e.name);
+            img.formats.push_back(e.name == "hatch" || e.name == "outline" ? output::ChannelFormat::Float
+                                                                         : output::ChannelFormat::Half);
+        }
         const size_t nc = img.channelNames.size();
-        if (layers) {
+        if (!extras.empty()) {
             img.pixels.resize(size_t(OW) * size_t(OH) * nc);
             for (int y = 0; y < OH; ++y)
                 for (int x = 0; x < OW; ++x) {
                     const size_t s = size_t(y + out.y0 - crop.y0) * size_t(W) + size_t(x + out.x0 - crop.x0);
                     float* dst = &img.pixels[(size_t(y) * size_t(OW) + size_t(x)) * nc];
                     for (size_t c = 0; c < base; ++c) dst[c] = image[s * size_t(C) + size_t(map[c])];
-                    dst[base] = penink.hatch[s], dst[base + 1] = penink.outline[s];
-                    for (size_t c = 0; c < 3; ++c) dst[base + 2 + c] = penink.paper[3 * s + c];
-                    for (size_t c = base; c < map.size(); ++c) dst[c + 5] = image[s * size_t(C) + size_t(map[c])];
+                    for (size_t e = 0; e < extras.size(); ++e) dst[base + e] = extras[e].data[s * extras[e].stride];
                 }
         } else if (identity) {
             img.pixels = std::move(image);

@@ -12,6 +12,7 @@
 #include "render/aov.h"
 #include "scene/scene_desc.h"
 #include "shading/shading_points.h"
+#include "strokes/stroke_set.h"
 
 namespace inkray::render {
 
@@ -31,6 +32,7 @@ struct RenderStats {
     size_t triangles = 0;
     int threads = 1;
     int xsamples = 1, ysamples = 1;
+    strokes::StrokeStats strokes;
 };
 
 class Renderer {
@@ -40,11 +42,14 @@ public:
     // Renders and returns one image per output file (same order as aovs().files).
     std::vector<output::Image> render(RenderStats* stats = nullptr);
     const AovTable& aovs() const { return aovs_; }
+    // The last render's strokes in raster space (for SVG and PDF output).
+    const strokes::StrokeSet& strokes() const { return strokes_; }
 
 private:
     struct Impl;
     std::unique_ptr<Impl> impl_;
     AovTable aovs_;
+    strokes::StrokeSet strokes_;
 };
 
 // A sample's raster coordinate: stratum `stratum` of 1/invStrata in the pixel,

@@ -175,6 +175,19 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
             pk.paperTexture = (fs::path(dirOf(loc.fileName())) / pk.paperTexture).string();
         return;
     }
+    if (name == "strokes") {
+        StrokeOptions& so = o.strokes;
+        so.background = p.getVec3("background", so.background);
+        if (const Param* q = p.find("composite")) {
+            const std::string c = q->strings.empty() ? "" : q->strings[0];
+            if (c == "over") so.composite = StrokeComposite::Over;
+            else if (c == "multiply") so.composite = StrokeComposite::Multiply;
+            else if (c == "replace") so.composite = StrokeComposite::Replace;
+            else sceneError(q->loc, "Option \"strokes\" \"composite\": expected \"over\", \"multiply\" or \"replace\"");
+        }
+        so.cacheDir = p.getString("cache", so.cacheDir);
+        return;
+    }
     if (name == "trace") {
         if (const Param* q = p.find("maxdepth"))
             o.traceMaxDepth = std::clamp(q->ints.empty() ? (q->floats.empty() ? 2 : int(q->floats[0])) : q->ints[0], 0, 16);
@@ -364,8 +377,95 @@ void SceneBuilder::transformEnd(const Loc& loc) {
     gs().ctm = restored;
 }
 
+namespace {
+
+// Attribute "strokes": each parameter takes one value (every layer) or one per
+// layer; "int layers" sets the count, else the longest parameter does.
+void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<StrokeLayer>& layers) {
+    auto perValue = [](const Param& q) { return q.decl.type == rib::ParamType::Color ? q.floats.size() / 3 : q.valueCount(); };
+    size_t n = layers.empty() ? 1 : layers.size();
+    bool counted = false;
+    if (const Param* q = p.find("layers")) {
+        const double v = q->ints.empty() ? (q->floats.empty() ? -1 : double(q->floats[0])) : double(q->ints[0]);
+        if (!(v >= 0 && v <= 16) || v != std::floor(v))
+            sceneError(q->loc, "Attribute \"strokes\" \"layers\": must be a whole number from 0 to 16");
+        n = size_t(v);
+        counted = true;
+    }
+    if (!counted)
+        for (const Param& q : p.params) n = std::max(n, perValue(q));
+    if (n > 16) sceneError(loc, "Attribute \"strokes\": at most 16 layers");
+    if (n == 0) {
+        layers.clear();
+        return;
+    }
+    if (layers.empty()) layers.resize(1);
+    while (layers.size() < n) layers.push_back(layers.back());
+    layers.resize(n);
+    const std::string where = "Attribute \"strokes\" \"";
+    for (const Param& q : p.params) {
+        if (q.name == "layers") continue;
+        const size_t k = perValue(q);
+        if (k != 1 && k != n)
+            sceneError(q.loc, where + q.name + "\": " + std::to_string(k) + " values for " + std::to_string(n) +
+                                  " layers (give 1 or " + std::to_string(n) + ")");
+        auto number = [&](size_t i, float lo, float hi) {
+            const size_t j = k == 1 ? 0 : i;
+            if (q.isStringType()) sceneError(q.loc, where + q.name + "\": expected a number, not a string");
+            const float v = q.ints.empty() ? q.floats[j] : float(q.ints[j]);
+            if (!(v >= lo && v <= hi)) {
+                char buf[160];
+                std::snprintf(buf, sizeof buf, "\": %g is out of range [%g, %g]", double(v), double(lo), double(hi));
+                sceneError(q.loc, where + q.name + buf);
+            }
+            return v;
+        };
+        auto text = [&](size_t i) -> const std::string& {
+            if (!q.isStringType()) sceneError(q.loc, where + q.name + "\": expected a string");
+            return q.strings[k == 1 ? 0 : i];
+        };
+        for (size_t i = 0; i < n; ++i) {
+            StrokeLayer& L = layers[i];
+            const std::string& nm = q.name;
+            if (nm == "field") {
+                L.field = text(i);
+                if (L.field != "curvature")
+                    sceneError(q.loc, where + "field\": unknown field '" + L.field + "' (known: curvature)");
+            } else if (nm == "rotation") L.rotation = number(i, -3600, 3600);
+            else if (nm == "spacing") L.spacing = number(i, 0, 1e6f);
+            else if (nm == "pixelspacing") L.pixelSpacing = number(i, 0.5f, 1000);
+            else if (nm == "step") L.step = number(i, 0.01f, 2);
+            else if (nm == "minlength") L.minLength = number(i, 0, 1e4f);
+            else if (nm == "color") {
+                if (q.decl.type != rib::ParamType::Color) sceneError(q.loc, where + "color\": expected a color");
+                const size_t j = k == 1 ? 0 : i;
+                L.color = V3f(q.floats[3 * j], q.floats[3 * j + 1], q.floats[3 * j + 2]);
+            } else if (nm == "width") L.width = text(i), L.widthLoc = q.loc, L.shader.clear();
+            else if (nm == "density") L.density = text(i), L.densityLoc = q.loc, L.shader.clear();
+            else if (nm == "shader") L.shader = text(i), L.widthLoc = q.loc;
+            else if (nm == "dotspacing") L.dotSpacing = number(i, 0, 1000);
+            else if (nm == "taper") L.taper = number(i, 0, 1);
+            else if (nm == "tiplength") L.tipLength = number(i, 0, 100);
+            else if (nm == "smoothing") L.smoothing = number(i, 0, 1000);
+            else if (nm == "homogeneity") L.homogeneity = number(i, -1, 1);
+            else if (nm == "anisotropy") L.anisotropy = number(i, 0, 1);
+            else if (nm == "twosided") L.twoSided = number(i, 0, 1) != 0;
+            else
+                sceneError(q.loc, where + nm + "\": unknown (known: layers field rotation spacing pixelspacing step "
+                                               "minlength color width density shader dotspacing taper tiplength "
+                                               "smoothing homogeneity anisotropy twosided)");
+        }
+    }
+}
+
+}  // namespace
+
 void SceneBuilder::attribute(const Loc& loc, const std::string& name, const ParamList& p) {
     Attributes& a = mutAttrs();
+    if (name == "strokes") {
+        strokeAttribute(loc, p, a.strokes);
+        return;
+    }
     for (const Param& q : p.params) {
         std::string key = name + ":" + q.name;
         if (name == "identifier" && q.name == "name" && !q.strings.empty()) a.identifier = q.strings[0];

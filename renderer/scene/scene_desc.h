@@ -38,6 +38,28 @@ struct ShaderRef {
     bool empty() const { return name.empty(); }
 };
 
+// One layer of object-space streamline hatching: Attribute "strokes" (docs/strokes.md).
+struct StrokeLayer {
+    std::string field = "curvature";  // the direction field's source
+    float rotation = 0;               // degrees, about the normal
+    float spacing = 0;                // object units (0: from pixelSpacing)
+    float pixelSpacing = 6;           // target screen pixels, when spacing is 0
+    float step = 0.25f;               // integration step, x spacing
+    float minLength = 3;              // x spacing
+    V3f color{0, 0, 0};
+    std::string width = "1";          // formula (pixels), or empty with `shader`
+    std::string density = "1";        // formula, 0..1
+    std::string shader;               // a stroke shader with output width / density
+    SourceLoc widthLoc, densityLoc;   // where the formulas were written
+    float dotSpacing = 2;             // minimum dot distance, pixels; closer is drawn solid
+    float taper = 1;                  // 0..1: how much nearby lines thin a line
+    float tipLength = 1;              // lines thin to a point over this length at their ends, x spacing
+    float smoothing = 1;              // field smoothing strength (higher: smoother)
+    float homogeneity = 0.8f;         // field: neighbourhood agreement kept
+    float anisotropy = 0.2f;          // field: curvature anisotropy kept
+    bool twoSided = false;            // draw lines on back faces too
+};
+
 struct Attributes {
     V3f color{1, 1, 1};
     V3f opacity{1, 1, 1};
@@ -50,6 +72,7 @@ struct Attributes {
     float shadingRate = 1;
     // Every other Attribute "group" "name" value, by "group:name" (user, visibility, ...).
     std::map<std::string, rib::Param> extra;
+    std::vector<StrokeLayer> strokes;  // Attribute "strokes": empty = no streamlines
 };
 
 // A triangle mesh; every RIB primitive becomes one (quadrics and patches are
@@ -147,6 +170,14 @@ struct PeninkOptions {
     float paperGrain = 0;            // 0..1: a procedural grain
 };
 
+// Option "strokes": how the stroke layers meet the frame.
+enum class StrokeComposite { Over, Multiply, Replace };
+struct StrokeOptions {
+    V3f background{1, 1, 1};  // the paper of SVG/PDF output and of "replace"
+    StrokeComposite composite = StrokeComposite::Over;
+    std::string cacheDir;     // "string cache": where lines are cached ("" = default, "off")
+};
+
 struct Options {
     int xres = 640, yres = 480;
     float pixelAspect = 1;
@@ -174,7 +205,8 @@ struct Options {
     // Hider "hidden" "int jitter": -1 (default) jitters the samples unless there is
     // one per pixel (then the pixel centre is sampled); 0 never, 1 always.
     int jitter = -1;
-    PeninkOptions penink;   // Option "trace" "int maxdepth": reflections of reflections stop there  // Option "inkray" "int shaderoptimize": slc's -O level for .sl compiled on the fly
+    PeninkOptions penink;
+    StrokeOptions strokes;
 };
 
 // The screen window in effect: ScreenWindow if given, else RenderMan's default

@@ -84,10 +84,47 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
         const double c = std::cos(2 * (theta[e.i] - (theta[e.j] + e.phi)));
         agree[e.i] += c, agree[e.j] += c, count[e.i] += 1, count[e.j] += 1;
     }
+    for (size_t i = 0; i < nv; ++i) agree[i] = count[i] > 0 ? agree[i] / count[i] : 0;
+    if (o.smoothRadius > 0 && !edges.empty()) {
+        // Jacobi averaging of z = (k1 - k2) e^{2 i theta} over the one-ring, as many
+        // times as a random walk needs to reach the radius ((r / edge)^2 steps):
+        // tensor smoothing at the scale of the lines instead of the triangles.
+        double meanEdge = 0;
+        for (const Edge& e : edges) meanEdge += double((P[e.i] - P[e.j]).length());
+        meanEdge /= double(edges.size());
+        const double ratio = double(o.smoothRadius) / std::max(meanEdge, 1e-30);
+        const int steps = int(std::clamp(ratio * ratio, 0.0, 400.0));
+        std::vector<double> zx(nv), zy(nv), mag(nv), nx(nv), ny(nv), nm(nv);
+        for (size_t i = 0; i < nv; ++i) {
+            const VertexCurvature& c = out.curvature[i];
+            const double w = double(c.k1 - c.k2);
+            zx[i] = w * std::cos(2 * theta[i]), zy[i] = w * std::sin(2 * theta[i]), mag[i] = std::fabs(w);
+        }
+        std::vector<double> c2(edges.size()), s2(edges.size());
+        for (size_t k = 0; k < edges.size(); ++k) c2[k] = std::cos(2 * edges[k].phi), s2[k] = std::sin(2 * edges[k].phi);
+        for (int it = 0; it < steps; ++it) {
+            nx = zx, ny = zy, nm = mag;
+            for (size_t k = 0; k < edges.size(); ++k) {
+                const Edge& e = edges[k];
+                // j's value in i's frame: rotate by 2 phi; i's in j's: by -2 phi.
+                nx[e.i] += c2[k] * zx[e.j] - s2[k] * zy[e.j], ny[e.i] += s2[k] * zx[e.j] + c2[k] * zy[e.j];
+                nx[e.j] += c2[k] * zx[e.i] + s2[k] * zy[e.i], ny[e.j] += -s2[k] * zx[e.i] + c2[k] * zy[e.i];
+                nm[e.i] += mag[e.j], nm[e.j] += mag[e.i];
+            }
+            for (size_t i = 0; i < nv; ++i) {
+                const double inv = 1.0 / (1.0 + count[i]);
+                zx[i] = nx[i] * inv, zy[i] = ny[i] * inv, mag[i] = nm[i] * inv;
+            }
+        }
+        for (size_t i = 0; i < nv; ++i) {
+            if (zx[i] * zx[i] + zy[i] * zy[i] > 0) theta[i] = 0.5 * std::atan2(zy[i], zx[i]);
+            agree[i] = mag[i] > 0 ? std::sqrt(zx[i] * zx[i] + zy[i] * zy[i]) / mag[i] : 0;
+        }
+    }
     out.kept.assign(nv, 0);
     size_t keptCount = 0, best = 0;
     for (size_t i = 0; i < nv; ++i) {
-        const double a = count[i] > 0 ? agree[i] / count[i] : 0;
+        const double a = agree[i];
         out.kept[i] = aniso[i] > o.anisotropy && a > o.homogeneity;
         keptCount += out.kept[i];
         if (aniso[i] > aniso[best]) best = i;

@@ -21,6 +21,11 @@ struct FieldOptions {
     float homogeneity = 0.8f;
     float fitWeight = 10;  // how strongly kept directions hold against smoothing
     int iterations = 400;  // conjugate-gradient iterations of the smoothing solve
+    // Object units: before the homogeneity test, the directions are averaged over
+    // about this radius (as curvature tensors: weighted by k1 - k2, compared after
+    // transport), and homogeneity is then the coherence |sum z| / sum |z| there.
+    // 0 keeps the one-ring test. The stroke pass uses twice the line spacing.
+    float smoothRadius = 0;
 };
 
 struct DirectionField {

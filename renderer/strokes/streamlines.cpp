@@ -85,9 +85,31 @@ public:
             for (size_t k = 1; k < line.points.size(); ++k) length += (line.points[k] - line.points[k - 1]).length();
             if (length < o_.minLength * o_.spacing) continue;
             const int id = int(lines.size());
-            for (const V3f& q : line.points) insert(q, id);
+            // Each sample remembers how far it is from its line's nearer tip: a
+            // growing line may come closer there (the lines then taper into the gap).
+            float fromStart = 0;
+            for (size_t k = 0; k < line.points.size(); ++k) {
+                if (k) fromStart += (line.points[k] - line.points[k - 1]).length();
+                insert(line.points[k], id, std::min(fromStart, length - fromStart));
+            }
             spawnSeeds(line, seeds);
             lines.push_back(std::move(line));
+        }
+        // Each point's curvature, interpolated from the corners (for stroke shading).
+        for (Streamline& line : lines) {
+            line.curvature.resize(line.points.size(), 0.f);
+            for (size_t k = 0; k < line.points.size(); ++k) {
+                Location l;
+                l.tri = line.triangles[k];
+                if (!locate(line.points[k], l)) continue;
+                const uint32_t* t = &idx_[3 * size_t(l.tri)];
+                float c = 0;
+                for (int i = 0; i < 3; ++i) {
+                    const VertexCurvature& vc = f_.curvature.size() > t[i] ? f_.curvature[t[i]] : VertexCurvature();
+                    c += l.b[i] * std::max(std::fabs(vc.k1), std::fabs(vc.k2));
+                }
+                line.curvature[k] = c;
+            }
         }
         return lines;
     }
@@ -169,12 +191,21 @@ private:
             s.points.push_back(position(l)), s.triangles.push_back(l.tri);
             const float h = o_.step * o_.spacing;
             while (s.points.size() < o_.maxPoints / 2) {
-                // Midpoint step: the direction half a step ahead.
-                Location mid = l;
-                if (!walk(mid, prev, h * 0.5f, nullptr)) break;
-                V3f d = fieldDirection(mid);
-                if (d.dot(prev) < 0) d = -d;
-                if (!(d.length2() > 0) || d.dot(prev) < 0.5f) break;  // a singularity or a U-turn
+                // Classic RK4 on the surface: the field sampled at the start, twice
+                // half a step ahead and a whole step ahead, each probe walked over
+                // the mesh and sign-aligned to the previous direction (a line field).
+                auto probe = [&](const V3f& along, float dist, V3f& out) {
+                    Location q = l;
+                    if (dist > 0 && !walk(q, along, dist, nullptr)) return false;
+                    out = fieldDirection(q);
+                    if (out.dot(prev) < 0) out = -out;
+                    return out.length2() > 0 && out.dot(prev) >= 0.5f;  // else a singularity or a U-turn
+                };
+                V3f k1, k2, k3, k4;
+                if (!probe(prev, 0, k1) || !probe(k1, h * 0.5f, k2) || !probe(k2, h * 0.5f, k3) || !probe(k3, h, k4)) break;
+                V3f d = k1 + (k2 + k3) * 2.f + k4;
+                if (!(d.length2() > 1e-12f)) break;
+                d.normalize();
                 if (!walk(l, d, h, &s)) break;
                 const V3f p = position(l);
                 if (nearOthers(p, o_.stopDistance * o_.spacing, id)) break;
@@ -225,10 +256,11 @@ private:
     struct Sample {
         V3f p;
         int line;
+        float tip;  // arc length to the nearer end of its line
     };
     int64_t key(int x, int y, int z) const { return (int64_t(x) * 73856093) ^ (int64_t(y) * 19349663) ^ (int64_t(z) * 83492791); }
-    void insert(const V3f& p, int line) {
-        grid_[key(int(std::floor(p.x / cell_)), int(std::floor(p.y / cell_)), int(std::floor(p.z / cell_)))].push_back({p, line});
+    void insert(const V3f& p, int line, float tip) {
+        grid_[key(int(std::floor(p.x / cell_)), int(std::floor(p.y / cell_)), int(std::floor(p.z / cell_)))].push_back({p, line, tip});
     }
     bool nearOthers(const V3f& p, float r, int self) const {
         const int cx = int(std::floor(p.x / cell_)), cy = int(std::floor(p.y / cell_)), cz = int(std::floor(p.z / cell_));
@@ -238,8 +270,11 @@ private:
                 for (int dx = -reach; dx <= reach; ++dx) {
                     auto it = grid_.find(key(cx + dx, cy + dy, cz + dz));
                     if (it == grid_.end()) continue;
-                    for (const Sample& s : it->second)
-                        if (s.line != self && (s.p - p).length2() < r * r) return true;
+                    for (const Sample& s : it->second) {
+                        // Within a spacing of the other line's tip the allowed gap halves.
+                        const float rr = s.tip < o_.spacing ? r * 0.5f : r;
+                        if (s.line != self && (s.p - p).length2() < rr * rr) return true;
+                    }
                 }
         return false;
     }
@@ -264,6 +299,63 @@ std::vector<Streamline> traceStreamlines(const std::vector<V3f>& P, const std::v
     for (uint32_t i : indices)
         if (i >= P.size()) return {};  // documented: a mesh with bad indices gets no lines
     return Tracer(P, indices, field, options).run();
+}
+
+}  // namespace inkray::strokes
+
+namespace inkray::strokes {
+
+std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lines, float reach) {
+    std::vector<std::vector<float>> gaps(lines.size());
+    if (!(reach > 0)) return gaps;
+    // Segments hashed by the cells their midpoints fall in (cells of `reach`).
+    struct Seg {
+        uint32_t line, k;
+    };
+    const float cell = reach;
+    auto cellOf = [&](const V3f& p, int& x, int& y, int& z) {
+        x = int(std::floor(p.x / cell)), y = int(std::floor(p.y / cell)), z = int(std::floor(p.z / cell));
+    };
+    auto key = [](int x, int y, int z) { return (int64_t(x) * 73856093) ^ (int64_t(y) * 19349663) ^ (int64_t(z) * 83492791); };
+    std::unordered_map<int64_t, std::vector<Seg>> grid;
+    float longest = 0;
+    for (size_t i = 0; i < lines.size(); ++i)
+        for (size_t k = 1; k < lines[i].points.size(); ++k) {
+            const V3f a = lines[i].points[k - 1], b = lines[i].points[k];
+            longest = std::max(longest, (b - a).length());
+            int x, y, z;
+            cellOf((a + b) * 0.5f, x, y, z);
+            grid[key(x, y, z)].push_back({uint32_t(i), uint32_t(k)});
+        }
+    const int range = 1 + int(std::ceil(longest * 0.5f / cell));
+    for (size_t i = 0; i < lines.size(); ++i) {
+        const auto& pts = lines[i].points;
+        gaps[i].assign(pts.size(), reach);
+        for (size_t k = 0; k < pts.size(); ++k) {
+            const V3f p = pts[k];
+            const V3f t = normalizedOr(pts[std::min(k + 1, pts.size() - 1)] - pts[k > 0 ? k - 1 : 0], V3f(0, 0, 0));
+            if (t.length2() == 0) continue;
+            int cx, cy, cz;
+            cellOf(p, cx, cy, cz);
+            float best = reach;
+            for (int dz = -range; dz <= range; ++dz)
+                for (int dy = -range; dy <= range; ++dy)
+                    for (int dx = -range; dx <= range; ++dx) {
+                        auto it = grid.find(key(cx + dx, cy + dy, cz + dz));
+                        if (it == grid.end()) continue;
+                        for (const Seg& s : it->second) {
+                            if (s.line == i) continue;
+                            const V3f a = lines[s.line].points[s.k - 1], b = lines[s.line].points[s.k];
+                            const float da = (a - p).dot(t), db = (b - p).dot(t);
+                            if ((da > 0 && db > 0) || (da < 0 && db < 0) || da == db) continue;
+                            const V3f q = a + (b - a) * (da / (da - db));
+                            best = std::min(best, (q - p).length());
+                        }
+                    }
+            gaps[i][k] = best;
+        }
+    }
+    return gaps;
 }
 
 }  // namespace inkray::strokes

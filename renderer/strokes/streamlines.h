@@ -1,5 +1,5 @@
 // Evenly spaced streamlines of a direction field, traced on the mesh itself
-// (issue 5): a point walks through the triangles along the field with midpoint
+// (issue 5): a point walks through the triangles along the field with RK4
 // steps, a vertex is inserted at every edge crossing (lines never cut through the
 // mesh), and a line stops at a boundary, at a sharp turn (a singularity), or where
 // it comes nearer than `stopDistance` to another line. Seeds start beside finished
@@ -29,11 +29,21 @@ struct StreamlineOptions {
 struct Streamline {
     std::vector<V3f> points;
     std::vector<uint32_t> triangles;  // the triangle each point lies in
+    std::vector<float> curvature;     // max(|k1|, |k2|) at each point
 };
 
 // A mesh whose indices point past its vertices, or a spacing that is not a
 // positive number, gives no lines.
 std::vector<Streamline> traceStreamlines(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
                                          const DirectionField& field, const StreamlineOptions& options = {});
+
+}  // namespace inkray::strokes
+
+namespace inkray::strokes {
+
+// Tapering (Zander et al.): at each point of each line, the plane orthogonal to the
+// line's local direction; the nearest point where another line crosses it, within
+// `reach`. gaps[line][point] is that distance, or `reach` when no line crosses near.
+std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lines, float reach);
 
 }  // namespace inkray::strokes

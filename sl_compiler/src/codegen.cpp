@@ -554,6 +554,8 @@ Val Gen::binary(const Expr& e, const Type* hint) {
         if ((a.type == Type::Color) != (b.type == Type::Color) && !a.flex && !b.flex) return bad();
         return op(Op::Dot, Type::Float, {a, b}, e.loc);
     }
+    if (o == "^" && a.type == Type::Float && b.type == Type::Float && !a.arr && !b.arr)
+        return op(Op::Pow, Type::Float, {a, b}, e.loc);  // inkray: float ^ float is a power
     if (o == "^") {
         if (!isTriple(a.type) || !isTriple(b.type) || a.arr || b.arr) return bad();
         Type t = a.type == Type::Color && b.type == Type::Color ? Type::Color : Type::Vector;

@@ -9,7 +9,7 @@ CompileOutput compileTokens(const std::vector<Token>& tokens, const std::vector<
     CompileOutput out;
     out.files = files;
     if (diags.errorCount()) return out;
-    Program program = parse(tokens, diags);
+    Program program = parse(tokens, diags, options.caretIsPower);
     if (diags.errorCount()) return out;
     if (program.shaders.empty()) {
         Loc loc;

@@ -17,6 +17,7 @@ namespace inkray::sl {
 struct CompileOptions {
     PreprocessOptions preprocess;
     int optimize = 2;  // 0: no folding or dead-code removal; 2: both
+    bool caretIsPower = false;  // stroke formulas: `^` is a power of high rank
 };
 
 struct CompileOutput {

@@ -15,6 +15,8 @@ public:
         end_.loc = t.empty() ? Loc{} : t.back().loc;
     }
 
+    bool caretIsPower = false;
+
     Program program() {
         Program p;
         while (!atEnd()) {
@@ -113,8 +115,9 @@ private:
     static bool isReserved(const std::string& s) {
         static const char* words[] = {"float", "string", "color", "point", "vector", "normal", "matrix", "void",
                                       "uniform", "varying", "output", "extern", "if", "else", "for", "while",
-                                      "break", "continue", "return", "illuminance", "illuminate", "solar",
-                                      "surface", "light", "displacement", "volume", "imager"};
+                                      "break", "continue", "return", "illuminance", "illuminate", "solar"};
+        // The shader kinds (surface, light, ...) are keywords only where a shader
+        // definition starts: elsewhere they are names (a stroke shader's `light`).
         for (const char* w : words)
             if (s == w) return true;
         return false;
@@ -392,8 +395,9 @@ private:
     }
 
     // RISpec precedence, high to low: . , * /, ^, + -, relations, &&, ||.
-    static int precedence(const Token& t) {
+    int precedence(const Token& t) const {
         if (t.kind != Tok::Punct) return -1;
+        if (caretIsPower && t.text == "^") return 9;
         static const std::map<std::string, int> p = {{"||", 1}, {"&&", 2}, {"==", 3}, {"!=", 3}, {"<", 4},
                                                      {">", 4},  {"<=", 4}, {">=", 4}, {"+", 5},  {"-", 5},
                                                      {"^", 6},  {"*", 7},  {"/", 7},  {".", 8}};
@@ -407,12 +411,26 @@ private:
             int p = precedence(peek());
             if (p < 0 || p < minPrec) return lhs;
             const Token& op = next();
-            ExprPtr rhs = binary(p + 1);
+            const bool rightAssoc = p == 9;  // a formula's power: 2^3^2 = 2^(3^2)
+            ExprPtr rhs = rightAssoc ? binaryPowerOperand() : binary(p + 1);
             auto e = make(Expr::Binary, op.loc, op.text);
             e->args.push_back(std::move(lhs));
             e->args.push_back(std::move(rhs));
             lhs = std::move(e);
         }
+    }
+
+    // The right operand of a formula's power: a unary operand, itself raised.
+    ExprPtr binaryPowerOperand() {
+        ExprPtr base = unary();
+        if (peek().is("^")) {
+            const Token& op = next();
+            auto e = make(Expr::Binary, op.loc, op.text);
+            e->args.push_back(std::move(base));
+            e->args.push_back(binaryPowerOperand());
+            return e;
+        }
+        return base;
     }
 
     ExprPtr unary() {
@@ -518,6 +536,10 @@ private:
 
 }  // namespace
 
-Program parse(const std::vector<Token>& tokens, Diagnostics& diags) { return Parser(tokens, diags).program(); }
+Program parse(const std::vector<Token>& tokens, Diagnostics& diags, bool caretIsPower) {
+    Parser p(tokens, diags);
+    p.caretIsPower = caretIsPower;
+    return p.program();
+}
 
 }  // namespace inkray::sl

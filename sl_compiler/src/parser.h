@@ -10,6 +10,8 @@
 
 namespace inkray::sl {
 
-Program parse(const std::vector<Token>& tokens, Diagnostics& diags);
+// `caretIsPower`: stroke formulas (docs/strokes.md) read `a ^ b` as a power,
+// binding tighter than `*` and to the right; shaders keep RSL's cross-product rank.
+Program parse(const std::vector<Token>& tokens, Diagnostics& diags, bool caretIsPower = false);
 
 }  // namespace inkray::sl

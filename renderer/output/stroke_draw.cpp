@@ -1,0 +1,168 @@
+#include "output/stroke_draw.h"
+
+#include <cairo-pdf.h>
+#include <cairo-svg.h>
+#include <cairo.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+
+#include "util/diagnostics.h"
+
+namespace inkray::output {
+
+namespace fs = std::filesystem;
+using strokes::StrokePiece;
+using strokes::StrokeSet;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// Appends the piece's outline to the current path. Orientation: every sub-path
+// runs the same way (caps and joins drawn with cairo_arc_negative), so with
+// non-zero winding the overlaps of one piece fill instead of cancelling.
+void outline(cairo_t* cr, const StrokePiece& p) {
+    const size_t n = p.points.size();
+    if (n == 0) return;
+    if (p.dot || n == 1) {
+        const double r = 0.5 * double(p.widths[0]);
+        if (!(r > 0)) return;
+        cairo_new_sub_path(cr);
+        cairo_arc_negative(cr, p.points[0].x, p.points[0].y, r, 0, -2 * kPi);
+        cairo_close_path(cr);
+        return;
+    }
+    // Unit normals per vertex from the averaged tangent.
+    std::vector<double> nx(n), ny(n);
+    for (size_t k = 0; k < n; ++k) {
+        const V2f a = p.points[k > 0 ? k - 1 : 0], b = p.points[std::min(k + 1, n - 1)];
+        double tx = double(b.x - a.x), ty = double(b.y - a.y);
+        const double len = std::hypot(tx, ty);
+        if (len > 0) tx /= len, ty /= len;
+        else tx = 1, ty = 0;
+        nx[k] = -ty, ny[k] = tx;
+    }
+    auto r = [&](size_t k) { return 0.5 * double(std::max(p.widths[k], 0.f)); };
+    cairo_new_sub_path(cr);
+    cairo_move_to(cr, p.points[0].x + nx[0] * r(0), p.points[0].y + ny[0] * r(0));
+    for (size_t k = 1; k < n; ++k) cairo_line_to(cr, p.points[k].x + nx[k] * r(k), p.points[k].y + ny[k] * r(k));
+    // The end cap: half a circle around the tip, from the +normal side to the -normal side.
+    const double ae = std::atan2(ny[n - 1], nx[n - 1]);
+    if (r(n - 1) > 0) cairo_arc_negative(cr, p.points[n - 1].x, p.points[n - 1].y, r(n - 1), ae, ae - kPi);
+    for (size_t k = n; k-- > 0;) cairo_line_to(cr, p.points[k].x - nx[k] * r(k), p.points[k].y - ny[k] * r(k));
+    const double as = std::atan2(-ny[0], -nx[0]);
+    if (r(0) > 0) cairo_arc_negative(cr, p.points[0].x, p.points[0].y, r(0), as, as - kPi);
+    cairo_close_path(cr);
+    // Round joins where the line turns sharply enough for the offsets to open a gap.
+    for (size_t k = 1; k + 1 < n; ++k) {
+        const double ax = double(p.points[k].x - p.points[k - 1].x), ay = double(p.points[k].y - p.points[k - 1].y);
+        const double bx = double(p.points[k + 1].x - p.points[k].x), by = double(p.points[k + 1].y - p.points[k].y);
+        const double la = std::hypot(ax, ay), lb = std::hypot(bx, by);
+        if (!(la > 0 && lb > 0) || !(r(k) > 0)) continue;
+        if ((ax * bx + ay * by) / (la * lb) > 0.9) continue;  // under ~25 degrees: the outline is smooth
+        cairo_new_sub_path(cr);
+        cairo_arc_negative(cr, p.points[k].x, p.points[k].y, r(k), 0, -2 * kPi);
+        cairo_close_path(cr);
+    }
+}
+
+void drawLayers(cairo_t* cr, const StrokeSet& set, bool perPiece) {
+    cairo_set_fill_rule(cr, CAIRO_FILL_RULE_WINDING);
+    for (size_t li = 0; li < set.layers.size(); ++li) {
+        const V3f c = set.layers[li].color;
+        cairo_set_source_rgb(cr, double(c.x), double(c.y), double(c.z));
+        bool any = false;
+        for (const StrokePiece& p : set.pieces) {
+            if (p.layer != li) continue;
+            outline(cr, p);
+            any = true;
+            if (perPiece) cairo_fill(cr);  // vectors: one path element per piece
+        }
+        if (any && !perPiece) cairo_fill(cr);
+    }
+}
+
+}  // namespace
+
+std::vector<float> rasterizeStrokes(const StrokeSet& set, int x0, int y0, int w, int h) {
+    std::vector<float> out(size_t(std::max(w, 0)) * size_t(std::max(h, 0)) * 4, 0.f);
+    if (w <= 0 || h <= 0 || set.pieces.empty()) return out;
+    // One 8-bit coverage mask per layer, composited in order in float.
+    cairo_surface_t* s = cairo_image_surface_create(CAIRO_FORMAT_A8, w, h);
+    if (cairo_surface_status(s) != CAIRO_STATUS_SUCCESS)
+        throw InkrayError(kExitIO, "strokes: cannot make a " + std::to_string(w) + "x" + std::to_string(h) + " drawing surface");
+    const int stride = cairo_image_surface_get_stride(s);
+    for (size_t li = 0; li < set.layers.size(); ++li) {
+        cairo_t* cr = cairo_create(s);
+        cairo_set_operator(cr, CAIRO_OPERATOR_CLEAR);
+        cairo_paint(cr);
+        cairo_set_operator(cr, CAIRO_OPERATOR_OVER);
+        cairo_translate(cr, -x0, -y0);
+        cairo_set_fill_rule(cr, CAIRO_FILL_RULE_WINDING);
+        cairo_set_source_rgba(cr, 0, 0, 0, 1);
+        bool any = false;
+        for (const StrokePiece& p : set.pieces)
+            if (p.layer == li) outline(cr, p), any = true;
+        if (any) cairo_fill(cr);
+        cairo_destroy(cr);
+        if (!any) continue;
+        cairo_surface_flush(s);
+        const unsigned char* data = cairo_image_surface_get_data(s);
+        const V3f c = set.layers[li].color;
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x) {
+                const float a = float(data[size_t(y) * size_t(stride) + size_t(x)]) / 255.f;
+                if (a == 0) continue;
+                float* o = &out[(size_t(y) * size_t(w) + size_t(x)) * 4];
+                o[0] = c.x * a + o[0] * (1 - a);
+                o[1] = c.y * a + o[1] * (1 - a);
+                o[2] = c.z * a + o[2] * (1 - a);
+                o[3] = a + o[3] * (1 - a);
+            }
+    }
+    cairo_surface_destroy(s);
+    return out;
+}
+
+void writeStrokeVectors(const StrokeSet& set, const std::string& path, VectorFormat format) {
+    const fs::path target(path);
+    const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
+    std::error_code ec;
+    if (!fs::is_directory(dir, ec))
+        throw InkrayError(kExitIO, path + ": cannot write: the folder '" + dir.string() + "' does not exist");
+    const fs::path tmp = dir / ("." + target.filename().string() + ".tmp" +
+                                std::to_string(uint64_t(std::chrono::steady_clock::now().time_since_epoch().count())));
+    cairo_surface_t* s = format == VectorFormat::Svg
+                             ? cairo_svg_surface_create(tmp.c_str(), set.width, set.height)
+                             : cairo_pdf_surface_create(tmp.c_str(), set.width, set.height);
+    if (cairo_surface_status(s) != CAIRO_STATUS_SUCCESS) {
+        const std::string why = cairo_status_to_string(cairo_surface_status(s));
+        cairo_surface_destroy(s);
+        fs::remove(tmp, ec);
+        throw InkrayError(kExitIO, path + ": cannot write: " + why);
+    }
+    if (format == VectorFormat::Svg) cairo_svg_surface_restrict_to_version(s, CAIRO_SVG_VERSION_1_1);
+    cairo_t* cr = cairo_create(s);
+    cairo_rectangle(cr, 0, 0, set.width, set.height);
+    cairo_set_source_rgb(cr, double(set.background.x), double(set.background.y), double(set.background.z));
+    cairo_fill(cr);
+    drawLayers(cr, set, true);
+    cairo_destroy(cr);
+    cairo_surface_finish(s);
+    const cairo_status_t st = cairo_surface_status(s);
+    cairo_surface_destroy(s);
+    if (st != CAIRO_STATUS_SUCCESS) {
+        fs::remove(tmp, ec);
+        throw InkrayError(kExitIO, path + ": cannot write: " + cairo_status_to_string(st));
+    }
+    fs::rename(tmp, target, ec);
+    if (ec) {
+        fs::remove(tmp, ec);
+        throw InkrayError(kExitIO, path + ": cannot write: " + ec.message());
+    }
+}
+
+}  // namespace inkray::output

@@ -1,0 +1,24 @@
+// Drawing strokes with Cairo: each piece becomes one filled outline (its two
+// sides offset by the half width at every vertex, round caps, round joins where
+// the line turns, non-zero winding), so the width can change at every vertex, in
+// the raster layer as in SVG and PDF (docs/strokes.md).
+#pragma once
+#include <string>
+#include <vector>
+
+#include "strokes/stroke_set.h"
+
+namespace inkray::output {
+
+// The strokes over the pixels [x0, x0 + w) x [y0, y0 + h) of the frame, antialiased:
+// w*h*4 floats, premultiplied RGBA, layers composited in order, each in its colour.
+std::vector<float> rasterizeStrokes(const strokes::StrokeSet& set, int x0, int y0, int w, int h);
+
+enum class VectorFormat { Svg, Pdf };
+
+// The strokes as vectors over the background: one path per piece, filled with its
+// layer's colour, in pixel units (one pixel = 1 pt in PDF). Written to a temporary
+// file renamed into place; throws InkrayError(kExitIO) on failure.
+void writeStrokeVectors(const strokes::StrokeSet& set, const std::string& path, VectorFormat format);
+
+}  // namespace inkray::output

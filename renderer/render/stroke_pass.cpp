@@ -1,0 +1,688 @@
+#include "render/stroke_pass.h"
+
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <mutex>
+#include <sstream>
+
+#include "compiler.h"
+#include "shading/builtin_lights.h"
+#include "strokes/line_cache.h"
+#include "util/diagnostics.h"
+
+namespace inkray::render {
+
+namespace {
+
+constexpr float kPi = 3.14159265358979f;
+
+// The symbols, in parameter order, with the meaning docs/strokes.md gives them.
+const std::vector<std::string> kSymbols = {
+    "light",      // diffuse light: N.L summed over the object's lights (shadows included)
+    "rim",        // 1 - |N.V|: 1 at silhouettes
+    "facing",     // |N.V|
+    "curvature",  // max(|k1|, |k2|), 1 / world units
+    "depth",      // camera-space z
+    "spacing",    // the layer's line spacing in pixels at this point
+    "along",      // 0 at the start of the line, 1 at its end
+    "gap",        // distance to the nearest neighbouring line / spacing (at most 2)
+};
+
+struct CompiledFormula {
+    std::shared_ptr<const vm::Program> program;
+    std::vector<int> symbolParam;  // per symbol: parameter index or -1
+    bool ok = false;
+};
+
+std::mutex gFormulaMutex;
+std::map<std::string, std::shared_ptr<CompiledFormula>> gFormulas;
+
+// Reports one compile problem of a formula at the RIB attribute's location,
+// quoting the formula with a caret under the column.
+void reportFormulaErrors(const sl::Diagnostics& diags, int formulaLine, const std::string& which,
+                         const std::string& text, const SourceLoc& loc) {
+    for (const sl::Diagnostic& d : diags.all()) {
+        if (d.severity != sl::Severity::Error) continue;
+        std::ostringstream m;
+        m << loc.str() << ": error: Attribute \"strokes\" \"" << which << "\": " << d.message;
+        if (d.loc.line == formulaLine) {
+            const int col = std::max(1, d.loc.column);
+            m << " (column " << col << " of the formula)\n    " << text << "\n    " << std::string(size_t(col - 1), ' ')
+              << "^";
+        }
+        Diagnostics::global().formatted(m.str(), true);
+        return;  // the first error is the useful one
+    }
+}
+
+std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L, shading::ShaderLibrary* library) {
+    const std::string key = L.shader.empty() ? "f\n" + L.width + "\n" + L.density : "s\n" + L.shader;
+    std::lock_guard<std::mutex> lock(gFormulaMutex);
+    auto it = gFormulas.find(key);
+    if (it != gFormulas.end()) return it->second;
+    auto f = std::make_shared<CompiledFormula>();
+    gFormulas[key] = f;
+    if (!L.shader.empty()) {
+        std::string why;
+        f->program = library ? library->find(L.shader, why) : nullptr;
+        if (!f->program) {
+            Diagnostics::global().formatted(L.widthLoc.str() + ": error: Attribute \"strokes\" \"shader\": " +
+                                                (why.empty() ? "stroke shader \"" + L.shader + "\" not found" : why),
+                                            true);
+            return f;
+        }
+        if (f->program->module.kind != slo::ShaderKind::Surface) {
+            Diagnostics::global().formatted(L.widthLoc.str() + ": error: Attribute \"strokes\" \"shader\": \"" + L.shader +
+                                                "\" is not a surface shader (a stroke shader is one with output width and density)",
+                                            true);
+            f->program = nullptr;
+            return f;
+        }
+    } else {
+        // Each formula alone first, so an error names the formula it is in.
+        for (int which = 0; which < 3; ++which) {
+            const std::string w = which == 1 ? "1" : L.width, d = which == 0 ? "1" : L.density;
+            const std::string src = strokeFormulaSource(w, d);
+            sl::SourceFiles sources;
+            sl::Diagnostics diags(&sources);
+            sl::CompileOptions options;
+            options.caretIsPower = true;
+            sl::CompileOutput out = sl::compileText(src, "<stroke formula>", options, sources, diags);
+            if (!out.ok || out.shaders.empty()) {
+                const bool isWidth = which != 1;
+                // The formula sits alone on its line of the generated source.
+                int line = 1;
+                const std::string marker = isWidth ? "    width = (\n" : "    density = (\n";
+                const size_t at = src.find(marker);
+                for (size_t i = 0; i < at + marker.size() && i < src.size(); ++i) line += src[i] == '\n';
+                reportFormulaErrors(diags, line, isWidth ? "width" : "density", isWidth ? L.width : L.density,
+                                    isWidth ? L.widthLoc : L.densityLoc);
+                return f;
+            }
+            if (which < 2) continue;
+            try {
+                f->program = vm::Program::create(std::move(out.shaders.front()), "<stroke formula>");
+            } catch (const slo::BytecodeError& e) {
+                Diagnostics::global().formatted(L.widthLoc.str() + ": error: stroke formula: " + e.what(), true);
+                return f;
+            }
+        }
+    }
+    const slo::Module& m = f->program->module;
+    bool hasWidth = false;
+    for (const auto& p : m.params) {
+        const slo::Symbol& s = m.symbols[p.symbol];
+        if (s.output && s.name == "width" && s.type == slo::Type::Float) hasWidth = true;
+    }
+    if (!hasWidth) {
+        Diagnostics::global().formatted(L.widthLoc.str() + ": error: Attribute \"strokes\" \"shader\": \"" + L.shader +
+                                            "\" has no output float parameter 'width'",
+                                        true);
+        f->program = nullptr;
+        return f;
+    }
+    for (const std::string& name : kSymbols) {
+        int pi = f->program->param(name);
+        if (pi >= 0) {
+            const slo::Symbol& s = m.symbols[m.params[size_t(pi)].symbol];
+            if (s.type != slo::Type::Float || s.output || !s.varying) {
+                Diagnostics::global().warning(L.widthLoc, "stroke shader \"" + L.shader + "\": parameter \"" + name +
+                                                              "\" must be a varying float to receive the symbol; it keeps its default");
+                pi = -1;
+            }
+        }
+        f->symbolParam.push_back(pi);
+    }
+    f->ok = true;
+    return f;
+}
+
+float luminance(const V3f& c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
+
+// One line vertex after evaluation.
+struct Vertex {
+    V2f raster;
+    float width = 0;    // pixels, signed (negative: not drawn)
+    float density = 1;  // 0..1
+    bool visible = false;
+    V3f world;
+};
+
+// Everything one layer of one mesh needs to become pieces.
+struct LayerJob {
+    const scene::Mesh* mesh = nullptr;
+    uint32_t meshIndex = 0, layerIndex = 0;
+    const scene::StrokeLayer* layer = nullptr;
+    std::shared_ptr<const strokes::LineSet> lines;
+    std::shared_ptr<CompiledFormula> formula;
+    float spacingObject = 0, scale = 1;  // object spacing, and world units per object unit
+};
+
+class Evaluator {
+public:
+    Evaluator(const scene::SceneDesc& scene, const accel::EmbreeScene& embree, const CameraModel& cam,
+              const vm::Services& services)
+        : scene_(scene), embree_(embree), cam_(cam), sv_(services) {
+        eye_ = xformPoint(cam.cameraToWorld(), V3f(0, 0, 0));
+        viewAxis_ = normalizedOr(xformVector(cam.cameraToWorld(), V3f(0, 0, 1)), V3f(0, 0, 1));
+    }
+
+    // The pieces of one line, appended to `out`.
+    void line(const LayerJob& job, const strokes::Streamline& l, const std::vector<float>& gaps, uint32_t setLayer,
+              std::vector<StrokePiece>& out, StrokeStats& st) {
+        const scene::Mesh& m = *job.mesh;
+        const scene::StrokeLayer& L = *job.layer;
+        const size_t n = l.points.size();
+        rayCount_ = 0;
+        if (n < 2) return;
+        st.samples += n;
+        resize(n);
+        // Arc length, for `along` and the tips.
+        std::vector<float> arc(n, 0.f);
+        for (size_t k = 1; k < n; ++k) arc[k] = arc[k - 1] + (l.points[k] - l.points[k - 1]).length();
+        const float total = std::max(arc[n - 1], 1e-20f);
+        const bool identity = m.objectToWorld == M44d();
+        const float spacingWorld = job.spacingObject * job.scale;
+        std::vector<Vertex> vx(n);
+        std::vector<uint8_t> front(n, 0);
+        for (size_t k = 0; k < n; ++k) {
+            const V3f p = identity ? l.points[k] : xformPoint(m.objectToWorld, l.points[k]);
+            vx[k].world = p;
+            const V3f N = normalAt(m, l.triangles[k], p);
+            const V3f V = cam_.perspective() ? normalizedOr(eye_ - p, -viewAxis_) : -viewAxis_;
+            float facing = N.dot(V);
+            front[k] = facing > 0 || L.twoSided;
+            const V3f Nf = facing < 0 ? -N : N;
+            facing = std::fabs(facing);
+            float depth = 0;
+            const bool inFront = cam_.project(p, vx[k].raster, depth);
+            front[k] &= inFront && depth >= cam_.nearClip() && depth <= cam_.farClip();
+            const float pix = std::max(cam_.pixelSizeAt(depth), 1e-20f);
+            // Density correction: the line's sideways direction (tangent x normal)
+            // seen on the view plane; short where lines crowd towards a silhouette.
+            const V3f t = normalizedOr(vx[std::min(k + 1, n - 1)].world - vx[k > 0 ? k - 1 : 0].world, V3f(0, 0, 0));
+            V3f side = t.length2() > 0 ? t.cross(Nf) : V3f(0, 0, 0);
+            if (k + 1 < n && t.length2() == 0) side = V3f(0, 0, 0);
+            const V3f sideView = side - viewAxis(p) * side.dot(viewAxis(p));
+            corr_[k] = std::min(1.f, sideView.length());
+            sym_[0][k] = 0;  // light: below, batched
+            sym_[1][k] = 1 - facing;
+            sym_[2][k] = facing;
+            sym_[3][k] = (k < l.curvature.size() ? l.curvature[k] : 0.f) / job.scale;
+            sym_[4][k] = depth;
+            sym_[5][k] = spacingWorld / pix;
+            sym_[6][k] = arc[k] / total;
+            sym_[7][k] = std::min(2.f, (k < gaps.size() ? gaps[k] : job.spacingObject * 2) / std::max(job.spacingObject, 1e-20f));
+            P_[k] = p, N_[k] = Nf;
+        }
+        // Tips first computed (with the full line), then the line ends.
+        light(m, n);
+        visibility(n, front, vx, st);
+        if (!run(job, n)) return;
+        const float tip = L.tipLength * job.spacingObject;
+        for (size_t k = 0; k < n; ++k) {
+            float w = width_[k];
+            const float gap = std::clamp(sym_[7][k], 0.f, 1.f);
+            float f = corr_[k] * (1 - L.taper + L.taper * gap);
+            if (tip > 0) f *= std::clamp(std::min(arc[k], arc[n - 1] - arc[k]) / tip, 0.f, 1.f);
+            vx[k].width = w > 0 ? w * f : w;
+            vx[k].density = std::clamp(density_[k], 0.f, 1.f);
+        }
+        split(vx, L, setLayer, out, st);
+        st.rays = rayCount_;
+    }
+
+private:
+    V3f viewAxis(const V3f& p) const {
+        return cam_.perspective() ? normalizedOr(p - eye_, viewAxis_) : viewAxis_;
+    }
+
+    void resize(size_t n) {
+        for (auto& s : sym_) s.assign(n, 0.f);
+        corr_.assign(n, 1.f);
+        P_.assign(n, V3f(0)), N_.assign(n, V3f(0));
+        width_.assign(n, 1.f), density_.assign(n, 1.f);
+    }
+
+    V3f normalAt(const scene::Mesh& m, uint32_t tri, const V3f& p) const {
+        const uint32_t* t = &m.indices[3 * size_t(tri)];
+        const V3f a = m.P[t[0]], b = m.P[t[1]], c = m.P[t[2]];
+        V3f ng = (b - a).cross(c - a);
+        if (m.flipNormals) ng = -ng;
+        ng = normalizedOr(ng, V3f(0, 0, 1));
+        if (m.N.size() != m.P.size()) return ng;
+        // Barycentrics of p (it lies in the triangle), then the smooth normal.
+        const V3f e1 = b - a, e2 = c - a, w = p - a;
+        const float d11 = e1.dot(e1), d12 = e1.dot(e2), d22 = e2.dot(e2), det = d11 * d22 - d12 * d12;
+        if (!(det > 0)) return ng;
+        const float w1 = w.dot(e1), w2 = w.dot(e2);
+        const float b1 = (d22 * w1 - d12 * w2) / det, b2 = (d11 * w2 - d12 * w1) / det;
+        V3f ns = m.N[t[0]] * (1 - b1 - b2) + m.N[t[1]] * b1 + m.N[t[2]] * b2;
+        ns = normalizedOr(ns, ng);
+        return ns.dot(ng) < 0 ? -ns : ns;  // shading normal on the geometric normal's side
+    }
+
+    // `light`: like the default surface, the lights' luminance times the cosine and
+    // the shadow rays; a headlight when the object has no lights.
+    void light(const scene::Mesh& m, size_t n) {
+        const auto& lights = scene_.attributes[m.attributes].lights;
+        if (lights.empty()) {
+            for (size_t k = 0; k < n; ++k) sym_[0][k] = sym_[2][k];
+            return;
+        }
+        for (uint32_t li : lights) {
+            const scene::Light& L = scene_.lights[li];
+            const float lum = luminance(L.color);
+            if (L.type == scene::LightType::Ambient) {
+                for (size_t k = 0; k < n; ++k) sym_[0][k] += lum;
+                continue;
+            }
+            const shading::LightCone cone(L);
+            size_t q = 0;
+            who_.resize(n), cos_.resize(n);
+            for (auto* v : {&ox_, &oy_, &oz_, &dx_, &dy_, &dz_, &tn_, &tf_, &vis_}) v->resize(n);
+            for (size_t k = 0; k < n; ++k) {
+                const V3f P = P_[k];
+                V3f toLight;
+                float dist = INFINITY, atten = 1;
+                if (L.type == scene::LightType::Distant) {
+                    toLight = -cone.dir;
+                } else {
+                    toLight = L.from - P;
+                    dist = toLight.length();
+                    toLight = dist > 0 ? toLight * (1.f / dist) : V3f(0, 0, 1);
+                    atten = 1.f / std::max(dist * dist, 1e-12f);
+                    if (L.type == scene::LightType::Spot) atten *= cone.spot(L, -toLight.dot(cone.dir));
+                }
+                const float c = N_[k].dot(toLight) * atten;
+                if (!(c > 0)) continue;
+                who_[q] = uint32_t(k), cos_[q] = c, vis_[q] = 1;
+                const float eps = 1e-4f * (1.f + std::max({std::fabs(P.x), std::fabs(P.y), std::fabs(P.z)}));
+                const V3f o = P + N_[k] * eps;
+                ox_[q] = o.x, oy_[q] = o.y, oz_[q] = o.z;
+                dx_[q] = toLight.x, dy_[q] = toLight.y, dz_[q] = toLight.z;
+                tn_[q] = 0, tf_[q] = std::isfinite(dist) ? dist * (1 - 1e-4f) : INFINITY;
+                ++q;
+            }
+            if (L.shadows && q)
+                embree_.occluded(q, ox_.data(), oy_.data(), oz_.data(), dx_.data(), dy_.data(), dz_.data(), tn_.data(),
+                                 tf_.data(), vis_.data());
+            for (size_t j = 0; j < q; ++j) sym_[0][who_[j]] += lum * cos_[j] * vis_[j];
+        }
+    }
+
+    // Rays from the eye to each front-facing vertex: exact hidden-line removal
+    // against every object, the line's own surface included (a relative epsilon
+    // keeps a point from hiding itself).
+    void rays(const std::vector<V3f>& pts, std::vector<float>& visible) {
+        const size_t n = pts.size();
+        for (auto* v : {&ox_, &oy_, &oz_, &dx_, &dy_, &dz_, &tn_, &tf_}) v->resize(n);
+        visible.assign(n, 0.f);
+        for (size_t k = 0; k < n; ++k) {
+            const V3f p = pts[k];
+            const V3f o = cam_.perspective() ? eye_ : p - viewAxis_ * std::max(cam_.depth(p), 0.f);
+            const V3f d = p - o;
+            ox_[k] = o.x, oy_[k] = o.y, oz_[k] = o.z, dx_[k] = d.x, dy_[k] = d.y, dz_[k] = d.z;
+            tn_[k] = 0, tf_[k] = 1 - 1e-3f;
+        }
+        if (n)
+            embree_.occluded(n, ox_.data(), oy_.data(), oz_.data(), dx_.data(), dy_.data(), dz_.data(), tn_.data(),
+                             tf_.data(), visible.data(), accel::kCameraRays);
+        rayCount_ += n;
+    }
+
+    void visibility(size_t n, const std::vector<uint8_t>& front, std::vector<Vertex>& vx, StrokeStats& st) {
+        pts_.clear();
+        idx_.clear();
+        for (size_t k = 0; k < n; ++k)
+            if (front[k]) pts_.push_back(vx[k].world), idx_.push_back(uint32_t(k));
+        rays(pts_, vis2_);
+        for (size_t j = 0; j < idx_.size(); ++j) vx[idx_[j]].visible = vis2_[j] > 0;
+        for (size_t k = 0; k < n; ++k) st.visibleSamples += vx[k].visible;
+    }
+
+    // The formula (or stroke shader) over the line's vertices, 256 at a time.
+    bool run(const LayerJob& job, size_t n) {
+        const CompiledFormula& F = *job.formula;
+        batch_.resize(n);
+        for (size_t k = 0; k < n; ++k) {
+            batch_.P.set(k, P_[k]);
+            batch_.N.set(k, N_[k]), batch_.Ng.set(k, N_[k]);
+            batch_.I.set(k, P_[k] - eye_);
+            batch_.dPdu.set(k, V3f(0)), batch_.dPdv.set(k, V3f(0));
+            batch_.dPdx.set(k, V3f(0)), batch_.dPdy.set(k, V3f(0));
+            batch_.Cs.set(k, job.layer->color), batch_.Os.set(k, V3f(1));
+            batch_.u[k] = batch_.s[k] = sym_[6][k];
+            batch_.v[k] = batch_.t[k] = 0;
+            batch_.depth[k] = sym_[4][k];
+            batch_.objectId[k] = job.mesh->objectId;
+            batch_.attributes[k] = job.mesh->attributes;
+            shading::SurfaceRef r;
+            r.mesh = job.mesh;
+            batch_.where[k] = r;
+        }
+        present_.assign(n, 1);
+        order_.resize(n);
+        for (size_t k = 0; k < n; ++k) order_[k] = uint32_t(k);
+        vm::Group g;
+        g.batch = &batch_;
+        g.attributes = job.mesh->attributes;
+        g.lights = &scene_.attributes[g.attributes].lights;
+        g.objectToWorld = job.mesh->objectToWorld;
+        g.shaderToWorld = job.mesh->objectToWorld;
+        for (size_t s = 0; s < kSymbols.size(); ++s) {
+            if (F.symbolParam[s] < 0) continue;
+            vm::Group::PrimvarValue v;
+            v.param = F.symbolParam[s];
+            v.comps = 1;
+            v.data = sym_[s].data();
+            v.present = present_.data();
+            g.primvars.push_back(v);
+        }
+        if (!instance_ || instance_->program != F.program) {
+            instance_ = std::make_shared<vm::ShaderInstance>();
+            instance_->program = F.program;
+            instance_->name = job.layer->shader.empty() ? "stroke formula" : job.layer->shader;
+        }
+        for (size_t c0 = 0; c0 < n; c0 += size_t(vm::kWidth)) {
+            const size_t c1 = std::min(n, c0 + size_t(vm::kWidth));
+            g.points = order_.data() + c0;
+            g.n = int(c1 - c0);
+            try {
+                machine_.runSurface(sv_, *instance_, g);
+            } catch (const vm::RunError& e) {
+                Diagnostics::global().formatted(job.layer->widthLoc.str() + ": error: stroke formula stopped: " + e.message, true);
+                return false;
+            }
+            if (machine_.readOutput("width", tmp_) == 1)
+                for (size_t i = c0; i < c1; ++i) width_[i] = std::isfinite(tmp_[i - c0]) ? tmp_[i - c0] : 0.f;
+            if (machine_.readOutput("density", tmp_) == 1)
+                for (size_t i = c0; i < c1; ++i) density_[i] = std::isfinite(tmp_[i - c0]) ? tmp_[i - c0] : 0.f;
+        }
+        return true;
+    }
+
+    // Visible vertices with positive width make runs. Where the width changes
+    // sign inside a segment the run ends exactly at the zero; where visibility
+    // changes, the crossing is found by bisection with more rays.
+    void split(std::vector<Vertex>& vx, const scene::StrokeLayer& L, uint32_t setLayer, std::vector<StrokePiece>& out,
+               StrokeStats& st) {
+        const size_t n = vx.size();
+        StrokePiece run;
+        run.layer = setLayer;
+        std::vector<float> dens;
+        auto flush = [&]() {
+            if (run.points.size() >= 2) stipple(run, dens, L, out, st);
+            run.points.clear(), run.widths.clear(), dens.clear();
+        };
+        auto add = [&](const V2f& p, float w, float d) {
+            run.points.push_back(p), run.widths.push_back(std::max(w, 0.f)), dens.push_back(d);
+        };
+        auto on = [&](const Vertex& v) { return v.visible && v.width > 0; };
+        for (size_t k = 0; k < n; ++k) {
+            const Vertex& v = vx[k];
+            if (k > 0) {
+                const Vertex& a = vx[k - 1];
+                if (on(a) != on(v)) {
+                    // The boundary in this segment: width zero, or visibility change.
+                    float t = 0.5f;
+                    if (a.visible && v.visible) {
+                        t = a.width / (a.width - v.width);  // the widths have opposite signs
+                    } else {
+                        float lo = 0, hi = 1;  // bisect between the visible and hidden ends
+                        const bool aVis = a.visible;
+                        for (int it = 0; it < 5; ++it) {
+                            const float mid = 0.5f * (lo + hi);
+                            bisect_.assign(1, a.world + (v.world - a.world) * mid);
+                            rays(bisect_, vis2_);
+                            ((vis2_[0] > 0) == aVis ? lo : hi) = mid;
+                        }
+                        t = aVis ? lo : hi;
+                    }
+                    t = std::clamp(t, 0.f, 1.f);
+                    const V2f p = a.raster + (v.raster - a.raster) * t;
+                    const float d = a.density + (v.density - a.density) * t;
+                    const bool widthEdge = a.visible && v.visible;
+                    const float w = widthEdge ? 0.f : (on(a) ? a.width : v.width);
+                    if (on(a)) {
+                        add(p, w, d);
+                        flush();
+                    } else {
+                        add(p, w, d);
+                    }
+                }
+            }
+            if (on(v)) add(v.raster, v.width, v.density);
+        }
+        flush();
+    }
+
+    // A run with its densities: solid where density is full or the dots would
+    // crowd closer than `dotspacing`, else dots of the line's width spaced so the
+    // ink area per length matches (pi w^2 / 4 per dot every s: s = pi w / (4 d)).
+    void stipple(StrokePiece& run, const std::vector<float>& dens, const scene::StrokeLayer& L,
+                 std::vector<StrokePiece>& out, StrokeStats& st) {
+        bool allSolid = true;
+        for (size_t k = 0; k < run.points.size(); ++k) allSolid &= dens[k] >= 1 || solidAt(run.widths[k], dens[k], L);
+        if (allSolid) {
+            out.push_back(run);
+            ++st.pieces;
+            return;
+        }
+        StrokePiece solid;
+        solid.layer = run.layer;
+        auto endSolid = [&]() {
+            if (solid.points.size() >= 2) out.push_back(solid), ++st.pieces;
+            solid.points.clear(), solid.widths.clear();
+        };
+        float toNext = 0;  // arc length to the next dot
+        for (size_t k = 0; k + 1 < run.points.size(); ++k) {
+            const V2f a = run.points[k], b = run.points[k + 1];
+            const float len = (b - a).length();
+            const float wm = 0.5f * (run.widths[k] + run.widths[k + 1]), dm = 0.5f * (dens[k] + dens[k + 1]);
+            if (solidAt(wm, dm, L)) {
+                if (solid.points.empty()) solid.points.push_back(a), solid.widths.push_back(run.widths[k]);
+                solid.points.push_back(b), solid.widths.push_back(run.widths[k + 1]);
+                toNext = 0;
+                continue;
+            }
+            endSolid();
+            if (!(dm > 0) || !(wm > 0)) {
+                toNext = 0;
+                continue;
+            }
+            float at = toNext;
+            while (at < len) {
+                const float u = len > 0 ? at / len : 0;
+                const float w = run.widths[k] + (run.widths[k + 1] - run.widths[k]) * u;
+                const float d = std::max(dens[k] + (dens[k + 1] - dens[k]) * u, 1e-4f);
+                StrokePiece dot;
+                dot.layer = run.layer;
+                dot.dot = true;
+                dot.points.push_back(a + (b - a) * u);
+                dot.widths.push_back(w);
+                if (w > 0) out.push_back(dot), ++st.dots;
+                at += std::max(kPi * std::max(w, 1e-3f) / (4 * d), 1e-3f);
+            }
+            toNext = at - len;
+        }
+        endSolid();
+    }
+
+    static bool solidAt(float w, float d, const scene::StrokeLayer& L) {
+        if (d >= 1) return true;
+        if (!(d > 0)) return false;
+        const float s = kPi * w / (4 * d);
+        return s < std::max(L.dotSpacing, w);  // dots closer than the minimum, or overlapping
+    }
+
+    const scene::SceneDesc& scene_;
+    const accel::EmbreeScene& embree_;
+    const CameraModel& cam_;
+    const vm::Services& sv_;
+    V3f eye_, viewAxis_;
+    std::vector<float> sym_[8];
+    std::vector<float> corr_, width_, density_, tmp_, cos_, vis2_;
+    std::vector<V3f> P_, N_, pts_, bisect_;
+    std::vector<uint32_t> who_, idx_, order_;
+    std::vector<float> ox_, oy_, oz_, dx_, dy_, dz_, tn_, tf_, vis_;
+    std::vector<uint8_t> present_;
+    shading::ShadingBatch batch_;
+    vm::Machine machine_;
+    std::shared_ptr<vm::ShaderInstance> instance_;
+    size_t rayCount_ = 0;
+};
+
+}  // namespace
+
+const std::vector<std::string>& strokeSymbols() { return kSymbols; }
+
+std::string strokeFormulaSource(const std::string& width, const std::string& density) {
+    std::string s = "surface inkray_stroke_formula(\n";
+    for (const std::string& name : kSymbols) s += "    varying float " + name + " = 0;\n";
+    s += "    output varying float width = 1; output varying float density = 1;)\n{\n";
+    s += "    width = (\n" + width + "\n    );\n";
+    s += "    density = (\n" + density + "\n    );\n}\n";
+    return s;
+}
+
+bool sceneHasStrokes(const scene::SceneDesc& scene) {
+    for (const scene::Mesh& m : scene.meshes)
+        if (m.master < 0 && !scene.attributes[m.attributes].strokes.empty()) return true;
+    return false;
+}
+
+StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& embree, const CameraModel& camera,
+                     std::shared_ptr<shading::SlScene> sl, int threads) {
+    StrokeSet set;
+    set.width = scene.options.xres, set.height = scene.options.yres;
+    set.background = scene.options.strokes.background;
+    if (!sceneHasStrokes(scene)) return set;
+    if (!sl) sl = std::make_shared<shading::SlScene>(scene, camera.worldToCamera());
+    vm::Services sv = sl->services;
+    const std::string cacheDir = strokes::cacheDirectory(scene.options.strokes.cacheDir);
+    const auto t0 = std::chrono::steady_clock::now();
+
+    // The layers, and their lines (traced in parallel over layers, or cached).
+    std::vector<LayerJob> jobs;
+    bool warnedMaster = false;
+    for (uint32_t mi = 0; mi < scene.meshes.size(); ++mi) {
+        const scene::Mesh& m = scene.meshes[mi];
+        const auto& layers = scene.attributes[m.attributes].strokes;
+        if (layers.empty()) continue;
+        if (m.master >= 0) {
+            if (!warnedMaster) Diagnostics::global().warning(m.loc, "Attribute \"strokes\" on an object instance's master: instances get no streamlines");
+            warnedMaster = true;
+            continue;
+        }
+        if (m.triangleCount() == 0) continue;
+        for (uint32_t li = 0; li < layers.size(); ++li) {
+            LayerJob j;
+            j.mesh = &m, j.meshIndex = mi, j.layerIndex = li, j.layer = &layers[li];
+            j.formula = compileFormula(layers[li], sl->library.get());
+            if (!j.formula->ok) continue;
+            const double det = std::fabs(m.objectToWorld.determinant());
+            j.scale = det > 0 ? float(std::cbrt(det)) : 1.f;
+            jobs.push_back(j);
+        }
+    }
+    // Object-space geometry per mesh (lines are traced there, so a moving object
+    // keeps its lines).
+    std::map<uint32_t, std::pair<std::vector<V3f>, std::vector<V3f>>> objectSpace;
+    for (const LayerJob& j : jobs) {
+        if (objectSpace.count(j.meshIndex)) continue;
+        auto& [P, N] = objectSpace[j.meshIndex];
+        const scene::Mesh& m = *j.mesh;
+        if (m.objectToWorld == M44d()) {
+            P = m.P, N = m.N;
+        } else {
+            const M44d inv = m.objectToWorld.inverse();
+            P.reserve(m.P.size());
+            for (const V3f& p : m.P) P.push_back(xformPoint(inv, p));
+            for (const V3f& n : m.N) N.push_back(normalizedOr(xformNormal(m.objectToWorld, n), n));
+        }
+    }
+    for (LayerJob& j : jobs) {
+        const scene::StrokeLayer& L = *j.layer;
+        float spacing = L.spacing;
+        if (!(spacing > 0)) {
+            // From target pixels at the object's centre, quantized to steps of 2^(1/8)
+            // so a small camera move keeps the cached lines.
+            const auto& P = objectSpace[j.meshIndex].first;
+            V3f lo(1e30f), hi(-1e30f);
+            for (const V3f& p : P)
+                for (int c = 0; c < 3; ++c) lo[c] = std::min(lo[c], p[c]), hi[c] = std::max(hi[c], p[c]);
+            const V3f centre = xformPoint(j.mesh->objectToWorld, (lo + hi) * 0.5f);
+            const float world = L.pixelSpacing * camera.pixelSizeAt(std::max(camera.depth(centre), camera.nearClip()));
+            spacing = world / j.scale;
+            const float diag = (hi - lo).length();
+            spacing = std::clamp(spacing, diag / 2000, std::max(diag / 4, 1e-20f));
+            spacing = std::exp2(std::round(std::log2(spacing) * 8) / 8);
+        }
+        j.spacingObject = spacing;
+    }
+    std::vector<std::vector<std::vector<float>>> gaps(jobs.size());
+    StrokeStats& st = set.stats;
+    tbb::task_arena arena(std::max(1, threads));
+    arena.execute([&] {
+        tbb::parallel_for(size_t(0), jobs.size(), [&](size_t ji) {
+            LayerJob& j = jobs[ji];
+            const scene::StrokeLayer& L = *j.layer;
+            const auto& [P, N] = objectSpace[j.meshIndex];
+            strokes::FieldOptions fo;
+            fo.anisotropy = L.anisotropy, fo.homogeneity = L.homogeneity;
+            fo.smoothRadius = 2 * L.smoothing * j.spacingObject;
+            strokes::StreamlineOptions so;
+            so.spacing = j.spacingObject, so.step = L.step, so.minLength = L.minLength, so.rotation = L.rotation;
+            j.lines = strokes::cachedLines(P, j.mesh->indices, N, fo, so, cacheDir);
+            gaps[ji] = strokes::neighbourGaps(j.lines->lines, 2 * j.spacingObject);
+        });
+    });
+    for (const LayerJob& j : jobs) {
+        (j.lines->fromCache ? st.cachedLayers : st.tracedLayers)++;
+        st.fieldMs += j.lines->fieldMs, st.streamlinesMs += j.lines->streamlinesMs;
+        st.lines += j.lines->lines.size();
+        set.layers.push_back({j.layer->color, j.meshIndex, j.layerIndex});
+    }
+    const auto t1 = std::chrono::steady_clock::now();
+    // Lines in parallel, pieces gathered in line order (deterministic).
+    struct LineRef {
+        uint32_t job, line;
+    };
+    std::vector<LineRef> refs;
+    for (uint32_t ji = 0; ji < jobs.size(); ++ji)
+        for (uint32_t li = 0; li < jobs[ji].lines->lines.size(); ++li) refs.push_back({ji, li});
+    std::vector<std::vector<StrokePiece>> pieces(refs.size());
+    std::vector<StrokeStats> lineStats(refs.size());
+    sv.tracer = nullptr;
+    arena.execute([&] {
+        tbb::enumerable_thread_specific<std::unique_ptr<Evaluator>> evals;
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, refs.size(), 16), [&](const tbb::blocked_range<size_t>& r) {
+            auto& e = evals.local();
+            if (!e) e = std::make_unique<Evaluator>(scene, embree, camera, sv);
+            for (size_t i = r.begin(); i != r.end(); ++i) {
+                const LayerJob& j = jobs[refs[i].job];
+                StrokeStats s;
+                e->line(j, j.lines->lines[refs[i].line], gaps[refs[i].job][refs[i].line], refs[i].job, pieces[i], s);
+                lineStats[i] = s;
+            }
+        });
+    });
+    for (size_t i = 0; i < refs.size(); ++i) {
+        for (auto& p : pieces[i]) set.pieces.push_back(std::move(p));
+        st.samples += lineStats[i].samples, st.visibleSamples += lineStats[i].visibleSamples;
+        st.pieces += lineStats[i].pieces, st.dots += lineStats[i].dots, st.rays += lineStats[i].rays;
+    }
+    const auto t2 = std::chrono::steady_clock::now();
+    (void)t0, (void)t1;
+    st.evalMs = std::chrono::duration<double, std::milli>(t2 - t1).count();
+    return set;
+}
+
+}  // namespace inkray::render

@@ -1,0 +1,43 @@
+// The object-space stroke pass (issue 5, docs/strokes.md): for every mesh with
+// Attribute "strokes", the cached streamlines of each layer are placed in the
+// world, each line vertex gets its symbols (light, rim, facing, curvature, depth,
+// spacing, along, gap), the layer's width and density formulas run on them in the
+// shading VM, hidden parts are removed by rays through the Embree scene, and the
+// visible parts become raster-space pieces with a width per vertex: solid runs
+// and stipple dots, ready for the Cairo drawing (output/stroke_draw.h).
+#pragma once
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "accel/embree_scene.h"
+#include "render/camera.h"
+#include "scene/scene_desc.h"
+#include "shading/sl_shading.h"
+#include "strokes/stroke_set.h"
+
+namespace inkray::render {
+
+using strokes::StrokePiece;
+using strokes::StrokeSet;
+using strokes::StrokeSetLayer;
+using strokes::StrokeStats;
+
+// True when some mesh of the scene has stroke layers.
+bool sceneHasStrokes(const scene::SceneDesc& scene);
+
+// Runs the pass. `sl` supplies the shader search path and the VM services (the
+// renderer's, or null: one is made). Problems with a layer (a formula that does not
+// compile, a missing stroke shader) are reported as errors and the layer is skipped.
+StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& embree, const CameraModel& camera,
+                     std::shared_ptr<shading::SlScene> sl, int threads);
+
+// The source slc compiles for a layer's width and density formulas (public for
+// the docs and tests): a surface shader with a varying float parameter per symbol
+// and output parameters width and density.
+std::string strokeFormulaSource(const std::string& width, const std::string& density);
+
+// Symbol names a formula can use, in parameter order.
+const std::vector<std::string>& strokeSymbols();
+
+}  // namespace inkray::render
