@@ -162,6 +162,7 @@ struct LayerJob {
     std::shared_ptr<const strokes::LineSet> lines;
     std::shared_ptr<CompiledFormula> formula;
     float spacingObject = 0, scale = 1;  // object spacing, and world units per object unit
+    bool cullBack = true;                // closed or one-sided, and not "twosided"
 };
 
 class Evaluator {
@@ -191,13 +192,13 @@ public:
         const float spacingWorld = job.spacingObject * job.scale;
         std::vector<Vertex> vx(n);
         std::vector<uint8_t> front(n, 0);
+        for (size_t k = 0; k < n; ++k) vx[k].world = identity ? l.points[k] : xformPoint(m.objectToWorld, l.points[k]);
         for (size_t k = 0; k < n; ++k) {
-            const V3f p = identity ? l.points[k] : xformPoint(m.objectToWorld, l.points[k]);
-            vx[k].world = p;
+            const V3f p = vx[k].world;
             const V3f N = normalAt(m, l.triangles[k], p);
             const V3f V = cam_.perspective() ? normalizedOr(eye_ - p, -viewAxis_) : -viewAxis_;
             float facing = N.dot(V);
-            front[k] = facing > 0 || L.twoSided;
+            front[k] = facing > 0 || !job.cullBack;
             const V3f Nf = facing < 0 ? -N : N;
             facing = std::fabs(facing);
             float depth = 0;
@@ -207,8 +208,7 @@ public:
             // Density correction: the line's sideways direction (tangent x normal)
             // seen on the view plane; short where lines crowd towards a silhouette.
             const V3f t = normalizedOr(vx[std::min(k + 1, n - 1)].world - vx[k > 0 ? k - 1 : 0].world, V3f(0, 0, 0));
-            V3f side = t.length2() > 0 ? t.cross(Nf) : V3f(0, 0, 0);
-            if (k + 1 < n && t.length2() == 0) side = V3f(0, 0, 0);
+            const V3f side = t.length2() > 0 ? t.cross(Nf) : V3f(0, 0, 0);
             const V3f sideView = side - viewAxis(p) * side.dot(viewAxis(p));
             corr_[k] = std::min(1.f, sideView.length());
             sym_[0][k] = 0;  // light: below, batched
@@ -587,6 +587,13 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             j.mesh = &m, j.meshIndex = mi, j.layerIndex = li, j.layer = &layers[li];
             j.formula = compileFormula(layers[li], sl->library.get());
             if (!j.formula->ok) continue;
+            // Back faces are culled on closed meshes and one-sided ones: an open
+            // two-sided sheet shows its lines from both sides.
+            bool closed = true;
+            if (!layers[li].twoSided && scene.attributes[m.attributes].sides != 1) {
+                for (int32_t nb : strokes::triangleNeighbors(m.indices)) closed &= nb >= 0;
+            }
+            j.cullBack = !layers[li].twoSided && (closed || scene.attributes[m.attributes].sides == 1);
             const double det = std::fabs(m.objectToWorld.determinant());
             j.scale = det > 0 ? float(std::cbrt(det)) : 1.f;
             jobs.push_back(j);
@@ -640,6 +647,7 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             fo.smoothRadius = 2 * L.smoothing * j.spacingObject;
             strokes::StreamlineOptions so;
             so.spacing = j.spacingObject, so.step = L.step, so.minLength = L.minLength, so.rotation = L.rotation;
+            so.tipApproach = L.tipApproach;
             j.lines = strokes::cachedLines(P, j.mesh->indices, N, fo, so, cacheDir);
             gaps[ji] = strokes::neighbourGaps(j.lines->lines, 2 * j.spacingObject);
         });

@@ -450,10 +450,11 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
             else if (nm == "homogeneity") L.homogeneity = number(i, -1, 1);
             else if (nm == "anisotropy") L.anisotropy = number(i, 0, 1);
             else if (nm == "twosided") L.twoSided = number(i, 0, 1) != 0;
+            else if (nm == "tipapproach") L.tipApproach = number(i, 0.25f, 1);
             else
                 sceneError(q.loc, where + nm + "\": unknown (known: layers field rotation spacing pixelspacing step "
                                                "minlength color width density shader dotspacing taper tiplength "
-                                               "smoothing homogeneity anisotropy twosided)");
+                                               "smoothing homogeneity anisotropy tipapproach twosided)");
         }
     }
 }

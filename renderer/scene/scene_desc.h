@@ -57,6 +57,7 @@ struct StrokeLayer {
     float smoothing = 1;              // field smoothing strength (higher: smoother)
     float homogeneity = 0.8f;         // field: neighbourhood agreement kept
     float anisotropy = 0.2f;          // field: curvature anisotropy kept
+    float tipApproach = 1;            // how near a line may come to another's tip, x stop distance
     bool twoSided = false;            // draw lines on back faces too
 };
 

@@ -79,7 +79,7 @@ public:
                 seed.b[0] = seed.b[1] = seed.b[2] = 1.f / 3;
             }
             const V3f p = position(seed);
-            if (nearOthers(p, o_.spacing * 0.999f, -1)) continue;
+            if (nearOthers(p, o_.spacing * 0.999f, -1, false)) continue;
             Streamline line = traceFrom(seed, int(lines.size()));
             float length = 0;
             for (size_t k = 1; k < line.points.size(); ++k) length += (line.points[k] - line.points[k - 1]).length();
@@ -208,7 +208,7 @@ private:
                 d.normalize();
                 if (!walk(l, d, h, &s)) break;
                 const V3f p = position(l);
-                if (nearOthers(p, o_.stopDistance * o_.spacing, id)) break;
+                if (nearOthers(p, o_.stopDistance * o_.spacing, id, true)) break;
                 s.points.push_back(p), s.triangles.push_back(l.tri);
                 prev = d;
             }
@@ -262,7 +262,9 @@ private:
     void insert(const V3f& p, int line, float tip) {
         grid_[key(int(std::floor(p.x / cell_)), int(std::floor(p.y / cell_)), int(std::floor(p.z / cell_)))].push_back({p, line, tip});
     }
-    bool nearOthers(const V3f& p, float r, int self) const {
+    // `nearTips`: a growing line may come to `tipApproach` of the distance where the
+    // other line ends within a spacing (it then tapers into the gap); seeds may not.
+    bool nearOthers(const V3f& p, float r, int self, bool nearTips) const {
         const int cx = int(std::floor(p.x / cell_)), cy = int(std::floor(p.y / cell_)), cz = int(std::floor(p.z / cell_));
         const int reach = int(std::ceil(r / cell_));
         for (int dz = -reach; dz <= reach; ++dz)
@@ -271,8 +273,7 @@ private:
                     auto it = grid_.find(key(cx + dx, cy + dy, cz + dz));
                     if (it == grid_.end()) continue;
                     for (const Sample& s : it->second) {
-                        // Within a spacing of the other line's tip the allowed gap halves.
-                        const float rr = s.tip < o_.spacing ? r * 0.5f : r;
+                        const float rr = nearTips && s.tip < o_.spacing ? r * o_.tipApproach : r;
                         if (s.line != self && (s.p - p).length2() < rr * rr) return true;
                     }
                 }

@@ -23,6 +23,10 @@ struct StreamlineOptions {
     float step = 0.25f;         // integration step, times `spacing`
     float minLength = 3;        // shorter lines are dropped, times `spacing`
     float rotation = 0;         // degrees: the field turned about the normal (cross-hatching layers)
+    // Near another line's tip (within a spacing of its end) a growing line may come
+    // this much closer (x stopDistance). 1 by default: lower values fill the gaps at
+    // tips but put more samples under 0.8 x spacing from their neighbours.
+    float tipApproach = 1;
     size_t maxPoints = 4000;    // per line
 };
 

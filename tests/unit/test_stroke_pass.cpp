@@ -1,0 +1,371 @@
+// The stroke pass end to end (issue 5): RIB attributes, formulas compiled at run
+// time, hidden-line removal, negative widths, stippling, tone, the line cache, and
+// SVG output. Scenes are small RIB texts rendered in process.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "output/stroke_draw.h"
+#include "render/stroke_pass.h"
+#include "strokes/line_cache.h"
+#include "temp_dir.h"
+#include "test_util.h"
+
+using namespace inkray;
+using inkray::testing::buildScene;
+using inkray::testing::errorOf;
+
+namespace {
+
+struct Rendered {
+    std::vector<output::Image> images;
+    strokes::StrokeSet strokes;
+    render::RenderStats stats;
+};
+
+Rendered renderStrokes(const std::string& rib, int threads = 2) {
+    scene::SceneDesc s = buildScene(rib);
+    render::RenderSettings rs;
+    rs.threads = threads;
+    render::Renderer r(s, rs);
+    Rendered out;
+    out.images = r.render(&out.stats);
+    out.strokes = r.strokes();
+    return out;
+}
+
+// Every test gets its own line cache folder (and an empty memory cache).
+class StrokePass : public ::testing::Test {
+protected:
+    void SetUp() override {
+        cache_ = inkray::testing::tempDir("stroke_cache_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+        setenv("INKRAY_CACHE", cache_.c_str(), 1);
+        strokes::clearLineMemoryCache();
+    }
+    void TearDown() override { unsetenv("INKRAY_CACHE"); }
+    std::string cache_;
+};
+
+// A frontal square seen by an orthographic camera (100 pixels per unit), lit
+// from the camera: every line is visible, light = 1, rim = 0, no foreshortening.
+std::string square(const std::string& strokeAttrs, const std::string& extra = "") {
+    return R"(
+Format 200 200 1
+PixelSamples 1 1
+PixelFilter "box" 1 1
+Projection "orthographic"
+ScreenWindow -1 1 -1 1
+Option "strokes" "string composite" ["replace"]
+)" + extra + R"(
+Translate 0 0 5
+WorldBegin
+  LightSource "distantlight" 1 "from" [0 0 -1] "to" [0 0 0] "intensity" [1]
+  AttributeBegin
+    Attribute "strokes" "float spacing" [0.1] "float taper" [0] "float tiplength" [0] )" +
+           strokeAttrs + R"(
+    Polygon "P" [-0.9 -0.9 0  0.9 -0.9 0  0.9 0.9 0  -0.9 0.9 0]
+  AttributeEnd
+WorldEnd
+)";
+}
+
+double pieceLength(const strokes::StrokePiece& p) {
+    double len = 0;
+    for (size_t k = 1; k < p.points.size(); ++k) len += double((p.points[k] - p.points[k - 1]).length());
+    return len;
+}
+
+double totalLength(const strokes::StrokeSet& s) {
+    double len = 0;
+    for (const auto& p : s.pieces) len += pieceLength(p);
+    return len;
+}
+
+double inkSum(const strokes::StrokeSet& s) {
+    const std::vector<float> px = output::rasterizeStrokes(s, 0, 0, s.width, s.height);
+    double sum = 0;
+    for (size_t i = 3; i < px.size(); i += 4) sum += double(px[i]);
+    return sum;
+}
+
+}  // namespace
+
+TEST_F(StrokePass, LinesCoverASquareAtTheirSpacing) {
+    Rendered r = renderStrokes(square(R"("string width" ["1"])"));
+    ASSERT_GT(r.strokes.pieces.size(), 10u);
+    EXPECT_EQ(r.strokes.stats.samples, r.strokes.stats.visibleSamples);  // nothing hides them
+    for (const auto& p : r.strokes.pieces)
+        for (float w : p.widths) EXPECT_NEAR(w, 1.f, 1e-5f);
+    // About (side / spacing) lines of the side's length: 1.8 / 0.1 lines x 180 pixels.
+    EXPECT_NEAR(totalLength(r.strokes), 18 * 180, 18 * 180 * 0.2);
+    // The frame shows them: the strokes layer is in the EXR and the beauty has ink.
+    const output::Image& img = r.images[0];
+    ASSERT_GE(img.channelIndex("strokes.A"), 0);
+    double ink = 0;
+    for (int y = 0; y < img.height; ++y)
+        for (int x = 0; x < img.width; ++x) ink += 1 - double(inkray::testing::channel(img, x, y, "R"));
+    EXPECT_GT(ink, 0.5 * 18 * 180);
+}
+
+TEST_F(StrokePass, FormulaChangesWidthsWithoutARebuild) {
+    Rendered one = renderStrokes(square(R"("string width" ["1"])"));
+    Rendered more = renderStrokes(square(R"("string width" ["2.5 * light + rim"])"));
+    ASSERT_EQ(one.strokes.pieces.size(), more.strokes.pieces.size());
+    ASSERT_FALSE(one.strokes.pieces.empty());
+    for (size_t i = 0; i < one.strokes.pieces.size(); ++i) {
+        const auto& a = one.strokes.pieces[i];
+        const auto& b = more.strokes.pieces[i];
+        ASSERT_EQ(a.widths.size(), b.widths.size());
+        for (size_t k = 0; k < a.widths.size(); ++k) EXPECT_NEAR(b.widths[k], 2.5f * a.widths[k], 1e-3f);
+    }
+    // The issue's examples compile and run: width = light, width = light + rim,
+    // density = (5*rim)^50 (here rim = 0: no ink where the density is 0).
+    Rendered light = renderStrokes(square(R"("string width" ["light"])"));
+    EXPECT_NEAR(light.strokes.pieces[0].widths[0], 1.f, 1e-3f);
+    Rendered dens = renderStrokes(square(R"("string width" ["light + rim"] "string density" ["(5*rim)^50"])"));
+    EXPECT_TRUE(dens.strokes.pieces.empty());
+    // ^ is a power in formulas, right-associative and above *: 2*2^3^0 = 4.
+    Rendered pw = renderStrokes(square(R"("string width" ["2*2^3^0"])"));
+    EXPECT_NEAR(pw.strokes.pieces[0].widths[0], 4.f, 1e-4f);
+}
+
+TEST_F(StrokePass, NegativeWidthsShortenLines) {
+    Rendered full = renderStrokes(square(R"("string width" ["1"])"));
+    // Negative over the first half of every line: each visible piece starts where
+    // along = 0.5, with a zero width there (the tip ends inside a segment).
+    Rendered half = renderStrokes(square(R"("string width" ["4 * along - 2"])"));
+    ASSERT_EQ(full.strokes.pieces.size(), half.strokes.pieces.size());
+    for (size_t i = 0; i < half.strokes.pieces.size(); ++i) {
+        const auto& p = half.strokes.pieces[i];
+        EXPECT_EQ(p.widths.front(), 0.f);
+        EXPECT_NEAR(pieceLength(p), 0.5 * pieceLength(full.strokes.pieces[i]), 0.02 * pieceLength(full.strokes.pieces[i]));
+    }
+    // All negative: nothing is drawn.
+    Rendered none = renderStrokes(square(R"("string width" ["-1"])"));
+    EXPECT_TRUE(none.strokes.pieces.empty());
+}
+
+TEST_F(StrokePass, StippledDensityMatchesTheRequest) {
+    const double solid = inkSum(renderStrokes(square(R"("string width" ["2"] "float dotspacing" [1])")).strokes);
+    ASSERT_GT(solid, 1000);
+    for (double d : {0.15, 0.3, 0.6}) {
+        std::ostringstream attrs;
+        attrs << R"("string width" ["2"] "float dotspacing" [1] "string density" [")" << d << R"("])";
+        Rendered r = renderStrokes(square(attrs.str()));
+        EXPECT_GT(r.strokes.stats.dots, 100u);
+        const double ratio = inkSum(r.strokes) / solid;
+        std::printf("density %.2f: ink ratio %.3f\n", d, ratio);
+        EXPECT_NEAR(ratio, d, 0.1 * d);
+    }
+    // Dots closer than the minimum dot distance: drawn solid.
+    Rendered r = renderStrokes(square(R"("string width" ["2"] "float dotspacing" [20] "string density" ["0.3"])"));
+    EXPECT_EQ(r.strokes.stats.dots, 0u);
+    EXPECT_NEAR(inkSum(r.strokes), solid, solid * 0.01);
+}
+
+TEST_F(StrokePass, HiddenObjectDrawsNothingAndWritesNoPaths) {
+    const std::string dir = inkray::testing::tempDir("hidden_svg");
+    auto scene = [](bool wall) {
+        return std::string(R"(
+Format 160 120 1
+PixelSamples 1 1
+Projection "perspective" "fov" [40]
+Translate 0 0 6
+WorldBegin
+  LightSource "distantlight" 1 "from" [0 0 -1] "to" [0 0 0]
+  AttributeBegin
+    Attribute "strokes" "float pixelspacing" [4]
+    Sphere 1 -1 1 360
+  AttributeEnd
+)") + (wall ? R"(  Polygon "P" [-4 -4 -2  4 -4 -2  4 4 -2  -4 4 -2]
+)" : "") + "WorldEnd\n";
+    };
+    auto paths = [](const strokes::StrokeSet& s, const std::string& file) {
+        output::writeStrokeVectors(s, file, output::VectorFormat::Svg);
+        std::ifstream in(file);
+        std::stringstream ss;
+        ss << in.rdbuf();
+        const std::string text = ss.str();
+        size_t n = 0;
+        for (size_t at = text.find("<path"); at != std::string::npos; at = text.find("<path", at + 1)) ++n;
+        return n;
+    };
+    Rendered open = renderStrokes(scene(false));
+    Rendered hidden = renderStrokes(scene(true));
+    EXPECT_GT(open.strokes.pieces.size(), 8u);
+    EXPECT_GT(open.strokes.stats.visibleSamples, 1000u);
+    EXPECT_EQ(hidden.strokes.stats.samples, open.strokes.stats.samples);  // the same lines...
+    EXPECT_EQ(hidden.strokes.stats.visibleSamples, 0u);                   // ...all hidden
+    EXPECT_TRUE(hidden.strokes.pieces.empty());
+    const size_t background = paths(strokes::StrokeSet{160, 120, {1, 1, 1}, {}, {}, {}}, dir + "/empty.svg");
+    EXPECT_EQ(paths(hidden.strokes, dir + "/hidden.svg"), background);
+    EXPECT_EQ(paths(open.strokes, dir + "/open.svg"), background + open.strokes.pieces.size());
+    // Back faces are culled and the far side is hidden: at most the front half's lines show.
+    EXPECT_LT(open.strokes.stats.visibleSamples, open.strokes.stats.samples * 6 / 10);
+}
+
+TEST_F(StrokePass, ToneOnALitSphereFollowsTheDiffuseShade) {
+    // width = (1 - light) * spacing: the ink of blurred strokes should be 1 - N.L,
+    // compared with the default surface's Lambert shade of the same frame.
+    const std::string strokeLine = R"(Attribute "strokes" "float pixelspacing" [5] "string width" ["(1 - light) * spacing * 1.15"])";
+    const std::string rib = R"(
+Format 320 320 1
+PixelSamples 1 1
+PixelFilter "box" 1 1
+Projection "perspective" "fov" [30]
+Option "strokes" "string composite" ["over"]
+Translate 0 0 4.2
+WorldBegin
+  LightSource "distantlight" 1 "from" [-1 1 -1] "to" [0 0 0] "intensity" [1]
+  AttributeBegin
+    STROKES
+    Sphere 1 -1 1 360
+  AttributeEnd
+WorldEnd
+)";
+    std::string withStrokes = rib, plain = rib;
+    withStrokes.replace(rib.find("STROKES"), 7, strokeLine);
+    plain.replace(rib.find("STROKES"), 7, "");
+    Rendered r = renderStrokes(withStrokes);
+    const output::Image& img = r.images[0];
+    const int W = img.width, H = img.height;
+    const int ia = img.channelIndex("strokes.A");
+    ASSERT_GE(ia, 0);
+    std::vector<float> ink(size_t(W * H)), alpha(size_t(W * H));
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) ink[size_t(y * W + x)] = img.at(x, y)[ia], alpha[size_t(y * W + x)] = img.at(x, y)[3];
+    // The shade without strokes: the same frame with the strokes off.
+    auto shade = inkray::testing::renderRib(plain);
+    const float sigma = 4;
+    const int rad = int(3 * sigma);
+    std::vector<float> blur(ink.size(), 0.f), tmp(ink.size(), 0.f);
+    std::vector<float> k(size_t(2 * rad + 1));
+    float ks = 0;
+    for (int i = -rad; i <= rad; ++i) ks += k[size_t(i + rad)] = std::exp(-0.5f * float(i * i) / (sigma * sigma));
+    for (float& v : k) v /= ks;
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            float s = 0;
+            for (int i = -rad; i <= rad; ++i) s += k[size_t(i + rad)] * ink[size_t(y * W + std::clamp(x + i, 0, W - 1))];
+            tmp[size_t(y * W + x)] = s;
+        }
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            float s = 0;
+            for (int i = -rad; i <= rad; ++i) s += k[size_t(i + rad)] * tmp[size_t(std::clamp(y + i, 0, H - 1) * W + x)];
+            blur[size_t(y * W + x)] = s;
+        }
+    // Pixels well inside the disc (the blur does not reach the background there).
+    const float cx = W * 0.5f, cy = H * 0.5f, radius = 0.5f * W / (std::tan(15 * 3.14159265f / 180) * 4.2f) * 1.0f;
+    double err = 0;
+    int n = 0;
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            const float d = std::hypot(x + 0.5f - cx, y + 0.5f - cy);
+            if (d > radius * 0.8f - 2 * sigma) continue;
+            const float diffuse = std::clamp(shade[0].at(x, y)[0], 0.f, 1.f);
+            err += std::fabs(double(blur[size_t(y * W + x)]) - double(1 - diffuse));
+            ++n;
+        }
+    ASSERT_GT(n, 1000);
+    const double mae = err / n;
+    std::printf("tone_mae=%.4f over %d pixels\n", mae, n);
+    EXPECT_LT(mae, 0.08);
+}
+
+TEST_F(StrokePass, LinesAreCachedOnDiskAndCorruptFilesAreIgnored) {
+    const std::string rib = square(R"("string width" ["1"])");
+    Rendered first = renderStrokes(rib);
+    EXPECT_EQ(first.strokes.stats.tracedLayers, 1u);
+    size_t files = 0;
+    std::string file;
+    for (auto& e : std::filesystem::recursive_directory_iterator(cache_))
+        if (e.path().extension() == ".lines") ++files, file = e.path().string();
+    ASSERT_EQ(files, 1u);
+    strokes::clearLineMemoryCache();
+    Rendered second = renderStrokes(rib);
+    EXPECT_EQ(second.strokes.stats.cachedLayers, 1u);
+    ASSERT_EQ(first.strokes.pieces.size(), second.strokes.pieces.size());
+    for (size_t i = 0; i < first.strokes.pieces.size(); ++i) EXPECT_EQ(first.strokes.pieces[i].points, second.strokes.pieces[i].points);
+    // A truncated file is not trusted: the lines are traced again and rewritten.
+    std::filesystem::resize_file(file, std::filesystem::file_size(file) / 2);
+    strokes::clearLineMemoryCache();
+    Rendered third = renderStrokes(rib);
+    EXPECT_EQ(third.strokes.stats.tracedLayers, 1u);
+    EXPECT_EQ(third.strokes.pieces.size(), first.strokes.pieces.size());
+    // Same picture whatever the thread count.
+    strokes::clearLineMemoryCache();
+    Rendered one = renderStrokes(rib, 1);
+    ASSERT_EQ(one.strokes.pieces.size(), first.strokes.pieces.size());
+    for (size_t i = 0; i < one.strokes.pieces.size(); ++i) EXPECT_EQ(one.strokes.pieces[i].widths, first.strokes.pieces[i].widths);
+}
+
+TEST_F(StrokePass, ThreeLayersCrossAtTheirAngles) {
+    Rendered r = renderStrokes(square(R"("float rotation" [0 60 120] "color color" [0 0 0  0.6 0 0  0 0 0.6])"));
+    ASSERT_EQ(r.strokes.layers.size(), 3u);
+    // Each layer's mean direction, 60 degrees apart (modulo 180).
+    double angle[3] = {0, 0, 0};
+    for (int l = 0; l < 3; ++l) {
+        double cx = 0, cy = 0;
+        for (const auto& p : r.strokes.pieces) {
+            if (p.layer != uint32_t(l)) continue;
+            const V2f d = p.points.back() - p.points.front();
+            const double a = std::atan2(double(d.y), double(d.x));
+            cx += std::cos(2 * a), cy += std::sin(2 * a);
+        }
+        angle[l] = 0.5 * std::atan2(cy, cx) * 180 / M_PI;
+    }
+    for (int l = 1; l < 3; ++l) {
+        double diff = std::fmod(std::fabs(angle[l] - angle[0]), 180.0);
+        diff = std::min(diff, 180 - diff);
+        EXPECT_NEAR(diff, 60, 3) << "layer " << l;
+    }
+    EXPECT_EQ(r.strokes.layers[1].color, V3f(0.6f, 0, 0));
+}
+
+TEST(StrokeAttributes, BadValuesGiveClearErrors) {
+    auto err = [](const std::string& attrs) {
+        return errorOf([&] { buildScene("WorldBegin\nAttribute \"strokes\" " + attrs + "\nSphere 1 -1 1 360\nWorldEnd\n"); });
+    };
+    EXPECT_EQ(err(R"("float wobble" [1])"),
+              "test.rib:2:21: error: Attribute \"strokes\" \"wobble\": unknown (known: layers field rotation spacing "
+              "pixelspacing step minlength color width density shader dotspacing taper tiplength smoothing homogeneity "
+              "anisotropy tipapproach twosided)");
+    // The longest parameter sets the layer count; a shorter one (not 1) is an error.
+    EXPECT_EQ(err(R"("float rotation" [0 45] "float spacing" [1 2 3])"),
+              "test.rib:2:21: error: Attribute \"strokes\" \"rotation\": 2 values for 3 layers (give 1 or 3)");
+    EXPECT_EQ(err(R"("string field" ["fluid"])"),
+              "test.rib:2:21: error: Attribute \"strokes\" \"field\": unknown field 'fluid' (known: curvature)");
+    EXPECT_EQ(err(R"("float taper" [2])"), "test.rib:2:21: error: Attribute \"strokes\" \"taper\": 2 is out of range [0, 1]");
+    EXPECT_EQ(err(R"("int layers" [40])"),
+              "test.rib:2:21: error: Attribute \"strokes\" \"layers\": must be a whole number from 0 to 16");
+    EXPECT_EQ(err(R"("float width" [1])"), "test.rib:2:21: error: Attribute \"strokes\" \"width\": expected a string");
+    // Layers 0 turns the pass off again.
+    scene::SceneDesc s = buildScene("WorldBegin\nAttribute \"strokes\" \"float rotation\" [0 90]\nAttribute \"strokes\" \"int layers\" [0]\nSphere 1 -1 1 360\nWorldEnd\n");
+    EXPECT_TRUE(s.attributes[s.meshes[0].attributes].strokes.empty());
+    EXPECT_FALSE(render::sceneHasStrokes(s));
+}
+
+TEST_F(StrokePass, AwkwardMeshesDrawWithoutCrashing) {
+    // A fan of three faces on one edge (non-manifold), a hole, and a degenerate face.
+    const std::string rib = R"(
+Format 100 100 1
+Projection "perspective" "fov" [40]
+Translate 0 0 5
+WorldBegin
+  Attribute "strokes" "float spacing" [0.05]
+  PointsPolygons [3 3 3 3 3] [0 1 2  0 2 3  0 1 4  0 1 5  6 6 7]
+    "P" [-1 -1 0  1 -1 0  1 1 0  -1 1 0  0 -1 1  0 -1 -1  2 2 0  3 3 0]
+WorldEnd
+)";
+    Rendered r = renderStrokes(rib);
+    for (const auto& p : r.strokes.pieces)
+        for (size_t k = 0; k < p.points.size(); ++k) {
+            EXPECT_TRUE(std::isfinite(p.points[k].x) && std::isfinite(p.points[k].y));
+            EXPECT_TRUE(std::isfinite(p.widths[k]) && p.widths[k] >= 0);
+        }
+}
