@@ -18,7 +18,7 @@ foreach(rib ${BAD_CASES})
   add_test(NAME bad.${name}
     COMMAND ${CMAKE_COMMAND} -DRENDER=${RENDER_BIN} -DCASE=${name} -DDIR=${CMAKE_CURRENT_SOURCE_DIR}/bad
             -DOUT=${CMAKE_CURRENT_BINARY_DIR}/bad-out -P ${CMAKE_CURRENT_SOURCE_DIR}/bad/run_bad.cmake)
-  set_tests_properties(bad.${name} PROPERTIES LABELS cli)
+  set_tests_properties(bad.${name} PROPERTIES LABELS cli ENVIRONMENT "INKRAY_CACHE=${CMAKE_CURRENT_BINARY_DIR}/stroke-cache")
 endforeach()
 
 # Image-diff cases: tests/render/<case>/scene.rib, ref/*.exr, diff.txt thresholds.
@@ -29,7 +29,8 @@ foreach(dir ${RENDER_CASES})
     add_test(NAME render.${name}
       COMMAND ${CMAKE_COMMAND} -DRENDER=${RENDER_BIN} -DCASE_DIR=${dir}
               -DOUT=${CMAKE_CURRENT_BINARY_DIR}/render-out/${name} -P ${CMAKE_CURRENT_SOURCE_DIR}/render/run_case.cmake)
-    set_tests_properties(render.${name} PROPERTIES LABELS render)
+    # Stroke layers cache their lines in the build tree, not in the user's cache.
+    set_tests_properties(render.${name} PROPERTIES LABELS render ENVIRONMENT "INKRAY_CACHE=${CMAKE_CURRENT_BINARY_DIR}/stroke-cache")
   endif()
 endforeach()
 

@@ -1,6 +1,7 @@
 #include "render/job.h"
 
 #include <chrono>
+#include <filesystem>
 #include <cstdio>
 #include <sstream>
 
@@ -22,6 +23,15 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
     scene::BuilderOptions bo;
     bo.allowRunProgram = o.allowProcedurals;
     bo.extraRoots = o.extraRoots;
+    // Vector outputs go where they can be written, checked before any rendering.
+    for (const std::string* v : {&o.svg, &o.pdf}) {
+        if (v->empty()) continue;
+        const std::filesystem::path p(*v);
+        const std::filesystem::path dir = p.has_parent_path() ? p.parent_path() : std::filesystem::path(".");
+        std::error_code ec;
+        if (!std::filesystem::is_directory(dir, ec))
+            throw InkrayError(kExitIO, *v + ": cannot write: the folder '" + dir.string() + "' does not exist");
+    }
     auto sink = [&](scene::SceneDesc&& frame) {
         if (o.xres > 0 && o.yres > 0) {
             frame.options.xres = o.xres;

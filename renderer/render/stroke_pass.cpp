@@ -72,8 +72,8 @@ std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L, sha
         std::string why;
         f->program = library ? library->find(L.shader, why) : nullptr;
         if (!f->program) {
-            Diagnostics::global().formatted(L.widthLoc.str() + ": error: Attribute \"strokes\" \"shader\": " +
-                                                (why.empty() ? "stroke shader \"" + L.shader + "\" not found" : why),
+            Diagnostics::global().formatted(L.widthLoc.str() + ": error: Attribute \"strokes\" \"shader\": stroke shader \"" +
+                                                L.shader + "\" " + (why.empty() ? "not found" : why),
                                             true);
             return f;
         }
@@ -645,6 +645,8 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             strokes::FieldOptions fo;
             fo.anisotropy = L.anisotropy, fo.homogeneity = L.homogeneity;
             fo.smoothRadius = 2 * L.smoothing * j.spacingObject;
+            // Bends with a radius over 40 line spacings count as flat.
+            fo.flatCurvature = 1 / (40 * j.spacingObject);
             strokes::StreamlineOptions so;
             so.spacing = j.spacingObject, so.step = L.step, so.minLength = L.minLength, so.rotation = L.rotation;
             so.tipApproach = L.tipApproach;

@@ -46,7 +46,7 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
     std::vector<Frame> frame(nv);
     // Each vertex's line direction as the angle theta in its frame, doubled into
     // z = e^{2 i theta}, the representation of a line (d ~ -d).
-    std::vector<double> theta(nv, 0.0), aniso(nv, 0.0);
+    std::vector<double> theta(nv, 0.0), aniso(nv, 0.0), spread(nv, 0.0);
     for (size_t i = 0; i < nv; ++i) {
         const VertexCurvature& c = out.curvature[i];
         frame[i] = frameOf(c);
@@ -55,6 +55,7 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
         theta[i] = std::atan2(double(d.dot(frame[i].v)), double(d.dot(frame[i].u)));
         const double sum = std::fabs(c.k1) + std::fabs(c.k2);
         aniso[i] = sum > 1e-12 ? double(c.k1 - c.k2) / sum : 0.0;
+        spread[i] = double(c.k1 - c.k2);
     }
     // Edges, once each (sorted vertex pairs).
     std::vector<uint64_t> keys;
@@ -119,13 +120,14 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
         for (size_t i = 0; i < nv; ++i) {
             if (zx[i] * zx[i] + zy[i] * zy[i] > 0) theta[i] = 0.5 * std::atan2(zy[i], zx[i]);
             agree[i] = mag[i] > 0 ? std::sqrt(zx[i] * zx[i] + zy[i] * zy[i]) / mag[i] : 0;
+            spread[i] = std::sqrt(zx[i] * zx[i] + zy[i] * zy[i]);
         }
     }
     out.kept.assign(nv, 0);
     size_t keptCount = 0, best = 0;
     for (size_t i = 0; i < nv; ++i) {
         const double a = agree[i];
-        out.kept[i] = aniso[i] > o.anisotropy && a > o.homogeneity;
+        out.kept[i] = aniso[i] > o.anisotropy && a > o.homogeneity && spread[i] >= double(o.flatCurvature);
         keptCount += out.kept[i];
         if (aniso[i] > aniso[best]) best = i;
     }

@@ -26,6 +26,9 @@ struct FieldOptions {
     // transport), and homogeneity is then the coherence |sum z| / sum |z| there.
     // 0 keeps the one-ring test. The stroke pass uses twice the line spacing.
     float smoothRadius = 0;
+    // 1 / object units: where |k1 - k2| (smoothed, with smoothRadius) is below this
+    // the surface counts as flat and its directions come from the solve. 0: no test.
+    float flatCurvature = 0;
 };
 
 struct DirectionField {

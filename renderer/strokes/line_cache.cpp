@@ -111,7 +111,7 @@ uint64_t lineKey(const std::vector<V3f>& P, const std::vector<uint32_t>& indices
     Hasher h;
     h.value(kFormatVersion);
     h.vec(P), h.vec(indices), h.vec(N);
-    h.value(fo.anisotropy), h.value(fo.homogeneity), h.value(fo.fitWeight), h.value(fo.iterations), h.value(fo.smoothRadius);
+    h.value(fo.anisotropy), h.value(fo.homogeneity), h.value(fo.fitWeight), h.value(fo.iterations), h.value(fo.smoothRadius), h.value(fo.flatCurvature);
     h.value(so.spacing), h.value(so.stopDistance), h.value(so.step), h.value(so.minLength), h.value(so.rotation), h.value(so.tipApproach);
     h.value(uint64_t(so.maxPoints));
     return h.h;

@@ -7,6 +7,7 @@ set(args -o ${OUT}/${CASE}.exr)
 if(EXISTS ${DIR}/${CASE}.args)
   file(READ ${DIR}/${CASE}.args argtext)
   string(STRIP "${argtext}" argtext)
+  string(REPLACE "%OUT%" "${OUT}" argtext "${argtext}")  # the case's output folder
   separate_arguments(args UNIX_COMMAND "${argtext}")
 endif()
 execute_process(COMMAND ${RENDER} ${CASE}.rib ${args}
