@@ -10,5 +10,5 @@ add_executable(tone_bench tone_bench.cpp)
 target_link_libraries(tone_bench PRIVATE inkray_core)
 
 add_executable(field_bench field_bench.cpp)
-target_link_libraries(field_bench PRIVATE inkray_scene inkray_strokes)
+target_link_libraries(field_bench PRIVATE inkray_core)
 target_compile_definitions(field_bench PRIVATE INKRAY_SHARED_DIR="${INKRAY_SHARED_DIR}")

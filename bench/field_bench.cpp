@@ -1,14 +1,27 @@
-// Object-space strokes benchmark (issue 5, growing with it): the curvature
-// direction field and evenly spaced streamlines (spacing: the bounding box's
-// diagonal / 150) on the Stanford bunny (../shared/models) and a 100k-triangle
-// torus. Prints field_ms, streamlines_ms, lines and samples per mesh, medians of
-// --runs runs (default 5).
+// Object-space strokes benchmark (issue 5): on the Stanford bunny
+// (../shared/models) and a 100k-triangle torus, with spacing = the bounding box's
+// diagonal / 150, 2 threads:
+//   field_ms, streamlines_ms  the curvature field and the evenly spaced lines (cold);
+//   lines, samples;
+//   redraw_ms   a new 1920x1080 camera with the lines cached: visibility rays,
+//               symbols, the width formula in the VM, pieces, and the Cairo raster;
+//   svg_ms      the same strokes written as SVG;
+//   trace_ms    for scale: Embree alone tracing one primary ray per pixel of that frame.
+// Medians of --runs runs (default 5).
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <string>
 
+#include <embree3/rtcore.h>
+#include <tbb/task_arena.h>
+
+#include "accel/embree_scene.h"
+#include "output/stroke_draw.h"
+#include "render/camera.h"
+#include "render/stroke_pass.h"
 #include "scene/mesh_io.h"
+#include "strokes/line_cache.h"
 #include "strokes/field.h"
 #include "strokes/streamlines.h"
 #include "trace_only.h"
@@ -34,27 +47,104 @@ scene::Mesh torus(int nu, int nv) {
     return m;
 }
 
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
+
+// The mesh seen from `angle` degrees around it, filling a 1080p frame, lit by one
+// distant light with shadows; one stroke layer at the given object spacing.
+scene::SceneDesc strokeScene(const scene::Mesh& mesh, float spacing, float angle) {
+    scene::SceneDesc sc;
+    sc.options.xres = 1920, sc.options.yres = 1080;
+    sc.camera.projection = scene::ProjectionType::Perspective;
+    sc.camera.fov = 30;
+    V3f lo(1e30f), hi(-1e30f);
+    for (const V3f& p : mesh.P)
+        for (int c = 0; c < 3; ++c) lo[c] = std::min(lo[c], p[c]), hi[c] = std::max(hi[c], p[c]);
+    const V3f centre = (lo + hi) * 0.5f;
+    const float radius = (hi - lo).length() * 0.5f;
+    M44d toCentre, turn, back;
+    toCentre.setTranslation(Imath::V3d(-centre.x, -centre.y, -centre.z));
+    turn.setAxisAngle(Imath::V3d(0, 1, 0), double(angle) * M_PI / 180);
+    back.setTranslation(Imath::V3d(0, 0, double(radius) / std::tan(15 * M_PI / 180)));
+    sc.camera.worldToCamera = toCentre * turn * back;
+    scene::Light L;
+    L.type = scene::LightType::Distant;
+    L.from = V3f(-1, 2, -2), L.to = V3f(0, 0, 0), L.shadows = true;
+    sc.lights.push_back(L);
+    scene::Attributes at;
+    at.lights = {0};
+    scene::StrokeLayer layer;
+    layer.spacing = spacing;
+    layer.width = "0.5 + 2 * (1 - light)";
+    at.strokes = {layer};
+    sc.attributes.push_back(at);
+    scene::Mesh m = mesh;
+    m.attributes = 0, m.objectId = 1;
+    sc.meshes.push_back(m);
+    return sc;
+}
+
+// Embree alone: one primary ray per pixel of the frame, for scale.
+double traceOnly(const scene::SceneDesc& sc, const accel::EmbreeScene& es) {
+    const render::CameraModel cam(sc.options, sc.camera);
+    const auto t0 = Clock::now();
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    size_t hits = 0;
+    for (int y = 0; y < sc.options.yres; ++y)
+        for (int x = 0; x < sc.options.xres; ++x) {
+            V3f o, d;
+            cam.ray(float(x) + 0.5f, float(y) + 0.5f, o, d);
+            RTCRayHit rh{};
+            rh.ray.org_x = o.x, rh.ray.org_y = o.y, rh.ray.org_z = o.z;
+            rh.ray.dir_x = d.x, rh.ray.dir_y = d.y, rh.ray.dir_z = d.z;
+            rh.ray.tnear = 0, rh.ray.tfar = INFINITY, rh.ray.mask = 0xffffffffu;
+            rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+            rtcIntersect1(es.handle(), &ctx, &rh);
+            hits += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+        }
+    (void)hits;
+    return msSince(t0);
+}
+
 void measure(const char* name, const scene::Mesh& m, int runs) {
-    std::vector<double> tf, ts;
-    size_t lines = 0, samples = 0;
+    std::vector<double> tf, ts, tr, tv, tt;
+    size_t lines = 0, samples = 0, visible = 0, pieces = 0;
     V3f lo(1e30f), hi(-1e30f);
     for (const V3f& p : m.P)
         for (int c = 0; c < 3; ++c) lo[c] = std::min(lo[c], p[c]), hi[c] = std::max(hi[c], p[c]);
-    strokes::StreamlineOptions o;
-    o.spacing = (hi - lo).length() / 150;
+    const float spacing = (hi - lo).length() / 150;
+    const std::string svg = "/tmp/inkray_field_bench_" + std::string(name) + ".svg";
+    tbb::task_arena arena(2);
     for (int r = 0; r < runs; ++r) {
-        const auto t0 = std::chrono::steady_clock::now();
-        auto f = strokes::curvatureField(m.P, m.indices, m.N);
-        const auto t1 = std::chrono::steady_clock::now();
-        auto ls = strokes::traceStreamlines(m.P, m.indices, f, o);
-        const auto t2 = std::chrono::steady_clock::now();
-        tf.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
-        ts.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
-        lines = ls.size(), samples = 0;
-        for (auto& l : ls) samples += l.points.size();
+        // Cold: the field and the lines, through the pass (no disk cache).
+        strokes::clearLineMemoryCache();
+        const scene::SceneDesc first = strokeScene(m, spacing, 0);
+        accel::EmbreeScene es(first);
+        const render::CameraModel cam0(first.options, first.camera);
+        strokes::StrokeSet cold = render::strokePass(first, es, cam0, nullptr, 2);
+        tf.push_back(cold.stats.fieldMs), ts.push_back(cold.stats.streamlinesMs);
+        lines = cold.stats.lines, samples = cold.stats.samples;
+        // Warm: a new camera, the same object (its BVH and its lines kept).
+        const scene::SceneDesc second = strokeScene(m, spacing, 40);
+        const render::CameraModel cam1(second.options, second.camera);
+        auto shared = std::make_shared<shading::SlScene>(second, cam1.worldToCamera());
+        const auto t0 = Clock::now();
+        strokes::StrokeSet warm = render::strokePass(second, es, cam1, shared, 2);
+        std::vector<float> raster = output::rasterizeStrokes(warm, 0, 0, 1920, 1080);
+        tr.push_back(msSince(t0));
+        visible = warm.stats.visibleSamples, pieces = warm.pieces.size();
+        const auto t1 = Clock::now();
+        output::writeStrokeVectors(warm, svg, output::VectorFormat::Svg);
+        tv.push_back(msSince(t1));
+        tt.push_back(traceOnly(second, es));
     }
-    std::printf("%s_triangles=%zu\n%s_field_ms=%.1f\n%s_streamlines_ms=%.1f\n%s_lines=%zu\n%s_samples=%zu\n", name, m.triangleCount(),
-                name, bench::median(tf), name, bench::median(ts), name, lines, name, samples);
+    std::remove(svg.c_str());
+    std::printf("%s_triangles=%zu\n%s_field_ms=%.1f\n%s_streamlines_ms=%.1f\n%s_lines=%zu\n%s_samples=%zu\n", name,
+                m.triangleCount(), name, bench::median(tf), name, bench::median(ts), name, lines, name, samples);
+    std::printf("%s_visible_samples=%zu\n%s_pieces=%zu\n%s_redraw_ms=%.1f\n%s_svg_ms=%.1f\n%s_trace_ms=%.1f\n", name,
+                visible, name, pieces, name, bench::median(tr), name, bench::median(tv), name, bench::median(tt));
+    std::fflush(stdout);
 }
 
 }  // namespace

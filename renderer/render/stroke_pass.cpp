@@ -634,7 +634,6 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
         }
         j.spacingObject = spacing;
     }
-    std::vector<std::vector<std::vector<float>>> gaps(jobs.size());
     StrokeStats& st = set.stats;
     tbb::task_arena arena(std::max(1, threads));
     arena.execute([&] {
@@ -651,7 +650,6 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             so.spacing = j.spacingObject, so.step = L.step, so.minLength = L.minLength, so.rotation = L.rotation;
             so.tipApproach = L.tipApproach;
             j.lines = strokes::cachedLines(P, j.mesh->indices, N, fo, so, cacheDir);
-            gaps[ji] = strokes::neighbourGaps(j.lines->lines, 2 * j.spacingObject);
         });
     });
     for (const LayerJob& j : jobs) {
@@ -679,7 +677,7 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             for (size_t i = r.begin(); i != r.end(); ++i) {
                 const LayerJob& j = jobs[refs[i].job];
                 StrokeStats s;
-                e->line(j, j.lines->lines[refs[i].line], gaps[refs[i].job][refs[i].line], refs[i].job, pieces[i], s);
+                e->line(j, j.lines->lines[refs[i].line], j.lines->gaps[refs[i].line], refs[i].job, pieces[i], s);
                 lineStats[i] = s;
             }
         });

@@ -14,6 +14,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
+using Clock = std::chrono::steady_clock;
 constexpr char kMagic[8] = {'I', 'N', 'K', 'L', 'I', 'N', 'E', 'S'};
 constexpr uint32_t kFormatVersion = 2;  // bump when tracing changes what it produces
 
@@ -139,9 +140,12 @@ std::shared_ptr<const LineSet> cachedLines(const std::vector<V3f>& P, const std:
         set->lines = traceStreamlines(P, indices, field, so);
         const auto t2 = std::chrono::steady_clock::now();
         set->fieldMs = std::chrono::duration<double, std::milli>(t1 - t0).count();
-        set->streamlinesMs = std::chrono::duration<double, std::milli>(t2 - t1).count();
         if (!dir.empty()) writeFile(file, key, *set);
+        set->gaps = neighbourGaps(set->lines, 2 * so.spacing);
+        set->streamlinesMs = std::chrono::duration<double, std::milli>(Clock::now() - t1).count();
+        (void)t2;
     }
+    if (set->fromCache) set->gaps = neighbourGaps(set->lines, 2 * so.spacing);
     std::lock_guard<std::mutex> lock(memoryMutex);
     return memory().emplace(key, std::move(set)).first->second;
 }

@@ -15,7 +15,9 @@ namespace inkray::strokes {
 
 struct LineSet {
     std::vector<Streamline> lines;  // object space
-    double fieldMs = 0, streamlinesMs = 0;
+    // neighbourGaps(lines, 2 x spacing): kept with the lines (not on disk).
+    std::vector<std::vector<float>> gaps;
+    double fieldMs = 0, streamlinesMs = 0;  // streamlines include the gaps
     bool fromCache = false;
 };
 

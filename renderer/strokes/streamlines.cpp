@@ -309,51 +309,65 @@ namespace inkray::strokes {
 std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lines, float reach) {
     std::vector<std::vector<float>> gaps(lines.size());
     if (!(reach > 0)) return gaps;
-    // Segments hashed by the cells their midpoints fall in (cells of `reach`).
+    // Segments hashed into every cell (of size `reach`) their bounding boxes touch,
+    // so a query looks at the 27 cells around a point.
     struct Seg {
         uint32_t line, k;
     };
-    const float cell = reach;
-    auto cellOf = [&](const V3f& p, int& x, int& y, int& z) {
-        x = int(std::floor(p.x / cell)), y = int(std::floor(p.y / cell)), z = int(std::floor(p.z / cell));
-    };
+    const float inv = 1 / reach;
+    auto cellOf = [&](float v) { return int(std::floor(v * inv)); };
     auto key = [](int x, int y, int z) { return (int64_t(x) * 73856093) ^ (int64_t(y) * 19349663) ^ (int64_t(z) * 83492791); };
     std::unordered_map<int64_t, std::vector<Seg>> grid;
-    float longest = 0;
     for (size_t i = 0; i < lines.size(); ++i)
         for (size_t k = 1; k < lines[i].points.size(); ++k) {
             const V3f a = lines[i].points[k - 1], b = lines[i].points[k];
-            longest = std::max(longest, (b - a).length());
-            int x, y, z;
-            cellOf((a + b) * 0.5f, x, y, z);
-            grid[key(x, y, z)].push_back({uint32_t(i), uint32_t(k)});
+            for (int z = cellOf(std::min(a.z, b.z)); z <= cellOf(std::max(a.z, b.z)); ++z)
+                for (int y = cellOf(std::min(a.y, b.y)); y <= cellOf(std::max(a.y, b.y)); ++y)
+                    for (int x = cellOf(std::min(a.x, b.x)); x <= cellOf(std::max(a.x, b.x)); ++x)
+                        grid[key(x, y, z)].push_back({uint32_t(i), uint32_t(k)});
         }
-    const int range = 1 + int(std::ceil(longest * 0.5f / cell));
+    // The gap at points about reach / 4 apart along each line, interpolated between.
+    auto gapAt = [&](size_t i, size_t k) {
+        const auto& pts = lines[i].points;
+        const V3f p = pts[k];
+        const V3f t = normalizedOr(pts[std::min(k + 1, pts.size() - 1)] - pts[k > 0 ? k - 1 : 0], V3f(0, 0, 0));
+        if (t.length2() == 0) return reach;
+        const int cx = cellOf(p.x), cy = cellOf(p.y), cz = cellOf(p.z);
+        float best2 = reach * reach;
+        for (int dz = -1; dz <= 1; ++dz)
+            for (int dy = -1; dy <= 1; ++dy)
+                for (int dx = -1; dx <= 1; ++dx) {
+                    auto it = grid.find(key(cx + dx, cy + dy, cz + dz));
+                    if (it == grid.end()) continue;
+                    for (const Seg& s : it->second) {
+                        if (s.line == i) continue;
+                        const V3f a = lines[s.line].points[s.k - 1], b = lines[s.line].points[s.k];
+                        const float da = (a - p).dot(t), db = (b - p).dot(t);
+                        if ((da > 0 && db > 0) || (da < 0 && db < 0) || da == db) continue;
+                        const V3f q = a + (b - a) * (da / (da - db));
+                        best2 = std::min(best2, (q - p).length2());
+                    }
+                }
+        return std::sqrt(best2);
+    };
+    const float stride = reach * 0.25f;
     for (size_t i = 0; i < lines.size(); ++i) {
         const auto& pts = lines[i].points;
-        gaps[i].assign(pts.size(), reach);
-        for (size_t k = 0; k < pts.size(); ++k) {
-            const V3f p = pts[k];
-            const V3f t = normalizedOr(pts[std::min(k + 1, pts.size() - 1)] - pts[k > 0 ? k - 1 : 0], V3f(0, 0, 0));
-            if (t.length2() == 0) continue;
-            int cx, cy, cz;
-            cellOf(p, cx, cy, cz);
-            float best = reach;
-            for (int dz = -range; dz <= range; ++dz)
-                for (int dy = -range; dy <= range; ++dy)
-                    for (int dx = -range; dx <= range; ++dx) {
-                        auto it = grid.find(key(cx + dx, cy + dy, cz + dz));
-                        if (it == grid.end()) continue;
-                        for (const Seg& s : it->second) {
-                            if (s.line == i) continue;
-                            const V3f a = lines[s.line].points[s.k - 1], b = lines[s.line].points[s.k];
-                            const float da = (a - p).dot(t), db = (b - p).dot(t);
-                            if ((da > 0 && db > 0) || (da < 0 && db < 0) || da == db) continue;
-                            const V3f q = a + (b - a) * (da / (da - db));
-                            best = std::min(best, (q - p).length());
-                        }
-                    }
-            gaps[i][k] = best;
+        const size_t n = pts.size();
+        gaps[i].assign(n, reach);
+        if (n == 0) continue;
+        std::vector<float> arc(n, 0.f);
+        for (size_t k = 1; k < n; ++k) arc[k] = arc[k - 1] + (pts[k] - pts[k - 1]).length();
+        size_t prev = 0;
+        gaps[i][0] = gapAt(i, 0);
+        for (size_t k = 1; k < n; ++k) {
+            if (arc[k] - arc[prev] < stride && k + 1 < n) continue;
+            gaps[i][k] = gapAt(i, k);
+            for (size_t j = prev + 1; j < k; ++j) {
+                const float u = arc[k] > arc[prev] ? (arc[j] - arc[prev]) / (arc[k] - arc[prev]) : 0.f;
+                gaps[i][j] = gaps[i][prev] + (gaps[i][k] - gaps[i][prev]) * u;
+            }
+            prev = k;
         }
     }
     return gaps;
