@@ -209,9 +209,10 @@ WorldBegin
 }
 
 TEST_F(StrokePass, ToneOnALitSphereFollowsTheDiffuseShade) {
-    // width = (1 - light) * spacing: the ink of blurred strokes should be 1 - N.L,
+    // width = (1 - light) * spacing * 1.3 (lines lie about 1.3 spacings apart on
+    // average once thinned by their neighbours): blurred, the ink should be 1 - N.L,
     // compared with the default surface's Lambert shade of the same frame.
-    const std::string strokeLine = R"(Attribute "strokes" "float pixelspacing" [5] "string width" ["(1 - light) * spacing * 1.15"])";
+    const std::string strokeLine = R"(Attribute "strokes" "float pixelspacing" [5] "string width" ["(1 - light) * spacing * 1.3"])";
     const std::string rib = R"(
 Format 320 320 1
 PixelSamples 1 1
