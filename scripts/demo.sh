@@ -9,5 +9,9 @@ bash "$root/scripts/build.sh" "$root/build"
 mkdir -p "$root/out"
 "$root/build/bin/render" "$root/scenes/demo.rib" -o "$root/out/demo.exr" --preview "$root/out/demo.png" --stats
 echo "demo: wrote $root/out/demo.exr and $root/out/demo.png"
+# Streamline hatching over a pen-and-ink render: raster, SVG and PDF from one call.
+(cd "$root/scenes/strokes" && "$root/build/bin/render" demo.rib -o "$root/out/strokes.exr" --preview "$root/out/strokes.png" \
+  --svg "$root/out/strokes.svg" --pdf "$root/out/strokes.pdf")
+echo "demo: wrote $root/out/strokes.exr, .png, .svg and .pdf"
 # The pictures of docs/penink.md, rendered from their scenes.
 bash "$root/scripts/docs_images.sh" "$root/build"

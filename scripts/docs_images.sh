@@ -16,3 +16,15 @@ for rib in "$root"/scenes/penink/*.rib "$root/scenes/penink.rib"; do
 done
 "$build/bin/tone_bench" 400 --images "$out" > /dev/null
 echo "docs images: $(ls "$out" | wc -l) pictures in docs/images/penink/"
+# docs/strokes.md: the stroke scenes and the image-diff cases' scenes, larger.
+sout="$root/docs/images/strokes"
+mkdir -p "$sout"
+(cd "$root/scenes/strokes" && "$build/bin/render" -q demo.rib -o "$tmp/demo.exr" --preview "$sout/demo.png" \
+  && "$build/bin/render" -q bunny.rib -o "$tmp/bunny.exr" --preview "$sout/bunny.png" --svg "$sout/bunny.svg")
+(cd "$root/tests/render/strokes_fandisk" && "$build/bin/render" -q scene.rib --res 640x480 -o "$tmp/fandisk.exr" --preview "$sout/fandisk.png")
+for study in "$root"/scenes/strokes/study_*.rib; do
+  [ -e "$study" ] || continue
+  name="$(basename "$study" .rib)"
+  (cd "$root/scenes/strokes" && "$build/bin/render" -q "$study" -o "$tmp/$name.exr" --preview "$sout/$name.png")
+done
+echo "docs images: $(ls "$sout" | wc -l) pictures in docs/images/strokes/"
