@@ -133,6 +133,16 @@ TEST_F(StrokePass, FormulaChangesWidthsWithoutARebuild) {
     EXPECT_NEAR(pw.strokes.pieces[0].widths[0], 4.f, 1e-4f);
 }
 
+TEST_F(StrokePass, StrokeShadersGiveWidths) {
+    // shaders/inkstroke.sl: lit (light = 1), so thin = 0.4 mid-line, thinning to 0 at the ends.
+    Rendered r = renderStrokes(square(R"("string shader" ["inkstroke"])"));
+    ASSERT_FALSE(r.strokes.pieces.empty());
+    for (const auto& p : r.strokes.pieces) {
+        EXPECT_NEAR(p.widths[p.widths.size() / 2], 0.4f, 1e-3f);
+        EXPECT_LT(p.widths.front(), 0.05f);
+    }
+}
+
 TEST_F(StrokePass, NegativeWidthsShortenLines) {
     Rendered full = renderStrokes(square(R"("string width" ["1"])"));
     // Negative over the first half of every line: each visible piece starts where
