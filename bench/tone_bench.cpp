@@ -24,13 +24,17 @@ void writeGrey(const std::string& path, const std::vector<float>& v, int W, int 
 
 }  // namespace
 
-// tone_bench [resolution] [--images DIR]: with --images, also writes the beauty, the
-// blurred ink and the target tone as PNGs (docs/penink.md shows them).
+// tone_bench [resolution] [--images DIR] [--stroke-width FORMULA]: with --images,
+// also writes the beauty, the blurred ink and the target tone as PNGs
+// (docs/penink.md shows them); --stroke-width tries another width formula for the
+// streamline tone (strokes_tone_mae).
 int main(int argc, char** argv) {
     int res = 400;
     std::string images;
+    std::string strokeFormula = "(1 - light) * spacing * 1.3";  // --stroke-width: another formula
     for (int i = 1; i < argc; ++i) {
         if (!std::strcmp(argv[i], "--images") && i + 1 < argc) images = argv[++i];
+        else if (!std::strcmp(argv[i], "--stroke-width") && i + 1 < argc) strokeFormula = argv[++i];
         else res = std::atoi(argv[i]);
     }
     // The line spacing on screen: the sphere's radius in pixels over the lines per unit.
@@ -53,5 +57,16 @@ int main(int argc, char** argv) {
     // of latitude 20 to a half turn.
     const output::Image uv = tone::render(tone::sphereScene("Rotate 90 1 0 0 Surface \"uvhatch\"", res, 1));
     std::printf("uvhatch_tone_mae=%.4f\n", tone::measure(uv, radiusPx * float(M_PI) / 20).mae);
+    // Object-space streamlines on the same sphere (docs/strokes.md), 5 pixels apart,
+    // as wide as the dark fraction of their mean distance: their ink is the strokes
+    // layer's coverage. The line cache is off so the figure is always fresh.
+    setenv("INKRAY_CACHE", "off", 1);
+    output::Image st = tone::render(tone::sphereScene(
+        "Attribute \"strokes\" \"float pixelspacing\" [5] \"string width\" [\"" + strokeFormula + "\"]", res, 1));
+    const int ic = st.channelIndex("ink"), sc = st.channelIndex("strokes.A");
+    if (ic >= 0 && sc >= 0)
+        for (int y = 0; y < st.height; ++y)
+            for (int x = 0; x < st.width; ++x) st.at(x, y)[ic] = st.at(x, y)[sc];
+    std::printf("strokes_line_spacing_px=5.0\nstrokes_tone_mae=%.4f\n", sc >= 0 ? tone::measure(st, 5).mae : -1.0);
     return 0;
 }
