@@ -88,10 +88,11 @@ public:
             // Each sample remembers how far it is from its line's nearer tip: a
             // growing line may come closer there (the lines then taper into the gap).
             float fromStart = 0;
-            for (size_t k = 0; k < line.points.size(); ++k) {
-                if (k) fromStart += (line.points[k] - line.points[k - 1]).length();
-                insert(line.points[k], id, std::min(fromStart, length - fromStart));
+            for (size_t k = 1; k < line.points.size(); ++k) {
+                fromStart += (line.points[k] - line.points[k - 1]).length();
+                insert(line.points[k - 1], line.points[k], id, std::min(fromStart, length - fromStart));
             }
+            if (line.points.size() == 1) insert(line.points[0], line.points[0], id, 0);
             spawnSeeds(line, seeds);
             lines.push_back(std::move(line));
         }
@@ -252,15 +253,27 @@ private:
         return true;
     }
 
-    // The spatial hash of every accepted line's points.
+    // Every accepted line's segments, each the axis of a cylinder (a capsule) a
+    // growing line may not enter, hashed into every cell (of a spacing) its box
+    // touches, so a query looks at the cells within its radius.
     struct Sample {
-        V3f p;
+        V3f a, b;
         int line;
         float tip;  // arc length to the nearer end of its line
     };
     int64_t key(int x, int y, int z) const { return (int64_t(x) * 73856093) ^ (int64_t(y) * 19349663) ^ (int64_t(z) * 83492791); }
-    void insert(const V3f& p, int line, float tip) {
-        grid_[key(int(std::floor(p.x / cell_)), int(std::floor(p.y / cell_)), int(std::floor(p.z / cell_)))].push_back({p, line, tip});
+    int cellOf(float v) const { return int(std::floor(v / cell_)); }
+    void insert(const V3f& a, const V3f& b, int line, float tip) {
+        for (int z = cellOf(std::min(a.z, b.z)); z <= cellOf(std::max(a.z, b.z)); ++z)
+            for (int y = cellOf(std::min(a.y, b.y)); y <= cellOf(std::max(a.y, b.y)); ++y)
+                for (int x = cellOf(std::min(a.x, b.x)); x <= cellOf(std::max(a.x, b.x)); ++x)
+                    grid_[key(x, y, z)].push_back({a, b, line, tip});
+    }
+    static float segmentDistance2(const V3f& p, const V3f& a, const V3f& b) {
+        const V3f ab = b - a;
+        const float l2 = ab.length2();
+        const float t = l2 > 0 ? std::clamp((p - a).dot(ab) / l2, 0.f, 1.f) : 0.f;
+        return (a + ab * t - p).length2();
     }
     // `nearTips`: a growing line may come to `tipApproach` of the distance where the
     // other line ends within a spacing (it then tapers into the gap); seeds may not.
@@ -273,8 +286,9 @@ private:
                     auto it = grid_.find(key(cx + dx, cy + dy, cz + dz));
                     if (it == grid_.end()) continue;
                     for (const Sample& s : it->second) {
+                        if (s.line == self) continue;
                         const float rr = nearTips && s.tip < o_.spacing ? r * o_.tipApproach : r;
-                        if (s.line != self && (s.p - p).length2() < rr * rr) return true;
+                        if (segmentDistance2(p, s.a, s.b) < rr * rr) return true;
                     }
                 }
         return false;
