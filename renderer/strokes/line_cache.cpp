@@ -16,7 +16,9 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 constexpr char kMagic[8] = {'I', 'N', 'K', 'L', 'I', 'N', 'E', 'S'};
-constexpr uint32_t kFormatVersion = 2;  // bump when tracing changes what it produces
+// Part of every key: bump it whenever curvature.cpp, field.cpp or streamlines.cpp
+// change the lines they produce, or caches keep serving the old lines.
+constexpr uint32_t kFormatVersion = 3;
 
 struct Hasher {  // FNV-1a, 64 bits
     uint64_t h = 1469598103934665603ull;
