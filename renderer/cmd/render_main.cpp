@@ -45,6 +45,9 @@ int main(int argc, char** argv) {
     app.add_option("--seed", job.seed, "random seed, overriding Option \"inkray\" \"seed\"");
     app.add_option("--preview", job.preview, "also write an 8-bit display-transformed preview (PNG, JPEG, TIFF)");
     app.add_option("--ocio", job.ocioConfig, "OpenColorIO config (default: $OCIO, else built in)");
+    app.add_option("--frames", job.frames, "render only these FrameBegin blocks: 1-10,20,30-40x2");
+    app.add_flag("--skip-existing,--recover", job.skipExisting, "skip frames whose outputs all exist");
+    app.add_flag("--fail-fast", job.failFast, "stop the batch at the first frame that fails");
     app.add_option("--svg", job.svg, "also write the object-space strokes as SVG");
     app.add_option("--pdf", job.pdf, "also write the object-space strokes as PDF");
     app.add_flag("--progress", job.progress, "print 'R90000 NN%' progress lines on standard output");
@@ -123,7 +126,7 @@ int main(int argc, char** argv) {
                 out << json;
             }
         }
-        return Diagnostics::global().errorCount() > 0 ? kExitRenderedWithErrors : kExitOk;
+        return Diagnostics::global().errorCount() > 0 || report.failed > 0 ? kExitRenderedWithErrors : kExitOk;
     } catch (const InkrayError& e) {
         std::cerr << e.formatted() << "\n";
         return e.code();

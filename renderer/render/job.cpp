@@ -3,17 +3,29 @@
 #include <chrono>
 #include <filesystem>
 #include <cstdio>
+#include <algorithm>
+#include <set>
 #include <sstream>
 
 #include "accel/embree_scene.h"
 #include "output/color.h"
 #include "output/image_io.h"
 #include "output/stroke_draw.h"
+#include "render/frames.h"
 #include "scene/scene_builder.h"
 #include "util/diagnostics.h"
 #include "version.h"
 
 namespace inkray::render {
+
+namespace {
+
+bool exists(const std::string& path) {
+    std::error_code ec;
+    return std::filesystem::exists(path, ec);
+}
+
+}  // namespace
 
 JobReport runJob(const std::string& scenePath, const JobOptions& o) {
     JobReport report;
@@ -32,25 +44,72 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
         if (!std::filesystem::is_directory(dir, ec))
             throw InkrayError(kExitIO, *v + ": cannot write: the folder '" + dir.string() + "' does not exist");
     }
+    // Frames: which ones run, and a failed one is reported and skipped.
+    rib::FrameControl frames;
+    if (!o.frames.empty()) {
+        const FrameSet selection = FrameSet::parse(o.frames);
+        frames.wanted = [selection](int f) { return selection.contains(f); };
+    }
+    frames.failed = [&](int f, const InkrayError& e) {
+        if (o.failFast) throw;  // rethrows the error being handled: the batch stops
+        FrameReport fr;
+        fr.frame = f, fr.numbered = true, fr.status = FrameReport::Status::Failed, fr.error = e.formatted();
+        std::fprintf(stderr, "frame %d: failed: %s\n", f, fr.error.c_str());
+        std::fflush(stderr);
+        report.frames.push_back(std::move(fr));
+        ++report.failed;
+    };
+    bo.frames = &frames;
+    std::set<std::string> written;  // to warn when frames write over each other
     auto sink = [&](scene::SceneDesc&& frame) {
+        const auto frameStart = std::chrono::steady_clock::now();
+        const int f = frame.options.frame;
         if (o.xres > 0 && o.yres > 0) {
             frame.options.xres = o.xres;
             frame.options.yres = o.yres;
         }
         if (o.cropSet) std::copy(o.crop, o.crop + 4, frame.options.crop);
         if (o.seedSet) frame.options.seed = o.seed;
+        // Frame numbers into every output name (####, @@@@, %04d).
+        for (scene::Display& d : frame.options.displays) d.name = frameFileName(d.name, f);
+        const std::string preview = frameFileName(o.preview, f), svg = frameFileName(o.svg, f), pdf = frameFileName(o.pdf, f);
         RenderSettings rs;
         rs.threads = o.threads;
         rs.samplesOverride = o.samples;
-        rs.mainOutput = o.output;
+        rs.mainOutput = frameFileName(o.output, f);
+        FrameReport fr;
+        fr.frame = f;
+        fr.numbered = frame.options.numbered;
+        // Every file this frame writes; with --skip-existing a frame whose files
+        // all exist is done (files appear whole: they are renamed into place).
+        std::vector<std::string> outputs;
+        {
+            const AovTable table = buildAovTable(frame, rs.mainOutput);
+            for (const OutputFile& file : table.files)
+                if (file.type != "null") outputs.push_back(file.path);
+            for (const std::string* x : {&preview, &svg, &pdf})
+                if (!x->empty()) outputs.push_back(*x);
+        }
+        if (o.skipExisting && !outputs.empty() &&
+            std::all_of(outputs.begin(), outputs.end(), [](const std::string& p) { return exists(p); })) {
+            fr.status = FrameReport::Status::Skipped;
+            fr.files = outputs;
+            if (fr.numbered) std::printf("frame %d: skipped, its outputs exist\n", f);
+            std::fflush(stdout);
+            ++report.skipped;
+            report.frames.push_back(std::move(fr));
+            return;
+        }
+        for (const std::string& p : outputs)
+            if (!written.insert(p).second)
+                Diagnostics::global().warning("frame " + std::to_string(f) + " writes over '" + p +
+                                              "' from an earlier frame; put #### in the name for one file per frame");
         if (o.progress)
             rs.progress = [](int p) {
                 std::printf("R90000 %3d%%\n", p);
                 std::fflush(stdout);
             };
         Renderer renderer(frame, rs);
-        FrameReport fr;
-        fr.frame = frame.options.frame;
         std::vector<output::Image> images = renderer.render(&fr.stats);
         const AovTable& aovs = renderer.aovs();
         char samples[32];
@@ -70,24 +129,47 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
                 output::writeImage(aovs.files[i].path, img, color);
                 fr.files.push_back(aovs.files[i].path);
             }
-            if (aovs.files[i].isMain && !o.preview.empty()) {
-                output::writeImage(o.preview, img, color);
-                fr.files.push_back(o.preview);
+            if (aovs.files[i].isMain && !preview.empty()) {
+                output::writeImage(preview, img, color);
+                fr.files.push_back(preview);
             }
         }
-        if (!o.svg.empty()) {
-            output::writeStrokeVectors(renderer.strokes(), o.svg, output::VectorFormat::Svg);
-            fr.files.push_back(o.svg);
+        if (!svg.empty()) {
+            output::writeStrokeVectors(renderer.strokes(), svg, output::VectorFormat::Svg);
+            fr.files.push_back(svg);
         }
-        if (!o.pdf.empty()) {
-            output::writeStrokeVectors(renderer.strokes(), o.pdf, output::VectorFormat::Pdf);
-            fr.files.push_back(o.pdf);
+        if (!pdf.empty()) {
+            output::writeStrokeVectors(renderer.strokes(), pdf, output::VectorFormat::Pdf);
+            fr.files.push_back(pdf);
+        }
+        fr.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - frameStart).count();
+        if (fr.numbered) {
+            // One stats line per frame of a batch (docs/animation.md).
+            std::string files;
+            for (const std::string& p : fr.files) files += (files.empty() ? "" : " ") + p;
+            std::printf("frame %d: %.2f s (build %.0f ms, render %.0f ms), %zu triangles, %llu camera rays, %llu shadow rays -> %s\n",
+                        f, fr.ms / 1000, fr.stats.buildMs, fr.stats.renderMs, fr.stats.triangles,
+                        static_cast<unsigned long long>(fr.stats.primaryRays),
+                        static_cast<unsigned long long>(fr.stats.shadowRays), files.c_str());
+            std::fflush(stdout);
         }
         report.frames.push_back(std::move(fr));
     };
     scene::SceneBuilder builder(sink, bo);
     builder.parseFile(scenePath);
     report.totalMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    int numbered = 0;
+    for (const FrameReport& fr : report.frames) numbered += fr.numbered;
+    if (numbered > 1 || report.failed || report.skipped) {
+        std::string failedList;
+        for (const FrameReport& fr : report.frames)
+            if (fr.status == FrameReport::Status::Failed) failedList += (failedList.empty() ? "" : " ") + std::to_string(fr.frame);
+        const size_t rendered = report.frames.size() - size_t(report.failed) - size_t(report.skipped);
+        std::printf("batch: %zu frames: %zu rendered, %d skipped, %d failed%s; %.2f s\n", report.frames.size(), rendered,
+                    report.skipped, report.failed, failedList.empty() ? "" : (" (" + failedList + ")").c_str(),
+                    report.totalMs / 1000);
+        std::fflush(stdout);
+    }
     return report;
 }
 
@@ -97,7 +179,9 @@ std::string reportJson(const JobReport& r, const std::string& scene) {
     j << "  \"total_ms\": " << r.totalMs << ",\n  \"frames\": [";
     for (size_t i = 0; i < r.frames.size(); ++i) {
         const FrameReport& f = r.frames[i];
-        j << (i ? "," : "") << "\n    {\"frame\": " << f.frame << ", \"build_ms\": " << f.stats.buildMs
+        const char* status = f.status == FrameReport::Status::Rendered ? "rendered"
+                             : f.status == FrameReport::Status::Skipped ? "skipped" : "failed";
+        j << (i ? "," : "") << "\n    {\"frame\": " << f.frame << ", \"status\": \"" << status << "\", \"build_ms\": " << f.stats.buildMs
           << ", \"render_ms\": " << f.stats.renderMs << ", \"threads\": " << f.stats.threads
           << ", \"triangles\": " << f.stats.triangles << ", \"primary_rays\": " << f.stats.primaryRays
           << ", \"shadow_rays\": " << f.stats.shadowRays << ", \"hits\": " << f.stats.hits;

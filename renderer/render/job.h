@@ -23,18 +23,30 @@ struct JobOptions {
     bool allowProcedurals = false;   // Procedural "RunProgram"
     std::vector<std::string> extraRoots;
     std::string svg, pdf;            // --svg, --pdf: the strokes as vectors
+    std::string frames;              // --frames: which FrameBegin blocks to render ("" = all)
+    bool skipExisting = false;       // --skip-existing / --recover
+    bool failFast = false;           // --fail-fast: the first failed frame stops the batch
 };
 
 struct FrameReport {
     int frame = 0;
+    bool numbered = false;  // from a FrameBegin block
+    enum class Status { Rendered, Skipped, Failed } status = Status::Rendered;
+    std::string error;      // when failed
     RenderStats stats;
+    double ms = 0;
     std::vector<std::string> files;
 };
 
 struct JobReport {
     std::vector<FrameReport> frames;
     double totalMs = 0;
+    int failed = 0, skipped = 0;
 };
+
+// Frame names, frame selection and the per-frame output of batches:
+// docs/animation.md. Frames that fail are reported and the batch goes on
+// (JobReport::failed) unless options.failFast.
 
 // Runs the job. Throws InkrayError (exit codes in util/diagnostics.h) on failure.
 JobReport runJob(const std::string& scenePath, const JobOptions& options);

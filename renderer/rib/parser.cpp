@@ -224,8 +224,50 @@ void Parser::run(Tokenizer& tok) {
             }
             r.args.push_back(std::move(arg));
         }
-        dispatch(r);
+        if (frames_ && skipRequest(r)) continue;
+        if (!frames_ || !frames_->failed) {
+            dispatch(r);
+            continue;
+        }
+        // In a batch, an error inside a frame fails that frame only.
+        size_t frameBlock = blocks_.size();
+        for (size_t i = 0; i < blocks_.size(); ++i)
+            if (blocks_[i].kind == "Frame") frameBlock = i;
+        try {
+            dispatch(r);
+        } catch (const InkrayError& e) {
+            if (frameBlock >= blocks_.size()) throw;  // not inside a frame: the batch stops
+            frames_->failed(frames_->currentFrame, e);
+            target_.abandonFrame(r.loc);
+            blocks_.resize(frameBlock);  // the frame's FrameEnd is read while skipping
+            if (r.name != "FrameEnd") {
+                frames_->skipping = true;
+                frames_->skipDepth = 0;
+            }
+        }
     }
+}
+
+bool Parser::skipRequest(Request& r) {
+    FrameControl& F = *frames_;
+    if (!F.skipping) {
+        if (r.name == "FrameBegin" && F.wanted) {
+            const int f = r.args.empty() || r.args[0].kind != Arg::Number ? 0 : int(r.args[0].number);
+            F.currentFrame = f;
+            if (!F.wanted(f)) {
+                F.skipping = true;
+                F.skipDepth = 0;
+                return true;
+            }
+        } else if (r.name == "FrameBegin") {
+            F.currentFrame = r.args.empty() || r.args[0].kind != Arg::Number ? 0 : int(r.args[0].number);
+        }
+        return false;
+    }
+    if (r.name == "FrameBegin") ++F.skipDepth;
+    else if (r.name == "FrameEnd" && F.skipDepth-- == 0) F.skipping = false;
+    else if (r.name == "Declare") dispatch(r);  // declarations are global
+    return true;
 }
 
 void Parser::pushBlock(const std::string& kind, const Loc& loc) {

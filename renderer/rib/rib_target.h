@@ -150,6 +150,9 @@ public:
 
     // Called once when the input (top-level file) is exhausted.
     virtual void endOfInput(const Loc&) {}
+    // A request inside the current frame failed (batches, docs/animation.md): drop
+    // what the frame built and restore the state from before its FrameBegin.
+    virtual void abandonFrame(const Loc&) {}
 };
 
 }  // namespace inkray::rib

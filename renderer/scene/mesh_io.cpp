@@ -3,7 +3,11 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
+#include <list>
+#include <memory>
+#include <mutex>
 #include <map>
 #include <sstream>
 #include <unordered_map>
@@ -320,6 +324,34 @@ Mesh loadPly(const std::string& path, const std::string& shown) {
 }
 
 }  // namespace
+
+Mesh loadMeshFileCached(const std::string& path, const std::string& shownName) {
+    struct Entry {
+        std::string key;
+        std::shared_ptr<const Mesh> mesh;
+    };
+    static std::mutex mutex;
+    static std::list<Entry> cache;  // most recent first
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(path, ec);
+    const auto time = std::filesystem::last_write_time(path, ec);
+    if (ec) return loadMeshFile(path, shownName);  // let the loader report it
+    const std::string key = path + "\n" + std::to_string(size) + "\n" +
+                            std::to_string(time.time_since_epoch().count());
+    {
+        std::lock_guard<std::mutex> lock(mutex);
+        for (auto it = cache.begin(); it != cache.end(); ++it)
+            if (it->key == key) {
+                cache.splice(cache.begin(), cache, it);
+                return *cache.front().mesh;
+            }
+    }
+    auto mesh = std::make_shared<const Mesh>(loadMeshFile(path, shownName));
+    std::lock_guard<std::mutex> lock(mutex);
+    cache.push_front({key, mesh});
+    if (cache.size() > 16) cache.pop_back();
+    return *mesh;
+}
 
 Mesh loadMeshFile(const std::string& path, const std::string& shownName) {
     const std::string& shown = shownName.empty() ? path : shownName;

@@ -12,4 +12,9 @@ namespace inkray::scene {
 // `shownName` is the name messages use (default: `path`).
 Mesh loadMeshFile(const std::string& path, const std::string& shownName = "");
 
+// The same, through a process-wide cache keyed by the file's path, size and
+// modification time (frames of a batch, a re-render after an edit): an unchanged
+// file is read once. Holds the 16 most recently used meshes.
+Mesh loadMeshFileCached(const std::string& path, const std::string& shownName = "");
+
 }  // namespace inkray::scene

@@ -68,6 +68,7 @@ void SceneBuilder::parseFile(const std::string& path) {
     scene_.options.sceneFile = shown;
     if (path != "-") includeStack_.push_back(canonical(fs::absolute(path).string()));
     rib::Parser parser(*this, decls_);
+    parser.setFrameControl(options_.frames);
     parser.parseFile(path);
 }
 
@@ -76,6 +77,7 @@ void SceneBuilder::parseString(const std::string& text, const std::string& name)
     roots_.push_back(canonical(topDir_));
     scene_.options.sceneFile = name;
     rib::Parser parser(*this, decls_);
+    parser.setFrameControl(options_.frames);
     parser.parseString(text, name);
 }
 
@@ -206,6 +208,7 @@ void SceneBuilder::frameBegin(const Loc&, int frame) {
     frameStackDepth_.push_back(stack_.size());
     stack_.push_back(gs());
     scene_.options.frame = frame;
+    scene_.options.numbered = true;
     frameOpen_ = true;
 }
 
@@ -355,6 +358,19 @@ void SceneBuilder::worldEnd(const Loc& loc) {
     resetFrameState();
     gs().ctm = frame.camera.worldToCamera;
     sink_(std::move(frame));
+}
+
+void SceneBuilder::abandonFrame(const Loc& loc) {
+    motionDepth_ = 0, motionSample_ = 0;
+    currentMaster_ = -1;
+    if (inWorld_) {
+        inWorld_ = false;
+        Camera camera = scene_.camera;
+        resetFrameState();
+        gs().ctm = camera.worldToCamera;
+    }
+    // Also leaves open object definitions and motion blocks behind.
+    frameEnd(loc);
 }
 
 void SceneBuilder::endOfInput(const Loc& loc) {
@@ -911,7 +927,7 @@ void SceneBuilder::geometry(const Loc& loc, const std::string& type, const Param
     std::string path = resolve(loc, "Geometry \"mesh\"", file, "archive");
     Mesh m;
     try {
-        m = loadMeshFile(path, file);
+        m = loadMeshFileCached(path, file);
     } catch (const InkrayError& e) {
         if (e.hasLoc() && e.loc().line > 0) throw;
         throw InkrayError(e.code(), loc, "Geometry \"mesh\": " + std::string(e.what()));
@@ -980,10 +996,15 @@ void SceneBuilder::includeFile(const Loc& loc, const std::string& path) {
     }
     if (includeStack_.size() > 64) sceneError(loc, "ReadArchive: archives nest deeper than 64 levels");
     includeStack_.push_back(path);
+    // Popped on the way out even when a request fails (a batch goes on after it).
+    struct Pop {
+        std::vector<std::string>& s;
+        ~Pop() { s.pop_back(); }
+    } pop{includeStack_};
     rib::Parser parser(*this, decls_);
+    parser.setFrameControl(options_.frames);
     parser.setTopLevel(false);
     parser.parseFile(path);
-    includeStack_.pop_back();
 }
 
 void SceneBuilder::readArchive(const Loc& loc, const std::string& name) {
@@ -1075,6 +1096,7 @@ void SceneBuilder::runProgram(const Loc& loc, const std::vector<std::string>& ar
     if (!WIFEXITED(status) || (WEXITSTATUS(status) != 0 && reply.empty()))
         sceneError(loc, "Procedural \"RunProgram\": '" + prog + "' failed");
     rib::Parser parser(*this, decls_);
+    parser.setFrameControl(options_.frames);
     parser.setTopLevel(false);
     parser.parseString(reply, "<RunProgram " + fs::path(prog).filename().string() + ">");
 }

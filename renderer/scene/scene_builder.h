@@ -17,6 +17,7 @@ namespace inkray::scene {
 struct BuilderOptions {
     bool allowRunProgram = false;  // Procedural "RunProgram" runs a program: off unless asked
     std::vector<std::string> extraRoots;  // more directories archives and meshes may come from
+    rib::FrameControl* frames = nullptr;  // batches: frame selection and per-frame failures
 };
 
 using Loc = SourceLoc;
@@ -120,6 +121,7 @@ public:
     void motionBegin(const Loc&, const std::vector<float>& times) override;
     void motionEnd(const Loc&) override;
     void endOfInput(const Loc&) override;
+    void abandonFrame(const Loc&) override;
 
 private:
     enum class Orient { Outside, Inside, LH, RH };

@@ -192,6 +192,7 @@ struct Options {
     std::vector<DisplayChannelDecl> channels;
     uint64_t seed = 0;
     int frame = 0;
+    bool numbered = false;  // inside FrameBegin n ... FrameEnd (a frame of a batch)
     // Quadric and patch segments around a full turn: 0 picks them from the size on
     // screen (chords within 0.05 pixel x ShadingRate), else this fixed number.
     int tessellation = 0;
