@@ -97,5 +97,42 @@ check "diff missing file exits 4" exit_code 4 "$RENDER" diff t1.exr nothere.exr
 if [ -n "$SHARED" ] && [ -f "$SHARED/models/stanford-bunny.obj" ]; then
     check "demo scene (bunny from shared/models)" bash -c "'$RENDER' '$ROOT/scenes/demo.rib' --res 240x135 --spp 1 -o demo.exr --preview demo.png && oiiotool --info demo.exr | grep -q '9 channel'"
 fi
+# Animation batches (docs/animation.md).
+mkdir -p batch && cd batch
+{
+    echo 'Format 48 32 1'
+    echo 'PixelSamples 1 1'
+    echo 'Projection "perspective" "fov" [40]'
+    for f in 1 2 3 4 5 6; do
+        echo "FrameBegin $f"
+        echo 'Display "b.####.exr" "openexr" "rgba"'
+        echo 'Translate 0 0 5'
+        echo 'WorldBegin'
+        if [ "$f" = 4 ]; then echo '  Geometry "mesh" "string filename" ["missing.obj"]'; fi
+        echo "  Rotate $((f * 10)) 0 1 0"
+        echo '  Sphere 1 -1 1 360'
+        echo 'WorldEnd'
+        echo 'FrameEnd'
+    done
+} >batch.rib
+check "batch: a failed frame exits 1, the others render" exit_code 1 "$RENDER" batch.rib
+check "batch: frames 1-3, 5, 6 written, 4 not" bash -c 'ls b.0001.exr b.0002.exr b.0003.exr b.0005.exr b.0006.exr && ! ls b.0004.exr'
+cat >want.txt <<'TXT'
+frame 4: failed: batch.rib:32:3: error: Geometry "mesh": cannot find 'missing.obj'
+TXT
+check "batch: the failure names the frame" bash -c "'$RENDER' batch.rib 2>err.txt >/dev/null; grep -qxFf want.txt err.txt"
+check "batch: the summary" bash -c "'$RENDER' batch.rib | grep -q '^batch: 6 frames: 5 rendered, 0 skipped, 1 failed (4); '"
+check "batch: --fail-fast stops at frame 4 with its code" exit_code 4 "$RENDER" batch.rib --fail-fast
+rm -f b.*.exr
+check "batch: --frames 2-6x2 renders 2 and 6 (4 fails)" bash -c "'$RENDER' batch.rib --frames 2-6x2 >log.txt; [ \$? = 1 ] && ls b.0002.exr b.0006.exr && ! ls b.0001.exr b.0003.exr b.0005.exr"
+check "batch: --frames 1,3 exits 0" exit_code 0 "$RENDER" batch.rib --frames 1,3
+cp b.0003.exr keep.exr
+touch -d '2001-01-01' b.0003.exr
+check "batch: --skip-existing skips finished frames" bash -c "'$RENDER' batch.rib --frames 1-3 --skip-existing | grep -q '^frame 3: skipped, its outputs exist' && [ \$(stat -c %Y b.0003.exr) -lt 1000000000 ] && ls b.0002.exr"
+check "batch: --recover is the same flag" bash -c "'$RENDER' batch.rib --frames 1-3 --recover | grep -q 'batch: 3 frames: 0 rendered, 3 skipped'"
+check "batch: -o with #### and a stats line per frame" bash -c "'$RENDER' batch.rib --frames 5,6 -o o.%03d.exr | grep -q '^frame 6: .* -> o.006.exr' && ls o.005.exr"
+check "batch: bad --frames is a usage error" bash -c "'$RENDER' batch.rib --frames 5-2 2>&1 | grep -q \"error: --frames '5-2': range '5-2' ends before it starts\"; [ \${PIPESTATUS[0]} = 2 ]"
+check "batch: frames render as in a single-frame file" bash -c "'$RENDER' batch.rib --frames 2 && sed -n '1,3p;12,19p' batch.rib | sed 's/FrameBegin 2//;s/FrameEnd//' > one.rib && '$RENDER' one.rib -o one.exr && '$RENDER' diff one.exr b.0002.exr"
+cd ..
 echo "cli: $passed passed, $failed failed"
 [ "$failed" -eq 0 ]

@@ -1,0 +1,103 @@
+// Animation batches (issue 6): frame selection, frame-numbered names, and the
+// builder's per-frame failure handling.
+#include <gtest/gtest.h>
+
+#include "render/frames.h"
+#include "test_util.h"
+
+using namespace inkray;
+using inkray::testing::errorOf;
+
+TEST(Frames, SelectionSpec) {
+    const render::FrameSet s = render::FrameSet::parse("1-10,20,30-40x2");
+    for (int f : {1, 5, 10, 20, 30, 32, 40}) EXPECT_TRUE(s.contains(f)) << f;
+    for (int f : {0, 11, 19, 21, 31, 39, 41}) EXPECT_FALSE(s.contains(f)) << f;
+    EXPECT_TRUE(render::FrameSet::parse("-3--1").contains(-2));
+    EXPECT_EQ(errorOf([] { render::FrameSet::parse("5-2"); }), "error: --frames '5-2': range '5-2' ends before it starts");
+    EXPECT_EQ(errorOf([] { render::FrameSet::parse("1,,2"); }), "error: --frames '1,,2': empty item");
+    EXPECT_EQ(errorOf([] { render::FrameSet::parse("1-9x0"); }), "error: --frames '1-9x0': step in '1-9x0' must be at least 1");
+    EXPECT_EQ(errorOf([] { render::FrameSet::parse("a"); }), "error: --frames 'a': expected a frame number in 'a'");
+    EXPECT_EQ(errorOf([] { render::FrameSet::parse("3y"); }), "error: --frames '3y': unexpected 'y' in '3y'");
+    EXPECT_EQ(errorOf([] { render::FrameSet::parse("99999999999"); }),
+              "error: --frames '99999999999': frame number out of range in '99999999999'");
+}
+
+TEST(Frames, FileNames) {
+    EXPECT_EQ(render::frameFileName("out.####.exr", 7), "out.0007.exr");
+    EXPECT_EQ(render::frameFileName("out.#.exr", 12), "out.12.exr");
+    EXPECT_EQ(render::frameFileName("out.@@@.exr", 7), "out.007.exr");
+    EXPECT_EQ(render::frameFileName("out.%04d.exr", 7), "out.0007.exr");
+    EXPECT_EQ(render::frameFileName("out.%d.exr", 7), "out.7.exr");
+    EXPECT_EQ(render::frameFileName("out.%s.exr", 7), "out.%s.exr");
+    EXPECT_EQ(render::frameFileName("out.####.exr", -3), "out.-003.exr");
+    EXPECT_EQ(render::frameFileName("plain.exr", 7), "plain.exr");
+    EXPECT_TRUE(render::hasFramePattern("a.####.exr"));
+    EXPECT_FALSE(render::hasFramePattern("a.exr"));
+}
+
+namespace {
+
+const char* kBatch = R"(
+Format 8 8 1
+FrameBegin 1
+WorldBegin
+  Attribute "identifier" "name" ["a"]
+  Sphere 1 -1 1 360
+WorldEnd
+FrameEnd
+FrameBegin 2
+Declare "late" "float"
+WorldBegin
+  AttributeBegin
+  Color [1 0 0]
+  Geometry "mesh" "string filename" ["missing.obj"]
+  Sphere 1 -1 1 360
+WorldEnd
+FrameEnd
+FrameBegin 3
+Format 16 16 1
+WorldBegin
+  Surface "matte" "late" [1]
+  Sphere 1 -1 1 360
+WorldEnd
+FrameEnd
+)";
+
+}  // namespace
+
+TEST(Frames, BuilderSkipsUnwantedFramesAndGoesOnAfterAFailure) {
+    rib::FrameControl fc;
+    std::vector<int> failed;
+    fc.failed = [&](int f, const InkrayError&) { failed.push_back(f); };
+    scene::BuilderOptions bo;
+    bo.frames = &fc;
+    std::vector<scene::SceneDesc> frames;
+    scene::SceneBuilder b([&](scene::SceneDesc&& s) { frames.push_back(std::move(s)); }, bo);
+    b.parseString(kBatch, "batch.rib");
+    ASSERT_EQ(frames.size(), 2u);
+    EXPECT_EQ(failed, std::vector<int>{2});
+    EXPECT_EQ(frames[0].options.frame, 1);
+    EXPECT_EQ(frames[1].options.frame, 3);
+    // Frame 3 starts clean: its own resolution, one mesh, white (frame 2's Color and
+    // open AttributeBegin are gone), and frame 2's Declare still holds.
+    EXPECT_EQ(frames[1].options.xres, 16);
+    ASSERT_EQ(frames[1].meshes.size(), 1u);
+    EXPECT_EQ(frames[1].attributes[frames[1].meshes[0].attributes].color, V3f(1, 1, 1));
+    ASSERT_EQ(frames[1].attributes[frames[1].meshes[0].attributes].surface.params.params.size(), 1u);
+
+    // Selection: frame 3 only; frames 1 and 2 are read past without building.
+    rib::FrameControl only3;
+    only3.wanted = [](int f) { return f == 3; };
+    scene::BuilderOptions bo3;
+    bo3.frames = &only3;
+    frames.clear();
+    scene::SceneBuilder b3([&](scene::SceneDesc&& s) { frames.push_back(std::move(s)); }, bo3);
+    b3.parseString(kBatch, "batch.rib");
+    ASSERT_EQ(frames.size(), 1u);
+    EXPECT_EQ(frames[0].options.frame, 3);
+    EXPECT_EQ(frames[0].attributes[frames[0].meshes[0].attributes].surface.params.params.size(), 1u);
+
+    // Without the control a failure ends the parse with its error.
+    EXPECT_EQ(errorOf([] { inkray::testing::buildScenes(kBatch, "batch.rib"); }),
+              "batch.rib:14:3: error: Geometry \"mesh\": cannot find 'missing.obj'");
+}
