@@ -12,3 +12,7 @@ target_link_libraries(tone_bench PRIVATE inkray_core)
 add_executable(field_bench field_bench.cpp)
 target_link_libraries(field_bench PRIVATE inkray_core)
 target_compile_definitions(field_bench PRIVATE INKRAY_SHARED_DIR="${INKRAY_SHARED_DIR}")
+
+add_executable(flicker_bench flicker_bench.cpp)
+target_link_libraries(flicker_bench PRIVATE inkray_core)
+target_compile_definitions(flicker_bench PRIVATE INKRAY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
 """Writes scenes/animation/turntable.rib: the 24-frame demo animation of
 docs/animation.md. A bunny (../shared/models) drawn by object-space streamlines
-and a torus hatched by penink turn on a stand; a flag waves, hatched through its
-rest position (Pref). Everything the hatching draws is fixed to the surfaces, so it
-moves with them (the flicker test measures it). Run from the repository root."""
+and a torus hatched by penink turn on a turntable that carries its own light (as
+if the camera orbited them, so each surface point keeps its tone); a flag waves in
+the world's light, hatched through its rest position (Pref). Everything the
+hatching draws is fixed to the surfaces, so it moves with them: the flicker test
+(bench/flicker.h) measures it. Run from the repository root."""
 import math
 
 FRAMES = 24
@@ -55,18 +57,23 @@ for f in range(1, FRAMES + 1):
             "WorldBegin",
             '  LightSource "distantlight" 1 "from" [-3 5 -4] "to" [0 0 0] "intensity" [1] "string shadowname" ["raytrace"]',
             '  LightSource "ambientlight" 2 "intensity" [0.08]',
-            "  AttributeBegin  # the bunny, turning: streamlines fixed to it",
-            '    Attribute "identifier" "name" ["bunny"]',
-            '    Surface "penink" "float planes" [0]',
-            '    Attribute "strokes" "float spacing" [0.0022] "string width" ["0.3 + 2 * (1 - light)"]',
-            "    Translate -1.1 -0.9 0.3", "    Rotate %g 0 1 0" % (3.0 * t), "    Scale 9 9 9",
-            '    Geometry "mesh" "string filename" ["stanford-bunny.obj"]',
-            "  AttributeEnd",
-            "  AttributeBegin  # a torus, turning: penink planes in its own space",
-            '    Attribute "identifier" "name" ["torus"]',
-            "    Translate 1.25 -0.15 0", "    Rotate %g 0 1 0" % (-4.0 * t), "    Rotate 70 1 0 0",
-            '    Surface "penink" "float detail" [42]',
-            "    Torus 0.55 0.22 0 360 360",
+            "  AttributeBegin  # the turntable: it turns with its own light, as if the camera orbited",
+            "    Rotate %g 0 1 0" % (2.0 * t),
+            "    Illuminate 1 0",
+            '    LightSource "distantlight" 3 "from" [-3 5 -4] "to" [0 0 0] "intensity" [1] "string shadowname" ["raytrace"]',
+            "    AttributeBegin  # the bunny: streamlines fixed to it",
+            '      Attribute "identifier" "name" ["bunny"]',
+            '      Surface "penink" "float planes" [0]',
+            '      Attribute "strokes" "float spacing" [0.0042] "string width" ["0.4 + 2.4 * (1 - light)"]',
+            "      Translate -1.0 -0.9 0.2", "      Rotate 25 0 1 0", "      Scale 9 9 9",
+            '      Geometry "mesh" "string filename" ["stanford-bunny.obj"]',
+            "    AttributeEnd",
+            "    AttributeBegin  # a torus: penink planes in its own space",
+            '      Attribute "identifier" "name" ["torus"]',
+            "      Translate 1.05 -0.15 -0.2", "      Rotate 70 1 0 0",
+            '      Surface "penink" "float detail" [42]',
+            "      Torus 0.55 0.22 0 360 360",
+            "    AttributeEnd",
             "  AttributeEnd",
             "  AttributeBegin  # a flag, waving: hatched through its rest position",
             '    Attribute "identifier" "name" ["flag"]',

@@ -160,6 +160,7 @@ struct LayerJob {
     uint32_t meshIndex = 0, layerIndex = 0;
     const scene::StrokeLayer* layer = nullptr;
     std::shared_ptr<const strokes::LineSet> lines;
+    bool traced = false;  // by this pass (not from a cache)
     std::shared_ptr<CompiledFormula> formula;
     float spacingObject = 0, scale = 1;  // object spacing, and world units per object unit
     bool cullBack = true;                // closed or one-sided, and not "twosided"
@@ -606,7 +607,9 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
         if (objectSpace.count(j.meshIndex)) continue;
         auto& [P, N] = objectSpace[j.meshIndex];
         const scene::Mesh& m = *j.mesh;
-        if (m.objectToWorld == M44d()) {
+        if (!m.objectP.empty() && m.objectP.size() == m.P.size()) {
+            P = m.objectP, N = m.objectN;
+        } else if (m.objectToWorld == M44d()) {
             P = m.P, N = m.N;
         } else {
             const M44d inv = m.objectToWorld.inverse();
@@ -649,12 +652,12 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             strokes::StreamlineOptions so;
             so.spacing = j.spacingObject, so.step = L.step, so.minLength = L.minLength, so.rotation = L.rotation;
             so.tipApproach = L.tipApproach;
-            j.lines = strokes::cachedLines(P, j.mesh->indices, N, fo, so, cacheDir);
+            j.lines = strokes::cachedLines(P, j.mesh->indices, N, fo, so, cacheDir, &j.traced);
         });
     });
     for (const LayerJob& j : jobs) {
-        (j.lines->fromCache ? st.cachedLayers : st.tracedLayers)++;
-        st.fieldMs += j.lines->fieldMs, st.streamlinesMs += j.lines->streamlinesMs;
+        (j.traced ? st.tracedLayers : st.cachedLayers)++;
+        if (j.traced) st.fieldMs += j.lines->fieldMs, st.streamlinesMs += j.lines->streamlinesMs;
         st.lines += j.lines->lines.size();
         set.layers.push_back({j.layer->color, j.meshIndex, j.layerIndex});
     }

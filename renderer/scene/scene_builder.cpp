@@ -687,6 +687,10 @@ void SceneBuilder::addMesh(Mesh&& mesh) {
         mesh.objectId = uint32_t(scene_.objectNames.size());
         if (!g.attrs.identifier.empty()) objectIds_[g.attrs.identifier] = mesh.objectId;
     }
+    // Stroke layers trace lines in object space, from exactly these values every
+    // frame (a round trip through the world would change their bits, and the lines
+    // with them).
+    if (!g.attrs.strokes.empty()) mesh.objectP = mesh.P, mesh.objectN = mesh.N;
     // To world (or master) space. Point, vector and normal primvars transform too.
     const M44d& m = g.ctm;
     mesh.objectToWorld = m;

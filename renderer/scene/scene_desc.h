@@ -95,6 +95,7 @@ struct Mesh {
     uint32_t objectId = 0;     // 1-based object identifier (0 is background)
     int master = -1;           // >= 0: part of object master `master`, in its space
     M44d objectToWorld;        // "object" space of the request (master space for masters)
+    std::vector<V3f> objectP, objectN;  // P and N before the transform (meshes with stroke layers only)
 
     size_t triangleCount() const { return indices.size() / 3; }
     const Primvar* findPrimvar(const std::string& name) const {

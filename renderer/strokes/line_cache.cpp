@@ -122,7 +122,8 @@ uint64_t lineKey(const std::vector<V3f>& P, const std::vector<uint32_t>& indices
 
 std::shared_ptr<const LineSet> cachedLines(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
                                            const std::vector<V3f>& N, const FieldOptions& fo,
-                                           const StreamlineOptions& so, const std::string& dir) {
+                                           const StreamlineOptions& so, const std::string& dir, bool* traced) {
+    if (traced) *traced = false;
     const uint64_t key = lineKey(P, indices, N, fo, so);
     {
         std::lock_guard<std::mutex> lock(memoryMutex);
@@ -136,6 +137,7 @@ std::shared_ptr<const LineSet> cachedLines(const std::vector<V3f>& P, const std:
     if (!dir.empty() && readFile(file, key, *set)) {
         set->fromCache = true;
     } else {
+        if (traced) *traced = true;
         const auto t0 = std::chrono::steady_clock::now();
         const DirectionField field = curvatureField(P, indices, N, fo);
         const auto t1 = std::chrono::steady_clock::now();

@@ -31,9 +31,11 @@ uint64_t lineKey(const std::vector<V3f>& P, const std::vector<uint32_t>& indices
 
 // Lines for the key: from memory, else from `dir` (when not empty; a corrupt or
 // foreign file is ignored and rewritten), else computed and stored in both.
+// `traced` (optional) is set when this call computed them.
 std::shared_ptr<const LineSet> cachedLines(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
                                            const std::vector<V3f>& N, const FieldOptions& fo,
-                                           const StreamlineOptions& so, const std::string& dir);
+                                           const StreamlineOptions& so, const std::string& dir,
+                                           bool* traced = nullptr);
 
 // Forgets the in-memory cache (tests, benchmarks measuring cold runs).
 void clearLineMemoryCache();

@@ -101,3 +101,32 @@ TEST(Frames, BuilderSkipsUnwantedFramesAndGoesOnAfterAFailure) {
     EXPECT_EQ(errorOf([] { inkray::testing::buildScenes(kBatch, "batch.rib"); }),
               "batch.rib:14:3: error: Geometry \"mesh\": cannot find 'missing.obj'");
 }
+
+#include "flicker.h"
+
+// The demo animation's hatching moves with the surfaces: frame t carried onto
+// t + 1 leaves far less ink unexplained than screen-space hatching of the same
+// animation (bench/flicker_bench measures all 24 frames).
+TEST(Flicker, ObjectSpaceHatchingFollowsTheSurface) {
+    setenv("INKRAY_CACHE", "off", 1);
+    const std::string path = std::string(INKRAY_SOURCE_DIR) + "/scenes/animation/turntable.rib";
+    const std::string ours = flicker::readText(path);
+    ASSERT_FALSE(ours.empty());
+    const std::set<int> frames = {5, 6, 7};
+    const auto A = flicker::renderFrames(ours, path, frames, 640, 400, 2, 1);
+    const auto B = flicker::renderFrames(flicker::screenSpaceVersion(ours), path, frames, 640, 400, 2, 1);
+    ASSERT_EQ(A.size(), 3u);
+    ASSERT_EQ(B.size(), 3u);
+    const std::set<std::string> moving = {"bunny", "torus", "flag"};
+    for (int f : {5, 6}) {
+        const flicker::Result o = flicker::measure(A.at(f), A.at(f + 1), moving);
+        const flicker::Result b = flicker::measure(B.at(f), B.at(f + 1), moving);
+        std::printf("frames %d-%d: flicker=%.4f flicker_baseline=%.4f ratio=%.3f (%zu pixels)\n", f, f + 1, o.flicker,
+                    b.flicker, o.flicker / b.flicker, o.pixels);
+        EXPECT_GT(o.pixels, 20000u);
+        EXPECT_GT(b.flicker, 0.05);
+        EXPECT_LT(o.flicker, 0.1 * b.flicker);
+        for (const auto& [name, v] : o.perObject) EXPECT_LT(v, 0.3 * b.perObject.at(name)) << name;
+    }
+    unsetenv("INKRAY_CACHE");
+}
