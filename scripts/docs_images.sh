@@ -28,3 +28,10 @@ for study in "$root"/scenes/strokes/study_*.rib; do
   (cd "$root/scenes/strokes" && "$build/bin/render" -q "$study" -o "$tmp/$name.exr" --preview "$sout/$name.png")
 done
 echo "docs images: $(ls "$sout" | wc -l) pictures in docs/images/strokes/"
+# docs/animation.md: frames 1, 12 and 24 of the demo animation, side by side.
+aout="$root/docs/images/animation"
+mkdir -p "$aout"
+(cd "$root/scenes/animation" && "$build/bin/render" -q turntable.rib --frames 1,12,24 --res 480x300 \
+  -o "$tmp/turntable.####.exr" --preview "$tmp/turntable.####.png" > /dev/null)
+oiiotool "$tmp/turntable.0001.png" "$tmp/turntable.0012.png" "$tmp/turntable.0024.png" --mosaic 3x1 -o "$aout/turntable.png"
+echo "docs images: the animation strip in docs/images/animation/"
