@@ -8,6 +8,7 @@
 #include "output/image_diff.h"
 #include "rib/catrib.h"
 #include "rib/parser.h"
+#include "live/live.h"
 #include "render/job.h"
 #include "util/diagnostics.h"
 #include "version.h"
@@ -48,6 +49,10 @@ int main(int argc, char** argv) {
     app.add_option("--frames", job.frames, "render only these FrameBegin blocks: 1-10,20,30-40x2");
     app.add_flag("--skip-existing,--recover", job.skipExisting, "skip frames whose outputs all exist");
     app.add_flag("--fail-fast", job.failFast, "stop the batch at the first frame that fails");
+    bool watch = false;
+    int servePort = 0;
+    app.add_flag("--watch", watch, "render, then render again whenever the scene, its shaders or meshes change (Ctrl-C stops)");
+    app.add_option("--serve", servePort, "with --watch: a live preview page on http://127.0.0.1:PORT/")->check(CLI::Range(1, 65535));
     app.add_option("--svg", job.svg, "also write the object-space strokes as SVG");
     app.add_option("--pdf", job.pdf, "also write the object-space strokes as PDF");
     app.add_flag("--progress", job.progress, "print 'R90000 NN%' progress lines on standard output");
@@ -115,6 +120,12 @@ int main(int argc, char** argv) {
     job.seedSet = app.count("--seed") > 0;
     try {
         if (doCatrib) return catrib(scene);
+        if (watch || servePort > 0) {
+            live::LiveOptions lo;
+            lo.job = job;
+            lo.port = servePort;
+            return live::runLive(scene, lo);
+        }
         render::JobReport report = render::runJob(scene, job);
         if (stats) {
             std::string json = render::reportJson(report, scene);

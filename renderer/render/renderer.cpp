@@ -540,6 +540,7 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     const float tnear = I.camera.nearClip(), tfar = I.camera.farClip();
 
     auto renderTile = [&](int ti) {
+        if (I.settings.cancel && I.settings.cancel->load(std::memory_order_relaxed)) return;
         TileScratch& S = scratch.local();
         if (!S.stage)
             S.stage = makeStage();
@@ -792,6 +793,8 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
         });
     });
     auto t2 = std::chrono::steady_clock::now();
+    if (slScene) shaderFiles_ = slScene->library->filesRead();
+    if (I.settings.cancel && I.settings.cancel->load()) return {};
     stats.renderMs = std::chrono::duration<double, std::milli>(t2 - t1).count();
     stats.primaryRays = primary;
     stats.shadowRays = tracer.rays;

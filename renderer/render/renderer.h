@@ -3,6 +3,7 @@
 // every AOV. Deterministic: tiles are independent and merged in a fixed order.
 #pragma once
 #include <cstdint>
+#include <atomic>
 #include <functional>
 #include <memory>
 #include <string>
@@ -24,6 +25,9 @@ struct RenderSettings {
     std::function<void(int)> progress;
     // Makes the shading stage for each worker; default: the built-in surface.
     std::function<std::unique_ptr<shading::ShadingStage>()> makeStage;
+    // Set from another thread to stop a render early (live sessions): the tiles
+    // still to do are skipped and render() returns no images.
+    const std::atomic<bool>* cancel = nullptr;
 };
 
 struct RenderStats {
@@ -44,12 +48,15 @@ public:
     const AovTable& aovs() const { return aovs_; }
     // The last render's strokes in raster space (for SVG and PDF output).
     const strokes::StrokeSet& strokes() const { return strokes_; }
+    // The shader files the last render looked at or read (for watchers).
+    const std::vector<std::string>& shaderFiles() const { return shaderFiles_; }
 
 private:
     struct Impl;
     std::unique_ptr<Impl> impl_;
     AovTable aovs_;
     strokes::StrokeSet strokes_;
+    std::vector<std::string> shaderFiles_;
 };
 
 // A sample's raster coordinate: stratum `stratum` of 1/invStrata in the pixel,

@@ -66,7 +66,7 @@ void SceneBuilder::parseFile(const std::string& path) {
     topDir_ = path == "-" ? fs::current_path().string() : dirOf(path);
     roots_.push_back(canonical(topDir_));
     scene_.options.sceneFile = shown;
-    if (path != "-") includeStack_.push_back(canonical(fs::absolute(path).string()));
+    if (path != "-") includeStack_.push_back(canonical(fs::absolute(path).string())), inputFiles_.insert(includeStack_.back());
     rib::Parser parser(*this, decls_);
     parser.setFrameControl(options_.frames);
     parser.parseFile(path);
@@ -355,6 +355,7 @@ void SceneBuilder::worldEnd(const Loc& loc) {
     inWorld_ = false;
     ++framesEmitted_;
     SceneDesc frame = scene_;
+    frame.inputFiles.assign(inputFiles_.begin(), inputFiles_.end());
     resetFrameState();
     gs().ctm = frame.camera.worldToCamera;
     sink_(std::move(frame));
@@ -929,6 +930,7 @@ void SceneBuilder::geometry(const Loc& loc, const std::string& type, const Param
     std::string file = p.getString("filename", "");
     if (file.empty()) sceneError(loc, "Geometry \"mesh\": requires a \"string filename\" parameter");
     std::string path = resolve(loc, "Geometry \"mesh\"", file, "archive");
+    inputFiles_.insert(path);
     Mesh m;
     try {
         m = loadMeshFileCached(path, file);
@@ -1000,6 +1002,7 @@ void SceneBuilder::includeFile(const Loc& loc, const std::string& path) {
     }
     if (includeStack_.size() > 64) sceneError(loc, "ReadArchive: archives nest deeper than 64 levels");
     includeStack_.push_back(path);
+    inputFiles_.insert(path);
     // Popped on the way out even when a request fails (a batch goes on after it).
     struct Pop {
         std::vector<std::string>& s;

@@ -169,6 +169,7 @@ private:
     std::map<std::string, uint32_t> objectIds_;      // identifier name -> id
     std::map<std::string, std::string> searchPaths_;
     std::vector<size_t> frameStackDepth_;  // graphics-state depth at each open FrameBegin  // "shader"/"archive"/"texture"/"procedural"
+    std::set<std::string> inputFiles_;               // every file read so far
     std::vector<std::string> includeStack_;           // canonical paths being read, for cycles
     std::vector<std::string> roots_;                  // directories inputs may come from
     std::string topDir_;

@@ -225,6 +225,9 @@ inline void effectiveScreenWindow(const Options& o, const Camera& c, float out[4
 }
 
 struct SceneDesc {
+    // Files this frame was built from: the RIB, its archives, mesh files (for
+    // watchers; shaders are listed by the shader library).
+    std::vector<std::string> inputFiles;
     Options options;
     Camera camera;
     std::vector<Attributes> attributes;

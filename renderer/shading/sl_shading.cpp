@@ -32,7 +32,7 @@ std::map<uint64_t, std::shared_ptr<const vm::Program>>& compiledCache() {
 }
 
 std::shared_ptr<const vm::Program> compileSource(const std::string& path, const std::vector<std::string>& includeDirs,
-                                                 int optimize, std::string& why) {
+                                                 int optimize, std::string& why, std::vector<std::string>* filesRead) {
     sl::SourceFiles sources;
     sl::Diagnostics diags(&sources);
     sl::CompileOptions options;
@@ -40,6 +40,7 @@ std::shared_ptr<const vm::Program> compileSource(const std::string& path, const 
     options.optimize = optimize;
     sl::Preprocessor pp(sources, diags, options.preprocess);
     std::vector<sl::Token> tokens = pp.runFile(path);
+    if (filesRead) *filesRead = pp.filesRead();
     std::string key = std::to_string(slo::kBytecodeVersion) + ":" + std::to_string(optimize) + "\n" + sl::spell(tokens);
     for (const std::string& f : pp.filesRead()) key += "\n" + f;  // locations name them
     const uint64_t h = fnv1a(key);
@@ -85,6 +86,21 @@ std::shared_ptr<const vm::Program> loadSlo(const std::string& path, std::string&
 ShaderLibrary::ShaderLibrary(std::vector<std::string> searchPath, int optimize)
     : path_(std::move(searchPath)), optimize_(optimize) {}
 
+std::atomic<bool>& ShaderLibrary::keepLastGood() {
+    static std::atomic<bool> on{false};
+    return on;
+}
+
+std::map<std::string, std::shared_ptr<const vm::Program>>& ShaderLibrary::lastGood() {
+    static std::map<std::string, std::shared_ptr<const vm::Program>> m;  // guarded: find() holds mutex_ per library;
+    return m;                                                            // live sessions use one library at a time
+}
+
+std::vector<std::string> ShaderLibrary::filesRead() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return std::vector<std::string>(files_.begin(), files_.end());
+}
+
 std::shared_ptr<const vm::Program> ShaderLibrary::find(const std::string& name, std::string& why) {
     std::lock_guard<std::mutex> lock(mutex_);
     if (auto it = byName_.find(name); it != byName_.end()) return it->second;
@@ -121,8 +137,19 @@ std::shared_ptr<const vm::Program> ShaderLibrary::find(const std::string& name, 
                 inc.push_back(d);
                 if (fs::is_directory(fs::path(d) / "include", ec)) inc.push_back((fs::path(d) / "include").string());
             }
-            prog = compileSource(c, inc, optimize_, why);
+            std::vector<std::string> read;
+            prog = compileSource(c, inc, optimize_, why, &read);
+            files_.insert(read.begin(), read.end());
+            if (prog) {
+                if (keepLastGood()) lastGood()[c] = prog;
+            } else if (keepLastGood() && lastGood().count(c)) {
+                // Live sessions: the error is shown, the last version that compiled runs.
+                Diagnostics::global().formatted(why + "\n" + c + ": note: using the last version that compiled", true);
+                prog = lastGood()[c];
+                why.clear();
+            }
         }
+        files_.insert(c);
     }
     if (!prog && why.empty()) why = "not found on the shader search path";
     if (prog) byName_[name] = prog;

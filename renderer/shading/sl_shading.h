@@ -25,11 +25,18 @@ public:
     // prints its diagnostics; a compile error counts as a render error.
     std::shared_ptr<const vm::Program> find(const std::string& name, std::string& why);
     const std::vector<std::string>& searchPath() const { return path_; }
+    // Every file looked at or read (candidates, sources, #includes), for watchers.
+    std::vector<std::string> filesRead() const;
+    // Live sessions (render --watch): a .sl that fails to compile keeps running its
+    // last version that compiled in this process; the error is still reported.
+    static std::atomic<bool>& keepLastGood();
 
 private:
+    static std::map<std::string, std::shared_ptr<const vm::Program>>& lastGood();
     std::vector<std::string> path_;
     int optimize_;
-    std::mutex mutex_;
+    mutable std::mutex mutex_;
+    std::set<std::string> files_;
     std::map<std::string, std::shared_ptr<const vm::Program>> byName_;
     std::map<std::string, std::string> failures_;
     std::map<uint64_t, std::shared_ptr<const vm::Program>> byHash_;

@@ -18,8 +18,9 @@ Diagnostics& Diagnostics::global() {
     return instance;
 }
 
-void Diagnostics::emit(const std::string& line) {
+void Diagnostics::emit(const std::string& line, bool isError) {
     std::lock_guard<std::mutex> lock(mutex_);
+    if (listener_) listener_(line, isError);
     if (quiet_ || line == last_) return;
     last_ = line;
     std::fprintf(stream_, "%s\n", line.c_str());
@@ -40,12 +41,12 @@ void Diagnostics::formatted(const std::string& lines, bool isError) {
     if (isError) ++errors_;
     else ++warnings_;
     if (!isError && quiet_) return;
-    emit(lines);
+    emit(lines, isError);
 }
 
 void Diagnostics::error(const std::string& message) {
     ++errors_;
-    emit("error: " + message);
+    emit("error: " + message, true);
 }
 
 }  // namespace inkray

@@ -6,6 +6,7 @@
 #pragma once
 #include <atomic>
 #include <cstdio>
+#include <functional>
 #include <mutex>
 #include <stdexcept>
 #include <string>
@@ -65,9 +66,21 @@ public:
     void reset() { warnings_ = 0; errors_ = 0; }
     // Where messages go (stderr by default); tests redirect it.
     void setStream(FILE* f) { stream_ = f; }
+    // Also hands every message to `l` (live sessions show them on the preview page);
+    // empty: none. Not filtered by quiet or repeats.
+    void setListener(std::function<void(const std::string& text, bool isError)> l) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        listener_ = std::move(l);
+    }
+    // Forget the last line, so a repeat of it (in the next re-render) prints again.
+    void forgetRepeats() {
+        std::lock_guard<std::mutex> lock(mutex_);
+        last_.clear();
+    }
 
 private:
-    void emit(const std::string& line);
+    void emit(const std::string& line, bool isError = false);
+    std::function<void(const std::string&, bool)> listener_;
     std::mutex mutex_;
     std::atomic<int> warnings_{0};
     std::atomic<int> errors_{0};

@@ -1,0 +1,525 @@
+#include "live/live.h"
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/inotify.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <set>
+#include <sstream>
+#include <thread>
+#include <vector>
+
+#include "output/color.h"
+#include "output/image_io.h"
+#include "render/frames.h"
+#include "render/renderer.h"
+#include "scene/scene_builder.h"
+#include "shading/sl_shading.h"
+#include "util/diagnostics.h"
+
+namespace inkray::live {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+// ---------------------------------------------------------------- stop signals
+
+std::atomic<bool> gStop{false};
+int gWakePipe[2] = {-1, -1};
+
+void onSignal(int) {
+    gStop = true;
+    if (gWakePipe[1] >= 0) {
+        const char c = 1;
+        [[maybe_unused]] ssize_t n = write(gWakePipe[1], &c, 1);
+    }
+}
+
+// ---------------------------------------------------------------- shared state
+
+// What the page shows; every change bumps `revision` and wakes the listeners.
+struct State {
+    std::mutex mutex;
+    std::condition_variable changed;
+    uint64_t revision = 0;
+    uint64_t imageVersion = 0;  // bumped when a new PNG is in place
+    std::string status = "starting";
+    int progress = 0;
+    std::vector<std::string> errors;  // of the last render
+    std::string pngPath;
+
+    void update(const std::function<void(State&)>& f) {
+        {
+            std::lock_guard<std::mutex> lock(mutex);
+            f(*this);
+            ++revision;
+        }
+        changed.notify_all();
+    }
+};
+
+std::string jsonString(const std::string& s) {
+    std::string o = "\"";
+    for (unsigned char c : s) {
+        if (c == '"' || c == '\\') o += '\\', o += char(c);
+        else if (c == '\n') o += "\\n";
+        else if (c < 0x20) {
+            char b[8];
+            std::snprintf(b, sizeof b, "\\u%04x", c);
+            o += b;
+        } else o += char(c);
+    }
+    return o + "\"";
+}
+
+std::string stateJson(State& s) {
+    std::ostringstream j;
+    j << "{\"revision\":" << s.revision << ",\"image\":" << s.imageVersion << ",\"status\":" << jsonString(s.status)
+      << ",\"progress\":" << s.progress << ",\"errors\":[";
+    for (size_t i = 0; i < s.errors.size(); ++i) j << (i ? "," : "") << jsonString(s.errors[i]);
+    j << "]}";
+    return j.str();
+}
+
+// ---------------------------------------------------------------- file watching
+
+// Watches the folders of a set of files with inotify; `dirty` is set when one of
+// the files is written, created, moved in or removed (editors that save by writing
+// a new file and renaming it over the old one are seen as a move).
+class Watcher {
+public:
+    Watcher() { fd_ = inotify_init1(IN_NONBLOCK | IN_CLOEXEC); }
+    ~Watcher() {
+        if (fd_ >= 0) close(fd_);
+    }
+    bool ok() const { return fd_ >= 0; }
+
+    void setFiles(const std::set<std::string>& files) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        files_.clear();
+        for (const std::string& f : files) {
+            std::error_code ec;
+            fs::path p = fs::absolute(f, ec);
+            p = p.lexically_normal();
+            files_.insert(p.string());
+            const std::string dir = p.parent_path().string();
+            if (dirs_.count(dir)) continue;
+            const int wd = inotify_add_watch(fd_, dir.c_str(), IN_CLOSE_WRITE | IN_MOVED_TO | IN_CREATE | IN_DELETE | IN_MODIFY);
+            if (wd >= 0) dirs_[dir] = wd, byWd_[wd] = dir;
+        }
+    }
+    size_t fileCount() {
+        std::lock_guard<std::mutex> lock(mutex_);
+        return files_.size();
+    }
+    // Reads pending events; true if one touched a watched file.
+    bool drain() {
+        bool hit = false;
+        alignas(inotify_event) char buf[16384];
+        for (;;) {
+            const ssize_t n = read(fd_, buf, sizeof buf);
+            if (n <= 0) break;
+            for (ssize_t off = 0; off < n;) {
+                const auto* e = reinterpret_cast<const inotify_event*>(buf + off);
+                off += ssize_t(sizeof(inotify_event) + e->len);
+                if (!e->len) continue;
+                std::lock_guard<std::mutex> lock(mutex_);
+                auto it = byWd_.find(e->wd);
+                if (it == byWd_.end()) continue;
+                const std::string path = (fs::path(it->second) / e->name).string();
+                if (files_.count(path)) hit = true;
+            }
+        }
+        return hit;
+    }
+    int fd() const { return fd_; }
+
+private:
+    int fd_ = -1;
+    std::mutex mutex_;
+    std::set<std::string> files_;
+    std::map<std::string, int> dirs_;
+    std::map<int, std::string> byWd_;
+};
+
+// ---------------------------------------------------------------- the page
+
+const char* kPage = R"(<!doctype html>
+<html><head><meta charset="utf-8"><title>inkray live</title>
+<style>
+body { font: 14px system-ui, sans-serif; margin: 1.5em; background: #f4f1ea; color: #222; }
+#status { margin: 0.5em 0; }
+#errors { background: #fff0f0; color: #900; border: 1px solid #d99; padding: 0.8em; white-space: pre-wrap; }
+img { max-width: 100%; border: 1px solid #ccc; background: white; }
+</style></head>
+<body>
+<h1>inkray live</h1>
+<div id="status">connecting</div>
+<pre id="errors" hidden></pre>
+<img id="image" alt="latest render">
+<script>
+let shown = -1;
+const events = new EventSource('/events');
+events.onmessage = (e) => {
+  const s = JSON.parse(e.data);
+  document.getElementById('status').textContent = s.status + (s.progress < 100 ? ' ' + s.progress + '%' : '');
+  document.body.dataset.revision = s.revision;
+  if (s.image > 0 && s.image !== shown) {
+    shown = s.image;
+    const img = document.getElementById('image');
+    img.src = '/image.png?v=' + s.image;
+    img.dataset.version = s.image;
+  }
+  const err = document.getElementById('errors');
+  err.textContent = s.errors.join('\n');
+  err.hidden = s.errors.length === 0;
+};
+events.onerror = () => { document.getElementById('status').textContent = 'disconnected'; };
+</script>
+</body></html>
+)";
+
+class Server {
+public:
+    Server(State& state, int port) : state_(state) {
+        fd_ = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+        if (fd_ < 0) throw InkrayError(kExitIO, "--serve: cannot open a socket: " + std::string(std::strerror(errno)));
+        const int one = 1;
+        setsockopt(fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+        sockaddr_in a{};
+        a.sin_family = AF_INET;
+        a.sin_port = htons(uint16_t(port));
+        a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);  // localhost only
+        if (bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 || listen(fd_, 16) != 0) {
+            const std::string why = std::strerror(errno);
+            close(fd_);
+            throw InkrayError(kExitIO, "--serve " + std::to_string(port) + ": cannot listen on 127.0.0.1: " + why);
+        }
+        thread_ = std::thread([this] { acceptLoop(); });
+    }
+    ~Server() {
+        stop_ = true;
+        state_.changed.notify_all();
+        if (thread_.joinable()) thread_.join();
+        for (std::thread& t : clients_) t.join();
+        close(fd_);
+    }
+
+private:
+    void acceptLoop() {
+        while (!stop_ && !gStop) {
+            pollfd p{fd_, POLLIN, 0};
+            if (poll(&p, 1, 100) <= 0) continue;
+            const int c = accept4(fd_, nullptr, nullptr, SOCK_CLOEXEC);
+            if (c < 0) continue;
+            clients_.emplace_back([this, c] { serve(c); });
+        }
+    }
+    static bool sendAll(int fd, const std::string& s) {
+        size_t off = 0;
+        while (off < s.size()) {
+            const ssize_t n = send(fd, s.data() + off, s.size() - off, MSG_NOSIGNAL);
+            if (n <= 0) return false;
+            off += size_t(n);
+        }
+        return true;
+    }
+    void serve(int c) {
+        // The request line is enough: GET <path> HTTP/1.x.
+        std::string req;
+        char buf[2048];
+        while (req.find("\r\n\r\n") == std::string::npos && req.size() < 16384 && !stop_) {
+            pollfd p{c, POLLIN, 0};
+            if (poll(&p, 1, 1000) <= 0) break;
+            const ssize_t n = recv(c, buf, sizeof buf, 0);
+            if (n <= 0) break;
+            req.append(buf, size_t(n));
+        }
+        std::string path;
+        if (req.rfind("GET ", 0) == 0) path = req.substr(4, req.find(' ', 4) - 4);
+        const std::string route = path.substr(0, path.find('?'));
+        if (route == "/") {
+            reply(c, "200 OK", "text/html; charset=utf-8", kPage);
+        } else if (route == "/state") {
+            std::string body;
+            {
+                std::lock_guard<std::mutex> lock(state_.mutex);
+                body = stateJson(state_);
+            }
+            reply(c, "200 OK", "application/json", body);
+        } else if (route == "/image.png") {
+            std::string file;
+            {
+                std::lock_guard<std::mutex> lock(state_.mutex);
+                file = state_.pngPath;
+            }
+            std::ifstream in(file, std::ios::binary);
+            std::stringstream ss;
+            ss << in.rdbuf();
+            if (file.empty() || !in) reply(c, "404 Not Found", "text/plain", "no image yet\n");
+            else reply(c, "200 OK", "image/png", ss.str());
+        } else if (route == "/events") {
+            events(c);
+        } else {
+            reply(c, "404 Not Found", "text/plain", "not found\n");
+        }
+        close(c);
+    }
+    static void reply(int c, const char* status, const char* type, const std::string& body) {
+        std::ostringstream h;
+        h << "HTTP/1.1 " << status << "\r\nContent-Type: " << type << "\r\nContent-Length: " << body.size()
+          << "\r\nCache-Control: no-store\r\nConnection: close\r\n\r\n";
+        sendAll(c, h.str()) && sendAll(c, body);
+    }
+    // Server-sent events: the state now, then at every change (a comment every
+    // 10 s keeps the connection alive).
+    void events(int c) {
+        if (!sendAll(c, "HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\nCache-Control: no-store\r\n"
+                        "Connection: keep-alive\r\n\r\n"))
+            return;
+        uint64_t seen = ~uint64_t(0);
+        while (!stop_ && !gStop) {
+            std::string msg;
+            {
+                std::unique_lock<std::mutex> lock(state_.mutex);
+                state_.changed.wait_for(lock, std::chrono::seconds(10),
+                                        [&] { return stop_ || gStop || state_.revision != seen; });
+                if (stop_ || gStop) break;
+                if (state_.revision == seen) msg = ": keep-alive\n\n";
+                else seen = state_.revision, msg = "data: " + stateJson(state_) + "\n\n";
+            }
+            if (!sendAll(c, msg)) break;
+        }
+    }
+
+    State& state_;
+    int fd_ = -1;
+    std::atomic<bool> stop_{false};
+    std::thread thread_;
+    std::vector<std::thread> clients_;  // joined at the end: no stray threads
+};
+
+// ---------------------------------------------------------------- one render
+
+struct Built {
+    bool ok = false;
+    scene::SceneDesc scene;
+};
+
+// The first frame of the file (a scene error is reported, ok stays false).
+Built build(const std::string& path, const render::JobOptions& o) {
+    Built b;
+    scene::BuilderOptions bo;
+    bo.allowRunProgram = o.allowProcedurals;
+    bo.extraRoots = o.extraRoots;
+    bool have = false;
+    scene::SceneBuilder builder(
+        [&](scene::SceneDesc&& s) {
+            if (have) return;
+            b.scene = std::move(s);
+            have = true;
+        },
+        bo);
+    try {
+        builder.parseFile(path);
+    } catch (const InkrayError& e) {
+        if (!have) {
+            Diagnostics::global().formatted(e.formatted(), true);
+            return b;
+        }
+    }
+    b.ok = have;
+    if (!have) Diagnostics::global().formatted("error: " + path + ": no frame to render", true);
+    return b;
+}
+
+}  // namespace
+
+int runLive(const std::string& scenePath, const LiveOptions& lo) {
+    const render::JobOptions& o = lo.job;
+    gStop = false;
+    if (pipe2(gWakePipe, O_CLOEXEC | O_NONBLOCK) != 0) throw InkrayError(kExitIO, "--watch: cannot make a pipe");
+    struct sigaction sa{};
+    sa.sa_handler = onSignal;
+    sigemptyset(&sa.sa_mask);
+    struct sigaction oldInt{}, oldTerm{};
+    sigaction(SIGINT, &sa, &oldInt);
+    sigaction(SIGTERM, &sa, &oldTerm);
+    shading::ShaderLibrary::keepLastGood() = true;
+
+    output::ColorManager color(o.ocioConfig);
+    State state;
+    const fs::path scratch = fs::temp_directory_path() / ("inkray-live-" + std::to_string(getpid()));
+    fs::create_directories(scratch);
+    state.pngPath.clear();
+    Watcher watcher;
+    if (!watcher.ok()) throw InkrayError(kExitIO, "--watch: inotify is not available");
+    std::unique_ptr<Server> server;
+    if (lo.port > 0) {
+        server = std::make_unique<Server>(state, lo.port);
+        std::printf("live: http://127.0.0.1:%d/\n", lo.port);
+        std::fflush(stdout);
+    }
+    // Errors of the current render, for the page.
+    std::vector<std::string> errors;
+    std::mutex errorsMutex;
+    Diagnostics::global().setListener([&](const std::string& text, bool isError) {
+        if (!isError) return;
+        std::lock_guard<std::mutex> lock(errorsMutex);
+        // Both passes report the same compile errors: keep one of each.
+        if (std::find(errors.begin(), errors.end(), text) == errors.end()) errors.push_back(text);
+    });
+
+    std::atomic<bool> cancel{false};
+    std::atomic<bool> dirty{false};
+    // The watcher thread: sets dirty (and cancels a render in progress) on a change.
+    std::thread watchThread([&] {
+        while (!gStop) {
+            pollfd p[2] = {{watcher.fd(), POLLIN, 0}, {gWakePipe[0], POLLIN, 0}};
+            if (poll(p, 2, 200) <= 0) continue;
+            if (p[1].revents) break;
+            if (watcher.drain()) {
+                dirty = true;
+                cancel = true;
+                state.changed.notify_all();
+            }
+        }
+    });
+
+    int renders = 0;
+    uint64_t imageVersion = 0;
+    std::set<std::string> deps = {scenePath};
+    while (!gStop) {
+        dirty = false;
+        cancel = false;
+        {
+            std::lock_guard<std::mutex> lock(errorsMutex);
+            errors.clear();
+        }
+        Diagnostics::global().forgetRepeats();
+        const auto t0 = Clock::now();
+        state.update([](State& s) { s.status = "compiling", s.progress = 0; });
+        Built b = build(scenePath, o);
+        bool finished = false;
+        if (b.ok) {
+            deps.insert(b.scene.inputFiles.begin(), b.scene.inputFiles.end());
+            scene::SceneDesc& sc = b.scene;
+            if (o.xres > 0 && o.yres > 0) sc.options.xres = o.xres, sc.options.yres = o.yres;
+            if (o.seedSet) sc.options.seed = o.seed;
+            const int f = sc.options.frame;
+            for (scene::Display& d : sc.options.displays) d.name = render::frameFileName(d.name, f);
+            // Pass 1: a quarter of the resolution, one sample, for the page only.
+            for (int pass = 0; pass < 2 && !cancel && !gStop; ++pass) {
+                scene::SceneDesc s = sc;
+                render::RenderSettings rs;
+                rs.threads = o.threads;
+                rs.cancel = &cancel;
+                rs.mainOutput = render::frameFileName(o.output, f);
+                if (pass == 0) {
+                    const int d = std::max(1, lo.previewDivisor);
+                    s.options.xres = std::max(1, s.options.xres / d), s.options.yres = std::max(1, s.options.yres / d);
+                    rs.samplesOverride = 1;
+                } else {
+                    rs.samplesOverride = o.samples;
+                }
+                rs.progress = [&, pass](int p) {
+                    state.update([&](State& st) { st.progress = p, st.status = pass ? "rendering" : "preview"; });
+                };
+                std::vector<output::Image> images;
+                render::RenderStats stats;
+                std::vector<std::string> shaderFiles;
+                try {
+                    render::Renderer r(s, rs);
+                    images = r.render(&stats);
+                    shaderFiles = r.shaderFiles();
+                    if (images.empty()) break;  // cancelled: a newer change is waiting
+                    const render::AovTable& aovs = r.aovs();
+                    // The page's PNG (display-transformed), renamed into place.
+                    size_t main = 0;
+                    for (size_t i = 0; i < aovs.files.size(); ++i)
+                        if (aovs.files[i].isMain) main = i;
+                    const std::string png = (scratch / ("image" + std::to_string(imageVersion + 1) + ".png")).string();
+                    output::writeImage(png, images[main], color);
+                    ++imageVersion;
+                    const std::string old = state.pngPath;
+                    state.update([&](State& st) {
+                        st.pngPath = png, st.imageVersion = imageVersion;
+                    });
+                    if (!old.empty()) fs::remove(old);
+                    if (pass == 1) {
+                        for (size_t i = 0; i < images.size(); ++i)
+                            if (aovs.files[i].type != "null") output::writeImage(aovs.files[i].path, images[i], color);
+                        if (!o.preview.empty()) output::writeImage(render::frameFileName(o.preview, f), images[main], color);
+                        finished = true;
+                    }
+                } catch (const InkrayError& e) {
+                    Diagnostics::global().formatted(e.formatted(), true);
+                    break;
+                }
+                deps.insert(shaderFiles.begin(), shaderFiles.end());
+            }
+        }
+        watcher.setFiles(deps);
+        if (finished) ++renders;
+        std::vector<std::string> errs;
+        {
+            std::lock_guard<std::mutex> lock(errorsMutex);
+            errs = errors;
+        }
+        const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+        state.update([&](State& st) {
+            st.errors = errs;
+            st.progress = 100;
+            st.status = !errs.empty() ? (finished ? "rendered with errors" : "errors (showing the last image)")
+                                      : finished ? "up to date" : "interrupted";
+        });
+        std::printf("live: %s in %.2f s; watching %zu files\n",
+                    finished ? (errs.empty() ? "rendered" : "rendered with errors") : "not rendered", ms / 1000,
+                    watcher.fileCount());
+        std::fflush(stdout);
+        if (lo.maxRenders > 0 && renders >= lo.maxRenders) break;
+        // Wait for a change, then for the files to settle (editors write in steps).
+        while (!gStop && !dirty) {
+            std::unique_lock<std::mutex> lock(state.mutex);
+            state.changed.wait_for(lock, std::chrono::milliseconds(200));
+        }
+        while (!gStop && dirty) {
+            dirty = false;
+            std::this_thread::sleep_for(std::chrono::milliseconds(lo.debounceMs));
+        }
+    }
+    gStop = true;
+    onSignal(0);  // wake the threads
+    watchThread.join();
+    server.reset();
+    Diagnostics::global().setListener(nullptr);
+    shading::ShaderLibrary::keepLastGood() = false;
+    sigaction(SIGINT, &oldInt, nullptr);
+    sigaction(SIGTERM, &oldTerm, nullptr);
+    close(gWakePipe[0]), close(gWakePipe[1]);
+    gWakePipe[0] = gWakePipe[1] = -1;
+    std::error_code ec;
+    fs::remove_all(scratch, ec);
+    std::printf("live: stopped\n");
+    std::fflush(stdout);
+    return 0;
+}
+
+}  // namespace inkray::live
