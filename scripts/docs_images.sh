@@ -35,3 +35,6 @@ mkdir -p "$aout"
   -o "$tmp/turntable.####.exr" --preview "$tmp/turntable.####.png" > /dev/null)
 oiiotool "$tmp/turntable.0001.png" "$tmp/turntable.0012.png" "$tmp/turntable.0024.png" --mosaic 3x1 -o "$aout/turntable.png"
 echo "docs images: the animation strip in docs/images/animation/"
+# docs/live.md: the live page in headless Chromium, showing a compile error.
+python3 "$root/tests/live/live_test.py" "$build/bin/render" "$tmp/live" --screenshot "$root/docs/images/live/page.png" > /dev/null \
+  && echo "docs images: the live page in docs/images/live/"

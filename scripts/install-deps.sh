@@ -19,6 +19,7 @@ PACKAGES=(
   libosd-dev                             # OpenSubdiv
   libeigen3-dev                          # linear algebra
   zlib1g-dev                             # gzip RIB
+  chromium chromium-driver python3       # the live preview page's end-to-end test
 )
 
 missing=()

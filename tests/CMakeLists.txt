@@ -39,6 +39,13 @@ add_test(NAME cli.suite COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.sh
          ${CMAKE_CURRENT_BINARY_DIR}/cli-out ${INKRAY_SHARED_DIR})
 set_tests_properties(cli.suite PROPERTIES LABELS cli)
 
+# The live preview page end to end in headless Chromium (render --watch --serve):
+# edit, break and fix a shader with the page open (docs/live.md).
+find_program(PYTHON3 python3)
+add_test(NAME live.chromium COMMAND ${PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/live/live_test.py ${RENDER_BIN}
+         ${CMAKE_CURRENT_BINARY_DIR}/live-out)
+set_tests_properties(live.chromium PROPERTIES LABELS "live;cli" TIMEOUT 180)
+
 # The shading-language compiler's command line: each tests/slc/<case>.expect names a
 # case (input <case>.sl or <case>.slo, arguments in <case>.args): exit code, exact
 # standard output (--disasm listings) and standard error.

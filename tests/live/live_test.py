@@ -1,0 +1,198 @@
+#!/usr/bin/env python3
+"""End-to-end test of `render --watch --serve` in headless Chromium (issue 6).
+
+Drives Debian's chromium through chromedriver's WebDriver HTTP API (standard
+library only). A scene with one shader renders; then, with the page open and never
+reloaded:
+  1. the shader is edited (saved by writing a new file and renaming it over the
+     old one, as many editors do): the page's image changes;
+  2. the shader is broken: the page shows the error (file:line:col) and keeps the
+     last good image;
+  3. the shader is fixed: the error goes away and the image changes again.
+Then Ctrl-C (SIGINT) stops the renderer: exit code 0, no half-written files.
+
+usage: live_test.py RENDER OUTDIR [--screenshot FILE]
+"""
+import base64
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+
+RENDER, OUT = sys.argv[1], sys.argv[2]
+SHOT = sys.argv[sys.argv.index("--screenshot") + 1] if "--screenshot" in sys.argv else None
+
+SHADER = """surface tint(color c = color(%s)) {
+    Oi = Os;
+    Ci = Os * c * (0.35 + 0.65 * max(0, normalize(N) . normalize(-I)));
+}
+"""
+SCENE = """Format 240 160 1
+PixelSamples 2 2
+Projection "perspective" "fov" [40]
+Display "out.exr" "openexr" "rgba"
+Translate 0 0 4
+WorldBegin
+  Surface "tint"
+  Sphere 1 -1 1 360
+WorldEnd
+"""
+
+
+def free_port():
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def http(method, url, body=None, timeout=30):
+    data = json.dumps(body).encode() if body is not None else None
+    req = urllib.request.Request(url, data=data, method=method, headers={"Content-Type": "application/json"})
+    with urllib.request.urlopen(req, timeout=timeout) as r:
+        return json.loads(r.read().decode() or "null")
+
+
+def save_shader(path, color):
+    # Write a new file and rename it over the old one (an editor's safe save).
+    tmp = path + ".new"
+    with open(tmp, "w") as f:
+        f.write(SHADER % color if color else "surface tint( {\n  Ci = ;\n}\n")
+    os.replace(tmp, path)
+
+
+failures = []
+
+
+def check(cond, what):
+    print(("ok: " if cond else "FAIL: ") + what, flush=True)
+    if not cond:
+        failures.append(what)
+
+
+def wait_for(pred, what, timeout=30):
+    end = time.time() + timeout
+    last = None
+    while time.time() < end:
+        last = pred()
+        if last:
+            return last
+        time.sleep(0.2)
+    check(False, what + " (timed out)")
+    return None
+
+
+shutil.rmtree(OUT, ignore_errors=True)
+os.makedirs(OUT)
+os.chdir(OUT)
+with open("scene.rib", "w") as f:
+    f.write(SCENE)
+save_shader("tint.sl", "1, 0, 0")
+
+port, dport = free_port(), free_port()
+render = subprocess.Popen([RENDER, "--watch", "--serve", str(port), "scene.rib", "-o", "out.exr"],
+                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+driver = subprocess.Popen(["chromedriver", "--port=%d" % dport], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+session = None
+try:
+    base = "http://127.0.0.1:%d" % port
+    def state():
+        try:
+            return http("GET", base + "/state", timeout=2)
+        except Exception:
+            return None
+
+    first = wait_for(lambda: (s := state()) and s["image"] >= 2 and s, "first render")
+    check(first is not None and first["errors"] == [], "first render without errors")
+
+    wd = "http://127.0.0.1:%d" % dport
+    for _ in range(100):
+        try:
+            http("GET", wd + "/status", timeout=2)
+            break
+        except Exception:
+            time.sleep(0.1)
+    caps = {"capabilities": {"alwaysMatch": {"browserName": "chrome", "goog:chromeOptions": {
+        "binary": "/usr/bin/chromium",
+        "args": ["--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=800,600"]}}}}
+    session = http("POST", wd + "/session", caps, timeout=60)["value"]["sessionId"]
+    s = wd + "/session/" + session
+    http("POST", s + "/url", {"url": base + "/"})
+
+    # What the page shows: the image's version, its centre pixel, the error box.
+    probe = """
+      const img = document.getElementById('image');
+      const err = document.getElementById('errors');
+      let px = null;
+      if (img.complete && img.naturalWidth > 0) {
+        const c = document.createElement('canvas');
+        c.width = img.naturalWidth; c.height = img.naturalHeight;
+        const g = c.getContext('2d');
+        g.drawImage(img, 0, 0);
+        px = Array.from(g.getImageData(c.width >> 1, c.height >> 1, 1, 1).data.slice(0, 3));
+      }
+      return {version: img.dataset.version || null, px: px, errors: err.hidden ? '' : err.textContent,
+              status: document.getElementById('status').textContent, loads: performance.getEntriesByType('navigation').length};
+    """
+
+    def page():
+        return http("POST", s + "/execute/sync", {"script": probe, "args": []})["value"]
+
+    def dominant(p):
+        return "rgb"[p.index(max(p))] if p else None
+
+    p0 = wait_for(lambda: (p := page()) and p["px"] and p, "the page shows the first image")
+    check(p0 is not None and dominant(p0["px"]) == "r", "first image is red: %s" % (p0 and p0["px"]))
+
+    save_shader("tint.sl", "0, 1, 0")
+    p1 = wait_for(lambda: (p := page()) and dominant(p["px"]) == "g" and p, "the image turns green after the edit")
+    check(p1 is not None and p1["errors"] == "", "no error after a good edit")
+
+    save_shader("tint.sl", None)  # broken
+    p2 = wait_for(lambda: (p := page()) and p["errors"] and p, "the page shows the compile error")
+    if p2:
+        first_line = p2["errors"].splitlines()[0]
+        check(first_line.startswith("./tint.sl:") and ": error: " in first_line and
+              first_line.split(":")[1].isdigit() and first_line.split(":")[2].isdigit(),
+              "the error reads file:line:col: %r" % first_line)
+        check(dominant(p2["px"]) == "g", "the last good image stays: %s" % p2["px"])
+        if SHOT:
+            png = base64.b64decode(http("GET", s + "/screenshot")["value"])
+            os.makedirs(os.path.dirname(os.path.abspath(SHOT)), exist_ok=True)
+            with open(SHOT, "wb") as f:
+                f.write(png)
+
+    save_shader("tint.sl", "0, 0, 1")
+    p3 = wait_for(lambda: (p := page()) and not p["errors"] and dominant(p["px"]) == "b" and p,
+                  "the error goes away and the image turns blue")
+    check(p3 is not None and p3["loads"] == 1, "the page was never reloaded")
+finally:
+    if session:
+        try:
+            http("DELETE", wd + "/session/" + session, timeout=20)
+        except Exception:
+            pass
+    driver.terminate()
+    driver.wait(timeout=20)
+    render.send_signal(signal.SIGINT)
+    try:
+        code = render.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        render.kill()
+        code = "hung"
+    log = render.stdout.read()
+
+check(code == 0, "Ctrl-C stops the renderer with exit code 0 (got %s)" % code)
+check("live: stopped" in log, "it says it stopped")
+left = [f for f in os.listdir(".") if f.startswith(".") or ".tmp" in f]
+check(not left, "no temporary files left: %s" % left)
+check(os.path.exists("out.exr"), "the full render was written")
+print(log)
+print("live: %d failures" % len(failures))
+sys.exit(1 if failures else 0)
