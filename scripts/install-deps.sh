@@ -20,6 +20,7 @@ PACKAGES=(
   libeigen3-dev                          # linear algebra
   zlib1g-dev                             # gzip RIB
   chromium chromium-driver python3       # the live preview page's end-to-end test
+  slurm-wlm munge iproute2               # the farm test: a one-node Slurm in a network namespace
 )
 
 missing=()

@@ -46,6 +46,12 @@ add_test(NAME live.chromium COMMAND ${PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/live/
          ${CMAKE_CURRENT_BINARY_DIR}/live-out)
 set_tests_properties(live.chromium PROPERTIES LABELS "live;cli" TIMEOUT 180)
 
+# A real one-node Slurm (munged, slurmctld, slurmd) in a network namespace: a
+# 6-frame array job through `render submit --slurm --wait` (docs/farm.md).
+add_test(NAME farm.slurm COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/farm/slurm_test.sh ${RENDER_BIN}
+         ${CMAKE_CURRENT_BINARY_DIR}/farm-out)
+set_tests_properties(farm.slurm PROPERTIES LABELS "farm;cli" TIMEOUT 300)
+
 # The shading-language compiler's command line: each tests/slc/<case>.expect names a
 # case (input <case>.sl or <case>.slo, arguments in <case>.args): exit code, exact
 # standard output (--disasm listings) and standard error.

@@ -9,6 +9,7 @@
 #include "rib/catrib.h"
 #include "rib/parser.h"
 #include "live/live.h"
+#include "render/farm.h"
 #include "render/job.h"
 #include "util/diagnostics.h"
 #include "version.h"
@@ -75,6 +76,26 @@ int main(int argc, char** argv) {
     diff->add_option("--warnpercent", diffOpts.warnPercent, "allow this % of pixels over --warn");
     diff->add_option("-o", diffOpts.diffImage, "write the absolute difference image");
 
+    // render submit --slurm: an array job on a Slurm farm (docs/farm.md).
+    auto* submit = app.add_subcommand("submit", "render frames on a farm: --slurm writes and submits an sbatch array job");
+    render::SubmitOptions sub;
+    bool slurm = false;
+    std::string subRes, subSeed;
+    int subSpp = 0, subThreads = 0;
+    submit->add_flag("--slurm", slurm, "submit to Slurm (sbatch)")->required();
+    submit->add_option("scene", sub.scene, "RIB file")->required();
+    submit->add_option("--frames", sub.frames, "frames to render: 1-100, 1-10,20,30-40x2")->required();
+    submit->add_option("-o,--output", sub.output, "output names with a frame pattern: out.####.exr")->required();
+    submit->add_option("--chunk", sub.chunk, "frames per task (default 1)")->check(CLI::Range(1, 100000));
+    submit->add_option("--partition", sub.partition, "Slurm partition");
+    submit->add_flag("--wait", sub.wait, "wait for the job; exit with the worst task's code");
+    submit->add_flag("--dry-run", sub.dryRun, "print the script instead of submitting it");
+    submit->add_option("--res", subRes, "passed to every task's render");
+    submit->add_option("--spp", subSpp, "passed to every task's render");
+    submit->add_option("-t,--threads", subThreads, "passed to every task's render");
+    submit->add_option("--seed", subSeed, "passed to every task's render");
+    submit->add_option("--workdir", sub.workDir, "where the script and the task logs go (default: here)");
+
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {
@@ -84,6 +105,18 @@ int main(int argc, char** argv) {
     } catch (const CLI::ParseError& e) {
         app.exit(e);
         return kExitUsage;
+    }
+    if (*submit) {
+        if (!subRes.empty()) sub.renderArgs.insert(sub.renderArgs.end(), {"--res", subRes});
+        if (subSpp > 0) sub.renderArgs.insert(sub.renderArgs.end(), {"--spp", std::to_string(subSpp)});
+        if (subThreads > 0) sub.renderArgs.insert(sub.renderArgs.end(), {"-t", std::to_string(subThreads)});
+        if (!subSeed.empty()) sub.renderArgs.insert(sub.renderArgs.end(), {"--seed", subSeed});
+        try {
+            return render::submitSlurm(sub);
+        } catch (const InkrayError& e) {
+            std::cerr << e.formatted() << "\n";
+            return e.code();
+        }
     }
     if (*diff) {
         try {

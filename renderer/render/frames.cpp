@@ -1,5 +1,6 @@
 #include "render/frames.h"
 
+#include <algorithm>
 #include <cctype>
 #include <climits>
 #include <cstdio>
@@ -66,6 +67,18 @@ bool FrameSet::contains(int f) const {
     for (const Range& r : ranges_)
         if (f >= r.first && f <= r.last && (f - r.first) % r.step == 0) return true;
     return false;
+}
+
+std::vector<int> FrameSet::list(size_t limit) const {
+    std::vector<int> out;
+    for (const Range& r : ranges_)
+        for (long long f = r.first; f <= r.last; f += r.step) {
+            out.push_back(int(f));
+            if (out.size() > limit) throw InkrayError(kExitUsage, "--frames: more than " + std::to_string(limit) + " frames");
+        }
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+    return out;
 }
 
 std::string frameFileName(const std::string& pattern, int frame) {

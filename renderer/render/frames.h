@@ -13,6 +13,9 @@ public:
     // writing is an error), and ranges with a step. Throws InkrayError(kExitUsage).
     static FrameSet parse(const std::string& spec);
     bool contains(int frame) const;
+    // Every frame, in increasing order, once each; throws InkrayError(kExitUsage)
+    // past `limit` frames.
+    std::vector<int> list(size_t limit = 1000000) const;
     bool empty() const { return ranges_.empty(); }
 
 private:

@@ -130,3 +130,38 @@ TEST(Flicker, ObjectSpaceHatchingFollowsTheSurface) {
     }
     unsetenv("INKRAY_CACHE");
 }
+
+#include "render/farm.h"
+
+TEST(Farm, FrameChunksAndTheSlurmScript) {
+    EXPECT_EQ(render::frameChunks({1, 2, 3, 4, 5, 6, 7}, 3), (std::vector<std::string>{"1-3", "4-6", "7"}));
+    EXPECT_EQ(render::frameChunks({1, 3, 5, 6}, 4), (std::vector<std::string>{"1,3,5-6"}));
+    EXPECT_EQ(render::FrameSet::parse("1-9x4,2,3,1").list(), (std::vector<int>{1, 2, 3, 5, 9}));
+    render::SubmitOptions o;
+    o.scene = "/scenes/shot 1.rib";
+    o.frames = "1-5";
+    o.output = "out/f.####.exr";
+    o.chunk = 2;
+    o.partition = "gpu";
+    o.renderBinary = "/opt/inkray/render";
+    o.workDir = "/work/farm";
+    o.renderArgs = {"--res", "320x200"};
+    EXPECT_EQ(render::slurmScript(o),
+              "#!/bin/bash\n"
+              "# inkray: /scenes/shot 1.rib, frames 1-5, 3 task(s) of up to 2 frame(s). Written by `render submit "
+              "--slurm`; rerun one task with sbatch --array=N this-file.\n"
+              "#SBATCH --job-name=inkray-shot_1\n"
+              "#SBATCH --array=0-2\n"
+              "#SBATCH --chdir=/work/farm\n"
+              "#SBATCH --output=inkray-shot_1-%A_%a.log\n"
+              "#SBATCH --partition=gpu\n"
+              "set -u\n"
+              "chunks=( 1-2 3-4 5 )\n"
+              "exec '/opt/inkray/render' '/scenes/shot 1.rib' --frames \"${chunks[$SLURM_ARRAY_TASK_ID]}\" -o "
+              "'out/f.####.exr' --skip-existing --progress '--res' '320x200'\n");
+    o.output = "out.exr";
+    EXPECT_EQ(errorOf([&] { render::slurmScript(o); }),
+              "error: submit: -o needs a frame pattern such as out.####.exr (one file per frame)");
+    o.output = "f.####.exr", o.frames = "";
+    EXPECT_EQ(errorOf([&] { render::slurmScript(o); }), "error: submit: --frames is required (the frames to render)");
+}
