@@ -16,6 +16,7 @@ usage: live_test.py RENDER OUTDIR [--screenshot FILE]
 import base64
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -27,18 +28,21 @@ import urllib.request
 RENDER, OUT = sys.argv[1], sys.argv[2]
 SHOT = sys.argv[sys.argv.index("--screenshot") + 1] if "--screenshot" in sys.argv else None
 
-SHADER = """surface tint(color c = color(%s)) {
+SHADER = """#include "shade.h"
+surface tint(color c = color(%s); float gain = 1) {
     Oi = Os;
-    Ci = Os * c * (0.35 + 0.65 * max(0, normalize(N) . normalize(-I)));
+    Ci = Os * c * gain * SHADE;
 }
 """
+HEADER = "#define SHADE (0.35 + 0.65 * max(0, normalize(N) . normalize(-I)))\n"
 SCENE = """Format 240 160 1
+Option "searchpath" "string shader" [".:&"]
 PixelSamples 2 2
 Projection "perspective" "fov" [40]
 Display "out.exr" "openexr" "rgba"
 Translate 0 0 4
 WorldBegin
-  Surface "tint"
+  Surface "tint" "float gain" [GAIN]
   Sphere 1 -1 1 360
 WorldEnd
 """
@@ -91,8 +95,15 @@ def wait_for(pred, what, timeout=30):
 shutil.rmtree(OUT, ignore_errors=True)
 os.makedirs(OUT)
 os.chdir(OUT)
-with open("scene.rib", "w") as f:
-    f.write(SCENE)
+def save_scene(gain):
+    with open("scene.rib.new", "w") as f:
+        f.write(SCENE.replace("GAIN", str(gain)))
+    os.replace("scene.rib.new", "scene.rib")
+
+
+save_scene(1)
+with open("shade.h", "w") as f:
+    f.write(HEADER)
 save_shader("tint.sl", "1, 0, 0")
 
 port, dport = free_port(), free_port()
@@ -158,8 +169,7 @@ try:
     p2 = wait_for(lambda: (p := page()) and p["errors"] and p, "the page shows the compile error")
     if p2:
         first_line = p2["errors"].splitlines()[0]
-        check(first_line.startswith("./tint.sl:") and ": error: " in first_line and
-              first_line.split(":")[1].isdigit() and first_line.split(":")[2].isdigit(),
+        check(re.match(r"^\S*tint\.sl:\d+:\d+: error: ", first_line) is not None,
               "the error reads file:line:col: %r" % first_line)
         check(dominant(p2["px"]) == "g", "the last good image stays: %s" % p2["px"])
         if SHOT:
@@ -172,6 +182,22 @@ try:
     p3 = wait_for(lambda: (p := page()) and not p["errors"] and dominant(p["px"]) == "b" and p,
                   "the error goes away and the image turns blue")
     check(p3 is not None and p3["loads"] == 1, "the page was never reloaded")
+
+    # Without the browser: a parameter edit in the RIB and an edit of an #include
+    # both re-render (the full pass writes out.exr again).
+    def full_renders():
+        return state()["revision"]
+
+    def out_time():
+        return os.stat("out.exr").st_mtime_ns if os.path.exists("out.exr") else 0
+
+    t0 = out_time()
+    save_scene(0.5)
+    wait_for(lambda: out_time() > t0 and (state() or {}).get("status") == "up to date", "a RIB parameter edit re-renders")
+    t1 = out_time()
+    with open("shade.h", "w") as f:
+        f.write(HEADER.replace("0.35", "0.1"))
+    wait_for(lambda: out_time() > t1 and (state() or {}).get("status") == "up to date", "an #include edit re-renders")
 finally:
     if session:
         try:
