@@ -1,5 +1,6 @@
 #include "accel/embree_scene.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <mutex>
@@ -91,7 +92,71 @@ unsigned EmbreeScene::attachMesh(RTCScene target, const scene::Mesh& m) {
     return id;
 }
 
-EmbreeScene::EmbreeScene(const scene::SceneDesc& scene) {
+GeometryCache::~GeometryCache() {
+    for (Entry& e : entries_) rtcReleaseScene(e.scene);
+}
+
+RTCScene GeometryCache::find(uint64_t key) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (size_t i = 0; i < entries_.size(); ++i)
+        if (entries_[i].key == key) {
+            Entry e = entries_[i];
+            entries_.erase(entries_.begin() + long(i));
+            entries_.push_back(e);
+            rtcRetainScene(e.scene);
+            ++hits_;
+            return e.scene;
+        }
+    ++misses_;
+    return nullptr;
+}
+
+void GeometryCache::insert(uint64_t key, RTCScene scene, size_t triangles) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    rtcRetainScene(scene);
+    entries_.push_back({key, scene, triangles});
+    triangles_ += triangles;
+    while (triangles_ > maxTriangles_ && entries_.size() > 1) {
+        triangles_ -= entries_.front().triangles;
+        rtcReleaseScene(entries_.front().scene);
+        entries_.erase(entries_.begin());
+    }
+}
+
+bool GeometryCache::seenBefore(uint64_t key) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return std::binary_search(previous_.begin(), previous_.end(), key);
+}
+
+void GeometryCache::endFrame(std::vector<uint64_t> keys) {
+    std::sort(keys.begin(), keys.end());
+    std::lock_guard<std::mutex> lock(mutex_);
+    previous_ = std::move(keys);
+}
+
+namespace {
+
+constexpr size_t kCachedMeshMinTriangles = 4096;
+
+// What a per-mesh BVH depends on: points, triangles, ray masks, one-sidedness.
+uint64_t meshKey(const scene::Mesh& m, bool oneSided) {
+    uint64_t h = 1469598103934665603ull;
+    auto bytes = [&](const void* p, size_t n) {
+        const auto* c = static_cast<const unsigned char*>(p);
+        for (size_t i = 0; i < n; ++i) h = (h ^ c[i]) * 1099511628211ull;
+    };
+    const uint64_t np = m.P.size(), ni = m.indices.size();
+    bytes(&np, sizeof np), bytes(&ni, sizeof ni);
+    if (np) bytes(m.P.data(), np * sizeof(V3f));
+    if (ni) bytes(m.indices.data(), ni * sizeof(uint32_t));
+    const uint8_t flags[4] = {uint8_t(m.cameraVisible), uint8_t(m.castsShadows), uint8_t(oneSided), uint8_t(m.flipNormals)};
+    bytes(flags, sizeof flags);
+    return h;
+}
+
+}  // namespace
+
+EmbreeScene::EmbreeScene(const scene::SceneDesc& scene, GeometryCache* cache) {
     RTCDevice dev = device();
     std::vector<int> sides;
     for (auto& a : scene.attributes) sides.push_back(a.sides);
@@ -113,11 +178,46 @@ EmbreeScene::EmbreeScene(const scene::SceneDesc& scene) {
         rtcCommitScene(ms);
         masterScenes_.push_back(ms);
     }
+    std::vector<uint64_t> frameKeys;
     for (size_t i = 0; i < scene.meshes.size(); ++i) {
-        if (scene.meshes[i].master >= 0) continue;
-        unsigned id = attachMesh(scene_, scene.meshes[i]);
+        const scene::Mesh& m = scene.meshes[i];
+        if (m.master >= 0) continue;
+        uint64_t key = 0;
+        RTCScene ms = nullptr;
+        // Small meshes rebuild in no time: not worth an instance (which also turns
+        // off coherent traversal for the frame, see contextFlags).
+        if (cache && m.triangleCount() >= kCachedMeshMinTriangles) {
+            key = meshKey(m, sides[m.attributes] == 1);
+            frameKeys.push_back(key);
+            ms = cache->find(key);
+        }
+        if (!ms && (!key || !cache->seenBefore(key))) {
+            unsigned id = attachMesh(scene_, m);
+            if (topGeomToMesh_.size() <= id) topGeomToMesh_.resize(id + 1);
+            topGeomToMesh_[id] = uint32_t(i);
+            continue;
+        }
+        // Unchanged since the last frame: its own BVH, kept, instanced as is.
+        if (!ms) {
+            ms = rtcNewScene(dev);
+            rtcSetSceneFlags(ms, RTC_SCENE_FLAG_ROBUST);
+            rtcSetSceneBuildQuality(ms, RTC_BUILD_QUALITY_HIGH);
+            attachMesh(ms, m);
+            triangles_ -= m.triangleCount();  // counted once, below
+            rtcCommitScene(ms);
+            cache->insert(key, ms, m.triangleCount());
+        }
+        triangles_ += m.triangleCount();
+        RTCGeometry g = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_INSTANCE);
+        rtcSetGeometryInstancedScene(g, ms);
+        rtcSetGeometryMask(g, (m.cameraVisible ? kCameraRays : 0u) | (m.castsShadows ? kShadowRays : 0u));
+        rtcCommitGeometry(g);
+        const unsigned id = rtcAttachGeometry(scene_, g);
+        rtcReleaseGeometry(g);
+        rtcReleaseScene(ms);  // the instance holds it now (and the cache)
+        if (cachedMesh_.size() <= id) cachedMesh_.resize(id + 1, -1);
+        cachedMesh_[id] = int32_t(i);
         if (topGeomToMesh_.size() <= id) topGeomToMesh_.resize(id + 1);
-        topGeomToMesh_[id] = uint32_t(i);
     }
     for (size_t i = 0; i < scene.instances.size(); ++i) {
         const scene::Instance& in = scene.instances[i];
@@ -134,10 +234,12 @@ EmbreeScene::EmbreeScene(const scene::SceneDesc& scene) {
         unsigned id = rtcAttachGeometry(scene_, g);
         rtcReleaseGeometry(g);
         if (topGeomToInstance_.size() <= id) topGeomToInstance_.resize(id + 1);
+        if (cachedMesh_.size() <= id) cachedMesh_.resize(id + 1, -1);
         topGeomToInstance_[id] = uint32_t(instances_.size());
         instances_.push_back({in.master, in.objectToWorld, in.objectToWorld.inverse()});
         if (topGeomToMesh_.size() <= id) topGeomToMesh_.resize(id + 1);
     }
+    if (cache) cache->endFrame(std::move(frameKeys));
     rtcCommitScene(scene_);
     attributesSides_ = nullptr;
     checkDevice();

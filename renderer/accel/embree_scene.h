@@ -4,6 +4,7 @@
 #include <embree3/rtcore.h>
 
 #include <memory>
+#include <mutex>
 #include <vector>
 
 #include "scene/scene_desc.h"
@@ -18,9 +19,46 @@ void setDeviceThreads(int threads);
 // Geometry masks: which rays see a mesh (Attribute "visibility").
 constexpr unsigned kCameraRays = 1u, kShadowRays = 2u;
 
+// BVHs kept from one frame to the next (animation batches, live re-renders). A
+// world-space mesh seen unchanged in two frames running (same hash of points,
+// triangles and ray masks) gets its own committed Embree scene, kept here and
+// instanced by every later frame, so only the top-level BVH is built for it. Meshes
+// that change every frame, and small ones (under 4096 triangles), stay in the
+// frame's own BVH (no instancing cost). Holds
+// at most `maxTriangles` triangles (least recently used go first). Thread-safe.
+class GeometryCache {
+public:
+    explicit GeometryCache(size_t maxTriangles = 20'000'000) : maxTriangles_(maxTriangles) {}
+    ~GeometryCache();
+    GeometryCache(const GeometryCache&) = delete;
+    GeometryCache& operator=(const GeometryCache&) = delete;
+    size_t hits() const { return hits_; }
+    size_t misses() const { return misses_; }
+
+private:
+    friend class EmbreeScene;
+    struct Entry {
+        uint64_t key;
+        RTCScene scene;
+        size_t triangles;
+    };
+    // The committed scene for the key (retained for the caller), or null.
+    RTCScene find(uint64_t key);
+    void insert(uint64_t key, RTCScene scene, size_t triangles);
+    // Whether the previous frame had this mesh; then the frame's keys replace the set.
+    bool seenBefore(uint64_t key);
+    void endFrame(std::vector<uint64_t> keys);
+    std::vector<uint64_t> previous_;  // sorted
+    std::mutex mutex_;
+    std::vector<Entry> entries_;  // most recently used last
+    size_t triangles_ = 0, maxTriangles_;
+    size_t hits_ = 0, misses_ = 0;
+};
+
 class EmbreeScene {
 public:
-    explicit EmbreeScene(const scene::SceneDesc& scene);
+    // With `cache`, world-space meshes are instanced from cached per-mesh BVHs.
+    explicit EmbreeScene(const scene::SceneDesc& scene, GeometryCache* cache = nullptr);
     ~EmbreeScene();
     EmbreeScene(const EmbreeScene&) = delete;
     EmbreeScene& operator=(const EmbreeScene&) = delete;
@@ -31,16 +69,17 @@ public:
     // for world-space meshes.
     const scene::Mesh& mesh(unsigned instID, unsigned geomID) const {
         if (instID == RTC_INVALID_GEOMETRY_ID) return *meshes_[topGeomToMesh_[geomID]];
+        if (instID < cachedMesh_.size() && cachedMesh_[instID] >= 0) return *meshes_[size_t(cachedMesh_[instID])];
         const Inst& in = instances_[topGeomToInstance_[instID]];
         return *meshes_[masterGeomToMesh_[in.master][geomID]];
     }
     // Instance transform (object -> world) or nullptr.
     const M44d* instanceTransform(unsigned instID) const {
-        if (instID == RTC_INVALID_GEOMETRY_ID) return nullptr;
+        if (instID == RTC_INVALID_GEOMETRY_ID || isCached(instID)) return nullptr;
         return &instances_[topGeomToInstance_[instID]].toWorld;
     }
     const M44d* instanceInverse(unsigned instID) const {
-        if (instID == RTC_INVALID_GEOMETRY_ID) return nullptr;
+        if (instID == RTC_INVALID_GEOMETRY_ID || isCached(instID)) return nullptr;
         return &instances_[topGeomToInstance_[instID]].toInstance;
     }
 
@@ -56,7 +95,8 @@ public:
     // forever in rtcOccluded16 on instanced scenes with the coherent flag (seen on
     // tests/render/instancing).
     RTCIntersectContextFlags contextFlags() const {
-        return instances_.empty() ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+        return instances_.empty() && cachedMesh_.empty() ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT
+                                                         : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
     }
 
 private:
@@ -65,6 +105,9 @@ private:
         M44d toWorld, toInstance;
     };
     unsigned attachMesh(RTCScene target, const scene::Mesh& m);
+    // Top-level ids of instances of cached per-mesh scenes -> mesh index (-1: not one).
+    bool isCached(unsigned instID) const { return instID < cachedMesh_.size() && cachedMesh_[instID] >= 0; }
+    std::vector<int32_t> cachedMesh_;
     RTCScene scene_ = nullptr;
     std::vector<RTCScene> masterScenes_;
     std::vector<const scene::Mesh*> meshes_;

@@ -50,6 +50,7 @@ int main(int argc, char** argv) {
     app.add_option("--frames", job.frames, "render only these FrameBegin blocks: 1-10,20,30-40x2");
     app.add_flag("--skip-existing,--recover", job.skipExisting, "skip frames whose outputs all exist");
     app.add_flag("--fail-fast", job.failFast, "stop the batch at the first frame that fails");
+    app.add_flag("--bvh-cache", job.bvhCache, "batches and --watch: keep the BVHs of large meshes that do not change");
     bool watch = false;
     int servePort = 0;
     app.add_flag("--watch", watch, "render, then render again whenever the scene, its shaders or meshes change (Ctrl-C stops)");

@@ -24,6 +24,7 @@
 #include <thread>
 #include <vector>
 
+#include "accel/embree_scene.h"
 #include "output/color.h"
 #include "output/image_io.h"
 #include "render/frames.h"
@@ -388,6 +389,7 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
     });
 
     std::atomic<bool> cancel{false};
+    auto geometry = std::make_shared<accel::GeometryCache>();  // unchanged meshes keep their BVH
     std::atomic<bool> dirty{false};
     // The watcher thread: sets dirty (and cancels a render in progress) on a change.
     std::thread watchThread([&] {
@@ -431,6 +433,7 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
                 render::RenderSettings rs;
                 rs.threads = o.threads;
                 rs.cancel = &cancel;
+                if (o.bvhCache) rs.geometryCache = geometry;
                 rs.mainOutput = render::frameFileName(o.output, f);
                 if (pass == 0) {
                     const int d = std::max(1, lo.previewDivisor);

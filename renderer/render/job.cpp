@@ -61,6 +61,8 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
     };
     bo.frames = &frames;
     std::set<std::string> written;  // to warn when frames write over each other
+    // The frames of a batch share BVHs of the meshes that do not change.
+    auto geometry = std::make_shared<accel::GeometryCache>();
     auto sink = [&](scene::SceneDesc&& frame) {
         const auto frameStart = std::chrono::steady_clock::now();
         const int f = frame.options.frame;
@@ -77,6 +79,7 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
         rs.threads = o.threads;
         rs.samplesOverride = o.samples;
         rs.mainOutput = frameFileName(o.output, f);
+        if (o.bvhCache) rs.geometryCache = geometry;
         FrameReport fr;
         fr.frame = f;
         fr.numbered = frame.options.numbered;

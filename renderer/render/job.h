@@ -26,6 +26,7 @@ struct JobOptions {
     std::string frames;              // --frames: which FrameBegin blocks to render ("" = all)
     bool skipExisting = false;       // --skip-existing / --recover
     bool failFast = false;           // --fail-fast: the first failed frame stops the batch
+    bool bvhCache = false;           // --bvh-cache: keep BVHs of unchanged meshes across frames
 };
 
 struct FrameReport {

@@ -492,7 +492,7 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     Impl& I = *impl_;
     RenderStats stats;
     auto t0 = std::chrono::steady_clock::now();
-    accel::EmbreeScene es(I.scene);
+    accel::EmbreeScene es(I.scene, I.settings.geometryCache.get());
     auto t1 = std::chrono::steady_clock::now();
     stats.buildMs = std::chrono::duration<double, std::milli>(t1 - t0).count();
     stats.triangles = es.triangleCount();

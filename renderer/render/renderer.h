@@ -15,6 +15,10 @@
 #include "shading/shading_points.h"
 #include "strokes/stroke_set.h"
 
+namespace inkray::accel {
+class GeometryCache;
+}
+
 namespace inkray::render {
 
 struct RenderSettings {
@@ -28,6 +32,9 @@ struct RenderSettings {
     // Set from another thread to stop a render early (live sessions): the tiles
     // still to do are skipped and render() returns no images.
     const std::atomic<bool>* cancel = nullptr;
+    // Batches and live sessions: per-mesh BVHs kept across frames (unchanged meshes
+    // are not rebuilt). Null: one flat BVH for the frame.
+    std::shared_ptr<accel::GeometryCache> geometryCache;
 };
 
 struct RenderStats {

@@ -165,3 +165,39 @@ TEST(Farm, FrameChunksAndTheSlurmScript) {
     o.output = "f.####.exr", o.frames = "";
     EXPECT_EQ(errorOf([&] { render::slurmScript(o); }), "error: submit: --frames is required (the frames to render)");
 }
+
+#include "accel/embree_scene.h"
+
+// Frames of a batch keep the BVHs of meshes that did not change; the pictures are
+// the same bits as with one flat BVH per frame.
+TEST(Frames, UnchangedMeshesKeepTheirBvh) {
+    std::string rib = "Format 48 32 1\nPixelSamples 1 1\nProjection \"perspective\" \"fov\" [40]\n";
+    for (int f = 1; f <= 3; ++f)
+        rib += "FrameBegin " + std::to_string(f) + "\nTranslate 0 0 5\nWorldBegin\n"
+               "  LightSource \"distantlight\" 1 \"from\" [-1 1 -1] \"to\" [0 0 0] \"string shadowname\" [\"raytrace\"]\n"
+               "  Option \"inkray\" \"int tessellation\" [160]\n"
+               "  Sides 1\n  Torus 1 0.3 0 360 360\n  Sides 2\n"
+               "  AttributeBegin Translate " + std::to_string(0.3 * f - 0.6) + " 0 -1 Sphere 0.3 -0.3 0.3 360 AttributeEnd\n"
+               "WorldEnd\nFrameEnd\n";
+    const auto frames = inkray::testing::buildScenes(rib, "batch.rib");
+    ASSERT_EQ(frames.size(), 3u);
+    auto cache = std::make_shared<accel::GeometryCache>();
+    for (const scene::SceneDesc& s : frames) {
+        render::RenderSettings cached, flat;
+        cached.threads = flat.threads = 2;
+        cached.geometryCache = cache;
+        const auto a = render::Renderer(s, cached).render();
+        const auto b = render::Renderer(s, flat).render();
+        ASSERT_EQ(a.size(), b.size());
+        size_t differ = 0;
+        float worst = 0;
+        for (size_t i = 0; i < a[0].pixels.size(); ++i)
+            if (a[0].pixels[i] != b[0].pixels[i]) ++differ, worst = std::max(worst, std::fabs(a[0].pixels[i] - b[0].pixels[i]));
+        // Instanced traversal may round the last bit of a few values differently.
+        EXPECT_LE(worst, 1e-6f) << "frame " << s.options.frame << ": " << differ << " values differ";
+    }
+    // Frame 2 builds the torus's own BVH (seen in frame 1), frame 3 reuses it; the
+    // moving sphere stays in each frame's BVH.
+    EXPECT_EQ(cache->hits(), 1u);
+    EXPECT_EQ(cache->misses(), 5u);
+}
