@@ -219,6 +219,14 @@ inline Result measure(const Frame& a, const Frame& b, const std::set<std::string
     std::map<std::string, std::pair<double, size_t>> sums;
     double inkSum = 0;
     if (errors) errors->assign(size_t(W) * size_t(H), -1.f);
+    // Pixel i of frame b against the ink carried from frame a.
+    auto add = [&](size_t i, const std::string& name, float carried) {
+        const double e = std::fabs(double(inkB[i]) - double(carried));
+        auto& s = sums[name];
+        s.first += e, ++s.second;
+        inkSum += inkB[i];
+        if (errors) (*errors)[i] = float(e);
+    };
     for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x) {
             const size_t i = size_t(y * W + x);
@@ -248,12 +256,7 @@ inline Result measure(const Frame& a, const Frame& b, const std::set<std::string
                 V2f ra;
                 float depth;
                 if (!camA.project(xformPoint(rigid[id], refB[i]), ra, depth)) continue;
-                const float carried = detail::bicubic(inkA, W, H, ra.x - 0.5f, ra.y - 0.5f);
-                const double e = std::fabs(double(inkB[i]) - double(carried));
-                auto& s = sums[name];
-                s.first += e, ++s.second;
-                inkSum += inkB[i];
-                if (errors) (*errors)[i] = float(e);
+                add(i, name, detail::bicubic(inkA, W, H, ra.x - 0.5f, ra.y - 0.5f));
                 continue;
             }
             // Deforming ones: ref(y0 + delta) ~ ref(y0) + J delta, least squares.
@@ -268,12 +271,7 @@ inline Result measure(const Frame& a, const Frame& b, const std::set<std::string
                 v = (a11 * ey.dot(d) - a12 * ex.dot(d)) / det;
             }
             u = std::clamp(u, -1.f, 1.f), v = std::clamp(v, -1.f, 1.f);
-            const float carried = detail::bicubic(inkA, W, H, float(x0) + u, float(y0) + v);
-            const double e = std::fabs(double(inkB[i]) - double(carried));
-            auto& s = sums[name];
-            s.first += e, ++s.second;
-            inkSum += inkB[i];
-            if (errors) (*errors)[i] = float(e);
+            add(i, name, detail::bicubic(inkA, W, H, float(x0) + u, float(y0) + v));
         }
     double total = 0;
     for (auto& [name, s] : sums) {

@@ -29,6 +29,14 @@ std::string quote(const std::string& s) {
     return o + "'";
 }
 
+// The scene's name as a job name: #SBATCH lines split on spaces, so safe characters only.
+std::string jobStem(const std::string& scene) {
+    std::string stem = fs::path(scene).stem().string();
+    for (char& c : stem)
+        if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_' && c != '.') c = '_';
+    return stem;
+}
+
 std::string selfBinary() {
     std::error_code ec;
     const fs::path p = fs::read_symlink("/proc/self/exe", ec);
@@ -63,9 +71,7 @@ std::string slurmScript(const SubmitOptions& o) {
     const std::vector<std::string> chunks = frameChunks(FrameSet::parse(o.frames).list(), o.chunk);
     const std::string work = o.workDir.empty() ? fs::current_path().string() : fs::absolute(o.workDir).string();
     const std::string scene = fs::absolute(o.scene).string();
-    std::string stem = fs::path(o.scene).stem().string();
-    for (char& c : stem)  // #SBATCH lines split on spaces: a job name of safe characters
-        if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_' && c != '.') c = '_';
+    const std::string stem = jobStem(o.scene);
     std::ostringstream s;
     s << "#!/bin/bash\n";
     s << "# inkray: " << scene << ", frames " << o.frames << ", " << chunks.size() << " task(s) of up to " << o.chunk
@@ -93,10 +99,7 @@ int submitSlurm(const SubmitOptions& o) {
         return 0;
     }
     const fs::path work = o.workDir.empty() ? fs::current_path() : fs::absolute(o.workDir);
-    std::string stem = fs::path(o.scene).stem().string();
-    for (char& c : stem)
-        if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_' && c != '.') c = '_';
-    const fs::path file = work / ("inkray-" + stem + ".sbatch");
+    const fs::path file = work / ("inkray-" + jobStem(o.scene) + ".sbatch");
     {
         const fs::path tmp = file.string() + ".tmp";
         std::ofstream out(tmp);
