@@ -36,8 +36,9 @@ struct Frame {
 // Renders frames `wanted` of a RIB text (named `path`, for relative paths) at
 // res x res*aspect (0: as the file says).
 // `spp` overrides PixelSamples (0: as the file says).
-inline std::map<int, Frame> renderFrames(const std::string& text, const std::string& path, const std::set<int>& wanted,
-                                         int xres = 0, int yres = 0, int threads = 2, int spp = 0) {
+inline std::map<int, Frame> renderFrames(const std::string& text, const std::string& path,
+                                         const std::set<int>& wanted, int xres = 0, int yres = 0,
+                                         int threads = 2, int spp = 0) {
     std::map<int, Frame> out;
     rib::FrameControl fc;
     fc.wanted = [&](int f) { return wanted.count(f) > 0; };
@@ -75,7 +76,8 @@ inline std::string screenSpaceVersion(const std::string& rib) {
     while (std::getline(in, line)) {
         if (line.find("Attribute \"strokes\"") != std::string::npos) continue;
         const size_t s = line.find("Surface \"penink\"");
-        if (s != std::string::npos) line = line.substr(0, s) + "Surface \"screenhatch\" \"float spacing\" [8]";
+        if (s != std::string::npos)
+            line = line.substr(0, s) + "Surface \"screenhatch\" \"float spacing\" [8]";
         out += line + "\n";
     }
     return out;
@@ -84,14 +86,18 @@ inline std::string screenSpaceVersion(const std::string& rib) {
 struct Result {
     double flicker = 0;  // mean |ink(t+1) - ink(t) carried along|
     double ink = 0;      // mean ink of frame t+1 over the same pixels
-    double relative() const { return ink > 0 ? flicker / ink : 0; }  // the share of the ink that does not follow
-    size_t pixels = 0;   // pixels compared
+    double relative() const {
+        return ink > 0 ? flicker / ink : 0;
+    }                   // the share of the ink that does not follow
+    size_t pixels = 0;  // pixels compared
     std::map<std::string, double> perObject;
 };
 
 namespace detail {
 
-inline int chan(const output::Image& im, const std::string& n) { return im.channelIndex(n); }
+inline int chan(const output::Image& im, const std::string& n) {
+    return im.channelIndex(n);
+}
 
 // Ink per pixel: 1 - (1 - hatch)(1 - strokes.A).
 // A Gaussian of one pixel first: the sub-pixel resampling of the carried frame
@@ -110,13 +116,15 @@ inline std::vector<float> ink(const output::Image& im) {
     for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x) {
             float s2 = 0;
-            for (int i = -2; i <= 2; ++i) s2 += k[i + 2] * v[size_t(y * W + std::clamp(x + i, 0, W - 1))];
+            for (int i = -2; i <= 2; ++i)
+                s2 += k[i + 2] * v[size_t(y * W + std::clamp(x + i, 0, W - 1))];
             t[size_t(y * W + x)] = s2;
         }
     for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x) {
             float s2 = 0;
-            for (int i = -2; i <= 2; ++i) s2 += k[i + 2] * t[size_t(std::clamp(y + i, 0, H - 1) * W + x)];
+            for (int i = -2; i <= 2; ++i)
+                s2 += k[i + 2] * t[size_t(std::clamp(y + i, 0, H - 1) * W + x)];
             v[size_t(y * W + x)] = s2;
         }
     return v;
@@ -148,7 +156,8 @@ inline void references(const Frame& f, std::vector<V3f>& ref, std::vector<uint32
             if (!interior) continue;
             const scene::Mesh& m = *byId[id];
             const bool hasPref = rc >= 0 && m.findPrimvar("Pref");
-            const V3f w = hasPref ? V3f(p[rc], p[rc + 1], p[rc + 2]) : V3f(p[pc], p[pc + 1], p[pc + 2]);
+            const V3f w =
+                hasPref ? V3f(p[rc], p[rc + 1], p[rc + 2]) : V3f(p[pc], p[pc + 1], p[pc + 2]);
             ref[size_t(y * W + x)] = xformPoint(inverse[id], w);
             ids[size_t(y * W + x)] = id;
         }
@@ -192,7 +201,10 @@ inline Result measure(const Frame& a, const Frame& b, const std::set<std::string
     detail::references(b, refB, idB);
     const std::vector<float> inkA = detail::ink(a.image), inkB = detail::ink(b.image);
     // Object names by id (ids are 1-based indices into objectNames).
-    auto nameOf = [&](uint32_t id) { return id >= 1 && id <= b.scene.objectNames.size() ? b.scene.objectNames[id - 1] : std::string(); };
+    auto nameOf = [&](uint32_t id) {
+        return id >= 1 && id <= b.scene.objectNames.size() ? b.scene.objectNames[id - 1]
+                                                           : std::string();
+    };
     // Frame a's pixels hashed by reference position, per object, in cells of about
     // two pixel footprints.
     std::map<uint32_t, float> cellOf;
@@ -203,13 +215,16 @@ inline Result measure(const Frame& a, const Frame& b, const std::set<std::string
             float& c = cellOf[idA[i]];
             c = std::max(c, 2 * (refA[i + 1] - refA[i]).length());
         }
-    auto key = [](int x, int y, int z) { return (int64_t(x) * 73856093) ^ (int64_t(y) * 19349663) ^ (int64_t(z) * 83492791); };
+    auto key = [](int x, int y, int z) {
+        return (int64_t(x) * 73856093) ^ (int64_t(y) * 19349663) ^ (int64_t(z) * 83492791);
+    };
     std::map<uint32_t, std::unordered_map<int64_t, std::vector<uint32_t>>> grid;
     for (size_t i = 0; i < refA.size(); ++i) {
         if (!idA[i] || !(cellOf[idA[i]] > 0)) continue;
         const float c = cellOf[idA[i]];
         const V3f q = refA[i] / c;
-        grid[idA[i]][key(int(std::floor(q.x)), int(std::floor(q.y)), int(std::floor(q.z)))].push_back(uint32_t(i));
+        grid[idA[i]][key(int(std::floor(q.x)), int(std::floor(q.y)), int(std::floor(q.z)))]
+            .push_back(uint32_t(i));
     }
     // Objects without Pref move rigidly: their object-to-world transform in frame a.
     std::map<uint32_t, M44d> rigid;
@@ -236,7 +251,8 @@ inline Result measure(const Frame& a, const Frame& b, const std::set<std::string
             if (!objects.empty() && !objects.count(name)) continue;
             const float c = cellOf[id];
             const V3f q = refB[i] / c;
-            const int cx = int(std::floor(q.x)), cy = int(std::floor(q.y)), cz = int(std::floor(q.z));
+            const int cx = int(std::floor(q.x)), cy = int(std::floor(q.y)),
+                      cz = int(std::floor(q.z));
             float best = c * c;
             int bj = -1;
             for (int dz = -1; dz <= 1; ++dz)
@@ -264,7 +280,8 @@ inline Result measure(const Frame& a, const Frame& b, const std::set<std::string
             const V3f r0 = refA[size_t(bj)], ex = (refA[size_t(bj + xs)] - r0) * float(xs),
                       ey = (refA[size_t(bj + ys * W)] - r0) * float(ys);
             const V3f d = refB[i] - r0;
-            const float a11 = ex.dot(ex), a12 = ex.dot(ey), a22 = ey.dot(ey), det = a11 * a22 - a12 * a12;
+            const float a11 = ex.dot(ex), a12 = ex.dot(ey), a22 = ey.dot(ey),
+                        det = a11 * a22 - a12 * a12;
             float u = 0, v = 0;
             if (det > 1e-30f) {
                 u = (a22 * ex.dot(d) - a12 * ey.dot(d)) / det;

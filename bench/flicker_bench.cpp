@@ -22,9 +22,12 @@ int main(int argc, char** argv) {
     std::string errorsDir;  // --errors DIR: the per-pixel differences of the first pair, as EXR
     for (int i = 1; i < argc; ++i) {
         if (!std::strcmp(argv[i], "--frames") && i + 1 < argc) frames = std::atoi(argv[++i]);
-        if (!std::strcmp(argv[i], "--spp") && i + 1 < argc) spp = std::atoi(argv[++i]);
-        else if (!std::strcmp(argv[i], "--errors") && i + 1 < argc) errorsDir = argv[++i];
-        else if (!std::strcmp(argv[i], "--res") && i + 1 < argc) std::sscanf(argv[++i], "%dx%d", &W, &H);
+        if (!std::strcmp(argv[i], "--spp") && i + 1 < argc)
+            spp = std::atoi(argv[++i]);
+        else if (!std::strcmp(argv[i], "--errors") && i + 1 < argc)
+            errorsDir = argv[++i];
+        else if (!std::strcmp(argv[i], "--res") && i + 1 < argc)
+            std::sscanf(argv[++i], "%dx%d", &W, &H);
     }
     const std::string path = std::string(INKRAY_SOURCE_DIR) + "/scenes/animation/turntable.rib";
     const std::string ours = flicker::readText(path);
@@ -48,23 +51,27 @@ int main(int argc, char** argv) {
                 img.channelNames = {"Y"};
                 img.formats = {output::ChannelFormat::Float};
                 img.pixels.assign(e->begin(), e->end());
-                output::writeImage(errorsDir + (e == &eo ? "/flicker_ours.exr" : "/flicker_baseline.exr"), img,
-                                   output::ColorManager(""));
+                output::writeImage(
+                    errorsDir + (e == &eo ? "/flicker_ours.exr" : "/flicker_baseline.exr"), img,
+                    output::ColorManager(""));
             }
             output::writeImage(errorsDir + "/frame2.exr", A.at(2).image, output::ColorManager(""));
         }
-        fo.push_back(o.flicker), fb.push_back(b.flicker), ratio.push_back(b.flicker > 0 ? o.flicker / b.flicker : 0);
-        io.push_back(o.ink), ib.push_back(b.ink), rel.push_back(b.relative() > 0 ? o.relative() / b.relative() : 0);
+        fo.push_back(o.flicker), fb.push_back(b.flicker),
+            ratio.push_back(b.flicker > 0 ? o.flicker / b.flicker : 0);
+        io.push_back(o.ink), ib.push_back(b.ink),
+            rel.push_back(b.relative() > 0 ? o.relative() / b.relative() : 0);
         for (auto& [n, v] : o.perObject) objO[n].push_back(v);
         for (auto& [n, v] : b.perObject) objB[n].push_back(v);
     }
     std::printf("frames=%d resolution=%dx%d pairs=%zu\n", frames, W, H, fo.size());
-    std::printf("flicker=%.4f\nflicker_baseline=%.4f\nflicker_ratio=%.3f\n", bench::median(fo), bench::median(fb),
-                bench::median(ratio));
+    std::printf("flicker=%.4f\nflicker_baseline=%.4f\nflicker_ratio=%.3f\n", bench::median(fo),
+                bench::median(fb), bench::median(ratio));
     // The same per unit of ink (the two looks draw different amounts of it).
-    std::printf("ink=%.3f\nink_baseline=%.3f\nrelative_flicker_ratio=%.3f\n", bench::median(io), bench::median(ib),
-                bench::median(rel));
+    std::printf("ink=%.3f\nink_baseline=%.3f\nrelative_flicker_ratio=%.3f\n", bench::median(io),
+                bench::median(ib), bench::median(rel));
     for (auto& [n, v] : objO)
-        std::printf("%s_flicker=%.4f %s_flicker_baseline=%.4f\n", n.c_str(), bench::median(v), n.c_str(), bench::median(objB[n]));
+        std::printf("%s_flicker=%.4f %s_flicker_baseline=%.4f\n", n.c_str(), bench::median(v),
+                    n.c_str(), bench::median(objB[n]));
     return 0;
 }

@@ -79,21 +79,25 @@ struct State {
 std::string jsonString(const std::string& s) {
     std::string o = "\"";
     for (unsigned char c : s) {
-        if (c == '"' || c == '\\') o += '\\', o += char(c);
-        else if (c == '\n') o += "\\n";
+        if (c == '"' || c == '\\')
+            o += '\\', o += char(c);
+        else if (c == '\n')
+            o += "\\n";
         else if (c < 0x20) {
             char b[8];
             std::snprintf(b, sizeof b, "\\u%04x", c);
             o += b;
-        } else o += char(c);
+        } else
+            o += char(c);
     }
     return o + "\"";
 }
 
 std::string stateJson(State& s) {
     std::ostringstream j;
-    j << "{\"revision\":" << s.revision << ",\"image\":" << s.imageVersion << ",\"status\":" << jsonString(s.status)
-      << ",\"progress\":" << s.progress << ",\"errors\":[";
+    j << "{\"revision\":" << s.revision << ",\"image\":" << s.imageVersion
+      << ",\"status\":" << jsonString(s.status) << ",\"progress\":" << s.progress
+      << ",\"errors\":[";
     for (size_t i = 0; i < s.errors.size(); ++i) j << (i ? "," : "") << jsonString(s.errors[i]);
     j << "]}";
     return j.str();
@@ -105,7 +109,7 @@ std::string stateJson(State& s) {
 // the files is written, created, moved in or removed (editors that save by writing
 // a new file and renaming it over the old one are seen as a move).
 class Watcher {
-public:
+  public:
     Watcher() { fd_ = inotify_init1(IN_NONBLOCK | IN_CLOEXEC); }
     ~Watcher() {
         if (fd_ >= 0) close(fd_);
@@ -122,7 +126,8 @@ public:
             files_.insert(p.string());
             const std::string dir = p.parent_path().string();
             if (dirs_.count(dir)) continue;
-            const int wd = inotify_add_watch(fd_, dir.c_str(), IN_CLOSE_WRITE | IN_MOVED_TO | IN_CREATE | IN_DELETE | IN_MODIFY);
+            const int wd = inotify_add_watch(
+                fd_, dir.c_str(), IN_CLOSE_WRITE | IN_MOVED_TO | IN_CREATE | IN_DELETE | IN_MODIFY);
             if (wd >= 0) dirs_[dir] = wd, byWd_[wd] = dir;
         }
     }
@@ -152,7 +157,7 @@ public:
     }
     int fd() const { return fd_; }
 
-private:
+  private:
     int fd_ = -1;
     std::mutex mutex_;
     std::set<std::string> files_;
@@ -198,10 +203,12 @@ events.onerror = () => { document.getElementById('status').textContent = 'discon
 )";
 
 class Server {
-public:
+  public:
     Server(State& state, int port) : state_(state) {
         fd_ = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-        if (fd_ < 0) throw InkrayError(kExitIO, "--serve: cannot open a socket: " + std::string(std::strerror(errno)));
+        if (fd_ < 0)
+            throw InkrayError(
+                kExitIO, "--serve: cannot open a socket: " + std::string(std::strerror(errno)));
         const int one = 1;
         setsockopt(fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
         sockaddr_in a{};
@@ -211,7 +218,8 @@ public:
         if (bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 || listen(fd_, 16) != 0) {
             const std::string why = std::strerror(errno);
             close(fd_);
-            throw InkrayError(kExitIO, "--serve " + std::to_string(port) + ": cannot listen on 127.0.0.1: " + why);
+            throw InkrayError(kExitIO, "--serve " + std::to_string(port) +
+                                           ": cannot listen on 127.0.0.1: " + why);
         }
         thread_ = std::thread([this] { acceptLoop(); });
     }
@@ -223,7 +231,7 @@ public:
         close(fd_);
     }
 
-private:
+  private:
     void acceptLoop() {
         while (!stop_ && !gStop) {
             pollfd p{fd_, POLLIN, 0};
@@ -274,8 +282,10 @@ private:
             std::ifstream in(file, std::ios::binary);
             std::stringstream ss;
             ss << in.rdbuf();
-            if (file.empty() || !in) reply(c, "404 Not Found", "text/plain", "no image yet\n");
-            else reply(c, "200 OK", "image/png", ss.str());
+            if (file.empty() || !in)
+                reply(c, "404 Not Found", "text/plain", "no image yet\n");
+            else
+                reply(c, "200 OK", "image/png", ss.str());
         } else if (route == "/events") {
             events(c);
         } else {
@@ -285,15 +295,18 @@ private:
     }
     static void reply(int c, const char* status, const char* type, const std::string& body) {
         std::ostringstream h;
-        h << "HTTP/1.1 " << status << "\r\nContent-Type: " << type << "\r\nContent-Length: " << body.size()
+        h << "HTTP/1.1 " << status << "\r\nContent-Type: " << type
+          << "\r\nContent-Length: " << body.size()
           << "\r\nCache-Control: no-store\r\nConnection: close\r\n\r\n";
         sendAll(c, h.str()) && sendAll(c, body);
     }
     // Server-sent events: the state now, then at every change (a comment every
     // 10 s keeps the connection alive).
     void events(int c) {
-        if (!sendAll(c, "HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\nCache-Control: no-store\r\n"
-                        "Connection: keep-alive\r\n\r\n"))
+        if (!sendAll(
+                c,
+                "HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\nCache-Control: no-store\r\n"
+                "Connection: keep-alive\r\n\r\n"))
             return;
         uint64_t seen = ~uint64_t(0);
         while (!stop_ && !gStop) {
@@ -303,8 +316,10 @@ private:
                 state_.changed.wait_for(lock, std::chrono::seconds(10),
                                         [&] { return stop_ || gStop || state_.revision != seen; });
                 if (stop_ || gStop) break;
-                if (state_.revision == seen) msg = ": keep-alive\n\n";
-                else seen = state_.revision, msg = "data: " + stateJson(state_) + "\n\n";
+                if (state_.revision == seen)
+                    msg = ": keep-alive\n\n";
+                else
+                    seen = state_.revision, msg = "data: " + stateJson(state_) + "\n\n";
             }
             if (!sendAll(c, msg)) break;
         }
@@ -356,18 +371,21 @@ Built build(const std::string& path, const render::JobOptions& o) {
 int runLive(const std::string& scenePath, const LiveOptions& lo) {
     const render::JobOptions& o = lo.job;
     gStop = false;
-    if (pipe2(gWakePipe, O_CLOEXEC | O_NONBLOCK) != 0) throw InkrayError(kExitIO, "--watch: cannot make a pipe");
-    struct sigaction sa{};
+    if (pipe2(gWakePipe, O_CLOEXEC | O_NONBLOCK) != 0)
+        throw InkrayError(kExitIO, "--watch: cannot make a pipe");
+    struct sigaction sa {};
     sa.sa_handler = onSignal;
     sigemptyset(&sa.sa_mask);
-    struct sigaction oldInt{}, oldTerm{};
+    struct sigaction oldInt {
+    }, oldTerm{};
     sigaction(SIGINT, &sa, &oldInt);
     sigaction(SIGTERM, &sa, &oldTerm);
     shading::ShaderLibrary::keepLastGood() = true;
 
     output::ColorManager color(o.ocioConfig);
     State state;
-    const fs::path scratch = fs::temp_directory_path() / ("inkray-live-" + std::to_string(getpid()));
+    const fs::path scratch =
+        fs::temp_directory_path() / ("inkray-live-" + std::to_string(getpid()));
     fs::create_directories(scratch);
     state.pngPath.clear();
     Watcher watcher;
@@ -437,13 +455,16 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
                 rs.mainOutput = render::frameFileName(o.output, f);
                 if (pass == 0) {
                     const int d = std::max(1, lo.previewDivisor);
-                    s.options.xres = std::max(1, s.options.xres / d), s.options.yres = std::max(1, s.options.yres / d);
+                    s.options.xres = std::max(1, s.options.xres / d),
+                    s.options.yres = std::max(1, s.options.yres / d);
                     rs.samplesOverride = 1;
                 } else {
                     rs.samplesOverride = o.samples;
                 }
                 rs.progress = [&, pass](int p) {
-                    state.update([&](State& st) { st.progress = p, st.status = pass ? "rendering" : "preview"; });
+                    state.update([&](State& st) {
+                        st.progress = p, st.status = pass ? "rendering" : "preview";
+                    });
                 };
                 std::vector<output::Image> images;
                 render::RenderStats stats;
@@ -458,18 +479,21 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
                     size_t main = 0;
                     for (size_t i = 0; i < aovs.files.size(); ++i)
                         if (aovs.files[i].isMain) main = i;
-                    const std::string png = (scratch / ("image" + std::to_string(imageVersion + 1) + ".png")).string();
+                    const std::string png =
+                        (scratch / ("image" + std::to_string(imageVersion + 1) + ".png")).string();
                     output::writeImage(png, images[main], color);
                     ++imageVersion;
                     const std::string old = state.pngPath;
-                    state.update([&](State& st) {
-                        st.pngPath = png, st.imageVersion = imageVersion;
-                    });
+                    state.update(
+                        [&](State& st) { st.pngPath = png, st.imageVersion = imageVersion; });
                     if (!old.empty()) fs::remove(old);
                     if (pass == 1) {
                         for (size_t i = 0; i < images.size(); ++i)
-                            if (aovs.files[i].type != "null") output::writeImage(aovs.files[i].path, images[i], color);
-                        if (!o.preview.empty()) output::writeImage(render::frameFileName(o.preview, f), images[main], color);
+                            if (aovs.files[i].type != "null")
+                                output::writeImage(aovs.files[i].path, images[i], color);
+                        if (!o.preview.empty())
+                            output::writeImage(render::frameFileName(o.preview, f), images[main],
+                                               color);
                         finished = true;
                     }
                 } catch (const InkrayError& e) {
@@ -490,12 +514,15 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
         state.update([&](State& st) {
             st.errors = errs;
             st.progress = 100;
-            st.status = !errs.empty() ? (finished ? "rendered with errors" : "errors (showing the last image)")
-                                      : finished ? "up to date" : "interrupted";
+            st.status = !errs.empty() ? (finished ? "rendered with errors"
+                                                  : "errors (showing the last image)")
+                        : finished    ? "up to date"
+                                      : "interrupted";
         });
-        std::printf("live: %s in %.2f s; watching %zu files\n",
-                    finished ? (errs.empty() ? "rendered" : "rendered with errors") : "not rendered", ms / 1000,
-                    watcher.fileCount());
+        std::printf(
+            "live: %s in %.2f s; watching %zu files\n",
+            finished ? (errs.empty() ? "rendered" : "rendered with errors") : "not rendered",
+            ms / 1000, watcher.fileCount());
         std::fflush(stdout);
         if (lo.maxRenders > 0 && renders >= lo.maxRenders) break;
         // Wait for a change, then for the files to settle (editors write in steps).

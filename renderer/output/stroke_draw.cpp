@@ -41,28 +41,36 @@ void outline(cairo_t* cr, const StrokePiece& p) {
         const V2f a = p.points[k > 0 ? k - 1 : 0], b = p.points[std::min(k + 1, n - 1)];
         double tx = double(b.x - a.x), ty = double(b.y - a.y);
         const double len = std::hypot(tx, ty);
-        if (len > 0) tx /= len, ty /= len;
-        else tx = 1, ty = 0;
+        if (len > 0)
+            tx /= len, ty /= len;
+        else
+            tx = 1, ty = 0;
         nx[k] = -ty, ny[k] = tx;
     }
     auto r = [&](size_t k) { return 0.5 * double(std::max(p.widths[k], 0.f)); };
     cairo_new_sub_path(cr);
     cairo_move_to(cr, p.points[0].x + nx[0] * r(0), p.points[0].y + ny[0] * r(0));
-    for (size_t k = 1; k < n; ++k) cairo_line_to(cr, p.points[k].x + nx[k] * r(k), p.points[k].y + ny[k] * r(k));
+    for (size_t k = 1; k < n; ++k)
+        cairo_line_to(cr, p.points[k].x + nx[k] * r(k), p.points[k].y + ny[k] * r(k));
     // The end cap: half a circle around the tip, from the +normal side to the -normal side.
     const double ae = std::atan2(ny[n - 1], nx[n - 1]);
-    if (r(n - 1) > 0) cairo_arc_negative(cr, p.points[n - 1].x, p.points[n - 1].y, r(n - 1), ae, ae - kPi);
-    for (size_t k = n; k-- > 0;) cairo_line_to(cr, p.points[k].x - nx[k] * r(k), p.points[k].y - ny[k] * r(k));
+    if (r(n - 1) > 0)
+        cairo_arc_negative(cr, p.points[n - 1].x, p.points[n - 1].y, r(n - 1), ae, ae - kPi);
+    for (size_t k = n; k-- > 0;)
+        cairo_line_to(cr, p.points[k].x - nx[k] * r(k), p.points[k].y - ny[k] * r(k));
     const double as = std::atan2(-ny[0], -nx[0]);
     if (r(0) > 0) cairo_arc_negative(cr, p.points[0].x, p.points[0].y, r(0), as, as - kPi);
     cairo_close_path(cr);
     // Round joins where the line turns sharply enough for the offsets to open a gap.
     for (size_t k = 1; k + 1 < n; ++k) {
-        const double ax = double(p.points[k].x - p.points[k - 1].x), ay = double(p.points[k].y - p.points[k - 1].y);
-        const double bx = double(p.points[k + 1].x - p.points[k].x), by = double(p.points[k + 1].y - p.points[k].y);
+        const double ax = double(p.points[k].x - p.points[k - 1].x),
+                     ay = double(p.points[k].y - p.points[k - 1].y);
+        const double bx = double(p.points[k + 1].x - p.points[k].x),
+                     by = double(p.points[k + 1].y - p.points[k].y);
         const double la = std::hypot(ax, ay), lb = std::hypot(bx, by);
         if (!(la > 0 && lb > 0) || !(r(k) > 0)) continue;
-        if ((ax * bx + ay * by) / (la * lb) > 0.9) continue;  // under ~25 degrees: the outline is smooth
+        if ((ax * bx + ay * by) / (la * lb) > 0.9)
+            continue;  // under ~25 degrees: the outline is smooth
         cairo_new_sub_path(cr);
         cairo_arc_negative(cr, p.points[k].x, p.points[k].y, r(k), 0, -2 * kPi);
         cairo_close_path(cr);
@@ -93,7 +101,8 @@ std::vector<float> rasterizeStrokes(const StrokeSet& set, int x0, int y0, int w,
     // One 8-bit coverage mask per layer, composited in order in float.
     cairo_surface_t* s = cairo_image_surface_create(CAIRO_FORMAT_A8, w, h);
     if (cairo_surface_status(s) != CAIRO_STATUS_SUCCESS)
-        throw InkrayError(kExitIO, "strokes: cannot make a " + std::to_string(w) + "x" + std::to_string(h) + " drawing surface");
+        throw InkrayError(kExitIO, "strokes: cannot make a " + std::to_string(w) + "x" +
+                                       std::to_string(h) + " drawing surface");
     const int stride = cairo_image_surface_get_stride(s);
     for (size_t li = 0; li < set.layers.size(); ++li) {
         cairo_t* cr = cairo_create(s);
@@ -132,9 +141,12 @@ void writeStrokeVectors(const StrokeSet& set, const std::string& path, VectorFor
     const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
     std::error_code ec;
     if (!fs::is_directory(dir, ec))
-        throw InkrayError(kExitIO, path + ": cannot write: the folder '" + dir.string() + "' does not exist");
-    const fs::path tmp = dir / ("." + target.filename().string() + ".tmp" +
-                                std::to_string(uint64_t(std::chrono::steady_clock::now().time_since_epoch().count())));
+        throw InkrayError(
+            kExitIO, path + ": cannot write: the folder '" + dir.string() + "' does not exist");
+    const fs::path tmp =
+        dir /
+        ("." + target.filename().string() + ".tmp" +
+         std::to_string(uint64_t(std::chrono::steady_clock::now().time_since_epoch().count())));
     cairo_surface_t* s = format == VectorFormat::Svg
                              ? cairo_svg_surface_create(tmp.c_str(), set.width, set.height)
                              : cairo_pdf_surface_create(tmp.c_str(), set.width, set.height);
@@ -144,10 +156,12 @@ void writeStrokeVectors(const StrokeSet& set, const std::string& path, VectorFor
         fs::remove(tmp, ec);
         throw InkrayError(kExitIO, path + ": cannot write: " + why);
     }
-    if (format == VectorFormat::Svg) cairo_svg_surface_restrict_to_version(s, CAIRO_SVG_VERSION_1_1);
+    if (format == VectorFormat::Svg)
+        cairo_svg_surface_restrict_to_version(s, CAIRO_SVG_VERSION_1_1);
     cairo_t* cr = cairo_create(s);
     cairo_rectangle(cr, 0, 0, set.width, set.height);
-    cairo_set_source_rgb(cr, double(set.background.x), double(set.background.y), double(set.background.z));
+    cairo_set_source_rgb(cr, double(set.background.x), double(set.background.y),
+                         double(set.background.z));
     cairo_fill(cr);
     drawLayers(cr, set, true);
     cairo_destroy(cr);

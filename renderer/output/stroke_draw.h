@@ -19,6 +19,7 @@ enum class VectorFormat { Svg, Pdf };
 // The strokes as vectors over the background: one path per piece, filled with its
 // layer's colour, in pixel units (one pixel = 1 pt in PDF). Written to a temporary
 // file renamed into place; throws InkrayError(kExitIO) on failure.
-void writeStrokeVectors(const strokes::StrokeSet& set, const std::string& path, VectorFormat format);
+void writeStrokeVectors(const strokes::StrokeSet& set, const std::string& path,
+                        VectorFormat format);
 
 }  // namespace inkray::output

@@ -33,7 +33,8 @@ std::string quote(const std::string& s) {
 std::string jobStem(const std::string& scene) {
     std::string stem = fs::path(scene).stem().string();
     for (char& c : stem)
-        if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_' && c != '.') c = '_';
+        if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_' && c != '.')
+            c = '_';
     return stem;
 }
 
@@ -65,17 +66,23 @@ std::vector<std::string> frameChunks(const std::vector<int>& frames, int chunk) 
 }
 
 std::string slurmScript(const SubmitOptions& o) {
-    if (o.frames.empty()) throw InkrayError(kExitUsage, "submit: --frames is required (the frames to render)");
+    if (o.frames.empty())
+        throw InkrayError(kExitUsage, "submit: --frames is required (the frames to render)");
     if (o.output.empty() || !hasFramePattern(o.output))
-        throw InkrayError(kExitUsage, "submit: -o needs a frame pattern such as out.####.exr (one file per frame)");
+        throw InkrayError(
+            kExitUsage,
+            "submit: -o needs a frame pattern such as out.####.exr (one file per frame)");
     const std::vector<std::string> chunks = frameChunks(FrameSet::parse(o.frames).list(), o.chunk);
-    const std::string work = o.workDir.empty() ? fs::current_path().string() : fs::absolute(o.workDir).string();
+    const std::string work =
+        o.workDir.empty() ? fs::current_path().string() : fs::absolute(o.workDir).string();
     const std::string scene = fs::absolute(o.scene).string();
     const std::string stem = jobStem(o.scene);
     std::ostringstream s;
     s << "#!/bin/bash\n";
-    s << "# inkray: " << scene << ", frames " << o.frames << ", " << chunks.size() << " task(s) of up to " << o.chunk
-      << " frame(s). Written by `render submit --slurm`; rerun one task with sbatch --array=N this-file.\n";
+    s << "# inkray: " << scene << ", frames " << o.frames << ", " << chunks.size()
+      << " task(s) of up to " << o.chunk
+      << " frame(s). Written by `render submit --slurm`; rerun one task with sbatch --array=N "
+         "this-file.\n";
     s << "#SBATCH --job-name=inkray-" << stem << "\n";
     s << "#SBATCH --array=0-" << chunks.size() - 1 << "\n";
     s << "#SBATCH --chdir=" << work << "\n";
@@ -85,8 +92,9 @@ std::string slurmScript(const SubmitOptions& o) {
     s << "chunks=(";
     for (const std::string& c : chunks) s << " " << c;
     s << " )\n";
-    s << "exec " << quote(o.renderBinary.empty() ? selfBinary() : o.renderBinary) << " " << quote(scene)
-      << " --frames \"${chunks[$SLURM_ARRAY_TASK_ID]}\" -o " << quote(o.output) << " --skip-existing --progress";
+    s << "exec " << quote(o.renderBinary.empty() ? selfBinary() : o.renderBinary) << " "
+      << quote(scene) << " --frames \"${chunks[$SLURM_ARRAY_TASK_ID]}\" -o " << quote(o.output)
+      << " --skip-existing --progress";
     for (const std::string& a : o.renderArgs) s << " " << quote(a);
     s << "\n";
     return s.str();
@@ -108,7 +116,9 @@ int submitSlurm(const SubmitOptions& o) {
         if (!out) throw InkrayError(kExitIO, file.string() + ": cannot write the job script");
         std::error_code ec;
         fs::rename(tmp, file, ec);
-        if (ec) throw InkrayError(kExitIO, file.string() + ": cannot write the job script: " + ec.message());
+        if (ec)
+            throw InkrayError(kExitIO,
+                              file.string() + ": cannot write the job script: " + ec.message());
     }
     std::vector<std::string> args = {"sbatch", "--parsable"};
     if (o.wait) args.push_back("--wait");

@@ -8,16 +8,16 @@
 namespace inkray::render {
 
 struct SubmitOptions {
-    std::string scene;                  // the RIB (made absolute)
-    std::string frames;                 // required: which frames
-    std::string output;                 // -o, with a frame pattern (####)
-    int chunk = 1;                      // frames per task
-    std::string partition;              // --partition
-    bool wait = false;                  // sbatch --wait: exit with the worst task's code
-    bool dryRun = false;                // print the script, submit nothing
+    std::string scene;                    // the RIB (made absolute)
+    std::string frames;                   // required: which frames
+    std::string output;                   // -o, with a frame pattern (####)
+    int chunk = 1;                        // frames per task
+    std::string partition;                // --partition
+    bool wait = false;                    // sbatch --wait: exit with the worst task's code
+    bool dryRun = false;                  // print the script, submit nothing
     std::vector<std::string> renderArgs;  // more options for each task's render
-    std::string renderBinary;           // the binary tasks run (default: this one)
-    std::string workDir;                // where the script and logs go (default: the current folder)
+    std::string renderBinary;             // the binary tasks run (default: this one)
+    std::string workDir;  // where the script and logs go (default: the current folder)
 };
 
 // The frames as task chunks: "1-4", "5,7,9", ... (compact ranges of the list).

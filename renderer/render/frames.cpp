@@ -28,7 +28,8 @@ int number(const std::string& spec, const std::string& s, size_t& i) {
     } catch (...) {
         badSpec(spec, "frame number out of range in '" + s + "'");
     }
-    if (v < INT_MIN / 2 || v > INT_MAX / 2) badSpec(spec, "frame number out of range in '" + s + "'");
+    if (v < INT_MIN / 2 || v > INT_MAX / 2)
+        badSpec(spec, "frame number out of range in '" + s + "'");
     i = j;
     return int(v);
 }
@@ -56,7 +57,8 @@ FrameSet FrameSet::parse(const std::string& spec) {
                 if (r.step < 1) badSpec(spec, "step in '" + item + "' must be at least 1");
             }
         }
-        if (i != item.size()) badSpec(spec, "unexpected '" + item.substr(i) + "' in '" + item + "'");
+        if (i != item.size())
+            badSpec(spec, "unexpected '" + item.substr(i) + "' in '" + item + "'");
         set.ranges_.push_back(r);
         start = comma + 1;
     }
@@ -74,7 +76,9 @@ std::vector<int> FrameSet::list(size_t limit) const {
     for (const Range& r : ranges_)
         for (long long f = r.first; f <= r.last; f += r.step) {
             out.push_back(int(f));
-            if (out.size() > limit) throw InkrayError(kExitUsage, "--frames: more than " + std::to_string(limit) + " frames");
+            if (out.size() > limit)
+                throw InkrayError(kExitUsage,
+                                  "--frames: more than " + std::to_string(limit) + " frames");
         }
     std::sort(out.begin(), out.end());
     out.erase(std::unique(out.begin(), out.end()), out.end());
@@ -99,7 +103,8 @@ std::string frameFileName(const std::string& pattern, int frame) {
             int width = 0;
             bool zero = false;
             if (j < pattern.size() && pattern[j] == '0') zero = true, ++j;
-            while (j < pattern.size() && std::isdigit(static_cast<unsigned char>(pattern[j])) && width < 16)
+            while (j < pattern.size() && std::isdigit(static_cast<unsigned char>(pattern[j])) &&
+                   width < 16)
                 width = width * 10 + (pattern[j++] - '0');
             if (j < pattern.size() && pattern[j] == 'd') {
                 char buf[48];
@@ -115,6 +120,8 @@ std::string frameFileName(const std::string& pattern, int frame) {
     return out;
 }
 
-bool hasFramePattern(const std::string& name) { return frameFileName(name, 1) != frameFileName(name, 2); }
+bool hasFramePattern(const std::string& name) {
+    return frameFileName(name, 1) != frameFileName(name, 2);
+}
 
 }  // namespace inkray::render

@@ -8,7 +8,7 @@
 namespace inkray::render {
 
 class FrameSet {
-public:
+  public:
     // "1-10,20,30-40x2": single frames, ranges (first-last, either order of
     // writing is an error), and ranges with a step. Throws InkrayError(kExitUsage).
     static FrameSet parse(const std::string& spec);
@@ -18,7 +18,7 @@ public:
     std::vector<int> list(size_t limit = 1000000) const;
     bool empty() const { return ranges_.empty(); }
 
-private:
+  private:
     struct Range {
         int first, last, step;
     };

@@ -53,16 +53,18 @@ void reportFormulaErrors(const sl::Diagnostics& diags, int formulaLine, const st
         m << loc.str() << ": error: Attribute \"strokes\" \"" << which << "\": " << d.message;
         if (d.loc.line == formulaLine) {
             const int col = std::max(1, d.loc.column);
-            m << " (column " << col << " of the formula)\n    " << text << "\n    " << std::string(size_t(col - 1), ' ')
-              << "^";
+            m << " (column " << col << " of the formula)\n    " << text << "\n    "
+              << std::string(size_t(col - 1), ' ') << "^";
         }
         Diagnostics::global().formatted(m.str(), true);
         return;  // the first error is the useful one
     }
 }
 
-std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L, shading::ShaderLibrary* library) {
-    const std::string key = L.shader.empty() ? "f\n" + L.width + "\n" + L.density : "s\n" + L.shader;
+std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L,
+                                                shading::ShaderLibrary* library) {
+    const std::string key =
+        L.shader.empty() ? "f\n" + L.width + "\n" + L.density : "s\n" + L.shader;
     std::lock_guard<std::mutex> lock(gFormulaMutex);
     auto it = gFormulas.find(key);
     if (it != gFormulas.end()) return it->second;
@@ -72,15 +74,18 @@ std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L, sha
         std::string why;
         f->program = library ? library->find(L.shader, why) : nullptr;
         if (!f->program) {
-            Diagnostics::global().formatted(L.widthLoc.str() + ": error: Attribute \"strokes\" \"shader\": stroke shader \"" +
-                                                L.shader + "\" " + (why.empty() ? "not found" : why),
-                                            true);
+            Diagnostics::global().formatted(
+                L.widthLoc.str() + ": error: Attribute \"strokes\" \"shader\": stroke shader \"" +
+                    L.shader + "\" " + (why.empty() ? "not found" : why),
+                true);
             return f;
         }
         if (f->program->module.kind != slo::ShaderKind::Surface) {
-            Diagnostics::global().formatted(L.widthLoc.str() + ": error: Attribute \"strokes\" \"shader\": \"" + L.shader +
-                                                "\" is not a surface shader (a stroke shader is one with output width and density)",
-                                            true);
+            Diagnostics::global().formatted(
+                L.widthLoc.str() + ": error: Attribute \"strokes\" \"shader\": \"" + L.shader +
+                    "\" is not a surface shader (a stroke shader is one with output width and "
+                    "density)",
+                true);
             f->program = nullptr;
             return f;
         }
@@ -93,23 +98,28 @@ std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L, sha
             sl::Diagnostics diags(&sources);
             sl::CompileOptions options;
             options.caretIsPower = true;
-            sl::CompileOutput out = sl::compileText(src, "<stroke formula>", options, sources, diags);
+            sl::CompileOutput out =
+                sl::compileText(src, "<stroke formula>", options, sources, diags);
             if (!out.ok || out.shaders.empty()) {
                 const bool isWidth = which != 1;
                 // The formula sits alone on its line of the generated source.
                 int line = 1;
                 const std::string marker = isWidth ? "    width = (\n" : "    density = (\n";
                 const size_t at = src.find(marker);
-                for (size_t i = 0; i < at + marker.size() && i < src.size(); ++i) line += src[i] == '\n';
-                reportFormulaErrors(diags, line, isWidth ? "width" : "density", isWidth ? L.width : L.density,
+                for (size_t i = 0; i < at + marker.size() && i < src.size(); ++i)
+                    line += src[i] == '\n';
+                reportFormulaErrors(diags, line, isWidth ? "width" : "density",
+                                    isWidth ? L.width : L.density,
                                     isWidth ? L.widthLoc : L.densityLoc);
                 return f;
             }
             if (which < 2) continue;
             try {
-                f->program = vm::Program::create(std::move(out.shaders.front()), "<stroke formula>");
+                f->program =
+                    vm::Program::create(std::move(out.shaders.front()), "<stroke formula>");
             } catch (const slo::BytecodeError& e) {
-                Diagnostics::global().formatted(L.widthLoc.str() + ": error: stroke formula: " + e.what(), true);
+                Diagnostics::global().formatted(
+                    L.widthLoc.str() + ": error: stroke formula: " + e.what(), true);
                 return f;
             }
         }
@@ -121,8 +131,9 @@ std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L, sha
         if (s.output && s.name == "width" && s.type == slo::Type::Float) hasWidth = true;
     }
     if (!hasWidth) {
-        Diagnostics::global().formatted(L.widthLoc.str() + ": error: Attribute \"strokes\" \"shader\": \"" + L.shader +
-                                            "\" has no output float parameter 'width'",
+        Diagnostics::global().formatted(L.widthLoc.str() +
+                                            ": error: Attribute \"strokes\" \"shader\": \"" +
+                                            L.shader + "\" has no output float parameter 'width'",
                                         true);
         f->program = nullptr;
         return f;
@@ -132,8 +143,10 @@ std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L, sha
         if (pi >= 0) {
             const slo::Symbol& s = m.symbols[m.params[size_t(pi)].symbol];
             if (s.type != slo::Type::Float || s.output || !s.varying) {
-                Diagnostics::global().warning(L.widthLoc, "stroke shader \"" + L.shader + "\": parameter \"" + name +
-                                                              "\" must be a varying float to receive the symbol; it keeps its default");
+                Diagnostics::global().warning(
+                    L.widthLoc,
+                    "stroke shader \"" + L.shader + "\": parameter \"" + name +
+                        "\" must be a varying float to receive the symbol; it keeps its default");
                 pi = -1;
             }
         }
@@ -143,7 +156,9 @@ std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L, sha
     return f;
 }
 
-float luminance(const V3f& c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
+float luminance(const V3f& c) {
+    return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z;
+}
 
 // One line vertex after evaluation.
 struct Vertex {
@@ -167,17 +182,17 @@ struct LayerJob {
 };
 
 class Evaluator {
-public:
-    Evaluator(const scene::SceneDesc& scene, const accel::EmbreeScene& embree, const CameraModel& cam,
-              const vm::Services& services)
+  public:
+    Evaluator(const scene::SceneDesc& scene, const accel::EmbreeScene& embree,
+              const CameraModel& cam, const vm::Services& services)
         : scene_(scene), embree_(embree), cam_(cam), sv_(services) {
         eye_ = xformPoint(cam.cameraToWorld(), V3f(0, 0, 0));
         viewAxis_ = normalizedOr(xformVector(cam.cameraToWorld(), V3f(0, 0, 1)), V3f(0, 0, 1));
     }
 
     // The pieces of one line, appended to `out`.
-    void line(const LayerJob& job, const strokes::Streamline& l, const std::vector<float>& gaps, uint32_t setLayer,
-              std::vector<StrokePiece>& out, StrokeStats& st) {
+    void line(const LayerJob& job, const strokes::Streamline& l, const std::vector<float>& gaps,
+              uint32_t setLayer, std::vector<StrokePiece>& out, StrokeStats& st) {
         const scene::Mesh& m = *job.mesh;
         const scene::StrokeLayer& L = *job.layer;
         const size_t n = l.points.size();
@@ -187,13 +202,15 @@ public:
         resize(n);
         // Arc length, for `along` and the tips.
         std::vector<float> arc(n, 0.f);
-        for (size_t k = 1; k < n; ++k) arc[k] = arc[k - 1] + (l.points[k] - l.points[k - 1]).length();
+        for (size_t k = 1; k < n; ++k)
+            arc[k] = arc[k - 1] + (l.points[k] - l.points[k - 1]).length();
         const float total = std::max(arc[n - 1], 1e-20f);
         const bool identity = m.objectToWorld == M44d();
         const float spacingWorld = job.spacingObject * job.scale;
         std::vector<Vertex> vx(n);
         std::vector<uint8_t> front(n, 0);
-        for (size_t k = 0; k < n; ++k) vx[k].world = identity ? l.points[k] : xformPoint(m.objectToWorld, l.points[k]);
+        for (size_t k = 0; k < n; ++k)
+            vx[k].world = identity ? l.points[k] : xformPoint(m.objectToWorld, l.points[k]);
         for (size_t k = 0; k < n; ++k) {
             const V3f p = vx[k].world;
             const V3f N = normalAt(m, l.triangles[k], p);
@@ -208,7 +225,8 @@ public:
             const float pix = std::max(cam_.pixelSizeAt(depth), 1e-20f);
             // Density correction: the line's sideways direction (tangent x normal)
             // seen on the view plane; short where lines crowd towards a silhouette.
-            const V3f t = normalizedOr(vx[std::min(k + 1, n - 1)].world - vx[k > 0 ? k - 1 : 0].world, V3f(0, 0, 0));
+            const V3f t = normalizedOr(
+                vx[std::min(k + 1, n - 1)].world - vx[k > 0 ? k - 1 : 0].world, V3f(0, 0, 0));
             const V3f side = t.length2() > 0 ? t.cross(Nf) : V3f(0, 0, 0);
             const V3f sideView = side - viewAxis(p) * side.dot(viewAxis(p));
             corr_[k] = std::min(1.f, sideView.length());
@@ -219,7 +237,8 @@ public:
             sym_[4][k] = depth;
             sym_[5][k] = spacingWorld / pix;
             sym_[6][k] = arc[k] / total;
-            sym_[7][k] = std::min(2.f, (k < gaps.size() ? gaps[k] : job.spacingObject * 2) / std::max(job.spacingObject, 1e-20f));
+            sym_[7][k] = std::min(2.f, (k < gaps.size() ? gaps[k] : job.spacingObject * 2) /
+                                           std::max(job.spacingObject, 1e-20f));
             P_[k] = p, N_[k] = Nf;
         }
         // Tips first computed (with the full line), then the line ends.
@@ -239,7 +258,7 @@ public:
         st.rays = rayCount_;
     }
 
-private:
+  private:
     V3f viewAxis(const V3f& p) const {
         return cam_.perspective() ? normalizedOr(p - eye_, viewAxis_) : viewAxis_;
     }
@@ -260,7 +279,8 @@ private:
         if (m.N.size() != m.P.size()) return ng;
         // Barycentrics of p (it lies in the triangle), then the smooth normal.
         const V3f e1 = b - a, e2 = c - a, w = p - a;
-        const float d11 = e1.dot(e1), d12 = e1.dot(e2), d22 = e2.dot(e2), det = d11 * d22 - d12 * d12;
+        const float d11 = e1.dot(e1), d12 = e1.dot(e2), d22 = e2.dot(e2),
+                    det = d11 * d22 - d12 * d12;
         if (!(det > 0)) return ng;
         const float w1 = w.dot(e1), w2 = w.dot(e2);
         const float b1 = (d22 * w1 - d12 * w2) / det, b2 = (d11 * w2 - d12 * w1) / det;
@@ -299,12 +319,14 @@ private:
                     dist = toLight.length();
                     toLight = dist > 0 ? toLight * (1.f / dist) : V3f(0, 0, 1);
                     atten = 1.f / std::max(dist * dist, 1e-12f);
-                    if (L.type == scene::LightType::Spot) atten *= cone.spot(L, -toLight.dot(cone.dir));
+                    if (L.type == scene::LightType::Spot)
+                        atten *= cone.spot(L, -toLight.dot(cone.dir));
                 }
                 const float c = N_[k].dot(toLight) * atten;
                 if (!(c > 0)) continue;
                 who_[q] = uint32_t(k), cos_[q] = c, vis_[q] = 1;
-                const float eps = 1e-4f * (1.f + std::max({std::fabs(P.x), std::fabs(P.y), std::fabs(P.z)}));
+                const float eps =
+                    1e-4f * (1.f + std::max({std::fabs(P.x), std::fabs(P.y), std::fabs(P.z)}));
                 const V3f o = P + N_[k] * eps;
                 ox_[q] = o.x, oy_[q] = o.y, oz_[q] = o.z;
                 dx_[q] = toLight.x, dy_[q] = toLight.y, dz_[q] = toLight.z;
@@ -312,8 +334,8 @@ private:
                 ++q;
             }
             if (L.shadows && q)
-                embree_.occluded(q, ox_.data(), oy_.data(), oz_.data(), dx_.data(), dy_.data(), dz_.data(), tn_.data(),
-                                 tf_.data(), vis_.data());
+                embree_.occluded(q, ox_.data(), oy_.data(), oz_.data(), dx_.data(), dy_.data(),
+                                 dz_.data(), tn_.data(), tf_.data(), vis_.data());
             for (size_t j = 0; j < q; ++j) sym_[0][who_[j]] += lum * cos_[j] * vis_[j];
         }
     }
@@ -333,12 +355,14 @@ private:
             tn_[k] = 0, tf_[k] = 1 - 1e-3f;
         }
         if (n)
-            embree_.occluded(n, ox_.data(), oy_.data(), oz_.data(), dx_.data(), dy_.data(), dz_.data(), tn_.data(),
-                             tf_.data(), visible.data(), accel::kCameraRays);
+            embree_.occluded(n, ox_.data(), oy_.data(), oz_.data(), dx_.data(), dy_.data(),
+                             dz_.data(), tn_.data(), tf_.data(), visible.data(),
+                             accel::kCameraRays);
         rayCount_ += n;
     }
 
-    void visibility(size_t n, const std::vector<uint8_t>& front, std::vector<Vertex>& vx, StrokeStats& st) {
+    void visibility(size_t n, const std::vector<uint8_t>& front, std::vector<Vertex>& vx,
+                    StrokeStats& st) {
         pts_.clear();
         idx_.clear();
         for (size_t k = 0; k < n; ++k)
@@ -398,13 +422,17 @@ private:
             try {
                 machine_.runSurface(sv_, *instance_, g);
             } catch (const vm::RunError& e) {
-                Diagnostics::global().formatted(job.layer->widthLoc.str() + ": error: stroke formula stopped: " + e.message, true);
+                Diagnostics::global().formatted(
+                    job.layer->widthLoc.str() + ": error: stroke formula stopped: " + e.message,
+                    true);
                 return false;
             }
             if (machine_.readOutput("width", tmp_) == 1)
-                for (size_t i = c0; i < c1; ++i) width_[i] = std::isfinite(tmp_[i - c0]) ? tmp_[i - c0] : 0.f;
+                for (size_t i = c0; i < c1; ++i)
+                    width_[i] = std::isfinite(tmp_[i - c0]) ? tmp_[i - c0] : 0.f;
             if (machine_.readOutput("density", tmp_) == 1)
-                for (size_t i = c0; i < c1; ++i) density_[i] = std::isfinite(tmp_[i - c0]) ? tmp_[i - c0] : 0.f;
+                for (size_t i = c0; i < c1; ++i)
+                    density_[i] = std::isfinite(tmp_[i - c0]) ? tmp_[i - c0] : 0.f;
         }
         return true;
     }
@@ -412,8 +440,8 @@ private:
     // Visible vertices with positive width make runs. Where the width changes
     // sign inside a segment the run ends exactly at the zero; where visibility
     // changes, the crossing is found by bisection with more rays.
-    void split(std::vector<Vertex>& vx, const scene::StrokeLayer& L, uint32_t setLayer, std::vector<StrokePiece>& out,
-               StrokeStats& st) {
+    void split(std::vector<Vertex>& vx, const scene::StrokeLayer& L, uint32_t setLayer,
+               std::vector<StrokePiece>& out, StrokeStats& st) {
         const size_t n = vx.size();
         StrokePiece run;
         run.layer = setLayer;
@@ -470,7 +498,8 @@ private:
     void stipple(StrokePiece& run, const std::vector<float>& dens, const scene::StrokeLayer& L,
                  std::vector<StrokePiece>& out, StrokeStats& st) {
         bool allSolid = true;
-        for (size_t k = 0; k < run.points.size(); ++k) allSolid &= dens[k] >= 1 || solidAt(run.widths[k], dens[k], L);
+        for (size_t k = 0; k < run.points.size(); ++k)
+            allSolid &= dens[k] >= 1 || solidAt(run.widths[k], dens[k], L);
         if (allSolid) {
             out.push_back(run);
             ++st.pieces;
@@ -486,9 +515,11 @@ private:
         for (size_t k = 0; k + 1 < run.points.size(); ++k) {
             const V2f a = run.points[k], b = run.points[k + 1];
             const float len = (b - a).length();
-            const float wm = 0.5f * (run.widths[k] + run.widths[k + 1]), dm = 0.5f * (dens[k] + dens[k + 1]);
+            const float wm = 0.5f * (run.widths[k] + run.widths[k + 1]),
+                        dm = 0.5f * (dens[k] + dens[k + 1]);
             if (solidAt(wm, dm, L)) {
-                if (solid.points.empty()) solid.points.push_back(a), solid.widths.push_back(run.widths[k]);
+                if (solid.points.empty())
+                    solid.points.push_back(a), solid.widths.push_back(run.widths[k]);
                 solid.points.push_back(b), solid.widths.push_back(run.widths[k + 1]);
                 toNext = 0;
                 continue;
@@ -542,7 +573,9 @@ private:
 
 }  // namespace
 
-const std::vector<std::string>& strokeSymbols() { return kSymbols; }
+const std::vector<std::string>& strokeSymbols() {
+    return kSymbols;
+}
 
 std::string strokeFormulaSource(const std::string& width, const std::string& density) {
     std::string s = "surface inkray_stroke_formula(\n";
@@ -559,8 +592,8 @@ bool sceneHasStrokes(const scene::SceneDesc& scene) {
     return false;
 }
 
-StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& embree, const CameraModel& camera,
-                     std::shared_ptr<shading::SlScene> sl, int threads) {
+StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& embree,
+                     const CameraModel& camera, std::shared_ptr<shading::SlScene> sl, int threads) {
     StrokeSet set;
     set.width = scene.options.xres, set.height = scene.options.yres;
     set.background = scene.options.strokes.background;
@@ -578,7 +611,10 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
         const auto& layers = scene.attributes[m.attributes].strokes;
         if (layers.empty()) continue;
         if (m.master >= 0) {
-            if (!warnedMaster) Diagnostics::global().warning(m.loc, "Attribute \"strokes\" on an object instance's master: instances get no streamlines");
+            if (!warnedMaster)
+                Diagnostics::global().warning(m.loc,
+                                              "Attribute \"strokes\" on an object instance's "
+                                              "master: instances get no streamlines");
             warnedMaster = true;
             continue;
         }
@@ -594,7 +630,8 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             if (!layers[li].twoSided && scene.attributes[m.attributes].sides != 1) {
                 for (int32_t nb : strokes::triangleNeighbors(m.indices)) closed &= nb >= 0;
             }
-            j.cullBack = !layers[li].twoSided && (closed || scene.attributes[m.attributes].sides == 1);
+            j.cullBack =
+                !layers[li].twoSided && (closed || scene.attributes[m.attributes].sides == 1);
             const double det = std::fabs(m.objectToWorld.determinant());
             j.scale = det > 0 ? float(std::cbrt(det)) : 1.f;
             jobs.push_back(j);
@@ -627,9 +664,11 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             const auto& P = objectSpace[j.meshIndex].first;
             V3f lo(1e30f), hi(-1e30f);
             for (const V3f& p : P)
-                for (int c = 0; c < 3; ++c) lo[c] = std::min(lo[c], p[c]), hi[c] = std::max(hi[c], p[c]);
+                for (int c = 0; c < 3; ++c)
+                    lo[c] = std::min(lo[c], p[c]), hi[c] = std::max(hi[c], p[c]);
             const V3f centre = xformPoint(j.mesh->objectToWorld, (lo + hi) * 0.5f);
-            const float world = L.pixelSpacing * camera.pixelSizeAt(std::max(camera.depth(centre), camera.nearClip()));
+            const float world = L.pixelSpacing * camera.pixelSizeAt(std::max(camera.depth(centre),
+                                                                             camera.nearClip()));
             spacing = world / j.scale;
             const float diag = (hi - lo).length();
             spacing = std::clamp(spacing, diag / 2000, std::max(diag / 4, 1e-20f));
@@ -650,7 +689,8 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             // Bends with a radius over 40 line spacings count as flat.
             fo.flatCurvature = 1 / (40 * j.spacingObject);
             strokes::StreamlineOptions so;
-            so.spacing = j.spacingObject, so.step = L.step, so.minLength = L.minLength, so.rotation = L.rotation;
+            so.spacing = j.spacingObject, so.step = L.step, so.minLength = L.minLength,
+            so.rotation = L.rotation;
             so.tipApproach = L.tipApproach;
             j.lines = strokes::cachedLines(P, j.mesh->indices, N, fo, so, cacheDir, &j.traced);
         });
@@ -674,21 +714,24 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
     sv.tracer = nullptr;
     arena.execute([&] {
         tbb::enumerable_thread_specific<std::unique_ptr<Evaluator>> evals;
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, refs.size(), 16), [&](const tbb::blocked_range<size_t>& r) {
-            auto& e = evals.local();
-            if (!e) e = std::make_unique<Evaluator>(scene, embree, camera, sv);
-            for (size_t i = r.begin(); i != r.end(); ++i) {
-                const LayerJob& j = jobs[refs[i].job];
-                StrokeStats s;
-                e->line(j, j.lines->lines[refs[i].line], j.lines->gaps[refs[i].line], refs[i].job, pieces[i], s);
-                lineStats[i] = s;
-            }
-        });
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, refs.size(), 16),
+                          [&](const tbb::blocked_range<size_t>& r) {
+                              auto& e = evals.local();
+                              if (!e) e = std::make_unique<Evaluator>(scene, embree, camera, sv);
+                              for (size_t i = r.begin(); i != r.end(); ++i) {
+                                  const LayerJob& j = jobs[refs[i].job];
+                                  StrokeStats s;
+                                  e->line(j, j.lines->lines[refs[i].line],
+                                          j.lines->gaps[refs[i].line], refs[i].job, pieces[i], s);
+                                  lineStats[i] = s;
+                              }
+                          });
     });
     for (size_t i = 0; i < refs.size(); ++i) {
         for (auto& p : pieces[i]) set.pieces.push_back(std::move(p));
         st.samples += lineStats[i].samples, st.visibleSamples += lineStats[i].visibleSamples;
-        st.pieces += lineStats[i].pieces, st.dots += lineStats[i].dots, st.rays += lineStats[i].rays;
+        st.pieces += lineStats[i].pieces, st.dots += lineStats[i].dots,
+            st.rays += lineStats[i].rays;
     }
     const auto t2 = std::chrono::steady_clock::now();
     (void)t0, (void)t1;

@@ -29,8 +29,8 @@ bool sceneHasStrokes(const scene::SceneDesc& scene);
 // Runs the pass. `sl` supplies the shader search path and the VM services (the
 // renderer's, or null: one is made). Problems with a layer (a formula that does not
 // compile, a missing stroke shader) are reported as errors and the layer is skipped.
-StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& embree, const CameraModel& camera,
-                     std::shared_ptr<shading::SlScene> sl, int threads);
+StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& embree,
+                     const CameraModel& camera, std::shared_ptr<shading::SlScene> sl, int threads);
 
 // The source slc compiles for a layer's width and density formulas (public for
 // the docs and tests): a surface shader with a varying float parameter per symbol

@@ -50,9 +50,10 @@ bool readFile(const fs::path& path, uint64_t key, LineSet& out) {
     char magic[8];
     uint32_t version = 0;
     uint64_t fileKey = 0, count = 0;
-    if (std::fread(magic, 1, 8, f) == 8 && std::memcmp(magic, kMagic, 8) == 0 && std::fread(&version, 4, 1, f) == 1 &&
-        version == kFormatVersion && std::fread(&fileKey, 8, 1, f) == 1 && fileKey == key &&
-        std::fread(&count, 8, 1, f) == 1 && count < (1u << 26)) {
+    if (std::fread(magic, 1, 8, f) == 8 && std::memcmp(magic, kMagic, 8) == 0 &&
+        std::fread(&version, 4, 1, f) == 1 && version == kFormatVersion &&
+        std::fread(&fileKey, 8, 1, f) == 1 && fileKey == key && std::fread(&count, 8, 1, f) == 1 &&
+        count < (1u << 26)) {
         ok = true;
         out.lines.resize(size_t(count));
         for (Streamline& l : out.lines) {
@@ -63,7 +64,8 @@ bool readFile(const fs::path& path, uint64_t key, LineSet& out) {
             }
             l.points.resize(n), l.triangles.resize(n), l.curvature.resize(n);
             if (n && (std::fread(l.points.data(), sizeof(V3f), n, f) != n ||
-                      std::fread(l.triangles.data(), 4, n, f) != n || std::fread(l.curvature.data(), 4, n, f) != n)) {
+                      std::fread(l.triangles.data(), 4, n, f) != n ||
+                      std::fread(l.curvature.data(), 4, n, f) != n)) {
                 ok = false;
                 break;
             }
@@ -79,7 +81,9 @@ bool readFile(const fs::path& path, uint64_t key, LineSet& out) {
 void writeFile(const fs::path& path, uint64_t key, const LineSet& s) {
     std::error_code ec;
     fs::create_directories(path.parent_path(), ec);
-    const fs::path tmp = path.string() + ".tmp" + std::to_string(uint64_t(std::chrono::steady_clock::now().time_since_epoch().count()));
+    const fs::path tmp =
+        path.string() + ".tmp" +
+        std::to_string(uint64_t(std::chrono::steady_clock::now().time_since_epoch().count()));
     FILE* f = std::fopen(tmp.c_str(), "wb");
     if (!f) return;  // an unwritable cache only costs time
     bool ok = std::fwrite(kMagic, 1, 8, f) == 8 && std::fwrite(&kFormatVersion, 4, 1, f) == 1 &&
@@ -90,8 +94,10 @@ void writeFile(const fs::path& path, uint64_t key, const LineSet& s) {
         const uint32_t n = uint32_t(l.points.size());
         ok = ok && std::fwrite(&n, 4, 1, f) == 1;
         if (n)
-            ok = ok && l.curvature.size() == n && std::fwrite(l.points.data(), sizeof(V3f), n, f) == n &&
-                 std::fwrite(l.triangles.data(), 4, n, f) == n && std::fwrite(l.curvature.data(), 4, n, f) == n;
+            ok = ok && l.curvature.size() == n &&
+                 std::fwrite(l.points.data(), sizeof(V3f), n, f) == n &&
+                 std::fwrite(l.triangles.data(), 4, n, f) == n &&
+                 std::fwrite(l.curvature.data(), 4, n, f) == n;
     }
     ok = std::fclose(f) == 0 && ok;
     if (ok) fs::rename(tmp, path, ec);
@@ -103,26 +109,33 @@ void writeFile(const fs::path& path, uint64_t key, const LineSet& s) {
 std::string cacheDirectory(const std::string& option) {
     if (option == "off") return "";
     if (!option.empty()) return option;
-    if (const char* e = std::getenv("INKRAY_CACHE"); e && *e) return std::strcmp(e, "off") == 0 ? "" : e;
-    if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return (fs::path(x) / "inkray").string();
-    if (const char* h = std::getenv("HOME"); h && *h) return (fs::path(h) / ".cache" / "inkray").string();
+    if (const char* e = std::getenv("INKRAY_CACHE"); e && *e)
+        return std::strcmp(e, "off") == 0 ? "" : e;
+    if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x)
+        return (fs::path(x) / "inkray").string();
+    if (const char* h = std::getenv("HOME"); h && *h)
+        return (fs::path(h) / ".cache" / "inkray").string();
     return "";
 }
 
-uint64_t lineKey(const std::vector<V3f>& P, const std::vector<uint32_t>& indices, const std::vector<V3f>& N,
-                 const FieldOptions& fo, const StreamlineOptions& so) {
+uint64_t lineKey(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
+                 const std::vector<V3f>& N, const FieldOptions& fo, const StreamlineOptions& so) {
     Hasher h;
     h.value(kFormatVersion);
     h.vec(P), h.vec(indices), h.vec(N);
-    h.value(fo.anisotropy), h.value(fo.homogeneity), h.value(fo.fitWeight), h.value(fo.iterations), h.value(fo.smoothRadius), h.value(fo.flatCurvature);
-    h.value(so.spacing), h.value(so.stopDistance), h.value(so.step), h.value(so.minLength), h.value(so.rotation), h.value(so.tipApproach);
+    h.value(fo.anisotropy), h.value(fo.homogeneity), h.value(fo.fitWeight), h.value(fo.iterations),
+        h.value(fo.smoothRadius), h.value(fo.flatCurvature);
+    h.value(so.spacing), h.value(so.stopDistance), h.value(so.step), h.value(so.minLength),
+        h.value(so.rotation), h.value(so.tipApproach);
     h.value(uint64_t(so.maxPoints));
     return h.h;
 }
 
-std::shared_ptr<const LineSet> cachedLines(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
+std::shared_ptr<const LineSet> cachedLines(const std::vector<V3f>& P,
+                                           const std::vector<uint32_t>& indices,
                                            const std::vector<V3f>& N, const FieldOptions& fo,
-                                           const StreamlineOptions& so, const std::string& dir, bool* traced) {
+                                           const StreamlineOptions& so, const std::string& dir,
+                                           bool* traced) {
     if (traced) *traced = false;
     const uint64_t key = lineKey(P, indices, N, fo, so);
     {

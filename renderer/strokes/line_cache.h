@@ -26,13 +26,14 @@ struct LineSet {
 std::string cacheDirectory(const std::string& option);
 
 // The key of a mesh and its parameters.
-uint64_t lineKey(const std::vector<V3f>& P, const std::vector<uint32_t>& indices, const std::vector<V3f>& N,
-                 const FieldOptions& fo, const StreamlineOptions& so);
+uint64_t lineKey(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
+                 const std::vector<V3f>& N, const FieldOptions& fo, const StreamlineOptions& so);
 
 // Lines for the key: from memory, else from `dir` (when not empty; a corrupt or
 // foreign file is ignored and rewritten), else computed and stored in both.
 // `traced` (optional) is set when this call computed them.
-std::shared_ptr<const LineSet> cachedLines(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
+std::shared_ptr<const LineSet> cachedLines(const std::vector<V3f>& P,
+                                           const std::vector<uint32_t>& indices,
                                            const std::vector<V3f>& N, const FieldOptions& fo,
                                            const StreamlineOptions& so, const std::string& dir,
                                            bool* traced = nullptr);

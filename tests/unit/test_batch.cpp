@@ -13,11 +13,16 @@ TEST(Frames, SelectionSpec) {
     for (int f : {1, 5, 10, 20, 30, 32, 40}) EXPECT_TRUE(s.contains(f)) << f;
     for (int f : {0, 11, 19, 21, 31, 39, 41}) EXPECT_FALSE(s.contains(f)) << f;
     EXPECT_TRUE(render::FrameSet::parse("-3--1").contains(-2));
-    EXPECT_EQ(errorOf([] { render::FrameSet::parse("5-2"); }), "error: --frames '5-2': range '5-2' ends before it starts");
-    EXPECT_EQ(errorOf([] { render::FrameSet::parse("1,,2"); }), "error: --frames '1,,2': empty item");
-    EXPECT_EQ(errorOf([] { render::FrameSet::parse("1-9x0"); }), "error: --frames '1-9x0': step in '1-9x0' must be at least 1");
-    EXPECT_EQ(errorOf([] { render::FrameSet::parse("a"); }), "error: --frames 'a': expected a frame number in 'a'");
-    EXPECT_EQ(errorOf([] { render::FrameSet::parse("3y"); }), "error: --frames '3y': unexpected 'y' in '3y'");
+    EXPECT_EQ(errorOf([] { render::FrameSet::parse("5-2"); }),
+              "error: --frames '5-2': range '5-2' ends before it starts");
+    EXPECT_EQ(errorOf([] { render::FrameSet::parse("1,,2"); }),
+              "error: --frames '1,,2': empty item");
+    EXPECT_EQ(errorOf([] { render::FrameSet::parse("1-9x0"); }),
+              "error: --frames '1-9x0': step in '1-9x0' must be at least 1");
+    EXPECT_EQ(errorOf([] { render::FrameSet::parse("a"); }),
+              "error: --frames 'a': expected a frame number in 'a'");
+    EXPECT_EQ(errorOf([] { render::FrameSet::parse("3y"); }),
+              "error: --frames '3y': unexpected 'y' in '3y'");
     EXPECT_EQ(errorOf([] { render::FrameSet::parse("99999999999"); }),
               "error: --frames '99999999999': frame number out of range in '99999999999'");
 }
@@ -83,7 +88,8 @@ TEST(Frames, BuilderSkipsUnwantedFramesAndGoesOnAfterAFailure) {
     EXPECT_EQ(frames[1].options.xres, 16);
     ASSERT_EQ(frames[1].meshes.size(), 1u);
     EXPECT_EQ(frames[1].attributes[frames[1].meshes[0].attributes].color, V3f(1, 1, 1));
-    ASSERT_EQ(frames[1].attributes[frames[1].meshes[0].attributes].surface.params.params.size(), 1u);
+    ASSERT_EQ(frames[1].attributes[frames[1].meshes[0].attributes].surface.params.params.size(),
+              1u);
 
     // Selection: frame 3 only; frames 1 and 2 are read past without building.
     rib::FrameControl only3;
@@ -95,7 +101,8 @@ TEST(Frames, BuilderSkipsUnwantedFramesAndGoesOnAfterAFailure) {
     b3.parseString(kBatch, "batch.rib");
     ASSERT_EQ(frames.size(), 1u);
     EXPECT_EQ(frames[0].options.frame, 3);
-    EXPECT_EQ(frames[0].attributes[frames[0].meshes[0].attributes].surface.params.params.size(), 1u);
+    EXPECT_EQ(frames[0].attributes[frames[0].meshes[0].attributes].surface.params.params.size(),
+              1u);
 
     // Without the control a failure ends the parse with its error.
     EXPECT_EQ(errorOf([] { inkray::testing::buildScenes(kBatch, "batch.rib"); }),
@@ -114,15 +121,16 @@ TEST(Flicker, ObjectSpaceHatchingFollowsTheSurface) {
     ASSERT_FALSE(ours.empty());
     const std::set<int> frames = {5, 6, 7};
     const auto A = flicker::renderFrames(ours, path, frames, 640, 400, 2, 1);
-    const auto B = flicker::renderFrames(flicker::screenSpaceVersion(ours), path, frames, 640, 400, 2, 1);
+    const auto B =
+        flicker::renderFrames(flicker::screenSpaceVersion(ours), path, frames, 640, 400, 2, 1);
     ASSERT_EQ(A.size(), 3u);
     ASSERT_EQ(B.size(), 3u);
     const std::set<std::string> moving = {"bunny", "torus", "flag"};
     for (int f : {5, 6}) {
         const flicker::Result o = flicker::measure(A.at(f), A.at(f + 1), moving);
         const flicker::Result b = flicker::measure(B.at(f), B.at(f + 1), moving);
-        std::printf("frames %d-%d: flicker=%.4f flicker_baseline=%.4f ratio=%.3f (%zu pixels)\n", f, f + 1, o.flicker,
-                    b.flicker, o.flicker / b.flicker, o.pixels);
+        std::printf("frames %d-%d: flicker=%.4f flicker_baseline=%.4f ratio=%.3f (%zu pixels)\n", f,
+                    f + 1, o.flicker, b.flicker, o.flicker / b.flicker, o.pixels);
         EXPECT_GT(o.pixels, 20000u);
         EXPECT_GT(b.flicker, 0.05);
         EXPECT_LT(o.flicker, 0.1 * b.flicker);
@@ -134,7 +142,8 @@ TEST(Flicker, ObjectSpaceHatchingFollowsTheSurface) {
 #include "render/farm.h"
 
 TEST(Farm, FrameChunksAndTheSlurmScript) {
-    EXPECT_EQ(render::frameChunks({1, 2, 3, 4, 5, 6, 7}, 3), (std::vector<std::string>{"1-3", "4-6", "7"}));
+    EXPECT_EQ(render::frameChunks({1, 2, 3, 4, 5, 6, 7}, 3),
+              (std::vector<std::string>{"1-3", "4-6", "7"}));
     EXPECT_EQ(render::frameChunks({1, 3, 5, 6}, 4), (std::vector<std::string>{"1,3,5-6"}));
     EXPECT_EQ(render::FrameSet::parse("1-9x4,2,3,1").list(), (std::vector<int>{1, 2, 3, 5, 9}));
     render::SubmitOptions o;
@@ -148,7 +157,8 @@ TEST(Farm, FrameChunksAndTheSlurmScript) {
     o.renderArgs = {"--res", "320x200"};
     EXPECT_EQ(render::slurmScript(o),
               "#!/bin/bash\n"
-              "# inkray: /scenes/shot 1.rib, frames 1-5, 3 task(s) of up to 2 frame(s). Written by `render submit "
+              "# inkray: /scenes/shot 1.rib, frames 1-5, 3 task(s) of up to 2 frame(s). Written by "
+              "`render submit "
               "--slurm`; rerun one task with sbatch --array=N this-file.\n"
               "#SBATCH --job-name=inkray-shot_1\n"
               "#SBATCH --array=0-2\n"
@@ -157,13 +167,15 @@ TEST(Farm, FrameChunksAndTheSlurmScript) {
               "#SBATCH --partition=gpu\n"
               "set -u\n"
               "chunks=( 1-2 3-4 5 )\n"
-              "exec '/opt/inkray/render' '/scenes/shot 1.rib' --frames \"${chunks[$SLURM_ARRAY_TASK_ID]}\" -o "
+              "exec '/opt/inkray/render' '/scenes/shot 1.rib' --frames "
+              "\"${chunks[$SLURM_ARRAY_TASK_ID]}\" -o "
               "'out/f.####.exr' --skip-existing --progress '--res' '320x200'\n");
     o.output = "out.exr";
     EXPECT_EQ(errorOf([&] { render::slurmScript(o); }),
               "error: submit: -o needs a frame pattern such as out.####.exr (one file per frame)");
     o.output = "f.####.exr", o.frames = "";
-    EXPECT_EQ(errorOf([&] { render::slurmScript(o); }), "error: submit: --frames is required (the frames to render)");
+    EXPECT_EQ(errorOf([&] { render::slurmScript(o); }),
+              "error: submit: --frames is required (the frames to render)");
 }
 
 #include "accel/embree_scene.h"
@@ -173,11 +185,15 @@ TEST(Farm, FrameChunksAndTheSlurmScript) {
 TEST(Frames, UnchangedMeshesKeepTheirBvh) {
     std::string rib = "Format 48 32 1\nPixelSamples 1 1\nProjection \"perspective\" \"fov\" [40]\n";
     for (int f = 1; f <= 3; ++f)
-        rib += "FrameBegin " + std::to_string(f) + "\nTranslate 0 0 5\nWorldBegin\n"
-               "  LightSource \"distantlight\" 1 \"from\" [-1 1 -1] \"to\" [0 0 0] \"string shadowname\" [\"raytrace\"]\n"
+        rib += "FrameBegin " + std::to_string(f) +
+               "\nTranslate 0 0 5\nWorldBegin\n"
+               "  LightSource \"distantlight\" 1 \"from\" [-1 1 -1] \"to\" [0 0 0] \"string "
+               "shadowname\" [\"raytrace\"]\n"
                "  Option \"inkray\" \"int tessellation\" [160]\n"
                "  Sides 1\n  Torus 1 0.3 0 360 360\n  Sides 2\n"
-               "  AttributeBegin Translate " + std::to_string(0.3 * f - 0.6) + " 0 -1 Sphere 0.3 -0.3 0.3 360 AttributeEnd\n"
+               "  AttributeBegin Translate " +
+               std::to_string(0.3 * f - 0.6) +
+               " 0 -1 Sphere 0.3 -0.3 0.3 360 AttributeEnd\n"
                "WorldEnd\nFrameEnd\n";
     const auto frames = inkray::testing::buildScenes(rib, "batch.rib");
     ASSERT_EQ(frames.size(), 3u);
@@ -192,9 +208,11 @@ TEST(Frames, UnchangedMeshesKeepTheirBvh) {
         size_t differ = 0;
         float worst = 0;
         for (size_t i = 0; i < a[0].pixels.size(); ++i)
-            if (a[0].pixels[i] != b[0].pixels[i]) ++differ, worst = std::max(worst, std::fabs(a[0].pixels[i] - b[0].pixels[i]));
+            if (a[0].pixels[i] != b[0].pixels[i])
+                ++differ, worst = std::max(worst, std::fabs(a[0].pixels[i] - b[0].pixels[i]));
         // Instanced traversal may round the last bit of a few values differently.
-        EXPECT_LE(worst, 1e-6f) << "frame " << s.options.frame << ": " << differ << " values differ";
+        EXPECT_LE(worst, 1e-6f) << "frame " << s.options.frame << ": " << differ
+                                << " values differ";
     }
     // Frame 2 builds the torus's own BVH (seen in frame 1), frame 3 reuses it; the
     // moving sphere stays in each frame's BVH.

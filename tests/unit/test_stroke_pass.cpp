@@ -40,9 +40,11 @@ Rendered renderStrokes(const std::string& rib, int threads = 2) {
 
 // Every test gets its own line cache folder (and an empty memory cache).
 class StrokePass : public ::testing::Test {
-protected:
+  protected:
     void SetUp() override {
-        cache_ = inkray::testing::tempDir("stroke_cache_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+        cache_ = inkray::testing::tempDir(
+            "stroke_cache_" +
+            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
         setenv("INKRAY_CACHE", cache_.c_str(), 1);
         strokes::clearLineMemoryCache();
     }
@@ -60,7 +62,8 @@ PixelFilter "box" 1 1
 Projection "orthographic"
 ScreenWindow -1 1 -1 1
 Option "strokes" "string composite" ["replace"]
-)" + extra + R"(
+)" + extra +
+           R"(
 Translate 0 0 5
 WorldBegin
   LightSource "distantlight" 1 "from" [0 0 -1] "to" [0 0 0] "intensity" [1]
@@ -75,7 +78,8 @@ WorldEnd
 
 double pieceLength(const strokes::StrokePiece& p) {
     double len = 0;
-    for (size_t k = 1; k < p.points.size(); ++k) len += double((p.points[k] - p.points[k - 1]).length());
+    for (size_t k = 1; k < p.points.size(); ++k)
+        len += double((p.points[k] - p.points[k - 1]).length());
     return len;
 }
 
@@ -107,7 +111,8 @@ TEST_F(StrokePass, LinesCoverASquareAtTheirSpacing) {
     ASSERT_GE(img.channelIndex("strokes.A"), 0);
     double ink = 0;
     for (int y = 0; y < img.height; ++y)
-        for (int x = 0; x < img.width; ++x) ink += 1 - double(inkray::testing::channel(img, x, y, "R"));
+        for (int x = 0; x < img.width; ++x)
+            ink += 1 - double(inkray::testing::channel(img, x, y, "R"));
     EXPECT_GT(ink, 0.5 * 18 * 180);
 }
 
@@ -120,13 +125,15 @@ TEST_F(StrokePass, FormulaChangesWidthsWithoutARebuild) {
         const auto& a = one.strokes.pieces[i];
         const auto& b = more.strokes.pieces[i];
         ASSERT_EQ(a.widths.size(), b.widths.size());
-        for (size_t k = 0; k < a.widths.size(); ++k) EXPECT_NEAR(b.widths[k], 2.5f * a.widths[k], 1e-3f);
+        for (size_t k = 0; k < a.widths.size(); ++k)
+            EXPECT_NEAR(b.widths[k], 2.5f * a.widths[k], 1e-3f);
     }
     // The issue's examples compile and run: width = light, width = light + rim,
     // density = (5*rim)^50 (here rim = 0: no ink where the density is 0).
     Rendered light = renderStrokes(square(R"("string width" ["light"])"));
     EXPECT_NEAR(light.strokes.pieces[0].widths[0], 1.f, 1e-3f);
-    Rendered dens = renderStrokes(square(R"("string width" ["light + rim"] "string density" ["(5*rim)^50"])"));
+    Rendered dens =
+        renderStrokes(square(R"("string width" ["light + rim"] "string density" ["(5*rim)^50"])"));
     EXPECT_TRUE(dens.strokes.pieces.empty());
     // ^ is a power in formulas, right-associative and above *: 2*2^3^0 = 4.
     Rendered pw = renderStrokes(square(R"("string width" ["2*2^3^0"])"));
@@ -152,7 +159,8 @@ TEST_F(StrokePass, NegativeWidthsShortenLines) {
     for (size_t i = 0; i < half.strokes.pieces.size(); ++i) {
         const auto& p = half.strokes.pieces[i];
         EXPECT_EQ(p.widths.front(), 0.f);
-        EXPECT_NEAR(pieceLength(p), 0.5 * pieceLength(full.strokes.pieces[i]), 0.02 * pieceLength(full.strokes.pieces[i]));
+        EXPECT_NEAR(pieceLength(p), 0.5 * pieceLength(full.strokes.pieces[i]),
+                    0.02 * pieceLength(full.strokes.pieces[i]));
     }
     // All negative: nothing is drawn.
     Rendered none = renderStrokes(square(R"("string width" ["-1"])"));
@@ -160,11 +168,13 @@ TEST_F(StrokePass, NegativeWidthsShortenLines) {
 }
 
 TEST_F(StrokePass, StippledDensityMatchesTheRequest) {
-    const double solid = inkSum(renderStrokes(square(R"("string width" ["2"] "float dotspacing" [1])")).strokes);
+    const double solid =
+        inkSum(renderStrokes(square(R"("string width" ["2"] "float dotspacing" [1])")).strokes);
     ASSERT_GT(solid, 1000);
     for (double d : {0.15, 0.3, 0.6}) {
         std::ostringstream attrs;
-        attrs << R"("string width" ["2"] "float dotspacing" [1] "string density" [")" << d << R"("])";
+        attrs << R"("string width" ["2"] "float dotspacing" [1] "string density" [")" << d
+              << R"("])";
         Rendered r = renderStrokes(square(attrs.str()));
         EXPECT_GT(r.strokes.stats.dots, 100u);
         const double ratio = inkSum(r.strokes) / solid;
@@ -172,7 +182,8 @@ TEST_F(StrokePass, StippledDensityMatchesTheRequest) {
         EXPECT_NEAR(ratio, d, 0.1 * d);
     }
     // Dots closer than the minimum dot distance: drawn solid.
-    Rendered r = renderStrokes(square(R"("string width" ["2"] "float dotspacing" [20] "string density" ["0.3"])"));
+    Rendered r = renderStrokes(
+        square(R"("string width" ["2"] "float dotspacing" [20] "string density" ["0.3"])"));
     EXPECT_EQ(r.strokes.stats.dots, 0u);
     EXPECT_NEAR(inkSum(r.strokes), solid, solid * 0.01);
 }
@@ -191,8 +202,11 @@ WorldBegin
     Attribute "strokes" "float pixelspacing" [4]
     Sphere 1 -1 1 360
   AttributeEnd
-)") + (wall ? R"(  Polygon "P" [-4 -4 -2  4 -4 -2  4 4 -2  -4 4 -2]
-)" : "") + "WorldEnd\n";
+)") +
+               (wall ? R"(  Polygon "P" [-4 -4 -2  4 -4 -2  4 4 -2  -4 4 -2]
+)"
+                     : "") +
+               "WorldEnd\n";
     };
     auto paths = [](const strokes::StrokeSet& s, const std::string& file) {
         output::writeStrokeVectors(s, file, output::VectorFormat::Svg);
@@ -201,7 +215,9 @@ WorldBegin
         ss << in.rdbuf();
         const std::string text = ss.str();
         size_t n = 0;
-        for (size_t at = text.find("<path"); at != std::string::npos; at = text.find("<path", at + 1)) ++n;
+        for (size_t at = text.find("<path"); at != std::string::npos;
+             at = text.find("<path", at + 1))
+            ++n;
         return n;
     };
     Rendered open = renderStrokes(scene(false));
@@ -211,7 +227,8 @@ WorldBegin
     EXPECT_EQ(hidden.strokes.stats.samples, open.strokes.stats.samples);  // the same lines...
     EXPECT_EQ(hidden.strokes.stats.visibleSamples, 0u);                   // ...all hidden
     EXPECT_TRUE(hidden.strokes.pieces.empty());
-    const size_t background = paths(strokes::StrokeSet{160, 120, {1, 1, 1}, {}, {}, {}}, dir + "/empty.svg");
+    const size_t background =
+        paths(strokes::StrokeSet{160, 120, {1, 1, 1}, {}, {}, {}}, dir + "/empty.svg");
     EXPECT_EQ(paths(hidden.strokes, dir + "/hidden.svg"), background);
     EXPECT_EQ(paths(open.strokes, dir + "/open.svg"), background + open.strokes.pieces.size());
     // Back faces are culled and the far side is hidden: at most the front half's lines show.
@@ -222,7 +239,8 @@ TEST_F(StrokePass, ToneOnALitSphereFollowsTheDiffuseShade) {
     // width = (1 - light) * spacing * 1.3 (lines lie about 1.3 spacings apart on
     // average once thinned by their neighbours): blurred, the ink should be 1 - N.L,
     // compared with the default surface's Lambert shade of the same frame.
-    const std::string strokeLine = R"(Attribute "strokes" "float pixelspacing" [5] "string width" ["(1 - light) * spacing * 1.3"])";
+    const std::string strokeLine =
+        R"(Attribute "strokes" "float pixelspacing" [5] "string width" ["(1 - light) * spacing * 1.3"])";
     const std::string rib = R"(
 Format 320 320 1
 PixelSamples 1 1
@@ -248,7 +266,8 @@ WorldEnd
     ASSERT_GE(ia, 0);
     std::vector<float> ink(size_t(W * H)), alpha(size_t(W * H));
     for (int y = 0; y < H; ++y)
-        for (int x = 0; x < W; ++x) ink[size_t(y * W + x)] = img.at(x, y)[ia], alpha[size_t(y * W + x)] = img.at(x, y)[3];
+        for (int x = 0; x < W; ++x)
+            ink[size_t(y * W + x)] = img.at(x, y)[ia], alpha[size_t(y * W + x)] = img.at(x, y)[3];
     // The shade without strokes: the same frame with the strokes off.
     auto shade = inkray::testing::renderRib(plain);
     const float sigma = 4;
@@ -256,22 +275,26 @@ WorldEnd
     std::vector<float> blur(ink.size(), 0.f), tmp(ink.size(), 0.f);
     std::vector<float> k(size_t(2 * rad + 1));
     float ks = 0;
-    for (int i = -rad; i <= rad; ++i) ks += k[size_t(i + rad)] = std::exp(-0.5f * float(i * i) / (sigma * sigma));
+    for (int i = -rad; i <= rad; ++i)
+        ks += k[size_t(i + rad)] = std::exp(-0.5f * float(i * i) / (sigma * sigma));
     for (float& v : k) v /= ks;
     for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x) {
             float s = 0;
-            for (int i = -rad; i <= rad; ++i) s += k[size_t(i + rad)] * ink[size_t(y * W + std::clamp(x + i, 0, W - 1))];
+            for (int i = -rad; i <= rad; ++i)
+                s += k[size_t(i + rad)] * ink[size_t(y * W + std::clamp(x + i, 0, W - 1))];
             tmp[size_t(y * W + x)] = s;
         }
     for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x) {
             float s = 0;
-            for (int i = -rad; i <= rad; ++i) s += k[size_t(i + rad)] * tmp[size_t(std::clamp(y + i, 0, H - 1) * W + x)];
+            for (int i = -rad; i <= rad; ++i)
+                s += k[size_t(i + rad)] * tmp[size_t(std::clamp(y + i, 0, H - 1) * W + x)];
             blur[size_t(y * W + x)] = s;
         }
     // Pixels well inside the disc (the blur does not reach the background there).
-    const float cx = W * 0.5f, cy = H * 0.5f, radius = 0.5f * W / (std::tan(15 * 3.14159265f / 180) * 4.2f) * 1.0f;
+    const float cx = W * 0.5f, cy = H * 0.5f,
+                radius = 0.5f * W / (std::tan(15 * 3.14159265f / 180) * 4.2f) * 1.0f;
     double err = 0;
     int n = 0;
     for (int y = 0; y < H; ++y)
@@ -301,7 +324,8 @@ TEST_F(StrokePass, LinesAreCachedOnDiskAndCorruptFilesAreIgnored) {
     Rendered second = renderStrokes(rib);
     EXPECT_EQ(second.strokes.stats.cachedLayers, 1u);
     ASSERT_EQ(first.strokes.pieces.size(), second.strokes.pieces.size());
-    for (size_t i = 0; i < first.strokes.pieces.size(); ++i) EXPECT_EQ(first.strokes.pieces[i].points, second.strokes.pieces[i].points);
+    for (size_t i = 0; i < first.strokes.pieces.size(); ++i)
+        EXPECT_EQ(first.strokes.pieces[i].points, second.strokes.pieces[i].points);
     // A truncated file is not trusted: the lines are traced again and rewritten.
     std::filesystem::resize_file(file, std::filesystem::file_size(file) / 2);
     strokes::clearLineMemoryCache();
@@ -312,11 +336,13 @@ TEST_F(StrokePass, LinesAreCachedOnDiskAndCorruptFilesAreIgnored) {
     strokes::clearLineMemoryCache();
     Rendered one = renderStrokes(rib, 1);
     ASSERT_EQ(one.strokes.pieces.size(), first.strokes.pieces.size());
-    for (size_t i = 0; i < one.strokes.pieces.size(); ++i) EXPECT_EQ(one.strokes.pieces[i].widths, first.strokes.pieces[i].widths);
+    for (size_t i = 0; i < one.strokes.pieces.size(); ++i)
+        EXPECT_EQ(one.strokes.pieces[i].widths, first.strokes.pieces[i].widths);
 }
 
 TEST_F(StrokePass, ThreeLayersCrossAtTheirAngles) {
-    Rendered r = renderStrokes(square(R"("float rotation" [0 60 120] "color color" [0 0 0  0.6 0 0  0 0 0.6])"));
+    Rendered r = renderStrokes(
+        square(R"("float rotation" [0 60 120] "color color" [0 0 0  0.6 0 0  0 0 0.6])"));
     ASSERT_EQ(r.strokes.layers.size(), 3u);
     // Each layer's mean direction, 60 degrees apart (modulo 180).
     double angle[3] = {0, 0, 0};
@@ -340,23 +366,35 @@ TEST_F(StrokePass, ThreeLayersCrossAtTheirAngles) {
 
 TEST(StrokeAttributes, BadValuesGiveClearErrors) {
     auto err = [](const std::string& attrs) {
-        return errorOf([&] { buildScene("WorldBegin\nAttribute \"strokes\" " + attrs + "\nSphere 1 -1 1 360\nWorldEnd\n"); });
+        return errorOf([&] {
+            buildScene("WorldBegin\nAttribute \"strokes\" " + attrs +
+                       "\nSphere 1 -1 1 360\nWorldEnd\n");
+        });
     };
     EXPECT_EQ(err(R"("float wobble" [1])"),
-              "test.rib:2:21: error: Attribute \"strokes\" \"wobble\": unknown (known: layers field rotation spacing "
-              "pixelspacing step minlength color width density shader dotspacing taper tiplength smoothing homogeneity "
+              "test.rib:2:21: error: Attribute \"strokes\" \"wobble\": unknown (known: layers "
+              "field rotation spacing "
+              "pixelspacing step minlength color width density shader dotspacing taper tiplength "
+              "smoothing homogeneity "
               "anisotropy tipapproach twosided)");
     // The longest parameter sets the layer count; a shorter one (not 1) is an error.
     EXPECT_EQ(err(R"("float rotation" [0 45] "float spacing" [1 2 3])"),
-              "test.rib:2:21: error: Attribute \"strokes\" \"rotation\": 2 values for 3 layers (give 1 or 3)");
+              "test.rib:2:21: error: Attribute \"strokes\" \"rotation\": 2 values for 3 layers "
+              "(give 1 or 3)");
     EXPECT_EQ(err(R"("string field" ["fluid"])"),
-              "test.rib:2:21: error: Attribute \"strokes\" \"field\": unknown field 'fluid' (known: curvature)");
-    EXPECT_EQ(err(R"("float taper" [2])"), "test.rib:2:21: error: Attribute \"strokes\" \"taper\": 2 is out of range [0, 1]");
+              "test.rib:2:21: error: Attribute \"strokes\" \"field\": unknown field 'fluid' "
+              "(known: curvature)");
+    EXPECT_EQ(err(R"("float taper" [2])"),
+              "test.rib:2:21: error: Attribute \"strokes\" \"taper\": 2 is out of range [0, 1]");
     EXPECT_EQ(err(R"("int layers" [40])"),
-              "test.rib:2:21: error: Attribute \"strokes\" \"layers\": must be a whole number from 0 to 16");
-    EXPECT_EQ(err(R"("float width" [1])"), "test.rib:2:21: error: Attribute \"strokes\" \"width\": expected a string");
+              "test.rib:2:21: error: Attribute \"strokes\" \"layers\": must be a whole number from "
+              "0 to 16");
+    EXPECT_EQ(err(R"("float width" [1])"),
+              "test.rib:2:21: error: Attribute \"strokes\" \"width\": expected a string");
     // Layers 0 turns the pass off again.
-    scene::SceneDesc s = buildScene("WorldBegin\nAttribute \"strokes\" \"float rotation\" [0 90]\nAttribute \"strokes\" \"int layers\" [0]\nSphere 1 -1 1 360\nWorldEnd\n");
+    scene::SceneDesc s = buildScene(
+        "WorldBegin\nAttribute \"strokes\" \"float rotation\" [0 90]\nAttribute \"strokes\" \"int "
+        "layers\" [0]\nSphere 1 -1 1 360\nWorldEnd\n");
     EXPECT_TRUE(s.attributes[s.meshes[0].attributes].strokes.empty());
     EXPECT_FALSE(render::sceneHasStrokes(s));
 }
