@@ -36,5 +36,8 @@ mkdir -p "$aout"
 oiiotool "$tmp/turntable.0001.png" "$tmp/turntable.0012.png" "$tmp/turntable.0024.png" --mosaic 3x1 -o "$aout/turntable.png"
 echo "docs images: the animation strip in docs/images/animation/"
 # docs/live.md: the live page in headless Chromium, showing a compile error.
-python3 "$root/tests/live/live_test.py" "$build/bin/render" "$tmp/live" --screenshot "$root/docs/images/live/page.png" > /dev/null \
-  && echo "docs images: the live page in docs/images/live/"
+if python3 "$root/tests/live/live_test.py" "$build/bin/render" "$tmp/live" --screenshot "$root/docs/images/live/page.png" > /dev/null; then
+  echo "docs images: the live page in docs/images/live/"
+else
+  echo "docs images: no screenshot of the live page (see ctest -R live.chromium)"
+fi
