@@ -434,6 +434,7 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
             errors.clear();
         }
         Diagnostics::global().forgetRepeats();
+        shading::refreshTextures();  // edited textures are read again
         const auto t0 = Clock::now();
         state.update([](State& s) { s.status = "compiling", s.progress = 0; });
         Built b = build(scenePath, o);
@@ -501,7 +502,9 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
                     break;
                 }
                 deps.insert(shaderFiles.begin(), shaderFiles.end());
+                for (const std::string& t : shading::texturesUsed()) deps.insert(t);
             }
+            if (!sc.options.penink.paperTexture.empty()) deps.insert(sc.options.penink.paperTexture);
         }
         watcher.setFiles(deps);
         if (finished) ++renders;

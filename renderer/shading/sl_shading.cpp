@@ -248,14 +248,28 @@ namespace {
 void warnOnce(const std::string& m) { Diagnostics::global().warning(m); }
 void errorOnce(const std::string& m) { Diagnostics::global().error(m); }
 
+std::mutex gTexturesMutex;
+std::set<std::string>& texturesSeen() {
+    static std::set<std::string> s;
+    return s;
+}
+
 std::string resolveTexture(const vm::Services& sv, const std::string& name) {
-    if (name.empty() || fs::path(name).is_absolute()) return name;
-    for (const std::string& d : sv.texturePath) {
-        const fs::path p = fs::path(d) / name;
-        std::error_code ec;
-        if (fs::is_regular_file(p, ec)) return p.string();
+    std::string found = name;
+    if (!name.empty() && !fs::path(name).is_absolute())
+        for (const std::string& d : sv.texturePath) {
+            const fs::path p = fs::path(d) / name;
+            std::error_code ec;
+            if (fs::is_regular_file(p, ec)) {
+                found = p.string();
+                break;
+            }
+        }
+    if (!found.empty()) {
+        std::lock_guard<std::mutex> lock(gTexturesMutex);
+        texturesSeen().insert(found);
     }
-    return name;
+    return found;
 }
 
 uint32_t usesFor(const vm::Program& p) {
@@ -642,6 +656,16 @@ void SlShading::shade(const ShadingContext& ctx, const ShadingBatch& b0, Shading
         out.Ci.set(fallbackIdx_[k], subOut_.Ci.get(k));
         out.Oi.set(fallbackIdx_[k], subOut_.Oi.get(k));
     }
+}
+
+std::vector<std::string> texturesUsed() {
+    std::lock_guard<std::mutex> lock(gTexturesMutex);
+    return std::vector<std::string>(texturesSeen().begin(), texturesSeen().end());
+}
+
+void refreshTextures() {
+    // Only files whose modification time changed since they were opened.
+    OIIO::TextureSystem::create(true)->invalidate_all(false);
 }
 
 }  // namespace inkray::shading

@@ -94,6 +94,11 @@ private:
     int runWidth_ = vm::kWidth;
 };
 
+// Every texture file shaders have looked up in this process (for watchers), and a
+// refresh of OIIO's shared cache for files changed on disk since it read them.
+std::vector<std::string> texturesUsed();
+void refreshTextures();
+
 // Binds RIB parameters to a program's parameters (RISpec types; points, vectors and
 // normals from shader space to world). Mismatches are warned about and skipped.
 std::shared_ptr<vm::ShaderInstance> bindShader(std::shared_ptr<const vm::Program> program, const scene::ShaderRef& ref);

@@ -198,6 +198,30 @@ try:
     with open("shade.h", "w") as f:
         f.write(HEADER.replace("0.35", "0.1"))
     wait_for(lambda: out_time() > t1 and (state() or {}).get("status") == "up to date", "an #include edit re-renders")
+
+    # Textures: a shader that reads one; rewriting the file re-renders with it.
+    def write_texture(rgb):
+        subprocess.run(["oiiotool", "--pattern", "constant:color=%s" % rgb, "8x8", "3", "-o", "tex.tmp.exr"], check=True)
+        os.replace("tex.tmp.exr", "tex.exr")
+
+    def centre():
+        out = subprocess.run(["oiiotool", "out.exr", "--cut", "1x1+120+80", "--printstats"], capture_output=True,
+                             text=True).stdout
+        m = re.search(r"Stats Avg: ([-\d.e]+) ([-\d.e]+) ([-\d.e]+)", out)
+        return [float(x) for x in m.groups()] if m else None
+
+    write_texture("1,0,0")
+    t2 = out_time()
+    with open("tint.sl.new", "w") as f:
+        f.write('surface tint(float gain = 1) {\n  Oi = Os;\n  Ci = Os * color texture("tex.exr", 0.5, 0.5);\n}\n')
+    os.replace("tint.sl.new", "tint.sl")
+    wait_for(lambda: out_time() > t2 and (state() or {}).get("status") == "up to date" and (c := centre()) and c[0] > 0.9,
+             "a textured shader renders its texture (red)")
+    t3 = out_time()
+    write_texture("0,0,1")
+    c = wait_for(lambda: out_time() > t3 and (state() or {}).get("status") == "up to date" and (c := centre()) and
+                 c[2] > 0.9 and c, "an edited texture is read again (blue)")
+    check(c is not None and c[0] < 0.1, "the old texture is gone: %s" % c)
 finally:
     if session:
         try:
