@@ -17,7 +17,9 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <list>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <set>
 #include <sstream>
@@ -227,18 +229,32 @@ class Server {
         stop_ = true;
         state_.changed.notify_all();
         if (thread_.joinable()) thread_.join();
-        for (std::thread& t : clients_) t.join();
+        for (Client& c : clients_) c.thread.join();
         close(fd_);
     }
 
   private:
     void acceptLoop() {
         while (!stop_ && !gStop) {
+            // Join the connections that are done (a page fetches an image per change).
+            for (auto it = clients_.begin(); it != clients_.end();) {
+                if (it->done->load()) {
+                    it->thread.join();
+                    it = clients_.erase(it);
+                } else {
+                    ++it;
+                }
+            }
             pollfd p{fd_, POLLIN, 0};
             if (poll(&p, 1, 100) <= 0) continue;
             const int c = accept4(fd_, nullptr, nullptr, SOCK_CLOEXEC);
             if (c < 0) continue;
-            clients_.emplace_back([this, c] { serve(c); });
+            auto done = std::make_shared<std::atomic<bool>>(false);
+            clients_.push_back({std::thread([this, c, done] {
+                                    serve(c);
+                                    *done = true;
+                                }),
+                                done});
         }
     }
     static bool sendAll(int fd, const std::string& s) {
@@ -329,7 +345,11 @@ class Server {
     int fd_ = -1;
     std::atomic<bool> stop_{false};
     std::thread thread_;
-    std::vector<std::thread> clients_;  // joined at the end: no stray threads
+    struct Client {
+        std::thread thread;
+        std::shared_ptr<std::atomic<bool>> done;
+    };
+    std::list<Client> clients_;  // all joined by the end: no stray threads
 };
 
 // ---------------------------------------------------------------- one render
@@ -504,7 +524,8 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
                 deps.insert(shaderFiles.begin(), shaderFiles.end());
                 for (const std::string& t : shading::texturesUsed()) deps.insert(t);
             }
-            if (!sc.options.penink.paperTexture.empty()) deps.insert(sc.options.penink.paperTexture);
+            if (!sc.options.penink.paperTexture.empty())
+                deps.insert(sc.options.penink.paperTexture);
         }
         watcher.setFiles(deps);
         if (finished) ++renders;
