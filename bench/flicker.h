@@ -25,6 +25,7 @@
 #include "render/camera.h"
 #include "render/renderer.h"
 #include "scene/scene_builder.h"
+#include "util/hash.h"
 
 namespace inkray::flicker {
 
@@ -215,9 +216,7 @@ inline Result measure(const Frame& a, const Frame& b, const std::set<std::string
             float& c = cellOf[idA[i]];
             c = std::max(c, 2 * (refA[i + 1] - refA[i]).length());
         }
-    auto key = [](int x, int y, int z) {
-        return (int64_t(x) * 73856093) ^ (int64_t(y) * 19349663) ^ (int64_t(z) * 83492791);
-    };
+    const auto key = gridCellKey;
     std::map<uint32_t, std::unordered_map<int64_t, std::vector<uint32_t>>> grid;
     for (size_t i = 0; i < refA.size(); ++i) {
         if (!idA[i] || !(cellOf[idA[i]] > 0)) continue;

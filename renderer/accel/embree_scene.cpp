@@ -7,6 +7,7 @@
 #include <string>
 
 #include "util/diagnostics.h"
+#include "util/hash.h"
 
 namespace inkray::accel {
 
@@ -140,18 +141,11 @@ constexpr size_t kCachedMeshMinTriangles = 4096;
 
 // What a per-mesh BVH depends on: points, triangles, ray masks, one-sidedness.
 uint64_t meshKey(const scene::Mesh& m, bool oneSided) {
-    uint64_t h = 1469598103934665603ull;
-    auto bytes = [&](const void* p, size_t n) {
-        const auto* c = static_cast<const unsigned char*>(p);
-        for (size_t i = 0; i < n; ++i) h = (h ^ c[i]) * 1099511628211ull;
-    };
-    const uint64_t np = m.P.size(), ni = m.indices.size();
-    bytes(&np, sizeof np), bytes(&ni, sizeof ni);
-    if (np) bytes(m.P.data(), np * sizeof(V3f));
-    if (ni) bytes(m.indices.data(), ni * sizeof(uint32_t));
+    Fnv1a h;
+    h.vec(m.P), h.vec(m.indices);
     const uint8_t flags[4] = {uint8_t(m.cameraVisible), uint8_t(m.castsShadows), uint8_t(oneSided), uint8_t(m.flipNormals)};
-    bytes(flags, sizeof flags);
-    return h;
+    h.bytes(flags, sizeof flags);
+    return h.h;
 }
 
 }  // namespace

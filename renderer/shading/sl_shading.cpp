@@ -11,6 +11,7 @@
 
 #include "compiler.h"
 #include "util/diagnostics.h"
+#include "util/hash.h"
 
 namespace fs = std::filesystem;
 
@@ -18,9 +19,10 @@ namespace inkray::shading {
 
 namespace {
 
-uint64_t fnv1a(const std::string& s, uint64_t h = 1469598103934665603ull) {
-    for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
-    return h;
+uint64_t fnv1a(const std::string& s) {
+    Fnv1a h;
+    h.text(s);
+    return h.h;
 }
 
 // Process-wide: shaders compiled once per content (the preprocessed text), so

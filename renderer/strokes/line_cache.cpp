@@ -1,5 +1,7 @@
 #include "strokes/line_cache.h"
 
+#include "util/hash.h"
+
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -19,23 +21,6 @@ constexpr char kMagic[8] = {'I', 'N', 'K', 'L', 'I', 'N', 'E', 'S'};
 // Part of every key: bump it whenever curvature.cpp, field.cpp or streamlines.cpp
 // change the lines they produce, or caches keep serving the old lines.
 constexpr uint32_t kFormatVersion = 3;
-
-struct Hasher {  // FNV-1a, 64 bits
-    uint64_t h = 1469598103934665603ull;
-    void bytes(const void* p, size_t n) {
-        const auto* c = static_cast<const unsigned char*>(p);
-        for (size_t i = 0; i < n; ++i) h = (h ^ c[i]) * 1099511628211ull;
-    }
-    template <class T>
-    void value(const T& v) {
-        bytes(&v, sizeof v);
-    }
-    template <class T>
-    void vec(const std::vector<T>& v) {
-        value(uint64_t(v.size()));
-        if (!v.empty()) bytes(v.data(), v.size() * sizeof(T));
-    }
-};
 
 std::mutex memoryMutex;
 std::map<uint64_t, std::shared_ptr<const LineSet>>& memory() {
@@ -120,7 +105,7 @@ std::string cacheDirectory(const std::string& option) {
 
 uint64_t lineKey(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
                  const std::vector<V3f>& N, const FieldOptions& fo, const StreamlineOptions& so) {
-    Hasher h;
+    Fnv1a h;
     h.value(kFormatVersion);
     h.vec(P), h.vec(indices), h.vec(N);
     h.value(fo.anisotropy), h.value(fo.homogeneity), h.value(fo.fitWeight), h.value(fo.iterations),

@@ -6,6 +6,8 @@
 #include <numeric>
 #include <unordered_map>
 
+#include "util/hash.h"
+
 namespace inkray::strokes {
 
 std::vector<int32_t> triangleNeighbors(const std::vector<uint32_t>& indices) {
@@ -261,7 +263,7 @@ private:
         int line;
         float tip;  // arc length to the nearer end of its line
     };
-    int64_t key(int x, int y, int z) const { return (int64_t(x) * 73856093) ^ (int64_t(y) * 19349663) ^ (int64_t(z) * 83492791); }
+    static int64_t key(int x, int y, int z) { return gridCellKey(x, y, z); }
     int cellOf(float v) const { return int(std::floor(v / cell_)); }
     void insert(const V3f& a, const V3f& b, int line, float tip) {
         for (int z = cellOf(std::min(a.z, b.z)); z <= cellOf(std::max(a.z, b.z)); ++z)
@@ -330,7 +332,7 @@ std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lin
     };
     const float inv = 1 / reach;
     auto cellOf = [&](float v) { return int(std::floor(v * inv)); };
-    auto key = [](int x, int y, int z) { return (int64_t(x) * 73856093) ^ (int64_t(y) * 19349663) ^ (int64_t(z) * 83492791); };
+    const auto key = gridCellKey;
     std::unordered_map<int64_t, std::vector<Seg>> grid;
     for (size_t i = 0; i < lines.size(); ++i)
         for (size_t k = 1; k < lines[i].points.size(); ++k) {
