@@ -311,17 +311,8 @@ class Evaluator {
             for (size_t k = 0; k < n; ++k) {
                 const V3f P = P_[k];
                 V3f toLight;
-                float dist = INFINITY, atten = 1;
-                if (L.type == scene::LightType::Distant) {
-                    toLight = -cone.dir;
-                } else {
-                    toLight = L.from - P;
-                    dist = toLight.length();
-                    toLight = dist > 0 ? toLight * (1.f / dist) : V3f(0, 0, 1);
-                    atten = 1.f / std::max(dist * dist, 1e-12f);
-                    if (L.type == scene::LightType::Spot)
-                        atten *= cone.spot(L, -toLight.dot(cone.dir));
-                }
+                float dist, atten;
+                cone.toward(L, P, toLight, dist, atten);
                 const float c = N_[k].dot(toLight) * atten;
                 if (!(c > 0)) continue;
                 who_[q] = uint32_t(k), cos_[q] = c, vis_[q] = 1;

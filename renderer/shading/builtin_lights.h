@@ -29,6 +29,22 @@ struct LightCone {
         }
         return std::pow(std::max(c, 0.f), L.beamDistribution) * cone;
     }
+    // From a point P towards the light L (not ambient): the unit direction, the
+    // distance (infinite for distant lights) and the falloff (1 / d^2 for point
+    // and spot lights, times the spot's cone). The VM keeps its own: there L is
+    // the unnormalized vector RSL defines.
+    void toward(const scene::Light& L, const V3f& P, V3f& toLight, float& dist, float& atten) const {
+        dist = INFINITY, atten = 1;
+        if (L.type == scene::LightType::Distant) {
+            toLight = -dir;
+            return;
+        }
+        toLight = L.from - P;
+        dist = toLight.length();
+        toLight = dist > 0 ? toLight * (1.f / dist) : V3f(0, 0, 1);
+        atten = 1.f / std::max(dist * dist, 1e-12f);
+        if (L.type == scene::LightType::Spot) atten *= spot(L, -toLight.dot(dir));
+    }
 };
 
 }  // namespace inkray::shading

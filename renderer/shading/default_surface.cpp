@@ -50,23 +50,14 @@ void DefaultSurface::shade(const ShadingContext& ctx, const ShadingBatch& b, Sha
         ox_.resize(cap), oy_.resize(cap), oz_.resize(cap), dx_.resize(cap), dy_.resize(cap), dz_.resize(cap);
         tn_.resize(cap), tf_.resize(cap), vis_.resize(cap), cos_.resize(cap);
         const LightCone cone(L);
-        const V3f dir = cone.dir;
         size_t m = 0;
         for (size_t k = 0; k < cap; ++k) {
             const uint32_t i = who_[k];
             lit[i] = 1;
             const V3f P = b.P.get(i);
             V3f toLight;
-            float dist = INFINITY, atten = 1;
-            if (L.type == scene::LightType::Distant) {
-                toLight = -dir;
-            } else {
-                toLight = L.from - P;
-                dist = toLight.length();
-                toLight = dist > 0 ? toLight * (1.f / dist) : V3f(0, 0, 1);
-                atten = 1.f / std::max(dist * dist, 1e-12f);
-                if (L.type == scene::LightType::Spot) atten *= cone.spot(L, -toLight.dot(dir));
-            }
+            float dist, atten;
+            cone.toward(L, P, toLight, dist, atten);
             const float cosine = facing(i).dot(toLight) * atten;
             if (!(cosine > 0)) continue;
             who_[m] = i;
