@@ -462,10 +462,8 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
         if (b.ok) {
             deps.insert(b.scene.inputFiles.begin(), b.scene.inputFiles.end());
             scene::SceneDesc& sc = b.scene;
-            if (o.xres > 0 && o.yres > 0) sc.options.xres = o.xres, sc.options.yres = o.yres;
-            if (o.seedSet) sc.options.seed = o.seed;
+            render::applyOverrides(o, sc);
             const int f = sc.options.frame;
-            for (scene::Display& d : sc.options.displays) d.name = render::frameFileName(d.name, f);
             // Pass 1: a quarter of the resolution, one sample, for the page only.
             for (int pass = 0; pass < 2 && !cancel && !gStop; ++pass) {
                 scene::SceneDesc s = sc;

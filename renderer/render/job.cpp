@@ -27,6 +27,16 @@ bool exists(const std::string& path) {
 
 }  // namespace
 
+void applyOverrides(const JobOptions& o, scene::SceneDesc& frame) {
+    if (o.xres > 0 && o.yres > 0) {
+        frame.options.xres = o.xres;
+        frame.options.yres = o.yres;
+    }
+    if (o.cropSet) std::copy(o.crop, o.crop + 4, frame.options.crop);
+    if (o.seedSet) frame.options.seed = o.seed;
+    for (scene::Display& d : frame.options.displays) d.name = frameFileName(d.name, frame.options.frame);
+}
+
 JobReport runJob(const std::string& scenePath, const JobOptions& o) {
     JobReport report;
     auto start = std::chrono::steady_clock::now();
@@ -66,14 +76,7 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
     auto sink = [&](scene::SceneDesc&& frame) {
         const auto frameStart = std::chrono::steady_clock::now();
         const int f = frame.options.frame;
-        if (o.xres > 0 && o.yres > 0) {
-            frame.options.xres = o.xres;
-            frame.options.yres = o.yres;
-        }
-        if (o.cropSet) std::copy(o.crop, o.crop + 4, frame.options.crop);
-        if (o.seedSet) frame.options.seed = o.seed;
-        // Frame numbers into every output name (####, @@@@, %04d).
-        for (scene::Display& d : frame.options.displays) d.name = frameFileName(d.name, f);
+        applyOverrides(o, frame);
         const std::string preview = frameFileName(o.preview, f), svg = frameFileName(o.svg, f), pdf = frameFileName(o.pdf, f);
         RenderSettings rs;
         rs.threads = o.threads;

@@ -49,6 +49,11 @@ struct JobReport {
 // docs/animation.md. Frames that fail are reported and the batch goes on
 // (JobReport::failed) unless options.failFast.
 
+// The command line's overrides of a built frame: --res, --crop, --seed, and the
+// frame number put into every Display name (####, @@@@, %04d). Shared by batches
+// and live sessions.
+void applyOverrides(const JobOptions& options, scene::SceneDesc& frame);
+
 // Runs the job. Throws InkrayError (exit codes in util/diagnostics.h) on failure.
 JobReport runJob(const std::string& scenePath, const JobOptions& options);
 
