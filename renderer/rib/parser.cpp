@@ -1,5 +1,6 @@
 #include "rib/parser.h"
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -251,18 +252,14 @@ void Parser::run(Tokenizer& tok) {
 bool Parser::skipRequest(Request& r) {
     FrameControl& F = *frames_;
     if (!F.skipping) {
-        if (r.name == "FrameBegin" && F.wanted) {
-            const int f = r.args.empty() || r.args[0].kind != Arg::Number ? 0 : int(r.args[0].number);
-            F.currentFrame = f;
-            if (!F.wanted(f)) {
-                F.skipping = true;
-                F.skipDepth = 0;
-                return true;
-            }
-        } else if (r.name == "FrameBegin") {
-            F.currentFrame = r.args.empty() || r.args[0].kind != Arg::Number ? 0 : int(r.args[0].number);
-        }
-        return false;
+        if (r.name != "FrameBegin") return false;
+        // The number as FrameBegin will read it (a bad one fails there, with its error).
+        const double n = r.args.empty() || r.args[0].kind != Arg::Number ? 0 : r.args[0].number;
+        F.currentFrame = std::isfinite(n) ? int(std::clamp(n, -2e9, 2e9)) : 0;
+        if (!F.wanted || F.wanted(F.currentFrame)) return false;
+        F.skipping = true;
+        F.skipDepth = 0;
+        return true;
     }
     if (r.name == "FrameBegin") ++F.skipDepth;
     else if (r.name == "FrameEnd" && F.skipDepth-- == 0) F.skipping = false;
