@@ -390,7 +390,18 @@ Built build(const std::string& path, const render::JobOptions& o) {
 
 int runLive(const std::string& scenePath, const LiveOptions& lo) {
     const render::JobOptions& o = lo.job;
+    // A scene that is not there at the start is an error, as for one render (later,
+    // while an editor replaces it, it may be missing for a moment).
+    if (FILE* f = std::fopen(scenePath.c_str(), "rb")) std::fclose(f);
+    else ioError("cannot open '" + scenePath + "': " + std::strerror(errno));
     gStop = false;
+    // What can fail (colour config, inotify, the port) before anything is changed.
+    output::ColorManager color(o.ocioConfig);
+    State state;
+    Watcher watcher;
+    if (!watcher.ok()) throw InkrayError(kExitIO, "--watch: inotify is not available");
+    std::unique_ptr<Server> server;
+    if (lo.port > 0) server = std::make_unique<Server>(state, lo.port);
     if (pipe2(gWakePipe, O_CLOEXEC | O_NONBLOCK) != 0)
         throw InkrayError(kExitIO, "--watch: cannot make a pipe");
     struct sigaction sa {};
@@ -401,18 +412,10 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
     sigaction(SIGINT, &sa, &oldInt);
     sigaction(SIGTERM, &sa, &oldTerm);
     shading::ShaderLibrary::keepLastGood() = true;
-
-    output::ColorManager color(o.ocioConfig);
-    State state;
     const fs::path scratch =
         fs::temp_directory_path() / ("inkray-live-" + std::to_string(getpid()));
     fs::create_directories(scratch);
-    state.pngPath.clear();
-    Watcher watcher;
-    if (!watcher.ok()) throw InkrayError(kExitIO, "--watch: inotify is not available");
-    std::unique_ptr<Server> server;
-    if (lo.port > 0) {
-        server = std::make_unique<Server>(state, lo.port);
+    if (server) {
         std::printf("live: http://127.0.0.1:%d/\n", lo.port);
         std::fflush(stdout);
     }

@@ -134,5 +134,14 @@ check "batch: -o with #### and a stats line per frame" bash -c "'$RENDER' batch.
 check "batch: bad --frames is a usage error" bash -c "'$RENDER' batch.rib --frames 5-2 2>&1 | grep -q \"error: --frames '5-2': range '5-2' ends before it starts\"; [ \${PIPESTATUS[0]} = 2 ]"
 check "batch: frames render as in a single-frame file" bash -c "'$RENDER' batch.rib --frames 2 && sed -n '1,3p;12,19p' batch.rib | sed 's/FrameBegin 2//;s/FrameEnd//' > one.rib && '$RENDER' one.rib -o one.exr && '$RENDER' diff one.exr b.0002.exr"
 cd ..
+check "watch: a missing scene exits 4 at once" bash -c "timeout 10 '$RENDER' --watch nothere.rib 2>err.txt; [ \$? = 4 ] && grep -qx \"error: cannot open 'nothere.rib': No such file or directory\" err.txt"
+check "submit: -o without a frame pattern exits 2" bash -c "'$RENDER' submit --slurm scene.rib --frames 1-3 -o out.exr --dry-run 2>err.txt; [ \$? = 2 ] && grep -qx 'error: submit: -o needs a frame pattern such as out.####.exr (one file per frame)' err.txt"
+check "submit: a bad frame list exits 2" bash -c "'$RENDER' submit --slurm scene.rib --frames 3-1 -o 'o.####.exr' --dry-run 2>err.txt; [ \$? = 2 ] && grep -qx \"error: --frames '3-1': range '3-1' ends before it starts\" err.txt"
+python3 -c "import socket,time; s=socket.socket(); s.bind(('127.0.0.1',0)); s.listen(1); print(s.getsockname()[1], flush=True); time.sleep(15)" >port.txt &
+busy=$!
+sleep 0.5
+port=$(head -1 port.txt)
+check "serve: a port in use exits 4" bash -c "timeout 10 '$RENDER' --watch --serve $port scene.rib -o w.exr 2>err.txt; [ \$? = 4 ] && grep -qx 'error: --serve $port: cannot listen on 127.0.0.1: Address already in use' err.txt"
+kill $busy 2>/dev/null
 echo "cli: $passed passed, $failed failed"
 [ "$failed" -eq 0 ]
