@@ -178,7 +178,7 @@ struct LayerJob {
     bool traced = false;  // by this pass (not from a cache)
     std::shared_ptr<CompiledFormula> formula;
     float spacingObject = 0, scale = 1;  // object spacing, and world units per object unit
-    bool cullBack = true;                // closed or one-sided, and not "twosided"
+    bool cullBack = true;  // closed or one-sided, and not "twosided" (set once the lines are in)
 };
 
 class Evaluator {
@@ -615,14 +615,6 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             j.mesh = &m, j.meshIndex = mi, j.layerIndex = li, j.layer = &layers[li];
             j.formula = compileFormula(layers[li], sl->library.get());
             if (!j.formula->ok) continue;
-            // Back faces are culled on closed meshes and one-sided ones: an open
-            // two-sided sheet shows its lines from both sides.
-            bool closed = true;
-            if (!layers[li].twoSided && scene.attributes[m.attributes].sides != 1) {
-                for (int32_t nb : strokes::triangleNeighbors(m.indices)) closed &= nb >= 0;
-            }
-            j.cullBack =
-                !layers[li].twoSided && (closed || scene.attributes[m.attributes].sides == 1);
             const double det = std::fabs(m.objectToWorld.determinant());
             j.scale = det > 0 ? float(std::cbrt(det)) : 1.f;
             jobs.push_back(j);
@@ -686,7 +678,10 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             j.lines = strokes::cachedLines(P, j.mesh->indices, N, fo, so, cacheDir, &j.traced);
         });
     });
-    for (const LayerJob& j : jobs) {
+    for (LayerJob& j : jobs) {
+        // Back faces are culled on closed meshes and one-sided ones: an open
+        // two-sided sheet shows its lines from both sides.
+        j.cullBack = !j.layer->twoSided && (j.lines->closed || scene.attributes[j.mesh->attributes].sides == 1);
         (j.traced ? st.tracedLayers : st.cachedLayers)++;
         if (j.traced) st.fieldMs += j.lines->fieldMs, st.streamlinesMs += j.lines->streamlinesMs;
         st.lines += j.lines->lines.size();

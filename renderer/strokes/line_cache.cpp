@@ -148,6 +148,8 @@ std::shared_ptr<const LineSet> cachedLines(const std::vector<V3f>& P,
         (void)t2;
     }
     if (set->fromCache) set->gaps = neighbourGaps(set->lines, 2 * so.spacing);
+    set->closed = true;
+    for (int32_t nb : triangleNeighbors(indices)) set->closed &= nb >= 0;
     std::lock_guard<std::mutex> lock(memoryMutex);
     return memory().emplace(key, std::move(set)).first->second;
 }

@@ -17,6 +17,7 @@ struct LineSet {
     std::vector<Streamline> lines;  // object space
     // neighbourGaps(lines, 2 x spacing): kept with the lines (not on disk).
     std::vector<std::vector<float>> gaps;
+    bool closed = false;  // every mesh edge joins two triangles (kept with the lines, not on disk)
     double fieldMs = 0, streamlinesMs = 0;  // streamlines include the gaps
     bool fromCache = false;
 };
