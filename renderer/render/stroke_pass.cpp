@@ -90,38 +90,45 @@ std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L,
             return f;
         }
     } else {
-        // Each formula alone first, so an error names the formula it is in.
-        for (int which = 0; which < 3; ++which) {
-            const std::string w = which == 1 ? "1" : L.width, d = which == 0 ? "1" : L.density;
-            const std::string src = strokeFormulaSource(w, d);
-            sl::SourceFiles sources;
-            sl::Diagnostics diags(&sources);
+        // Both formulas in one shader; only when that fails, each alone, so the
+        // error names the formula it is in (a missing ')' in one would otherwise
+        // show up in the other).
+        auto compile = [&](const std::string& w, const std::string& d, sl::SourceFiles& sources,
+                           sl::Diagnostics& diags, std::string& src) {
+            src = strokeFormulaSource(w, d);
             sl::CompileOptions options;
             options.caretIsPower = true;
-            sl::CompileOutput out =
-                sl::compileText(src, "<stroke formula>", options, sources, diags);
-            if (!out.ok || out.shaders.empty()) {
-                const bool isWidth = which != 1;
+            return sl::compileText(src, "<stroke formula>", options, sources, diags);
+        };
+        std::string src;
+        sl::SourceFiles sources;
+        sl::Diagnostics diags(&sources);
+        sl::CompileOutput out = compile(L.width, L.density, sources, diags, src);
+        if (!out.ok || out.shaders.empty()) {
+            for (const bool isWidth : {true, false}) {
+                sl::SourceFiles s1;
+                sl::Diagnostics d1(&s1);
+                std::string one;
+                const sl::CompileOutput o1 =
+                    compile(isWidth ? L.width : "1", isWidth ? "1" : L.density, s1, d1, one);
+                if (o1.ok && !o1.shaders.empty()) continue;
                 // The formula sits alone on its line of the generated source.
                 int line = 1;
                 const std::string marker = isWidth ? "    width = (\n" : "    density = (\n";
-                const size_t at = src.find(marker);
-                for (size_t i = 0; i < at + marker.size() && i < src.size(); ++i)
-                    line += src[i] == '\n';
-                reportFormulaErrors(diags, line, isWidth ? "width" : "density",
-                                    isWidth ? L.width : L.density,
+                const size_t at = one.find(marker);
+                for (size_t i = 0; i < at + marker.size() && i < one.size(); ++i) line += one[i] == '\n';
+                reportFormulaErrors(d1, line, isWidth ? "width" : "density", isWidth ? L.width : L.density,
                                     isWidth ? L.widthLoc : L.densityLoc);
                 return f;
             }
-            if (which < 2) continue;
-            try {
-                f->program =
-                    vm::Program::create(std::move(out.shaders.front()), "<stroke formula>");
-            } catch (const slo::BytecodeError& e) {
-                Diagnostics::global().formatted(
-                    L.widthLoc.str() + ": error: stroke formula: " + e.what(), true);
-                return f;
-            }
+            reportFormulaErrors(diags, 0, "width", L.width, L.widthLoc);
+            return f;
+        }
+        try {
+            f->program = vm::Program::create(std::move(out.shaders.front()), "<stroke formula>");
+        } catch (const slo::BytecodeError& e) {
+            Diagnostics::global().formatted(L.widthLoc.str() + ": error: stroke formula: " + e.what(), true);
+            return f;
         }
     }
     const slo::Module& m = f->program->module;
