@@ -392,8 +392,10 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
     const render::JobOptions& o = lo.job;
     // A scene that is not there at the start is an error, as for one render (later,
     // while an editor replaces it, it may be missing for a moment).
-    if (FILE* f = std::fopen(scenePath.c_str(), "rb")) std::fclose(f);
-    else ioError("cannot open '" + scenePath + "': " + std::strerror(errno));
+    if (FILE* f = std::fopen(scenePath.c_str(), "rb"))
+        std::fclose(f);
+    else
+        ioError("cannot open '" + scenePath + "': " + std::strerror(errno));
     gStop = false;
     // What can fail (colour config, inotify, the port) before anything is changed.
     output::ColorManager color(o.ocioConfig);

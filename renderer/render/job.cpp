@@ -1,9 +1,9 @@
 #include "render/job.h"
 
-#include <chrono>
-#include <filesystem>
-#include <cstdio>
 #include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
 #include <set>
 #include <sstream>
 
@@ -34,7 +34,8 @@ void applyOverrides(const JobOptions& o, scene::SceneDesc& frame) {
     }
     if (o.cropSet) std::copy(o.crop, o.crop + 4, frame.options.crop);
     if (o.seedSet) frame.options.seed = o.seed;
-    for (scene::Display& d : frame.options.displays) d.name = frameFileName(d.name, frame.options.frame);
+    for (scene::Display& d : frame.options.displays)
+        d.name = frameFileName(d.name, frame.options.frame);
 }
 
 JobReport runJob(const std::string& scenePath, const JobOptions& o) {
@@ -49,10 +50,12 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
     for (const std::string* v : {&o.svg, &o.pdf}) {
         if (v->empty()) continue;
         const std::filesystem::path p(*v);
-        const std::filesystem::path dir = p.has_parent_path() ? p.parent_path() : std::filesystem::path(".");
+        const std::filesystem::path dir =
+            p.has_parent_path() ? p.parent_path() : std::filesystem::path(".");
         std::error_code ec;
         if (!std::filesystem::is_directory(dir, ec))
-            throw InkrayError(kExitIO, *v + ": cannot write: the folder '" + dir.string() + "' does not exist");
+            throw InkrayError(
+                kExitIO, *v + ": cannot write: the folder '" + dir.string() + "' does not exist");
     }
     // Frames: which ones run, and a failed one is reported and skipped.
     rib::FrameControl frames;
@@ -63,7 +66,8 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
     frames.failed = [&](int f, const InkrayError& e) {
         if (o.failFast) throw;  // rethrows the error being handled: the batch stops
         FrameReport fr;
-        fr.frame = f, fr.numbered = true, fr.status = FrameReport::Status::Failed, fr.error = e.formatted();
+        fr.frame = f, fr.numbered = true, fr.status = FrameReport::Status::Failed,
+        fr.error = e.formatted();
         std::fprintf(stderr, "frame %d: failed: %s\n", f, fr.error.c_str());
         std::fflush(stderr);
         report.frames.push_back(std::move(fr));
@@ -77,7 +81,8 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
         const auto frameStart = std::chrono::steady_clock::now();
         const int f = frame.options.frame;
         applyOverrides(o, frame);
-        const std::string preview = frameFileName(o.preview, f), svg = frameFileName(o.svg, f), pdf = frameFileName(o.pdf, f);
+        const std::string preview = frameFileName(o.preview, f), svg = frameFileName(o.svg, f),
+                          pdf = frameFileName(o.pdf, f);
         RenderSettings rs;
         rs.threads = o.threads;
         rs.samplesOverride = o.samples;
@@ -97,7 +102,8 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
                 if (!x->empty()) outputs.push_back(*x);
         }
         if (o.skipExisting && !outputs.empty() &&
-            std::all_of(outputs.begin(), outputs.end(), [](const std::string& p) { return exists(p); })) {
+            std::all_of(outputs.begin(), outputs.end(),
+                        [](const std::string& p) { return exists(p); })) {
             fr.status = FrameReport::Status::Skipped;
             fr.files = outputs;
             if (fr.numbered) std::printf("frame %d: skipped, its outputs exist\n", f);
@@ -108,8 +114,9 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
         }
         for (const std::string& p : outputs)
             if (!written.insert(p).second)
-                Diagnostics::global().warning("frame " + std::to_string(f) + " writes over '" + p +
-                                              "' from an earlier frame; put #### in the name for one file per frame");
+                Diagnostics::global().warning(
+                    "frame " + std::to_string(f) + " writes over '" + p +
+                    "' from an earlier frame; put #### in the name for one file per frame");
         if (o.progress)
             rs.progress = [](int p) {
                 std::printf("R90000 %3d%%\n", p);
@@ -125,11 +132,13 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
             img.metadata["Software"] = std::string("inkray ") + kInkrayVersion;
             img.metadata["inkray:scene"] = frame.options.sceneFile;
             img.metadata["inkray:frame"] = std::to_string(frame.options.frame);
-            img.metadata["inkray:renderTimeMs"] = std::to_string(fr.stats.buildMs + fr.stats.renderMs);
+            img.metadata["inkray:renderTimeMs"] =
+                std::to_string(fr.stats.buildMs + fr.stats.renderMs);
             img.metadata["inkray:samples"] = samples;
             img.metadata["inkray:seed"] = std::to_string(frame.options.seed);
-            img.metadata["inkray:filter"] = frame.options.filter + " " + std::to_string(frame.options.filterWidth[0]) +
-                                            " " + std::to_string(frame.options.filterWidth[1]);
+            img.metadata["inkray:filter"] = frame.options.filter + " " +
+                                            std::to_string(frame.options.filterWidth[0]) + " " +
+                                            std::to_string(frame.options.filterWidth[1]);
             img.metadata["inkray:ocio"] = color.description();
             if (aovs.files[i].type != "null") {  // the "null" driver discards its image
                 output::writeImage(aovs.files[i].path, img, color);
@@ -148,31 +157,39 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
             output::writeStrokeVectors(renderer.strokes(), pdf, output::VectorFormat::Pdf);
             fr.files.push_back(pdf);
         }
-        fr.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - frameStart).count();
+        fr.ms =
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - frameStart)
+                .count();
         if (fr.numbered) {
             // One stats line per frame of a batch (docs/animation.md).
             std::string files;
             for (const std::string& p : fr.files) files += (files.empty() ? "" : " ") + p;
-            std::printf("frame %d: %.2f s (build %.0f ms, render %.0f ms), %zu triangles, %llu camera rays, %llu shadow rays -> %s\n",
-                        f, fr.ms / 1000, fr.stats.buildMs, fr.stats.renderMs, fr.stats.triangles,
-                        static_cast<unsigned long long>(fr.stats.primaryRays),
-                        static_cast<unsigned long long>(fr.stats.shadowRays), files.c_str());
+            std::printf(
+                "frame %d: %.2f s (build %.0f ms, render %.0f ms), %zu triangles, %llu camera "
+                "rays, %llu shadow rays -> %s\n",
+                f, fr.ms / 1000, fr.stats.buildMs, fr.stats.renderMs, fr.stats.triangles,
+                static_cast<unsigned long long>(fr.stats.primaryRays),
+                static_cast<unsigned long long>(fr.stats.shadowRays), files.c_str());
             std::fflush(stdout);
         }
         report.frames.push_back(std::move(fr));
     };
     scene::SceneBuilder builder(sink, bo);
     builder.parseFile(scenePath);
-    report.totalMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    report.totalMs =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     int numbered = 0;
     for (const FrameReport& fr : report.frames) numbered += fr.numbered;
     if (numbered > 1 || report.failed || report.skipped) {
         std::string failedList;
         for (const FrameReport& fr : report.frames)
-            if (fr.status == FrameReport::Status::Failed) failedList += (failedList.empty() ? "" : " ") + std::to_string(fr.frame);
-        const size_t rendered = report.frames.size() - size_t(report.failed) - size_t(report.skipped);
-        std::printf("batch: %zu frames: %zu rendered, %d skipped, %d failed%s; %.2f s\n", report.frames.size(), rendered,
-                    report.skipped, report.failed, failedList.empty() ? "" : (" (" + failedList + ")").c_str(),
+            if (fr.status == FrameReport::Status::Failed)
+                failedList += (failedList.empty() ? "" : " ") + std::to_string(fr.frame);
+        const size_t rendered =
+            report.frames.size() - size_t(report.failed) - size_t(report.skipped);
+        std::printf("batch: %zu frames: %zu rendered, %d skipped, %d failed%s; %.2f s\n",
+                    report.frames.size(), rendered, report.skipped, report.failed,
+                    failedList.empty() ? "" : (" (" + failedList + ")").c_str(),
                     report.totalMs / 1000);
         std::fflush(stdout);
     }
@@ -181,24 +198,31 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
 
 std::string reportJson(const JobReport& r, const std::string& scene) {
     std::ostringstream j;
-    j << "{\n  \"renderer\": \"inkray " << kInkrayVersion << "\",\n  \"scene\": \"" << scene << "\",\n";
+    j << "{\n  \"renderer\": \"inkray " << kInkrayVersion << "\",\n  \"scene\": \"" << scene
+      << "\",\n";
     j << "  \"total_ms\": " << r.totalMs << ",\n  \"frames\": [";
     for (size_t i = 0; i < r.frames.size(); ++i) {
         const FrameReport& f = r.frames[i];
-        const char* status = f.status == FrameReport::Status::Rendered ? "rendered"
-                             : f.status == FrameReport::Status::Skipped ? "skipped" : "failed";
-        j << (i ? "," : "") << "\n    {\"frame\": " << f.frame << ", \"status\": \"" << status << "\", \"build_ms\": " << f.stats.buildMs
-          << ", \"render_ms\": " << f.stats.renderMs << ", \"threads\": " << f.stats.threads
-          << ", \"triangles\": " << f.stats.triangles << ", \"primary_rays\": " << f.stats.primaryRays
+        const char* status = f.status == FrameReport::Status::Rendered  ? "rendered"
+                             : f.status == FrameReport::Status::Skipped ? "skipped"
+                                                                        : "failed";
+        j << (i ? "," : "") << "\n    {\"frame\": " << f.frame << ", \"status\": \"" << status
+          << "\", \"build_ms\": " << f.stats.buildMs << ", \"render_ms\": " << f.stats.renderMs
+          << ", \"threads\": " << f.stats.threads << ", \"triangles\": " << f.stats.triangles
+          << ", \"primary_rays\": " << f.stats.primaryRays
           << ", \"shadow_rays\": " << f.stats.shadowRays << ", \"hits\": " << f.stats.hits;
         if (f.stats.strokes.lines)
-            j << ", \"stroke_lines\": " << f.stats.strokes.lines << ", \"stroke_samples\": " << f.stats.strokes.samples
-              << ", \"stroke_visible_samples\": " << f.stats.strokes.visibleSamples << ", \"stroke_pieces\": "
-              << f.stats.strokes.pieces << ", \"stroke_dots\": " << f.stats.strokes.dots << ", \"stroke_field_ms\": "
-              << f.stats.strokes.fieldMs << ", \"stroke_streamlines_ms\": " << f.stats.strokes.streamlinesMs
+            j << ", \"stroke_lines\": " << f.stats.strokes.lines
+              << ", \"stroke_samples\": " << f.stats.strokes.samples
+              << ", \"stroke_visible_samples\": " << f.stats.strokes.visibleSamples
+              << ", \"stroke_pieces\": " << f.stats.strokes.pieces
+              << ", \"stroke_dots\": " << f.stats.strokes.dots
+              << ", \"stroke_field_ms\": " << f.stats.strokes.fieldMs
+              << ", \"stroke_streamlines_ms\": " << f.stats.strokes.streamlinesMs
               << ", \"stroke_draw_ms\": " << f.stats.strokes.evalMs;
         j << ", \"files\": [";
-        for (size_t k = 0; k < f.files.size(); ++k) j << (k ? ", " : "") << "\"" << f.files[k] << "\"";
+        for (size_t k = 0; k < f.files.size(); ++k)
+            j << (k ? ", " : "") << "\"" << f.files[k] << "\"";
         j << "]}";
     }
     j << "\n  ]\n}\n";

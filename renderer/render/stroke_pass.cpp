@@ -116,8 +116,10 @@ std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L,
                 int line = 1;
                 const std::string marker = isWidth ? "    width = (\n" : "    density = (\n";
                 const size_t at = one.find(marker);
-                for (size_t i = 0; i < at + marker.size() && i < one.size(); ++i) line += one[i] == '\n';
-                reportFormulaErrors(d1, line, isWidth ? "width" : "density", isWidth ? L.width : L.density,
+                for (size_t i = 0; i < at + marker.size() && i < one.size(); ++i)
+                    line += one[i] == '\n';
+                reportFormulaErrors(d1, line, isWidth ? "width" : "density",
+                                    isWidth ? L.width : L.density,
                                     isWidth ? L.widthLoc : L.densityLoc);
                 return f;
             }
@@ -127,7 +129,8 @@ std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L,
         try {
             f->program = vm::Program::create(std::move(out.shaders.front()), "<stroke formula>");
         } catch (const slo::BytecodeError& e) {
-            Diagnostics::global().formatted(L.widthLoc.str() + ": error: stroke formula: " + e.what(), true);
+            Diagnostics::global().formatted(
+                L.widthLoc.str() + ": error: stroke formula: " + e.what(), true);
             return f;
         }
     }
@@ -688,7 +691,8 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
     for (LayerJob& j : jobs) {
         // Back faces are culled on closed meshes and one-sided ones: an open
         // two-sided sheet shows its lines from both sides.
-        j.cullBack = !j.layer->twoSided && (j.lines->closed || scene.attributes[j.mesh->attributes].sides == 1);
+        j.cullBack = !j.layer->twoSided &&
+                     (j.lines->closed || scene.attributes[j.mesh->attributes].sides == 1);
         (j.traced ? st.tracedLayers : st.cachedLayers)++;
         if (j.traced) st.fieldMs += j.lines->fieldMs, st.streamlinesMs += j.lines->streamlinesMs;
         st.lines += j.lines->lines.size();

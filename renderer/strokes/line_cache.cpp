@@ -1,7 +1,5 @@
 #include "strokes/line_cache.h"
 
-#include "util/hash.h"
-
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -9,6 +7,8 @@
 #include <filesystem>
 #include <map>
 #include <mutex>
+
+#include "util/hash.h"
 
 namespace inkray::strokes {
 
