@@ -9,6 +9,13 @@
  * before the clip value the taper starts). Every other line of a family is
  * clipped at half the value, which adds tones. Noise bends the lines like a hand's.
  *
+ * With `autolod` (the default) the lines keep a pen's width and spacing on screen
+ * at every depth (inkray/hatching.h): the tone 1 - light, capped at `maxcoverage`
+ * so paper always shows, is split among the families by their clip values, and a
+ * family whose planes are nearly tangent to the surface (a pole) fades out and
+ * hands its tone to the others. `autolod 0` draws the fixed shader-space lines of
+ * the original method.
+ *
  * The lines are box-filtered over the pixel (the analytic integral of the pulse
  * train), so one sample per pixel draws clean lines and distant surfaces settle
  * to their tone instead of moire. With a Pref primitive variable the hatching
@@ -19,6 +26,7 @@
  * B a value per object.
  */
 #include "inkray/patterns.h"
+#include "inkray/hatching.h"
 
 /* The integral of a period-2 pulse train: line 0 of each pair is `wa` wide, line 1
  * is `wb` wide (widths as fractions of the line spacing). */
@@ -46,11 +54,13 @@ float linewidth(float lit; float clipvalue; float taperinitialise; float widthof
 }
 
 surface penink(float planes = 3;
-               vector direction1 = vector "shader" (1, 0.15, 0.1);
+               /* Pairwise 60 degrees apart on every axis-aligned face (k = 2 - sqrt 3),
+                * none nearly tangent to one: no rope of two close families on a cube. */
+               vector direction1 = vector "shader" (1, -1, -0.26795);
                float clipvalue1 = 1; float taperinitialise1 = 0.35; float widthofink1 = 0.66;
-               vector direction2 = vector "shader" (0.1, 1, 0.25);
+               vector direction2 = vector "shader" (1, 0.26795, 1);
                float clipvalue2 = 0.7; float taperinitialise2 = 0.63; float widthofink2 = 0.58;
-               vector direction3 = vector "shader" (1, -1, 0.2);
+               vector direction3 = vector "shader" (-0.26795, -1, 1);
                float clipvalue3 = 0.25; float taperinitialise3 = 0.27; float widthofink3 = 0.93;
                float detail = 18;          /* lines per unit of (scaled) shader space */
                float scale = 1;            /* scales shader space: spacing and noise together */
@@ -59,7 +69,13 @@ surface penink(float planes = 3;
                color pencolor = 0; color papercolor = 1;
                float outline = 1;          /* edge-buffer strength */
                float near = 0; float far = 30;
-               float filterscale = 2;      /* line filtering over this many pixel footprints */
+               float filterscale = -1;     /* line filtering over this many pixel footprints (autolod 1, else 2) */
+               /* Level of detail (inkray/hatching.h); negative: Option "penink", else the default. */
+               float autolod = -1;         /* 1: lines keep their width and spacing on screen; 0: fixed in shader space */
+               float pixelspacing = -1;    /* line spacing on screen, pixels (6) */
+               float minwidth = -1;        /* thinnest line, pixels (1): lighter tones drop lines */
+               float maxwidth = -1;        /* widest line, pixels (3): darker tones add lines */
+               float maxcoverage = -1;     /* darkest tone (0.9): paper always shows */
                varying point Pref = point(1e30, 1e30, 1e30);
                output varying float ink = 0;
                output varying color edge = 0;)
@@ -77,7 +93,19 @@ surface penink(float planes = 3;
         lit += comp(Cl, 0) * (normalize(L) . Nf);
     }
 
-    float freq = detail * levelofdetail;
+    float lod = peninksetting(autolod, "autolod", 1);
+    float freq = detail * (lod != 0 ? 1 : levelofdetail);
+    float fscale = filterscale >= 0 ? filterscale : (lod != 0 ? 1 : 2);
+    float spacing = peninksetting(pixelspacing, "pixelspacing", INKRAY_PIXELSPACING) / max(levelofdetail, 1e-3);
+    float wmin = peninksetting(minwidth, "minwidth", INKRAY_MINWIDTH);
+    float wmax = max(peninksetting(maxwidth, "maxwidth", INKRAY_MAXWIDTH), wmin);
+    float cap = clamp(peninksetting(maxcoverage, "maxcoverage", INKRAY_MAXCOVERAGE), 0, 1);
+    normal Ns = normalize(ntransform("shader", Nf));
+
+    /* Per family: the line coordinate, its change per pixel, how much the family is
+     * wanted at this light, how well it can draw here. Absent families: act -1. */
+    float d1 = 0, d2 = 0, d3 = 0, fw1 = 0, fw2 = 0, fw3 = 0;
+    float act1 = -1, act2 = -1, act3 = -1, tang1 = 0, tang2 = 0, tang3 = 0;
     float paper = 1;   /* the product of what each family leaves uncovered */
     uniform float i;
     for (i = 1; i <= 3; i += 1) {
@@ -92,11 +120,29 @@ surface penink(float planes = 3;
             printf("penink: direction%d is a zero vector, so that family of planes draws no lines\n", i);
             continue;
         }
-        float d = (PP . normalize(dir)) * freq;
-        float fw = filterwidth(d) * filterscale;
-        float wa = linewidth(lit, clipv, taper, widthv);
-        float wb = linewidth(lit, clipv * 0.5, taper * 0.5, widthv);
-        paper *= 1 - family(d, fw, wa, wb);
+        vector n = normalize(dir);
+        float d = (PP . n) * freq;
+        float fw = filterwidth(d);
+        if (lod != 0) {
+            /* How much this family is wanted: fully below its taper, none above its clip value. */
+            float act = widthv > 0 ? 1 - smoothstep(clipv - max(taper, 1e-4), clipv, lit) : -1;
+            float tang = tangency(length(n ^ Ns));
+            if (i == 1) { d1 = d; fw1 = fw; act1 = act; tang1 = tang; }
+            else if (i == 2) { d2 = d; fw2 = fw; act2 = act; tang2 = tang; }
+            else { d3 = d; fw3 = fw; act3 = act; tang3 = tang; }
+        } else {
+            float wa = linewidth(lit, clipv, taper, widthv);
+            float wb = linewidth(lit, clipv * 0.5, taper * 0.5, widthv);
+            paper *= 1 - family(d, fw * fscale, wa, wb);
+        }
+    }
+    if (lod != 0) {
+        float C = min(clamp(1 - lit, 0, 1), cap);
+        float c1, c2, c3;
+        tonesplit(C, act1, act2, act3, tang1, tang2, tang3, c1, c2, c3);
+        paper = (1 - lodlines(d1, fw1, c1, spacing, wmin, wmax, fscale)) *
+                (1 - lodlines(d2, fw2, c2, spacing, wmin, wmax, fscale)) *
+                (1 - lodlines(d3, fw3, c3, spacing, wmin, wmax, fscale));
     }
     ink = 1 - paper;
 

@@ -141,7 +141,7 @@ AovTable buildAovTable(const scene::SceneDesc& scene, const std::string& mainOve
     // The pen-and-ink pass reads the beauty, the edge buffer and the ink coverage.
     if (scene.options.penink.composite) {
         const SourceLoc none;
-        for (const char* n : {"Ci", "a"}) findAov(n, none);
+        for (const char* n : {"Ci", "a", "N"}) findAov(n, none);
         for (const auto& [name, comps] : {std::pair<const char*, int>{"edge", 3}, {"ink", 1}}) {
             bool declared = false;
             for (auto& c : scene.options.channels) declared |= c.name == name;

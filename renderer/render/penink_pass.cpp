@@ -38,13 +38,31 @@ void blur(std::vector<float>& v, int W, int H, float sigma) {
 }  // namespace
 
 PeninkLayers peninkPass(const scene::PeninkOptions& o, float* image, int W, int H, int C, int ciOffset, int alphaOffset,
-                        int edgeOffset, int inkOffset) {
+                        int edgeOffset, int inkOffset, int normalOffset) {
     PeninkLayers L;
     const size_t n = size_t(W) * size_t(H);
     L.hatch.assign(n, 0.f), L.outline.assign(n, 0.f), L.paper.assign(n * 3, 0.f);
     auto px = [&](int x, int y) { return image + (size_t(y) * size_t(W) + size_t(x)) * size_t(C); };
-    // Edge pixels: a facing-ratio or depth gradient above its threshold, or a change
-    // of object (central differences, one pixel each way).
+    // Edge pixels: a facing-ratio or depth gradient above its threshold, a change of
+    // object (central differences, one pixel each way), or a crease: the shading
+    // normals one pixel either side, both on the surface, more than the crease
+    // angle apart. (Two faces at equal angles to the view have the same facing
+    // ratio, so the edge buffer alone can never find the crease between them.)
+    const bool creases = normalOffset >= 0 && o.creaseAngle > 0 && o.creaseAngle < 180;
+    const float creaseCos = std::cos(o.creaseAngle * float(M_PI) / 180.f);
+    auto normalAt = [&](int x, int y, V3f& N) {
+        const float* p = px(x, y);
+        if (p[alphaOffset] < 0.99f) return false;
+        N = V3f(p[normalOffset], p[normalOffset + 1], p[normalOffset + 2]);
+        const float len = N.length();
+        if (!(len > 1e-6f)) return false;
+        N = N * (1 / len);
+        return true;
+    };
+    auto crease = [&](int x0, int y0, int x1, int y1) {
+        V3f a, b;
+        return normalAt(x0, y0, a) && normalAt(x1, y1, b) && a.dot(b) < creaseCos;
+    };
     std::vector<float> edge(n, 0.f);
     for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x) {
@@ -56,8 +74,10 @@ PeninkLayers peninkPass(const scene::PeninkOptions& o, float* image, int W, int 
             const float gf = std::hypot(r[0] - l[0], d[0] - u[0]) * 0.5f;
             const float gd = std::hypot(r[1] - l[1], d[1] - u[1]) * 0.5f;
             const float gi = std::max({std::fabs(r[2] - c[2]), std::fabs(l[2] - c[2]), std::fabs(d[2] - c[2]), std::fabs(u[2] - c[2])});
+            const bool bent = creases && ((x > 0 && x + 1 < W && crease(x - 1, y, x + 1, y)) ||
+                                          (y > 0 && y + 1 < H && crease(x, y - 1, x, y + 1)));
             edge[size_t(y) * size_t(W) + size_t(x)] =
-                (gf > o.facingThreshold || gd > o.depthThreshold || gi > o.objectThreshold) ? 1.f : 0.f;
+                (gf > o.facingThreshold || gd > o.depthThreshold || gi > o.objectThreshold || bent) ? 1.f : 0.f;
         }
     // The pen's width: every pixel within half the width of an edge pixel.
     const float radius = std::max(0.f, o.outlineWidth * 0.5f);

@@ -822,12 +822,13 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                 if (aovs_.aovs[k].name == name) return int(k);
             return -1;
         };
-        const int ci = offsetOf("Ci"), al = offsetOf("a"), ink = offsetOf("ink");
+        const int ci = offsetOf("Ci"), al = offsetOf("a"), ink = offsetOf("ink"), nrm = offsetOf("N");
         edgeAov = offsetOf("edge");
         if (ci >= 0 && al >= 0 && ink >= 0 && edgeAov >= 0 && aovs_.aovs[size_t(edgeAov)].components == 3 &&
             aovs_.aovs[size_t(ink)].components == 1)
             penink = peninkPass(I.scene.options.penink, image.data(), W, H, C, aovs_.aovs[size_t(ci)].offset,
-                                aovs_.aovs[size_t(al)].offset, aovs_.aovs[size_t(edgeAov)].offset, aovs_.aovs[size_t(ink)].offset);
+                                aovs_.aovs[size_t(al)].offset, aovs_.aovs[size_t(edgeAov)].offset, aovs_.aovs[size_t(ink)].offset,
+                                nrm >= 0 ? aovs_.aovs[size_t(nrm)].offset : -1);
         else
             Diagnostics::global().warning("Option \"penink\" \"composite\": the edge and ink outputs must be a color and a float; no pass");
     }

@@ -164,10 +164,30 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
         num("facingthreshold", pk.facingThreshold);
         num("depththreshold", pk.depthThreshold);
         num("objectthreshold", pk.objectThreshold);
+        num("creaseangle", pk.creaseAngle);
+        pk.creaseAngle = std::clamp(pk.creaseAngle, 0.f, 180.f);
         num("outlinewidth", pk.outlineWidth);
         num("outlinesoftness", pk.outlineSoftness);
         num("outlinestrength", pk.outlineStrength);
         num("papergrain", pk.paperGrain);
+        // The hatching shaders' level of detail: a bad value is an error, not a silent clamp.
+        auto setting = [&](const char* n, float& v, float lo, float hi) {
+            const Param* q = p.find(n);
+            if (!q) return;
+            float x = v;
+            num(n, x);
+            if (!(x >= lo && x <= hi)) {
+                char buf[96];
+                std::snprintf(buf, sizeof buf, "\": %g is out of range [%g, %g]", double(x), double(lo), double(hi));
+                sceneError(q->loc, std::string("Option \"penink\" \"") + n + buf);
+            }
+            v = x;
+        };
+        setting("autolod", pk.autoLod, 0, 1);
+        setting("pixelspacing", pk.pixelSpacing, 1, 1000);
+        setting("minwidth", pk.minWidth, 0, 100);
+        setting("maxwidth", pk.maxWidth, 0.1f, 100);
+        setting("maxcoverage", pk.maxCoverage, 0, 1);
         pk.outlineWidth = std::clamp(pk.outlineWidth, 0.f, 64.f);
         pk.outlineSoftness = std::clamp(pk.outlineSoftness, 0.f, 16.f);
         pk.paperColor = p.getVec3("papercolor", pk.paperColor);

@@ -163,6 +163,7 @@ struct PeninkOptions {
     float facingThreshold = 0.25f;   // edge buffer R (facing ratio) gradient per pixel
     float depthThreshold = 0.05f;    // edge buffer G (depth) gradient per pixel
     float objectThreshold = 0.02f;   // edge buffer B (object) difference
+    float creaseAngle = 30;          // degrees: an edge where the shading normal turns more between neighbours; 0 or 180: off
     float outlineWidth = 1.5f;       // pixels
     float outlineSoftness = 0.5f;    // Gaussian sigma in pixels; 0: hard
     float outlineStrength = 1;
@@ -170,6 +171,13 @@ struct PeninkOptions {
     V3f penColor{0, 0, 0};
     std::string paperTexture;        // an image stretched over the frame
     float paperGrain = 0;            // 0..1: a procedural grain
+    // Level-of-detail settings of the hatching shaders (shaders/include/inkray/hatching.h),
+    // read by them as option("penink:<name>"); negative: not set (the shader's default).
+    float autoLod = -1;              // "autolod": 1 lines keep their size on screen, 0 fixed in shader space
+    float pixelSpacing = -1;         // "pixelspacing": line spacing on screen, pixels
+    float minWidth = -1;             // "minwidth": thinnest line, pixels
+    float maxWidth = -1;             // "maxwidth": widest line, pixels
+    float maxCoverage = -1;          // "maxcoverage": darkest tone, 0..1
 };
 
 // Option "strokes": how the stroke layers meet the frame.

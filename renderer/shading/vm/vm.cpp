@@ -1899,6 +1899,14 @@ void Exec::message(const Instr& in, const Mask& mk) {
             if (name == "CropWindow") return give({o.crop[0], o.crop[1], o.crop[2], o.crop[3]}, nullptr);
             if (name == "Frame") return give({float(o.frame)}, nullptr);
             if (name == "PixelSamples") return give({o.xsamples, o.ysamples}, nullptr);
+            // Option "penink": the hatching shaders' level-of-detail settings, when the scene sets them.
+            const scene::PeninkOptions& pk = o.penink;
+            for (const auto& [key, value] : {std::pair<const char*, float>{"penink:autolod", pk.autoLod},
+                                             {"penink:pixelspacing", pk.pixelSpacing},
+                                             {"penink:minwidth", pk.minWidth},
+                                             {"penink:maxwidth", pk.maxWidth},
+                                             {"penink:maxcoverage", pk.maxCoverage}})
+                if (name == key) return value >= 0 ? give({value}, nullptr) : setFound(false);
             return setFound(false);
         }
         case Op::RendererInfo: {
