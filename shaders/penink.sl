@@ -113,6 +113,12 @@ surface penink(float planes = 3;
             break;
         /* Directions arrive in "current" space (RIB values and defaults alike). */
         vector dir = vtransform("shader", i == 1 ? direction1 : (i == 2 ? direction2 : direction3));
+        if (lod == 0) {
+            /* autolod 0 reproduces the original method, its default directions too. */
+            if (i == 1 && length(dir - vector(1, -1, -0.26795)) < 1e-4) dir = vector(1, 0.15, 0.1);
+            if (i == 2 && length(dir - vector(1, 0.26795, 1)) < 1e-4) dir = vector(0.1, 1, 0.25);
+            if (i == 3 && length(dir - vector(-0.26795, -1, 1)) < 1e-4) dir = vector(1, -1, 0.2);
+        }
         float clipv = i == 1 ? clipvalue1 : (i == 2 ? clipvalue2 : clipvalue3);
         float taper = i == 1 ? taperinitialise1 : (i == 2 ? taperinitialise2 : taperinitialise3);
         float widthv = i == 1 ? widthofink1 : (i == 2 ? widthofink2 : widthofink3);

@@ -19,8 +19,8 @@
  * line in the lights is as dark as one in the shadows: lines drop out instead of
  * turning into grey hairlines.
  *
- * Everything is box-filtered analytically, so one sample per pixel gives clean
- * lines and the mean tone holds to the horizon.
+ * Everything is filtered analytically (a tent a pixel wide each side), so one
+ * sample per pixel gives clean lines and the mean tone holds to the horizon.
  */
 #ifndef INKRAY_HATCHING_H
 #define INKRAY_HATCHING_H 1
@@ -48,27 +48,29 @@ float peninksetting(float param; string name; float fallback)
     return v;
 }
 
-/* The integral from 0 to x of pulses of width w centred on the multiples of
- * `period`, for |x| up to a few periods. */
-float centredpulseintegral(float x; float period; float w)
+/* The fraction of a tent filter of half-width h centred on 0 that lies below u. */
+float tentbelow(float u; float h)
 {
-    float y = x / period + 0.5 * w / period;
-    float duty = w / period;
-    return period * (floor(y) * duty + min(y - floor(y), duty));
+    float v = clamp(u / h, -1, 1);
+    return v < 0 ? 0.5 * (1 + v) * (1 + v) : 1 - 0.5 * (1 - v) * (1 - v);
 }
 
-/* Those pulses, box-filtered over [x - fw/2, x + fw/2]. The coordinate is first
- * reduced to the nearest line so that far from the origin the difference of the
- * two integrals does not cancel away the result. */
-float filteredlines(float x; float period; float w; float fw)
+/* Lines of width w centred on the multiples of `period`, filtered with a tent of
+ * half-width h (a pixel's box convolved with itself: its side lobes are the
+ * square of a box's, so the lines' sharp edges do not alias into moire where a
+ * plane recedes). The coordinate is first reduced to the nearest line, so that far
+ * from the origin nothing cancels away; the five nearest lines are summed, and a
+ * filter wider than that sees the mean coverage. */
+float filteredlines(float x; float period; float w; float h)
 {
-    float cov = 0;
-    if (w > 0) {
-        float f = max(fw, 1e-6 * period);
-        float xr = x - period * floor(x / period + 0.5);
-        cov = (centredpulseintegral(xr + f / 2, period, w) - centredpulseintegral(xr - f / 2, period, w)) / f;
-    }
-    return clamp(cov, 0, 1);
+    float hh = max(h, 1e-6 * period);
+    float xr = x - period * floor(x / period + 0.5);
+    /* The five nearest lines, unrolled (this runs under varying conditions). */
+    float a = w / 2 - xr, b = -w / 2 - xr;
+    float cov = tentbelow(a, hh) - tentbelow(b, hh) + tentbelow(a + period, hh) - tentbelow(b + period, hh) +
+                tentbelow(a - period, hh) - tentbelow(b - period, hh) + tentbelow(a + 2 * period, hh) -
+                tentbelow(b + 2 * period, hh) + tentbelow(a - 2 * period, hh) - tentbelow(b - 2 * period, hh);
+    return w > 0 ? clamp(hh > 2 * period ? w / period : cov, 0, 1) : 0;
 }
 
 /* The level (log2 of the density relative to level 0) at which a family whose line
@@ -91,7 +93,7 @@ float hatchspacing(float c; float spacing; float minwidth; float maxwidth)
 
 /* Ink coverage of one family: line coordinate d, its change per pixel dpx
  * (filterwidth(d)), the coverage c it must lay down (0..1), spacing, minwidth and
- * maxwidth in pixels, and the box filter's width in pixels. */
+ * maxwidth in pixels, and the filter's half-width in pixels. */
 float lodlines(float d; float dpx; float c; float spacing; float minwidth; float maxwidth; float filterscale)
 {
     float cov = 0;

@@ -1,0 +1,113 @@
+// Picture fidelity of pen-and-ink hatching (issue 11, docs/penink.md "Measured"):
+// renders scenes/fidelity/*.rib and prints, as key=value lines,
+//   ground_grey_max      the worst row band's fraction of grey (0.2..0.8) pixels on a
+//                        hatched plane running to the horizon (a wash, not lines)
+//   ground_run_max_px    the widest ink run on that plane, across its narrow side
+//   horizon_moire_ratio  the blurred residual of the 1-spp render against an 8x8-spp
+//                        one, over the same for a second 8x8-spp render with another
+//                        seed (the sampling noise floor), in the band under the horizon
+//   pole_bin_err_max     on a sphere, the worst 10-degree bin of the angle to any
+//                        family's plane normal: |mean ink - mean target tone|
+//   sphere_solid_max_px  the widest solid-ink region where the target is below 0.7
+//   ramp_err_penink      on a 10-step tone ramp, the worst patch's |mean ink - target|
+//   dark_coverage_max    the darkest patch's mean ink (paper must show)
+//   light_ink_p95        the 95th percentile ink of the light patches' inked pixels
+//                        (sphere_light_ink_p95: the same where the sphere's target is
+//                        below 0.3): lines in the lights are dark, not grey
+//   crease_coverage      the fraction of a cube's crease pixels that are outlined
+// Add --legacy to measure penink's fixed shader-space lines (autolod 0), the
+// behaviour before the level of detail; --images DIR writes the renders as PNGs.
+#include <OpenImageIO/imageio.h>
+
+#include <cstdio>
+#include <cstring>
+#include <string>
+
+#include "fidelity.h"
+
+using namespace inkray;
+
+namespace {
+
+void writeInk(const std::string& path, const output::Image& img, const std::string& channel) {
+    const std::vector<float> v = fidelity::plane(img, channel);
+    std::vector<unsigned char> px(v.size());
+    for (size_t i = 0; i < v.size(); ++i) px[i] = (unsigned char)(255 * (1 - std::clamp(v[i], 0.f, 1.f)) + 0.5f);
+    auto out = OIIO::ImageOutput::create(path);
+    OIIO::ImageSpec spec(img.width, img.height, 1, OIIO::TypeDesc::UINT8);
+    if (out && out->open(path, spec)) out->write_image(OIIO::TypeDesc::UINT8, px.data()), out->close();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    bool legacy = false;
+    std::string images;
+    for (int i = 1; i < argc; ++i) {
+        if (!std::strcmp(argv[i], "--legacy")) legacy = true;
+        else if (!std::strcmp(argv[i], "--images") && i + 1 < argc) images = argv[++i];
+        else {
+            std::fprintf(stderr, "usage: fidelity_bench [--legacy] [--images DIR]\n");
+            return 2;
+        }
+    }
+    // Legacy: seed 002's fixed lines and directions, no crease term.
+    const std::string prefix = legacy ? "Option \"penink\" \"float autolod\" [0] \"float creaseangle\" [0]\n"
+                                      : "";
+    const float cap = legacy ? 1.f : 0.9f;
+
+    const std::string groundName = "ground";
+    const output::Image ground = fidelity::renderScene(groundName, prefix);
+    const fidelity::Ground g = fidelity::measureGround(ground);
+    std::printf("ground_grey_max=%.3f\nground_run_max_px=%d (at %d,%d; horizon row %d)\n", g.greyMax, g.runMaxPx, g.runX,
+                g.runY, g.horizon);
+
+    // The band under the horizon, 48 rows, as a crop of the same frame.
+    const float y0 = float(g.horizon + 2) / float(ground.height), y1 = float(g.horizon + 50) / float(ground.height);
+    char crop[96];
+    std::snprintf(crop, sizeof crop, "CropWindow 0 1 %.5f %.5f\n", double(y0), double(y1));
+    const output::Image b1 = fidelity::renderScene(groundName, prefix + crop, 1);
+    const output::Image ref = fidelity::renderScene(groundName, prefix + crop, 64);
+    const output::Image ref2 = fidelity::renderScene(groundName, prefix + crop + "Option \"inkray\" \"int seed\" [7]\n", 64);
+    const double r1 = fidelity::blurredResidual(b1, ref, 3), r0 = fidelity::blurredResidual(ref2, ref, 3);
+    std::printf("horizon_residual_1spp=%.5f\nhorizon_residual_8x8=%.5f\nhorizon_moire_ratio=%.2f\n", r1, r0,
+                r0 > 0 ? r1 / r0 : 0.0);
+
+    const output::Image sphere = fidelity::renderScene("sphere", prefix);
+    const fidelity::Sphere s = fidelity::measureSphere(sphere, cap);
+    std::printf("pole_bin_err_max=%.3f\nsphere_solid_max_px=%d\nsphere_light_ink_p95=%.3f\n", s.poleBinErrMax,
+                s.solidMaxPx, s.lightInkP95);
+
+    const output::Image ramp = fidelity::renderScene("ramp", prefix);
+    const fidelity::Ramp r = fidelity::measureRamp(ramp, cap);
+    std::printf("ramp_err_penink=%.3f\ndark_coverage_max=%.3f\nlight_ink_p95=%.3f\n", r.errMax, r.darkCoverageMax,
+                r.lightInkP95);
+    std::printf("ramp_penink=");
+    for (size_t k = 0; k < r.mean.size(); ++k) std::printf("%s%.3f/%.3f", k ? " " : "", r.mean[k], r.target[k]);
+    std::printf("\n");
+
+    const output::Image cube = fidelity::renderScene("cube", prefix);
+    std::printf("crease_coverage=%.3f\n", fidelity::measureCreases(cube));
+
+    if (!images.empty()) {
+        writeInk(images + "/ground.png", ground, "ink");
+        writeInk(images + "/horizon_1spp.png", b1, "ink");
+        writeInk(images + "/horizon_8x8.png", ref, "ink");
+        {  // the blurred residual, x20, as grey around mid-grey
+            output::Image d = b1;
+            const int ic = d.channelIndex("ink");
+            const std::vector<float> ia = fidelity::plane(b1, "ink"), ib = fidelity::plane(ref, "ink"),
+                                     m(ia.size(), 1.f);
+            std::vector<float> diff(ia.size());
+            for (size_t i = 0; i < ia.size(); ++i) diff[i] = ia[i] - ib[i];
+            const std::vector<float> bd = fidelity::maskedBlur(diff, m, d.width, d.height, 3);
+            for (int y = 0; y < d.height; ++y)
+                for (int x = 0; x < d.width; ++x) d.at(x, y)[ic] = 0.5f + 20 * bd[size_t(y) * size_t(d.width) + size_t(x)];
+            writeInk(images + "/horizon_residual.png", d, "ink");
+        }
+        writeInk(images + "/sphere.png", sphere, "ink");
+        writeInk(images + "/ramp.png", ramp, "ink");
+        writeInk(images + "/cube.png", cube, "outline");
+    }
+    return 0;
+}
