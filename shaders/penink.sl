@@ -143,7 +143,10 @@ surface penink(float planes = 3;
         }
     }
     if (lod != 0) {
-        float C = min(clamp(1 - lit, 0, 1), cap);
+        /* The tone: 1 - light, reaching paper at the largest clip value (1 by default;
+         * above 1, lines even in full light; at or below 0, none). */
+        float maxclip = max(max(planes >= 1 ? clipvalue1 : -1, planes >= 2 ? clipvalue2 : -1), planes >= 3 ? clipvalue3 : -1);
+        float C = maxclip > 0 ? min(clamp(1 - lit / maxclip, 0, 1), cap) : 0;
         float c1, c2, c3;
         tonesplit(C, act1, act2, act3, tang1, tang2, tang3, c1, c2, c3);
         paper = (1 - lodlines(d1, fw1, c1, spacing, wmin, wmax, fscale)) *

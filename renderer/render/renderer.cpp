@@ -295,12 +295,22 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
             b.dPdx.set(k, V3f(0, 0, 0));
             b.dPdy.set(k, V3f(0, 0, 0));
         } else if (use & kUseDPdxy) {
-            // Where the neighbouring pixels' rays meet the tangent plane.
+            // Where the neighbouring pixels' rays meet the tangent plane: the smooth
+            // surface's (the interpolated vertex normals') where the mesh has them, so
+            // that derivatives, and the level of detail of the shaders that read them,
+            // do not jump from facet to facet of a tessellated curved surface.
+            V3f plane = ng;
+            if (!m.N.empty()) {
+                V3f ni = m.N[idx[0]] * b0 + m.N[idx[1]] * b1 + m.N[idx[2]] * b2;
+                if (toInst) ni = xformNormal(*toInst, ni);
+                ni = normalizedOr(ni, ng);
+                if (std::fabs(D.dot(ni)) > 0.05f * D.length()) plane = ni;
+            }
             auto transfer = [&](const V3f& dO, const V3f& dD) {
                 const V3f o2 = O + dO, d2 = D + dD;
-                const float den = d2.dot(ng);
+                const float den = d2.dot(plane);
                 if (std::fabs(den) < 1e-12f) return V3f(0, 0, 0);
-                return o2 + d2 * ((P - o2).dot(ng) / den) - P;
+                return o2 + d2 * ((P - o2).dot(plane) / den) - P;
             };
             b.dPdx.set(k, transfer(dOdx, dDdx));
             b.dPdy.set(k, transfer(dOdy, dDdy));

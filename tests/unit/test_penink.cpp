@@ -74,11 +74,18 @@ TEST(Penink, ParameterEdgeCases) {
     // No planes, or no ink width: paper only.
     EXPECT_EQ(meanInk("\"float planes\" [0]", 0), 0.f);
     EXPECT_EQ(meanInk("\"float widthofink1\" [0] \"float widthofink2\" [0] \"float widthofink3\" [0]", 0), 0.f);
-    // One plane at full width in the dark: solid ink.
-    EXPECT_GT(meanInk("\"float planes\" [1] \"float widthofink1\" [1]", 0), 0.99f);
+    // autolod 0 (the original method): one plane at full width in the dark is solid ink.
+    EXPECT_GT(meanInk("\"float autolod\" [0] \"float planes\" [1] \"float widthofink1\" [1]", 0), 0.99f);
+    // With the level of detail, paper shows even in the dark: coverage stops at maxcoverage.
+    EXPECT_NEAR(meanInk("\"float planes\" [1] \"float widthofink1\" [1]", 0), 0.9f, 0.02f);
+    EXPECT_NEAR(meanInk("\"float planes\" [1] \"float maxcoverage\" [0.6]", 0), 0.6f, 0.02f);
     // Clip values outside [0, 1]: above, lines even in full light; below, none even in the dark.
-    EXPECT_GT(meanInk("\"float planes\" [1] \"float clipvalue1\" [3] \"float taperinitialise1\" [0.1]", 1), 0.5f);
-    EXPECT_EQ(meanInk("\"float planes\" [1] \"float clipvalue1\" [-1] \"float taperinitialise1\" [0.1]", 0), 0.f);
+    for (const char* mode : {"\"float autolod\" [0] ", ""}) {
+        EXPECT_GT(meanInk(std::string(mode) + "\"float planes\" [1] \"float clipvalue1\" [3] \"float taperinitialise1\" [0.1]", 1),
+                  mode[0] ? 0.5f : 0.3f) << mode;
+        EXPECT_EQ(meanInk(std::string(mode) + "\"float planes\" [1] \"float clipvalue1\" [-1] \"float taperinitialise1\" [0.1]", 0),
+                  0.f) << mode;
+    }
     // A zero plane normal: that family draws nothing, and the shader says so once.
     ::testing::internal::CaptureStdout();
     const float zero = meanInk("\"float planes\" [1] \"vector direction1\" [0 0 0] \"float widthofink1\" [1]", 0);
@@ -147,7 +154,9 @@ std::vector<float> inkInSurfaceCoordinates(int frame, bool withPref) {
         "Display \"+d.exr\" \"openexr\" \"st\"\nTranslate 0 0 5\nWorldBegin\n"
         "LightSource \"distantlight\" 1 \"from\" [0 0 -1] \"to\" [0 0 0]\n"
         // Constant line widths (the clip value far above any light): only positions matter.
-        "Surface \"penink\" \"float planes\" [2] \"float clipvalue1\" [5] \"float clipvalue2\" [5] \"float detail\" [6]"
+        // autolod 0: this measures how the lines follow Pref; the screen-space level of
+        // detail would also (rightly) re-space them as the grid stretches by 30%.
+        "Surface \"penink\" \"float autolod\" [0] \"float planes\" [2] \"float clipvalue1\" [5] \"float clipvalue2\" [5] \"float detail\" [6]"
         " \"float widthofink1\" [0.4] \"float widthofink2\" [0.4] \"float noiseamp\" [0.02]\n"
         "PointsPolygons [" + nv + "] [" + idx + "] \"P\" [" + P + "] \"facevarying float[2] st\" [] " +
         (withPref ? "\"vertex point Pref\" [" + Pref + "] " : "") + "\"vertex float[2] st\" [" + st + "]\nWorldEnd\n";

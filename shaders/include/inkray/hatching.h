@@ -55,22 +55,23 @@ float tentbelow(float u; float h)
     return v < 0 ? 0.5 * (1 + v) * (1 + v) : 1 - 0.5 * (1 - v) * (1 - v);
 }
 
-/* Lines of width w centred on the multiples of `period`, filtered with a tent of
- * half-width h (a pixel's box convolved with itself: its side lobes are the
- * square of a box's, so the lines' sharp edges do not alias into moire where a
- * plane recedes). The coordinate is first reduced to the nearest line, so that far
- * from the origin nothing cancels away; the five nearest lines are summed, and a
- * filter wider than that sees the mean coverage. */
+/* Lines of width w (less than `period`) centred on the multiples of `period`,
+ * filtered with a tent of half-width h (a pixel's box convolved with itself: its
+ * side lobes are the square of a box's, so the lines' sharp edges alias less where
+ * a plane recedes). The coordinate is first reduced to the nearest line, so that
+ * far from the origin nothing cancels away. A tent under half a period wide sees
+ * only the nearest line and its neighbour on the near side (the level of detail
+ * keeps lines at least three pixels apart, so this is the usual case); towards a
+ * half-width of one period, where a tent averages a periodic pattern exactly, it
+ * blends to the mean coverage. */
 float filteredlines(float x; float period; float w; float h)
 {
     float hh = max(h, 1e-6 * period);
     float xr = x - period * floor(x / period + 0.5);
-    /* The five nearest lines, unrolled (this runs under varying conditions). */
     float a = w / 2 - xr, b = -w / 2 - xr;
-    float cov = tentbelow(a, hh) - tentbelow(b, hh) + tentbelow(a + period, hh) - tentbelow(b + period, hh) +
-                tentbelow(a - period, hh) - tentbelow(b - period, hh) + tentbelow(a + 2 * period, hh) -
-                tentbelow(b + 2 * period, hh) + tentbelow(a - 2 * period, hh) - tentbelow(b - 2 * period, hh);
-    return w > 0 ? clamp(hh > 2 * period ? w / period : cov, 0, 1) : 0;
+    float side = xr >= 0 ? period : -period;
+    float near = tentbelow(a, hh) - tentbelow(b, hh) + tentbelow(a + side, hh) - tentbelow(b + side, hh);
+    return w > 0 ? clamp(mix(near, w / period, smoothstep(0.5 * period, period, hh)), 0, 1) : 0;
 }
 
 /* The level (log2 of the density relative to level 0) at which a family whose line
@@ -97,7 +98,7 @@ float hatchspacing(float c; float spacing; float minwidth; float maxwidth)
 float lodlines(float d; float dpx; float c; float spacing; float minwidth; float maxwidth; float filterscale)
 {
     float cov = 0;
-    if (c > 0) {
+    if (c > 0) {  /* skipped for a whole run of points where the family is not wanted */
         float cc = min(c, 0.98);
         float level = hatchlevel(dpx, hatchspacing(cc, spacing, minwidth, maxwidth));
         float k = floor(level), t = level - k;
@@ -105,10 +106,10 @@ float lodlines(float d; float dpx; float c; float spacing; float minwidth; float
         /* Full lines w wide every period, the next level's lines t * w wide between
          * them: the mean coverage is (w + t w) / period = cc at every t. */
         float w = cc * period / (1 + t);
-        float fw = dpx * filterscale;
-        cov = filteredlines(d, period, w, fw) + filteredlines(d - period / 2, period, w * t, fw);
+        float h = dpx * filterscale;
+        cov = min(filteredlines(d, period, w, h) + filteredlines(d - period / 2, period, w * t, h), 1);
     }
-    return min(cov, 1);
+    return cov;
 }
 
 /* How much a family whose plane normal makes sin(angle) `sintheta` with the surface
