@@ -107,8 +107,9 @@ inline void distance1d(const std::vector<double>& f, std::vector<double>& d) {
 
 // For each pixel of `on`, the width of its ink region across the narrow side: twice
 // the Euclidean distance to the nearest pixel not in the set, less one (a strip w
-// pixels wide gives w, and so does a crossing of two such strips; a blob gives its
-// size). 0 off the set.
+// pixels wide gives w, a crossing of two such strips at most w sqrt 2, a blob its
+// size; a row or column run would call a crossing as long as the lines). 0 off
+// the set.
 inline std::vector<int> runWidths(const std::vector<char>& on, int W, int H) {
     const double inf = 1e20;
     std::vector<double> g(on.size());

@@ -1,0 +1,67 @@
+// Picture fidelity of the hatching shaders (bench/fidelity.h, scenes/fidelity/):
+// each figure of bench/fidelity_bench held at its goal, and the original method
+// (autolod 0, no crease term) shown to fail it, so each test can fail.
+#include <gtest/gtest.h>
+
+#include "fidelity.h"
+
+using namespace inkray;
+
+namespace {
+const char* kLegacy = "Option \"penink\" \"float autolod\" [0] \"float creaseangle\" [0]\n";
+}
+
+TEST(Fidelity, RunWidthIsTheNarrowSideOfARegion) {
+    // A 3-pixel vertical strip crossing a 3-pixel horizontal one: 3 wide along the
+    // strips, at most 3 x sqrt 2 (5 in whole pixels) where they cross.
+    const int W = 40, H = 40;
+    std::vector<char> on(size_t(W * H), 0);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) on[size_t(y * W + x)] = (x >= 10 && x < 13) || (y >= 20 && y < 23);
+    int widest = 0;
+    for (int w : fidelity::runWidths(on, W, H)) widest = std::max(widest, w);
+    EXPECT_EQ(widest, 5);
+    // A 15 x 15 blob is 15 wide.
+    for (int y = 0; y < 15; ++y)
+        for (int x = 20; x < 35; ++x) on[size_t(y * W + x)] = 1;
+    widest = 0;
+    for (int w : fidelity::runWidths(on, W, H)) widest = std::max(widest, w);
+    EXPECT_EQ(widest, 15);
+}
+
+// Far away: fewer lines, not a wash; near: lines a pen wide, not bars.
+TEST(Fidelity, GroundPlaneKeepsLinesToTheHorizon) {
+    const fidelity::Ground g = fidelity::measureGround(fidelity::renderScene("ground"));
+    EXPECT_LT(g.greyMax, 0.5);
+    EXPECT_LE(g.runMaxPx, 9);  // 3 x the widest line (maxwidth 3 px)
+    const fidelity::Ground old = fidelity::measureGround(fidelity::renderScene("ground", kLegacy));
+    EXPECT_GT(old.greyMax, 0.9);
+    EXPECT_GT(old.runMaxPx, 9);
+}
+
+// No pole blobs: the tone holds in every bin of angle to each family's planes.
+TEST(Fidelity, SphereHasNoPoleBlobs) {
+    const fidelity::Sphere s = fidelity::measureSphere(fidelity::renderScene("sphere"));
+    EXPECT_LT(s.poleBinErrMax, 0.06);
+    EXPECT_LE(s.solidMaxPx, 10);
+    EXPECT_GT(s.lightInkP95, 0.8);  // lines in the lights are dark
+    const fidelity::Sphere old = fidelity::measureSphere(fidelity::renderScene("sphere", kLegacy), 1);
+    EXPECT_GT(old.solidMaxPx, 10);
+}
+
+// Tone that prints: the ramp follows the target, paper shows in the darkest step.
+TEST(Fidelity, ToneRampPrints) {
+    const fidelity::Ramp r = fidelity::measureRamp(fidelity::renderScene("ramp"));
+    EXPECT_LT(r.errMax, 0.05);
+    EXPECT_LE(r.darkCoverageMax, 0.905);
+    EXPECT_GT(r.lightInkP95, 0.8);
+    const fidelity::Ramp old = fidelity::measureRamp(fidelity::renderScene("ramp", kLegacy), 1);
+    EXPECT_GT(old.errMax, 0.05);
+    EXPECT_GT(old.darkCoverageMax, 0.95);
+}
+
+// Creases are outlined: the normal term of the outline pass.
+TEST(Fidelity, CubeCreasesAreOutlined) {
+    EXPECT_GE(fidelity::measureCreases(fidelity::renderScene("cube")), 0.95);
+    EXPECT_LT(fidelity::measureCreases(fidelity::renderScene("cube", kLegacy)), 0.5);
+}
