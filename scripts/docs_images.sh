@@ -15,6 +15,13 @@ for rib in "$root"/scenes/penink/*.rib "$root/scenes/penink.rib"; do
   (cd "$(dirname "$rib")" && "$build/bin/render" -q "$rib" -o "$tmp/$name.exr" --preview "$out/$name.png")
 done
 "$build/bin/tone_bench" 400 --images "$out" > /dev/null
+# The fidelity scenes, with the level of detail and without (docs/penink.md "Fidelity").
+for mode in "" legacy; do
+  fdir="$tmp/fidelity$mode"
+  mkdir -p "$fdir"
+  "$build/bin/fidelity_bench" ${mode:+--legacy} --images "$fdir" > /dev/null
+  for f in ground sphere ramp; do cp "$fdir/$f.png" "$out/fidelity_$f${mode:+_$mode}.png"; done
+done
 echo "docs images: $(ls "$out" | wc -l) pictures in docs/images/penink/"
 # docs/strokes.md: the stroke scenes and the image-diff cases' scenes, larger.
 sout="$root/docs/images/strokes"
