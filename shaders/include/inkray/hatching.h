@@ -48,30 +48,19 @@ float peninksetting(float param; string name; float fallback)
     return v;
 }
 
-/* The fraction of a tent filter of half-width h centred on 0 that lies below u. */
-float tentbelow(float u; float h)
+/* The fraction of a tent filter of half-width 1 centred on 0 that lies below v:
+ * 0.5 (1 + v)^2 below 0 and 1 - 0.5 (1 - v)^2 above, as one expression. */
+float tentbelow(float v)
 {
-    float v = clamp(u / h, -1, 1);
-    return v < 0 ? 0.5 * (1 + v) * (1 + v) : 1 - 0.5 * (1 - v) * (1 - v);
+    float c = clamp(v, -1, 1);
+    return 0.5 + c - 0.5 * c * abs(c);
 }
 
-/* Lines of width w (less than `period`) centred on the multiples of `period`,
- * filtered with a tent of half-width h (a pixel's box convolved with itself: its
- * side lobes are the square of a box's, so the lines' sharp edges alias less where
- * a plane recedes). The coordinate is first reduced to the nearest line, so that
- * far from the origin nothing cancels away. A tent under half a period wide sees
- * only the nearest line and its neighbour on the near side (the level of detail
- * keeps lines at least three pixels apart, so this is the usual case); towards a
- * half-width of one period, where a tent averages a periodic pattern exactly, it
- * blends to the mean coverage. */
-float filteredlines(float x; float period; float w; float h)
+/* Coverage of a line of width w whose centre is `q` from the point, under the
+ * tent of half-width 1/invh. */
+float tentline(float q; float w; float invh)
 {
-    float hh = max(h, 1e-6 * period);
-    float xr = x - period * floor(x / period + 0.5);
-    float a = w / 2 - xr, b = -w / 2 - xr;
-    float side = xr >= 0 ? period : -period;
-    float near = tentbelow(a, hh) - tentbelow(b, hh) + tentbelow(a + side, hh) - tentbelow(b + side, hh);
-    return w > 0 ? clamp(mix(near, w / period, smoothstep(0.5 * period, period, hh)), 0, 1) : 0;
+    return tentbelow((q + w / 2) * invh) - tentbelow((q - w / 2) * invh);
 }
 
 /* The level (log2 of the density relative to level 0) at which a family whose line
@@ -94,7 +83,16 @@ float hatchspacing(float c; float spacing; float minwidth; float maxwidth)
 
 /* Ink coverage of one family: line coordinate d, its change per pixel dpx
  * (filterwidth(d)), the coverage c it must lay down (0..1), spacing, minwidth and
- * maxwidth in pixels, and the filter's half-width in pixels. */
+ * maxwidth in pixels, and the filter's half-width in pixels.
+ *
+ * The lines are filtered with a tent (a pixel's box convolved with itself: its side
+ * lobes are the square of a box's, so the lines' sharp edges alias less where a
+ * plane recedes). The coordinate is reduced to the nearest full line first, so
+ * that far from the origin nothing cancels away. A tent under half a period wide
+ * sees only that line, its neighbour on the near side and the two half-way lines
+ * of the next level (the level of detail keeps lines at least three pixels
+ * apart, so this is the usual case); towards a half-width of one period, where a
+ * tent averages a periodic pattern exactly, it blends to the mean coverage. */
 float lodlines(float d; float dpx; float c; float spacing; float minwidth; float maxwidth; float filterscale)
 {
     float cov = 0;
@@ -106,8 +104,13 @@ float lodlines(float d; float dpx; float c; float spacing; float minwidth; float
         /* Full lines w wide every period, the next level's lines t * w wide between
          * them: the mean coverage is (w + t w) / period = cc at every t. */
         float w = cc * period / (1 + t);
-        float h = dpx * filterscale;
-        cov = min(filteredlines(d, period, w, h) + filteredlines(d - period / 2, period, w * t, h), 1);
+        float h = max(dpx * filterscale, 1e-6 * period);
+        float invh = 1 / h;
+        float xr = d - period * floor(d / period + 0.5);
+        float side = xr >= 0 ? period : -period;
+        float near = tentline(-xr, w, invh) + tentline(side - xr, w, invh) +
+                     tentline(0.5 * period - xr, w * t, invh) + tentline(-0.5 * period - xr, w * t, invh);
+        cov = clamp(mix(near, cc, smoothstep(0.5 * period, period, h)), 0, 1);
     }
     return cov;
 }
@@ -134,10 +137,10 @@ void tonesplit(float C; float act1, act2, act3; float tang1, tang2, tang3;
     float w2 = (tang2 + 1e-3) * max(a2, fallback * step(0, act2));
     float w3 = (tang3 + 1e-3) * max(a3, fallback * step(0, act3));
     float sum = max(w1 + w2 + w3, 1e-9);
-    float rest = 1 - clamp(C, 0, 0.999);
-    c1 = 1 - pow(rest, w1 / sum);
-    c2 = 1 - pow(rest, w2 / sum);
-    c3 = 1 - pow(rest, w3 / sum);
+    float logrest = log(1 - clamp(C, 0, 0.999)) / sum;
+    c1 = 1 - exp(logrest * w1);
+    c2 = 1 - exp(logrest * w2);
+    c3 = 1 - exp(logrest * w3);
 }
 
 #endif
