@@ -276,11 +276,12 @@ inline Ramp measureRamp(const output::Image& img, float maxCoverage = 0.9f) {
 // scenes/fidelity/cube.rib: a crease lies between two pixels two apart, both wholly
 // on the cube, whose geometric normals (Ng) differ by more than 30 degrees (the
 // alpha is not kept after the pen-and-ink pass, so "on the cube" is a unit Ng);
-// the figure is the fraction of them with an outline (> 0.5) within a pixel of
-// the pixel between.
-inline double measureCreases(const output::Image& img) {
+// the figure is the fraction of them with ink in `channel` (> 0.5: the outline
+// pass's "outline", or the stroke layer's "strokes.A") within a pixel of the pixel
+// between.
+inline double measureCreases(const output::Image& img, const std::string& channel = "outline") {
     const int W = img.width, H = img.height;
-    const std::vector<float> outline = plane(img, "outline"), gx = plane(img, "Ng.R"), gy = plane(img, "Ng.G"),
+    const std::vector<float> outline = plane(img, channel), gx = plane(img, "Ng.R"), gy = plane(img, "Ng.G"),
                              gz = plane(img, "Ng.B");
     auto ng = [&](int x, int y) {
         const size_t i = size_t(y) * size_t(W) + size_t(x);

@@ -15,6 +15,7 @@
 //                        (sphere_light_ink_p95: the same where the sphere's target is
 //                        below 0.3): lines in the lights are dark, not grey
 //   crease_coverage      the fraction of a cube's crease pixels that are outlined
+//                        (stroke_crease_coverage: by a contour stroke layer)
 // Add --legacy to measure penink's fixed shader-space lines (autolod 0), the
 // behaviour before the level of detail; --images DIR writes the renders as PNGs.
 #include <OpenImageIO/imageio.h>
@@ -88,6 +89,9 @@ int main(int argc, char** argv) {
 
     const output::Image cube = fidelity::renderScene("cube", prefix);
     std::printf("crease_coverage=%.3f\n", fidelity::measureCreases(cube));
+    // The same cube drawn by an object-space contour stroke layer.
+    const output::Image cubeStrokes = fidelity::renderScene("cube_strokes");
+    std::printf("stroke_crease_coverage=%.3f\n", fidelity::measureCreases(cubeStrokes, "strokes.A"));
 
     if (!images.empty()) {
         writeInk(images + "/ground.png", ground, "ink");

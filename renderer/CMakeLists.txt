@@ -30,7 +30,8 @@ target_link_libraries(inkray_vm PUBLIC inkray_scene inkray_bytecode PkgConfig::O
 set_source_files_properties(shading/vm/vm.cpp shading/vm/noise_batch.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 
 # Object-space strokes: curvature fields and streamlines on meshes (issue 5).
-add_library(inkray_strokes STATIC strokes/curvature.cpp strokes/field.cpp strokes/streamlines.cpp strokes/line_cache.cpp)
+add_library(inkray_strokes STATIC strokes/curvature.cpp strokes/field.cpp strokes/streamlines.cpp strokes/line_cache.cpp
+  strokes/contours.cpp)
 target_link_libraries(inkray_strokes PUBLIC inkray_rib Eigen3::Eigen)
 
 if(INKRAY_FUZZ)

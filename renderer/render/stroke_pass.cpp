@@ -13,6 +13,7 @@
 
 #include "compiler.h"
 #include "shading/builtin_lights.h"
+#include "strokes/contours.h"
 #include "strokes/line_cache.h"
 #include "util/diagnostics.h"
 
@@ -219,6 +220,7 @@ class Evaluator {
         const float spacingWorld = job.spacingObject * job.scale;
         std::vector<Vertex> vx(n);
         std::vector<uint8_t> front(n, 0);
+        const bool contour = L.lines == scene::StrokeLines::Contours;
         for (size_t k = 0; k < n; ++k)
             vx[k].world = identity ? l.points[k] : xformPoint(m.objectToWorld, l.points[k]);
         for (size_t k = 0; k < n; ++k) {
@@ -239,7 +241,8 @@ class Evaluator {
                 vx[std::min(k + 1, n - 1)].world - vx[k > 0 ? k - 1 : 0].world, V3f(0, 0, 0));
             const V3f side = t.length2() > 0 ? t.cross(Nf) : V3f(0, 0, 0);
             const V3f sideView = side - viewAxis(p) * side.dot(viewAxis(p));
-            corr_[k] = std::min(1.f, sideView.length());
+            // (Contours run along the silhouette, where that length is zero: none.)
+            corr_[k] = contour ? 1.f : std::min(1.f, sideView.length());
             sym_[0][k] = 0;  // light: below, batched
             sym_[1][k] = 1 - facing;
             sym_[2][k] = facing;
@@ -253,9 +256,11 @@ class Evaluator {
         }
         // Tips first computed (with the full line), then the line ends.
         light(m, n);
-        visibility(n, front, vx, st);
+        visibility(n, front, vx, st, contour);
         if (!run(job, n)) return;
-        const float tip = L.tipLength * job.spacingObject;
+        // Tips where a line ends; a closed contour (a silhouette loop) has none.
+        const bool loop = contour && (l.points.front() - l.points.back()).length2() == 0;
+        const float tip = loop ? 0.f : L.tipLength * job.spacingObject;
         for (size_t k = 0; k < n; ++k) {
             float w = width_[k];
             const float gap = std::clamp(sym_[7][k], 0.f, 1.f);
@@ -344,7 +349,10 @@ class Evaluator {
     // Rays from the eye to each front-facing vertex: exact hidden-line removal
     // against every object, the line's own surface included (a relative epsilon
     // keeps a point from hiding itself).
-    void rays(const std::vector<V3f>& pts, std::vector<float>& visible) {
+    // Contours (`tolerance`) stop six pixels short: a silhouette point lies where the
+    // ray grazes the surface, and the facets beside it, up to a few pixels along a
+    // grazing ray, must not hide it (two pixels left the bunny's outline dashed).
+    void rays(const std::vector<V3f>& pts, std::vector<float>& visible, bool tolerance = false) {
         const size_t n = pts.size();
         for (auto* v : {&ox_, &oy_, &oz_, &dx_, &dy_, &dz_, &tn_, &tf_}) v->resize(n);
         visible.assign(n, 0.f);
@@ -353,7 +361,12 @@ class Evaluator {
             const V3f o = cam_.perspective() ? eye_ : p - viewAxis_ * std::max(cam_.depth(p), 0.f);
             const V3f d = p - o;
             ox_[k] = o.x, oy_[k] = o.y, oz_[k] = o.z, dx_[k] = d.x, dy_[k] = d.y, dz_[k] = d.z;
-            tn_[k] = 0, tf_[k] = 1 - 1e-3f;
+            float eps = 1e-3f;
+            if (tolerance) {
+                const float len = std::max(d.length(), 1e-20f);
+                eps = std::clamp(6.f * cam_.pixelSizeAt(std::max(cam_.depth(p), cam_.nearClip())) / len, 1e-3f, 0.5f);
+            }
+            tn_[k] = 0, tf_[k] = 1 - eps;
         }
         if (n)
             embree_.occluded(n, ox_.data(), oy_.data(), oz_.data(), dx_.data(), dy_.data(),
@@ -363,12 +376,13 @@ class Evaluator {
     }
 
     void visibility(size_t n, const std::vector<uint8_t>& front, std::vector<Vertex>& vx,
-                    StrokeStats& st) {
+                    StrokeStats& st, bool tolerance) {
+        tolerance_ = tolerance;
         pts_.clear();
         idx_.clear();
         for (size_t k = 0; k < n; ++k)
             if (front[k]) pts_.push_back(vx[k].world), idx_.push_back(uint32_t(k));
-        rays(pts_, vis2_);
+        rays(pts_, vis2_, tolerance);
         for (size_t j = 0; j < idx_.size(); ++j) vx[idx_[j]].visible = vis2_[j] > 0;
         for (size_t k = 0; k < n; ++k) st.visibleSamples += vx[k].visible;
     }
@@ -470,7 +484,7 @@ class Evaluator {
                         for (int it = 0; it < 5; ++it) {
                             const float mid = 0.5f * (lo + hi);
                             bisect_.assign(1, a.world + (v.world - a.world) * mid);
-                            rays(bisect_, vis2_);
+                            rays(bisect_, vis2_, tolerance_);
                             ((vis2_[0] > 0) == aVis ? lo : hi) = mid;
                         }
                         t = aVis ? lo : hi;
@@ -570,7 +584,40 @@ class Evaluator {
     vm::Machine machine_;
     std::shared_ptr<vm::ShaderInstance> instance_;
     size_t rayCount_ = 0;
+    bool tolerance_ = false;  // the current line's visibility rays stop short (contours)
 };
+
+}  // namespace
+
+namespace {
+
+// A contour layer's lines for this camera: creases and borders of the mesh, and
+// its smooth silhouettes seen from the eye (in the mesh's object space, where the
+// lines live like streamlines do).
+std::shared_ptr<const strokes::LineSet> contourLines(const scene::Mesh& m, const std::vector<V3f>& P,
+                                                    const std::vector<V3f>& N, const scene::StrokeLayer& L,
+                                                    const CameraModel& camera, float step) {
+    auto set = std::make_shared<strokes::LineSet>();
+    strokes::FeatureOptions fo;
+    fo.creases = L.creases, fo.borders = L.borders, fo.creaseAngle = L.creaseAngle;
+    set->lines = strokes::featureEdges(P, m.indices, fo);
+    if (L.silhouettes) {
+        const M44d toObject = m.objectToWorld.inverse();
+        const V3f eye = xformPoint(toObject, xformPoint(camera.cameraToWorld(), V3f(0, 0, 0)));
+        const V3f view = normalizedOr(xformVector(toObject, xformVector(camera.cameraToWorld(), V3f(0, 0, 1))),
+                                      V3f(0, 0, 1));
+        // (The zero set of N . V is the same for N and -N: flipped normals need nothing.)
+        // Without vertex normals the mesh is shaded flat, and its silhouette is made of edges.
+        for (strokes::Streamline& l :
+             N.size() == P.size() ? strokes::smoothSilhouettes(P, m.indices, N, eye, camera.perspective(), view)
+                                  : strokes::facetSilhouettes(P, m.indices, eye, camera.perspective(), view))
+            set->lines.push_back(std::move(l));
+    }
+    // Samples as close as a streamline's steps: visibility, widths and tips are per sample.
+    for (strokes::Streamline& l : set->lines) l = strokes::resampled(l, step);
+    set->gaps.resize(set->lines.size());
+    return set;
+}
 
 }  // namespace
 
@@ -676,6 +723,10 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             LayerJob& j = jobs[ji];
             const scene::StrokeLayer& L = *j.layer;
             const auto& [P, N] = objectSpace[j.meshIndex];
+            if (L.lines == scene::StrokeLines::Contours) {
+                j.lines = contourLines(*j.mesh, P, N, L, camera, L.step * j.spacingObject);
+                return;
+            }
             strokes::FieldOptions fo;
             fo.anisotropy = L.anisotropy, fo.homogeneity = L.homogeneity;
             fo.smoothRadius = 2 * L.smoothing * j.spacingObject;
@@ -691,9 +742,11 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
     for (LayerJob& j : jobs) {
         // Back faces are culled on closed meshes and one-sided ones: an open
         // two-sided sheet shows its lines from both sides.
-        j.cullBack = !j.layer->twoSided &&
+        // Contours are drawn where the rays see them: a silhouette lies between front
+        // and back faces, and a crease may join a front face to a back one.
+        j.cullBack = j.layer->lines == scene::StrokeLines::Streamlines && !j.layer->twoSided &&
                      (j.lines->closed || scene.attributes[j.mesh->attributes].sides == 1);
-        (j.traced ? st.tracedLayers : st.cachedLayers)++;
+        if (j.layer->lines == scene::StrokeLines::Streamlines) (j.traced ? st.tracedLayers : st.cachedLayers)++;
         if (j.traced) st.fieldMs += j.lines->fieldMs, st.streamlinesMs += j.lines->streamlinesMs;
         st.lines += j.lines->lines.size();
         set.layers.push_back({j.layer->color, j.meshIndex, j.layerIndex});

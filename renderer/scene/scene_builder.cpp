@@ -464,7 +464,16 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
         for (size_t i = 0; i < n; ++i) {
             StrokeLayer& L = layers[i];
             const std::string& nm = q.name;
-            if (nm == "field") {
+            if (nm == "lines") {
+                const std::string& kind = text(i);
+                if (kind == "streamlines") L.lines = StrokeLines::Streamlines;
+                else if (kind == "contours") L.lines = StrokeLines::Contours;
+                else sceneError(q.loc, where + "lines\": unknown kind '" + kind + "' (known: streamlines contours)");
+            } else if (nm == "silhouettes") L.silhouettes = number(i, 0, 1) != 0;
+            else if (nm == "creases") L.creases = number(i, 0, 1) != 0;
+            else if (nm == "borders") L.borders = number(i, 0, 1) != 0;
+            else if (nm == "creaseangle") L.creaseAngle = number(i, 0, 180);
+            else if (nm == "field") {
                 L.field = text(i);
                 if (L.field != "curvature")
                     sceneError(q.loc, where + "field\": unknown field '" + L.field + "' (known: curvature)");
@@ -489,11 +498,19 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
             else if (nm == "twosided") L.twoSided = number(i, 0, 1) != 0;
             else if (nm == "tipapproach") L.tipApproach = number(i, 0.25f, 1);
             else
-                sceneError(q.loc, where + nm + "\": unknown (known: layers field rotation spacing pixelspacing step "
+                sceneError(q.loc, where + nm + "\": unknown (known: layers lines silhouettes creases borders creaseangle "
+                                               "field rotation spacing pixelspacing step "
                                                "minlength color width density shader dotspacing taper tiplength "
                                                "smoothing homogeneity anisotropy tipapproach twosided)");
         }
     }
+    // An outline reads heavier than the hatching under it: contour layers default to
+    // a 1.5-pixel pen, without tapered tips.
+    for (StrokeLayer& L : layers)
+        if (L.lines == StrokeLines::Contours) {
+            if (L.widthLoc.line == 0 && L.shader.empty() && L.width == "1") L.width = "1.5";
+            if (!p.find("tiplength")) L.tipLength = 0;  // outlines meet at corners, blunt
+        }
 }
 
 }  // namespace

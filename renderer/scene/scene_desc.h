@@ -39,7 +39,15 @@ struct ShaderRef {
 };
 
 // One layer of object-space streamline hatching: Attribute "strokes" (docs/strokes.md).
+// What a stroke layer draws: evenly spaced streamlines of a direction field, or
+// the mesh's feature lines (silhouettes, creases, borders).
+enum class StrokeLines { Streamlines, Contours };
+
 struct StrokeLayer {
+    StrokeLines lines = StrokeLines::Streamlines;  // "string lines"
+    // Contour layers: which feature lines, and the dihedral angle of a crease.
+    bool silhouettes = true, creases = true, borders = true;
+    float creaseAngle = 30;           // degrees
     std::string field = "curvature";  // the direction field's source
     float rotation = 0;               // degrees, about the normal
     float spacing = 0;                // object units (0: from pixelSpacing)

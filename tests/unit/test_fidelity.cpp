@@ -65,3 +65,12 @@ TEST(Fidelity, CubeCreasesAreOutlined) {
     EXPECT_GE(fidelity::measureCreases(fidelity::renderScene("cube")), 0.95);
     EXPECT_LT(fidelity::measureCreases(fidelity::renderScene("cube", kLegacy)), 0.5);
 }
+
+// Feature lines as strokes: a contour layer draws the cube's visible creases.
+TEST(Fidelity, ContourStrokesDrawTheCreases) {
+    EXPECT_GE(fidelity::measureCreases(fidelity::renderScene("cube_strokes"), "strokes.A"), 0.95);
+    // Without creases only the silhouette is left: most of the visible crease length is missing.
+    EXPECT_LT(fidelity::measureCreases(
+                  fidelity::renderScene("cube_strokes", "Attribute \"strokes\" \"int creases\" [0]\n"), "strokes.A"),
+              0.6);
+}

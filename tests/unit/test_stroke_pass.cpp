@@ -373,7 +373,7 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
     };
     EXPECT_EQ(err(R"("float wobble" [1])"),
               "test.rib:2:21: error: Attribute \"strokes\" \"wobble\": unknown (known: layers "
-              "field rotation spacing "
+              "lines silhouettes creases borders creaseangle field rotation spacing "
               "pixelspacing step minlength color width density shader dotspacing taper tiplength "
               "smoothing homogeneity "
               "anisotropy tipapproach twosided)");
@@ -384,6 +384,11 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
     EXPECT_EQ(err(R"("string field" ["fluid"])"),
               "test.rib:2:21: error: Attribute \"strokes\" \"field\": unknown field 'fluid' "
               "(known: curvature)");
+    EXPECT_EQ(err(R"("string lines" ["outlines"])"),
+              "test.rib:2:21: error: Attribute \"strokes\" \"lines\": unknown kind 'outlines' "
+              "(known: streamlines contours)");
+    EXPECT_EQ(err(R"("string lines" ["contours"] "float creaseangle" [200])"),
+              "test.rib:2:49: error: Attribute \"strokes\" \"creaseangle\": 200 is out of range [0, 180]");
     EXPECT_EQ(err(R"("float taper" [2])"),
               "test.rib:2:21: error: Attribute \"strokes\" \"taper\": 2 is out of range [0, 1]");
     EXPECT_EQ(err(R"("int layers" [40])"),

@@ -1,0 +1,47 @@
+// Feature lines of a triangle mesh, as polylines in object space for the stroke
+// pass (docs/strokes.md "Contours"): smooth silhouettes, the zero set of N . V
+// interpolated from the vertices over the faces (Hertzmann and Zorin,
+// "Illustrating smooth surfaces", 2000), which depend on the eye; and creases
+// (edges whose faces meet at more than a dihedral angle) and borders (edges with
+// one face, or more than two), which do not.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "strokes/streamlines.h"
+#include "util/math.h"
+
+namespace inkray::strokes {
+
+struct FeatureOptions {
+    bool creases = true, borders = true;
+    float creaseAngle = 30;  // degrees between the two faces' normals
+};
+
+// Creases and borders chained into polylines through vertices where exactly two
+// feature edges meet (closed loops end where they start). Each point's triangle is
+// one the edge to the next point belongs to. Faces whose orientation disagrees
+// across an edge (triangle soups) are compared as if they agreed.
+std::vector<Streamline> featureEdges(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
+                                     const FeatureOptions& options);
+
+// Smooth silhouettes for an eye at `eye` (perspective) or looking along `viewDir`
+// (orthographic, `perspective` false), all in object space. `N` are the vertex
+// normals (empty: area-weighted face normals). Each point lies on a mesh edge
+// where g = N . (eye - P) changes sign, interpolated linearly; segments are
+// chained across the faces into polylines and loops.
+std::vector<Streamline> smoothSilhouettes(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
+                                          const std::vector<V3f>& N, const V3f& eye, bool perspective,
+                                          const V3f& viewDir);
+
+// Silhouettes of a faceted mesh (one without vertex normals, which RenderMan
+// shades flat): the edges between a face turned towards the eye and one turned
+// away, chained like featureEdges.
+std::vector<Streamline> facetSilhouettes(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
+                                         const V3f& eye, bool perspective, const V3f& viewDir);
+
+// The polyline with points inserted so that no step is longer than `step` (each
+// new point in the triangle of the segment it splits).
+Streamline resampled(const Streamline& line, float step);
+
+}  // namespace inkray::strokes
