@@ -250,9 +250,9 @@ struct Ramp {
 };
 
 // scenes/fidelity/ramp.rib: ten patches 100 px wide, patch k lit at k/9.
-inline Ramp measureRamp(const output::Image& img, float maxCoverage = 0.9f) {
+inline Ramp measureRamp(const output::Image& img, float maxCoverage = 0.9f, const std::string& channel = "ink") {
     Ramp r;
-    const std::vector<float> ink = plane(img, "ink");
+    const std::vector<float> ink = plane(img, channel);
     std::vector<float> light;
     const int W = img.width, H = img.height, pw = W / 10;
     for (int k = 0; k < 10; ++k) {

@@ -14,6 +14,7 @@
 //   light_ink_p95        the 95th percentile ink of the light patches' inked pixels
 //                        (sphere_light_ink_p95: the same where the sphere's target is
 //                        below 0.3): lines in the lights are dark, not grey
+//   ramp_err_strokes     the same ramp drawn by streamline layers (their default width)
 //   crease_coverage      the fraction of a cube's crease pixels that are outlined
 //                        (stroke_crease_coverage: by a contour stroke layer)
 // Add --legacy to measure penink's fixed shader-space lines (autolod 0), the
@@ -43,12 +44,13 @@ void writeInk(const std::string& path, const output::Image& img, const std::stri
 
 int main(int argc, char** argv) {
     bool legacy = false;
-    std::string images;
+    std::string images, strokeWidth;
     for (int i = 1; i < argc; ++i) {
         if (!std::strcmp(argv[i], "--legacy")) legacy = true;
         else if (!std::strcmp(argv[i], "--images") && i + 1 < argc) images = argv[++i];
+        else if (!std::strcmp(argv[i], "--stroke-width") && i + 1 < argc) strokeWidth = argv[++i];
         else {
-            std::fprintf(stderr, "usage: fidelity_bench [--legacy] [--images DIR]\n");
+            std::fprintf(stderr, "usage: fidelity_bench [--legacy] [--images DIR] [--stroke-width FORMULA]\n");
             return 2;
         }
     }
@@ -86,6 +88,15 @@ int main(int argc, char** argv) {
     std::printf("ramp_penink=");
     for (size_t k = 0; k < r.mean.size(); ++k) std::printf("%s%.3f/%.3f", k ? " " : "", r.mean[k], r.target[k]);
     std::printf("\n");
+
+    // The ramp drawn by streamline layers with their default width formula (or
+    // --stroke-width FORMULA).
+    const output::Image rs = fidelity::renderScene(
+        "ramp_strokes", strokeWidth.empty() ? "" : "Attribute \"strokes\" \"string width\" [\"" + strokeWidth + "\"]\n");
+    const fidelity::Ramp rsm = fidelity::measureRamp(rs, 0.9f, "strokes.A");
+    std::printf("ramp_err_strokes=%.3f\nramp_strokes=", rsm.errMax);
+    for (size_t k = 0; k < rsm.mean.size(); ++k) std::printf("%s%.3f/%.3f", k ? " " : "", rsm.mean[k], rsm.target[k]);
+    std::printf("\nstrokes_light_ink_p95=%.3f\n", rsm.lightInkP95);
 
     const output::Image cube = fidelity::renderScene("cube", prefix);
     std::printf("crease_coverage=%.3f\n", fidelity::measureCreases(cube));

@@ -68,5 +68,12 @@ int main(int argc, char** argv) {
         for (int y = 0; y < st.height; ++y)
             for (int x = 0; x < st.width; ++x) st.at(x, y)[ic] = st.at(x, y)[sc];
     std::printf("strokes_line_spacing_px=5.0\nstrokes_tone_mae=%.4f\n", sc >= 0 ? tone::measure(st, 5).mae : -1.0);
+    // The layer's default width and density formulas (the tone, a 1-pixel pen at least).
+    output::Image sd = tone::render(tone::sphereScene("Attribute \"strokes\" \"float pixelspacing\" [5]", res, 1));
+    const int ic2 = sd.channelIndex("ink"), sc2 = sd.channelIndex("strokes.A");
+    if (ic2 >= 0 && sc2 >= 0)
+        for (int y = 0; y < sd.height; ++y)
+            for (int x = 0; x < sd.width; ++x) sd.at(x, y)[ic2] = sd.at(x, y)[sc2];
+    std::printf("strokes_default_tone_mae=%.4f\n", sc2 >= 0 ? tone::measure(sd, 5).mae : -1.0);
     return 0;
 }

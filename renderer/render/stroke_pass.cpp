@@ -512,9 +512,12 @@ class Evaluator {
     // ink area per length matches (pi w^2 / 4 per dot every s: s = pi w / (4 d)).
     void stipple(StrokePiece& run, const std::vector<float>& dens, const scene::StrokeLayer& L,
                  std::vector<StrokePiece>& out, StrokeStats& st) {
-        bool allSolid = true;
-        for (size_t k = 0; k < run.points.size(); ++k)
+        bool allSolid = true, inked = false;
+        for (size_t k = 0; k < run.points.size(); ++k) {
             allSolid &= dens[k] >= 1 || solidAt(run.widths[k], dens[k], L);
+            inked |= run.widths[k] > 0.05f;
+        }
+        if (!inked) return;  // nowhere wider than a twentieth of a pixel: no ink, and no empty SVG path
         if (allSolid) {
             out.push_back(run);
             ++st.pieces;
@@ -523,7 +526,9 @@ class Evaluator {
         StrokePiece solid;
         solid.layer = run.layer;
         auto endSolid = [&]() {
-            if (solid.points.size() >= 2) out.push_back(solid), ++st.pieces;
+            // A piece nowhere wider than a twentieth of a pixel lays no ink (and would be an empty SVG path).
+            const bool inked = std::any_of(solid.widths.begin(), solid.widths.end(), [](float w) { return w > 0.05f; });
+            if (solid.points.size() >= 2 && inked) out.push_back(solid), ++st.pieces;
             solid.points.clear(), solid.widths.clear();
         };
         float toNext = 0;  // arc length to the next dot
@@ -554,7 +559,7 @@ class Evaluator {
                 dot.dot = true;
                 dot.points.push_back(a + (b - a) * u);
                 dot.widths.push_back(w);
-                if (w > 0) out.push_back(dot), ++st.dots;
+                if (w > 0.05f) out.push_back(dot), ++st.dots;  // narrower: no ink, and no empty path in SVG
                 at += std::max(kPi * std::max(w, 1e-3f) / (4 * d), 1e-3f);
             }
             toNext = at - len;

@@ -486,7 +486,11 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                 if (q.decl.type != rib::ParamType::Color) sceneError(q.loc, where + "color\": expected a color");
                 const size_t j = k == 1 ? 0 : i;
                 L.color = V3f(q.floats[3 * j], q.floats[3 * j + 1], q.floats[3 * j + 2]);
-            } else if (nm == "width") L.width = text(i), L.widthLoc = q.loc, L.shader.clear();
+            } else if (nm == "width") {
+                L.width = text(i), L.widthLoc = q.loc, L.shader.clear();
+                // A width of one's own draws solid lines unless a density is given too.
+                if (L.density == StrokeLayer::kToneDensity) L.density = "1";
+            }
             else if (nm == "density") L.density = text(i), L.densityLoc = q.loc, L.shader.clear();
             else if (nm == "shader") L.shader = text(i), L.widthLoc = q.loc;
             else if (nm == "dotspacing") L.dotSpacing = number(i, 0, 1000);
@@ -508,7 +512,8 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
     // a 1.5-pixel pen, without tapered tips.
     for (StrokeLayer& L : layers)
         if (L.lines == StrokeLines::Contours) {
-            if (L.widthLoc.line == 0 && L.shader.empty() && L.width == "1") L.width = "1.5";
+            if (L.widthLoc.line == 0 && L.shader.empty() && L.width == StrokeLayer::kToneWidth)
+                L.width = "1.5", L.density = "1";
             if (!p.find("tiplength")) L.tipLength = 0;  // outlines meet at corners, blunt
         }
 }

@@ -55,11 +55,17 @@ struct StrokeLayer {
     float step = 0.25f;               // integration step, x spacing
     float minLength = 3;              // x spacing
     V3f color{0, 0, 0};
-    std::string width = "1";          // formula (pixels), or empty with `shader`
-    std::string density = "1";        // formula, 0..1
+    // The default formulas lay down the tone 1 - light (at most 0.9) as lines of
+    // width tone x spacing, widened where the lines are further apart than the
+    // spacing (`gap`; the taper thins them where they are closer), never thinner
+    // than a 1-pixel pen: below that the line breaks into dots of that pen.
+    static constexpr const char* kToneWidth = "max(min(1 - light, 0.9) * spacing * max(gap, 1), 1)";
+    static constexpr const char* kToneDensity = "min(min(1 - light, 0.9) * spacing * max(gap, 1), 1)";
+    std::string width = kToneWidth;   // formula (pixels), or empty with `shader`
+    std::string density = kToneDensity;  // formula, 0..1
     std::string shader;               // a stroke shader with output width / density
     SourceLoc widthLoc, densityLoc;   // where the formulas were written
-    float dotSpacing = 2;             // minimum dot distance, pixels; closer is drawn solid
+    float dotSpacing = 1;             // minimum dot distance, pixels; closer is drawn solid
     float taper = 1;                  // 0..1: how much nearby lines thin a line
     float tipLength = 1;              // lines thin to a point over this length at their ends, x spacing
     float smoothing = 1;              // field smoothing strength (higher: smoother)

@@ -342,7 +342,7 @@ TEST_F(StrokePass, LinesAreCachedOnDiskAndCorruptFilesAreIgnored) {
 
 TEST_F(StrokePass, ThreeLayersCrossAtTheirAngles) {
     Rendered r = renderStrokes(
-        square(R"("float rotation" [0 60 120] "color color" [0 0 0  0.6 0 0  0 0 0.6])"));
+        square(R"("float rotation" [0 60 120] "color color" [0 0 0  0.6 0 0  0 0 0.6] "string width" ["1"])"));
     ASSERT_EQ(r.strokes.layers.size(), 3u);
     // Each layer's mean direction, 60 degrees apart (modulo 180).
     double angle[3] = {0, 0, 0};
