@@ -23,7 +23,8 @@ inline std::string sceneDir() { return std::string(INKRAY_SOURCE_DIR) + "/scenes
 
 // Renders scenes/fidelity/<name>.rib with `prefix` RIB before it (options that
 // override the file's), `spp` samples per pixel (0: the file's).
-inline output::Image renderScene(const std::string& name, const std::string& prefix = "", int spp = 0) {
+inline output::Image renderScene(const std::string& name, const std::string& prefix = "", int spp = 0,
+                                 strokes::StrokeSet* strokesOut = nullptr) {
     const std::string path = sceneDir() + name + ".rib";
     std::ifstream in(path);
     std::stringstream text;
@@ -34,7 +35,9 @@ inline output::Image renderScene(const std::string& name, const std::string& pre
     render::RenderSettings rs;
     rs.samplesOverride = spp;
     render::Renderer r(s, rs);
-    return r.render().at(0);
+    output::Image img = r.render().at(0);
+    if (strokesOut) *strokesOut = r.strokes();
+    return img;
 }
 
 // One channel of an image as a W x H plane.
@@ -303,6 +306,43 @@ inline double measureCreases(const output::Image& img, const std::string& channe
     for (int y = 2; y < H - 3; ++y)
         for (int x = 2; x < W - 3; ++x) check(x, y, x + 2, y), check(x, y, x, y + 2);
     return creases ? double(drawn) / creases : 0;
+}
+
+struct Silhouette {
+    double shortPiecesFrac = 0;  // solid pieces shorter than 4 px, of all solid pieces
+    double inkRatio = 0;         // mean stroke ink within 2 px of the silhouette over the body's (> 4 px inside)
+    size_t pieces = 0;
+};
+
+// Stroke pieces of a render (the Renderer's strokes()) and its image: the
+// object's coverage (A) gives the silhouette.
+inline Silhouette measureSilhouette(const output::Image& img, const strokes::StrokeSet& set) {
+    Silhouette r;
+    size_t shortOnes = 0;
+    for (const strokes::StrokePiece& p : set.pieces) {
+        if (p.dot || p.points.size() < 2) continue;
+        float len = 0;
+        for (size_t k = 1; k < p.points.size(); ++k) len += (p.points[k] - p.points[k - 1]).length();
+        ++r.pieces, shortOnes += len < 4;
+    }
+    r.shortPiecesFrac = r.pieces ? double(shortOnes) / double(r.pieces) : 0;
+    const int W = img.width, H = img.height;
+    const std::vector<float> a = plane(img, "A"), ink = plane(img, "strokes.A");
+    std::vector<char> inside(a.size());
+    for (size_t i = 0; i < a.size(); ++i) inside[i] = a[i] > 0.5f;
+    // runWidths is 2 d - 1 for the distance d to the nearest outside pixel.
+    const std::vector<int> w = runWidths(inside, W, H);
+    double nearSum = 0, bodySum = 0;
+    size_t nearN = 0, bodyN = 0;
+    for (size_t i = 0; i < w.size(); ++i) {
+        if (!inside[i]) continue;
+        const double d = (w[i] + 1) / 2.0;
+        if (d <= 2) nearSum += ink[i], ++nearN;
+        else if (d > 4) bodySum += ink[i], ++bodyN;
+    }
+    const double body = bodyN ? bodySum / double(bodyN) : 0;
+    r.inkRatio = body > 0 && nearN ? nearSum / double(nearN) / body : 0;
+    return r;
 }
 
 }  // namespace inkray::fidelity

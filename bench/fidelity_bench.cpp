@@ -15,6 +15,9 @@
 //                        (sphere_light_ink_p95: the same where the sphere's target is
 //                        below 0.3): lines in the lights are dark, not grey
 //   ramp_err_strokes     the same ramp drawn by streamline layers (their default width)
+//   short_pieces_frac    on the streamline-hatched bunny, solid pieces under 4 px
+//   silhouette_ink_ratio the bunny's stroke ink within 2 px of its silhouette over
+//                        the body's (beads along the silhouette)
 //   crease_coverage      the fraction of a cube's crease pixels that are outlined
 //                        (stroke_crease_coverage: by a contour stroke layer)
 // Add --legacy to measure penink's fixed shader-space lines (autolod 0), the
@@ -97,6 +100,12 @@ int main(int argc, char** argv) {
     std::printf("ramp_err_strokes=%.3f\nramp_strokes=", rsm.errMax);
     for (size_t k = 0; k < rsm.mean.size(); ++k) std::printf("%s%.3f/%.3f", k ? " " : "", rsm.mean[k], rsm.target[k]);
     std::printf("\nstrokes_light_ink_p95=%.3f\n", rsm.lightInkP95);
+
+    // The bunny hatched by a streamline layer: short pieces and beads along the silhouette.
+    strokes::StrokeSet bunnyStrokes;
+    const output::Image bunny = fidelity::renderScene("bunny", "", 0, &bunnyStrokes);
+    const fidelity::Silhouette sil = fidelity::measureSilhouette(bunny, bunnyStrokes);
+    std::printf("short_pieces_frac=%.3f\nsilhouette_ink_ratio=%.3f\n", sil.shortPiecesFrac, sil.inkRatio);
 
     const output::Image cube = fidelity::renderScene("cube", prefix);
     std::printf("crease_coverage=%.3f\n", fidelity::measureCreases(cube));

@@ -265,6 +265,12 @@ class Evaluator {
             float w = width_[k];
             const float gap = std::clamp(sym_[7][k], 0.f, 1.f);
             float f = corr_[k] * (1 - L.taper + L.taper * gap);
+            // Towards the silhouette, where the surface turns away, hatching thins out
+            // (the silhouette itself is a contour's to draw).
+            if (!contour && L.silhouetteFade > 0) {
+                const float u = std::clamp(sym_[2][k] / L.silhouetteFade, 0.f, 1.f);
+                f *= u * u * (3 - 2 * u);
+            }
             if (tip > 0) f *= std::clamp(std::min(arc[k], arc[n - 1] - arc[k]) / tip, 0.f, 1.f);
             vx[k].width = w > 0 ? w * f : w;
             vx[k].density = std::clamp(density_[k], 0.f, 1.f);
@@ -461,9 +467,11 @@ class Evaluator {
         StrokePiece run;
         run.layer = setLayer;
         std::vector<float> dens;
-        auto flush = [&]() {
-            if (run.points.size() >= 2) stipple(run, dens, L, out, st);
+        bool cutStart = false;  // the run starts where the line comes out from behind something
+        auto flush = [&](bool cutEnd) {
+            if (run.points.size() >= 2 && finish(run, cutStart, cutEnd, L)) stipple(run, dens, L, out, st);
             run.points.clear(), run.widths.clear(), dens.clear();
+            cutStart = false;
         };
         auto add = [&](const V2f& p, float w, float d) {
             run.points.push_back(p), run.widths.push_back(std::max(w, 0.f)), dens.push_back(d);
@@ -496,15 +504,39 @@ class Evaluator {
                     const float w = widthEdge ? 0.f : (on(a) ? a.width : v.width);
                     if (on(a)) {
                         add(p, w, d);
-                        flush();
+                        flush(!widthEdge);
                     } else {
                         add(p, w, d);
+                        cutStart = !widthEdge;
                     }
                 }
             }
             if (on(v)) add(v.raster, v.width, v.density);
         }
-        flush();
+        flush(false);
+    }
+
+    // A visible run's last touches, in raster space: where it is cut by something
+    // in front (or by the silhouette it runs over) it comes to a point over twice
+    // its width there, as a pen lifting, instead of a round cap that would bead the
+    // silhouette; a run shorter than `minpiece` pixels is dropped. False: drop it.
+    static bool finish(StrokePiece& run, bool cutStart, bool cutEnd, const scene::StrokeLayer& L) {
+        const size_t n = run.points.size();
+        std::vector<float> arc(n, 0.f);
+        for (size_t k = 1; k < n; ++k) arc[k] = arc[k - 1] + (run.points[k] - run.points[k - 1]).length();
+        if (arc[n - 1] < L.minPiece) return false;
+        auto point = [&](size_t end, bool fromStart) {
+            const float len = 2 * run.widths[end];
+            if (!(len > 0)) return;
+            for (size_t k = 0; k < n; ++k) {
+                const float s = fromStart ? arc[k] : arc[n - 1] - arc[k];
+                if (s >= len) continue;
+                run.widths[k] *= s / len;
+            }
+        };
+        if (cutStart) point(0, true);
+        if (cutEnd) point(n - 1, false);
+        return true;
     }
 
     // A run with its densities: solid where density is full or the dots would

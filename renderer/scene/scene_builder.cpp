@@ -496,6 +496,8 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
             else if (nm == "dotspacing") L.dotSpacing = number(i, 0, 1000);
             else if (nm == "taper") L.taper = number(i, 0, 1);
             else if (nm == "tiplength") L.tipLength = number(i, 0, 100);
+            else if (nm == "minpiece") L.minPiece = number(i, 0, 1000);
+            else if (nm == "silhouettefade") L.silhouetteFade = number(i, 0, 1);
             else if (nm == "smoothing") L.smoothing = number(i, 0, 1000);
             else if (nm == "homogeneity") L.homogeneity = number(i, -1, 1);
             else if (nm == "anisotropy") L.anisotropy = number(i, 0, 1);
@@ -504,7 +506,8 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
             else
                 sceneError(q.loc, where + nm + "\": unknown (known: layers lines silhouettes creases borders creaseangle "
                                                "field rotation spacing pixelspacing step "
-                                               "minlength color width density shader dotspacing taper tiplength "
+                                               "minlength color width density shader dotspacing taper tiplength minpiece "
+                                               "silhouettefade "
                                                "smoothing homogeneity anisotropy tipapproach twosided)");
         }
     }

@@ -68,6 +68,8 @@ struct StrokeLayer {
     float dotSpacing = 1;             // minimum dot distance, pixels; closer is drawn solid
     float taper = 1;                  // 0..1: how much nearby lines thin a line
     float tipLength = 1;              // lines thin to a point over this length at their ends, x spacing
+    float minPiece = 4;               // visible pieces shorter than this (pixels) are dropped; 0 keeps all
+    float silhouetteFade = 0.2f;      // streamlines thin to nothing as |N.V| falls below this; 0: off
     float smoothing = 1;              // field smoothing strength (higher: smoother)
     float homogeneity = 0.8f;         // field: neighbourhood agreement kept
     float anisotropy = 0.2f;          // field: curvature anisotropy kept

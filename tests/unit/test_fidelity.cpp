@@ -74,3 +74,23 @@ TEST(Fidelity, ContourStrokesDrawTheCreases) {
                   fidelity::renderScene("cube_strokes", "Attribute \"strokes\" \"int creases\" [0]\n"), "strokes.A"),
               0.6);
 }
+
+// Cleaner silhouettes for streamline layers: no crumbs of pieces, no beads or
+// piled-up lines along the silhouette (a constant width, so only geometry counts).
+TEST(Fidelity, StreamlineSilhouettesAreClean) {
+    setenv("INKRAY_CACHE", "off", 1);
+    strokes::StrokeSet set;
+    const output::Image img = fidelity::renderScene("bunny", "", 0, &set);
+    const fidelity::Silhouette s = fidelity::measureSilhouette(img, set);
+    EXPECT_GT(s.pieces, 500u);
+    EXPECT_LE(s.shortPiecesFrac, 0.05);
+    EXPECT_LE(s.inkRatio, 1.3);
+    // Keeping every piece and no thinning at the silhouette fails both.
+    strokes::StrokeSet raw;
+    const output::Image rawImg = fidelity::renderScene(
+        "bunny", "Attribute \"strokes\" \"float minpiece\" [0] \"float silhouettefade\" [0]\n", 0, &raw);
+    const fidelity::Silhouette r = fidelity::measureSilhouette(rawImg, raw);
+    EXPECT_GT(r.shortPiecesFrac, 0.05);
+    EXPECT_GT(r.inkRatio, 1.3);
+    unsetenv("INKRAY_CACHE");
+}

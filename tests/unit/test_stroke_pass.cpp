@@ -375,7 +375,7 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
               "test.rib:2:21: error: Attribute \"strokes\" \"wobble\": unknown (known: layers "
               "lines silhouettes creases borders creaseangle field rotation spacing "
               "pixelspacing step minlength color width density shader dotspacing taper tiplength "
-              "smoothing homogeneity "
+              "minpiece silhouettefade smoothing homogeneity "
               "anisotropy tipapproach twosided)");
     // The longest parameter sets the layer count; a shorter one (not 1) is an error.
     EXPECT_EQ(err(R"("float rotation" [0 45] "float spacing" [1 2 3])"),
