@@ -519,12 +519,26 @@ class Evaluator {
     // A visible run's last touches, in raster space: where it is cut by something
     // in front (or by the silhouette it runs over) it comes to a point over twice
     // its width there, as a pen lifting, instead of a round cap that would bead the
-    // silhouette; a run shorter than `minpiece` pixels is dropped. False: drop it.
+    // silhouette; a run shorter than `minpiece` pixels thins out. False: drop it.
     static bool finish(StrokePiece& run, bool cutStart, bool cutEnd, const scene::StrokeLayer& L) {
         const size_t n = run.points.size();
         std::vector<float> arc(n, 0.f);
         for (size_t k = 1; k < n; ++k) arc[k] = arc[k - 1] + (run.points[k] - run.points[k - 1]).length();
-        if (arc[n - 1] < L.minPiece) return false;
+        // Pieces under half of minpiece go; up to minpiece they thin in, so that a
+        // piece whose length wavers about the limit from frame to frame does not pop.
+        const float total = arc[n - 1];
+        if (total < 0.5f * L.minPiece) return false;
+        float keep = 1;
+        if (L.minPiece > 0 && total < L.minPiece) {
+            const float u = (total - 0.5f * L.minPiece) / (0.5f * L.minPiece);
+            keep = u * u * (3 - 2 * u);
+        }
+        // A pen stroke is longer than it is wide: a short piece is thinned to a third
+        // of its length rather than drawn as a blob.
+        const float widest = *std::max_element(run.widths.begin(), run.widths.end());
+        if (widest * keep > total / 3) keep = total / 3 / widest;
+        if (keep < 1)
+            for (float& w : run.widths) w *= keep;
         auto point = [&](size_t end, bool fromStart) {
             const float len = 2 * run.widths[end];
             if (!(len > 0)) return;

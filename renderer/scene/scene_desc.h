@@ -57,10 +57,11 @@ struct StrokeLayer {
     V3f color{0, 0, 0};
     // The default formulas lay down the tone 1 - light (at most 0.9) as lines of
     // width tone x spacing, widened where the lines are further apart than the
-    // spacing (`gap`; the taper thins them where they are closer), never thinner
+    // spacing (`gap`, up to 1.5 times: a lone line does not swell into a blob; the
+    // taper thins them where they are closer), never thinner
     // than a 1-pixel pen: below that the line breaks into dots of that pen.
-    static constexpr const char* kToneWidth = "max(min(1 - light, 0.9) * spacing * max(gap, 1), 1)";
-    static constexpr const char* kToneDensity = "min(min(1 - light, 0.9) * spacing * max(gap, 1), 1)";
+    static constexpr const char* kToneWidth = "max(min(1 - light, 0.9) * spacing * clamp(gap, 1, 1.5), 1)";
+    static constexpr const char* kToneDensity = "min(min(1 - light, 0.9) * spacing * clamp(gap, 1, 1.5), 1)";
     std::string width = kToneWidth;   // formula (pixels), or empty with `shader`
     std::string density = kToneDensity;  // formula, 0..1
     std::string shader;               // a stroke shader with output width / density
