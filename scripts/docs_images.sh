@@ -34,6 +34,12 @@ for study in "$root"/scenes/strokes/study_*.rib; do
   name="$(basename "$study" .rib)"
   (cd "$root/scenes/strokes" && "$build/bin/render" -q "$study" -o "$tmp/$name.exr" --preview "$sout/$name.png")
 done
+# The fidelity bunny with and without the silhouette clean-up (docs/strokes.md).
+(cd "$root/scenes/fidelity" && "$build/bin/render" -q bunny.rib -o "$tmp/fbunny.exr" --preview "$sout/fidelity_bunny.png" \
+  && { echo 'Attribute "strokes" "float minpiece" [0] "float silhouettefade" [0]'; cat bunny.rib; } > "$tmp/fbunny_raw.rib" \
+  && cp "$tmp/fbunny_raw.rib" ./.fbunny_raw.rib \
+  && "$build/bin/render" -q .fbunny_raw.rib -o "$tmp/fbunny_raw.exr" --preview "$sout/fidelity_bunny_raw.png"; \
+  rm -f ./.fbunny_raw.rib)
 echo "docs images: $(ls "$sout" | wc -l) pictures in docs/images/strokes/"
 # docs/animation.md: frames 1, 12 and 24 of the demo animation, side by side.
 aout="$root/docs/images/animation"
