@@ -8,13 +8,16 @@
 #pragma once
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
+#include <set>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "output/image.h"
 #include "render/renderer.h"
+#include "flicker.h"
 #include "scene/scene_builder.h"
 
 namespace inkray::fidelity {
@@ -343,6 +346,45 @@ inline Silhouette measureSilhouette(const output::Image& img, const strokes::Str
     const double body = bodyN ? bodySum / double(bodyN) : 0;
     r.inkRatio = body > 0 && nearN ? nearSum / double(nearN) / body : 0;
     return r;
+}
+
+// A 9-frame dolly, 2% closer each frame, towards `object` (default: a sphere) lit
+// from the upper left: `surface` binds the look (a shader, or a stroke layer over
+// the default surface).
+inline std::string dollyScene(const std::string& surface, const std::string& object = "Sphere 1 -1 1 360") {
+    std::string rib =
+        "Option \"searchpath\" \"string archive\" [\"../../../shared/models:&\"]\n"
+        "Option \"penink\" \"int composite\" [1]\nOption \"strokes\" \"string composite\" [\"over\"] "
+        "\"string cache\" [\"off\"]\nFormat 480 480 1\nPixelSamples 1 1\nPixelFilter \"box\" 1 1\n"
+        "Projection \"perspective\" \"fov\" [30]\n";
+    for (int f = 1; f <= 9; ++f) {
+        char cam[64];
+        std::snprintf(cam, sizeof cam, "Translate 0 0 %.6f\n", 4.2 * std::pow(0.98, f - 1));
+        rib += "FrameBegin " + std::to_string(f) + "\nDisplay \"dolly.exr\" \"openexr\" \"rgba\"\n"
+               "Display \"+dolly.exr\" \"openexr\" \"P\"\nDisplay \"+dolly.exr\" \"openexr\" \"id\"\n" +
+               cam + "WorldBegin\nLightSource \"distantlight\" 1 \"from\" [-1 1 -1] \"to\" [0 0 0]\n"
+               "Attribute \"identifier\" \"name\" [\"ball\"]\n" + surface + "\n" + object +
+               "\nWorldEnd\nFrameEnd\n";
+    }
+    return rib;
+}
+
+// The worst frame-to-frame change of the dolly (frame t carried onto t + 1 through
+// P, bench/flicker.h) over the median: 1 when nothing pops.
+inline double dollyPopRatio(const std::string& surface, const std::string& object,
+                            std::vector<double>* perPair = nullptr) {
+    std::set<int> frames;
+    for (int f = 1; f <= 9; ++f) frames.insert(f);
+    const auto F = flicker::renderFrames(dollyScene(surface, object), sceneDir() + "dolly.rib", frames);
+    std::vector<double> d;
+    for (int f = 1; f < 9; ++f)
+        if (F.count(f) && F.count(f + 1)) d.push_back(flicker::measure(F.at(f), F.at(f + 1), {"ball"}).flicker);
+    if (perPair) *perPair = d;
+    if (d.empty()) return 0;
+    std::vector<double> sorted = d;
+    std::sort(sorted.begin(), sorted.end());
+    const double median = sorted[sorted.size() / 2];
+    return median > 0 ? sorted.back() / median : 0;
 }
 
 }  // namespace inkray::fidelity

@@ -18,6 +18,9 @@
 //   short_pieces_frac    on the streamline-hatched bunny, solid pieces under 4 px
 //   silhouette_ink_ratio the bunny's stroke ink within 2 px of its silhouette over
 //                        the body's (beads along the silhouette)
+//   penink_dolly_pop_ratio  a 9-frame 2% dolly towards a penink sphere: the worst
+//                        frame-to-frame change (carried through P) over the median
+//   dolly_pop_ratio      the same for a streamline layer on the bunny
 //   crease_coverage      the fraction of a cube's crease pixels that are outlined
 //                        (stroke_crease_coverage: by a contour stroke layer)
 // Add --legacy to measure penink's fixed shader-space lines (autolod 0), the
@@ -25,6 +28,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include <cstdio>
+#include <cmath>
 #include <cstring>
 #include <string>
 
@@ -106,6 +110,23 @@ int main(int argc, char** argv) {
     const output::Image bunny = fidelity::renderScene("bunny", "", 0, &bunnyStrokes);
     const fidelity::Silhouette sil = fidelity::measureSilhouette(bunny, bunnyStrokes);
     std::printf("short_pieces_frac=%.3f\nsilhouette_ink_ratio=%.3f\n", sil.shortPiecesFrac, sil.inkRatio);
+
+    // Dollies: plane hatching (its level of detail) and one streamline layer.
+    std::vector<double> pp, sp;
+    const double penPop = fidelity::dollyPopRatio(legacy ? "Surface \"penink\" \"float autolod\" [0]" : "Surface \"penink\"",
+                                        "Sphere 1 -1 1 360", &pp);
+    // The bunny, a mesh file: a quadric is tessellated anew for every distance, and
+    // its lines with it.
+    const double strokePop = fidelity::dollyPopRatio("Surface \"penink\" \"float planes\" [0]\n"
+                                           "Attribute \"strokes\" \"float pixelspacing\" [5]",
+                                           "Translate 0.2 -0.95 0 Scale 10 10 10 "
+                                           "Geometry \"mesh\" \"string filename\" [\"stanford-bunny.obj\"]",
+                                           &sp);
+    std::printf("penink_dolly_pop_ratio=%.2f\ndolly_penink=", penPop);
+    for (size_t k = 0; k < pp.size(); ++k) std::printf("%s%.4f", k ? " " : "", pp[k]);
+    std::printf("\ndolly_pop_ratio=%.2f\ndolly_strokes=", strokePop);
+    for (size_t k = 0; k < sp.size(); ++k) std::printf("%s%.4f", k ? " " : "", sp[k]);
+    std::printf("\n");
 
     const output::Image cube = fidelity::renderScene("cube", prefix);
     std::printf("crease_coverage=%.3f\n", fidelity::measureCreases(cube));

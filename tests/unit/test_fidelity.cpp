@@ -94,3 +94,12 @@ TEST(Fidelity, StreamlineSilhouettesAreClean) {
     EXPECT_GT(r.inkRatio, 1.3);
     unsetenv("INKRAY_CACHE");
 }
+
+// Plane hatching's level of detail grows lines in as the camera comes closer: a
+// 2% dolly step changes the picture evenly, frame after frame (no pop).
+TEST(Fidelity, PlaneHatchingDoesNotPopInADolly) {
+    std::vector<double> pairs;
+    const double ratio = fidelity::dollyPopRatio("Surface \"penink\"", "Sphere 1 -1 1 360", &pairs);
+    EXPECT_EQ(pairs.size(), 8u);
+    EXPECT_LE(ratio, 2.0);
+}
