@@ -61,19 +61,18 @@ int main(int argc, char** argv) {
     // as wide as the dark fraction of their mean distance: their ink is the strokes
     // layer's coverage. The line cache is off so the figure is always fresh.
     setenv("INKRAY_CACHE", "off", 1);
-    output::Image st = tone::render(tone::sphereScene(
-        "Attribute \"strokes\" \"float pixelspacing\" [5] \"string width\" [\"" + strokeFormula + "\"]", res, 1));
-    const int ic = st.channelIndex("ink"), sc = st.channelIndex("strokes.A");
-    if (ic >= 0 && sc >= 0)
+    auto strokesToneMae = [&](const std::string& attribute) {
+        output::Image st = tone::render(tone::sphereScene(attribute, res, 1));
+        const int ic = st.channelIndex("ink"), sc = st.channelIndex("strokes.A");
+        if (ic < 0 || sc < 0) return -1.0;
         for (int y = 0; y < st.height; ++y)
             for (int x = 0; x < st.width; ++x) st.at(x, y)[ic] = st.at(x, y)[sc];
-    std::printf("strokes_line_spacing_px=5.0\nstrokes_tone_mae=%.4f\n", sc >= 0 ? tone::measure(st, 5).mae : -1.0);
+        return tone::measure(st, 5).mae;
+    };
+    std::printf("strokes_line_spacing_px=5.0\nstrokes_tone_mae=%.4f\n",
+                strokesToneMae("Attribute \"strokes\" \"float pixelspacing\" [5] \"string width\" [\"" +
+                               strokeFormula + "\"]"));
     // The layer's default width and density formulas (the tone, a 1-pixel pen at least).
-    output::Image sd = tone::render(tone::sphereScene("Attribute \"strokes\" \"float pixelspacing\" [5]", res, 1));
-    const int ic2 = sd.channelIndex("ink"), sc2 = sd.channelIndex("strokes.A");
-    if (ic2 >= 0 && sc2 >= 0)
-        for (int y = 0; y < sd.height; ++y)
-            for (int x = 0; x < sd.width; ++x) sd.at(x, y)[ic2] = sd.at(x, y)[sc2];
-    std::printf("strokes_default_tone_mae=%.4f\n", sc2 >= 0 ? tone::measure(sd, 5).mae : -1.0);
+    std::printf("strokes_default_tone_mae=%.4f\n", strokesToneMae("Attribute \"strokes\" \"float pixelspacing\" [5]"));
     return 0;
 }

@@ -50,18 +50,21 @@ PeninkLayers peninkPass(const scene::PeninkOptions& o, float* image, int W, int 
     // ratio, so the edge buffer alone can never find the crease between them.)
     const bool creases = normalOffset >= 0 && o.creaseAngle > 0 && o.creaseAngle < 180;
     const float creaseCos = std::cos(o.creaseAngle * float(M_PI) / 180.f);
-    auto normalAt = [&](int x, int y, V3f& N) {
-        const float* p = px(x, y);
-        if (p[alphaOffset] < 0.99f) return false;
-        N = V3f(p[normalOffset], p[normalOffset + 1], p[normalOffset + 2]);
-        const float len = N.length();
-        if (!(len > 1e-6f)) return false;
-        N = N * (1 / len);
-        return true;
-    };
+    // Unit normals of the pixels wholly on a surface (zero elsewhere), found once.
+    std::vector<V3f> unit(creases ? n : 0, V3f(0, 0, 0));
+    if (creases)
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) {
+                const float* p = px(x, y);
+                if (p[alphaOffset] < 0.99f) continue;
+                const V3f N(p[normalOffset], p[normalOffset + 1], p[normalOffset + 2]);
+                const float len = N.length();
+                if (len > 1e-6f) unit[size_t(y) * size_t(W) + size_t(x)] = N * (1 / len);
+            }
     auto crease = [&](int x0, int y0, int x1, int y1) {
-        V3f a, b;
-        return normalAt(x0, y0, a) && normalAt(x1, y1, b) && a.dot(b) < creaseCos;
+        const V3f& a = unit[size_t(y0) * size_t(W) + size_t(x0)];
+        const V3f& b = unit[size_t(y1) * size_t(W) + size_t(x1)];
+        return a.length2() > 0 && b.length2() > 0 && a.dot(b) < creaseCos;
     };
     std::vector<float> edge(n, 0.f);
     for (int y = 0; y < H; ++y)

@@ -262,15 +262,14 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
         b.P.set(k, P);
         b.Ng.set(k, ng);
         b.I.set(k, D * t);
-        if (needN) {
-            V3f nn = ng;
-            if (!m.N.empty()) {
-                V3f ni = m.N[idx[0]] * b0 + m.N[idx[1]] * b1 + m.N[idx[2]] * b2;
-                if (toInst) ni = xformNormal(*toInst, ni);
-                nn = normalizedOr(ni, ng);
-            }
-            b.N.set(k, nn);
+        // The smooth (interpolated vertex) normal, for N and for the ray differentials.
+        V3f smooth = ng;
+        if (!m.N.empty() && (needN || (use & kUseDPdxy))) {
+            V3f ni = m.N[idx[0]] * b0 + m.N[idx[1]] * b1 + m.N[idx[2]] * b2;
+            if (toInst) ni = xformNormal(*toInst, ni);
+            smooth = normalizedOr(ni, ng);
         }
+        if (needN) b.N.set(k, smooth);
         if (needUV) {
             float u = b1, v = b2;
             if (!m.uv.empty()) {
@@ -299,13 +298,8 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
             // surface's (the interpolated vertex normals') where the mesh has them, so
             // that derivatives, and the level of detail of the shaders that read them,
             // do not jump from facet to facet of a tessellated curved surface.
-            V3f plane = ng;
-            if (!m.N.empty()) {
-                V3f ni = m.N[idx[0]] * b0 + m.N[idx[1]] * b1 + m.N[idx[2]] * b2;
-                if (toInst) ni = xformNormal(*toInst, ni);
-                ni = normalizedOr(ni, ng);
-                if (std::fabs(D.dot(ni)) > 0.05f * D.length()) plane = ni;
-            }
+            // (At grazing angles the facet's own plane is the safer one.)
+            const V3f plane = std::fabs(D.dot(smooth)) > 0.05f * D.length() ? smooth : ng;
             auto transfer = [&](const V3f& dO, const V3f& dD) {
                 const V3f o2 = O + dO, d2 = D + dD;
                 const float den = d2.dot(plane);

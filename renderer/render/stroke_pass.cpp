@@ -171,6 +171,14 @@ float luminance(const V3f& c) {
     return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z;
 }
 
+// A piece or dot nowhere wider than this (pixels) lays no ink, and would be an
+// empty path in SVG: it is not emitted.
+constexpr float kMinInkWidth = 0.05f;
+
+bool laysInk(const std::vector<float>& widths) {
+    return std::any_of(widths.begin(), widths.end(), [](float w) { return w > kMinInkWidth; });
+}
+
 // One line vertex after evaluation.
 struct Vertex {
     V2f raster;
@@ -558,12 +566,10 @@ class Evaluator {
     // ink area per length matches (pi w^2 / 4 per dot every s: s = pi w / (4 d)).
     void stipple(StrokePiece& run, const std::vector<float>& dens, const scene::StrokeLayer& L,
                  std::vector<StrokePiece>& out, StrokeStats& st) {
-        bool allSolid = true, inked = false;
-        for (size_t k = 0; k < run.points.size(); ++k) {
+        if (!laysInk(run.widths)) return;
+        bool allSolid = true;
+        for (size_t k = 0; k < run.points.size(); ++k)
             allSolid &= dens[k] >= 1 || solidAt(run.widths[k], dens[k], L);
-            inked |= run.widths[k] > 0.05f;
-        }
-        if (!inked) return;  // nowhere wider than a twentieth of a pixel: no ink, and no empty SVG path
         if (allSolid) {
             out.push_back(run);
             ++st.pieces;
@@ -572,9 +578,7 @@ class Evaluator {
         StrokePiece solid;
         solid.layer = run.layer;
         auto endSolid = [&]() {
-            // A piece nowhere wider than a twentieth of a pixel lays no ink (and would be an empty SVG path).
-            const bool inked = std::any_of(solid.widths.begin(), solid.widths.end(), [](float w) { return w > 0.05f; });
-            if (solid.points.size() >= 2 && inked) out.push_back(solid), ++st.pieces;
+            if (solid.points.size() >= 2 && laysInk(solid.widths)) out.push_back(solid), ++st.pieces;
             solid.points.clear(), solid.widths.clear();
         };
         float toNext = 0;  // arc length to the next dot
@@ -605,7 +609,7 @@ class Evaluator {
                 dot.dot = true;
                 dot.points.push_back(a + (b - a) * u);
                 dot.widths.push_back(w);
-                if (w > 0.05f) out.push_back(dot), ++st.dots;  // narrower: no ink, and no empty path in SVG
+                if (w > kMinInkWidth) out.push_back(dot), ++st.dots;
                 at += std::max(kPi * std::max(w, 1e-3f) / (4 * d), 1e-3f);
             }
             toNext = at - len;
@@ -637,10 +641,6 @@ class Evaluator {
     size_t rayCount_ = 0;
     bool tolerance_ = false;  // the current line's visibility rays stop short (contours)
 };
-
-}  // namespace
-
-namespace {
 
 // A contour layer's lines for this camera: creases and borders of the mesh, and
 // its smooth silhouettes seen from the eye (in the mesh's object space, where the

@@ -164,13 +164,12 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
         num("facingthreshold", pk.facingThreshold);
         num("depththreshold", pk.depthThreshold);
         num("objectthreshold", pk.objectThreshold);
-        num("creaseangle", pk.creaseAngle);
-        pk.creaseAngle = std::clamp(pk.creaseAngle, 0.f, 180.f);
         num("outlinewidth", pk.outlineWidth);
         num("outlinesoftness", pk.outlineSoftness);
         num("outlinestrength", pk.outlineStrength);
         num("papergrain", pk.paperGrain);
-        // The hatching shaders' level of detail: a bad value is an error, not a silent clamp.
+        // The crease angle and the hatching shaders' level of detail: a bad value is an
+        // error, not a silent clamp.
         auto setting = [&](const char* n, float& v, float lo, float hi) {
             const Param* q = p.find(n);
             if (!q) return;
@@ -183,6 +182,7 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
             }
             v = x;
         };
+        setting("creaseangle", pk.creaseAngle, 0, 180);
         setting("autolod", pk.autoLod, 0, 1);
         setting("pixelspacing", pk.pixelSpacing, 1, 1000);
         setting("minwidth", pk.minWidth, 0, 100);
