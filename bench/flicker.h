@@ -207,15 +207,22 @@ inline Result measure(const Frame& a, const Frame& b, const std::set<std::string
                                                            : std::string();
     };
     // Frame a's pixels hashed by reference position, per object, in cells of about
-    // two pixel footprints.
-    std::map<uint32_t, float> cellOf;
+    // two pixel footprints: the 99th percentile of the steps between neighbouring
+    // pixels (the largest is a jump across a fold of the object: a cell that size
+    // would hold most of it, and the search would take quadratic time).
+    std::map<uint32_t, std::vector<float>> steps;
     for (int y = 0; y + 1 < H; ++y)
         for (int x = 0; x + 1 < W; ++x) {
             const size_t i = size_t(y * W + x);
             if (!idA[i] || idA[i + 1] != idA[i]) continue;
-            float& c = cellOf[idA[i]];
-            c = std::max(c, 2 * (refA[i + 1] - refA[i]).length());
+            steps[idA[i]].push_back((refA[i + 1] - refA[i]).length());
         }
+    std::map<uint32_t, float> cellOf;
+    for (auto& [id, v] : steps) {
+        auto at = v.begin() + long(v.size() * 99 / 100);
+        std::nth_element(v.begin(), at, v.end());
+        cellOf[id] = 2 * *at;
+    }
     const auto key = gridCellKey;
     std::map<uint32_t, std::unordered_map<int64_t, std::vector<uint32_t>>> grid;
     for (size_t i = 0; i < refA.size(); ++i) {

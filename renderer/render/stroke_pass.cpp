@@ -22,6 +22,10 @@ namespace inkray::render {
 namespace {
 
 constexpr float kPi = 3.14159265358979f;
+// A streamline hierarchy's middle level (1/128 of the mesh's diagonal apart): the
+// unit of its field's lengths, and of the steps and shortest lines of the coarser
+// levels, so that those are sampled finely enough to be drawn close up.
+constexpr int kReferenceLevel = 5;
 
 // The symbols, in parameter order, with the meaning docs/strokes.md gives them.
 const std::vector<std::string> kSymbols = {
@@ -197,6 +201,12 @@ struct LayerJob {
     bool traced = false;  // by this pass (not from a cache)
     std::shared_ptr<CompiledFormula> formula;
     float spacingObject = 0, scale = 1;  // object spacing, and world units per object unit
+    // Level of detail (streamlines at "pixelspacing"): the hierarchy's level 0
+    // spacing (object units), and how many levels this camera can need.
+    bool lod = false;
+    float baseObject = 0;
+    uint32_t levels = 1;
+    size_t drawn = 0;  // lines of the levels this camera needs (the first ones)
     bool cullBack = true;  // closed or one-sided, and not "twosided" (set once the lines are in)
 };
 
@@ -210,8 +220,9 @@ class Evaluator {
     }
 
     // The pieces of one line, appended to `out`.
-    void line(const LayerJob& job, const strokes::Streamline& l, const std::vector<float>& gaps,
-              uint32_t setLayer, std::vector<StrokePiece>& out, StrokeStats& st) {
+    void line(const LayerJob& job, size_t lineIndex, uint32_t setLayer,
+              std::vector<StrokePiece>& out, StrokeStats& st) {
+        const strokes::Streamline& l = job.lines->lines[lineIndex];
         const scene::Mesh& m = *job.mesh;
         const scene::StrokeLayer& L = *job.layer;
         const size_t n = l.points.size();
@@ -256,10 +267,14 @@ class Evaluator {
             sym_[2][k] = facing;
             sym_[3][k] = (k < l.curvature.size() ? l.curvature[k] : 0.f) / job.scale;
             sym_[4][k] = depth;
-            sym_[5][k] = spacingWorld / pix;
             sym_[6][k] = arc[k] / total;
-            sym_[7][k] = std::min(2.f, (k < gaps.size() ? gaps[k] : job.spacingObject * 2) /
-                                           std::max(job.spacingObject, 1e-20f));
+            if (job.lod) {
+                lodAt(job, lineIndex, k, pix);
+            } else {
+                lod_[k] = 1;
+                sym_[5][k] = spacingWorld / pix;
+                sym_[7][k] = job.lines->gap(lineIndex, 0, k);
+            }
             P_[k] = p, N_[k] = Nf;
         }
         // Tips first computed (with the full line), then the line ends.
@@ -280,7 +295,7 @@ class Evaluator {
                 f *= u * u * (3 - 2 * u);
             }
             if (tip > 0) f *= std::clamp(std::min(arc[k], arc[n - 1] - arc[k]) / tip, 0.f, 1.f);
-            vx[k].width = w > 0 ? w * f : w;
+            vx[k].width = w > 0 ? w * f * lod_[k] : w;
             vx[k].density = std::clamp(density_[k], 0.f, 1.f);
         }
         split(vx, L, setLayer, out, st);
@@ -288,13 +303,33 @@ class Evaluator {
     }
 
   private:
+    // A hierarchy's level of detail at point k of line i, `pix` world units a pixel
+    // there: the continuous level lambda at which the lines are `pixelspacing`
+    // apart; levels up to floor(lambda) are drawn whole, the next one fades in by
+    // width (lod_), finer ones not at all. `spacing` is then the spacing of the
+    // whole lines over (1 + fade), so the ink per area, and the tone, hold through
+    // the fade; `gap` is blended between the two levels' gaps the same way.
+    void lodAt(const LayerJob& job, size_t i, size_t k, float pix) {
+        const strokes::LineSet& set = *job.lines;
+        const float baseWorld = job.baseObject * job.scale;
+        const float lambda = std::log2(std::max(baseWorld / (job.layer->pixelSpacing * pix), 1e-30f));
+        const uint32_t level = set.lines[i].level;
+        lod_[k] = level == 0 ? 1.f : std::clamp(lambda - float(level) + 1, 0.f, 1.f);
+        const float clamped = std::clamp(lambda, 0.f, float(job.levels - 1));
+        const uint32_t whole = uint32_t(clamped);
+        const float fade = clamped - float(whole);
+        sym_[5][k] = std::ldexp(baseWorld, -int(whole)) / pix / (1 + fade);
+        const float g0 = set.gap(i, whole, k), g1 = fade > 0 ? set.gap(i, whole + 1, k) : g0;
+        sym_[7][k] = g0 + (g1 - g0) * fade;
+    }
+
     V3f viewAxis(const V3f& p) const {
         return cam_.perspective() ? normalizedOr(p - eye_, viewAxis_) : viewAxis_;
     }
 
     void resize(size_t n) {
         for (auto& s : sym_) s.assign(n, 0.f);
-        corr_.assign(n, 1.f);
+        corr_.assign(n, 1.f), lod_.assign(n, 1.f);
         P_.assign(n, V3f(0)), N_.assign(n, V3f(0));
         width_.assign(n, 1.f), density_.assign(n, 1.f);
     }
@@ -630,7 +665,7 @@ class Evaluator {
     const vm::Services& sv_;
     V3f eye_, viewAxis_;
     std::vector<float> sym_[8];
-    std::vector<float> corr_, width_, density_, tmp_, cos_, vis2_;
+    std::vector<float> corr_, lod_, width_, density_, tmp_, cos_, vis2_;
     std::vector<V3f> P_, N_, pts_, bisect_;
     std::vector<uint32_t> who_, idx_, order_;
     std::vector<float> ox_, oy_, oz_, dx_, dy_, dz_, tn_, tf_, vis_;
@@ -748,24 +783,41 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
     }
     for (LayerJob& j : jobs) {
         const scene::StrokeLayer& L = *j.layer;
-        float spacing = L.spacing;
-        if (!(spacing > 0)) {
-            // From target pixels at the object's centre, quantized to steps of 2^(1/8)
-            // so a small camera move keeps the cached lines.
-            const auto& P = objectSpace[j.meshIndex].first;
-            V3f lo(1e30f), hi(-1e30f);
-            for (const V3f& p : P)
-                for (int c = 0; c < 3; ++c)
-                    lo[c] = std::min(lo[c], p[c]), hi[c] = std::max(hi[c], p[c]);
-            const V3f centre = xformPoint(j.mesh->objectToWorld, (lo + hi) * 0.5f);
-            const float world = L.pixelSpacing * camera.pixelSizeAt(std::max(camera.depth(centre),
-                                                                             camera.nearClip()));
-            spacing = world / j.scale;
-            const float diag = (hi - lo).length();
-            spacing = std::clamp(spacing, diag / 2000, std::max(diag / 4, 1e-20f));
-            spacing = std::exp2(std::round(std::log2(spacing) * 8) / 8);
+        const auto& P = objectSpace[j.meshIndex].first;
+        V3f lo(1e30f), hi(-1e30f);
+        for (const V3f& p : P)
+            for (int c = 0; c < 3; ++c) lo[c] = std::min(lo[c], p[c]), hi[c] = std::max(hi[c], p[c]);
+        const float diag = std::max((hi - lo).length(), 1e-20f);
+        if (L.spacing > 0) {
+            j.spacingObject = j.baseObject = L.spacing;
+            continue;
         }
-        j.spacingObject = spacing;
+        // From target pixels at the object's centre (tips, contour samples).
+        const V3f centre = xformPoint(j.mesh->objectToWorld, (lo + hi) * 0.5f);
+        const float pixCentre = camera.pixelSizeAt(std::max(camera.depth(centre), camera.nearClip()));
+        j.spacingObject = std::clamp(L.pixelSpacing * pixCentre / j.scale, diag / 2000, diag / 4);
+        if (L.lines != scene::StrokeLines::Streamlines) continue;
+        // A hierarchy from a quarter of the diagonal down, deep enough for the
+        // nearest vertex in view (+ one level fading in); its lines do not depend
+        // on the camera, so they stay cached through a zoom.
+        j.lod = true;
+        j.baseObject = diag / 4;
+        float nearest = INFINITY;
+        const float margin = 0.25f * float(std::max(scene.options.xres, scene.options.yres));
+        for (const V3f& p : P) {
+            V2f r;
+            float depth = 0;
+            const V3f w = xformPoint(j.mesh->objectToWorld, p);
+            if (!camera.project(w, r, depth) || depth > camera.farClip()) continue;
+            if (r.x < -margin || r.y < -margin || r.x > float(scene.options.xres) + margin ||
+                r.y > float(scene.options.yres) + margin)
+                continue;
+            nearest = std::min(nearest, std::max(depth, camera.nearClip()));
+        }
+        if (!std::isfinite(nearest)) nearest = std::max(camera.depth(centre), camera.nearClip());
+        const float lambda =
+            std::log2(j.baseObject * j.scale / (L.pixelSpacing * camera.pixelSizeAt(nearest)));
+        j.levels = uint32_t(std::clamp(std::floor(lambda) + 2, 1.f, float(strokes::kMaxLevels)));
     }
     StrokeStats& st = set.stats;
     tbb::task_arena arena(std::max(1, threads));
@@ -778,16 +830,20 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
                 j.lines = contourLines(*j.mesh, P, N, L, camera, L.step * j.spacingObject);
                 return;
             }
+            // The field is the hierarchy's, the same at every level and distance: its
+            // lengths are in units of the layer's spacing, or of the reference level.
+            const float fieldSpacing = j.lod ? std::ldexp(j.baseObject, -kReferenceLevel) : j.baseObject;
             strokes::FieldOptions fo;
             fo.anisotropy = L.anisotropy, fo.homogeneity = L.homogeneity;
-            fo.smoothRadius = 2 * L.smoothing * j.spacingObject;
+            fo.smoothRadius = 2 * L.smoothing * fieldSpacing;
             // Bends with a radius over 40 line spacings count as flat.
-            fo.flatCurvature = 1 / (40 * j.spacingObject);
+            fo.flatCurvature = 1 / (40 * fieldSpacing);
             strokes::StreamlineOptions so;
-            so.spacing = j.spacingObject, so.step = L.step, so.minLength = L.minLength,
+            so.spacing = j.baseObject, so.step = L.step, so.minLength = L.minLength,
             so.rotation = L.rotation;
             so.tipApproach = L.tipApproach;
-            j.lines = strokes::cachedLines(P, j.mesh->indices, N, fo, so, cacheDir, &j.traced);
+            if (j.lod) so.unitCap = fieldSpacing;
+            j.lines = strokes::cachedLines(P, j.mesh->indices, N, fo, so, j.levels, cacheDir, &j.traced);
         });
     });
     for (LayerJob& j : jobs) {
@@ -799,7 +855,8 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
                      (j.lines->closed || scene.attributes[j.mesh->attributes].sides == 1);
         if (j.layer->lines == scene::StrokeLines::Streamlines) (j.traced ? st.tracedLayers : st.cachedLayers)++;
         if (j.traced) st.fieldMs += j.lines->fieldMs, st.streamlinesMs += j.lines->streamlinesMs;
-        st.lines += j.lines->lines.size();
+        j.drawn = j.lines->levelEnd(j.levels - 1);
+        st.lines += j.drawn;
         set.layers.push_back({j.layer->color, j.meshIndex, j.layerIndex});
     }
     const auto t1 = std::chrono::steady_clock::now();
@@ -809,7 +866,7 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
     };
     std::vector<LineRef> refs;
     for (uint32_t ji = 0; ji < jobs.size(); ++ji)
-        for (uint32_t li = 0; li < jobs[ji].lines->lines.size(); ++li) refs.push_back({ji, li});
+        for (uint32_t li = 0; li < jobs[ji].drawn; ++li) refs.push_back({ji, li});
     std::vector<std::vector<StrokePiece>> pieces(refs.size());
     std::vector<StrokeStats> lineStats(refs.size());
     sv.tracer = nullptr;
@@ -822,8 +879,7 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
                               for (size_t i = r.begin(); i != r.end(); ++i) {
                                   const LayerJob& j = jobs[refs[i].job];
                                   StrokeStats s;
-                                  e->line(j, j.lines->lines[refs[i].line],
-                                          j.lines->gaps[refs[i].line], refs[i].job, pieces[i], s);
+                                  e->line(j, refs[i].line, refs[i].job, pieces[i], s);
                                   lineStats[i] = s;
                               }
                           });

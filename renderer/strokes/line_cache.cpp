@@ -1,5 +1,6 @@
 #include "strokes/line_cache.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -14,13 +15,26 @@ namespace inkray::strokes {
 
 namespace fs = std::filesystem;
 
+size_t LineSet::levelEnd(uint32_t level) const {
+    return size_t(std::partition_point(lines.begin(), lines.end(),
+                                       [&](const Streamline& l) { return l.level <= level; }) -
+                  lines.begin());
+}
+
+float LineSet::gap(size_t i, uint32_t m, size_t k) const {
+    if (i >= gaps.size() || i >= lines.size()) return 2;
+    const uint32_t own = lines[i].level;
+    const size_t n = lines[i].points.size(), at = size_t(std::max(m, own) - own) * n + k;
+    return k < n && at < gaps[i].size() ? gaps[i][at] : 2.f;
+}
+
 namespace {
 
 using Clock = std::chrono::steady_clock;
 constexpr char kMagic[8] = {'I', 'N', 'K', 'L', 'I', 'N', 'E', 'S'};
 // Part of every key: bump it whenever curvature.cpp, field.cpp or streamlines.cpp
 // change the lines they produce, or caches keep serving the old lines.
-constexpr uint32_t kFormatVersion = 3;
+constexpr uint32_t kFormatVersion = 4;  // 4: levels
 
 std::mutex memoryMutex;
 std::map<uint64_t, std::shared_ptr<const LineSet>>& memory() {
@@ -33,20 +47,27 @@ bool readFile(const fs::path& path, uint64_t key, LineSet& out) {
     if (!f) return false;
     bool ok = false;
     char magic[8];
-    uint32_t version = 0;
+    uint32_t version = 0, levels = 0;
     uint64_t fileKey = 0, count = 0;
+    float base = 0;
     if (std::fread(magic, 1, 8, f) == 8 && std::memcmp(magic, kMagic, 8) == 0 &&
         std::fread(&version, 4, 1, f) == 1 && version == kFormatVersion &&
-        std::fread(&fileKey, 8, 1, f) == 1 && fileKey == key && std::fread(&count, 8, 1, f) == 1 &&
-        count < (1u << 26)) {
+        std::fread(&fileKey, 8, 1, f) == 1 && fileKey == key && std::fread(&base, 4, 1, f) == 1 &&
+        base > 0 && std::fread(&levels, 4, 1, f) == 1 && levels >= 1 && levels <= kMaxLevels &&
+        std::fread(&count, 8, 1, f) == 1 && count < (1u << 26)) {
         ok = true;
+        out.baseSpacing = base, out.levels = levels;
         out.lines.resize(size_t(count));
+        uint32_t previous = 0;
         for (Streamline& l : out.lines) {
             uint32_t n = 0;
-            if (std::fread(&n, 4, 1, f) != 1 || n > (1u << 24)) {
+            // Levels come in order, coarse first.
+            if (std::fread(&l.level, 4, 1, f) != 1 || l.level < previous || l.level >= levels ||
+                std::fread(&n, 4, 1, f) != 1 || n > (1u << 24)) {
                 ok = false;
                 break;
             }
+            previous = l.level;
             l.points.resize(n), l.triangles.resize(n), l.curvature.resize(n);
             if (n && (std::fread(l.points.data(), sizeof(V3f), n, f) != n ||
                       std::fread(l.triangles.data(), 4, n, f) != n ||
@@ -59,7 +80,7 @@ bool readFile(const fs::path& path, uint64_t key, LineSet& out) {
         ok = ok && std::fgetc(f) == EOF;
     }
     std::fclose(f);
-    if (!ok) out.lines.clear();
+    if (!ok) out = LineSet();
     return ok;
 }
 
@@ -71,13 +92,13 @@ void writeFile(const fs::path& path, uint64_t key, const LineSet& s) {
         std::to_string(uint64_t(std::chrono::steady_clock::now().time_since_epoch().count()));
     FILE* f = std::fopen(tmp.c_str(), "wb");
     if (!f) return;  // an unwritable cache only costs time
-    bool ok = std::fwrite(kMagic, 1, 8, f) == 8 && std::fwrite(&kFormatVersion, 4, 1, f) == 1 &&
-              std::fwrite(&key, 8, 1, f) == 1;
     const uint64_t count = s.lines.size();
-    ok = ok && std::fwrite(&count, 8, 1, f) == 1;
+    bool ok = std::fwrite(kMagic, 1, 8, f) == 8 && std::fwrite(&kFormatVersion, 4, 1, f) == 1 &&
+              std::fwrite(&key, 8, 1, f) == 1 && std::fwrite(&s.baseSpacing, 4, 1, f) == 1 &&
+              std::fwrite(&s.levels, 4, 1, f) == 1 && std::fwrite(&count, 8, 1, f) == 1;
     for (const Streamline& l : s.lines) {
         const uint32_t n = uint32_t(l.points.size());
-        ok = ok && std::fwrite(&n, 4, 1, f) == 1;
+        ok = ok && std::fwrite(&l.level, 4, 1, f) == 1 && std::fwrite(&n, 4, 1, f) == 1;
         if (n)
             ok = ok && l.curvature.size() == n &&
                  std::fwrite(l.points.data(), sizeof(V3f), n, f) == n &&
@@ -87,6 +108,18 @@ void writeFile(const fs::path& path, uint64_t key, const LineSet& s) {
     ok = std::fclose(f) == 0 && ok;
     if (ok) fs::rename(tmp, path, ec);
     if (!ok || ec) fs::remove(tmp, ec);
+}
+
+// The gaps of the levels from `from` on, appended to each line's (in level order).
+void addGaps(LineSet& s, uint32_t from) {
+    s.gaps.resize(s.lines.size());
+    for (uint32_t m = from; m < s.levels; ++m) {
+        const float spacing = s.levelSpacing(m);
+        const size_t end = s.levelEnd(m);
+        const auto g = neighbourGaps(s.lines, 2 * spacing, end);
+        for (size_t i = 0; i < end; ++i)
+            for (float v : g[i]) s.gaps[i].push_back(std::min(v / spacing, 2.f));
+    }
 }
 
 }  // namespace
@@ -111,7 +144,7 @@ uint64_t lineKey(const std::vector<V3f>& P, const std::vector<uint32_t>& indices
     h.value(fo.anisotropy), h.value(fo.homogeneity), h.value(fo.fitWeight), h.value(fo.iterations),
         h.value(fo.smoothRadius), h.value(fo.flatCurvature);
     h.value(so.spacing), h.value(so.stopDistance), h.value(so.step), h.value(so.minLength),
-        h.value(so.rotation), h.value(so.tipApproach);
+        h.value(so.rotation), h.value(so.tipApproach), h.value(so.unitCap);
     h.value(uint64_t(so.maxPoints));
     return h.h;
 }
@@ -119,39 +152,62 @@ uint64_t lineKey(const std::vector<V3f>& P, const std::vector<uint32_t>& indices
 std::shared_ptr<const LineSet> cachedLines(const std::vector<V3f>& P,
                                            const std::vector<uint32_t>& indices,
                                            const std::vector<V3f>& N, const FieldOptions& fo,
-                                           const StreamlineOptions& so, const std::string& dir,
-                                           bool* traced) {
+                                           const StreamlineOptions& so, uint32_t levels,
+                                           const std::string& dir, bool* traced) {
     if (traced) *traced = false;
+    levels = std::clamp<uint32_t>(levels, 1, kMaxLevels);
     const uint64_t key = lineKey(P, indices, N, fo, so);
+    std::shared_ptr<const LineSet> have;
     {
         std::lock_guard<std::mutex> lock(memoryMutex);
         auto it = memory().find(key);
-        if (it != memory().end()) return it->second;
+        if (it != memory().end()) have = it->second;
     }
+    if (have && have->levels >= levels) return have;
     auto set = std::make_shared<LineSet>();
     char name[32];
     std::snprintf(name, sizeof name, "%016llx.lines", static_cast<unsigned long long>(key));
     const fs::path file = dir.empty() ? fs::path() : fs::path(dir) / "strokes" / name;
-    if (!dir.empty() && readFile(file, key, *set)) {
+    uint32_t gapsFrom = 0;
+    if (have) {
+        *set = *have;  // more levels on top of the ones in memory
+        set->fromCache = false;
+        gapsFrom = set->levels;
+    } else if (!dir.empty() && readFile(file, key, *set)) {
         set->fromCache = true;
     } else {
-        if (traced) *traced = true;
-        const auto t0 = std::chrono::steady_clock::now();
-        const DirectionField field = curvatureField(P, indices, N, fo);
-        const auto t1 = std::chrono::steady_clock::now();
-        set->lines = traceStreamlines(P, indices, field, so);
-        const auto t2 = std::chrono::steady_clock::now();
-        set->fieldMs = std::chrono::duration<double, std::milli>(t1 - t0).count();
-        if (!dir.empty()) writeFile(file, key, *set);
-        set->gaps = neighbourGaps(set->lines, 2 * so.spacing);
-        set->streamlinesMs = std::chrono::duration<double, std::milli>(Clock::now() - t1).count();
-        (void)t2;
+        set->baseSpacing = so.spacing, set->levels = 0;
     }
-    if (set->fromCache) set->gaps = neighbourGaps(set->lines, 2 * so.spacing);
-    set->closed = true;
-    for (int32_t nb : triangleNeighbors(indices)) set->closed &= nb >= 0;
+    if (set->levels < levels) {
+        if (traced) *traced = true;
+        const auto t0 = Clock::now();
+        if (!set->field) set->field = std::make_shared<DirectionField>(curvatureField(P, indices, N, fo));
+        const auto t1 = Clock::now();
+        if (gapsFrom > set->levels) gapsFrom = set->levels;
+        for (uint32_t l = set->levels; l < levels; ++l) {
+            StreamlineOptions at = so;
+            at.spacing = set->levelSpacing(l);
+            for (Streamline& line : traceStreamlines(P, indices, *set->field, at, set->lines)) {
+                line.level = l;
+                set->lines.push_back(std::move(line));
+            }
+        }
+        set->levels = levels;
+        if (!dir.empty()) writeFile(file, key, *set);
+        addGaps(*set, gapsFrom);
+        set->fieldMs = std::chrono::duration<double, std::milli>(t1 - t0).count();
+        set->streamlinesMs = std::chrono::duration<double, std::milli>(Clock::now() - t1).count();
+    } else {
+        addGaps(*set, gapsFrom);
+    }
+    if (!have) {
+        set->closed = true;
+        for (int32_t nb : triangleNeighbors(indices)) set->closed &= nb >= 0;
+    }
     std::lock_guard<std::mutex> lock(memoryMutex);
-    return memory().emplace(key, std::move(set)).first->second;
+    auto& slot = memory()[key];
+    if (!slot || slot->levels < set->levels) slot = std::move(set);
+    return slot;
 }
 
 void clearLineMemoryCache() {

@@ -48,6 +48,7 @@ class Tracer {
 public:
     Tracer(const std::vector<V3f>& P, const std::vector<uint32_t>& idx, const DirectionField& f, const StreamlineOptions& o)
         : P_(P), idx_(idx), f_(f), o_(o), nb_(triangleNeighbors(idx)), cell_(std::max(o.spacing, 1e-6f)) {
+        unit_ = std::min(o.spacing, o.unitCap);
         const float a = o.rotation * float(M_PI) / 180;
         cosA_ = std::cos(a), sinA_ = std::sin(a);
         normals_.resize(idx.size() / 3);
@@ -57,15 +58,26 @@ public:
         }
     }
 
-    std::vector<Streamline> run() {
+    std::vector<Streamline> run(const std::vector<Streamline>& existing) {
         std::vector<Streamline> lines;
         const size_t nt = idx_.size() / 3;
+        std::deque<Location> seeds;
+        // Coarser lines block the new ones like finished lines do; their ids follow
+        // the new lines' range (negative), so no new line mistakes one for itself.
+        for (size_t i = 0; i < existing.size(); ++i) {
+            const Streamline& line = existing[i];
+            if (line.points.size() != line.triangles.size()) continue;
+            bool inMesh = true;
+            for (uint32_t t : line.triangles) inMesh &= t < nt;
+            if (!inMesh) continue;
+            insertLine(line, -2 - int(i));
+            spawnSeeds(line, seeds);
+        }
         // Face centroids in a scattered order (a fixed stride through the faces).
         size_t stride = 7919 % std::max<size_t>(nt, 1);
         if (stride == 0) stride = 1;
         while (nt > 1 && std::gcd(stride, nt) != 1) ++stride;
         size_t nextFace = 0, facesTried = 0;
-        std::deque<Location> seeds;
         for (;;) {
             Location seed;
             if (!seeds.empty()) {
@@ -85,16 +97,8 @@ public:
             Streamline line = traceFrom(seed, int(lines.size()));
             float length = 0;
             for (size_t k = 1; k < line.points.size(); ++k) length += (line.points[k] - line.points[k - 1]).length();
-            if (length < o_.minLength * o_.spacing) continue;
-            const int id = int(lines.size());
-            // Each sample remembers how far it is from its line's nearer tip: a
-            // growing line may come closer there (the lines then taper into the gap).
-            float fromStart = 0;
-            for (size_t k = 1; k < line.points.size(); ++k) {
-                fromStart += (line.points[k] - line.points[k - 1]).length();
-                insert(line.points[k - 1], line.points[k], id, std::min(fromStart, length - fromStart));
-            }
-            if (line.points.size() == 1) insert(line.points[0], line.points[0], id, 0);
+            if (length < o_.minLength * unit_) continue;
+            insertLine(line, int(lines.size()));
             spawnSeeds(line, seeds);
             lines.push_back(std::move(line));
         }
@@ -192,7 +196,7 @@ private:
             V3f prev = fieldDirection(l) * (side ? -1.f : 1.f);
             if (!(prev.length2() > 0)) break;
             s.points.push_back(position(l)), s.triangles.push_back(l.tri);
-            const float h = o_.step * o_.spacing;
+            const float h = o_.step * unit_;
             while (s.points.size() < o_.maxPoints / 2) {
                 // Classic RK4 on the surface: the field sampled at the start, twice
                 // half a step ahead and a whole step ahead, each probe walked over
@@ -243,6 +247,28 @@ private:
         }
     }
 
+    // Each sample remembers how far it is from its line's nearer tip: a growing
+    // line may come closer there (the lines then taper into the gap).
+    void insertLine(const Streamline& line, int id) {
+        const size_t n = line.points.size();
+        float length = 0;
+        for (size_t k = 1; k < n; ++k) length += (line.points[k] - line.points[k - 1]).length();
+        // Chords of up to an eighth of a spacing (the steps of a hierarchy's coarse
+        // lines are much shorter than their spacing): fewer samples per cell, and a
+        // chord strays from the line by a negligible fraction of the stop distance.
+        const float chord = o_.spacing / 8;
+        float fromStart = 0, sinceLast = 0;
+        size_t last = 0;
+        for (size_t k = 1; k < n; ++k) {
+            const float d = (line.points[k] - line.points[k - 1]).length();
+            fromStart += d, sinceLast += d;
+            if (k + 1 < n && sinceLast + (line.points[k + 1] - line.points[k]).length() <= chord) continue;
+            insert(line.points[last], line.points[k], id, std::min(fromStart, length - fromStart));
+            last = k, sinceLast = 0;
+        }
+        if (n == 1) insert(line.points[0], line.points[0], id, 0);
+    }
+
     // Barycentrics of a point of triangle l.tri.
     bool locate(const V3f& p, Location& l) const {
         const uint32_t* t = &idx_[3 * size_t(l.tri)];
@@ -282,17 +308,22 @@ private:
     bool nearOthers(const V3f& p, float r, int self, bool nearTips) const {
         const int cx = int(std::floor(p.x / cell_)), cy = int(std::floor(p.y / cell_)), cz = int(std::floor(p.z / cell_));
         const int reach = int(std::ceil(r / cell_));
+        auto inCell = [&](int x, int y, int z) {
+            auto it = grid_.find(key(x, y, z));
+            if (it == grid_.end()) return false;
+            for (const Sample& s : it->second) {
+                if (s.line == self) continue;
+                const float rr = nearTips && s.tip < o_.spacing ? r * o_.tipApproach : r;
+                if (segmentDistance2(p, s.a, s.b) < rr * rr) return true;
+            }
+            return false;
+        };
+        // The point's own cell first: most hits are there.
+        if (inCell(cx, cy, cz)) return true;
         for (int dz = -reach; dz <= reach; ++dz)
             for (int dy = -reach; dy <= reach; ++dy)
-                for (int dx = -reach; dx <= reach; ++dx) {
-                    auto it = grid_.find(key(cx + dx, cy + dy, cz + dz));
-                    if (it == grid_.end()) continue;
-                    for (const Sample& s : it->second) {
-                        if (s.line == self) continue;
-                        const float rr = nearTips && s.tip < o_.spacing ? r * o_.tipApproach : r;
-                        if (segmentDistance2(p, s.a, s.b) < rr * rr) return true;
-                    }
-                }
+                for (int dx = -reach; dx <= reach; ++dx)
+                    if ((dx || dy || dz) && inCell(cx + dx, cy + dy, cz + dz)) return true;
         return false;
     }
 
@@ -304,45 +335,60 @@ private:
     std::vector<V3f> normals_;
     float cell_;
     float cosA_ = 1, sinA_ = 0;
+    float unit_ = 0;  // of step and minLength
     std::unordered_map<int64_t, std::vector<Sample>> grid_;
 };
 
 }  // namespace
 
 std::vector<Streamline> traceStreamlines(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
-                                         const DirectionField& field, const StreamlineOptions& options) {
+                                         const DirectionField& field, const StreamlineOptions& options,
+                                         const std::vector<Streamline>& existing) {
     if (indices.size() < 3 || field.direction.size() != P.size() || !(options.spacing > 0) || !std::isfinite(options.spacing))
         return {};
     for (uint32_t i : indices)
         if (i >= P.size()) return {};  // documented: a mesh with bad indices gets no lines
-    return Tracer(P, indices, field, options).run();
+    return Tracer(P, indices, field, options).run(existing);
 }
 
 }  // namespace inkray::strokes
 
 namespace inkray::strokes {
 
-std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lines, float reach) {
-    std::vector<std::vector<float>> gaps(lines.size());
+std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lines, float reach, size_t count) {
+    const size_t nl = std::min(count, lines.size());
+    std::vector<std::vector<float>> gaps(nl);
     if (!(reach > 0)) return gaps;
     // Segments hashed into every cell (of size `reach`) their bounding boxes touch,
     // so a query looks at the 27 cells around a point.
     struct Seg {
-        uint32_t line, k;
+        uint32_t line, a, b;  // a chord between two of the line's points
     };
     const float inv = 1 / reach;
     auto cellOf = [&](float v) { return int(std::floor(v * inv)); };
     const auto key = gridCellKey;
     std::unordered_map<int64_t, std::vector<Seg>> grid;
-    for (size_t i = 0; i < lines.size(); ++i)
-        for (size_t k = 1; k < lines[i].points.size(); ++k) {
-            const V3f a = lines[i].points[k - 1], b = lines[i].points[k];
+    // Chords of up to reach / 4: a line sampled much finer than the reach (a
+    // hierarchy's coarse levels) puts fewer segments in each cell, and where a
+    // chord crosses the query's plane is within a sagitta of the line's crossing.
+    const float chord = reach / 4;
+    for (size_t i = 0; i < nl; ++i) {
+        const auto& pts = lines[i].points;
+        size_t last = 0;
+        float since = 0;
+        for (size_t k = 1; k < pts.size(); ++k) {
+            since += (pts[k] - pts[k - 1]).length();
+            if (k + 1 < pts.size() && since + (pts[k + 1] - pts[k]).length() <= chord) continue;
+            const V3f a = pts[last], b = pts[k];
             for (int z = cellOf(std::min(a.z, b.z)); z <= cellOf(std::max(a.z, b.z)); ++z)
                 for (int y = cellOf(std::min(a.y, b.y)); y <= cellOf(std::max(a.y, b.y)); ++y)
                     for (int x = cellOf(std::min(a.x, b.x)); x <= cellOf(std::max(a.x, b.x)); ++x)
-                        grid[key(x, y, z)].push_back({uint32_t(i), uint32_t(k)});
+                        grid[key(x, y, z)].push_back({uint32_t(i), uint32_t(last), uint32_t(k)});
+            last = k, since = 0;
         }
-    // The gap at points about reach / 4 apart along each line, interpolated between.
+    }
+    // The gap at points about reach / 2 (a spacing) apart along each line,
+    // interpolated between (it changes over spacings, not steps).
     auto gapAt = [&](size_t i, size_t k) {
         const auto& pts = lines[i].points;
         const V3f p = pts[k];
@@ -357,7 +403,7 @@ std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lin
                     if (it == grid.end()) continue;
                     for (const Seg& s : it->second) {
                         if (s.line == i) continue;
-                        const V3f a = lines[s.line].points[s.k - 1], b = lines[s.line].points[s.k];
+                        const V3f a = lines[s.line].points[s.a], b = lines[s.line].points[s.b];
                         const float da = (a - p).dot(t), db = (b - p).dot(t);
                         if ((da > 0 && db > 0) || (da < 0 && db < 0) || da == db) continue;
                         const V3f q = a + (b - a) * (da / (da - db));
@@ -366,8 +412,8 @@ std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lin
                 }
         return std::sqrt(best2);
     };
-    const float stride = reach * 0.25f;
-    for (size_t i = 0; i < lines.size(); ++i) {
+    const float stride = reach * 0.5f;
+    for (size_t i = 0; i < nl; ++i) {
         const auto& pts = lines[i].points;
         const size_t n = pts.size();
         gaps[i].assign(n, reach);

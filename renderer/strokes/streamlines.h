@@ -6,6 +6,7 @@
 // lines at `spacing`, then at face centroids (Jobard and Lefer's strategy), so
 // lines fill the surface at an even spacing.
 #pragma once
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -28,9 +29,15 @@ struct StreamlineOptions {
     // tips but put more samples under 0.8 x spacing from their neighbours.
     float tipApproach = 1;
     size_t maxPoints = 4000;    // per line
+    // step and minLength are in units of min(spacing, unitCap): the coarse levels of
+    // a hierarchy are sampled as finely as a middle one (they are drawn close up too).
+    float unitCap = INFINITY;
 };
 
 struct Streamline {
+    // Its level in a hierarchy (line_cache.h): 0 for the coarsest lines; each level
+    // halves the spacing. A single set's lines are all level 0.
+    uint32_t level = 0;
     std::vector<V3f> points;
     std::vector<uint32_t> triangles;  // the triangle each point lies in
     std::vector<float> curvature;     // max(|k1|, |k2|) at each point
@@ -38,8 +45,12 @@ struct Streamline {
 
 // A mesh whose indices point past its vertices, or a spacing that is not a
 // positive number, gives no lines.
+// `existing` lines (a coarser level of a hierarchy) stay as they are: the new lines
+// keep `stopDistance` from them as from each other, and are seeded first a spacing
+// beside them (in their order), then at face centroids. Only the new lines come back.
 std::vector<Streamline> traceStreamlines(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
-                                         const DirectionField& field, const StreamlineOptions& options = {});
+                                         const DirectionField& field, const StreamlineOptions& options = {},
+                                         const std::vector<Streamline>& existing = {});
 
 }  // namespace inkray::strokes
 
@@ -48,6 +59,8 @@ namespace inkray::strokes {
 // Tapering (Zander et al.): at each point of each line, the plane orthogonal to the
 // line's local direction; the nearest point where another line crosses it, within
 // `reach`. gaps[line][point] is that distance, or `reach` when no line crosses near.
-std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lines, float reach);
+// Only the first `count` lines take part (a hierarchy's coarser levels).
+std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lines, float reach,
+                                              size_t count = SIZE_MAX);
 
 }  // namespace inkray::strokes

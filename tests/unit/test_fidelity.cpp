@@ -103,3 +103,16 @@ TEST(Fidelity, PlaneHatchingDoesNotPopInADolly) {
     EXPECT_EQ(pairs.size(), 8u);
     EXPECT_LE(ratio, 2.0);
 }
+
+// Streamlines on the bunny keep their lines through the same dolly: the layer's
+// hierarchy fades its finest level in by width instead of laying the lines out
+// anew at each spacing step (22.9 before it).
+TEST(Fidelity, StreamlinesDoNotPopInADolly) {
+    std::vector<double> pairs;
+    const double ratio = fidelity::dollyPopRatio(
+        "Surface \"penink\" \"float planes\" [0]\nAttribute \"strokes\" \"float pixelspacing\" [5]",
+        "Translate 0.2 -0.95 0 Scale 10 10 10 Geometry \"mesh\" \"string filename\" [\"stanford-bunny.obj\"]",
+        &pairs);
+    EXPECT_EQ(pairs.size(), 8u);
+    EXPECT_LE(ratio, 2.0);
+}

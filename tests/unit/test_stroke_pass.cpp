@@ -236,11 +236,10 @@ WorldBegin
 }
 
 TEST_F(StrokePass, ToneOnALitSphereFollowsTheDiffuseShade) {
-    // width = (1 - light) * spacing * 1.3 (lines lie about 1.3 spacings apart on
-    // average once thinned by their neighbours): blurred, the ink should be 1 - N.L,
-    // compared with the default surface's Lambert shade of the same frame.
-    const std::string strokeLine =
-        R"(Attribute "strokes" "float pixelspacing" [5] "string width" ["(1 - light) * spacing * 1.3"])";
+    // The default width and density formulas (docs/strokes.md), through the
+    // hierarchy's fade-in: blurred, the ink should be 1 - N.L, compared with the
+    // default surface's Lambert shade of the same frame (0.057 when written).
+    const std::string strokeLine = R"(Attribute "strokes" "float pixelspacing" [5])";
     const std::string rib = R"(
 Format 320 320 1
 PixelSamples 1 1
@@ -308,7 +307,7 @@ WorldEnd
     ASSERT_GT(n, 1000);
     const double mae = err / n;
     std::printf("tone_mae=%.4f over %d pixels\n", mae, n);
-    EXPECT_LT(mae, 0.08);
+    EXPECT_LT(mae, 0.07);
 }
 
 TEST_F(StrokePass, LinesAreCachedOnDiskAndCorruptFilesAreIgnored) {

@@ -3,9 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 
 #include "strokes/curvature.h"
 #include "strokes/field.h"
+#include "strokes/line_cache.h"
 #include "strokes/streamlines.h"
 
 using namespace inkray;
@@ -294,4 +296,119 @@ TEST(Streamlines, AwkwardMeshesAreHandled) {
     EXPECT_TRUE(strokes::traceStreamlines(m.P, idx, bad, o).empty());
     o.spacing = 0;
     EXPECT_TRUE(strokes::traceStreamlines(m.P, m.indices, field, o).empty());
+}
+
+namespace {
+
+// The nearest sample of another line among the first `count` lines, for each
+// sample of the lines [from, count).
+std::vector<float> nearestAmong(const std::vector<strokes::Streamline>& lines, size_t from, size_t count) {
+    std::vector<float> out;
+    for (size_t a = from; a < count; ++a)
+        for (const V3f& p : lines[a].points) {
+            float best = 1e30f;
+            for (size_t b = 0; b < count; ++b) {
+                if (b == a) continue;
+                for (const V3f& q : lines[b].points) best = std::min(best, (p - q).length());
+            }
+            out.push_back(best);
+        }
+    return out;
+}
+
+bool sameLines(const strokes::LineSet& a, const strokes::LineSet& b, size_t count) {
+    if (a.lines.size() < count || b.lines.size() < count) return false;
+    for (size_t i = 0; i < count; ++i)
+        if (a.lines[i].level != b.lines[i].level || a.lines[i].points != b.lines[i].points ||
+            a.lines[i].triangles != b.lines[i].triangles)
+            return false;
+    return true;
+}
+
+}  // namespace
+
+// Each level of a hierarchy is traced between the coarser lines at half their
+// spacing: the lines of levels 0..m are an evenly spaced set at that level's
+// spacing, and the coarser ones are left as they were.
+TEST(StreamlineHierarchy, LevelsNestAndHalveTheSpacing) {
+    strokes::clearLineMemoryCache();
+    auto m = torusMesh(128, 48, 1.2f, 0.45f);
+    strokes::StreamlineOptions o;
+    o.spacing = 0.48f;
+    o.unitCap = 0.12f;
+    auto set = strokes::cachedLines(m.P, m.indices, m.N, {}, o, 3, "");
+    ASSERT_EQ(set->levels, 3u);
+    EXPECT_FLOAT_EQ(set->levelSpacing(2), 0.12f);
+    size_t previousEnd = 0;
+    for (uint32_t level = 0; level < 3; ++level) {
+        const size_t end = set->levelEnd(level);
+        ASSERT_GT(end, previousEnd) << "level " << level << " has lines";
+        for (size_t i = previousEnd; i < end; ++i) ASSERT_EQ(set->lines[i].level, level);
+        const float spacing = set->levelSpacing(level);
+        const auto d = nearestAmong(set->lines, previousEnd, end);
+        int within = 0;
+        float closest = 1e30f;
+        for (float x : d) within += x >= 0.8f * spacing * 0.99f && x <= 1.6f * spacing, closest = std::min(closest, x);
+        std::printf("level %u: lines %zu..%zu spacing_within=%.3f closest=%.3f\n", level, previousEnd, end,
+                    double(within) / double(d.size()), double(closest / spacing));
+        // The new lines sit between the old ones, a spacing of their level away.
+        EXPECT_GE(double(within) / double(d.size()), 0.9) << "level " << level;
+        EXPECT_GT(closest, 0.5f * spacing) << "level " << level;
+        previousEnd = end;
+    }
+    EXPECT_EQ(previousEnd, set->lines.size());
+    // Gaps are per level, in that level's spacings: a level-0 line's gap among
+    // levels 0..2 is mostly about one (its new neighbours), never over two.
+    const auto& l0 = set->lines[0];
+    float mean0 = 0, mean2 = 0;
+    for (size_t k = 0; k < l0.points.size(); ++k) {
+        EXPECT_LE(set->gap(0, 2, k), 2.f);
+        mean0 += set->gap(0, 0, k), mean2 += set->gap(0, 2, k);
+    }
+    mean0 /= float(l0.points.size()), mean2 /= float(l0.points.size());
+    EXPECT_GT(mean2, 0.6f);
+    EXPECT_LT(mean2, 1.4f);
+    EXPECT_GT(mean0, 0.f);
+}
+
+// More levels later (the camera came closer) are traced on top of the cached ones,
+// in memory or from the disk cache, and give exactly the lines of a fresh trace.
+TEST(StreamlineHierarchy, AddedLevelsMatchAFreshTrace) {
+    auto m = torusMesh(96, 36, 1.2f, 0.45f);
+    strokes::StreamlineOptions o;
+    o.spacing = 0.6f;
+    o.unitCap = 0.15f;
+    strokes::clearLineMemoryCache();
+    const auto fresh = strokes::cachedLines(m.P, m.indices, m.N, {}, o, 3, "");
+    strokes::clearLineMemoryCache();
+    const auto two = strokes::cachedLines(m.P, m.indices, m.N, {}, o, 2, "");
+    EXPECT_EQ(two->levels, 2u);
+    bool traced = false;
+    const auto three = strokes::cachedLines(m.P, m.indices, m.N, {}, o, 3, "", &traced);
+    EXPECT_TRUE(traced);
+    EXPECT_EQ(three->lines.size(), fresh->lines.size());
+    EXPECT_TRUE(sameLines(*three, *fresh, fresh->lines.size()));
+    // Fewer levels than cached: the same hierarchy, nothing traced.
+    EXPECT_EQ(strokes::cachedLines(m.P, m.indices, m.N, {}, o, 1, "", &traced), three);
+    EXPECT_FALSE(traced);
+
+    const std::string dir = ::testing::TempDir() + "/inkray_hierarchy_cache";
+    std::filesystem::remove_all(dir);
+    strokes::clearLineMemoryCache();
+    strokes::cachedLines(m.P, m.indices, m.N, {}, o, 2, dir);
+    strokes::clearLineMemoryCache();
+    const auto extended = strokes::cachedLines(m.P, m.indices, m.N, {}, o, 3, dir, &traced);
+    EXPECT_TRUE(traced);
+    EXPECT_TRUE(sameLines(*extended, *fresh, fresh->lines.size()));
+    strokes::clearLineMemoryCache();
+    const auto loaded = strokes::cachedLines(m.P, m.indices, m.N, {}, o, 3, dir, &traced);
+    EXPECT_FALSE(traced);
+    EXPECT_TRUE(loaded->fromCache);
+    EXPECT_EQ(loaded->levels, 3u);
+    EXPECT_TRUE(sameLines(*loaded, *fresh, fresh->lines.size()));
+    for (size_t i = 0; i < fresh->lines.size(); ++i)
+        for (size_t k = 0; k < fresh->lines[i].points.size(); ++k)
+            ASSERT_EQ(loaded->gap(i, 2, k), fresh->gap(i, 2, k));
+    std::filesystem::remove_all(dir);
+    strokes::clearLineMemoryCache();
 }
