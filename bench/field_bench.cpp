@@ -6,7 +6,10 @@
 //   redraw_ms   a new 1920x1080 camera with the lines cached: visibility rays,
 //               symbols, the width formula in the VM, pieces, and the Cairo raster;
 //   svg_ms      the same strokes written as SVG;
-//   trace_ms    for scale: Embree alone tracing one primary ray per pixel of that frame.
+//   trace_ms    for scale: Embree alone tracing one primary ray per pixel of that frame;
+//   hierarchy_ms  a level-of-detail hierarchy of 7 levels (the finest at diagonal /
+//               256, streamlines + gaps), against single_256_ms, one set at that
+//               spacing, in the same run (hierarchy_ratio).
 // Medians of --runs runs (default 5).
 #include <chrono>
 #include <cmath>
@@ -55,6 +58,7 @@ double msSince(Clock::time_point t) { return std::chrono::duration<double, std::
 scene::SceneDesc strokeScene(const scene::Mesh& mesh, float spacing, float angle) {
     scene::SceneDesc sc;
     sc.options.xres = 1920, sc.options.yres = 1080;
+    sc.options.strokes.cacheDir = "off";  // cold means cold: no disk cache
     sc.camera.projection = scene::ProjectionType::Perspective;
     sc.camera.fov = 30;
     V3f lo(1e30f), hi(-1e30f);
@@ -140,6 +144,30 @@ void measure(const char* name, const scene::Mesh& m, int runs) {
         tt.push_back(traceOnly(second, es));
     }
     std::remove(svg.c_str());
+    // The level-of-detail hierarchy (pixelspacing layers): levels 0..6, the finest
+    // at diagonal / 256, against one set traced at that spacing, in the same run.
+    const float diag = (hi - lo).length();
+    std::vector<double> th, t1;
+    size_t hierarchyLines = 0, singleLines = 0;
+    for (int r = 0; r < runs; ++r) {
+        strokes::StreamlineOptions so;
+        so.spacing = diag / 4, so.unitCap = diag / 128;
+        strokes::FieldOptions fo;
+        fo.smoothRadius = 2 * diag / 128, fo.flatCurvature = 1 / (40 * diag / 128);
+        strokes::clearLineMemoryCache();
+        const auto h = strokes::cachedLines(m.P, m.indices, m.N, fo, so, 7, "");
+        th.push_back(h->streamlinesMs), hierarchyLines = h->lines.size();
+        strokes::StreamlineOptions one;
+        one.spacing = diag / 256;
+        strokes::clearLineMemoryCache();
+        const auto s1 = strokes::cachedLines(m.P, m.indices, m.N, fo, one, 1, "");
+        t1.push_back(s1->streamlinesMs), singleLines = s1->lines.size();
+    }
+    strokes::clearLineMemoryCache();
+    std::printf("%s_hierarchy_ms=%.1f\n%s_hierarchy_lines=%zu\n%s_single_256_ms=%.1f\n%s_single_256_lines=%zu\n"
+                "%s_hierarchy_ratio=%.2f\n",
+                name, bench::median(th), name, hierarchyLines, name, bench::median(t1), name, singleLines, name,
+                bench::median(th) / std::max(bench::median(t1), 1e-9));
     std::printf("%s_triangles=%zu\n%s_field_ms=%.1f\n%s_streamlines_ms=%.1f\n%s_lines=%zu\n%s_samples=%zu\n", name,
                 m.triangleCount(), name, bench::median(tf), name, bench::median(ts), name, lines, name, samples);
     std::printf("%s_visible_samples=%zu\n%s_pieces=%zu\n%s_redraw_ms=%.1f\n%s_svg_ms=%.1f\n%s_trace_ms=%.1f\n", name,

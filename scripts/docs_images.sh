@@ -40,6 +40,13 @@ done
   && cp "$tmp/fbunny_raw.rib" ./.fbunny_raw.rib \
   && "$build/bin/render" -q .fbunny_raw.rib -o "$tmp/fbunny_raw.exr" --preview "$sout/fidelity_bunny_raw.png"; \
   rm -f ./.fbunny_raw.rib)
+# The bunny's line hierarchy at three distances (docs/strokes.md "Level of detail").
+(cd "$root/scenes/fidelity" && for z in 8.4 4.2 2.1; do
+   sed "s|Translate 0 0.05 4.2|Translate 0 0.05 $z|; s|Format 960 720 1|Format 480 360 1|" bunny.rib > ./.fbunny_$z.rib
+   "$build/bin/render" -q .fbunny_$z.rib -o "$tmp/fbunny_$z.exr" --preview "$tmp/fbunny_$z.png"
+   rm -f ./.fbunny_$z.rib
+ done)
+oiiotool "$tmp/fbunny_8.4.png" "$tmp/fbunny_4.2.png" "$tmp/fbunny_2.1.png" --mosaic 3x1 -o "$sout/hierarchy_distances.png"
 echo "docs images: $(ls "$sout" | wc -l) pictures in docs/images/strokes/"
 # docs/animation.md: frames 1, 12 and 24 of the demo animation, side by side.
 aout="$root/docs/images/animation"

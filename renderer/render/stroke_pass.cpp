@@ -26,6 +26,8 @@ constexpr float kPi = 3.14159265358979f;
 // unit of its field's lengths, and of the steps and shortest lines of the coarser
 // levels, so that those are sampled finely enough to be drawn close up.
 constexpr int kReferenceLevel = 5;
+// Pixels beyond the frame's edge where stroke samples still count.
+constexpr float kFrameMargin = 64;
 
 // The symbols, in parameter order, with the meaning docs/strokes.md gives them.
 const std::vector<std::string> kSymbols = {
@@ -206,6 +208,10 @@ struct LayerJob {
     bool lod = false;
     float baseObject = 0;
     uint32_t levels = 1;
+    // The level at that near depth: nearer points draw as if they were there, so
+    // the finest level is never asked for before it is traced (and does not pop in
+    // when it is).
+    float lambdaCap = 0;
     size_t drawn = 0;  // lines of the levels this camera needs (the first ones)
     bool cullBack = true;  // closed or one-sided, and not "twosided" (set once the lines are in)
 };
@@ -253,6 +259,10 @@ class Evaluator {
             float depth = 0;
             const bool inFront = cam_.project(p, vx[k].raster, depth);
             front[k] &= inFront && depth >= cam_.nearClip() && depth <= cam_.farClip();
+            // Far outside the frame: no rays (a pen width's taper there is not seen).
+            front[k] &= vx[k].raster.x > -kFrameMargin && vx[k].raster.y > -kFrameMargin &&
+                        vx[k].raster.x < float(scene_.options.xres) + kFrameMargin &&
+                        vx[k].raster.y < float(scene_.options.yres) + kFrameMargin;
             const float pix = std::max(cam_.pixelSizeAt(depth), 1e-20f);
             // Density correction: the line's sideways direction (tangent x normal)
             // seen on the view plane; short where lines crowd towards a silhouette.
@@ -312,7 +322,8 @@ class Evaluator {
     void lodAt(const LayerJob& job, size_t i, size_t k, float pix) {
         const strokes::LineSet& set = *job.lines;
         const float baseWorld = job.baseObject * job.scale;
-        const float lambda = std::log2(std::max(baseWorld / (job.layer->pixelSpacing * pix), 1e-30f));
+        const float lambda = std::min(
+            std::log2(std::max(baseWorld / (job.layer->pixelSpacing * pix), 1e-30f)), job.lambdaCap);
         const uint32_t level = set.lines[i].level;
         lod_[k] = level == 0 ? 1.f : std::clamp(lambda - float(level) + 1, 0.f, 1.f);
         const float clamped = std::clamp(lambda, 0.f, float(job.levels - 1));
@@ -798,26 +809,31 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
         j.spacingObject = std::clamp(L.pixelSpacing * pixCentre / j.scale, diag / 2000, diag / 4);
         if (L.lines != scene::StrokeLines::Streamlines) continue;
         // A hierarchy from a quarter of the diagonal down, deep enough for the
-        // nearest vertex in view (+ one level fading in); its lines do not depend
-        // on the camera, so they stay cached through a zoom.
+        // near part of what is in frame (the 10th percentile of the depths of the
+        // vertices there; nearer points are drawn as if they were there), plus one
+        // level fading in. Its lines do not depend on the camera, so they stay
+        // cached through a zoom, and a closer camera only adds levels.
         j.lod = true;
         j.baseObject = diag / 4;
-        float nearest = INFINITY;
-        const float margin = 0.25f * float(std::max(scene.options.xres, scene.options.yres));
+        std::vector<float> depths;
         for (const V3f& p : P) {
             V2f r;
             float depth = 0;
             const V3f w = xformPoint(j.mesh->objectToWorld, p);
-            if (!camera.project(w, r, depth) || depth > camera.farClip()) continue;
-            if (r.x < -margin || r.y < -margin || r.x > float(scene.options.xres) + margin ||
-                r.y > float(scene.options.yres) + margin)
-                continue;
-            nearest = std::min(nearest, std::max(depth, camera.nearClip()));
+            if (!camera.project(w, r, depth) || depth < camera.nearClip() || depth > camera.farClip()) continue;
+            if (r.x >= 0 && r.y >= 0 && r.x <= float(scene.options.xres) && r.y <= float(scene.options.yres))
+                depths.push_back(depth);
         }
-        if (!std::isfinite(nearest)) nearest = std::max(camera.depth(centre), camera.nearClip());
+        float nearDepth = std::max(camera.depth(centre), camera.nearClip());
+        if (!depths.empty()) {
+            auto at = depths.begin() + long(depths.size() / 10);
+            std::nth_element(depths.begin(), at, depths.end());
+            nearDepth = *at;
+        }
         const float lambda =
-            std::log2(j.baseObject * j.scale / (L.pixelSpacing * camera.pixelSizeAt(nearest)));
+            std::log2(j.baseObject * j.scale / (L.pixelSpacing * camera.pixelSizeAt(nearDepth)));
         j.levels = uint32_t(std::clamp(std::floor(lambda) + 2, 1.f, float(strokes::kMaxLevels)));
+        j.lambdaCap = std::min(lambda, float(j.levels) - 1);
     }
     StrokeStats& st = set.stats;
     tbb::task_arena arena(std::max(1, threads));

@@ -359,34 +359,62 @@ std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lin
     const size_t nl = std::min(count, lines.size());
     std::vector<std::vector<float>> gaps(nl);
     if (!(reach > 0)) return gaps;
-    // Segments hashed into every cell (of size `reach`) their bounding boxes touch,
-    // so a query looks at the 27 cells around a point.
+    // Chords hashed into every cell (of size `reach`) their bounding boxes touch,
+    // so a query looks at the 27 cells around a point. All chords are known before
+    // the first query: one flat table, filled in two passes (count, then place).
     struct Seg {
-        uint32_t line, a, b;  // a chord between two of the line's points
+        V3f a, b;  // a chord between two of the line's points
+        uint32_t line;
     };
     const float inv = 1 / reach;
     auto cellOf = [&](float v) { return int(std::floor(v * inv)); };
     const auto key = gridCellKey;
-    std::unordered_map<int64_t, std::vector<Seg>> grid;
     // Chords of up to reach / 4: a line sampled much finer than the reach (a
     // hierarchy's coarse levels) puts fewer segments in each cell, and where a
     // chord crosses the query's plane is within a sagitta of the line's crossing.
     const float chord = reach / 4;
-    for (size_t i = 0; i < nl; ++i) {
-        const auto& pts = lines[i].points;
-        size_t last = 0;
-        float since = 0;
-        for (size_t k = 1; k < pts.size(); ++k) {
-            since += (pts[k] - pts[k - 1]).length();
-            if (k + 1 < pts.size() && since + (pts[k + 1] - pts[k]).length() <= chord) continue;
-            const V3f a = pts[last], b = pts[k];
-            for (int z = cellOf(std::min(a.z, b.z)); z <= cellOf(std::max(a.z, b.z)); ++z)
-                for (int y = cellOf(std::min(a.y, b.y)); y <= cellOf(std::max(a.y, b.y)); ++y)
-                    for (int x = cellOf(std::min(a.x, b.x)); x <= cellOf(std::max(a.x, b.x)); ++x)
-                        grid[key(x, y, z)].push_back({uint32_t(i), uint32_t(last), uint32_t(k)});
-            last = k, since = 0;
+    auto forEachChord = [&](auto&& f) {
+        for (size_t i = 0; i < nl; ++i) {
+            const auto& pts = lines[i].points;
+            size_t last = 0;
+            float since = 0;
+            for (size_t k = 1; k < pts.size(); ++k) {
+                since += (pts[k] - pts[k - 1]).length();
+                if (k + 1 < pts.size() && since + (pts[k + 1] - pts[k]).length() <= chord) continue;
+                const V3f a = pts[last], b = pts[k];
+                for (int z = cellOf(std::min(a.z, b.z)); z <= cellOf(std::max(a.z, b.z)); ++z)
+                    for (int y = cellOf(std::min(a.y, b.y)); y <= cellOf(std::max(a.y, b.y)); ++y)
+                        for (int x = cellOf(std::min(a.x, b.x)); x <= cellOf(std::max(a.x, b.x)); ++x)
+                            f(key(x, y, z), Seg{a, b, uint32_t(i)});
+                last = k, since = 0;
+            }
         }
-    }
+    };
+    size_t total = 0;
+    forEachChord([&](int64_t, const Seg&) { ++total; });
+    // Open addressing, at most half full: slot -> cell key, and its range of chords.
+    size_t capacity = 16;
+    while (capacity < 2 * total) capacity *= 2;
+    const size_t mask = capacity - 1;
+    std::vector<int64_t> slotKey(capacity, 0);
+    std::vector<uint8_t> used(capacity, 0);
+    std::vector<uint32_t> first(capacity + 1, 0);
+    auto slotOf = [&](int64_t k, bool insert) -> int64_t {
+        size_t h = size_t(uint64_t(k) * 0x9E3779B97F4A7C15ull >> 20) & mask;
+        for (;; h = (h + 1) & mask) {
+            if (!used[h]) {
+                if (!insert) return -1;
+                used[h] = 1, slotKey[h] = k;
+                return int64_t(h);
+            }
+            if (slotKey[h] == k) return int64_t(h);
+        }
+    };
+    forEachChord([&](int64_t k, const Seg&) { ++first[size_t(slotOf(k, true)) + 1]; });
+    for (size_t h = 0; h < capacity; ++h) first[h + 1] += first[h];
+    std::vector<Seg> segs(total);
+    std::vector<uint32_t> fill(first.begin(), first.end() - 1);
+    forEachChord([&](int64_t k, const Seg& sg) { segs[fill[size_t(slotOf(k, false))]++] = sg; });
     // The gap at points about reach / 2 (a spacing) apart along each line,
     // interpolated between (it changes over spacings, not steps).
     auto gapAt = [&](size_t i, size_t k) {
@@ -399,14 +427,14 @@ std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lin
         for (int dz = -1; dz <= 1; ++dz)
             for (int dy = -1; dy <= 1; ++dy)
                 for (int dx = -1; dx <= 1; ++dx) {
-                    auto it = grid.find(key(cx + dx, cy + dy, cz + dz));
-                    if (it == grid.end()) continue;
-                    for (const Seg& s : it->second) {
-                        if (s.line == i) continue;
-                        const V3f a = lines[s.line].points[s.a], b = lines[s.line].points[s.b];
-                        const float da = (a - p).dot(t), db = (b - p).dot(t);
+                    const int64_t h = slotOf(key(cx + dx, cy + dy, cz + dz), false);
+                    if (h < 0) continue;
+                    for (uint32_t j = first[size_t(h)]; j < first[size_t(h) + 1]; ++j) {
+                        const Seg& sg = segs[j];
+                        if (sg.line == i) continue;
+                        const float da = (sg.a - p).dot(t), db = (sg.b - p).dot(t);
                         if ((da > 0 && db > 0) || (da < 0 && db < 0) || da == db) continue;
-                        const V3f q = a + (b - a) * (da / (da - db));
+                        const V3f q = sg.a + (sg.b - sg.a) * (da / (da - db));
                         best2 = std::min(best2, (q - p).length2());
                     }
                 }
