@@ -143,12 +143,22 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
         return;
     }
     if (name == "inkray" || name == "render" || name == "limits") {
-        if (const Param* q = p.find("seed")) o.seed = uint64_t(q->ints.empty() ? 0 : q->ints[0]);
-        if (const Param* q = p.find("tessellation")) o.tessellation = std::clamp(q->ints.empty() ? int(q->floats[0]) : q->ints[0], 0, 4096);
-        if (const Param* q = p.find("maxtessellation")) o.maxTessellation = std::clamp(q->ints.empty() ? int(q->floats[0]) : q->ints[0], 8, 4096);
-        if (const Param* q = p.find("shaderoptimize"))
-            o.shaderOptimize = (q->ints.empty() ? int(q->floats[0]) : q->ints[0]) > 0 ? 2 : 0;
-        if (const Param* q = p.find("subdivlevel")) o.subdivLevel = std::clamp(q->ints.empty() ? int(q->floats[0]) : q->ints[0], 1, 6);
+        // A number, or an error at the parameter when it was given none (an inline
+        // "string tessellation" has no numbers to read).
+        auto number = [&](const char* n, int& v) {
+            const Param* q = p.find(n);
+            if (!q) return false;
+            if (q->ints.empty() && q->floats.empty())
+                sceneError(q->loc, "Option \"" + name + "\" \"" + n + "\" needs a number");
+            v = p.getInt(n, v);
+            return true;
+        };
+        int n = 0;
+        if (number("seed", n)) o.seed = uint64_t(n);
+        if (number("tessellation", n = o.tessellation)) o.tessellation = std::clamp(n, 0, 4096);
+        if (number("maxtessellation", n = o.maxTessellation)) o.maxTessellation = std::clamp(n, 8, 4096);
+        if (number("shaderoptimize", n = 0)) o.shaderOptimize = n > 0 ? 2 : 0;
+        if (number("subdivlevel", n = o.subdivLevel)) o.subdivLevel = std::clamp(n, 1, 6);
         if (const Param* q = p.find("background"); q && q->floats.size() >= 3)
             o.background = V3f(q->floats[0], q->floats[1], q->floats[2]);
         return;
