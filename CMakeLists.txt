@@ -55,6 +55,9 @@ target_include_directories(inkray_osd SYSTEM INTERFACE ${OSD_INCLUDE_DIR})
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(INKRAY_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "Shared test material (models)")
 
+# Headers the renderer and the shader compiler share (include/inkray/).
+add_library(inkray_common INTERFACE)
+target_include_directories(inkray_common INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 add_subdirectory(renderer)
 add_subdirectory(sl_compiler)
 if(INKRAY_BENCH)

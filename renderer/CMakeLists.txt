@@ -16,7 +16,7 @@ add_library(inkray_rib STATIC
   util/diagnostics.cpp
   rib/tokenizer.cpp rib/params.cpp rib/parser.cpp rib/catrib.cpp)
 target_include_directories(inkray_rib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${INKRAY_GEN_DIR})
-target_link_libraries(inkray_rib PUBLIC Imath::Imath ZLIB::ZLIB)
+target_link_libraries(inkray_rib PUBLIC inkray_common Imath::Imath ZLIB::ZLIB)
 
 # The scene description and its builder: RIB to plain data (no Embree, no OIIO).
 add_library(inkray_scene STATIC

@@ -3,7 +3,7 @@
 # renderer's VM shares with it.
 add_library(inkray_bytecode STATIC bytecode/bytecode.cpp)
 target_include_directories(inkray_bytecode PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/bytecode)
-target_link_libraries(inkray_bytecode PUBLIC ZLIB::ZLIB)
+target_link_libraries(inkray_bytecode PUBLIC inkray_common ZLIB::ZLIB)
 
 add_library(inkray_slc_front STATIC
   src/diagnostics.cpp src/lexer.cpp src/preprocessor.cpp src/ast.cpp src/parser.cpp

@@ -57,13 +57,13 @@ void reportFormulaErrors(const sl::Diagnostics& diags, int formulaLine, const st
     for (const sl::Diagnostic& d : diags.all()) {
         if (d.severity != sl::Severity::Error) continue;
         std::ostringstream m;
-        m << loc.str() << ": error: Attribute \"strokes\" \"" << which << "\": " << d.message;
+        m << "Attribute \"strokes\" \"" << which << "\": " << d.message;
         if (d.loc.line == formulaLine) {
             const int col = std::max(1, d.loc.column);
             m << " (column " << col << " of the formula)\n    " << text << "\n    "
               << std::string(size_t(col - 1), ' ') << "^";
         }
-        Diagnostics::global().formatted(m.str(), true);
+        Diagnostics::global().error(loc, m.str());
         return;  // the first error is the useful one
     }
 }
@@ -81,18 +81,14 @@ std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L,
         std::string why;
         f->program = library ? library->find(L.shader, why) : nullptr;
         if (!f->program) {
-            Diagnostics::global().formatted(
-                L.widthLoc.str() + ": error: Attribute \"strokes\" \"shader\": stroke shader \"" +
-                    L.shader + "\" " + (why.empty() ? "not found" : why),
-                true);
+            Diagnostics::global().error(L.widthLoc, "Attribute \"strokes\" \"shader\": stroke shader \"" +
+                                                        L.shader + "\" " + (why.empty() ? "not found" : why));
             return f;
         }
         if (f->program->module.kind != slo::ShaderKind::Surface) {
-            Diagnostics::global().formatted(
-                L.widthLoc.str() + ": error: Attribute \"strokes\" \"shader\": \"" + L.shader +
-                    "\" is not a surface shader (a stroke shader is one with output width and "
-                    "density)",
-                true);
+            Diagnostics::global().error(L.widthLoc, "Attribute \"strokes\" \"shader\": \"" + L.shader +
+                                                        "\" is not a surface shader (a stroke shader is one "
+                                                        "with output width and density)");
             f->program = nullptr;
             return f;
         }
@@ -136,8 +132,7 @@ std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L,
         try {
             f->program = vm::Program::create(std::move(out.shaders.front()), "<stroke formula>");
         } catch (const slo::BytecodeError& e) {
-            Diagnostics::global().formatted(
-                L.widthLoc.str() + ": error: stroke formula: " + e.what(), true);
+            Diagnostics::global().error(L.widthLoc, std::string("stroke formula: ") + e.what());
             return f;
         }
     }
@@ -148,10 +143,8 @@ std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L,
         if (s.output && s.name == "width" && s.type == slo::Type::Float) hasWidth = true;
     }
     if (!hasWidth) {
-        Diagnostics::global().formatted(L.widthLoc.str() +
-                                            ": error: Attribute \"strokes\" \"shader\": \"" +
-                                            L.shader + "\" has no output float parameter 'width'",
-                                        true);
+        Diagnostics::global().error(L.widthLoc, "Attribute \"strokes\" \"shader\": \"" + L.shader +
+                                                    "\" has no output float parameter 'width'");
         f->program = nullptr;
         return f;
     }
@@ -497,9 +490,7 @@ class Evaluator {
             try {
                 machine_.runSurface(sv_, *instance_, g);
             } catch (const vm::RunError& e) {
-                Diagnostics::global().formatted(
-                    job.layer->widthLoc.str() + ": error: stroke formula stopped: " + e.message,
-                    true);
+                Diagnostics::global().error(job.layer->widthLoc, "stroke formula stopped: " + e.message);
                 return false;
             }
             if (machine_.readOutput("width", tmp_) == 1)

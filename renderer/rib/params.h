@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "util/math.h"
-#include "util/source_loc.h"
+#include "inkray/source_loc.h"
 
 namespace inkray::rib {
 

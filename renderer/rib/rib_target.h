@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "rib/params.h"
-#include "util/source_loc.h"
+#include "inkray/source_loc.h"
 
 namespace inkray::rib {
 

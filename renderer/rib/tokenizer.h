@@ -3,7 +3,7 @@
 #include <string>
 #include <vector>
 
-#include "util/source_loc.h"
+#include "inkray/source_loc.h"
 
 namespace inkray::rib {
 

@@ -9,7 +9,7 @@
 
 #include "rib/params.h"
 #include "util/math.h"
-#include "util/source_loc.h"
+#include "inkray/source_loc.h"
 
 namespace inkray::scene {
 

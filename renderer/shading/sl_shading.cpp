@@ -66,7 +66,7 @@ std::shared_ptr<const vm::Program> compileSource(const std::string& path, const 
         compiledCache()[h] = prog;
         return prog;
     } catch (const slo::BytecodeError& e) {
-        why = path + ": error: " + e.what();
+        why = SourceLoc::inFile(path).diagnostic("error", e.what());
         return nullptr;
     }
 }
@@ -78,7 +78,7 @@ std::shared_ptr<const vm::Program> loadSlo(const std::string& path, std::string&
     try {
         return vm::Program::create(slo::deserialize(ss.str()), path);
     } catch (const slo::BytecodeError& e) {
-        why = path + ": error: " + e.what();
+        why = SourceLoc::inFile(path).diagnostic("error", e.what());
         return nullptr;
     }
 }
@@ -298,7 +298,7 @@ void SlScene::reportOnce(const std::string& key, const std::string& message, boo
     }
     if (!before.empty()) Diagnostics::global().formatted(before, isError);
     if (isError) {
-        if (loc) Diagnostics::global().formatted(loc->str() + ": error: " + message, true);
+        if (loc) Diagnostics::global().error(*loc, message);
         else Diagnostics::global().error(message);
     } else {
         if (loc) Diagnostics::global().warning(*loc, message);

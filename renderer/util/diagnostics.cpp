@@ -3,7 +3,7 @@
 namespace inkray {
 
 std::string InkrayError::formatted() const {
-    if (hasLoc_) return loc_.str() + ": error: " + what();
+    if (hasLoc_) return loc_.diagnostic("error", what());
     return std::string("error: ") + what();
 }
 
@@ -29,7 +29,7 @@ void Diagnostics::emit(const std::string& line, bool isError) {
 
 void Diagnostics::warning(const SourceLoc& loc, const std::string& message) {
     ++warnings_;
-    emit(loc.str() + ": warning: " + message);
+    emit(loc.diagnostic("warning", message));
 }
 
 void Diagnostics::warning(const std::string& message) {
@@ -42,6 +42,11 @@ void Diagnostics::formatted(const std::string& lines, bool isError) {
     else ++warnings_;
     if (!isError && quiet_) return;
     emit(lines, isError);
+}
+
+void Diagnostics::error(const SourceLoc& loc, const std::string& message) {
+    ++errors_;
+    emit(loc.diagnostic("error", message), true);
 }
 
 void Diagnostics::error(const std::string& message) {

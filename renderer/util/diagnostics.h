@@ -11,7 +11,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "util/source_loc.h"
+#include "inkray/source_loc.h"
 
 namespace inkray {
 
@@ -55,6 +55,7 @@ public:
     void warning(const SourceLoc& loc, const std::string& message);
     void warning(const std::string& message);
     // A non-fatal error: the render goes on, exit code becomes 1.
+    void error(const SourceLoc& loc, const std::string& message);
     void error(const std::string& message);
     // Lines already formatted by another tool (the shader compiler's diagnostics),
     // counted as an error or a warning.

@@ -43,7 +43,7 @@ std::string Gen::typeText(const Val& v) {
 // Module building
 
 uint16_t Gen::fileIndex(const Loc& loc) {
-    const std::string name = loc.file ? *loc.file : "<input>";
+    const std::string name = loc.fileName();
     auto it = fileIdx_.find(name);
     if (it != fileIdx_.end()) return it->second;
     m_.files.push_back(name);

@@ -31,7 +31,7 @@ void Diagnostics::add(Severity s, const Loc& loc, const std::string& m) {
 std::vector<std::string> Diagnostics::headlines() const {
     std::vector<std::string> out;
     for (const Diagnostic& d : list_)
-        out.push_back(d.loc.str() + (d.severity == Severity::Error ? ": error: " : ": warning: ") + d.message);
+        out.push_back(d.loc.diagnostic(d.severity == Severity::Error ? "error" : "warning", d.message));
     return out;
 }
 

@@ -7,13 +7,13 @@
 #include <string>
 #include <vector>
 
+#include "inkray/source_loc.h"
+
 namespace inkray::sl {
 
-struct Loc {
-    std::shared_ptr<const std::string> file;
-    int line = 0, column = 0;
-    std::string str() const { return (file ? *file : std::string("<input>")) + ":" + std::to_string(line) + ":" + std::to_string(column); }
-};
+// The renderer's location type (include/inkray/source_loc.h): one type from the
+// shader's tokens to the renderer's diagnostics.
+using Loc = inkray::SourceLoc;
 
 // The text of every file read, kept so diagnostics can quote the line.
 class SourceFiles {

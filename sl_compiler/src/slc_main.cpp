@@ -77,7 +77,7 @@ int main(int argc, char** argv) {
     if (disasm && fs::path(input).extension() == ".slo") {
         std::ifstream in(input, std::ios::binary);
         if (!in) {
-            std::cerr << input << ": error: cannot open\n";
+            std::cerr << SourceLoc::inFile(input).diagnostic("error", "cannot open") << "\n";
             return 4;
         }
         std::stringstream ss;
@@ -85,7 +85,7 @@ int main(int argc, char** argv) {
         try {
             std::cout << slo::disassemble(slo::deserialize(ss.str()), sourceLine);
         } catch (const slo::BytecodeError& e) {
-            std::cerr << input << ": error: " << e.what() << "\n";
+            std::cerr << SourceLoc::inFile(input).diagnostic("error", e.what()) << "\n";
             return 1;
         }
         return 0;
@@ -100,7 +100,7 @@ int main(int argc, char** argv) {
         else options.preprocess.defines.push_back({d.substr(0, eq), d.substr(eq + 1)});
     }
     if (!fs::exists(input)) {
-        std::cerr << input << ": error: no such file\n";
+        std::cerr << SourceLoc::inFile(input).diagnostic("error", "no such file") << "\n";
         return 4;
     }
     sl::SourceFiles sources;
@@ -112,7 +112,10 @@ int main(int argc, char** argv) {
         return 1;
     }
     if (!output.empty() && out.shaders.size() > 1) {
-        std::cerr << input << ": error: -o names one file, but the source defines " << out.shaders.size() << " shaders\n";
+        std::cerr << SourceLoc::inFile(input).diagnostic(
+                         "error", "-o names one file, but the source defines " + std::to_string(out.shaders.size()) +
+                                      " shaders")
+                  << "\n";
         return 2;
     }
     for (const slo::Module& m : out.shaders) {
@@ -121,7 +124,7 @@ int main(int argc, char** argv) {
         const fs::path target = output.empty() ? fs::path(m.name + ".slo") : fs::path(output);
         std::string error;
         if (!writeAtomically(target, slo::serialize(m), error)) {
-            std::cerr << target.string() << ": error: " << error << "\n";
+            std::cerr << SourceLoc::inFile(target.string()).diagnostic("error", error) << "\n";
             return 4;
         }
     }
