@@ -267,4 +267,38 @@ void EmbreeScene::occluded(size_t n, const float* ox, const float* oy, const flo
     }
 }
 
+void EmbreeScene::intersect(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
+                            const float* dy, const float* dz, float tnear, float tfar, RTCHit* hits,
+                            float* tHit, unsigned mask, bool coherent) const {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = coherent ? contextFlags() : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+    alignas(64) RTCRayHit16 rh;
+    alignas(64) int valid[16];
+    for (size_t base = 0; base < n; base += 16) {
+        const size_t m = std::min<size_t>(16, n - base);
+        for (size_t k = 0; k < 16; ++k) {
+            const size_t i = base + std::min(k, m - 1);
+            valid[k] = k < m ? -1 : 0;
+            rh.ray.org_x[k] = ox[i], rh.ray.org_y[k] = oy[i], rh.ray.org_z[k] = oz[i];
+            rh.ray.dir_x[k] = dx[i], rh.ray.dir_y[k] = dy[i], rh.ray.dir_z[k] = dz[i];
+            rh.ray.tnear[k] = tnear, rh.ray.tfar[k] = tfar;
+            rh.ray.time[k] = 0, rh.ray.mask[k] = mask, rh.ray.id[k] = unsigned(k), rh.ray.flags[k] = 0;
+            rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+            rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+        }
+        rtcIntersect16(valid, scene_, &ctx, &rh);
+        for (size_t k = 0; k < m; ++k) {
+            RTCHit& h = hits[base + k];
+            h.geomID = rh.hit.geomID[k];
+            if (h.geomID == RTC_INVALID_GEOMETRY_ID) continue;
+            h.primID = rh.hit.primID[k];
+            h.instID[0] = rh.hit.instID[0][k];
+            h.u = rh.hit.u[k], h.v = rh.hit.v[k];
+            h.Ng_x = rh.hit.Ng_x[k], h.Ng_y = rh.hit.Ng_y[k], h.Ng_z = rh.hit.Ng_z[k];
+            tHit[base + k] = rh.ray.tfar[k];
+        }
+    }
+}
+
 }  // namespace inkray::accel

@@ -351,23 +351,13 @@ void EmbreeTracer::traceLayers(size_t n, const float* ox, const float* oy, const
     B.hits.resize(n);
     B.tHit.resize(n);
     B.hitIndex.clear();
-    RTCIntersectContext ictx;
-    rtcInitIntersectContext(&ictx);
+    scene->intersect(n, ox, oy, oz, dx, dy, dz, 0, INFINITY, B.hits.data(), B.tHit.data(), accel::kCameraRays,
+                     false);
+    const V3f bg = desc->options.background;
     for (size_t i = 0; i < n; ++i) {
-        RTCRayHit rh;
-        rh.ray.org_x = ox[i], rh.ray.org_y = oy[i], rh.ray.org_z = oz[i];
-        rh.ray.dir_x = dx[i], rh.ray.dir_y = dy[i], rh.ray.dir_z = dz[i];
-        rh.ray.tnear = 0, rh.ray.tfar = INFINITY, rh.ray.time = 0;
-        rh.ray.mask = accel::kCameraRays, rh.ray.id = unsigned(i), rh.ray.flags = 0;
-        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-        rtcIntersect1(scene->handle(), &ictx, &rh);
-        const V3f bg = desc->options.background;
         rgb[3 * i] = bg.x, rgb[3 * i + 1] = bg.y, rgb[3 * i + 2] = bg.z;
         if (alpha) alpha[i] = 0;
-        if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
-        B.hits[i] = rh.hit;
-        B.tHit[i] = rh.ray.tfar;
+        if (B.hits[i].geomID == RTC_INVALID_GEOMETRY_ID) continue;
         B.hitIndex.push_back(uint32_t(i));
     }
     if (B.hitIndex.empty()) return;
@@ -476,6 +466,7 @@ void fillSampleValues(const AovTable& aovs, const ShadingBatch& b, const Shading
 // Per-thread buffers reused from tile to tile.
 struct TileScratch {
     std::vector<float> rx, ry, tHit, values;
+    std::vector<float> ox, oy, oz, dx, dy, dz;  // the camera rays
     std::vector<uint16_t> sampleIndex;
     std::vector<uint32_t> order;
     std::vector<float*> dst;
@@ -584,39 +575,16 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
         }
         S.tHit.resize(ns), S.hits.resize(ns);
         S.hitSample.clear();
-        RTCIntersectContext ictx;
-        rtcInitIntersectContext(&ictx);
-        ictx.flags = es.contextFlags();
-        alignas(64) RTCRayHit16 rh;
-        alignas(64) int valid[16];
-        for (size_t base = 0; base < ns; base += 16) {
-            const size_t m = std::min<size_t>(16, ns - base);
-            for (size_t k = 0; k < 16; ++k) {
-                const size_t i = base + std::min(k, m - 1);
-                V3f o, d;
-                I.camera.ray(S.rx[i], S.ry[i], o, d);
-                valid[k] = k < m ? -1 : 0;
-                rh.ray.org_x[k] = o.x, rh.ray.org_y[k] = o.y, rh.ray.org_z[k] = o.z;
-                rh.ray.dir_x[k] = d.x, rh.ray.dir_y[k] = d.y, rh.ray.dir_z[k] = d.z;
-                rh.ray.tnear[k] = tnear, rh.ray.tfar[k] = tfar;
-                rh.ray.time[k] = 0, rh.ray.mask[k] = accel::kCameraRays, rh.ray.id[k] = unsigned(k), rh.ray.flags[k] = 0;
-                rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-                rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
-            }
-            rtcIntersect16(valid, es.handle(), &ictx, &rh);
-            for (size_t k = 0; k < m; ++k) {
-                if (rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
-                const size_t i = base + k;
-                RTCHit& h = S.hits[i];
-                h.geomID = rh.hit.geomID[k];
-                h.primID = rh.hit.primID[k];
-                h.instID[0] = rh.hit.instID[0][k];
-                h.u = rh.hit.u[k], h.v = rh.hit.v[k];
-                h.Ng_x = rh.hit.Ng_x[k], h.Ng_y = rh.hit.Ng_y[k], h.Ng_z = rh.hit.Ng_z[k];
-                S.tHit[i] = rh.ray.tfar[k];
-                S.hitSample.push_back(uint32_t(i));
-            }
+        for (auto* v : {&S.ox, &S.oy, &S.oz, &S.dx, &S.dy, &S.dz}) v->resize(ns);
+        for (size_t i = 0; i < ns; ++i) {
+            V3f o, d;
+            I.camera.ray(S.rx[i], S.ry[i], o, d);
+            S.ox[i] = o.x, S.oy[i] = o.y, S.oz[i] = o.z, S.dx[i] = d.x, S.dy[i] = d.y, S.dz[i] = d.z;
         }
+        es.intersect(ns, S.ox.data(), S.oy.data(), S.oz.data(), S.dx.data(), S.dy.data(), S.dz.data(), tnear,
+                     tfar, S.hits.data(), S.tHit.data());
+        for (size_t i = 0; i < ns; ++i)
+            if (S.hits[i].geomID != RTC_INVALID_GEOMETRY_ID) S.hitSample.push_back(uint32_t(i));
         primary += ns;
         hitCount += S.hitSample.size();
         // Shade all hits of the tile as one batch.
