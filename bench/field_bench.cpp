@@ -22,7 +22,7 @@
 #include "accel/embree_scene.h"
 #include "output/stroke_draw.h"
 #include "render/camera.h"
-#include "render/stroke_pass.h"
+#include "render/passes/stroke_pass.h"
 #include "scene/mesh_io.h"
 #include "strokes/line_cache.h"
 #include "strokes/field.h"

@@ -18,8 +18,9 @@
 #include "render/camera.h"
 #include "render/filter.h"
 #include "output/stroke_draw.h"
-#include "render/penink_pass.h"
-#include "render/stroke_pass.h"
+#include "render/passes/penink_pass.h"
+#include "render/passes/post_passes.h"
+#include "render/passes/stroke_pass.h"
 #include "shading/default_surface.h"
 #include "shading/sl_shading.h"
 #include "util/diagnostics.h"
@@ -772,143 +773,23 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     stats.shadowRays = tracer.rays;
     stats.hits = hitCount;
 
-    // Exposure on the colour: (gain * Ci) ^ (1 / gamma).
-    const float gain = I.scene.options.gain, gamma = I.scene.options.gamma;
-    if (gain != 1 || gamma != 1)
-        for (const AovSpec& spec : aovs_.aovs) {
-            if (spec.source != AovSource::Ci) continue;
-            for (size_t p = 0; p < size_t(W) * size_t(H); ++p)
-                for (int c = 0; c < 3; ++c) {
-                    float& v = image[p * size_t(C) + size_t(spec.offset + c)];
-                    v = std::pow(std::max(0.f, v * gain), 1.f / gamma);
-                }
-        }
-
-    // The pen-and-ink pass: outlines from the edge buffer, paper, the composite.
-    PeninkLayers penink;
-    int edgeAov = -1;
-    const bool peninkOn = I.scene.options.penink.composite;
-    if (peninkOn) {
-        auto offsetOf = [&](const char* name) {
-            for (size_t k = 0; k < aovs_.aovs.size(); ++k)
-                if (aovs_.aovs[k].name == name) return int(k);
-            return -1;
-        };
-        const int ci = offsetOf("Ci"), al = offsetOf("a"), ink = offsetOf("ink"), nrm = offsetOf("N");
-        edgeAov = offsetOf("edge");
-        if (ci >= 0 && al >= 0 && ink >= 0 && edgeAov >= 0 && aovs_.aovs[size_t(edgeAov)].components == 3 &&
-            aovs_.aovs[size_t(ink)].components == 1)
-            penink = peninkPass(I.scene.options.penink, image.data(), W, H, C, aovs_.aovs[size_t(ci)].offset,
-                                aovs_.aovs[size_t(al)].offset, aovs_.aovs[size_t(edgeAov)].offset, aovs_.aovs[size_t(ink)].offset,
-                                nrm >= 0 ? aovs_.aovs[size_t(nrm)].offset : -1);
-        else
-            Diagnostics::global().warning("Option \"penink\" \"composite\": the edge and ink outputs must be a color and a float; no pass");
-    }
-
+    // The post passes on the merged frame (passes/post_passes.h), then the files.
+    FrameBuffer frame;
+    frame.pixels = image.data(), frame.width = W, frame.height = H, frame.channels = C;
+    frame.region = crop, frame.aovs = &aovs_;
+    std::vector<ExtraLayer> extras;
+    exposurePass(I.scene.options, frame);
+    const PeninkLayers penink = peninkPostPass(I.scene.options, frame, extras);
     // Object-space strokes, drawn and composited over the frame (docs/strokes.md).
     std::vector<float> strokeLayer;
     strokes_ = strokes::StrokeSet();
     if (sceneHasStrokes(I.scene)) {
         strokes_ = strokePass(I.scene, es, I.camera, slScene, threads);
         strokeLayer = output::rasterizeStrokes(strokes_, crop.x0, crop.y0, W, H);
-        int ci = -1, al = -1;
-        for (size_t k = 0; k < aovs_.aovs.size(); ++k) {
-            if (aovs_.aovs[k].name == "Ci") ci = aovs_.aovs[k].offset;
-            if (aovs_.aovs[k].name == "a") al = aovs_.aovs[k].offset;
-        }
-        const scene::StrokeComposite mode = I.scene.options.strokes.composite;
-        const V3f bg = I.scene.options.strokes.background;
-        for (size_t s = 0; s < size_t(W) * size_t(H) && ci >= 0; ++s) {
-            const float* k = &strokeLayer[4 * s];
-            float* c = &image[s * size_t(C) + size_t(ci)];
-            for (int j = 0; j < 3; ++j) {
-                if (mode == scene::StrokeComposite::Over) c[j] = k[j] + c[j] * (1 - k[3]);
-                else if (mode == scene::StrokeComposite::Multiply) c[j] *= 1 - k[3] + k[j];
-                else c[j] = k[j] + bg[j] * (1 - k[3]);
-            }
-            if (al >= 0) {
-                float& a = image[s * size_t(C) + size_t(al)];
-                a = mode == scene::StrokeComposite::Replace ? 1.f : k[3] + a * (1 - k[3]);
-            }
-        }
+        strokesPostPass(I.scene.options, strokeLayer, frame, extras);
         stats.strokes = strokes_.stats;
     }
-
-    // One image per output file; the common single file with every AOV in table
-    // order takes the combined buffer as it is.
-    std::vector<output::Image> images;
-    const PixelRange out = I.crop;
-    const int OW = out.width(), OH = out.height();
-    const bool sameRegion = out.x0 == crop.x0 && out.y0 == crop.y0 && OW == W && OH == H;
-    bool identity = aovs_.files.size() == 1 && sameRegion && penink.outline.empty() && strokeLayer.empty();
-    if (identity) {
-        int expect = 0;
-        for (int ai : aovs_.files[0].aovs) identity &= ai == expect++;
-        identity &= expect == int(aovs_.aovs.size());
-    }
-    for (const OutputFile& f : aovs_.files) {
-        output::Image img;
-        img.fullWidth = I.scene.options.xres, img.fullHeight = I.scene.options.yres;
-        img.x = out.x0, img.y = out.y0, img.width = OW, img.height = OH;
-        std::vector<int> map;  // offset in the combined vector, per channel
-        for (int ai : f.aovs) {
-            const AovSpec& spec = aovs_.aovs[size_t(ai)];
-            for (int c = 0; c < spec.components; ++c) {
-                img.channelNames.push_back(spec.channelNames[size_t(c)]);
-                img.formats.push_back(spec.format);
-                map.push_back(spec.offset + c);
-            }
-        }
-        // The passes' layers go into the main file: hatch, outline, paper (and the
-        // edge buffer, if no Display asked for it), strokes.
-        struct Extra {
-            std::string name;
-            const float* data;
-            size_t stride;
-        };
-        std::vector<Extra> extras;
-        if (f.isMain && !penink.outline.empty()) {
-            extras.push_back({"hatch", penink.hatch.data(), 1});
-            extras.push_back({"outline", penink.outline.data(), 1});
-            for (int c = 0; c < 3; ++c)
-                extras.push_back({std::string("paper.") + "RGB"[c], penink.paper.data() + c, 3});
-            if (std::find(f.aovs.begin(), f.aovs.end(), edgeAov) == f.aovs.end()) {
-                const AovSpec& spec = aovs_.aovs[size_t(edgeAov)];
-                for (int c = 0; c < 3; ++c)
-                    extras.push_back({std::string("edge.") + "RGB"[c], image.data() + spec.offset + c, size_t(C)});
-            }
-        }
-        if (f.isMain && !strokeLayer.empty())
-            for (int c = 0; c < 4; ++c) extras.push_back({std::string("strokes.") + "RGBA"[c], strokeLayer.data() + c, 4});
-        const size_t base = map.size();
-        for (const Extra& e : extras) {
-            img.channelNames.push_back(e.name);
-            img.formats.push_back(e.name == "hatch" || e.name == "outline" ? output::ChannelFormat::Float
-                                                                         : output::ChannelFormat::Half);
-        }
-        const size_t nc = img.channelNames.size();
-        if (!extras.empty()) {
-            img.pixels.resize(size_t(OW) * size_t(OH) * nc);
-            for (int y = 0; y < OH; ++y)
-                for (int x = 0; x < OW; ++x) {
-                    const size_t s = size_t(y + out.y0 - crop.y0) * size_t(W) + size_t(x + out.x0 - crop.x0);
-                    float* dst = &img.pixels[(size_t(y) * size_t(OW) + size_t(x)) * nc];
-                    for (size_t c = 0; c < base; ++c) dst[c] = image[s * size_t(C) + size_t(map[c])];
-                    for (size_t e = 0; e < extras.size(); ++e) dst[base + e] = extras[e].data[s * extras[e].stride];
-                }
-        } else if (identity) {
-            img.pixels = std::move(image);
-        } else {
-            img.pixels.resize(size_t(OW) * size_t(OH) * nc);
-            for (int y = 0; y < OH; ++y)
-                for (int x = 0; x < OW; ++x) {
-                    const size_t src = size_t(y + out.y0 - crop.y0) * size_t(W) + size_t(x + out.x0 - crop.x0);
-                    const size_t dst = size_t(y) * size_t(OW) + size_t(x);
-                    for (size_t c = 0; c < nc; ++c) img.pixels[dst * nc + c] = image[src * size_t(C) + size_t(map[c])];
-                }
-        }
-        images.push_back(std::move(img));
-    }
+    std::vector<output::Image> images = assembleOutputs(I.scene.options, frame, std::move(image), I.crop, extras);
     if (statsOut) *statsOut = stats;
     return images;
 }

@@ -1,5 +1,5 @@
 // The strokes of one frame as plain data, in raster space: what the stroke pass
-// (render/stroke_pass.h) produces and the drawing (output/stroke_draw.h) consumes.
+// (render/passes/stroke_pass.h) produces and the drawing (output/stroke_draw.h) consumes.
 #pragma once
 #include <cstddef>
 #include <cstdint>

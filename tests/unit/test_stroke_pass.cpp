@@ -10,7 +10,7 @@
 #include <sstream>
 
 #include "output/stroke_draw.h"
-#include "render/stroke_pass.h"
+#include "render/passes/stroke_pass.h"
 #include "strokes/line_cache.h"
 #include "temp_dir.h"
 #include "test_util.h"

@@ -1,4 +1,4 @@
-#include "render/stroke_pass.h"
+#include "render/passes/stroke_pass.h"
 
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>

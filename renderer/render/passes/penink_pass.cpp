@@ -1,4 +1,4 @@
-#include "render/penink_pass.h"
+#include "render/passes/penink_pass.h"
 
 #include <OpenImageIO/imagebuf.h>
 
