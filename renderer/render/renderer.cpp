@@ -107,6 +107,11 @@ size_t transparentHits(const shading::ShadingBatch& b, const shading::ShadingOut
 }
 
 
+// One frame's sampling state, one tile's rectangle, a worker's scratch (below).
+struct FrameState;
+struct TileRect;
+struct TileScratch;
+
 }  // namespace
 
 struct Renderer::Impl {
@@ -129,12 +134,26 @@ struct Renderer::Impl {
     std::vector<int> minAovs, nearestAovs;      // AOV indices combined without the filter
     std::set<std::string> primvarNames;         // every primvar name in the scene
     uint32_t aovGlobals = 0;                    // globals the AOVs read
+    const AovTable& aovs_;                      // the Renderer's (it outlives this)
+
+    // The stages of a frame (Renderer::render): every tile goes through
+    // sampleTile (positions, camera rays, shading, reconstruction, own-sample AOVs),
+    // then the tiles are merged.
+    void sampleTile(FrameState& F, TileScratch& S, int ti) const;
+    void placeSamples(FrameState& F, TileScratch& S, TileRect& T) const;
+    void traceCameraRays(FrameState& F, TileScratch& S, const TileRect& T) const;
+    void shadeSamples(FrameState& F, TileScratch& S, TileRect& T) const;
+    void reconstruct(FrameState& F, TileScratch& S, const TileRect& T) const;
+    void ownSampleAovs(FrameState& F, TileScratch& S, const TileRect& T) const;
+    void reportProgress(FrameState& F) const;
+    void mergeTiles(FrameState& F) const;
 
     Impl(const scene::SceneDesc& s, RenderSettings st, const AovTable& aovs)
         : scene(s),
           settings(std::move(st)),
           camera(s.options, s.camera),
-          filter(s.options.filter, s.options.filterWidth[0], s.options.filterWidth[1]) {
+          filter(s.options.filter, s.options.filterWidth[0], s.options.filterWidth[1]),
+          aovs_(aovs) {
         if (settings.samplesOverride > 0) samplesToStrata(settings.samplesOverride, xs, ys);
         else xs = std::max(1, int(s.options.xsamples)), ys = std::max(1, int(s.options.ysamples));
         crop = camera.crop();
@@ -482,7 +501,366 @@ struct TileScratch {
     std::vector<float> layerRays, layerRgb, layerAlpha;
 };
 
+
+struct TileRect {
+    int ti = 0;
+    int gx0 = 0, gy0 = 0;                  // its cell of the tile grid
+    int px0 = 0, py0 = 0, px1 = 0, py1 = 0;  // the pixels it samples
+    size_t ns = 0;                         // its samples
+    bool direct = false;                   // 1 spp, box filter: samples are pixels
+};
+
+struct FrameState {
+    PixelRange crop;  // the sampled region
+    int tileX0 = 0, tileY0 = 0, tilesX = 0, tilesY = 0, ntiles = 0;
+    int spp = 1, C = 0, CF = 0, W = 0, H = 0, stride = 1, padded = 0;
+    output::FloatBuffer accum, image;  // zeroed tile by tile by the workers (first touch)
+    std::vector<float> nearestDist;
+    std::vector<uint8_t> minSet;
+    const accel::EmbreeScene* es = nullptr;
+    EmbreeTracer* tracer = nullptr;
+    shading::ShadingContext ctx;
+    std::function<std::unique_ptr<shading::ShadingStage>()> makeStage;
+    std::atomic<uint64_t> primary{0}, hitCount{0};
+    std::atomic<int> tilesDone{0};
+    std::mutex progressMutex;
+    int lastPercent = -1;
+    uint64_t frameHash = 0;
+    float frx = 0, fry = 0, tnear = 0, tfar = 0;
+};
+
 }  // namespace
+
+void Renderer::Impl::sampleTile(FrameState& F, TileScratch& S, int ti) const {
+    if (settings.cancel && settings.cancel->load(std::memory_order_relaxed)) return;
+    if (!S.stage) S.stage = F.makeStage();
+    TileRect T;
+    T.ti = ti;
+    placeSamples(F, S, T);
+    traceCameraRays(F, S, T);
+    shadeSamples(F, S, T);
+    reconstruct(F, S, T);
+    ownSampleAovs(F, S, T);
+    reportProgress(F);
+}
+
+// Sample positions in 4x4-pixel blocks, sample index outside pixel (coherent
+// packets), from (seed, frame, pixel, sample); the tile's pixels cleared.
+void Renderer::Impl::placeSamples(FrameState& F, TileScratch& S, TileRect& T) const {
+    const Impl& I = *this;
+    const PixelRange& crop = F.crop;
+    const int tileX0 = F.tileX0;
+    const int tileY0 = F.tileY0;
+    const int tilesX = F.tilesX;
+    const int spp = F.spp;
+    const int C = F.C;
+    const int W = F.W;
+    auto& image = F.image;
+    const uint64_t frameHash = F.frameHash;
+    const int ti = T.ti;
+    const int tx = ti % tilesX, ty = ti / tilesX;
+    T.gx0 = (tileX0 + tx) * kTile, T.gy0 = (tileY0 + ty) * kTile;  // grid cell origin
+    T.px0 = std::max(T.gx0, crop.x0), T.py0 = std::max(T.gy0, crop.y0);
+    T.px1 = std::min(T.gx0 + kTile, crop.x1), T.py1 = std::min(T.gy0 + kTile, crop.y1);
+    const int px0 = T.px0, py0 = T.py0, px1 = T.px1, py1 = T.py1;
+    for (int y = py0; y < py1; ++y) {
+        float* row = &image[(size_t(y - crop.y0) * size_t(W) + size_t(px0 - crop.x0)) * size_t(C)];
+        std::fill(row, row + size_t(px1 - px0) * size_t(C), 0.f);
+    }
+    T.ns = size_t(px1 - px0) * size_t(py1 - py0) * size_t(spp);
+    const size_t ns = T.ns;
+    S.rx.resize(ns), S.ry.resize(ns), S.sampleIndex.resize(ns);
+    {
+        const float invXs = 1.f / float(I.xs), invYs = 1.f / float(I.ys);
+        // One sample per pixel sits at the pixel centre unless jitter is asked for:
+        // shaders that filter over the pixel then match a supersampled render.
+        const int jitterOpt = I.scene.options.jitter;
+        const bool jitter = jitterOpt == 1 || (jitterOpt == -1 && spp > 1);
+        size_t i = 0;
+        for (int by = py0; by < py1; by += 4)
+            for (int bx = px0; bx < px1; bx += 4) {
+                const int bw = std::min(4, px1 - bx), bh = std::min(4, py1 - by);
+                for (int s = 0; s < spp; ++s) {
+                    const float sx = float(s % I.xs), sy = float(s / I.xs);
+                    for (int y = by; y < by + bh; ++y)
+                        for (int x = bx; x < bx + bw; ++x, ++i) {
+                            const uint32_t h =
+                                SampleKey::sampleHash(SampleKey::pixelKey(frameHash, x, y), uint32_t(s));
+                            S.rx[i] = stratumPosition(x, sx, invXs, jitter ? uniformHigh(h) : 0.5f);
+                            S.ry[i] = stratumPosition(y, sy, invYs, jitter ? uniformLow(h) : 0.5f);
+                            S.sampleIndex[i] = uint16_t(s);
+                        }
+                }
+            }
+    }
+}
+
+// The camera rays of the tile's samples, 16 at a time; the samples that hit.
+void Renderer::Impl::traceCameraRays(FrameState& F, TileScratch& S, const TileRect& T) const {
+    const Impl& I = *this;
+    const accel::EmbreeScene& es = *F.es;
+    const float tnear = F.tnear;
+    const float tfar = F.tfar;
+    const size_t ns = T.ns;
+    S.tHit.resize(ns), S.hits.resize(ns);
+    S.hitSample.clear();
+    for (auto* v : {&S.ox, &S.oy, &S.oz, &S.dx, &S.dy, &S.dz}) v->resize(ns);
+    for (size_t i = 0; i < ns; ++i) {
+        V3f o, d;
+        I.camera.ray(S.rx[i], S.ry[i], o, d);
+        S.ox[i] = o.x, S.oy[i] = o.y, S.oz[i] = o.z, S.dx[i] = d.x, S.dy[i] = d.y, S.dz[i] = d.z;
+    }
+    es.intersect(ns, S.ox.data(), S.oy.data(), S.oz.data(), S.dx.data(), S.dy.data(), S.dz.data(), tnear,
+                 tfar, S.hits.data(), S.tHit.data());
+    for (size_t i = 0; i < ns; ++i)
+        if (S.hits[i].geomID != RTC_INVALID_GEOMETRY_ID) S.hitSample.push_back(uint32_t(i));
+    F.primary += ns;
+    F.hitCount += S.hitSample.size();
+}
+
+// Every hit of the tile shaded as one batch (transparent surfaces composited
+// over what lies behind them), and every sample's AOV values.
+void Renderer::Impl::shadeSamples(FrameState& F, TileScratch& S, TileRect& T) const {
+    const Impl& I = *this;
+    const PixelRange& crop = F.crop;
+    const int spp = F.spp;
+    const int C = F.C;
+    const int W = F.W;
+    auto& image = F.image;
+    const accel::EmbreeScene& es = *F.es;
+    EmbreeTracer& tracer = *F.tracer;
+    shading::ShadingContext& ctx = F.ctx;
+    const uint64_t frameHash = F.frameHash;
+    const size_t ns = T.ns;
+    // Shade all hits of the tile as one batch.
+    ShadingBatch& batch = S.batch;
+    ShadingOutputs& outs = S.outs;
+    outs.aovs.clear();
+    buildBatch(I.scene, I.primvarNames, S.stage->globalsUsed() | I.aovGlobals, es, I.camera, S.hitSample,
+               CameraRays{I.camera, S.rx, S.ry}, S.hits, S.tHit, batch);
+    for (size_t k = 0; k < batch.count; ++k) {
+        // random(): from the sample's raster position, itself a function of
+        // (seed, frame, pixel, sample).
+        uint32_t bx, by;
+        std::memcpy(&bx, &S.rx[S.hitSample[k]], 4);
+        std::memcpy(&by, &S.ry[S.hitSample[k]], 4);
+        batch.sampleKey[k] = SampleKey::sampleHash(bx * 0x9e3779b1u ^ by, uint32_t(frameHash));
+    }
+    if (batch.count) S.stage->shade(ctx, batch, outs);
+    // Partly transparent surfaces: what lies behind them, composited.
+    if (const size_t m = batch.count ? transparentHits(batch, outs, S.layerWhich, S.layerRays) : 0) {
+        S.layerRgb.resize(3 * m), S.layerAlpha.resize(m);
+        const float* r = S.layerRays.data();
+        tracer.traceLayers(m, r, r + m, r + 2 * m, r + 3 * m, r + 4 * m, r + 5 * m, 0, 1, S.layerRgb.data(), S.layerAlpha.data());
+        for (size_t j = 0; j < m; ++j) {
+            const uint32_t k = S.layerWhich[j];
+            V3f ci = outs.Ci.get(k), oi = outs.Oi.get(k);
+            for (int c = 0; c < 3; ++c) {
+                ci[c] += (1 - oi[c]) * S.layerRgb[3 * j + size_t(c)];
+                oi[c] += (1 - oi[c]) * S.layerAlpha[j];
+            }
+            outs.Ci.set(k, ci);
+            outs.Oi.set(k, oi);
+        }
+    }
+    S.pvData.resize(aovs_.aovs.size());
+    S.pvComps.assign(aovs_.aovs.size(), 0);
+    for (size_t ai = 0; ai < aovs_.aovs.size(); ++ai)
+        if (aovs_.aovs[ai].source == AovSource::Primvar)
+            S.pvComps[ai] = batch.primvar(aovs_.aovs[ai].name, S.pvData[ai]);
+    // One sample per pixel with a box filter: the samples are the pixels, so their
+    // values go straight into the image. Otherwise into the tile's sample buffer.
+    T.direct = I.boxFastPath && spp == 1;
+    const bool direct = T.direct;
+    S.dst.resize(ns);
+    if (direct) {
+        for (size_t i = 0; i < ns; ++i)
+            S.dst[i] = &image[(size_t(int(S.ry[i]) - crop.y0) * size_t(W) + size_t(int(S.rx[i]) - crop.x0)) * size_t(C)];
+    } else {
+        S.values.resize(ns * size_t(C));
+        for (size_t i = 0; i < ns; ++i) S.dst[i] = &S.values[i * size_t(C)];
+    }
+    fillSampleValues(aovs_, batch, outs, S.hitSample, ns, I.missValues, S.pvData, S.pvComps, S.dst);
+}
+
+// The samples' filtered AOVs into the image (box fast path) or splatted with the
+// pixel filter into the tile's padded accumulator, in (y, x, sample) order.
+void Renderer::Impl::reconstruct(FrameState& F, TileScratch& S, const TileRect& T) const {
+    const Impl& I = *this;
+    const PixelRange& crop = F.crop;
+    const int spp = F.spp;
+    const int C = F.C;
+    const int CF = F.CF;
+    const int W = F.W;
+    const int stride = F.stride;
+    const int padded = F.padded;
+    auto& accum = F.accum;
+    auto& image = F.image;
+    const float frx = F.frx;
+    const float fry = F.fry;
+    const int ti = T.ti;
+    const int gx0 = T.gx0;
+    const int gy0 = T.gy0;
+    const int px0 = T.px0;
+    const int py0 = T.py0;
+    const int px1 = T.px1;
+    const size_t ns = T.ns;
+    const bool direct = T.direct;
+    // Reconstruct.
+    if (direct) {
+        // Done: every channel of every pixel holds its one sample.
+    } else if (I.boxFastPath) {
+        // Every sample lands in its own pixel with weight 1: average in place.
+        const float inv = 1.f / float(spp);
+        const bool allFiltered = I.filterMap.size() == size_t(C);  // then the map is 0..C-1
+        for (size_t i = 0; i < ns; ++i) {
+            const int opx = int(S.rx[i]), opy = int(S.ry[i]);
+            float* img = &image[(size_t(opy - crop.y0) * size_t(W) + size_t(opx - crop.x0)) * size_t(C)];
+            const float* val = &S.values[i * size_t(C)];
+            if (allFiltered)
+                for (int c = 0; c < C; ++c) img[c] += val[c] * inv;
+            else
+                for (const auto& fm : I.filterMap) img[fm.first] += val[fm.first] * inv;
+        }
+    } else {
+        const int ax0 = gx0 - I.border, ay0 = gy0 - I.border;
+        float* acc = &accum[size_t(ti) * size_t(padded) * size_t(padded) * size_t(stride)];
+        std::fill(acc, acc + size_t(padded) * size_t(padded) * size_t(stride), 0.f);
+        // Splat in (y, x, sample) order, whatever order the packets took.
+        const int tw = px1 - px0;
+        S.order.resize(ns);
+        for (size_t i = 0; i < ns; ++i) {
+            const int x = int(S.rx[i]), y = int(S.ry[i]);
+            const int s = int(S.sampleIndex[i]);
+            S.order[(size_t(y - py0) * size_t(tw) + size_t(x - px0)) * size_t(spp) + size_t(s)] = uint32_t(i);
+        }
+        for (size_t j = 0; j < ns; ++j) {
+            const size_t i = S.order[j];
+            const float sx = S.rx[i], sy = S.ry[i];
+            const float* val = &S.values[i * size_t(C)];
+            int ix0 = std::max(int(std::ceil(sx - 0.5f - frx)), ax0);
+            int ix1 = std::min(int(std::floor(sx - 0.5f + frx)), ax0 + padded - 1);
+            int iy0 = std::max(int(std::ceil(sy - 0.5f - fry)), ay0);
+            int iy1 = std::min(int(std::floor(sy - 0.5f + fry)), ay0 + padded - 1);
+            for (int py = iy0; py <= iy1; ++py)
+                for (int px = ix0; px <= ix1; ++px) {
+                    const float w = I.filter.eval(float(px) + 0.5f - sx, float(py) + 0.5f - sy);
+                    if (w == 0) continue;
+                    float* a = &acc[(size_t(py - ay0) * size_t(padded) + size_t(px - ax0)) * size_t(stride)];
+                    for (const auto& [src, dst] : I.filterMap) a[dst] += w * val[src];
+                    a[CF] += w;
+                }
+        }
+    }
+}
+
+// Min and Nearest AOVs (depth, ids) from the pixel's own samples.
+void Renderer::Impl::ownSampleAovs(FrameState& F, TileScratch& S, const TileRect& T) const {
+    const Impl& I = *this;
+    const PixelRange& crop = F.crop;
+    const int C = F.C;
+    const int W = F.W;
+    auto& image = F.image;
+    auto& nearestDist = F.nearestDist;
+    auto& minSet = F.minSet;
+    const size_t ns = T.ns;
+    const bool direct = T.direct;
+    // Min / Nearest use the pixel's own samples.
+    if (!direct && (!I.minAovs.empty() || !I.nearestAovs.empty())) {
+        for (size_t i = 0; i < ns; ++i) {
+            const float sx = S.rx[i], sy = S.ry[i];
+            const float* val = &S.values[i * size_t(C)];
+            const int opx = int(sx), opy = int(sy);
+            const size_t pix = size_t(opy - crop.y0) * size_t(W) + size_t(opx - crop.x0);
+            float* img = &image[pix * size_t(C)];
+            if (!I.nearestAovs.empty()) {
+                float dx = sx - float(opx) - 0.5f, dy = sy - float(opy) - 0.5f;
+                float dc = dx * dx + dy * dy;
+                if (dc < nearestDist[pix]) {
+                    nearestDist[pix] = dc;
+                    for (int ai : I.nearestAovs) {
+                        const AovSpec& spec = aovs_.aovs[size_t(ai)];
+                        for (int c = 0; c < spec.components; ++c) img[spec.offset + c] = val[spec.offset + c];
+                    }
+                }
+            }
+            for (int ai : I.minAovs) {
+                const AovSpec& spec = aovs_.aovs[size_t(ai)];
+                if (!minSet[pix] || val[spec.offset] < img[spec.offset])
+                    for (int c = 0; c < spec.components; ++c) img[spec.offset + c] = val[spec.offset + c];
+            }
+            if (!I.minAovs.empty()) minSet[pix] = 1;
+        }
+    }
+}
+
+// Progress, once per whole percent.
+void Renderer::Impl::reportProgress(FrameState& F) const {
+    const Impl& I = *this;
+    const int ntiles = F.ntiles;
+    auto& tilesDone = F.tilesDone;
+    std::mutex& progressMutex = F.progressMutex;
+    int& lastPercent = F.lastPercent;
+    int done = ++tilesDone;
+    if (I.settings.progress) {
+        int percent = int(100.0 * done / ntiles);
+        std::lock_guard<std::mutex> lock(progressMutex);
+        if (percent > lastPercent) {
+            lastPercent = percent;
+            I.settings.progress(percent);
+        }
+    }
+}
+
+// The tiles' filtered sums merged row by row, adding tiles in index order so
+// every pixel's sum is formed in the same order whatever the thread count.
+void Renderer::Impl::mergeTiles(FrameState& F) const {
+    const Impl& I = *this;
+    const PixelRange& crop = F.crop;
+    const int tileX0 = F.tileX0;
+    const int tileY0 = F.tileY0;
+    const int tilesX = F.tilesX;
+    const int tilesY = F.tilesY;
+    const int C = F.C;
+    const int CF = F.CF;
+    const int W = F.W;
+    const int H = F.H;
+    const int stride = F.stride;
+    const int padded = F.padded;
+    auto& accum = F.accum;
+    auto& image = F.image;
+    tbb::parallel_for(tbb::blocked_range<int>(0, H, 4), [&](const tbb::blocked_range<int>& r) {
+        std::vector<float> row(size_t(W) * size_t(stride));
+        for (int yy = r.begin(); yy != r.end(); ++yy) {
+            const int y = crop.y0 + yy;
+            std::fill(row.begin(), row.end(), 0.f);
+            const int tyLo = std::max(0, (y - I.border) / kTile - tileY0 - 1);
+            const int tyHi = std::min(tilesY - 1, (y + I.border) / kTile - tileY0 + 1);
+            for (int ty = tyLo; ty <= tyHi; ++ty) {
+                const int ay0 = (tileY0 + ty) * kTile - I.border;
+                if (y < ay0 || y >= ay0 + padded) continue;
+                for (int tx = 0; tx < tilesX; ++tx) {
+                    const int ax0 = (tileX0 + tx) * kTile - I.border;
+                    const float* a = &accum[(size_t(ty * tilesX + tx) * size_t(padded) + size_t(y - ay0)) *
+                                            size_t(padded) * size_t(stride)];
+                    const int xa = std::max(ax0, crop.x0), xb = std::min(ax0 + padded, crop.x1);
+                    for (int x = xa; x < xb; ++x) {
+                        const float* src = a + size_t(x - ax0) * size_t(stride);
+                        float* dst = &row[size_t(x - crop.x0) * size_t(stride)];
+                        for (int c = 0; c < stride; ++c) dst[c] += src[c];
+                    }
+                }
+            }
+            for (int x = 0; x < W; ++x) {
+                const float* s = &row[size_t(x) * size_t(stride)];
+                const float w = s[CF];
+                const float inv = std::fabs(w) > 1e-12f ? 1.f / w : 0.f;
+                float* img = &image[(size_t(yy) * size_t(W) + size_t(x)) * size_t(C)];
+                for (const auto& [src, dst] : I.filterMap) img[src] = s[dst] * inv;
+            }
+        }
+    });
+}
 
 std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     Impl& I = *impl_;
@@ -494,288 +872,68 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     stats.triangles = es.triangleCount();
     stats.xsamples = I.xs, stats.ysamples = I.ys;
 
-    const PixelRange crop = I.region;  // sampling region; I.crop is written out
+    FrameState F;
+    F.crop = I.region;  // sampling region; I.crop is written out
+    const PixelRange& crop = F.crop;
     // Tiles sit on a grid anchored at raster (0, 0), so a crop render forms every
     // pixel's sums in the same order as the full frame.
-    const int tileX0 = crop.x0 / kTile, tileY0 = crop.y0 / kTile;
-    const int tilesX = (crop.x1 + kTile - 1) / kTile - tileX0, tilesY = (crop.y1 + kTile - 1) / kTile - tileY0;
-    const int ntiles = tilesX * tilesY;
-    const int spp = I.xs * I.ys;
-    const int C = I.total, CF = I.filteredComponents;
-    const int W = crop.width(), H = crop.height();
-    const int stride = CF + 1;
+    F.tileX0 = crop.x0 / kTile, F.tileY0 = crop.y0 / kTile;
+    F.tilesX = (crop.x1 + kTile - 1) / kTile - F.tileX0, F.tilesY = (crop.y1 + kTile - 1) / kTile - F.tileY0;
+    F.ntiles = F.tilesX * F.tilesY;
+    F.spp = I.xs * I.ys;
+    F.C = I.total, F.CF = I.filteredComponents;
+    F.W = crop.width(), F.H = crop.height();
+    F.stride = F.CF + 1;
+    const int W = F.W, H = F.H, C = F.C;
     // Filtered sums of every tile over its padded rectangle (not needed on the box fast path).
-    const int padded = kTile + 2 * I.border;
-    // Both are zeroed tile by tile by the workers (first touch).
-    output::FloatBuffer accum(I.boxFastPath ? 0 : size_t(ntiles) * size_t(padded) * size_t(padded) * size_t(stride));
-    output::FloatBuffer image(size_t(W) * size_t(H) * size_t(C));
-    std::vector<float> nearestDist(I.nearestAovs.empty() ? 0 : size_t(W) * size_t(H), INFINITY);
-    std::vector<uint8_t> minSet(I.minAovs.empty() ? 0 : size_t(W) * size_t(H), 0);
+    F.padded = kTile + 2 * I.border;
+    F.accum.resize(I.boxFastPath ? 0 : size_t(F.ntiles) * size_t(F.padded) * size_t(F.padded) * size_t(F.stride));
+    F.image.resize(size_t(W) * size_t(H) * size_t(C));
+    F.nearestDist.assign(I.nearestAovs.empty() ? 0 : size_t(W) * size_t(H), INFINITY);
+    F.minSet.assign(I.minAovs.empty() ? 0 : size_t(W) * size_t(H), 0);
 
     EmbreeTracer tracer;
     tracer.scene = &es;
     tracer.desc = &I.scene;
     tracer.primvarNames = &I.primvarNames;
     tracer.camera = &I.camera;
-    shading::ShadingContext ctx{&I.scene, &tracer};
+    F.es = &es, F.tracer = &tracer;
+    F.ctx = shading::ShadingContext{&I.scene, &tracer};
     // Shading-language shaders: found and compiled once, shared by the workers.
     std::shared_ptr<shading::SlScene> slScene;
     if (!I.settings.makeStage) slScene = std::make_shared<shading::SlScene>(I.scene, I.camera.worldToCamera());
-    auto makeStage = [&]() {
+    F.makeStage = [&]() {
         return I.settings.makeStage ? I.settings.makeStage()
                                     : std::unique_ptr<shading::ShadingStage>(new shading::SlShading(slScene));
     };
-    tracer.makeStage = makeStage;
+    tracer.makeStage = F.makeStage;
     tbb::enumerable_thread_specific<TileScratch> scratch;
-    std::atomic<uint64_t> primary{0}, hitCount{0};
-    std::atomic<int> tilesDone{0};
-    std::mutex progressMutex;
-    int lastPercent = -1;
-    const uint64_t frameHash = SampleKey::frameHash(I.scene.options.seed, I.scene.options.frame);
-    const float frx = I.filter.radiusX(), fry = I.filter.radiusY();
-    const float tnear = I.camera.nearClip(), tfar = I.camera.farClip();
-
-    auto renderTile = [&](int ti) {
-        if (I.settings.cancel && I.settings.cancel->load(std::memory_order_relaxed)) return;
-        TileScratch& S = scratch.local();
-        if (!S.stage)
-            S.stage = makeStage();
-        const int tx = ti % tilesX, ty = ti / tilesX;
-        const int gx0 = (tileX0 + tx) * kTile, gy0 = (tileY0 + ty) * kTile;  // grid cell origin
-        const int px0 = std::max(gx0, crop.x0), py0 = std::max(gy0, crop.y0);
-        const int px1 = std::min(gx0 + kTile, crop.x1), py1 = std::min(gy0 + kTile, crop.y1);
-        for (int y = py0; y < py1; ++y) {
-            float* row = &image[(size_t(y - crop.y0) * size_t(W) + size_t(px0 - crop.x0)) * size_t(C)];
-            std::fill(row, row + size_t(px1 - px0) * size_t(C), 0.f);
-        }
-        // Samples in 4x4-pixel blocks, sample index outside pixel: coherent packets.
-        const size_t ns = size_t(px1 - px0) * size_t(py1 - py0) * size_t(spp);
-        S.rx.resize(ns), S.ry.resize(ns), S.sampleIndex.resize(ns);
-        {
-            const float invXs = 1.f / float(I.xs), invYs = 1.f / float(I.ys);
-            // One sample per pixel sits at the pixel centre unless jitter is asked for:
-            // shaders that filter over the pixel then match a supersampled render.
-            const int jitterOpt = I.scene.options.jitter;
-            const bool jitter = jitterOpt == 1 || (jitterOpt == -1 && spp > 1);
-            size_t i = 0;
-            for (int by = py0; by < py1; by += 4)
-                for (int bx = px0; bx < px1; bx += 4) {
-                    const int bw = std::min(4, px1 - bx), bh = std::min(4, py1 - by);
-                    for (int s = 0; s < spp; ++s) {
-                        const float sx = float(s % I.xs), sy = float(s / I.xs);
-                        for (int y = by; y < by + bh; ++y)
-                            for (int x = bx; x < bx + bw; ++x, ++i) {
-                                const uint32_t h =
-                                    SampleKey::sampleHash(SampleKey::pixelKey(frameHash, x, y), uint32_t(s));
-                                S.rx[i] = stratumPosition(x, sx, invXs, jitter ? uniformHigh(h) : 0.5f);
-                                S.ry[i] = stratumPosition(y, sy, invYs, jitter ? uniformLow(h) : 0.5f);
-                                S.sampleIndex[i] = uint16_t(s);
-                            }
-                    }
-                }
-        }
-        S.tHit.resize(ns), S.hits.resize(ns);
-        S.hitSample.clear();
-        for (auto* v : {&S.ox, &S.oy, &S.oz, &S.dx, &S.dy, &S.dz}) v->resize(ns);
-        for (size_t i = 0; i < ns; ++i) {
-            V3f o, d;
-            I.camera.ray(S.rx[i], S.ry[i], o, d);
-            S.ox[i] = o.x, S.oy[i] = o.y, S.oz[i] = o.z, S.dx[i] = d.x, S.dy[i] = d.y, S.dz[i] = d.z;
-        }
-        es.intersect(ns, S.ox.data(), S.oy.data(), S.oz.data(), S.dx.data(), S.dy.data(), S.dz.data(), tnear,
-                     tfar, S.hits.data(), S.tHit.data());
-        for (size_t i = 0; i < ns; ++i)
-            if (S.hits[i].geomID != RTC_INVALID_GEOMETRY_ID) S.hitSample.push_back(uint32_t(i));
-        primary += ns;
-        hitCount += S.hitSample.size();
-        // Shade all hits of the tile as one batch.
-        ShadingBatch& batch = S.batch;
-        ShadingOutputs& outs = S.outs;
-        outs.aovs.clear();
-        buildBatch(I.scene, I.primvarNames, S.stage->globalsUsed() | I.aovGlobals, es, I.camera, S.hitSample,
-                   CameraRays{I.camera, S.rx, S.ry}, S.hits, S.tHit, batch);
-        for (size_t k = 0; k < batch.count; ++k) {
-            // random(): from the sample's raster position, itself a function of
-            // (seed, frame, pixel, sample).
-            uint32_t bx, by;
-            std::memcpy(&bx, &S.rx[S.hitSample[k]], 4);
-            std::memcpy(&by, &S.ry[S.hitSample[k]], 4);
-            batch.sampleKey[k] = SampleKey::sampleHash(bx * 0x9e3779b1u ^ by, uint32_t(frameHash));
-        }
-        if (batch.count) S.stage->shade(ctx, batch, outs);
-        // Partly transparent surfaces: what lies behind them, composited.
-        if (const size_t m = batch.count ? transparentHits(batch, outs, S.layerWhich, S.layerRays) : 0) {
-            S.layerRgb.resize(3 * m), S.layerAlpha.resize(m);
-            const float* r = S.layerRays.data();
-            tracer.traceLayers(m, r, r + m, r + 2 * m, r + 3 * m, r + 4 * m, r + 5 * m, 0, 1, S.layerRgb.data(), S.layerAlpha.data());
-            for (size_t j = 0; j < m; ++j) {
-                const uint32_t k = S.layerWhich[j];
-                V3f ci = outs.Ci.get(k), oi = outs.Oi.get(k);
-                for (int c = 0; c < 3; ++c) {
-                    ci[c] += (1 - oi[c]) * S.layerRgb[3 * j + size_t(c)];
-                    oi[c] += (1 - oi[c]) * S.layerAlpha[j];
-                }
-                outs.Ci.set(k, ci);
-                outs.Oi.set(k, oi);
-            }
-        }
-        S.pvData.resize(aovs_.aovs.size());
-        S.pvComps.assign(aovs_.aovs.size(), 0);
-        for (size_t ai = 0; ai < aovs_.aovs.size(); ++ai)
-            if (aovs_.aovs[ai].source == AovSource::Primvar)
-                S.pvComps[ai] = batch.primvar(aovs_.aovs[ai].name, S.pvData[ai]);
-        // One sample per pixel with a box filter: the samples are the pixels, so their
-        // values go straight into the image. Otherwise into the tile's sample buffer.
-        const bool direct = I.boxFastPath && spp == 1;
-        S.dst.resize(ns);
-        if (direct) {
-            for (size_t i = 0; i < ns; ++i)
-                S.dst[i] = &image[(size_t(int(S.ry[i]) - crop.y0) * size_t(W) + size_t(int(S.rx[i]) - crop.x0)) * size_t(C)];
-        } else {
-            S.values.resize(ns * size_t(C));
-            for (size_t i = 0; i < ns; ++i) S.dst[i] = &S.values[i * size_t(C)];
-        }
-        fillSampleValues(aovs_, batch, outs, S.hitSample, ns, I.missValues, S.pvData, S.pvComps, S.dst);
-
-        // Reconstruct.
-        if (direct) {
-            // Done: every channel of every pixel holds its one sample.
-        } else if (I.boxFastPath) {
-            // Every sample lands in its own pixel with weight 1: average in place.
-            const float inv = 1.f / float(spp);
-            const bool allFiltered = I.filterMap.size() == size_t(C);  // then the map is 0..C-1
-            for (size_t i = 0; i < ns; ++i) {
-                const int opx = int(S.rx[i]), opy = int(S.ry[i]);
-                float* img = &image[(size_t(opy - crop.y0) * size_t(W) + size_t(opx - crop.x0)) * size_t(C)];
-                const float* val = &S.values[i * size_t(C)];
-                if (allFiltered)
-                    for (int c = 0; c < C; ++c) img[c] += val[c] * inv;
-                else
-                    for (const auto& fm : I.filterMap) img[fm.first] += val[fm.first] * inv;
-            }
-        } else {
-            const int ax0 = gx0 - I.border, ay0 = gy0 - I.border;
-            float* acc = &accum[size_t(ti) * size_t(padded) * size_t(padded) * size_t(stride)];
-            std::fill(acc, acc + size_t(padded) * size_t(padded) * size_t(stride), 0.f);
-            // Splat in (y, x, sample) order, whatever order the packets took.
-            const int tw = px1 - px0;
-            S.order.resize(ns);
-            for (size_t i = 0; i < ns; ++i) {
-                const int x = int(S.rx[i]), y = int(S.ry[i]);
-                const int s = int(S.sampleIndex[i]);
-                S.order[(size_t(y - py0) * size_t(tw) + size_t(x - px0)) * size_t(spp) + size_t(s)] = uint32_t(i);
-            }
-            for (size_t j = 0; j < ns; ++j) {
-                const size_t i = S.order[j];
-                const float sx = S.rx[i], sy = S.ry[i];
-                const float* val = &S.values[i * size_t(C)];
-                int ix0 = std::max(int(std::ceil(sx - 0.5f - frx)), ax0);
-                int ix1 = std::min(int(std::floor(sx - 0.5f + frx)), ax0 + padded - 1);
-                int iy0 = std::max(int(std::ceil(sy - 0.5f - fry)), ay0);
-                int iy1 = std::min(int(std::floor(sy - 0.5f + fry)), ay0 + padded - 1);
-                for (int py = iy0; py <= iy1; ++py)
-                    for (int px = ix0; px <= ix1; ++px) {
-                        const float w = I.filter.eval(float(px) + 0.5f - sx, float(py) + 0.5f - sy);
-                        if (w == 0) continue;
-                        float* a = &acc[(size_t(py - ay0) * size_t(padded) + size_t(px - ax0)) * size_t(stride)];
-                        for (const auto& [src, dst] : I.filterMap) a[dst] += w * val[src];
-                        a[CF] += w;
-                    }
-            }
-        }
-        // Min / Nearest use the pixel's own samples.
-        if (!direct && (!I.minAovs.empty() || !I.nearestAovs.empty())) {
-            for (size_t i = 0; i < ns; ++i) {
-                const float sx = S.rx[i], sy = S.ry[i];
-                const float* val = &S.values[i * size_t(C)];
-                const int opx = int(sx), opy = int(sy);
-                const size_t pix = size_t(opy - crop.y0) * size_t(W) + size_t(opx - crop.x0);
-                float* img = &image[pix * size_t(C)];
-                if (!I.nearestAovs.empty()) {
-                    float dx = sx - float(opx) - 0.5f, dy = sy - float(opy) - 0.5f;
-                    float dc = dx * dx + dy * dy;
-                    if (dc < nearestDist[pix]) {
-                        nearestDist[pix] = dc;
-                        for (int ai : I.nearestAovs) {
-                            const AovSpec& spec = aovs_.aovs[size_t(ai)];
-                            for (int c = 0; c < spec.components; ++c) img[spec.offset + c] = val[spec.offset + c];
-                        }
-                    }
-                }
-                for (int ai : I.minAovs) {
-                    const AovSpec& spec = aovs_.aovs[size_t(ai)];
-                    if (!minSet[pix] || val[spec.offset] < img[spec.offset])
-                        for (int c = 0; c < spec.components; ++c) img[spec.offset + c] = val[spec.offset + c];
-                }
-                if (!I.minAovs.empty()) minSet[pix] = 1;
-            }
-        }
-        int done = ++tilesDone;
-        if (I.settings.progress) {
-            int percent = int(100.0 * done / ntiles);
-            std::lock_guard<std::mutex> lock(progressMutex);
-            if (percent > lastPercent) {
-                lastPercent = percent;
-                I.settings.progress(percent);
-            }
-        }
-    };
+    F.frameHash = SampleKey::frameHash(I.scene.options.seed, I.scene.options.frame);
+    F.frx = I.filter.radiusX(), F.fry = I.filter.radiusY();
+    F.tnear = I.camera.nearClip(), F.tfar = I.camera.farClip();
 
     int threads = I.settings.threads > 0 ? I.settings.threads : int(std::max(1u, std::thread::hardware_concurrency()));
     stats.threads = threads;
     tbb::task_arena arena(threads);
     arena.execute([&] {
-        tbb::parallel_for(tbb::blocked_range<int>(0, ntiles, 1),
+        tbb::parallel_for(tbb::blocked_range<int>(0, F.ntiles, 1),
                           [&](const tbb::blocked_range<int>& r) {
-                              for (int ti = r.begin(); ti != r.end(); ++ti) renderTile(ti);
+                              for (int ti = r.begin(); ti != r.end(); ++ti) I.sampleTile(F, scratch.local(), ti);
                           },
                           tbb::simple_partitioner());
-        if (I.boxFastPath) return;
-        // Merge the tiles' filtered sums row by row, adding tiles in index order so
-        // every pixel's sum is formed in the same order whatever the thread count.
-        tbb::parallel_for(tbb::blocked_range<int>(0, H, 4), [&](const tbb::blocked_range<int>& r) {
-            std::vector<float> row(size_t(W) * size_t(stride));
-            for (int yy = r.begin(); yy != r.end(); ++yy) {
-                const int y = crop.y0 + yy;
-                std::fill(row.begin(), row.end(), 0.f);
-                const int tyLo = std::max(0, (y - I.border) / kTile - tileY0 - 1);
-                const int tyHi = std::min(tilesY - 1, (y + I.border) / kTile - tileY0 + 1);
-                for (int ty = tyLo; ty <= tyHi; ++ty) {
-                    const int ay0 = (tileY0 + ty) * kTile - I.border;
-                    if (y < ay0 || y >= ay0 + padded) continue;
-                    for (int tx = 0; tx < tilesX; ++tx) {
-                        const int ax0 = (tileX0 + tx) * kTile - I.border;
-                        const float* a = &accum[(size_t(ty * tilesX + tx) * size_t(padded) + size_t(y - ay0)) *
-                                                size_t(padded) * size_t(stride)];
-                        const int xa = std::max(ax0, crop.x0), xb = std::min(ax0 + padded, crop.x1);
-                        for (int x = xa; x < xb; ++x) {
-                            const float* src = a + size_t(x - ax0) * size_t(stride);
-                            float* dst = &row[size_t(x - crop.x0) * size_t(stride)];
-                            for (int c = 0; c < stride; ++c) dst[c] += src[c];
-                        }
-                    }
-                }
-                for (int x = 0; x < W; ++x) {
-                    const float* s = &row[size_t(x) * size_t(stride)];
-                    const float w = s[CF];
-                    const float inv = std::fabs(w) > 1e-12f ? 1.f / w : 0.f;
-                    float* img = &image[(size_t(yy) * size_t(W) + size_t(x)) * size_t(C)];
-                    for (const auto& [src, dst] : I.filterMap) img[src] = s[dst] * inv;
-                }
-            }
-        });
+        if (!I.boxFastPath) I.mergeTiles(F);
     });
     auto t2 = std::chrono::steady_clock::now();
     if (slScene) shaderFiles_ = slScene->library->filesRead();
     if (I.settings.cancel && I.settings.cancel->load()) return {};
     stats.renderMs = std::chrono::duration<double, std::milli>(t2 - t1).count();
-    stats.primaryRays = primary;
+    stats.primaryRays = F.primary;
     stats.shadowRays = tracer.rays;
-    stats.hits = hitCount;
+    stats.hits = F.hitCount;
 
     // The post passes on the merged frame (passes/post_passes.h), then the files.
     FrameBuffer frame;
-    frame.pixels = image.data(), frame.width = W, frame.height = H, frame.channels = C;
+    frame.pixels = F.image.data(), frame.width = W, frame.height = H, frame.channels = C;
     frame.region = crop, frame.aovs = &aovs_;
     std::vector<ExtraLayer> extras;
     exposurePass(I.scene.options, frame);
@@ -789,7 +947,7 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
         strokesPostPass(I.scene.options, strokeLayer, frame, extras);
         stats.strokes = strokes_.stats;
     }
-    std::vector<output::Image> images = assembleOutputs(I.scene.options, frame, std::move(image), I.crop, extras);
+    std::vector<output::Image> images = assembleOutputs(I.scene.options, frame, std::move(F.image), I.crop, extras);
     if (statsOut) *statsOut = stats;
     return images;
 }
