@@ -9,6 +9,7 @@ target_link_options(scene_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
 
 add_executable(sl_fuzz sl_fuzz.cpp)
 target_link_libraries(sl_fuzz PRIVATE inkray_slc_front)
+target_include_directories(sl_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/sl_compiler/src)
 target_link_options(sl_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
 
 add_executable(vm_fuzz vm_fuzz.cpp)

@@ -9,7 +9,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "compiler.h"
+#include "inkray/slc/compiler.h"
 #include "util/diagnostics.h"
 #include "util/hash.h"
 
@@ -35,29 +35,20 @@ std::map<uint64_t, std::shared_ptr<const vm::Program>>& compiledCache() {
 
 std::shared_ptr<const vm::Program> compileSource(const std::string& path, const std::vector<std::string>& includeDirs,
                                                  int optimize, std::string& why, std::vector<std::string>* filesRead) {
-    sl::SourceFiles sources;
-    sl::Diagnostics diags(&sources);
-    sl::CompileOptions options;
-    options.preprocess.includeDirs = includeDirs;
+    slc::Options options;
+    options.includeDirs = includeDirs;
     options.optimize = optimize;
-    sl::Preprocessor pp(sources, diags, options.preprocess);
-    std::vector<sl::Token> tokens = pp.runFile(path);
-    if (filesRead) *filesRead = pp.filesRead();
-    std::string key = std::to_string(slo::kBytecodeVersion) + ":" + std::to_string(optimize) + "\n" + sl::spell(tokens);
-    for (const std::string& f : pp.filesRead()) key += "\n" + f;  // locations name them
-    const uint64_t h = fnv1a(key);
+    const slc::Preprocessed source = slc::preprocessFile(path, options);
+    if (filesRead) *filesRead = source.files();
+    const uint64_t h = fnv1a(source.key());
     {
         std::lock_guard<std::mutex> lock(gCacheMutex);
         auto it = compiledCache().find(h);
-        if (it != compiledCache().end() && !diags.errorCount()) return it->second;
+        if (it != compiledCache().end() && source.ok()) return it->second;
     }
-    sl::CompileOutput out;
-    if (!diags.errorCount()) out = sl::compileTokens(tokens, pp.filesRead(), options, diags);
-    if (diags.errorCount() || !out.ok || out.shaders.empty()) {
-        std::ostringstream msg;
-        diags.print(msg);
-        why = msg.str();
-        if (!why.empty() && why.back() == '\n') why.pop_back();
+    slc::Result out = slc::compile(source);
+    if (!out.ok) {
+        why = out.report;
         return nullptr;
     }
     try {

@@ -11,7 +11,7 @@
 #include <mutex>
 #include <sstream>
 
-#include "compiler.h"
+#include "inkray/slc/compiler.h"
 #include "shading/builtin_lights.h"
 #include "strokes/contours.h"
 #include "strokes/line_cache.h"
@@ -52,12 +52,12 @@ std::map<std::string, std::shared_ptr<CompiledFormula>> gFormulas;
 
 // Reports one compile problem of a formula at the RIB attribute's location,
 // quoting the formula with a caret under the column.
-void reportFormulaErrors(const sl::Diagnostics& diags, int formulaLine, const std::string& which,
+void reportFormulaErrors(const slc::Result& result, int formulaLine, const std::string& which,
                          const std::string& text, const SourceLoc& loc) {
-    for (const sl::Diagnostic& d : diags.all()) {
-        if (d.severity != sl::Severity::Error) continue;
+    for (const slc::Message& d : result.messages) {
+        if (!d.error) continue;
         std::ostringstream m;
-        m << "Attribute \"strokes\" \"" << which << "\": " << d.message;
+        m << "Attribute \"strokes\" \"" << which << "\": " << d.text;
         if (d.loc.line == formulaLine) {
             const int col = std::max(1, d.loc.column);
             m << " (column " << col << " of the formula)\n    " << text << "\n    "
@@ -96,37 +96,31 @@ std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L,
         // Both formulas in one shader; only when that fails, each alone, so the
         // error names the formula it is in (a missing ')' in one would otherwise
         // show up in the other).
-        auto compile = [&](const std::string& w, const std::string& d, sl::SourceFiles& sources,
-                           sl::Diagnostics& diags, std::string& src) {
+        auto compile = [&](const std::string& w, const std::string& d, std::string& src) {
             src = strokeFormulaSource(w, d);
-            sl::CompileOptions options;
+            slc::Options options;
             options.caretIsPower = true;
-            return sl::compileText(src, "<stroke formula>", options, sources, diags);
+            return slc::compileText(src, "<stroke formula>", options);
         };
         std::string src;
-        sl::SourceFiles sources;
-        sl::Diagnostics diags(&sources);
-        sl::CompileOutput out = compile(L.width, L.density, sources, diags, src);
-        if (!out.ok || out.shaders.empty()) {
+        slc::Result out = compile(L.width, L.density, src);
+        if (!out.ok) {
             for (const bool isWidth : {true, false}) {
-                sl::SourceFiles s1;
-                sl::Diagnostics d1(&s1);
                 std::string one;
-                const sl::CompileOutput o1 =
-                    compile(isWidth ? L.width : "1", isWidth ? "1" : L.density, s1, d1, one);
-                if (o1.ok && !o1.shaders.empty()) continue;
+                const slc::Result o1 = compile(isWidth ? L.width : "1", isWidth ? "1" : L.density, one);
+                if (o1.ok) continue;
                 // The formula sits alone on its line of the generated source.
                 int line = 1;
                 const std::string marker = isWidth ? "    width = (\n" : "    density = (\n";
                 const size_t at = one.find(marker);
                 for (size_t i = 0; i < at + marker.size() && i < one.size(); ++i)
                     line += one[i] == '\n';
-                reportFormulaErrors(d1, line, isWidth ? "width" : "density",
+                reportFormulaErrors(o1, line, isWidth ? "width" : "density",
                                     isWidth ? L.width : L.density,
                                     isWidth ? L.widthLoc : L.densityLoc);
                 return f;
             }
-            reportFormulaErrors(diags, 0, "width", L.width, L.widthLoc);
+            reportFormulaErrors(out, 0, "width", L.width, L.widthLoc);
             return f;
         }
         try {
