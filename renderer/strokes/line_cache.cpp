@@ -37,9 +37,40 @@ constexpr char kMagic[8] = {'I', 'N', 'K', 'L', 'I', 'N', 'E', 'S'};
 constexpr uint32_t kFormatVersion = 4;  // 4: levels
 
 std::mutex memoryMutex;
-std::map<uint64_t, std::shared_ptr<const LineSet>>& memory() {
-    static std::map<uint64_t, std::shared_ptr<const LineSet>> m;
+// The in-memory cache, least recently used first out once its sets hold more than
+// the budget of points (a deforming mesh makes a new key every frame).
+struct MemoryEntry {
+    std::shared_ptr<const LineSet> set;
+    uint64_t lastUse = 0;
+    size_t points = 0;
+};
+struct Memory {
+    std::map<uint64_t, MemoryEntry> entries;
+    uint64_t clock = 0;
+    size_t points = 0, budget = kDefaultLineMemoryBudget;
+};
+Memory& memory() {
+    static Memory m;
     return m;
+}
+
+size_t pointsOf(const LineSet& s) {
+    size_t n = 0;
+    for (const Streamline& l : s.lines) n += l.points.size();
+    return n;
+}
+
+// Drops least recently used sets (never `keep`) until the budget holds.
+void evict(Memory& m, uint64_t keep) {
+    while (m.points > m.budget && m.entries.size() > 1) {
+        auto oldest = m.entries.end();
+        for (auto it = m.entries.begin(); it != m.entries.end(); ++it)
+            if (it->first != keep && (oldest == m.entries.end() || it->second.lastUse < oldest->second.lastUse))
+                oldest = it;
+        if (oldest == m.entries.end()) return;
+        m.points -= oldest->second.points;
+        m.entries.erase(oldest);
+    }
 }
 
 bool readFile(const fs::path& path, uint64_t key, LineSet& out) {
@@ -160,8 +191,9 @@ std::shared_ptr<const LineSet> cachedLines(const std::vector<V3f>& P,
     std::shared_ptr<const LineSet> have;
     {
         std::lock_guard<std::mutex> lock(memoryMutex);
-        auto it = memory().find(key);
-        if (it != memory().end()) have = it->second;
+        Memory& m = memory();
+        auto it = m.entries.find(key);
+        if (it != m.entries.end()) have = it->second.set, it->second.lastUse = ++m.clock;
     }
     if (have && have->levels >= levels) return have;
     auto set = std::make_shared<LineSet>();
@@ -205,14 +237,35 @@ std::shared_ptr<const LineSet> cachedLines(const std::vector<V3f>& P,
         for (int32_t nb : triangleNeighbors(indices)) set->closed &= nb >= 0;
     }
     std::lock_guard<std::mutex> lock(memoryMutex);
-    auto& slot = memory()[key];
-    if (!slot || slot->levels < set->levels) slot = std::move(set);
-    return slot;
+    Memory& m = memory();
+    MemoryEntry& slot = m.entries[key];
+    if (!slot.set || slot.set->levels < set->levels) {
+        m.points -= slot.points;
+        slot.points = pointsOf(*set);
+        slot.set = std::move(set);
+        m.points += slot.points;
+    }
+    slot.lastUse = ++m.clock;
+    std::shared_ptr<const LineSet> out = slot.set;
+    evict(m, key);
+    return out;
 }
 
 void clearLineMemoryCache() {
     std::lock_guard<std::mutex> lock(memoryMutex);
-    memory().clear();
+    memory().entries.clear();
+    memory().points = 0;
+}
+
+void setLineMemoryBudget(size_t points) {
+    std::lock_guard<std::mutex> lock(memoryMutex);
+    memory().budget = points;
+    evict(memory(), 0);
+}
+
+size_t lineMemoryPoints() {
+    std::lock_guard<std::mutex> lock(memoryMutex);
+    return memory().points;
 }
 
 }  // namespace inkray::strokes

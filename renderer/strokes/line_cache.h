@@ -65,4 +65,11 @@ std::shared_ptr<const LineSet> cachedLines(const std::vector<V3f>& P,
 // Forgets the in-memory cache (tests, benchmarks measuring cold runs).
 void clearLineMemoryCache();
 
+// The in-memory cache keeps sets up to this many line points in all (about 20
+// bytes a point with its gaps), dropping the least recently used first; the set
+// just asked for always stays. 16M points by default.
+constexpr size_t kDefaultLineMemoryBudget = size_t(16) << 20;
+void setLineMemoryBudget(size_t points);
+size_t lineMemoryPoints();  // held now
+
 }  // namespace inkray::strokes

@@ -412,3 +412,35 @@ TEST(StreamlineHierarchy, AddedLevelsMatchAFreshTrace) {
     std::filesystem::remove_all(dir);
     strokes::clearLineMemoryCache();
 }
+
+// The in-memory line cache is bounded: past its budget of points the least
+// recently used hierarchy goes (an animated deforming mesh makes a new key each
+// frame), and the one just asked for always stays.
+TEST(StreamlineHierarchy, MemoryCacheEvictsTheLeastRecentlyUsed) {
+    auto m = torusMesh(64, 24, 1.2f, 0.45f);
+    strokes::StreamlineOptions a, b;
+    a.spacing = 0.6f, b.spacing = 0.5f;
+    strokes::clearLineMemoryCache();
+    bool traced = false;
+    const auto first = strokes::cachedLines(m.P, m.indices, m.N, {}, a, 2, "", &traced);
+    ASSERT_TRUE(traced);
+    size_t points = 0;
+    for (const auto& l : first->lines) points += l.points.size();
+    EXPECT_EQ(strokes::lineMemoryPoints(), points);
+    // Room for about one set: the second evicts the first.
+    strokes::setLineMemoryBudget(points + points / 2);
+    strokes::cachedLines(m.P, m.indices, m.N, {}, b, 2, "", &traced);
+    EXPECT_TRUE(traced);
+    EXPECT_LE(strokes::lineMemoryPoints(), points + points / 2);
+    strokes::cachedLines(m.P, m.indices, m.N, {}, b, 2, "", &traced);
+    EXPECT_FALSE(traced) << "the most recent set stays";
+    strokes::cachedLines(m.P, m.indices, m.N, {}, a, 2, "", &traced);
+    EXPECT_TRUE(traced) << "the older set was evicted";
+    // A budget under one set still keeps the set just asked for.
+    strokes::setLineMemoryBudget(1);
+    EXPECT_GT(strokes::lineMemoryPoints(), 0u);
+    strokes::cachedLines(m.P, m.indices, m.N, {}, a, 2, "", &traced);
+    EXPECT_FALSE(traced);
+    strokes::setLineMemoryBudget(strokes::kDefaultLineMemoryBudget);
+    strokes::clearLineMemoryCache();
+}
