@@ -318,6 +318,7 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s
     library = std::make_unique<ShaderLibrary>(path, s.options.shaderOptimize);
 
     services.scene = &s;
+    services.printLog = std::make_shared<vm::PrintLog>();  // this render's printf budget
     services.warn = warnOnce;
     services.error = errorOnce;
     services.worldToCamera = worldToCamera;

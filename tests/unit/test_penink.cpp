@@ -97,6 +97,19 @@ TEST(Penink, ParameterEdgeCases) {
     EXPECT_GT(meanInk("", 0.6f), meanInk("", 0.95f));
 }
 
+// Shader printf output is the render's, not the process's: a second render says
+// again what the first said (each distinct line once per render, at most 256), so
+// a long --watch session does not go silent.
+TEST(Penink, ShaderPrintfIsPerRender) {
+    const std::string params = "\"float planes\" [1] \"vector direction1\" [0 0 0] \"float widthofink1\" [1]";
+    ::testing::internal::CaptureStdout();
+    meanInk(params, 0);
+    meanInk(params, 0);
+    const std::string said = ::testing::internal::GetCapturedStdout();
+    const std::string line = "penink: direction1 is a zero vector, so that family of planes draws no lines\n";
+    EXPECT_EQ(said, line + line);
+}
+
 // The renderer's pen-and-ink pass: an outline ring at the silhouette of a sphere,
 // none inside it; paper where nothing is; the layers in the main file.
 TEST(Penink, OutlinesAndPaperLayers) {

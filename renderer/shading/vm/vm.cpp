@@ -281,10 +281,11 @@ void loop3(const Mask& m, float* d, const float* a, bool va, const float* b, boo
     }
 }
 
-// Shader printf: at most 256 lines per process, each distinct line once.
-std::mutex gPrintMutex;
-int gPrintBudget = 256;
-std::set<std::string> gPrinted;
+// Shader printf for VMs run without a render's PrintLog (Services::printLog).
+PrintLog& processPrintLog() {
+    static PrintLog log;
+    return log;
+}
 
 // A float as an int, saturating (NaN gives 0): indices and periods from shaders.
 inline int toInt(float x) {
@@ -1248,11 +1249,12 @@ void Exec::custom(const Instr& in, const Mask& mk) {
                 for (int k = 0; k < in.nargs; ++k) uniformArgs &= !slot(a[k]).varying;
                 auto print = [&](int lane) {
                     std::string s = format(in, 0, lane);
-                    std::lock_guard<std::mutex> lock(gPrintMutex);
-                    if (gPrinted.size() < 4096 && !gPrinted.insert(s).second) return;
-                    if (gPrintBudget <= 0) return;
+                    PrintLog& log = sv.printLog ? *sv.printLog : processPrintLog();
+                    std::lock_guard<std::mutex> lock(log.mutex);
+                    if (log.printed.size() < 4096 && !log.printed.insert(s).second) return;
+                    if (log.budget <= 0) return;
                     std::fputs(s.c_str(), stdout);
-                    if (--gPrintBudget == 0) std::fputs("[printf: further shader output suppressed]\n", stdout);
+                    if (--log.budget == 0) std::fputs("[printf: further shader output suppressed]\n", stdout);
                 };
                 if (uniformArgs) {
                     if (mk.count) print(mk.all ? 0 : int(mk.idx[0]));

@@ -8,6 +8,8 @@
 #include <atomic>
 #include <cstdint>
 #include <memory>
+#include <mutex>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -75,8 +77,17 @@ struct LightInstance {
 };
 
 // What the renderer provides a run: scene-wide services.
+// Shader printf output of one render (SlScene makes one per render): at most
+// `budget` lines, each distinct line once. Without one the VM uses a process-wide log.
+struct PrintLog {
+    std::mutex mutex;
+    int budget = 256;
+    std::set<std::string> printed;  // up to 4096 remembered
+};
+
 struct Services {
     const scene::SceneDesc* scene = nullptr;
+    std::shared_ptr<PrintLog> printLog;
     const shading::Tracer* tracer = nullptr;
     std::vector<LightInstance> lights;  // by scene light index
     void* textureSystem = nullptr;      // OIIO::TextureSystem*
