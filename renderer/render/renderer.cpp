@@ -107,8 +107,7 @@ size_t transparentHits(const shading::ShadingBatch& b, const shading::ShadingOut
 }
 
 
-// One frame's sampling state, one tile's rectangle, a worker's scratch (below).
-struct FrameState;
+// One tile's rectangle and a worker's scratch (below).
 struct TileRect;
 struct TileScratch;
 
@@ -136,17 +135,9 @@ struct Renderer::Impl {
     uint32_t aovGlobals = 0;                    // globals the AOVs read
     const AovTable& aovs_;                      // the Renderer's (it outlives this)
 
-    // The stages of a frame (Renderer::render): every tile goes through
-    // sampleTile (positions, camera rays, shading, reconstruction, own-sample AOVs),
-    // then the tiles are merged.
-    void sampleTile(FrameState& F, TileScratch& S, int ti) const;
-    void placeSamples(FrameState& F, TileScratch& S, TileRect& T) const;
-    void traceCameraRays(FrameState& F, TileScratch& S, const TileRect& T) const;
-    void shadeSamples(FrameState& F, TileScratch& S, TileRect& T) const;
-    void reconstruct(FrameState& F, TileScratch& S, const TileRect& T) const;
-    void ownSampleAovs(FrameState& F, TileScratch& S, const TileRect& T) const;
-    void reportProgress(FrameState& F) const;
-    void mergeTiles(FrameState& F) const;
+    // One frame's sampling (Renderer::render): its buffers and constants, and the
+    // stages every tile goes through (defined below, with the scratch types).
+    struct Frame;
 
     Impl(const scene::SceneDesc& s, RenderSettings st, const AovTable& aovs)
         : scene(s),
@@ -510,15 +501,32 @@ struct TileRect {
     bool direct = false;                   // 1 spp, box filter: samples are pixels
 };
 
-struct FrameState {
+
+}  // namespace
+
+struct Renderer::Impl::Frame {
+    Frame(const Impl& impl, const accel::EmbreeScene& scene, EmbreeTracer& t) : I(impl), es(scene), tracer(t) {}
+
+    // Every tile goes through sampleTile (positions, camera rays, shading,
+    // reconstruction, own-sample AOVs); then the tiles are merged.
+    void sampleTile(TileScratch& S, int ti);
+    void placeSamples(TileScratch& S, TileRect& T);
+    void traceCameraRays(TileScratch& S, const TileRect& T);
+    void shadeSamples(TileScratch& S, TileRect& T);
+    void reconstruct(TileScratch& S, const TileRect& T);
+    void ownSampleAovs(TileScratch& S, const TileRect& T);
+    void reportProgress();
+    void mergeTiles();
+
+    const Impl& I;
     PixelRange crop;  // the sampled region
     int tileX0 = 0, tileY0 = 0, tilesX = 0, tilesY = 0, ntiles = 0;
     int spp = 1, C = 0, CF = 0, W = 0, H = 0, stride = 1, padded = 0;
     output::FloatBuffer accum, image;  // zeroed tile by tile by the workers (first touch)
     std::vector<float> nearestDist;
     std::vector<uint8_t> minSet;
-    const accel::EmbreeScene* es = nullptr;
-    EmbreeTracer* tracer = nullptr;
+    const accel::EmbreeScene& es;
+    EmbreeTracer& tracer;
     shading::ShadingContext ctx;
     std::function<std::unique_ptr<shading::ShadingStage>()> makeStage;
     std::atomic<uint64_t> primary{0}, hitCount{0};
@@ -529,34 +537,22 @@ struct FrameState {
     float frx = 0, fry = 0, tnear = 0, tfar = 0;
 };
 
-}  // namespace
-
-void Renderer::Impl::sampleTile(FrameState& F, TileScratch& S, int ti) const {
-    if (settings.cancel && settings.cancel->load(std::memory_order_relaxed)) return;
-    if (!S.stage) S.stage = F.makeStage();
+void Renderer::Impl::Frame::sampleTile(TileScratch& S, int ti) {
+    if (I.settings.cancel && I.settings.cancel->load(std::memory_order_relaxed)) return;
+    if (!S.stage) S.stage = makeStage();
     TileRect T;
     T.ti = ti;
-    placeSamples(F, S, T);
-    traceCameraRays(F, S, T);
-    shadeSamples(F, S, T);
-    reconstruct(F, S, T);
-    ownSampleAovs(F, S, T);
-    reportProgress(F);
+    placeSamples(S, T);
+    traceCameraRays(S, T);
+    shadeSamples(S, T);
+    reconstruct(S, T);
+    ownSampleAovs(S, T);
+    reportProgress();
 }
 
 // Sample positions in 4x4-pixel blocks, sample index outside pixel (coherent
 // packets), from (seed, frame, pixel, sample); the tile's pixels cleared.
-void Renderer::Impl::placeSamples(FrameState& F, TileScratch& S, TileRect& T) const {
-    const Impl& I = *this;
-    const PixelRange& crop = F.crop;
-    const int tileX0 = F.tileX0;
-    const int tileY0 = F.tileY0;
-    const int tilesX = F.tilesX;
-    const int spp = F.spp;
-    const int C = F.C;
-    const int W = F.W;
-    auto& image = F.image;
-    const uint64_t frameHash = F.frameHash;
+void Renderer::Impl::Frame::placeSamples(TileScratch& S, TileRect& T) {
     const int ti = T.ti;
     const int tx = ti % tilesX, ty = ti / tilesX;
     T.gx0 = (tileX0 + tx) * kTile, T.gy0 = (tileY0 + ty) * kTile;  // grid cell origin
@@ -596,11 +592,7 @@ void Renderer::Impl::placeSamples(FrameState& F, TileScratch& S, TileRect& T) co
 }
 
 // The camera rays of the tile's samples, 16 at a time; the samples that hit.
-void Renderer::Impl::traceCameraRays(FrameState& F, TileScratch& S, const TileRect& T) const {
-    const Impl& I = *this;
-    const accel::EmbreeScene& es = *F.es;
-    const float tnear = F.tnear;
-    const float tfar = F.tfar;
+void Renderer::Impl::Frame::traceCameraRays(TileScratch& S, const TileRect& T) {
     const size_t ns = T.ns;
     S.tHit.resize(ns), S.hits.resize(ns);
     S.hitSample.clear();
@@ -614,23 +606,13 @@ void Renderer::Impl::traceCameraRays(FrameState& F, TileScratch& S, const TileRe
                  tfar, S.hits.data(), S.tHit.data());
     for (size_t i = 0; i < ns; ++i)
         if (S.hits[i].geomID != RTC_INVALID_GEOMETRY_ID) S.hitSample.push_back(uint32_t(i));
-    F.primary += ns;
-    F.hitCount += S.hitSample.size();
+    primary += ns;
+    hitCount += S.hitSample.size();
 }
 
 // Every hit of the tile shaded as one batch (transparent surfaces composited
 // over what lies behind them), and every sample's AOV values.
-void Renderer::Impl::shadeSamples(FrameState& F, TileScratch& S, TileRect& T) const {
-    const Impl& I = *this;
-    const PixelRange& crop = F.crop;
-    const int spp = F.spp;
-    const int C = F.C;
-    const int W = F.W;
-    auto& image = F.image;
-    const accel::EmbreeScene& es = *F.es;
-    EmbreeTracer& tracer = *F.tracer;
-    shading::ShadingContext& ctx = F.ctx;
-    const uint64_t frameHash = F.frameHash;
+void Renderer::Impl::Frame::shadeSamples(TileScratch& S, TileRect& T) {
     const size_t ns = T.ns;
     // Shade all hits of the tile as one batch.
     ShadingBatch& batch = S.batch;
@@ -663,11 +645,11 @@ void Renderer::Impl::shadeSamples(FrameState& F, TileScratch& S, TileRect& T) co
             outs.Oi.set(k, oi);
         }
     }
-    S.pvData.resize(aovs_.aovs.size());
-    S.pvComps.assign(aovs_.aovs.size(), 0);
-    for (size_t ai = 0; ai < aovs_.aovs.size(); ++ai)
-        if (aovs_.aovs[ai].source == AovSource::Primvar)
-            S.pvComps[ai] = batch.primvar(aovs_.aovs[ai].name, S.pvData[ai]);
+    S.pvData.resize(I.aovs_.aovs.size());
+    S.pvComps.assign(I.aovs_.aovs.size(), 0);
+    for (size_t ai = 0; ai < I.aovs_.aovs.size(); ++ai)
+        if (I.aovs_.aovs[ai].source == AovSource::Primvar)
+            S.pvComps[ai] = batch.primvar(I.aovs_.aovs[ai].name, S.pvData[ai]);
     // One sample per pixel with a box filter: the samples are the pixels, so their
     // values go straight into the image. Otherwise into the tile's sample buffer.
     T.direct = I.boxFastPath && spp == 1;
@@ -680,24 +662,12 @@ void Renderer::Impl::shadeSamples(FrameState& F, TileScratch& S, TileRect& T) co
         S.values.resize(ns * size_t(C));
         for (size_t i = 0; i < ns; ++i) S.dst[i] = &S.values[i * size_t(C)];
     }
-    fillSampleValues(aovs_, batch, outs, S.hitSample, ns, I.missValues, S.pvData, S.pvComps, S.dst);
+    fillSampleValues(I.aovs_, batch, outs, S.hitSample, ns, I.missValues, S.pvData, S.pvComps, S.dst);
 }
 
 // The samples' filtered AOVs into the image (box fast path) or splatted with the
 // pixel filter into the tile's padded accumulator, in (y, x, sample) order.
-void Renderer::Impl::reconstruct(FrameState& F, TileScratch& S, const TileRect& T) const {
-    const Impl& I = *this;
-    const PixelRange& crop = F.crop;
-    const int spp = F.spp;
-    const int C = F.C;
-    const int CF = F.CF;
-    const int W = F.W;
-    const int stride = F.stride;
-    const int padded = F.padded;
-    auto& accum = F.accum;
-    auto& image = F.image;
-    const float frx = F.frx;
-    const float fry = F.fry;
+void Renderer::Impl::Frame::reconstruct(TileScratch& S, const TileRect& T) {
     const int ti = T.ti;
     const int gx0 = T.gx0;
     const int gy0 = T.gy0;
@@ -755,14 +725,7 @@ void Renderer::Impl::reconstruct(FrameState& F, TileScratch& S, const TileRect& 
 }
 
 // Min and Nearest AOVs (depth, ids) from the pixel's own samples.
-void Renderer::Impl::ownSampleAovs(FrameState& F, TileScratch& S, const TileRect& T) const {
-    const Impl& I = *this;
-    const PixelRange& crop = F.crop;
-    const int C = F.C;
-    const int W = F.W;
-    auto& image = F.image;
-    auto& nearestDist = F.nearestDist;
-    auto& minSet = F.minSet;
+void Renderer::Impl::Frame::ownSampleAovs(TileScratch& S, const TileRect& T) {
     const size_t ns = T.ns;
     const bool direct = T.direct;
     // Min / Nearest use the pixel's own samples.
@@ -779,13 +742,13 @@ void Renderer::Impl::ownSampleAovs(FrameState& F, TileScratch& S, const TileRect
                 if (dc < nearestDist[pix]) {
                     nearestDist[pix] = dc;
                     for (int ai : I.nearestAovs) {
-                        const AovSpec& spec = aovs_.aovs[size_t(ai)];
+                        const AovSpec& spec = I.aovs_.aovs[size_t(ai)];
                         for (int c = 0; c < spec.components; ++c) img[spec.offset + c] = val[spec.offset + c];
                     }
                 }
             }
             for (int ai : I.minAovs) {
-                const AovSpec& spec = aovs_.aovs[size_t(ai)];
+                const AovSpec& spec = I.aovs_.aovs[size_t(ai)];
                 if (!minSet[pix] || val[spec.offset] < img[spec.offset])
                     for (int c = 0; c < spec.components; ++c) img[spec.offset + c] = val[spec.offset + c];
             }
@@ -795,12 +758,7 @@ void Renderer::Impl::ownSampleAovs(FrameState& F, TileScratch& S, const TileRect
 }
 
 // Progress, once per whole percent.
-void Renderer::Impl::reportProgress(FrameState& F) const {
-    const Impl& I = *this;
-    const int ntiles = F.ntiles;
-    auto& tilesDone = F.tilesDone;
-    std::mutex& progressMutex = F.progressMutex;
-    int& lastPercent = F.lastPercent;
+void Renderer::Impl::Frame::reportProgress() {
     int done = ++tilesDone;
     if (I.settings.progress) {
         int percent = int(100.0 * done / ntiles);
@@ -814,21 +772,7 @@ void Renderer::Impl::reportProgress(FrameState& F) const {
 
 // The tiles' filtered sums merged row by row, adding tiles in index order so
 // every pixel's sum is formed in the same order whatever the thread count.
-void Renderer::Impl::mergeTiles(FrameState& F) const {
-    const Impl& I = *this;
-    const PixelRange& crop = F.crop;
-    const int tileX0 = F.tileX0;
-    const int tileY0 = F.tileY0;
-    const int tilesX = F.tilesX;
-    const int tilesY = F.tilesY;
-    const int C = F.C;
-    const int CF = F.CF;
-    const int W = F.W;
-    const int H = F.H;
-    const int stride = F.stride;
-    const int padded = F.padded;
-    auto& accum = F.accum;
-    auto& image = F.image;
+void Renderer::Impl::Frame::mergeTiles() {
     tbb::parallel_for(tbb::blocked_range<int>(0, H, 4), [&](const tbb::blocked_range<int>& r) {
         std::vector<float> row(size_t(W) * size_t(stride));
         for (int yy = r.begin(); yy != r.end(); ++yy) {
@@ -872,7 +816,12 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     stats.triangles = es.triangleCount();
     stats.xsamples = I.xs, stats.ysamples = I.ys;
 
-    FrameState F;
+    EmbreeTracer tracer;
+    tracer.scene = &es;
+    tracer.desc = &I.scene;
+    tracer.primvarNames = &I.primvarNames;
+    tracer.camera = &I.camera;
+    Impl::Frame F(I, es, tracer);
     F.crop = I.region;  // sampling region; I.crop is written out
     const PixelRange& crop = F.crop;
     // Tiles sit on a grid anchored at raster (0, 0), so a crop render forms every
@@ -892,12 +841,6 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     F.nearestDist.assign(I.nearestAovs.empty() ? 0 : size_t(W) * size_t(H), INFINITY);
     F.minSet.assign(I.minAovs.empty() ? 0 : size_t(W) * size_t(H), 0);
 
-    EmbreeTracer tracer;
-    tracer.scene = &es;
-    tracer.desc = &I.scene;
-    tracer.primvarNames = &I.primvarNames;
-    tracer.camera = &I.camera;
-    F.es = &es, F.tracer = &tracer;
     F.ctx = shading::ShadingContext{&I.scene, &tracer};
     // Shading-language shaders: found and compiled once, shared by the workers.
     std::shared_ptr<shading::SlScene> slScene;
@@ -918,10 +861,10 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     arena.execute([&] {
         tbb::parallel_for(tbb::blocked_range<int>(0, F.ntiles, 1),
                           [&](const tbb::blocked_range<int>& r) {
-                              for (int ti = r.begin(); ti != r.end(); ++ti) I.sampleTile(F, scratch.local(), ti);
+                              for (int ti = r.begin(); ti != r.end(); ++ti) F.sampleTile(scratch.local(), ti);
                           },
                           tbb::simple_partitioner());
-        if (!I.boxFastPath) I.mergeTiles(F);
+        if (!I.boxFastPath) F.mergeTiles();
     });
     auto t2 = std::chrono::steady_clock::now();
     if (slScene) shaderFiles_ = slScene->library->filesRead();
