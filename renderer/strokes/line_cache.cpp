@@ -210,31 +210,34 @@ std::shared_ptr<const LineSet> cachedLines(const std::vector<V3f>& P,
     } else {
         set->baseSpacing = so.spacing, set->levels = 0;
     }
-    if (set->levels < levels) {
+    // Triangle adjacency: for the tracer's walks and whether the mesh is closed.
+    std::vector<int32_t> neighbors;
+    if (set->levels < levels || !have) neighbors = triangleNeighbors(indices);
+    const bool trace = set->levels < levels;
+    Clock::time_point t1;
+    if (trace) {
         if (traced) *traced = true;
         const auto t0 = Clock::now();
         if (!set->field) set->field = std::make_shared<DirectionField>(curvatureField(P, indices, N, fo));
-        const auto t1 = Clock::now();
+        t1 = Clock::now();
         if (gapsFrom > set->levels) gapsFrom = set->levels;
         for (uint32_t l = set->levels; l < levels; ++l) {
             StreamlineOptions at = so;
             at.spacing = set->levelSpacing(l);
-            for (Streamline& line : traceStreamlines(P, indices, *set->field, at, set->lines)) {
+            for (Streamline& line : traceStreamlines(P, indices, *set->field, at, set->lines, &neighbors)) {
                 line.level = l;
                 set->lines.push_back(std::move(line));
             }
         }
         set->levels = levels;
         if (!dir.empty()) writeFile(file, key, *set);
-        addGaps(*set, gapsFrom);
         set->fieldMs = std::chrono::duration<double, std::milli>(t1 - t0).count();
-        set->streamlinesMs = std::chrono::duration<double, std::milli>(Clock::now() - t1).count();
-    } else {
-        addGaps(*set, gapsFrom);
     }
+    addGaps(*set, gapsFrom);
+    if (trace) set->streamlinesMs = std::chrono::duration<double, std::milli>(Clock::now() - t1).count();
     if (!have) {
         set->closed = true;
-        for (int32_t nb : triangleNeighbors(indices)) set->closed &= nb >= 0;
+        for (int32_t nb : neighbors) set->closed &= nb >= 0;
     }
     std::lock_guard<std::mutex> lock(memoryMutex);
     Memory& m = memory();

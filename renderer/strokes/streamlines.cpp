@@ -46,8 +46,10 @@ struct Location {
 
 class Tracer {
 public:
-    Tracer(const std::vector<V3f>& P, const std::vector<uint32_t>& idx, const DirectionField& f, const StreamlineOptions& o)
-        : P_(P), idx_(idx), f_(f), o_(o), nb_(triangleNeighbors(idx)), cell_(std::max(o.spacing, 1e-6f)) {
+    Tracer(const std::vector<V3f>& P, const std::vector<uint32_t>& idx, const DirectionField& f, const StreamlineOptions& o,
+           const std::vector<int32_t>* neighbors)
+        : P_(P), idx_(idx), f_(f), o_(o), nb_(neighbors && neighbors->size() == idx.size() ? *neighbors : triangleNeighbors(idx)),
+          cell_(std::max(o.spacing, 1e-6f)) {
         unit_ = std::min(o.spacing, o.unitCap);
         const float a = o.rotation * float(M_PI) / 180;
         cosA_ = std::cos(a), sinA_ = std::sin(a);
@@ -343,12 +345,13 @@ private:
 
 std::vector<Streamline> traceStreamlines(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
                                          const DirectionField& field, const StreamlineOptions& options,
-                                         const std::vector<Streamline>& existing) {
+                                         const std::vector<Streamline>& existing,
+                                         const std::vector<int32_t>* neighbors) {
     if (indices.size() < 3 || field.direction.size() != P.size() || !(options.spacing > 0) || !std::isfinite(options.spacing))
         return {};
     for (uint32_t i : indices)
         if (i >= P.size()) return {};  // documented: a mesh with bad indices gets no lines
-    return Tracer(P, indices, field, options).run(existing);
+    return Tracer(P, indices, field, options, neighbors).run(existing);
 }
 
 }  // namespace inkray::strokes

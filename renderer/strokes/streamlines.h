@@ -48,9 +48,12 @@ struct Streamline {
 // `existing` lines (a coarser level of a hierarchy) stay as they are: the new lines
 // keep `stopDistance` from them as from each other, and are seeded first a spacing
 // beside them (in their order), then at face centroids. Only the new lines come back.
+// `neighbors`: triangleNeighbors(indices), when the caller has it (one per level
+// of a hierarchy otherwise).
 std::vector<Streamline> traceStreamlines(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
                                          const DirectionField& field, const StreamlineOptions& options = {},
-                                         const std::vector<Streamline>& existing = {});
+                                         const std::vector<Streamline>& existing = {},
+                                         const std::vector<int32_t>* neighbors = nullptr);
 
 }  // namespace inkray::strokes
 
