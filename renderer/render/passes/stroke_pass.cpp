@@ -761,10 +761,19 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
     }
     // Object-space geometry per mesh (lines are traced there, so a moving object
     // keeps its lines).
-    std::map<uint32_t, std::pair<std::vector<V3f>, std::vector<V3f>>> objectSpace;
+    // Per mesh, once for all its layers: its object-space geometry, bounds, and the
+    // 10th percentile of the depths of its vertices in frame (the hierarchy's depth).
+    struct MeshView {
+        std::vector<V3f> P, N;
+        V3f lo{1e30f}, hi{-1e30f};
+        float nearDepth = 0;
+    };
+    std::map<uint32_t, MeshView> objectSpace;
     for (const LayerJob& j : jobs) {
         if (objectSpace.count(j.meshIndex)) continue;
-        auto& [P, N] = objectSpace[j.meshIndex];
+        MeshView& view = objectSpace[j.meshIndex];
+        auto& P = view.P;
+        auto& N = view.N;
         const scene::Mesh& m = *j.mesh;
         if (!m.objectP.empty() && m.objectP.size() == m.P.size()) {
             P = m.objectP, N = m.objectN;
@@ -776,45 +785,46 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             for (const V3f& p : m.P) P.push_back(xformPoint(inv, p));
             for (const V3f& n : m.N) N.push_back(normalizedOr(xformNormal(m.objectToWorld, n), n));
         }
+        for (const V3f& p : P)
+            for (int c = 0; c < 3; ++c) view.lo[c] = std::min(view.lo[c], p[c]), view.hi[c] = std::max(view.hi[c], p[c]);
+        // (m.P is in world space.)
+        std::vector<float> depths;
+        for (const V3f& w : m.P) {
+            V2f r;
+            float depth = 0;
+            if (!camera.project(w, r, depth) || depth < camera.nearClip() || depth > camera.farClip()) continue;
+            if (r.x >= 0 && r.y >= 0 && r.x <= float(scene.options.xres) && r.y <= float(scene.options.yres))
+                depths.push_back(depth);
+        }
+        const V3f centre = xformPoint(m.objectToWorld, (view.lo + view.hi) * 0.5f);
+        view.nearDepth = std::max(camera.depth(centre), camera.nearClip());
+        if (!depths.empty()) {
+            auto at = depths.begin() + long(depths.size() / 10);
+            std::nth_element(depths.begin(), at, depths.end());
+            view.nearDepth = *at;
+        }
     }
     for (LayerJob& j : jobs) {
         const scene::StrokeLayer& L = *j.layer;
-        const auto& P = objectSpace[j.meshIndex].first;
-        V3f lo(1e30f), hi(-1e30f);
-        for (const V3f& p : P)
-            for (int c = 0; c < 3; ++c) lo[c] = std::min(lo[c], p[c]), hi[c] = std::max(hi[c], p[c]);
-        const float diag = std::max((hi - lo).length(), 1e-20f);
+        const MeshView& view = objectSpace[j.meshIndex];
+        const float diag = std::max((view.hi - view.lo).length(), 1e-20f);
         if (L.spacing > 0) {
             j.spacingObject = j.baseObject = L.spacing;
             continue;
         }
         // From target pixels at the object's centre (tips, contour samples).
-        const V3f centre = xformPoint(j.mesh->objectToWorld, (lo + hi) * 0.5f);
+        const V3f centre = xformPoint(j.mesh->objectToWorld, (view.lo + view.hi) * 0.5f);
         const float pixCentre = camera.pixelSizeAt(std::max(camera.depth(centre), camera.nearClip()));
         j.spacingObject = std::clamp(L.pixelSpacing * pixCentre / j.scale, diag / 2000, diag / 4);
         if (L.lines != scene::StrokeLines::Streamlines) continue;
         // A hierarchy from a quarter of the diagonal down, deep enough for the
-        // near part of what is in frame (the 10th percentile of the depths of the
-        // vertices there; nearer points are drawn as if they were there), plus one
-        // level fading in. Its lines do not depend on the camera, so they stay
-        // cached through a zoom, and a closer camera only adds levels.
+        // near part of what is in frame (nearer points are drawn as if they were at
+        // view.nearDepth), plus one level fading in. Its lines do not depend on the
+        // camera, so they stay cached through a zoom, and a closer camera only adds
+        // levels.
         j.lod = true;
         j.baseObject = diag / 4;
-        std::vector<float> depths;
-        for (const V3f& p : P) {
-            V2f r;
-            float depth = 0;
-            const V3f w = xformPoint(j.mesh->objectToWorld, p);
-            if (!camera.project(w, r, depth) || depth < camera.nearClip() || depth > camera.farClip()) continue;
-            if (r.x >= 0 && r.y >= 0 && r.x <= float(scene.options.xres) && r.y <= float(scene.options.yres))
-                depths.push_back(depth);
-        }
-        float nearDepth = std::max(camera.depth(centre), camera.nearClip());
-        if (!depths.empty()) {
-            auto at = depths.begin() + long(depths.size() / 10);
-            std::nth_element(depths.begin(), at, depths.end());
-            nearDepth = *at;
-        }
+        const float nearDepth = view.nearDepth;
         const float lambda =
             std::log2(j.baseObject * j.scale / (L.pixelSpacing * camera.pixelSizeAt(nearDepth)));
         j.levels = uint32_t(std::clamp(std::floor(lambda) + 2, 1.f, float(strokes::kMaxLevels)));
@@ -826,7 +836,8 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
         tbb::parallel_for(size_t(0), jobs.size(), [&](size_t ji) {
             LayerJob& j = jobs[ji];
             const scene::StrokeLayer& L = *j.layer;
-            const auto& [P, N] = objectSpace[j.meshIndex];
+            const auto& P = objectSpace[j.meshIndex].P;
+            const auto& N = objectSpace[j.meshIndex].N;
             if (L.lines == scene::StrokeLines::Contours) {
                 j.lines = contourLines(*j.mesh, P, N, L, camera, L.step * j.spacingObject);
                 return;
