@@ -24,10 +24,14 @@ add_library(inkray_scene STATIC
 target_link_libraries(inkray_scene PUBLIC inkray_rib inkray_osd)
 
 # The shading-language VM: bytecode in, shaded points out (no Embree).
-add_library(inkray_vm STATIC shading/shading_points.cpp shading/vm/vm.cpp shading/vm/noise_batch.cpp)
+# vm.cpp runs programs and dispatches; each op family's handlers are in ops_*.cpp.
+set(inkray_vm_sources shading/vm/vm.cpp shading/vm/ops_arith.cpp shading/vm/ops_geometry.cpp
+  shading/vm/ops_matrix.cpp shading/vm/ops_colour.cpp shading/vm/ops_noise.cpp shading/vm/ops_texture.cpp
+  shading/vm/ops_messages.cpp shading/vm/ops_lights.cpp shading/vm/noise_batch.cpp)
+add_library(inkray_vm STATIC shading/shading_points.cpp ${inkray_vm_sources})
 target_link_libraries(inkray_vm PUBLIC inkray_scene inkray_bytecode PkgConfig::OIIO)
 # Same floating-point results whichever loop (vector or scalar tail) a lane runs in.
-set_source_files_properties(shading/vm/vm.cpp shading/vm/noise_batch.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+set_source_files_properties(${inkray_vm_sources} PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 
 # Object-space strokes: curvature fields and streamlines on meshes (issue 5).
 add_library(inkray_strokes STATIC strokes/curvature.cpp strokes/field.cpp strokes/streamlines.cpp strokes/line_cache.cpp

@@ -2,10 +2,17 @@
 
 #include <zlib.h>
 
+#include <cstdio>
 #include <cstring>
 #include <sstream>
 
 namespace inkray::slo {
+
+std::string versionText(uint32_t version) {
+    char buf[16];
+    std::snprintf(buf, sizeof buf, "%08x", version);
+    return buf;
+}
 
 const char* shaderKindName(ShaderKind k) {
     switch (k) {
@@ -166,14 +173,15 @@ Module deserialize(const std::string& bytes) {
         throw BytecodeError("not a compiled shader (bad magic)");
     Reader head(bytes, 8);
     const uint32_t version = head.u32();
-    if (version != kBytecodeVersion)
-        throw BytecodeError("stale compiled shader: bytecode version " + std::to_string(version) + ", this renderer reads " +
-                            std::to_string(kBytecodeVersion) + "; recompile it with slc");
     const uint32_t size = head.u32();
     const uint32_t crc = head.u32();
+    // Damage first: a file whose bytes are wrong is corrupt whatever version it claims.
     if (bytes.size() - head.pos != size) throw BytecodeError("truncated file");
     if (crc32(0, reinterpret_cast<const Bytef*>(bytes.data() + head.pos), uInt(size)) != crc)
         throw BytecodeError("corrupt compiled shader (checksum mismatch)");
+    if (version != kBytecodeVersion)
+        throw BytecodeError("stale compiled shader: bytecode version " + versionText(version) + ", this renderer reads " +
+                            versionText(kBytecodeVersion) + "; recompile it with slc");
 
     Reader r(bytes, head.pos);
     Module m;
@@ -250,30 +258,21 @@ struct Verifier {
     // Operand counts, register indices, writability.
     void operands(size_t pc) const {
         const Instr& in = m.code[pc];
-        const std::string sig = opInfo(in.op).signature;
-        size_t minArgs = 0, maxArgs = 0;
-        bool rest = false;
-        for (size_t i = 0; i < sig.size(); ++i) {
-            if (sig[i] == '*') rest = true;
-            else if (sig[i] == '?') --minArgs;
-            else ++minArgs, ++maxArgs;
-        }
-        if (in.nargs < minArgs || (!rest && in.nargs > maxArgs))
+        const int maxArgs = maxOperands(in.op);
+        if (in.nargs < minOperands(in.op) || (maxArgs >= 0 && in.nargs > maxArgs))
             fail(pc, "wrong operand count " + std::to_string(in.nargs));
         if (size_t(in.arg) + in.nargs > m.args.size()) fail(pc, "operands out of range");
-        size_t letter = 0;
         for (uint32_t k = 0; k < in.nargs; ++k) {
-            while (letter < sig.size() && (sig[letter] == '?' || sig[letter] == '*')) ++letter;
-            const char c = letter < sig.size() ? sig[letter++] : 'r';
+            const Role role = operandRole(in.op, int(k));
             const uint32_t a = m.args[in.arg + k];
-            if (c == 'j') {
+            if (role == Role::Jump) {
                 if (a <= pc || a > m.code.size()) fail(pc, "jump target " + std::to_string(a) + " out of range");
                 continue;
             }
             if (a >= m.symbols.size()) fail(pc, "register " + std::to_string(a) + " out of range");
             const Symbol& s = m.symbols[a];
-            if ((c == 'w' || c == 'm') && s.kind == SymKind::Const) fail(pc, "writes constant " + s.name);
-            if (c == 's' && s.type != Type::String) fail(pc, "operand " + std::to_string(k) + " must be a string");
+            if (writes(role) && s.kind == SymKind::Const) fail(pc, "writes constant " + s.name);
+            if (role == Role::String && s.type != Type::String) fail(pc, "operand " + std::to_string(k) + " must be a string");
         }
     }
 
@@ -501,20 +500,14 @@ struct Verifier {
     void rates(size_t pc, bool varyingControl) const {
         const Instr& in = m.code[pc];
         if (opInfo(in.op).flags & kControl) return;
-        const std::string sig = opInfo(in.op).signature;
-        bool anyVarying = false;
+        bool anyVarying = hasFlag(in.op, kNeedsPoints);
+        for (int k = 0; k < in.nargs; ++k)
+            if (reads(operandRole(in.op, k))) anyVarying |= S(pc, k).varying;
         for (int k = 0; k < in.nargs; ++k) {
-            const char c = size_t(k) < sig.size() ? sig[size_t(k)] : 'r';
-            if (c == 'r' || c == 's' || c == 'm' || c == '?' || c == '*') anyVarying |= S(pc, k).varying;
-        }
-        if (opInfo(in.op).flags & kNeedsPoints) anyVarying = true;
-        for (int k = 0; k < in.nargs; ++k) {
-            const char c = size_t(k) < sig.size() ? sig[size_t(k)] : 'r';
-            if (c != 'w' && c != 'm') continue;
+            if (!writes(operandRole(in.op, k))) continue;
             const Symbol& d = S(pc, k);
             if (d.varying) continue;
-            if (anyVarying && in.op != Op::Attribute && in.op != Op::Option && in.op != Op::RendererInfo &&
-                in.op != Op::Format && in.op != Op::Concat && in.op != Op::SpaceMatrix)
+            if (anyVarying && !hasFlag(in.op, kUniformResult))
                 fail(pc, "varying value written to uniform register " + d.name);
             if (varyingControl && d.kind != SymKind::Temp)
                 fail(pc, "uniform register " + d.name + " written under varying control flow");
@@ -629,14 +622,10 @@ std::string constText(const Module& m, const Symbol& s) {
 std::string instrText(const Module& m, const Instr& in) {
     std::ostringstream o;
     o << opInfo(in.op).name;
-    const std::string sig = opInfo(in.op).signature;
-    size_t letter = 0;
     for (uint32_t k = 0; k < in.nargs; ++k) {
-        while (letter < sig.size() && (sig[letter] == '?' || sig[letter] == '*')) ++letter;
-        const char c = letter < sig.size() ? sig[letter++] : 'r';
         const uint32_t a = m.args[in.arg + k];
         o << (k ? ", " : " ");
-        if (c == 'j') {
+        if (operandRole(in.op, int(k)) == Role::Jump) {
             o << "@" << a;
         } else if (a < m.symbols.size()) {
             const Symbol& s = m.symbols[a];
@@ -651,7 +640,7 @@ std::string instrText(const Module& m, const Instr& in) {
 
 std::string disassemble(const Module& m, std::string (*sourceLine)(const std::string&, uint32_t)) {
     std::ostringstream o;
-    o << "# inkray bytecode v" << kBytecodeVersion << "\n";
+    o << "# inkray bytecode " << versionText(kBytecodeVersion) << "\n";
     o << shaderKindName(m.kind) << " " << m.name << "\n";
     o << "globals used:";
     for (uint32_t g = 0; g < uint32_t(Global::Count); ++g)

@@ -11,10 +11,10 @@
 
 namespace inkray::slo {
 
-// Bump on any change to the encoding, the opcode table or the globals list: files
-// from another version are rejected as stale.
-constexpr uint32_t kBytecodeVersion = 1;
 constexpr char kMagic[8] = {'I', 'N', 'K', 'S', 'L', 'O', '\r', '\n'};
+// Bump on a change to the file layout (bytecode.cpp's serialize/deserialize);
+// changes to the opcode table and the globals list change the version by themselves.
+constexpr uint32_t kEncodingRevision = 2;
 
 enum class ShaderKind : uint8_t { Surface, Light, Displacement, Volume, Imager };
 const char* shaderKindName(ShaderKind k);
@@ -53,6 +53,21 @@ struct GlobalInfo {
 };
 const GlobalInfo& globalInfo(Global g);
 constexpr uint32_t globalBit(Global g) { return 1u << uint32_t(g); }
+
+// The bytecode version a file carries: the encoding revision, the opcode table and
+// the globals list hashed together. Files of any other version are rejected as stale.
+constexpr uint32_t bytecodeVersion() {
+    uint32_t h = opcodeTableHash();
+    h = (h ^ kEncodingRevision) * 16777619u;
+#define INKRAY_SLO_GLOBAL_HASH(name, type, varying) \
+    h = fnv1a(h, #name), h = (h ^ uint32_t(Type::type)) * 16777619u, h = (h ^ uint32_t(varying)) * 16777619u;
+    INKRAY_SLO_GLOBALS(INKRAY_SLO_GLOBAL_HASH)
+#undef INKRAY_SLO_GLOBAL_HASH
+    return h;
+}
+constexpr uint32_t kBytecodeVersion = bytecodeVersion();
+// As files and messages print it.
+std::string versionText(uint32_t version);
 
 enum class SymKind : uint8_t { Global, Param, Local, Temp, Const };
 const char* symKindName(SymKind k);

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "codegen_internal.h"
+#include "scalar_ops.h"
 
 namespace inkray::sl {
 
@@ -201,27 +202,18 @@ bool Gen::fold(Op o, Type t, const std::vector<Val>& srcs, std::vector<float>& o
         return constData(v)[typeComps(v.type) == 1 ? 0 : c];
     };
     out.assign(size_t(n), 0.f);
+    if (hasFlag(o, kExact) && scalar::arity(o) == int(srcs.size())) {
+        // Matrices: only the per-entry operations mean the same as on floats.
+        if (t == Type::Matrix && o != Op::Mov && o != Op::Add && o != Op::Sub && o != Op::Neg) return false;
+        if (t == Type::Matrix && o == Op::Mov && typeComps(srcs[0].type) == 1) return false;  // identity scale
+        for (int c = 0; c < n; ++c) {
+            float args[3];
+            for (size_t k = 0; k < srcs.size(); ++k) args[k] = at(k, c);
+            scalar::apply(o, args, out[size_t(c)]);
+        }
+        return true;
+    }
     switch (o) {
-        case Op::Mov:
-        case Op::Neg:
-        case Op::Add:
-        case Op::Sub:
-        case Op::Mul:
-        case Op::Div:
-        case Op::Min:
-        case Op::Max:
-        case Op::Floor:
-        case Op::Ceil:
-        case Op::Abs:
-        case Op::Sign:
-        case Op::Step:
-        case Op::Clamp:
-        case Op::Radians:
-        case Op::Degrees:
-            if (t == Type::Matrix && o != Op::Mov && o != Op::Add && o != Op::Sub && o != Op::Neg) return false;
-            if (t == Type::Matrix && o == Op::Mov && typeComps(srcs[0].type) == 1) return false;  // identity scale
-            for (int c = 0; c < n; ++c) out[size_t(c)] = foldScalar(o, srcs.size(), [&](size_t k) { return at(k, c); });
-            return true;
         case Op::Eq:
         case Op::Ne: {
             if (srcs[0].type == Type::String) return false;
@@ -231,49 +223,14 @@ bool Gen::fold(Op o, Type t, const std::vector<Val>& srcs, std::vector<float>& o
             out[0] = (o == Op::Eq) == eq ? 1.f : 0.f;
             return true;
         }
-        case Op::Lt: out[0] = at(0, 0) < at(1, 0); return true;
-        case Op::Le: out[0] = at(0, 0) <= at(1, 0); return true;
-        case Op::Gt: out[0] = at(0, 0) > at(1, 0); return true;
-        case Op::Ge: out[0] = at(0, 0) >= at(1, 0); return true;
-        case Op::And: out[0] = (at(0, 0) != 0 && at(1, 0) != 0); return true;
-        case Op::Or: out[0] = (at(0, 0) != 0 || at(1, 0) != 0); return true;
-        case Op::Not: out[0] = at(0, 0) == 0; return true;
         case Op::MakeTriple:
             for (int c = 0; c < 3; ++c) out[size_t(c)] = at(size_t(c), 0);
             return true;
-        case Op::Comp: {
-            const float k = at(1, 0);
-            const int i = k >= 2 ? 2 : (k >= 1 ? 1 : 0);
-            out[0] = at(0, i);
-            return true;
-        }
+        case Op::Comp: out[0] = at(0, scalar::clampedIndex(at(1, 0), 3)); return true;
         case Op::Dot:
             out[0] = at(0, 0) * at(1, 0) + at(0, 1) * at(1, 1) + at(0, 2) * at(1, 2);
             return true;
         default: return false;
-    }
-}
-
-float Gen::foldScalar(Op o, size_t nsrc, const std::function<float(size_t)>& a) {
-    (void)nsrc;
-    switch (o) {
-        case Op::Mov: return a(0);
-        case Op::Neg: return -a(0);
-        case Op::Add: return a(0) + a(1);
-        case Op::Sub: return a(0) - a(1);
-        case Op::Mul: return a(0) * a(1);
-        case Op::Div: return a(1) == 0 ? 0.f : a(0) / a(1);
-        case Op::Min: return std::min(a(0), a(1));
-        case Op::Max: return std::max(a(0), a(1));
-        case Op::Floor: return std::floor(a(0));
-        case Op::Ceil: return std::ceil(a(0));
-        case Op::Abs: return std::fabs(a(0));
-        case Op::Sign: return a(0) > 0 ? 1.f : (a(0) < 0 ? -1.f : 0.f);
-        case Op::Step: return a(1) < a(0) ? 0.f : 1.f;
-        case Op::Clamp: return std::min(std::max(a(0), a(1)), a(2));
-        case Op::Radians: return a(0) * float(M_PI / 180.0);
-        case Op::Degrees: return a(0) * float(180.0 / M_PI);
-        default: return 0;
     }
 }
 
@@ -418,7 +375,7 @@ void Gen::store(Var& var, const Val& value, const Loc& loc) {
         const OpInfo& info = opInfo(last.op);
         const Symbol t = m_.symbols[size_t(v.sym)];
         const bool sameShape = t.comps() == s.comps() || (info.shape == Shape::Elem && t.comps() == 1 && !s.arrayLen && s.type != Type::Matrix);
-        if (info.signature[0] == 'w' && m_.args[last.arg] == uint32_t(v.sym) && sameShape && (s.varying || !t.varying)) {
+        if (last.nargs && operandRole(last.op, 0) == Role::Write && m_.args[last.arg] == uint32_t(v.sym) && sameShape && (s.varying || !t.varying)) {
             bool readsVar = false;  // d = f(d...) rewrites are fine per component only for Elem ops
             for (uint32_t k = 1; k < last.nargs; ++k) readsVar |= m_.args[last.arg + k] == uint32_t(var.sym);
             if (!readsVar || info.shape == Shape::Elem) {

@@ -85,7 +85,6 @@ private:
     Val poison();
     Val op(slo::Op o, slo::Type t, const std::vector<Val>& srcs, const Loc& loc, int arr = 0);
     bool fold(slo::Op o, slo::Type t, const std::vector<Val>& srcs, std::vector<float>& out);
-    static float foldScalar(slo::Op o, size_t nsrc, const std::function<float(size_t)>& a);
 
     // variables and rates
     Var* lookup(const std::string& name, bool pastBarrier);

@@ -12,20 +12,10 @@ using namespace slo;
 
 namespace {
 
-// The signature letter of operand k.
-char letter(Op op, int k) {
-    const char* sig = opInfo(op).signature;
-    int i = 0;
-    for (const char* p = sig; *p; ++p) {
-        if (*p == '?' || *p == '*') continue;
-        if (i == k) return *p;
-        ++i;
-    }
-    return 'r';  // a '*' tail
-}
-
-bool reads(char c) { return c == 'r' || c == 's' || c == 'm'; }
-bool writes(char c) { return c == 'w' || c == 'm'; }
+// Operand k's role and whether it reads or writes a register (opcodes.h decodes
+// the signature).
+Role role(Op op, int k) { return operandRole(op, k); }
+bool isJump(Op op, int k) { return operandRole(op, k) == Role::Jump; }
 
 void removeDeadCode(Module& m) {
     std::vector<bool> dead(m.code.size(), false);
@@ -36,7 +26,7 @@ void removeDeadCode(Module& m) {
             if (dead[pc]) continue;
             const Instr& in = m.code[pc];
             for (int k = 0; k < in.nargs; ++k)
-                if (reads(letter(in.op, k))) ++readCount[m.args[in.arg + uint32_t(k)]];
+                if (reads(role(in.op, k))) ++readCount[m.args[in.arg + uint32_t(k)]];
         }
         for (size_t pc = 0; pc < m.code.size(); ++pc) {
             if (dead[pc]) continue;
@@ -50,8 +40,7 @@ void removeDeadCode(Module& m) {
             if (!(info.flags & kPure) || (info.flags & kControl)) continue;
             bool removable = true, anyWrite = false;
             for (int k = 0; k < in.nargs && removable; ++k) {
-                const char c = letter(in.op, k);
-                if (!writes(c)) continue;
+                if (!writes(role(in.op, k))) continue;
                 anyWrite = true;
                 const uint32_t s = m.args[in.arg + uint32_t(k)];
                 const Symbol& sym = m.symbols[s];
@@ -59,7 +48,7 @@ void removeDeadCode(Module& m) {
                 const bool internal = sym.kind == SymKind::Temp || sym.kind == SymKind::Local;
                 int self = 0;
                 for (int j = 0; j < in.nargs; ++j)
-                    if (reads(letter(in.op, j)) && m.args[in.arg + uint32_t(j)] == s) ++self;
+                    if (reads(role(in.op, j)) && m.args[in.arg + uint32_t(j)] == s) ++self;
                 if (!internal || readCount[s] - self > 0) removable = false;
             }
             if (removable && anyWrite) dead[pc] = changed = true;
@@ -96,7 +85,7 @@ void compactCode(Module& m) {
         const uint32_t first = uint32_t(args.size());
         for (int k = 0; k < in.nargs; ++k) {
             uint32_t a = m.args[in.arg + uint32_t(k)];
-            if (letter(in.op, k) == 'j') a = newIndex[a];
+            if (isJump(in.op, k)) a = newIndex[a];
             args.push_back(a);
         }
         in.arg = first;
@@ -113,7 +102,7 @@ void compactSymbols(Module& m) {
     std::vector<bool> used(m.symbols.size(), false);
     for (const Instr& in : m.code)
         for (int k = 0; k < in.nargs; ++k)
-            if (letter(in.op, k) != 'j') used[m.args[in.arg + uint32_t(k)]] = true;
+            if (!isJump(in.op, k)) used[m.args[in.arg + uint32_t(k)]] = true;
     for (const Param& p : m.params) used[p.symbol] = true;
     std::vector<uint32_t> remap(m.symbols.size(), 0);
     std::vector<Symbol> syms;
@@ -138,7 +127,7 @@ void compactSymbols(Module& m) {
     }
     for (const Instr& in : m.code)
         for (int k = 0; k < in.nargs; ++k)
-            if (letter(in.op, k) != 'j') m.args[in.arg + uint32_t(k)] = remap[m.args[in.arg + uint32_t(k)]];
+            if (!isJump(in.op, k)) m.args[in.arg + uint32_t(k)] = remap[m.args[in.arg + uint32_t(k)]];
     for (Param& p : m.params) p.symbol = remap[p.symbol];
     m.symbols = std::move(syms);
     m.constants = std::move(constants);
@@ -167,11 +156,11 @@ void markDerivatives(Module& m) {
             if (!(info.flags & kPure) || (info.flags & (kControl | kNeedsPoints))) continue;
             bool writesNeeded = false;
             for (int k = 0; k < in.nargs; ++k)
-                if (writes(letter(in.op, k)) && need[m.args[in.arg + uint32_t(k)]]) writesNeeded = true;
+                if (writes(role(in.op, k)) && need[m.args[in.arg + uint32_t(k)]]) writesNeeded = true;
             if (!writesNeeded) continue;
             for (int k = 0; k < in.nargs; ++k) {
                 const uint32_t s = m.args[in.arg + uint32_t(k)];
-                if (reads(letter(in.op, k)) && !need[s]) need[s] = changed = true;
+                if (reads(role(in.op, k)) && !need[s]) need[s] = changed = true;
             }
         }
     }

@@ -17,6 +17,9 @@ endif()
 file(REMOVE ${OUT}/${CASE}.slo)
 execute_process(COMMAND ${SLC} ${input} ${args}
   WORKING_DIRECTORY ${DIR} RESULT_VARIABLE rc ERROR_VARIABLE err OUTPUT_VARIABLE out TIMEOUT 60)
+# The bytecode version is a hash of the opcode table; listings name it, and the
+# references do not depend on it.
+string(REGEX REPLACE "# inkray bytecode [0-9a-f]+" "# inkray bytecode <version>" out "${out}")
 set(actual "${rc}\n--- stdout\n${out}--- stderr\n${err}")
 include(${CMAKE_CURRENT_LIST_DIR}/../expect.cmake)
 compare_with_expect("${actual}")

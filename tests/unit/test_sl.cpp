@@ -4,6 +4,7 @@
 // -O2, defined values, the step budget) and in renders (the analytic matte test).
 #include <gtest/gtest.h>
 
+#include <cfloat>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -14,6 +15,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include "compiler.h"
+#include "scalar_ops.h"
 #include "shading/sl_shading.h"
 #include "shading/testshade.h"
 #include "temp_dir.h"
@@ -226,10 +228,16 @@ TEST(SlBytecode, RoundTripAndRejections) {
     std::string corrupt = bytes;
     corrupt[corrupt.size() - 5] ^= 0x40;
     EXPECT_EQ(rejection(corrupt), "corrupt compiled shader (checksum mismatch)");
+    // A file from another opcode table: intact, but of another version.
     std::string stale = bytes;
-    stale[8] = char(slo::kBytecodeVersion + 1);
-    EXPECT_EQ(rejection(stale), "stale compiled shader: bytecode version " + std::to_string(slo::kBytecodeVersion + 1) +
-                                    ", this renderer reads " + std::to_string(slo::kBytecodeVersion) + "; recompile it with slc");
+    const uint32_t other = slo::kBytecodeVersion ^ 0x00010000u;
+    for (int k = 0; k < 4; ++k) stale[8 + size_t(k)] = char((other >> (8 * k)) & 0xff);
+    EXPECT_EQ(rejection(stale), "stale compiled shader: bytecode version " + slo::versionText(other) +
+                                    ", this renderer reads " + slo::versionText(slo::kBytecodeVersion) +
+                                    "; recompile it with slc");
+    // Damage wins over the version: a corrupt file of another version is corrupt.
+    corrupt.replace(8, 4, stale.substr(8, 4));
+    EXPECT_EQ(rejection(corrupt), "corrupt compiled shader (checksum mismatch)");
     EXPECT_EQ(rejection(bytes.substr(0, bytes.size() / 2)), "truncated file");
     EXPECT_EQ(rejection("hello"), "not a compiled shader (bad magic)");
     // A well-formed file with a bad operand: the verifier names the instruction.
@@ -263,6 +271,54 @@ bool sameBits(const std::vector<float>& a, const std::vector<float>& b) {
 }  // namespace
 
 // Every opcode family, batched and one point at a time, -O0 and -O2: the same bits.
+// The opcode table is the one list: operand roles, operand counts, the folder's
+// kernels and the bytecode version all come from it.
+TEST(SlBytecode, TableDrivesRolesKernelsAndVersion) {
+    using slo::Op;
+    using slo::Role;
+    // PNoise "wrrr?r?": d, x, (y), period x, (period y): 3 to 5 operands.
+    EXPECT_EQ(slo::minOperands(Op::PNoise), 3);
+    EXPECT_EQ(slo::maxOperands(Op::PNoise), 5);
+    EXPECT_EQ(slo::operandRole(Op::PNoise, 0), Role::Write);
+    EXPECT_EQ(slo::operandRole(Op::PNoise, 4), Role::Read);
+    EXPECT_EQ(slo::maxOperands(Op::Texture), -1);  // "wsrr*"
+    EXPECT_EQ(slo::operandRole(Op::Texture, 1), Role::String);
+    EXPECT_EQ(slo::operandRole(Op::Texture, 9), Role::Read);
+    EXPECT_EQ(slo::operandRole(Op::SetComp, 0), Role::ReadWrite);
+    EXPECT_EQ(slo::operandRole(Op::Loop, 3), Role::Jump);
+    // Every control opcode ends with the jump to the end of its region.
+    for (size_t o = 0; o < slo::kOpCount; ++o)
+        if (slo::hasFlag(Op(o), slo::kControl))
+            EXPECT_EQ(slo::operandRole(Op(o), slo::maxOperands(Op(o)) - 1), Role::Jump) << slo::opInfo(Op(o)).name;
+    // The folder and the VM share the kernels, with the documented defined values.
+    float r = -1;
+    const float div[2] = {1, 0}, lg[1] = {-1}, st[2] = {0.5f, 0.5f};
+    EXPECT_TRUE(slo::scalar::apply(Op::Div, div, r));
+    EXPECT_EQ(r, 0.f);
+    EXPECT_TRUE(slo::scalar::apply(Op::Log, lg, r));
+    EXPECT_EQ(r, -FLT_MAX);
+    EXPECT_TRUE(slo::scalar::apply(Op::Step, st, r));
+    EXPECT_EQ(r, 1.f);
+    EXPECT_FALSE(slo::scalar::apply(Op::Dot, st, r));  // not per component
+    EXPECT_EQ(slo::scalar::clampedIndex(2.7f, 3), 2);
+    EXPECT_EQ(slo::scalar::clampedIndex(std::nanf(""), 3), 0);
+    // The version is the table's hash: recomputing it from the rows at run time
+    // gives the compiled-in one, and a changed row would change it.
+    uint32_t h = 2166136261u;
+    for (size_t o = 0; o < slo::kOpCount; ++o) {
+        const slo::OpInfo& info = slo::opInfo(Op(o));
+        h = slo::fnv1a(h, info.name);
+        h = slo::fnv1a(h, info.signature);
+        h = (h ^ uint32_t(info.shape)) * 16777619u;
+        h = (h ^ info.flags) * 16777619u;
+    }
+    EXPECT_EQ(h, slo::opcodeTableHash());
+    uint32_t changed = slo::fnv1a(2166136261u, "Nop");
+    changed = slo::fnv1a(changed, "w");  // Nop with another signature
+    EXPECT_NE(changed, slo::fnv1a(slo::fnv1a(2166136261u, "Nop"), ""));
+    EXPECT_EQ(slo::versionText(slo::kBytecodeVersion).size(), 8u);
+}
+
 TEST(SlVm, BatchedEqualsOneAtATimeAndO0EqualsO2) {
     const char* exprs[] = {
         "color(u + v, u - v, u * v)", "color(u / (v - 0.5), mod(u * 7, 0.3), -u)", "color(min(u, v), max(u, v), pow(u, 2.5))",
