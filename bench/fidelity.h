@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "output/image.h"
+#include "bench_session.h"
 #include "render/renderer.h"
 #include "flicker.h"
 #include "scene/scene_builder.h"
@@ -36,6 +37,7 @@ inline output::Image renderScene(const std::string& name, const std::string& pre
     scene::SceneBuilder b([&](scene::SceneDesc&& f) { s = std::move(f); });
     b.parseString(prefix + "\n" + text.str(), path);
     render::RenderSettings rs;
+    rs.session = &bench::session();
     rs.samplesOverride = spp;
     render::Renderer r(s, rs);
     output::Image img = r.render().at(0);

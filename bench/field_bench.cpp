@@ -27,6 +27,7 @@
 #include "strokes/line_cache.h"
 #include "strokes/field.h"
 #include "strokes/streamlines.h"
+#include "render/session.h"
 #include "trace_only.h"
 
 using namespace inkray;
@@ -121,20 +122,22 @@ void measure(const char* name, const scene::Mesh& m, int runs) {
     const std::string svg = "/tmp/inkray_field_bench_" + std::string(name) + ".svg";
     tbb::task_arena arena(2);
     for (int r = 0; r < runs; ++r) {
-        // Cold: the field and the lines, through the pass (no disk cache).
-        strokes::clearLineMemoryCache();
+        // Cold: the field and the lines, through the pass (no disk cache), in a
+        // session of their own.
+        render::Session session;
         const scene::SceneDesc first = strokeScene(m, spacing, 0);
         accel::EmbreeScene es(first);
         const render::CameraModel cam0(first.options, first.camera);
-        strokes::StrokeSet cold = render::strokePass(first, es, cam0, nullptr, 2);
+        strokes::StrokeSet cold = render::strokePass(first, es, cam0, nullptr, 2, session);
         tf.push_back(cold.stats.fieldMs), ts.push_back(cold.stats.streamlinesMs);
         lines = cold.stats.lines, samples = cold.stats.samples;
         // Warm: a new camera, the same object (its BVH and its lines kept).
         const scene::SceneDesc second = strokeScene(m, spacing, 40);
         const render::CameraModel cam1(second.options, second.camera);
-        auto shared = std::make_shared<shading::SlScene>(second, cam1.worldToCamera());
+        auto shared = std::make_shared<shading::SlScene>(second, cam1.worldToCamera(), session.shaders,
+                                                          session.diagnostics);
         const auto t0 = Clock::now();
-        strokes::StrokeSet warm = render::strokePass(second, es, cam1, shared, 2);
+        strokes::StrokeSet warm = render::strokePass(second, es, cam1, shared, 2, session);
         std::vector<float> raster = output::rasterizeStrokes(warm, 0, 0, 1920, 1080);
         tr.push_back(msSince(t0));
         visible = warm.stats.visibleSamples, pieces = warm.pieces.size();
@@ -154,16 +157,15 @@ void measure(const char* name, const scene::Mesh& m, int runs) {
         so.spacing = diag / 4, so.unitCap = diag / 128;
         strokes::FieldOptions fo;
         fo.smoothRadius = 2 * diag / 128, fo.flatCurvature = 1 / (40 * diag / 128);
-        strokes::clearLineMemoryCache();
-        const auto h = strokes::cachedLines(m.P, m.indices, m.N, fo, so, 7, "");
+        strokes::LineMemory memory;
+        const auto h = memory.lines(m.P, m.indices, m.N, fo, so, 7, "");
         th.push_back(h->streamlinesMs), hierarchyLines = h->lines.size();
         strokes::StreamlineOptions one;
         one.spacing = diag / 256;
-        strokes::clearLineMemoryCache();
-        const auto s1 = strokes::cachedLines(m.P, m.indices, m.N, fo, one, 1, "");
+        memory.clear();
+        const auto s1 = memory.lines(m.P, m.indices, m.N, fo, one, 1, "");
         t1.push_back(s1->streamlinesMs), singleLines = s1->lines.size();
     }
-    strokes::clearLineMemoryCache();
     std::printf("%s_hierarchy_ms=%.1f\n%s_hierarchy_lines=%zu\n%s_single_256_ms=%.1f\n%s_single_256_lines=%zu\n"
                 "%s_hierarchy_ratio=%.2f\n",
                 name, bench::median(th), name, hierarchyLines, name, bench::median(t1), name, singleLines, name,

@@ -23,6 +23,7 @@
 
 #include "output/image.h"
 #include "render/camera.h"
+#include "bench_session.h"
 #include "render/renderer.h"
 #include "scene/scene_builder.h"
 #include "util/hash.h"
@@ -49,6 +50,7 @@ inline std::map<int, Frame> renderFrames(const std::string& text, const std::str
         [&](scene::SceneDesc&& s) {
             if (xres > 0) s.options.xres = xres, s.options.yres = yres;
             render::RenderSettings rs;
+            rs.session = &bench::session();
             rs.threads = threads;
             rs.samplesOverride = spp;
             render::Renderer r(s, rs);

@@ -18,6 +18,7 @@
 #include "render/camera.h"
 #include "render/renderer.h"
 #include "scene/scene_builder.h"
+#include "bench_session.h"
 #include "trace_only.h"
 
 using namespace inkray;
@@ -37,6 +38,7 @@ int main(int argc, char** argv) {
         for (int threads : {2, 1}) {
             double tr = traceOnly(scene, es, threads, &hits);
             render::RenderSettings rs;
+            rs.session = &bench::session();
             rs.threads = threads;
             render::Renderer renderer(scene, rs);
             render::RenderStats st;

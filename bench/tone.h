@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_session.h"
 #include "output/image.h"
 #include "render/renderer.h"
 #include "scene/scene_builder.h"
@@ -88,6 +89,7 @@ inline output::Image render(const std::string& rib) {
     scene::SceneBuilder b([&](scene::SceneDesc&& f) { s = std::move(f); });
     b.parseString(rib, "tone.rib");
     render::RenderSettings rs;
+    rs.session = &bench::session();
     render::Renderer r(s, rs);
     return r.render().at(0);
 }

@@ -12,6 +12,7 @@
 #include "scene/scene_builder.h"
 #include "shading/sl_shading.h"
 #include "shading/vm/noise.h"
+#include "bench_session.h"
 #include "trace_only.h"
 
 using namespace inkray;
@@ -103,7 +104,8 @@ int main(int argc, char** argv) {
     std::printf("scene=%s triangles=%zu resolution=%dx%d spp=1 runs=%d\n", sceneFile.c_str(), es.triangleCount(),
                 scene.options.xres, scene.options.yres, runs);
     const M44d w2c = render::CameraModel(scene.options, scene.camera).worldToCamera();
-    auto shared = std::make_shared<shading::SlScene>(scene, w2c);
+    render::Session& session = bench::session();
+    auto shared = std::make_shared<shading::SlScene>(scene, w2c, session.shaders, session.diagnostics);
     // The same frame without shadow rays: the shading alone, with no ray casts on
     // either side (the native shader casts one ray per hit, the VM a batch).
     scene::SceneDesc unshadowed = scene;
@@ -112,7 +114,7 @@ int main(int argc, char** argv) {
         auto& ps = L.params.params;
         ps.erase(std::remove_if(ps.begin(), ps.end(), [](const rib::Param& p) { return p.name == "shadowname"; }), ps.end());
     }
-    auto sharedUnshadowed = std::make_shared<shading::SlScene>(unshadowed, w2c);
+    auto sharedUnshadowed = std::make_shared<shading::SlScene>(unshadowed, w2c, session.shaders, session.diagnostics);
     std::vector<double> nativeFlat, vmFlat;
     std::vector<double> trace, renderMs, nativeMs, vmMs, vmOneMs;
     uint64_t hits = 0;
@@ -120,6 +122,7 @@ int main(int argc, char** argv) {
         for (int r = 0; r < runs; ++r) {
             std::atomic<int64_t> ns{0};
             render::RenderSettings rs;
+            rs.session = &session;
             rs.threads = 1;
             rs.makeStage = [&] {
                 return std::unique_ptr<shading::ShadingStage>(new TimedStage(std::make_unique<shading::SlShading>(shared), &ns));
@@ -135,6 +138,7 @@ int main(int argc, char** argv) {
         trace.push_back(bench::traceOnly(scene, es, 2, &hits));
         {
             render::RenderSettings rs;
+            rs.session = &session;
             rs.threads = 2;
             render::Renderer renderer(scene, rs);
             render::RenderStats st;
@@ -144,6 +148,7 @@ int main(int argc, char** argv) {
         auto shadingTime = [&](std::function<std::unique_ptr<shading::ShadingStage>()> make, const scene::SceneDesc* s = nullptr) {
             std::atomic<int64_t> ns{0};
             render::RenderSettings rs;
+            rs.session = &session;
             rs.threads = 1;
             rs.makeStage = [&] { return std::unique_ptr<shading::ShadingStage>(new TimedStage(make(), &ns)); };
             render::Renderer renderer(s ? *s : scene, rs);

@@ -10,16 +10,14 @@
 #include "util/diagnostics.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-    static bool init = [] {
-        inkray::Diagnostics::global().setQuiet(true);
-        return true;
-    }();
-    (void)init;
+    static inkray::Diagnostics quiet;
+    quiet.setQuiet(true);
     std::string text(reinterpret_cast<const char*>(data), size);
     std::ostringstream sink;
     inkray::rib::CatribTarget printer(sink);
     inkray::rib::DeclarationTable decls;
     inkray::rib::Parser parser(printer, decls);
+    parser.setDiagnostics(&quiet);
     try {
         parser.parseString(text, "fuzz.rib");
     } catch (const inkray::InkrayError&) {

@@ -10,16 +10,15 @@
 #include "util/diagnostics.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-    static bool init = [] {
-        inkray::Diagnostics::global().setQuiet(true);
-        return true;
-    }();
-    (void)init;
+    static inkray::Diagnostics quiet;
+    quiet.setQuiet(true);
     std::string text(reinterpret_cast<const char*>(data), size);
     // Keep the fuzzer away from legitimately huge requests (tessellation 4096,
     // subdivision level 6), which are slow, not wrong.
     if (text.find("tessellation") != std::string::npos || text.find("subdivlevel") != std::string::npos) return 0;
-    inkray::scene::SceneBuilder builder([](inkray::scene::SceneDesc&&) {});
+    inkray::scene::BuilderOptions options;
+    options.diagnostics = &quiet;
+    inkray::scene::SceneBuilder builder([](inkray::scene::SceneDesc&&) {}, options);
     try {
         builder.parseString(text, "fuzz.rib");
     } catch (const inkray::InkrayError&) {

@@ -11,6 +11,7 @@
 #include "live/live.h"
 #include "render/farm.h"
 #include "render/job.h"
+#include "render/session.h"
 #include "util/diagnostics.h"
 #include "version.h"
 
@@ -128,7 +129,9 @@ int main(int argc, char** argv) {
         }
     }
     stats = statsOpt->count() > 0;
-    Diagnostics::global().setQuiet(quiet);
+    // What the renders of this command share: caches and the message sink.
+    render::Session session;
+    session.diagnostics.setQuiet(quiet);
     if (scene.empty()) {
         std::cerr << "error: no scene file given (try --help)\n";
         return kExitUsage;
@@ -158,9 +161,9 @@ int main(int argc, char** argv) {
             live::LiveOptions lo;
             lo.job = job;
             lo.port = servePort;
-            return live::runLive(scene, lo);
+            return live::runLive(scene, lo, session);
         }
-        render::JobReport report = render::runJob(scene, job);
+        render::JobReport report = render::runJob(scene, job, session);
         if (stats) {
             std::string json = render::reportJson(report, scene);
             if (statsFile.empty()) {
@@ -171,7 +174,7 @@ int main(int argc, char** argv) {
                 out << json;
             }
         }
-        return Diagnostics::global().errorCount() > 0 || report.failed > 0 ? kExitRenderedWithErrors : kExitOk;
+        return session.diagnostics.errorCount() > 0 || report.failed > 0 ? kExitRenderedWithErrors : kExitOk;
     } catch (const InkrayError& e) {
         std::cerr << e.formatted() << "\n";
         return e.code();

@@ -360,11 +360,13 @@ struct Built {
 };
 
 // The first frame of the file (a scene error is reported, ok stays false).
-Built build(const std::string& path, const render::JobOptions& o) {
+Built build(const std::string& path, const render::JobOptions& o, render::Session& session) {
     Built b;
     scene::BuilderOptions bo;
     bo.allowRunProgram = o.allowProcedurals;
     bo.extraRoots = o.extraRoots;
+    bo.meshes = &session.meshes;
+    bo.diagnostics = &session.diagnostics;
     bool have = false;
     scene::SceneBuilder builder(
         [&](scene::SceneDesc&& s) {
@@ -377,18 +379,18 @@ Built build(const std::string& path, const render::JobOptions& o) {
         builder.parseFile(path);
     } catch (const InkrayError& e) {
         if (!have) {
-            Diagnostics::global().formatted(e.formatted(), true);
+            session.diagnostics.formatted(e.formatted(), true);
             return b;
         }
     }
     b.ok = have;
-    if (!have) Diagnostics::global().formatted("error: " + path + ": no frame to render", true);
+    if (!have) session.diagnostics.formatted("error: " + path + ": no frame to render", true);
     return b;
 }
 
 }  // namespace
 
-int runLive(const std::string& scenePath, const LiveOptions& lo) {
+int runLive(const std::string& scenePath, const LiveOptions& lo, render::Session& session) {
     const render::JobOptions& o = lo.job;
     // A scene that is not there at the start is an error, as for one render (later,
     // while an editor replaces it, it may be missing for a moment).
@@ -413,7 +415,7 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
     }, oldTerm{};
     sigaction(SIGINT, &sa, &oldInt);
     sigaction(SIGTERM, &sa, &oldTerm);
-    shading::ShaderLibrary::keepLastGood() = true;
+    session.shaders.setKeepLastGood(true);
     const fs::path scratch =
         fs::temp_directory_path() / ("inkray-live-" + std::to_string(getpid()));
     fs::create_directories(scratch);
@@ -424,7 +426,7 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
     // Errors of the current render, for the page.
     std::vector<std::string> errors;
     std::mutex errorsMutex;
-    Diagnostics::global().setListener([&](const std::string& text, bool isError) {
+    session.diagnostics.setListener([&](const std::string& text, bool isError) {
         if (!isError) return;
         std::lock_guard<std::mutex> lock(errorsMutex);
         // Both passes report the same compile errors: keep one of each.
@@ -432,7 +434,8 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
     });
 
     std::atomic<bool> cancel{false};
-    auto geometry = std::make_shared<accel::GeometryCache>();  // unchanged meshes keep their BVH
+    if (o.bvhCache && !session.geometry)  // unchanged meshes keep their BVH
+        session.geometry = std::make_shared<accel::GeometryCache>();
     std::atomic<bool> dirty{false};
     // The watcher thread: sets dirty (and cancels a render in progress) on a change.
     std::thread watchThread([&] {
@@ -458,11 +461,11 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
             std::lock_guard<std::mutex> lock(errorsMutex);
             errors.clear();
         }
-        Diagnostics::global().forgetRepeats();
+        session.diagnostics.forgetRepeats();
         shading::refreshTextures();  // edited textures are read again
         const auto t0 = Clock::now();
         state.update([](State& s) { s.status = "compiling", s.progress = 0; });
-        Built b = build(scenePath, o);
+        Built b = build(scenePath, o, session);
         bool finished = false;
         if (b.ok) {
             deps.insert(b.scene.inputFiles.begin(), b.scene.inputFiles.end());
@@ -475,7 +478,7 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
                 render::RenderSettings rs;
                 rs.threads = o.threads;
                 rs.cancel = &cancel;
-                if (o.bvhCache) rs.geometryCache = geometry;
+                rs.session = &session;
                 rs.mainOutput = render::frameFileName(o.output, f);
                 if (pass == 0) {
                     const int d = std::max(1, lo.previewDivisor);
@@ -521,11 +524,11 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
                         finished = true;
                     }
                 } catch (const InkrayError& e) {
-                    Diagnostics::global().formatted(e.formatted(), true);
+                    session.diagnostics.formatted(e.formatted(), true);
                     break;
                 }
                 deps.insert(shaderFiles.begin(), shaderFiles.end());
-                for (const std::string& t : shading::texturesUsed()) deps.insert(t);
+                for (const std::string& t : session.shaders.texturesUsed()) deps.insert(t);
             }
             if (!sc.options.penink.paperTexture.empty())
                 deps.insert(sc.options.penink.paperTexture);
@@ -566,8 +569,8 @@ int runLive(const std::string& scenePath, const LiveOptions& lo) {
     onSignal(0);  // wake the threads
     watchThread.join();
     server.reset();
-    Diagnostics::global().setListener(nullptr);
-    shading::ShaderLibrary::keepLastGood() = false;
+    session.diagnostics.setListener(nullptr);
+    session.shaders.setKeepLastGood(false);
     sigaction(SIGINT, &oldInt, nullptr);
     sigaction(SIGTERM, &oldTerm, nullptr);
     close(gWakePipe[0]), close(gWakePipe[1]);

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "render/job.h"
+#include "render/session.h"
 
 namespace inkray::live {
 
@@ -23,6 +24,6 @@ struct LiveOptions {
 
 // Runs until SIGINT/SIGTERM (or maxRenders); returns the exit code (0 after a
 // clean stop; usage and I/O errors before the first render as usual).
-int runLive(const std::string& scenePath, const LiveOptions& options);
+int runLive(const std::string& scenePath, const LiveOptions& options, render::Session& session);
 
 }  // namespace inkray::live

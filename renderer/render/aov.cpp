@@ -72,7 +72,8 @@ std::vector<std::string> modeVariables(const std::string& mode) {
 
 // A file name without an extension takes the one of its display type, as prman's
 // drivers do ("tiff" -> .tif); the framebuffer drivers write an EXR instead.
-std::string withExtension(const std::string& path, const std::string& type, const SourceLoc& loc) {
+std::string withExtension(const std::string& path, const std::string& type, const SourceLoc& loc,
+                          std::vector<Diagnostic>& warnings) {
     size_t slash = path.find_last_of('/');
     size_t dot = path.find_last_of('.');
     if (dot != std::string::npos && (slash == std::string::npos || dot > slash)) return path;
@@ -82,9 +83,9 @@ std::string withExtension(const std::string& path, const std::string& type, cons
     for (auto& [t, e] : ext)
         if (type == t) return path + e;
     if (type == "framebuffer" || type == "it" || type == "x11")
-        warn(loc, "Display \"" + type + "\": no framebuffer here; writing " + path + ".exr");
+        warnings.push_back({loc, "Display \"" + type + "\": no framebuffer here; writing " + path + ".exr"});
     else
-        warn(loc, "Display: unknown type \"" + type + "\"; writing " + path + ".exr");
+        warnings.push_back({loc, "Display: unknown type \"" + type + "\"; writing " + path + ".exr"});
     return path + ".exr";
 }
 
@@ -124,7 +125,8 @@ AovTable buildAovTable(const scene::SceneDesc& scene, const std::string& mainOve
             } else {
                 spec.components = 3;
                 spec.source = AovSource::ShaderAov;
-                warn(loc, "Display: \"" + name + "\" is neither a built-in variable nor declared with DisplayChannel; assuming a color");
+                table.warnings.push_back({loc, "Display: \"" + name +
+                                                   "\" is neither a built-in variable nor declared with DisplayChannel; assuming a color"});
             }
             std::string filter = decl ? decl->params.getString("filter", "") : "";
             if (filter == "min" || filter == "zmin") spec.combine = PixelCombine::Min;
@@ -162,7 +164,7 @@ AovTable buildAovTable(const scene::SceneDesc& scene, const std::string& mainOve
         // -o renames the first Display's file, and with it every "+" Display that
         // writes into that same file.
         std::string path = !mainOverride.empty() && d.name == displays[0].name ? mainOverride : d.name;
-        path = withExtension(path, d.type, d.loc);
+        path = withExtension(path, d.type, d.loc, table.warnings);
         OutputFile* file = nullptr;
         for (auto& f : table.files)
             if (f.path == path) file = &f;

@@ -44,6 +44,9 @@ struct AovTable {
     std::vector<AovSpec> aovs;
     std::vector<OutputFile> files;
     int totalComponents = 0;
+    // What building the table found to warn about (a Display type with no
+    // framebuffer here, an undeclared channel): the renderer reports them.
+    std::vector<Diagnostic> warnings;
 };
 
 // Builds the table from the scene's Display and DisplayChannel requests. Throws

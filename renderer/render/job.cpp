@@ -12,6 +12,7 @@
 #include "output/image_io.h"
 #include "output/stroke_draw.h"
 #include "render/frames.h"
+#include "render/session.h"
 #include "scene/scene_builder.h"
 #include "util/diagnostics.h"
 #include "version.h"
@@ -38,7 +39,7 @@ void applyOverrides(const JobOptions& o, scene::SceneDesc& frame) {
         d.name = frameFileName(d.name, frame.options.frame);
 }
 
-JobReport runJob(const std::string& scenePath, const JobOptions& o) {
+JobReport runJob(const std::string& scenePath, const JobOptions& o, Session& session) {
     JobReport report;
     auto start = std::chrono::steady_clock::now();
     output::ColorManager color(o.ocioConfig);
@@ -46,6 +47,8 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
     scene::BuilderOptions bo;
     bo.allowRunProgram = o.allowProcedurals;
     bo.extraRoots = o.extraRoots;
+    bo.meshes = &session.meshes;
+    bo.diagnostics = &session.diagnostics;
     // Vector outputs go where they can be written, checked before any rendering.
     for (const std::string* v : {&o.svg, &o.pdf}) {
         if (v->empty()) continue;
@@ -76,7 +79,7 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
     bo.frames = &frames;
     std::set<std::string> written;  // to warn when frames write over each other
     // The frames of a batch share BVHs of the meshes that do not change.
-    auto geometry = std::make_shared<accel::GeometryCache>();
+    if (o.bvhCache && !session.geometry) session.geometry = std::make_shared<accel::GeometryCache>();
     auto sink = [&](scene::SceneDesc&& frame) {
         const auto frameStart = std::chrono::steady_clock::now();
         const int f = frame.options.frame;
@@ -87,7 +90,7 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
         rs.threads = o.threads;
         rs.samplesOverride = o.samples;
         rs.mainOutput = frameFileName(o.output, f);
-        if (o.bvhCache) rs.geometryCache = geometry;
+        rs.session = &session;
         FrameReport fr;
         fr.frame = f;
         fr.numbered = frame.options.numbered;
@@ -114,7 +117,7 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o) {
         }
         for (const std::string& p : outputs)
             if (!written.insert(p).second)
-                Diagnostics::global().warning(
+                session.diagnostics.warning(
                     "frame " + std::to_string(f) + " writes over '" + p +
                     "' from an earlier frame; put #### in the name for one file per frame");
         if (o.progress)

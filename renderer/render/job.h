@@ -8,6 +8,8 @@
 
 namespace inkray::render {
 
+struct Session;
+
 struct JobOptions {
     int threads = 0;
     int samples = 0;                 // --spp
@@ -55,7 +57,8 @@ struct JobReport {
 void applyOverrides(const JobOptions& options, scene::SceneDesc& frame);
 
 // Runs the job. Throws InkrayError (exit codes in util/diagnostics.h) on failure.
-JobReport runJob(const std::string& scenePath, const JobOptions& options);
+// Parsing, caches and messages go through `session` (one for the whole batch).
+JobReport runJob(const std::string& scenePath, const JobOptions& options, Session& session);
 
 // Stats as JSON (for --stats file.json).
 std::string reportJson(const JobReport& report, const std::string& scene);

@@ -21,6 +21,7 @@
 #include "render/passes/penink_pass.h"
 #include "render/passes/post_passes.h"
 #include "render/passes/stroke_pass.h"
+#include "render/session.h"
 #include "shading/default_surface.h"
 #include "shading/sl_shading.h"
 #include "util/diagnostics.h"
@@ -116,6 +117,8 @@ struct TileScratch;
 struct Renderer::Impl {
     const scene::SceneDesc& scene;
     RenderSettings settings;
+    std::unique_ptr<Session> ownSession;  // when the settings give none
+    Session& session;
     CameraModel camera;
     PixelFilter filter;
     int xs = 1, ys = 1;
@@ -142,6 +145,8 @@ struct Renderer::Impl {
     Impl(const scene::SceneDesc& s, RenderSettings st, const AovTable& aovs)
         : scene(s),
           settings(std::move(st)),
+          ownSession(settings.session ? nullptr : std::make_unique<Session>()),
+          session(settings.session ? *settings.session : *ownSession),
           camera(s.options, s.camera),
           filter(s.options.filter, s.options.filterWidth[0], s.options.filterWidth[1]),
           aovs_(aovs) {
@@ -206,6 +211,7 @@ struct Renderer::Impl {
 Renderer::Renderer(const scene::SceneDesc& scene, RenderSettings settings) {
     aovs_ = buildAovTable(scene, settings.mainOutput);
     impl_ = std::make_unique<Impl>(scene, std::move(settings), aovs_);
+    for (const Diagnostic& d : aovs_.warnings) impl_->session.diagnostics.report(d);
 }
 
 Renderer::~Renderer() = default;
@@ -810,7 +816,7 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     Impl& I = *impl_;
     RenderStats stats;
     auto t0 = std::chrono::steady_clock::now();
-    accel::EmbreeScene es(I.scene, I.settings.geometryCache.get());
+    accel::EmbreeScene es(I.scene, I.session.geometry.get());
     auto t1 = std::chrono::steady_clock::now();
     stats.buildMs = std::chrono::duration<double, std::milli>(t1 - t0).count();
     stats.triangles = es.triangleCount();
@@ -844,7 +850,9 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     F.ctx = shading::ShadingContext{&I.scene, &tracer};
     // Shading-language shaders: found and compiled once, shared by the workers.
     std::shared_ptr<shading::SlScene> slScene;
-    if (!I.settings.makeStage) slScene = std::make_shared<shading::SlScene>(I.scene, I.camera.worldToCamera());
+    if (!I.settings.makeStage)
+        slScene = std::make_shared<shading::SlScene>(I.scene, I.camera.worldToCamera(), I.session.shaders,
+                                                     I.session.diagnostics);
     F.makeStage = [&]() {
         return I.settings.makeStage ? I.settings.makeStage()
                                     : std::unique_ptr<shading::ShadingStage>(new shading::SlShading(slScene));
@@ -880,12 +888,12 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     frame.region = crop, frame.aovs = &aovs_;
     std::vector<ExtraLayer> extras;
     exposurePass(I.scene.options, frame);
-    const PeninkLayers penink = peninkPostPass(I.scene.options, frame, extras);
+    const PeninkLayers penink = peninkPostPass(I.scene.options, frame, extras, I.session.diagnostics);
     // Object-space strokes, drawn and composited over the frame (docs/strokes.md).
     std::vector<float> strokeLayer;
     strokes_ = strokes::StrokeSet();
     if (sceneHasStrokes(I.scene)) {
-        strokes_ = strokePass(I.scene, es, I.camera, slScene, threads);
+        strokes_ = strokePass(I.scene, es, I.camera, slScene, threads, I.session);
         strokeLayer = output::rasterizeStrokes(strokes_, crop.x0, crop.y0, W, H);
         strokesPostPass(I.scene.options, strokeLayer, frame, extras);
         stats.strokes = strokes_.stats;

@@ -15,11 +15,9 @@
 #include "shading/shading_points.h"
 #include "strokes/stroke_set.h"
 
-namespace inkray::accel {
-class GeometryCache;
-}
-
 namespace inkray::render {
+
+struct Session;
 
 struct RenderSettings {
     int threads = 0;          // 0 = all cores
@@ -32,9 +30,10 @@ struct RenderSettings {
     // Set from another thread to stop a render early (live sessions): the tiles
     // still to do are skipped and render() returns no images.
     const std::atomic<bool>* cancel = nullptr;
-    // Batches and live sessions: per-mesh BVHs kept across frames (unchanged meshes
-    // are not rebuilt). Null: one flat BVH for the frame.
-    std::shared_ptr<accel::GeometryCache> geometryCache;
+    // What outlives the render: caches and the message sink (render/session.h),
+    // owned by the caller. Null: the render makes a session of its own, so nothing
+    // it caches or reports is seen by another render.
+    Session* session = nullptr;
 };
 
 struct RenderStats {

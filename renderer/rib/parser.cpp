@@ -300,7 +300,7 @@ ParamList Parser::readParams(Request& r) {
             p.name = nameArg.string;
             p.decl = *d;
         } else {
-            warn(nameArg.loc, r.name + ": parameter '" + nameArg.string + "' is not declared; ignored");
+            diag_->warning(nameArg.loc, r.name + ": parameter '" + nameArg.string + "' is not declared; ignored");
             continue;
         }
         bool wantStrings = p.decl.type == ParamType::String;
@@ -545,7 +545,7 @@ void Parser::dispatch(Request& r) {
     };
     auto it = table.find(r.name);
     if (it == table.end()) {
-        warn(r.loc, "unknown request '" + r.name + "'; skipped");
+        diag_->warning(r.loc, "unknown request '" + r.name + "'; skipped");
         return;
     }
     it->second(*this, r);

@@ -45,6 +45,8 @@ public:
     // Whether to call target.endOfInput() at the end (true for the top-level file).
     void setTopLevel(bool top) { topLevel_ = top; }
     void setFrameControl(FrameControl* c) { frames_ = c; }
+    // Where warnings go (null: a reporter of the parser's own, on stderr).
+    void setDiagnostics(Diagnostics* d) { diag_ = d ? d : &ownDiag_; }
 
 private:
     struct Arg;
@@ -59,6 +61,8 @@ private:
     DeclarationTable& decls_;
     bool topLevel_ = true;
     FrameControl* frames_ = nullptr;
+    Diagnostics ownDiag_;
+    Diagnostics* diag_ = &ownDiag_;
     // Skips `r` while inside a frame that is not run; true when it was skipped.
     bool skipRequest(Request& r);
     struct Block {

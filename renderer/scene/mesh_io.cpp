@@ -325,13 +325,7 @@ Mesh loadPly(const std::string& path, const std::string& shown) {
 
 }  // namespace
 
-Mesh loadMeshFileCached(const std::string& path, const std::string& shownName) {
-    struct Entry {
-        std::string key;
-        std::shared_ptr<const Mesh> mesh;
-    };
-    static std::mutex mutex;
-    static std::list<Entry> cache;  // most recent first
+Mesh MeshFileCache::load(const std::string& path, const std::string& shownName) {
     std::error_code ec;
     const auto size = std::filesystem::file_size(path, ec);
     const auto time = std::filesystem::last_write_time(path, ec);
@@ -339,17 +333,17 @@ Mesh loadMeshFileCached(const std::string& path, const std::string& shownName) {
     const std::string key = path + "\n" + std::to_string(size) + "\n" +
                             std::to_string(time.time_since_epoch().count());
     {
-        std::lock_guard<std::mutex> lock(mutex);
-        for (auto it = cache.begin(); it != cache.end(); ++it)
+        std::lock_guard<std::mutex> lock(mutex_);
+        for (auto it = entries_.begin(); it != entries_.end(); ++it)
             if (it->key == key) {
-                cache.splice(cache.begin(), cache, it);
-                return *cache.front().mesh;
+                entries_.splice(entries_.begin(), entries_, it);
+                return *entries_.front().mesh;
             }
     }
     auto mesh = std::make_shared<const Mesh>(loadMeshFile(path, shownName));
-    std::lock_guard<std::mutex> lock(mutex);
-    cache.push_front({key, mesh});
-    if (cache.size() > 16) cache.pop_back();
+    std::lock_guard<std::mutex> lock(mutex_);
+    entries_.push_front({key, mesh});
+    if (entries_.size() > 16) entries_.pop_back();
     return *mesh;
 }
 

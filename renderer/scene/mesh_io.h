@@ -1,6 +1,9 @@
 // Mesh files for `Geometry "mesh" "string filename" [...]`: Wavefront OBJ and PLY
 // (ascii, binary little and big endian), with their normals and texture coordinates.
 #pragma once
+#include <list>
+#include <memory>
+#include <mutex>
 #include <string>
 
 #include "scene/scene_desc.h"
@@ -12,9 +15,21 @@ namespace inkray::scene {
 // `shownName` is the name messages use (default: `path`).
 Mesh loadMeshFile(const std::string& path, const std::string& shownName = "");
 
-// The same, through a process-wide cache keyed by the file's path, size and
-// modification time (frames of a batch, a re-render after an edit): an unchanged
-// file is read once. Holds the 16 most recently used meshes.
-Mesh loadMeshFileCached(const std::string& path, const std::string& shownName = "");
+// Loaded mesh files kept across frames and re-renders (owned by a render
+// Session), keyed by the file's path, size and modification time: an unchanged
+// file is read once. Holds the 16 most recently used meshes. Thread-safe.
+class MeshFileCache {
+public:
+    // loadMeshFile through the cache.
+    Mesh load(const std::string& path, const std::string& shownName = "");
+
+private:
+    struct Entry {
+        std::string key;
+        std::shared_ptr<const Mesh> mesh;
+    };
+    std::mutex mutex_;
+    std::list<Entry> entries_;  // most recent first
+};
 
 }  // namespace inkray::scene

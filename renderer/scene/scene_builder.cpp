@@ -56,7 +56,7 @@ std::string canonical(const std::string& p) {
 }  // namespace
 
 SceneBuilder::SceneBuilder(FrameSink sink, BuilderOptions options)
-    : sink_(std::move(sink)), options_(std::move(options)) {
+    : sink_(std::move(sink)), options_(std::move(options)), diag_(options_.diagnostics ? *options_.diagnostics : ownDiag_) {
     stack_.emplace_back();
     for (auto& r : options_.extraRoots) roots_.push_back(canonical(fs::absolute(r).string()));
 }
@@ -68,6 +68,7 @@ void SceneBuilder::parseFile(const std::string& path) {
     scene_.options.sceneFile = shown;
     if (path != "-") includeStack_.push_back(canonical(fs::absolute(path).string())), inputFiles_.insert(includeStack_.back());
     rib::Parser parser(*this, decls_);
+    parser.setDiagnostics(&diag_);
     parser.setFrameControl(options_.frames);
     parser.parseFile(path);
 }
@@ -77,6 +78,7 @@ void SceneBuilder::parseString(const std::string& text, const std::string& name)
     roots_.push_back(canonical(topDir_));
     scene_.options.sceneFile = name;
     rib::Parser parser(*this, decls_);
+    parser.setDiagnostics(&diag_);
     parser.setFrameControl(options_.frames);
     parser.parseString(text, name);
 }
@@ -228,7 +230,7 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
     if (name == "statistics" || name == "hider" || name == "bucket" || name == "user" ||
         name == "shadow" || name == "texture")
         return;  // accepted; nothing to set (docs/rib.md)
-    warn(loc, "Option \"" + name + "\" is not known; ignored");
+    diag_.warning(loc, "Option \"" + name + "\" is not known; ignored");
 }
 
 void SceneBuilder::frameBegin(const Loc&, int frame) {
@@ -340,19 +342,19 @@ void SceneBuilder::displayChannel(const Loc& loc, const std::string& channel, co
 }
 void SceneBuilder::hider(const Loc& loc, const std::string& type, const ParamList& p) {
     if (type != "hidden" && type != "raytrace")
-        warn(loc, "Hider \"" + type + "\": inkray always ray traces; treated as \"raytrace\"");
+        diag_.warning(loc, "Hider \"" + type + "\": inkray always ray traces; treated as \"raytrace\"");
     if (const Param* q = p.find("jitter"); q && (!q->ints.empty() || !q->floats.empty()))
         scene_.options.jitter = (q->ints.empty() ? q->floats[0] != 0 : q->ints[0] != 0) ? 1 : 0;
 }
 void SceneBuilder::shadingRate(const Loc&, float rate) { mutAttrs().shadingRate = rate; }
 void SceneBuilder::depthOfField(const Loc& loc, float fstop, float, float) {
-    if (std::isfinite(fstop)) warn(loc, "DepthOfField: depth of field is not rendered; pinhole camera used");
+    if (std::isfinite(fstop)) diag_.warning(loc, "DepthOfField: depth of field is not rendered; pinhole camera used");
 }
 void SceneBuilder::imager(const Loc& loc, const std::string& name, const ParamList&) {
-    if (name != "null" && !name.empty()) warn(loc, "Imager \"" + name + "\": imager shaders do not run; ignored");
+    if (name != "null" && !name.empty()) diag_.warning(loc, "Imager \"" + name + "\": imager shaders do not run; ignored");
 }
 void SceneBuilder::matte(const Loc& loc, bool on) {
-    if (on) warn(loc, "Matte: matte objects are not supported yet; rendered as ordinary surfaces");
+    if (on) diag_.warning(loc, "Matte: matte objects are not supported yet; rendered as ordinary surfaces");
 }
 
 // ---------------------------------------------------------------- world and attributes
@@ -405,7 +407,7 @@ void SceneBuilder::abandonFrame(const Loc& loc) {
 }
 
 void SceneBuilder::endOfInput(const Loc& loc) {
-    if (!worldSeen_) warn(loc, "the scene has no WorldBegin/WorldEnd block; nothing is rendered");
+    if (!worldSeen_) diag_.warning(loc, "the scene has no WorldBegin/WorldEnd block; nothing is rendered");
 }
 
 void SceneBuilder::attributeBegin(const Loc&) { stack_.push_back(gs()); }
@@ -550,14 +552,14 @@ void SceneBuilder::attribute(const Loc& loc, const std::string& name, const Para
             static const char* rays[] = {"camera", "transmission", "diffuse", "specular", "photon", "indirect", "trace"};
             bool ok = false;
             for (const char* r : rays) ok |= q.name == r;
-            if (!ok) warn(q.loc, "Attribute \"visibility\": unknown ray type '" + q.name + "'; ignored");
+            if (!ok) diag_.warning(q.loc, "Attribute \"visibility\": unknown ray type '" + q.name + "'; ignored");
         }
     }
     static const char* known[] = {"identifier", "user", "light", "visibility", "displacementbound", "trace",
                                   "dice", "shade", "stitch", "sides", "grouping", "strokes", "inkray", "render"};
     bool ok = false;
     for (const char* k : known) ok |= name == k;
-    if (!ok) warn(loc, "Attribute \"" + name + "\" is not known; stored for shaders only");
+    if (!ok) diag_.warning(loc, "Attribute \"" + name + "\" is not known; stored for shaders only");
 }
 
 void SceneBuilder::color(const Loc&, const V3f& c) { mutAttrs().color = c; }
@@ -616,7 +618,7 @@ void SceneBuilder::lightSource(const Loc& loc, const std::string& name, const ri
     bool attrShadows = sh != mutAttrs().extra.end() && !sh->second.strings.empty() && sh->second.strings[0] == "on";
     L.shadows = shadowName == "raytrace" || attrShadows;
     if (!shadowName.empty() && shadowName != "raytrace")
-        warn(loc, "LightSource: shadow map \"" + shadowName + "\" is not supported; using ray-traced shadows");
+        diag_.warning(loc, "LightSource: shadow map \"" + shadowName + "\" is not supported; using ray-traced shadows");
     if (!shadowName.empty()) L.shadows = true;
     uint32_t index = uint32_t(scene_.lights.size());
     scene_.lights.push_back(L);
@@ -627,7 +629,7 @@ void SceneBuilder::lightSource(const Loc& loc, const std::string& name, const ri
 void SceneBuilder::illuminate(const Loc& loc, const rib::Handle& h, bool on) {
     auto it = lightHandles_.find(h.key());
     if (it == lightHandles_.end()) {
-        warn(loc, "Illuminate: no light with handle " + h.display() + "; ignored");
+        diag_.warning(loc, "Illuminate: no light with handle " + h.display() + "; ignored");
         return;
     }
     auto& ls = mutAttrs().lights;
@@ -660,7 +662,7 @@ void SceneBuilder::translate(const Loc& loc, float x, float y, float z) {
 void SceneBuilder::rotate(const Loc& loc, float angle, float x, float y, float z) {
     V3d a(x, y, z);
     if (a.length() == 0) {
-        warn(loc, "Rotate: zero axis; ignored");
+        diag_.warning(loc, "Rotate: zero axis; ignored");
         return;
     }
     a.normalize();
@@ -679,7 +681,7 @@ void SceneBuilder::scale(const Loc& loc, float x, float y, float z) {
 void SceneBuilder::skew(const Loc& loc, float angle, float x1, float y1, float z1, float x2, float y2, float z2) {
     V3d d1(x1, y1, z1), d2(x2, y2, z2);
     if (d1.length() == 0 || d2.length() == 0) {
-        warn(loc, "Skew: zero vector; ignored");
+        diag_.warning(loc, "Skew: zero vector; ignored");
         return;
     }
     d1.normalize();
@@ -687,13 +689,13 @@ void SceneBuilder::skew(const Loc& loc, float angle, float x1, float y1, float z
     double cosA = std::clamp(d1.dot(d2), -1.0, 1.0);
     V3d perp = d2 - d1 * cosA;
     if (perp.length() < 1e-9) {
-        warn(loc, "Skew: parallel vectors; ignored");
+        diag_.warning(loc, "Skew: parallel vectors; ignored");
         return;
     }
     perp.normalize();
     double a1 = std::acos(cosA), a2 = a1 - angle * M_PI / 180;
     if (a2 <= 1e-6 || a2 >= M_PI - 1e-6) {
-        warn(loc, "Skew: angle out of range for these vectors; ignored");
+        diag_.warning(loc, "Skew: angle out of range for these vectors; ignored");
         return;
     }
     // Shear along d1 by the component along perp, so that d2 ends at angle a2 from d1.
@@ -714,7 +716,7 @@ void SceneBuilder::coordSysTransform(const Loc& loc, const std::string& name) {
     }
     auto it = scene_.coordinateSystems.find(name);
     if (it == scene_.coordinateSystems.end()) {
-        warn(loc, "CoordSysTransform: unknown space \"" + name + "\"; ignored");
+        diag_.warning(loc, "CoordSysTransform: unknown space \"" + name + "\"; ignored");
         return;
     }
     gs().ctm = it->second;
@@ -723,6 +725,8 @@ void SceneBuilder::coordSysTransform(const Loc& loc, const std::string& name) {
 // ---------------------------------------------------------------- geometry
 
 void SceneBuilder::addMesh(Mesh&& mesh) {
+    for (const Diagnostic& d : mesh.warnings) diag_.report(d);
+    mesh.warnings.clear();
     if (mesh.indices.empty()) return;
     const GState& g = gs();
     // Attributes are stored once per distinct state seen at a primitive: a state
@@ -979,7 +983,7 @@ void SceneBuilder::geometry(const Loc& loc, const std::string& type, const Param
     requireWorld(loc, "Geometry");
     if (skipMotionSample(loc)) return;
     if (type != "mesh") {
-        warn(loc, "Geometry \"" + type + "\" is not known; skipped");
+        diag_.warning(loc, "Geometry \"" + type + "\" is not known; skipped");
         return;
     }
     std::string file = p.getString("filename", "");
@@ -988,7 +992,7 @@ void SceneBuilder::geometry(const Loc& loc, const std::string& type, const Param
     inputFiles_.insert(path);
     Mesh m;
     try {
-        m = loadMeshFileCached(path, file);
+        m = options_.meshes ? options_.meshes->load(path, file) : loadMeshFile(path, file);
     } catch (const InkrayError& e) {
         if (e.hasLoc() && e.loc().line > 0) throw;
         throw InkrayError(e.code(), loc, "Geometry \"mesh\": " + std::string(e.what()));
@@ -1064,6 +1068,7 @@ void SceneBuilder::includeFile(const Loc& loc, const std::string& path) {
         ~Pop() { s.pop_back(); }
     } pop{includeStack_};
     rib::Parser parser(*this, decls_);
+    parser.setDiagnostics(&diag_);
     parser.setFrameControl(options_.frames);
     parser.setTopLevel(false);
     parser.parseFile(path);
@@ -1158,6 +1163,7 @@ void SceneBuilder::runProgram(const Loc& loc, const std::vector<std::string>& ar
     if (!WIFEXITED(status) || (WEXITSTATUS(status) != 0 && reply.empty()))
         sceneError(loc, "Procedural \"RunProgram\": '" + prog + "' failed");
     rib::Parser parser(*this, decls_);
+    parser.setDiagnostics(&diag_);
     parser.setFrameControl(options_.frames);
     parser.setTopLevel(false);
     parser.parseString(reply, "<RunProgram " + fs::path(prog).filename().string() + ">");

@@ -9,6 +9,7 @@
 
 #include "rib/parser.h"
 #include "rib/rib_target.h"
+#include "scene/mesh_io.h"
 #include "scene/scene_desc.h"
 #include "scene/tessellate.h"
 
@@ -18,6 +19,8 @@ struct BuilderOptions {
     bool allowRunProgram = false;  // Procedural "RunProgram" runs a program: off unless asked
     std::vector<std::string> extraRoots;  // more directories archives and meshes may come from
     rib::FrameControl* frames = nullptr;  // batches: frame selection and per-frame failures
+    MeshFileCache* meshes = nullptr;      // mesh files kept across frames (a Session's); null: read each time
+    Diagnostics* diagnostics = nullptr;   // where warnings go; null: a reporter of the builder's own (stderr)
 };
 
 using Loc = SourceLoc;
@@ -124,6 +127,7 @@ public:
     void abandonFrame(const Loc&) override;
 
 private:
+    Diagnostics ownDiag_;  // when the options give none
     enum class Orient { Outside, Inside, LH, RH };
     struct GState {
         M44d ctm;  // object -> world inside the world block, object -> camera before it
@@ -156,6 +160,7 @@ private:
 
     FrameSink sink_;
     BuilderOptions options_;
+    Diagnostics& diag_;  // options_.diagnostics or ownDiag_
     rib::DeclarationTable decls_;
     SceneDesc scene_;
     // Options saved at FrameBegin and restored at FrameEnd.

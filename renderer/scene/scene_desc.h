@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "rib/params.h"
+#include "util/diagnostics.h"
 #include "util/math.h"
 #include "inkray/source_loc.h"
 
@@ -98,6 +99,9 @@ struct Attributes {
 struct Mesh {
     std::string kind;  // the request that made it, for messages ("Sphere", "PointsPolygons")
     SourceLoc loc;
+    // Problems found while making it (a NaN point, an unknown subdivision tag): the
+    // scene builder reports them when it adds the mesh, and clears them.
+    std::vector<Diagnostic> warnings;
     std::vector<V3f> P;
     std::vector<uint32_t> indices;  // 3 per triangle
     std::vector<V3f> N;             // per vertex, optional; empty means faceted (Ng)

@@ -104,7 +104,7 @@ Mesh subdivideMesh(const SourceLoc& loc, const std::string& scheme, const std::v
         } else if (tags[t] == "facevaryingpropagatecorners") {
             // Accepted: OpenSubdiv's corner rules already apply.
         } else {
-            warn(loc, req + ": unknown tag '" + tags[t] + "'; ignored");
+            cage.warnings.push_back({loc, req + ": unknown tag '" + tags[t] + "'; ignored"});
         }
         ii += size_t(ni);
         fi += size_t(nf);
@@ -293,6 +293,7 @@ Mesh subdivideMesh(const SourceLoc& loc, const std::string& scheme, const std::v
     }
     for (const Primvar& pv : cage.primvars)
         if (pv.storage == PrimvarStorage::Constant) mesh.primvars.push_back(pv);
+    mesh.warnings = std::move(cage.warnings);
     return mesh;
 }
 

@@ -237,8 +237,8 @@ Mesh buildPolygonMesh(const SourceLoc& loc, const std::string& request, const st
         if (!finite(mesh.P[i]) && badPoint == SIZE_MAX) badPoint = i;
     }
     if (badPoint != SIZE_MAX)
-        warn(P->loc, request + ": \"P\" has a NaN or infinite value (point " + std::to_string(badPoint) +
-                         "); the polygons using it are dropped");
+        mesh.warnings.push_back({P->loc, request + ": \"P\" has a NaN or infinite value (point " +
+                                             std::to_string(badPoint) + "); the polygons using it are dropped"});
     const size_t nfaces = nloops.size();
 
     // Triangulate, recording per triangle its face and its three face-corner indices.

@@ -25,27 +25,18 @@ uint64_t fnv1a(const std::string& s) {
     return h.h;
 }
 
-// Process-wide: shaders compiled once per content (the preprocessed text), so
-// animation frames and re-renders do not recompile.
-std::mutex gCacheMutex;
-std::map<uint64_t, std::shared_ptr<const vm::Program>>& compiledCache() {
-    static std::map<uint64_t, std::shared_ptr<const vm::Program>> cache;
-    return cache;
-}
-
-std::shared_ptr<const vm::Program> compileSource(const std::string& path, const std::vector<std::string>& includeDirs,
-                                                 int optimize, std::string& why, std::vector<std::string>* filesRead) {
+// Compiles once per content (the preprocessed text), through the session's memory.
+std::shared_ptr<const vm::Program> compileSource(ShaderMemory& memory, const std::string& path,
+                                                 const std::vector<std::string>& includeDirs, int optimize,
+                                                 std::string& why, std::vector<std::string>* filesRead) {
     slc::Options options;
     options.includeDirs = includeDirs;
     options.optimize = optimize;
     const slc::Preprocessed source = slc::preprocessFile(path, options);
     if (filesRead) *filesRead = source.files();
     const uint64_t h = fnv1a(source.key());
-    {
-        std::lock_guard<std::mutex> lock(gCacheMutex);
-        auto it = compiledCache().find(h);
-        if (it != compiledCache().end() && source.ok()) return it->second;
-    }
+    if (source.ok())
+        if (auto p = memory.compiled(h)) return p;
     slc::Result out = slc::compile(source);
     if (!out.ok) {
         why = out.report;
@@ -53,8 +44,7 @@ std::shared_ptr<const vm::Program> compileSource(const std::string& path, const 
     }
     try {
         auto prog = vm::Program::create(std::move(out.shaders.front()), path);
-        std::lock_guard<std::mutex> lock(gCacheMutex);
-        compiledCache()[h] = prog;
+        memory.remember(h, prog);
         return prog;
     } catch (const slo::BytecodeError& e) {
         why = SourceLoc::inFile(path).diagnostic("error", e.what());
@@ -76,18 +66,48 @@ std::shared_ptr<const vm::Program> loadSlo(const std::string& path, std::string&
 
 }  // namespace
 
-ShaderLibrary::ShaderLibrary(std::vector<std::string> searchPath, int optimize)
-    : path_(std::move(searchPath)), optimize_(optimize) {}
-
-std::atomic<bool>& ShaderLibrary::keepLastGood() {
-    static std::atomic<bool> on{false};
-    return on;
+std::shared_ptr<const vm::Program> ShaderMemory::compiled(uint64_t key) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = compiled_.find(key);
+    return it == compiled_.end() ? nullptr : it->second;
 }
 
-std::map<std::string, std::shared_ptr<const vm::Program>>& ShaderLibrary::lastGood() {
-    static std::map<std::string, std::shared_ptr<const vm::Program>> m;  // guarded: find() holds mutex_ per library;
-    return m;                                                            // live sessions use one library at a time
+void ShaderMemory::remember(uint64_t key, std::shared_ptr<const vm::Program> p) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!compiled_.emplace(key, std::move(p)).second) return;
+    order_.push_back(key);
+    if (order_.size() > kMaxPrograms) {
+        compiled_.erase(order_.front());
+        order_.erase(order_.begin());
+    }
 }
+
+void ShaderMemory::rememberGood(const std::string& file, std::shared_ptr<const vm::Program> p) {
+    if (!keepLastGood_) return;
+    std::lock_guard<std::mutex> lock(mutex_);
+    lastGood_[file] = std::move(p);
+}
+
+std::shared_ptr<const vm::Program> ShaderMemory::lastGood(const std::string& file) {
+    if (!keepLastGood_) return nullptr;
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = lastGood_.find(file);
+    return it == lastGood_.end() ? nullptr : it->second;
+}
+
+void ShaderMemory::textureUsed(const std::string& file) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    textures_.insert(file);
+}
+
+std::vector<std::string> ShaderMemory::texturesUsed() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return std::vector<std::string>(textures_.begin(), textures_.end());
+}
+
+ShaderLibrary::ShaderLibrary(std::vector<std::string> searchPath, ShaderMemory& memory, Diagnostics& diagnostics,
+                             int optimize)
+    : path_(std::move(searchPath)), memory_(memory), diag_(diagnostics), optimize_(optimize) {}
 
 std::vector<std::string> ShaderLibrary::filesRead() const {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -131,14 +151,14 @@ std::shared_ptr<const vm::Program> ShaderLibrary::find(const std::string& name, 
                 if (fs::is_directory(fs::path(d) / "include", ec)) inc.push_back((fs::path(d) / "include").string());
             }
             std::vector<std::string> read;
-            prog = compileSource(c, inc, optimize_, why, &read);
+            prog = compileSource(memory_, c, inc, optimize_, why, &read);
             files_.insert(read.begin(), read.end());
             if (prog) {
-                if (keepLastGood()) lastGood()[c] = prog;
-            } else if (keepLastGood() && lastGood().count(c)) {
+                memory_.rememberGood(c, prog);
+            } else if (auto good = memory_.lastGood(c)) {
                 // Live sessions: the error is shown, the last version that compiled runs.
-                Diagnostics::global().formatted(why + "\n" + c + ": note: using the last version that compiled", true);
-                prog = lastGood()[c];
+                diag_.formatted(why + "\n" + c + ": note: using the last version that compiled", true);
+                prog = std::move(good);
                 why.clear();
             }
         }
@@ -153,7 +173,8 @@ std::shared_ptr<const vm::Program> ShaderLibrary::find(const std::string& name, 
 // ---------------------------------------------------------------------------
 // Parameter binding
 
-std::shared_ptr<vm::ShaderInstance> bindShader(std::shared_ptr<const vm::Program> program, const scene::ShaderRef& ref) {
+std::shared_ptr<vm::ShaderInstance> bindShader(std::shared_ptr<const vm::Program> program, const scene::ShaderRef& ref,
+                                               Diagnostics& diag) {
     auto inst = std::make_shared<vm::ShaderInstance>();
     inst->program = program;
     inst->shaderToWorld = ref.shaderToWorld;
@@ -165,7 +186,7 @@ std::shared_ptr<vm::ShaderInstance> bindShader(std::shared_ptr<const vm::Program
         const int pi = program->param(p.name);
         const std::string what = "shader \"" + ref.name + "\": parameter \"" + p.name + "\"";
         if (pi < 0) {
-            warn(p.loc, what + " is not a parameter of the shader; ignored");
+            diag.warning(p.loc, what + " is not a parameter of the shader; ignored");
             continue;
         }
         const slo::Symbol& s = m.symbols[m.params[size_t(pi)].symbol];
@@ -185,13 +206,13 @@ std::shared_ptr<vm::ShaderInstance> bindShader(std::shared_ptr<const vm::Program
             default: ok = false;
         }
         if (!ok) {
-            warn(p.loc, what + " is declared " + p.decl.str() + " in RIB but " + slo::typeName(s.type) + " in the shader; ignored");
+            diag.warning(p.loc, what + " is declared " + p.decl.str() + " in RIB but " + slo::typeName(s.type) + " in the shader; ignored");
             continue;
         }
         if (s.type == slo::Type::String) {
             b.strings = p.strings;
             if (int(b.strings.size()) != s.elements()) {
-                warn(p.loc, what + " has " + std::to_string(b.strings.size()) + " values, the shader expects " + std::to_string(s.elements()));
+                diag.warning(p.loc, what + " has " + std::to_string(b.strings.size()) + " values, the shader expects " + std::to_string(s.elements()));
                 continue;
             }
             inst->bound.push_back(std::move(b));
@@ -207,7 +228,7 @@ std::shared_ptr<vm::ShaderInstance> bindShader(std::shared_ptr<const vm::Program
             v = q;
         }
         if (int(v.size()) != s.comps()) {
-            warn(p.loc, what + " has " + std::to_string(v.size()) + " numbers, the shader expects " + std::to_string(s.comps()));
+            diag.warning(p.loc, what + " has " + std::to_string(v.size()) + " numbers, the shader expects " + std::to_string(s.comps()));
             continue;
         }
         // RISpec: point-like parameters are given in the space current at the
@@ -238,16 +259,7 @@ std::shared_ptr<vm::ShaderInstance> bindShader(std::shared_ptr<const vm::Program
 // The shared scene state
 
 namespace {
-void warnOnce(const std::string& m) { Diagnostics::global().warning(m); }
-void errorOnce(const std::string& m) { Diagnostics::global().error(m); }
-
-std::mutex gTexturesMutex;
-std::set<std::string>& texturesSeen() {
-    static std::set<std::string> s;
-    return s;
-}
-
-std::string resolveTexture(const vm::Services& sv, const std::string& name) {
+std::string resolveTexture(ShaderMemory& memory, const vm::Services& sv, const std::string& name) {
     std::string found = name;
     if (!name.empty() && !fs::path(name).is_absolute())
         for (const std::string& d : sv.texturePath) {
@@ -259,8 +271,7 @@ std::string resolveTexture(const vm::Services& sv, const std::string& name) {
             }
         }
     if (!found.empty()) {
-        std::lock_guard<std::mutex> lock(gTexturesMutex);
-        texturesSeen().insert(found);
+        memory.textureUsed(found);
     }
     return found;
 }
@@ -287,17 +298,18 @@ void SlScene::reportOnce(const std::string& key, const std::string& message, boo
         std::lock_guard<std::mutex> lock(reportMutex);
         if (!reported.emplace(key, true).second) return;
     }
-    if (!before.empty()) Diagnostics::global().formatted(before, isError);
+    if (!before.empty()) diagnostics.formatted(before, isError);
     if (isError) {
-        if (loc) Diagnostics::global().error(*loc, message);
-        else Diagnostics::global().error(message);
+        if (loc) diagnostics.error(*loc, message);
+        else diagnostics.error(message);
     } else {
-        if (loc) Diagnostics::global().warning(*loc, message);
-        else Diagnostics::global().warning(message);
+        if (loc) diagnostics.warning(*loc, message);
+        else diagnostics.warning(message);
     }
 }
 
-SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s) {
+SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera, ShaderMemory& mem, Diagnostics& diag)
+    : scene(s), memory(mem), diagnostics(diag) {
     std::vector<std::string> path = s.options.shaderPath;
     if (path.empty() && !s.options.sceneFile.empty()) path.push_back(fs::path(s.options.sceneFile).parent_path().string());
     if (const char* env = std::getenv("INKRAY_SHADERPATH")) {
@@ -315,12 +327,12 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s
 #endif
     for (auto& d : path)
         if (d.empty()) d = ".";
-    library = std::make_unique<ShaderLibrary>(path, s.options.shaderOptimize);
+    library = std::make_unique<ShaderLibrary>(path, memory, diagnostics, s.options.shaderOptimize);
 
     services.scene = &s;
     services.printLog = std::make_shared<vm::PrintLog>();  // this render's printf budget
-    services.warn = warnOnce;
-    services.error = errorOnce;
+    services.warn = [&diag](const std::string& m) { diag.warning(m); };
+    services.error = [&diag](const std::string& m) { diag.error(m); };
     services.worldToCamera = worldToCamera;
     services.cameraToWorld = worldToCamera.inverse();
     services.eye = xformPoint(services.cameraToWorld, V3f(0, 0, 0));
@@ -330,7 +342,9 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s
     services.farClip = s.camera.farClip;
     services.texturePath = s.options.texturePath;
     if (!s.options.sceneFile.empty()) services.texturePath.push_back(fs::path(s.options.sceneFile).parent_path().string());
-    services.resolveTexture = resolveTexture;
+    services.resolveTexture = [&mem](const vm::Services& sv, const std::string& name) {
+        return resolveTexture(mem, sv, name);
+    };
     // Screen and raster spaces (RISpec 3.2 section 4.1.1).
     {
         float sw[4];
@@ -382,7 +396,7 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s
         }
         globalsUsed |= usesFor(*prog);
         anyShader = true;
-        return bindShader(prog, ref);
+        return bindShader(prog, ref, diagnostics);
     };
     for (size_t ai = 0; ai < s.attributes.size(); ++ai) {
         surfaces[ai] = resolve(s.attributes[ai].surface, slo::ShaderKind::Surface, "Surface", "using the default surface");
@@ -406,7 +420,7 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera) : scene(s
             ref.params = L.params;
             ref.shaderToWorld = L.shaderToWorld;
             ref.loc = L.loc;
-            auto bound = bindShader(prog, ref);
+            auto bound = bindShader(prog, ref, diagnostics);
             // Attribute "light" "shadows" "on" (or shadowname "raytrace") turns on
             // ray-traced shadows in the standard lights' shadowname parameter.
             const int sn = prog->param("shadowname");
@@ -650,11 +664,6 @@ void SlShading::shade(const ShadingContext& ctx, const ShadingBatch& b0, Shading
         out.Ci.set(fallbackIdx_[k], subOut_.Ci.get(k));
         out.Oi.set(fallbackIdx_[k], subOut_.Oi.get(k));
     }
-}
-
-std::vector<std::string> texturesUsed() {
-    std::lock_guard<std::mutex> lock(gTexturesMutex);
-    return std::vector<std::string>(texturesSeen().begin(), texturesSeen().end());
 }
 
 void refreshTextures() {

@@ -4,6 +4,7 @@
 // grouped by binding. Points without a shader get the built-in default surface.
 #pragma once
 #include <algorithm>
+#include <atomic>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -17,36 +18,67 @@
 
 namespace inkray::shading {
 
-// Finds and compiles shaders by name; shared by all threads (thread-safe).
+// Compiled shaders that outlive one render, owned by a render Session: programs
+// by the content hash of their preprocessed source (animation frames and
+// re-renders do not recompile; at most kMaxPrograms, oldest out), for live
+// sessions the last version of each .sl file that compiled, and the texture files
+// renders looked up (for watchers). Thread-safe.
+class ShaderMemory {
+public:
+    static constexpr size_t kMaxPrograms = 256;
+    std::shared_ptr<const vm::Program> compiled(uint64_t key);
+    void remember(uint64_t key, std::shared_ptr<const vm::Program> p);
+    // Live sessions (render --watch): a .sl that fails to compile keeps running its
+    // last version that compiled; the error is still reported.
+    void setKeepLastGood(bool on) { keepLastGood_ = on; }
+    bool keepLastGood() const { return keepLastGood_; }
+    void rememberGood(const std::string& file, std::shared_ptr<const vm::Program> p);
+    std::shared_ptr<const vm::Program> lastGood(const std::string& file);
+    void textureUsed(const std::string& file);
+    std::vector<std::string> texturesUsed() const;
+
+private:
+    mutable std::mutex mutex_;
+    std::map<uint64_t, std::shared_ptr<const vm::Program>> compiled_;
+    std::vector<uint64_t> order_;  // compiled_'s keys, oldest first
+    std::atomic<bool> keepLastGood_{false};
+    std::map<std::string, std::shared_ptr<const vm::Program>> lastGood_;
+    std::set<std::string> textures_;
+};
+
+// Finds and compiles shaders by name for one render; shared by all its threads
+// (thread-safe). Compiled programs come from and go to `memory`.
 class ShaderLibrary {
 public:
-    explicit ShaderLibrary(std::vector<std::string> searchPath, int optimize = 2);
+    ShaderLibrary(std::vector<std::string> searchPath, ShaderMemory& memory, Diagnostics& diagnostics,
+                  int optimize = 2);
     // The program for `name`, or null (with a message in `why`). Compiling a .sl
     // prints its diagnostics; a compile error counts as a render error.
     std::shared_ptr<const vm::Program> find(const std::string& name, std::string& why);
     const std::vector<std::string>& searchPath() const { return path_; }
     // Every file looked at or read (candidates, sources, #includes), for watchers.
     std::vector<std::string> filesRead() const;
-    // Live sessions (render --watch): a .sl that fails to compile keeps running its
-    // last version that compiled in this process; the error is still reported.
-    static std::atomic<bool>& keepLastGood();
 
 private:
-    static std::map<std::string, std::shared_ptr<const vm::Program>>& lastGood();
     std::vector<std::string> path_;
+    ShaderMemory& memory_;
+    Diagnostics& diag_;
     int optimize_;
     mutable std::mutex mutex_;
     std::set<std::string> files_;
     std::map<std::string, std::shared_ptr<const vm::Program>> byName_;
     std::map<std::string, std::string> failures_;
-    std::map<uint64_t, std::shared_ptr<const vm::Program>> byHash_;
 };
 
 // Everything shared by the per-thread stages of one render.
 struct SlScene {
-    SlScene(const scene::SceneDesc& scene, const M44d& worldToCamera);
+    // Compiled shaders come from `memory`, messages go to `diagnostics` (both the
+    // render session's; they must outlive the SlScene).
+    SlScene(const scene::SceneDesc& scene, const M44d& worldToCamera, ShaderMemory& memory, Diagnostics& diagnostics);
     ~SlScene();
     const scene::SceneDesc& scene;
+    ShaderMemory& memory;
+    Diagnostics& diagnostics;
     std::unique_ptr<ShaderLibrary> library;
     std::vector<std::shared_ptr<const vm::ShaderInstance>> surfaces;  // by attributes index (null: default)
     std::vector<std::shared_ptr<const vm::ShaderInstance>> displacements;  // by attributes index (null: none)
@@ -94,13 +126,14 @@ private:
     int runWidth_ = vm::kWidth;
 };
 
-// Every texture file shaders have looked up in this process (for watchers), and a
-// refresh of OIIO's shared cache for files changed on disk since it read them.
-std::vector<std::string> texturesUsed();
+// A refresh of OIIO's shared texture cache for files changed on disk since it read
+// them, so edited textures are read again (OIIO's texture system is process-wide;
+// ShaderMemory::texturesUsed says which files a session's renders looked up).
 void refreshTextures();
 
 // Binds RIB parameters to a program's parameters (RISpec types; points, vectors and
 // normals from shader space to world). Mismatches are warned about and skipped.
-std::shared_ptr<vm::ShaderInstance> bindShader(std::shared_ptr<const vm::Program> program, const scene::ShaderRef& ref);
+std::shared_ptr<vm::ShaderInstance> bindShader(std::shared_ptr<const vm::Program> program, const scene::ShaderRef& ref,
+                                               Diagnostics& diagnostics);
 
 }  // namespace inkray::shading

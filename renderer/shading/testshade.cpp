@@ -7,7 +7,9 @@ namespace inkray::shading {
 
 TestShadeResult testShade(const std::string& shader, const TestShadeOptions& o) {
     TestShadeResult res;
-    const int errorsBefore = Diagnostics::global().errorCount();  // compile errors count too
+    // A run of its own: no compiled shaders or messages shared with other runs.
+    ShaderMemory memory;
+    Diagnostics diagnostics;  // compile errors count too
     scene::SceneDesc sc;
     sc.options.xres = o.xres, sc.options.yres = o.yres;
     sc.options.shaderPath = o.searchPath;
@@ -45,7 +47,7 @@ TestShadeResult testShade(const std::string& shader, const TestShadeOptions& o) 
     sc.meshes.push_back(mesh);
     const scene::Mesh& m = sc.meshes[0];
 
-    auto shared = std::make_shared<SlScene>(sc, w2c);
+    auto shared = std::make_shared<SlScene>(sc, w2c, memory, diagnostics);
     if (!shared->surfaces[0]) {
         std::string why;
         shared->library->find(shader, why);
@@ -97,7 +99,7 @@ TestShadeResult testShade(const std::string& shader, const TestShadeOptions& o) 
         res.outputs.push_back(it == out.aovs.end() ? std::vector<float>() : it->second.data);
         res.outputComps.push_back(it == out.aovs.end() ? 0 : it->second.components);
     }
-    res.ok = Diagnostics::global().errorCount() == errorsBefore;
+    res.ok = diagnostics.errorCount() == 0;
     return res;
 }
 

@@ -36,41 +36,10 @@ constexpr char kMagic[8] = {'I', 'N', 'K', 'L', 'I', 'N', 'E', 'S'};
 // change the lines they produce, or caches keep serving the old lines.
 constexpr uint32_t kFormatVersion = 4;  // 4: levels
 
-std::mutex memoryMutex;
-// The in-memory cache, least recently used first out once its sets hold more than
-// the budget of points (a deforming mesh makes a new key every frame).
-struct MemoryEntry {
-    std::shared_ptr<const LineSet> set;
-    uint64_t lastUse = 0;
-    size_t points = 0;
-};
-struct Memory {
-    std::map<uint64_t, MemoryEntry> entries;
-    uint64_t clock = 0;
-    size_t points = 0, budget = kDefaultLineMemoryBudget;
-};
-Memory& memory() {
-    static Memory m;
-    return m;
-}
-
 size_t pointsOf(const LineSet& s) {
     size_t n = 0;
     for (const Streamline& l : s.lines) n += l.points.size();
     return n;
-}
-
-// Drops least recently used sets (never `keep`) until the budget holds.
-void evict(Memory& m, uint64_t keep) {
-    while (m.points > m.budget && m.entries.size() > 1) {
-        auto oldest = m.entries.end();
-        for (auto it = m.entries.begin(); it != m.entries.end(); ++it)
-            if (it->first != keep && (oldest == m.entries.end() || it->second.lastUse < oldest->second.lastUse))
-                oldest = it;
-        if (oldest == m.entries.end()) return;
-        m.points -= oldest->second.points;
-        m.entries.erase(oldest);
-    }
 }
 
 bool readFile(const fs::path& path, uint64_t key, LineSet& out) {
@@ -180,20 +149,31 @@ uint64_t lineKey(const std::vector<V3f>& P, const std::vector<uint32_t>& indices
     return h.h;
 }
 
-std::shared_ptr<const LineSet> cachedLines(const std::vector<V3f>& P,
-                                           const std::vector<uint32_t>& indices,
-                                           const std::vector<V3f>& N, const FieldOptions& fo,
-                                           const StreamlineOptions& so, uint32_t levels,
-                                           const std::string& dir, bool* traced) {
+// Drops least recently used sets (never `keep`) until the budget holds.
+void LineMemory::evict(uint64_t keep) {
+    while (points_ > budget_ && entries_.size() > 1) {
+        auto oldest = entries_.end();
+        for (auto it = entries_.begin(); it != entries_.end(); ++it)
+            if (it->first != keep && (oldest == entries_.end() || it->second.lastUse < oldest->second.lastUse))
+                oldest = it;
+        if (oldest == entries_.end()) return;
+        points_ -= oldest->second.points;
+        entries_.erase(oldest);
+    }
+}
+
+std::shared_ptr<const LineSet> LineMemory::lines(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
+                                                 const std::vector<V3f>& N, const FieldOptions& fo,
+                                                 const StreamlineOptions& so, uint32_t levels,
+                                                 const std::string& dir, bool* traced) {
     if (traced) *traced = false;
     levels = std::clamp<uint32_t>(levels, 1, kMaxLevels);
     const uint64_t key = lineKey(P, indices, N, fo, so);
     std::shared_ptr<const LineSet> have;
     {
-        std::lock_guard<std::mutex> lock(memoryMutex);
-        Memory& m = memory();
-        auto it = m.entries.find(key);
-        if (it != m.entries.end()) have = it->second.set, it->second.lastUse = ++m.clock;
+        std::lock_guard<std::mutex> lock(mutex_);
+        auto it = entries_.find(key);
+        if (it != entries_.end()) have = it->second.set, it->second.lastUse = ++clock_;
     }
     if (have && have->levels >= levels) return have;
     auto set = std::make_shared<LineSet>();
@@ -239,36 +219,35 @@ std::shared_ptr<const LineSet> cachedLines(const std::vector<V3f>& P,
         set->closed = true;
         for (int32_t nb : neighbors) set->closed &= nb >= 0;
     }
-    std::lock_guard<std::mutex> lock(memoryMutex);
-    Memory& m = memory();
-    MemoryEntry& slot = m.entries[key];
+    std::lock_guard<std::mutex> lock(mutex_);
+    Entry& slot = entries_[key];
     if (!slot.set || slot.set->levels < set->levels) {
-        m.points -= slot.points;
+        points_ -= slot.points;
         slot.points = pointsOf(*set);
         slot.set = std::move(set);
-        m.points += slot.points;
+        points_ += slot.points;
     }
-    slot.lastUse = ++m.clock;
+    slot.lastUse = ++clock_;
     std::shared_ptr<const LineSet> out = slot.set;
-    evict(m, key);
+    evict(key);
     return out;
 }
 
-void clearLineMemoryCache() {
-    std::lock_guard<std::mutex> lock(memoryMutex);
-    memory().entries.clear();
-    memory().points = 0;
+void LineMemory::clear() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    entries_.clear();
+    points_ = 0;
 }
 
-void setLineMemoryBudget(size_t points) {
-    std::lock_guard<std::mutex> lock(memoryMutex);
-    memory().budget = points;
-    evict(memory(), 0);
+void LineMemory::setBudget(size_t points) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    budget_ = points;
+    evict(0);
 }
 
-size_t lineMemoryPoints() {
-    std::lock_guard<std::mutex> lock(memoryMutex);
-    return memory().points;
+size_t LineMemory::points() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return points_;
 }
 
 }  // namespace inkray::strokes

@@ -1,11 +1,13 @@
 // Streamlines depend only on the mesh (in its own object space) and the layer's
-// field and line parameters, so they are cached: in memory for the process (an
-// animation, a redraw) and on disk, keyed by a 64-bit content hash, so a new
+// field and line parameters, so they are cached: in memory for the render session
+// (an animation, a redraw: LineMemory) and on disk, keyed by a 64-bit content hash, so a new
 // camera or frame redoes only visibility, shading and drawing (docs/strokes.md).
 #pragma once
 #include <cmath>
 #include <cstdint>
+#include <map>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -51,25 +53,42 @@ std::string cacheDirectory(const std::string& option);
 uint64_t lineKey(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
                  const std::vector<V3f>& N, const FieldOptions& fo, const StreamlineOptions& so);
 
-// The hierarchy for the key with at least `levels` levels (so.spacing is level
-// 0's): from memory, else from `dir` (when not empty; a corrupt or foreign file is
-// ignored and rewritten), else computed and stored in both. A cached hierarchy with
-// fewer levels gets the missing ones traced on top (the same lines a fresh trace
-// gives), and is stored again. `traced` (optional) is set when this call traced.
-std::shared_ptr<const LineSet> cachedLines(const std::vector<V3f>& P,
-                                           const std::vector<uint32_t>& indices,
-                                           const std::vector<V3f>& N, const FieldOptions& fo,
-                                           const StreamlineOptions& so, uint32_t levels,
-                                           const std::string& dir, bool* traced = nullptr);
-
-// Forgets the in-memory cache (tests, benchmarks measuring cold runs).
-void clearLineMemoryCache();
-
 // The in-memory cache keeps sets up to this many line points in all (about 20
 // bytes a point with its gaps), dropping the least recently used first; the set
 // just asked for always stays. 16M points by default.
 constexpr size_t kDefaultLineMemoryBudget = size_t(16) << 20;
-void setLineMemoryBudget(size_t points);
-size_t lineMemoryPoints();  // held now
+
+// Streamline hierarchies in memory, owned by a render Session (so renders share
+// lines only when they share a session), with a bound on the points held.
+// Thread-safe.
+class LineMemory {
+public:
+    explicit LineMemory(size_t budgetPoints = kDefaultLineMemoryBudget) : budget_(budgetPoints) {}
+
+    // The hierarchy for the key with at least `levels` levels (so.spacing is level
+    // 0's): from memory, else from `dir` (when not empty; a corrupt or foreign file is
+    // ignored and rewritten), else computed and stored in both. A cached hierarchy with
+    // fewer levels gets the missing ones traced on top (the same lines a fresh trace
+    // gives), and is stored again. `traced` (optional) is set when this call traced.
+    std::shared_ptr<const LineSet> lines(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
+                                         const std::vector<V3f>& N, const FieldOptions& fo,
+                                         const StreamlineOptions& so, uint32_t levels, const std::string& dir,
+                                         bool* traced = nullptr);
+    void clear();
+    void setBudget(size_t points);
+    size_t points() const;  // held now
+
+private:
+    struct Entry {
+        std::shared_ptr<const LineSet> set;
+        uint64_t lastUse = 0;
+        size_t points = 0;
+    };
+    void evict(uint64_t keep);  // with mutex_ held
+    mutable std::mutex mutex_;
+    std::map<uint64_t, Entry> entries_;
+    uint64_t clock_ = 0;
+    size_t points_ = 0, budget_;
+};
 
 }  // namespace inkray::strokes

@@ -13,11 +13,6 @@ void sceneError(const SourceLoc& loc, const std::string& message) {
 
 void ioError(const std::string& message) { throw InkrayError(kExitIO, message); }
 
-Diagnostics& Diagnostics::global() {
-    static Diagnostics instance;
-    return instance;
-}
-
 void Diagnostics::emit(const std::string& line, bool isError) {
     std::lock_guard<std::mutex> lock(mutex_);
     if (listener_) listener_(line, isError);

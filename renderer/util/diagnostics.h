@@ -47,10 +47,23 @@ private:
 [[noreturn]] void sceneError(const SourceLoc& loc, const std::string& message);
 [[noreturn]] void ioError(const std::string& message);
 
-// Thread-safe warning sink. Repeated identical warnings are printed once.
+// One message found by code that reports later (collect, then print): a mesh's
+// builder, for one.
+struct Diagnostic {
+    SourceLoc loc;
+    std::string message;
+    bool error = false;
+};
+
+// Thread-safe message sink: counts errors and warnings, prints them (repeated
+// identical lines once). Each render Session owns one (render/session.h), and a
+// parser or builder made without one has its own, so two renders in one process
+// never share counts, listeners or repeat suppression.
 class Diagnostics {
 public:
-    static Diagnostics& global();
+    Diagnostics() = default;
+    Diagnostics(const Diagnostics&) = delete;
+    Diagnostics& operator=(const Diagnostics&) = delete;
 
     void warning(const SourceLoc& loc, const std::string& message);
     void warning(const std::string& message);
@@ -60,6 +73,11 @@ public:
     // Lines already formatted by another tool (the shader compiler's diagnostics),
     // counted as an error or a warning.
     void formatted(const std::string& lines, bool isError);
+    // A collected message; one without a file is printed without a location.
+    void report(const Diagnostic& d) {
+        if (!d.loc.file) d.error ? error(d.message) : warning(d.message);
+        else d.error ? error(d.loc, d.message) : warning(d.loc, d.message);
+    }
 
     int warningCount() const { return warnings_.load(); }
     int errorCount() const { return errors_.load(); }
@@ -90,7 +108,5 @@ private:
     std::string last_;
 };
 
-inline void warn(const SourceLoc& loc, const std::string& m) { Diagnostics::global().warning(loc, m); }
-inline void warn(const std::string& m) { Diagnostics::global().warning(m); }
 
 }  // namespace inkray

@@ -197,11 +197,12 @@ TEST(Frames, UnchangedMeshesKeepTheirBvh) {
                "WorldEnd\nFrameEnd\n";
     const auto frames = inkray::testing::buildScenes(rib, "batch.rib");
     ASSERT_EQ(frames.size(), 3u);
-    auto cache = std::make_shared<accel::GeometryCache>();
+    render::Session session;  // the batch's: its BVH cache lives across the frames
+    session.geometry = std::make_shared<accel::GeometryCache>();
     for (const scene::SceneDesc& s : frames) {
         render::RenderSettings cached, flat;
         cached.threads = flat.threads = 2;
-        cached.geometryCache = cache;
+        cached.session = &session;
         const auto a = render::Renderer(s, cached).render();
         const auto b = render::Renderer(s, flat).render();
         ASSERT_EQ(a.size(), b.size());
@@ -216,6 +217,6 @@ TEST(Frames, UnchangedMeshesKeepTheirBvh) {
     }
     // Frame 2 builds the torus's own BVH (seen in frame 1), frame 3 reuses it; the
     // moving sphere stays in each frame's BVH.
-    EXPECT_EQ(cache->hits(), 1u);
-    EXPECT_EQ(cache->misses(), 5u);
+    EXPECT_EQ(session.geometry->hits(), 1u);
+    EXPECT_EQ(session.geometry->misses(), 5u);
 }

@@ -28,20 +28,20 @@ std::vector<Token> lexAll(const std::string& text) {
     return out;
 }
 
-std::string catrib(const std::string& text) {
+std::string catrib(const std::string& text, Diagnostics* diag = nullptr) {
     std::ostringstream out;
     CatribTarget printer(out);
     DeclarationTable decls;
     Parser p(printer, decls);
+    p.setDiagnostics(diag);
     p.parseString(text, "t.rib");
     return out.str();
 }
 
 std::string parseError(const std::string& text) {
-    Diagnostics::global().setQuiet(true);
-    std::string e = errorOf([&] { catrib(text); });
-    Diagnostics::global().setQuiet(false);
-    return e;
+    Diagnostics quiet;
+    quiet.setQuiet(true);
+    return errorOf([&] { catrib(text, &quiet); });
 }
 
 }  // namespace
@@ -156,9 +156,9 @@ TEST(Parser, UnknownRequestWarnsAndSkips) {
         char* buf = nullptr;
         size_t len = 0;
         FILE* mem = open_memstream(&buf, &len);
-        Diagnostics::global().setStream(mem);
-        std::string out = catrib("Frobnicate 1 2 \"x\"\nSphere 1 -1 1 360\n");
-        Diagnostics::global().setStream(stderr);
+        Diagnostics diag;
+        diag.setStream(mem);
+        std::string out = catrib("Frobnicate 1 2 \"x\"\nSphere 1 -1 1 360\n", &diag);
         std::fclose(mem);
         err.assign(buf, len);
         std::free(buf);

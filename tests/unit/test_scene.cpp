@@ -109,7 +109,6 @@ TEST(Polygons, PrimvarClasses) {
 }
 
 TEST(Polygons, BadInput) {
-    Diagnostics::global().setQuiet(true);
     EXPECT_EQ(errorOf([] { buildScene(world("PointsPolygons [3] [0 1 5] \"P\" [0 0 0 1 0 0 1 1 0]")); }),
               "test.rib:2:1: error: PointsPolygons: vertex index 5 is out of range (\"P\" has 3 points)");
     EXPECT_EQ(errorOf([] { buildScene(world("PointsPolygons [2] [0 1] \"P\" [0 0 0 1 0 0 1 1 0]")); }),
@@ -118,7 +117,6 @@ TEST(Polygons, BadInput) {
               "test.rib:2:1: error: PointsPolygons: the vertex counts add up to 4 indices, but 3 are given");
     EXPECT_EQ(errorOf([] { buildScene(world("PointsPolygons [3] [0 1 2] \"P\" [0 0 0 1 0 0 1 1 0] \"varying float v\" [1 2]")); }),
               "test.rib:2:52: error: PointsPolygons: \"v\" (varying) needs 3 values of 1 floats, got 2");
-    Diagnostics::global().setQuiet(false);
 }
 
 TEST(Patches, BilinearAndBezier) {

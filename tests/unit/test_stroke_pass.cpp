@@ -27,10 +27,11 @@ struct Rendered {
     render::RenderStats stats;
 };
 
-Rendered renderStrokes(const std::string& rib, int threads = 2) {
+Rendered renderStrokes(const std::string& rib, int threads = 2, render::Session* session = nullptr) {
     scene::SceneDesc s = buildScene(rib);
     render::RenderSettings rs;
     rs.threads = threads;
+    rs.session = session;
     render::Renderer r(s, rs);
     Rendered out;
     out.images = r.render(&out.stats);
@@ -38,7 +39,7 @@ Rendered renderStrokes(const std::string& rib, int threads = 2) {
     return out;
 }
 
-// Every test gets its own line cache folder (and an empty memory cache).
+// Every test gets its own line cache folder (each render has a session, so memory starts empty).
 class StrokePass : public ::testing::Test {
   protected:
     void SetUp() override {
@@ -46,7 +47,6 @@ class StrokePass : public ::testing::Test {
             "stroke_cache_" +
             std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
         setenv("INKRAY_CACHE", cache_.c_str(), 1);
-        strokes::clearLineMemoryCache();
     }
     void TearDown() override { unsetenv("INKRAY_CACHE"); }
     std::string cache_;
@@ -310,6 +310,30 @@ WorldEnd
     EXPECT_LT(mae, 0.07);
 }
 
+// Renders share lines, compiled formulas and messages only through a Session
+// (issue 12): one session's second render reuses its lines from memory; a render
+// in another session (or none) traces them again and counts its own messages.
+TEST_F(StrokePass, RendersShareStateOnlyThroughTheirSession) {
+    const std::string rib = square(R"("string width" ["1"])", R"(Option "strokes" "string cache" ["off"])");
+    render::Session a, b;
+    EXPECT_EQ(renderStrokes(rib, 2, &a).strokes.stats.tracedLayers, 1u);
+    const Rendered again = renderStrokes(rib, 2, &a);
+    EXPECT_EQ(again.strokes.stats.tracedLayers, 0u) << "the session keeps the lines";
+    EXPECT_EQ(renderStrokes(rib, 2, &b).strokes.stats.tracedLayers, 1u) << "another session does not see them";
+    EXPECT_EQ(renderStrokes(rib).strokes.stats.tracedLayers, 1u) << "nor does a render without one";
+    EXPECT_GT(a.lines.points(), 0u);
+    // A formula that does not compile is reported by every render that uses it (the
+    // compiled result is kept), to the render's session alone.
+    const std::string bad = square(R"("string width" ["light +"])", R"(Option "strokes" "string cache" ["off"])");
+    render::Session c;
+    c.diagnostics.setQuiet(true);
+    renderStrokes(bad, 2, &c);
+    renderStrokes(bad, 2, &c);
+    EXPECT_EQ(c.diagnostics.errorCount(), 2);
+    EXPECT_EQ(a.diagnostics.errorCount(), 0);
+    EXPECT_EQ(c.formulas.byKey.size(), 1u);
+}
+
 TEST_F(StrokePass, LinesAreCachedOnDiskAndCorruptFilesAreIgnored) {
     const std::string rib = square(R"("string width" ["1"])");
     Rendered first = renderStrokes(rib);
@@ -319,7 +343,6 @@ TEST_F(StrokePass, LinesAreCachedOnDiskAndCorruptFilesAreIgnored) {
     for (auto& e : std::filesystem::recursive_directory_iterator(cache_))
         if (e.path().extension() == ".lines") ++files, file = e.path().string();
     ASSERT_EQ(files, 1u);
-    strokes::clearLineMemoryCache();
     Rendered second = renderStrokes(rib);
     EXPECT_EQ(second.strokes.stats.cachedLayers, 1u);
     ASSERT_EQ(first.strokes.pieces.size(), second.strokes.pieces.size());
@@ -327,12 +350,10 @@ TEST_F(StrokePass, LinesAreCachedOnDiskAndCorruptFilesAreIgnored) {
         EXPECT_EQ(first.strokes.pieces[i].points, second.strokes.pieces[i].points);
     // A truncated file is not trusted: the lines are traced again and rewritten.
     std::filesystem::resize_file(file, std::filesystem::file_size(file) / 2);
-    strokes::clearLineMemoryCache();
     Rendered third = renderStrokes(rib);
     EXPECT_EQ(third.strokes.stats.tracedLayers, 1u);
     EXPECT_EQ(third.strokes.pieces.size(), first.strokes.pieces.size());
     // Same picture whatever the thread count.
-    strokes::clearLineMemoryCache();
     Rendered one = renderStrokes(rib, 1);
     ASSERT_EQ(one.strokes.pieces.size(), first.strokes.pieces.size());
     for (size_t i = 0; i < one.strokes.pieces.size(); ++i)

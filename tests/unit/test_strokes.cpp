@@ -331,12 +331,12 @@ bool sameLines(const strokes::LineSet& a, const strokes::LineSet& b, size_t coun
 // spacing: the lines of levels 0..m are an evenly spaced set at that level's
 // spacing, and the coarser ones are left as they were.
 TEST(StreamlineHierarchy, LevelsNestAndHalveTheSpacing) {
-    strokes::clearLineMemoryCache();
+    strokes::LineMemory memory;  // a session's
     auto m = torusMesh(128, 48, 1.2f, 0.45f);
     strokes::StreamlineOptions o;
     o.spacing = 0.48f;
     o.unitCap = 0.12f;
-    auto set = strokes::cachedLines(m.P, m.indices, m.N, {}, o, 3, "");
+    auto set = memory.lines(m.P, m.indices, m.N, {}, o, 3, "");
     ASSERT_EQ(set->levels, 3u);
     EXPECT_FLOAT_EQ(set->levelSpacing(2), 0.12f);
     size_t previousEnd = 0;
@@ -378,30 +378,30 @@ TEST(StreamlineHierarchy, AddedLevelsMatchAFreshTrace) {
     strokes::StreamlineOptions o;
     o.spacing = 0.6f;
     o.unitCap = 0.15f;
-    strokes::clearLineMemoryCache();
-    const auto fresh = strokes::cachedLines(m.P, m.indices, m.N, {}, o, 3, "");
-    strokes::clearLineMemoryCache();
-    const auto two = strokes::cachedLines(m.P, m.indices, m.N, {}, o, 2, "");
+    strokes::LineMemory memory;
+    const auto fresh = memory.lines(m.P, m.indices, m.N, {}, o, 3, "");
+    memory.clear();
+    const auto two = memory.lines(m.P, m.indices, m.N, {}, o, 2, "");
     EXPECT_EQ(two->levels, 2u);
     bool traced = false;
-    const auto three = strokes::cachedLines(m.P, m.indices, m.N, {}, o, 3, "", &traced);
+    const auto three = memory.lines(m.P, m.indices, m.N, {}, o, 3, "", &traced);
     EXPECT_TRUE(traced);
     EXPECT_EQ(three->lines.size(), fresh->lines.size());
     EXPECT_TRUE(sameLines(*three, *fresh, fresh->lines.size()));
     // Fewer levels than cached: the same hierarchy, nothing traced.
-    EXPECT_EQ(strokes::cachedLines(m.P, m.indices, m.N, {}, o, 1, "", &traced), three);
+    EXPECT_EQ(memory.lines(m.P, m.indices, m.N, {}, o, 1, "", &traced), three);
     EXPECT_FALSE(traced);
 
     const std::string dir = ::testing::TempDir() + "/inkray_hierarchy_cache";
     std::filesystem::remove_all(dir);
-    strokes::clearLineMemoryCache();
-    strokes::cachedLines(m.P, m.indices, m.N, {}, o, 2, dir);
-    strokes::clearLineMemoryCache();
-    const auto extended = strokes::cachedLines(m.P, m.indices, m.N, {}, o, 3, dir, &traced);
+    memory.clear();
+    memory.lines(m.P, m.indices, m.N, {}, o, 2, dir);
+    memory.clear();
+    const auto extended = memory.lines(m.P, m.indices, m.N, {}, o, 3, dir, &traced);
     EXPECT_TRUE(traced);
     EXPECT_TRUE(sameLines(*extended, *fresh, fresh->lines.size()));
-    strokes::clearLineMemoryCache();
-    const auto loaded = strokes::cachedLines(m.P, m.indices, m.N, {}, o, 3, dir, &traced);
+    memory.clear();
+    const auto loaded = memory.lines(m.P, m.indices, m.N, {}, o, 3, dir, &traced);
     EXPECT_FALSE(traced);
     EXPECT_TRUE(loaded->fromCache);
     EXPECT_EQ(loaded->levels, 3u);
@@ -410,7 +410,7 @@ TEST(StreamlineHierarchy, AddedLevelsMatchAFreshTrace) {
         for (size_t k = 0; k < fresh->lines[i].points.size(); ++k)
             ASSERT_EQ(loaded->gap(i, 2, k), fresh->gap(i, 2, k));
     std::filesystem::remove_all(dir);
-    strokes::clearLineMemoryCache();
+    memory.clear();
 }
 
 // The in-memory line cache is bounded: past its budget of points the least
@@ -420,27 +420,25 @@ TEST(StreamlineHierarchy, MemoryCacheEvictsTheLeastRecentlyUsed) {
     auto m = torusMesh(64, 24, 1.2f, 0.45f);
     strokes::StreamlineOptions a, b;
     a.spacing = 0.6f, b.spacing = 0.5f;
-    strokes::clearLineMemoryCache();
+    strokes::LineMemory memory;  // a session's
     bool traced = false;
-    const auto first = strokes::cachedLines(m.P, m.indices, m.N, {}, a, 2, "", &traced);
+    const auto first = memory.lines(m.P, m.indices, m.N, {}, a, 2, "", &traced);
     ASSERT_TRUE(traced);
     size_t points = 0;
     for (const auto& l : first->lines) points += l.points.size();
-    EXPECT_EQ(strokes::lineMemoryPoints(), points);
+    EXPECT_EQ(memory.points(), points);
     // Room for about one set: the second evicts the first.
-    strokes::setLineMemoryBudget(points + points / 2);
-    strokes::cachedLines(m.P, m.indices, m.N, {}, b, 2, "", &traced);
+    memory.setBudget(points + points / 2);
+    memory.lines(m.P, m.indices, m.N, {}, b, 2, "", &traced);
     EXPECT_TRUE(traced);
-    EXPECT_LE(strokes::lineMemoryPoints(), points + points / 2);
-    strokes::cachedLines(m.P, m.indices, m.N, {}, b, 2, "", &traced);
+    EXPECT_LE(memory.points(), points + points / 2);
+    memory.lines(m.P, m.indices, m.N, {}, b, 2, "", &traced);
     EXPECT_FALSE(traced) << "the most recent set stays";
-    strokes::cachedLines(m.P, m.indices, m.N, {}, a, 2, "", &traced);
+    memory.lines(m.P, m.indices, m.N, {}, a, 2, "", &traced);
     EXPECT_TRUE(traced) << "the older set was evicted";
     // A budget under one set still keeps the set just asked for.
-    strokes::setLineMemoryBudget(1);
-    EXPECT_GT(strokes::lineMemoryPoints(), 0u);
-    strokes::cachedLines(m.P, m.indices, m.N, {}, a, 2, "", &traced);
+    memory.setBudget(1);
+    EXPECT_GT(memory.points(), 0u);
+    memory.lines(m.P, m.indices, m.N, {}, a, 2, "", &traced);
     EXPECT_FALSE(traced);
-    strokes::setLineMemoryBudget(strokes::kDefaultLineMemoryBudget);
-    strokes::clearLineMemoryCache();
 }

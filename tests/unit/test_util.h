@@ -8,6 +8,7 @@
 
 #include "output/image.h"
 #include "render/renderer.h"
+#include "render/session.h"
 #include "scene/scene_builder.h"
 #include "util/diagnostics.h"
 
@@ -27,10 +28,11 @@ inline scene::SceneDesc buildScene(const std::string& rib) {
 }
 
 inline std::vector<output::Image> renderRib(const std::string& rib, int threads = 2,
-                                            render::RenderStats* stats = nullptr) {
+                                            render::RenderStats* stats = nullptr, render::Session* session = nullptr) {
     scene::SceneDesc s = buildScene(rib);
     render::RenderSettings rs;
     rs.threads = threads;
+    rs.session = session;
     render::Renderer r(s, rs);
     return r.render(stats);
 }

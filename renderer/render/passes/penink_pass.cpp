@@ -104,7 +104,8 @@ PeninkLayers peninkPass(const scene::PeninkOptions& o, float* image, int W, int 
     if (!o.paperTexture.empty()) {
         tex.reset(o.paperTexture);
         hasTex = tex.read(0, 0, true, OIIO::TypeDesc::FLOAT);
-        if (!hasTex) Diagnostics::global().warning("Option \"penink\" \"papertexture\": cannot read " + o.paperTexture + "; plain paper");
+        if (!hasTex)
+            L.warnings.push_back({SourceLoc{}, "Option \"penink\" \"papertexture\": cannot read " + o.paperTexture + "; plain paper"});
     }
     for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x) {

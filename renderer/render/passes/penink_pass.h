@@ -15,6 +15,7 @@ struct PeninkLayers {
     std::vector<float> hatch;    // W*H: ink coverage
     std::vector<float> outline;  // W*H: 0..1
     std::vector<float> paper;    // W*H*3
+    std::vector<Diagnostic> warnings;  // for the caller to report (an unreadable paper texture)
 };
 
 // `image` is W x H pixels of C floats; the offsets say where Ci (3), alpha (1),

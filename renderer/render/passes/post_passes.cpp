@@ -32,7 +32,8 @@ void exposurePass(const scene::Options& options, FrameBuffer& frame) {
     }
 }
 
-PeninkLayers peninkPostPass(const scene::Options& options, FrameBuffer& frame, std::vector<ExtraLayer>& extras) {
+PeninkLayers peninkPostPass(const scene::Options& options, FrameBuffer& frame, std::vector<ExtraLayer>& extras,
+                            Diagnostics& diag) {
     PeninkLayers penink;
     if (!options.penink.composite) return penink;
     const auto& aovs = frame.aovs->aovs;
@@ -40,13 +41,14 @@ PeninkLayers peninkPostPass(const scene::Options& options, FrameBuffer& frame, s
               nrm = frame.aovIndex("N"), edge = frame.aovIndex("edge");
     if (ci < 0 || al < 0 || ink < 0 || edge < 0 || aovs[size_t(edge)].components != 3 ||
         aovs[size_t(ink)].components != 1) {
-        Diagnostics::global().warning(
+        diag.warning(
             "Option \"penink\" \"composite\": the edge and ink outputs must be a color and a float; no pass");
         return penink;
     }
     penink = peninkPass(options.penink, frame.pixels, frame.width, frame.height, frame.channels,
                         aovs[size_t(ci)].offset, aovs[size_t(al)].offset, aovs[size_t(edge)].offset,
                         aovs[size_t(ink)].offset, nrm >= 0 ? aovs[size_t(nrm)].offset : -1);
+    for (const Diagnostic& d : penink.warnings) diag.report(d);
     if (penink.outline.empty()) return penink;
     extras.push_back({"hatch", penink.hatch.data(), 1, output::ChannelFormat::Float});
     extras.push_back({"outline", penink.outline.data(), 1, output::ChannelFormat::Float});

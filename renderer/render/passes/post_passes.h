@@ -46,7 +46,8 @@ void exposurePass(const scene::Options& options, FrameBuffer& frame);
 // The pen-and-ink pass (penink_pass.h) when Option "penink" "composite" is on: it
 // rewrites Ci and alpha and returns its layers, and `extras` gets hatch, outline,
 // paper (and the edge buffer unless a Display asked for it).
-PeninkLayers peninkPostPass(const scene::Options& options, FrameBuffer& frame, std::vector<ExtraLayer>& extras);
+PeninkLayers peninkPostPass(const scene::Options& options, FrameBuffer& frame, std::vector<ExtraLayer>& extras,
+                            Diagnostics& diag);
 
 // Object-space strokes, already drawn as a premultiplied RGBA raster of the frame
 // (4 floats a pixel), composited into Ci and alpha by Option "strokes"

@@ -9,9 +9,11 @@
 #include <cmath>
 #include <map>
 #include <mutex>
+#include <set>
 #include <sstream>
 
 #include "inkray/slc/compiler.h"
+#include "render/session.h"
 #include "shading/builtin_lights.h"
 #include "strokes/contours.h"
 #include "strokes/line_cache.h"
@@ -41,19 +43,22 @@ const std::vector<std::string> kSymbols = {
     "gap",        // distance to the nearest neighbouring line / spacing (at most 2)
 };
 
+}  // namespace
+
 struct CompiledFormula {
     std::shared_ptr<const vm::Program> program;
     std::vector<int> symbolParam;  // per symbol: parameter index or -1
     bool ok = false;
+    // What compiling it found, reported by every render that uses it.
+    std::vector<Diagnostic> messages;
 };
 
-std::mutex gFormulaMutex;
-std::map<std::string, std::shared_ptr<CompiledFormula>> gFormulas;
+namespace {
 
 // Reports one compile problem of a formula at the RIB attribute's location,
 // quoting the formula with a caret under the column.
-void reportFormulaErrors(const slc::Result& result, int formulaLine, const std::string& which,
-                         const std::string& text, const SourceLoc& loc) {
+void formulaErrors(const slc::Result& result, int formulaLine, const std::string& which, const std::string& text,
+                   const SourceLoc& loc, std::vector<Diagnostic>& out) {
     for (const slc::Message& d : result.messages) {
         if (!d.error) continue;
         std::ostringstream m;
@@ -63,31 +68,34 @@ void reportFormulaErrors(const slc::Result& result, int formulaLine, const std::
             m << " (column " << col << " of the formula)\n    " << text << "\n    "
               << std::string(size_t(col - 1), ' ') << "^";
         }
-        Diagnostics::global().error(loc, m.str());
+        out.push_back({loc, m.str(), true});
         return;  // the first error is the useful one
     }
 }
 
-std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L,
-                                                shading::ShaderLibrary* library) {
-    const std::string key =
-        L.shader.empty() ? "f\n" + L.width + "\n" + L.density : "s\n" + L.shader;
-    std::lock_guard<std::mutex> lock(gFormulaMutex);
-    auto it = gFormulas.find(key);
-    if (it != gFormulas.end()) return it->second;
+// Inline formulas are kept in the session's cache (by their text); stroke shaders
+// in the render's own (`perRender`), since their files may change between renders.
+std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L, shading::ShaderLibrary* library,
+                                                FormulaCache& session, FormulaCache& perRender) {
+    FormulaCache& cache = L.shader.empty() ? session : perRender;
+    const std::string key = L.shader.empty() ? "f\n" + L.width + "\n" + L.density : "s\n" + L.shader;
+    std::lock_guard<std::mutex> lock(cache.mutex);
+    auto it = cache.byKey.find(key);
+    if (it != cache.byKey.end()) return it->second;
     auto f = std::make_shared<CompiledFormula>();
-    gFormulas[key] = f;
+    cache.byKey[key] = f;
+    auto error = [&](const SourceLoc& loc, const std::string& m) { f->messages.push_back({loc, m, true}); };
     if (!L.shader.empty()) {
         std::string why;
         f->program = library ? library->find(L.shader, why) : nullptr;
         if (!f->program) {
-            Diagnostics::global().error(L.widthLoc, "Attribute \"strokes\" \"shader\": stroke shader \"" +
-                                                        L.shader + "\" " + (why.empty() ? "not found" : why));
+            error(L.widthLoc, "Attribute \"strokes\" \"shader\": stroke shader \"" + L.shader + "\" " +
+                                  (why.empty() ? "not found" : why));
             return f;
         }
         if (f->program->module.kind != slo::ShaderKind::Surface) {
-            Diagnostics::global().error(L.widthLoc, "Attribute \"strokes\" \"shader\": \"" + L.shader +
-                                                        "\" is not a surface shader (a stroke shader is one "
+            error(L.widthLoc, "Attribute \"strokes\" \"shader\": \"" + L.shader +
+                                  "\" is not a surface shader (a stroke shader is one "
                                                         "with output width and density)");
             f->program = nullptr;
             return f;
@@ -115,18 +123,17 @@ std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L,
                 const size_t at = one.find(marker);
                 for (size_t i = 0; i < at + marker.size() && i < one.size(); ++i)
                     line += one[i] == '\n';
-                reportFormulaErrors(o1, line, isWidth ? "width" : "density",
-                                    isWidth ? L.width : L.density,
-                                    isWidth ? L.widthLoc : L.densityLoc);
+                formulaErrors(o1, line, isWidth ? "width" : "density", isWidth ? L.width : L.density,
+                              isWidth ? L.widthLoc : L.densityLoc, f->messages);
                 return f;
             }
-            reportFormulaErrors(out, 0, "width", L.width, L.widthLoc);
+            formulaErrors(out, 0, "width", L.width, L.widthLoc, f->messages);
             return f;
         }
         try {
             f->program = vm::Program::create(std::move(out.shaders.front()), "<stroke formula>");
         } catch (const slo::BytecodeError& e) {
-            Diagnostics::global().error(L.widthLoc, std::string("stroke formula: ") + e.what());
+            error(L.widthLoc, std::string("stroke formula: ") + e.what());
             return f;
         }
     }
@@ -137,8 +144,8 @@ std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L,
         if (s.output && s.name == "width" && s.type == slo::Type::Float) hasWidth = true;
     }
     if (!hasWidth) {
-        Diagnostics::global().error(L.widthLoc, "Attribute \"strokes\" \"shader\": \"" + L.shader +
-                                                    "\" has no output float parameter 'width'");
+        error(L.widthLoc, "Attribute \"strokes\" \"shader\": \"" + L.shader +
+                              "\" has no output float parameter 'width'");
         f->program = nullptr;
         return f;
     }
@@ -147,10 +154,9 @@ std::shared_ptr<CompiledFormula> compileFormula(const scene::StrokeLayer& L,
         if (pi >= 0) {
             const slo::Symbol& s = m.symbols[m.params[size_t(pi)].symbol];
             if (s.type != slo::Type::Float || s.output || !s.varying) {
-                Diagnostics::global().warning(
-                    L.widthLoc,
-                    "stroke shader \"" + L.shader + "\": parameter \"" + name +
-                        "\" must be a varying float to receive the symbol; it keeps its default");
+                f->messages.push_back(
+                    {L.widthLoc, "stroke shader \"" + L.shader + "\": parameter \"" + name +
+                                      "\" must be a varying float to receive the symbol; it keeps its default"});
                 pi = -1;
             }
         }
@@ -206,8 +212,8 @@ struct LayerJob {
 class Evaluator {
   public:
     Evaluator(const scene::SceneDesc& scene, const accel::EmbreeScene& embree,
-              const CameraModel& cam, const vm::Services& services)
-        : scene_(scene), embree_(embree), cam_(cam), sv_(services) {
+              const CameraModel& cam, const vm::Services& services, Diagnostics& diagnostics)
+        : scene_(scene), embree_(embree), cam_(cam), sv_(services), diag_(diagnostics) {
         eye_ = xformPoint(cam.cameraToWorld(), V3f(0, 0, 0));
         viewAxis_ = normalizedOr(xformVector(cam.cameraToWorld(), V3f(0, 0, 1)), V3f(0, 0, 1));
     }
@@ -484,7 +490,7 @@ class Evaluator {
             try {
                 machine_.runSurface(sv_, *instance_, g);
             } catch (const vm::RunError& e) {
-                Diagnostics::global().error(job.layer->widthLoc, "stroke formula stopped: " + e.message);
+                diag_.error(job.layer->widthLoc, "stroke formula stopped: " + e.message);
                 return false;
             }
             if (machine_.readOutput("width", tmp_) == 1)
@@ -659,6 +665,7 @@ class Evaluator {
     const accel::EmbreeScene& embree_;
     const CameraModel& cam_;
     const vm::Services& sv_;
+    Diagnostics& diag_;
     V3f eye_, viewAxis_;
     std::vector<float> sym_[8];
     std::vector<float> corr_, lod_, width_, density_, tmp_, cos_, vis2_;
@@ -722,13 +729,16 @@ bool sceneHasStrokes(const scene::SceneDesc& scene) {
     return false;
 }
 
-StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& embree,
-                     const CameraModel& camera, std::shared_ptr<shading::SlScene> sl, int threads) {
+StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& embree, const CameraModel& camera,
+                     std::shared_ptr<shading::SlScene> sl, int threads, Session& session) {
     StrokeSet set;
     set.width = scene.options.xres, set.height = scene.options.yres;
     set.background = scene.options.strokes.background;
     if (!sceneHasStrokes(scene)) return set;
-    if (!sl) sl = std::make_shared<shading::SlScene>(scene, camera.worldToCamera());
+    if (!sl) sl = std::make_shared<shading::SlScene>(scene, camera.worldToCamera(), session.shaders, session.diagnostics);
+    Diagnostics& diag = session.diagnostics;
+    FormulaCache renderFormulas;
+    std::set<const CompiledFormula*> reported;
     vm::Services sv = sl->services;
     const std::string cacheDir = strokes::cacheDirectory(scene.options.strokes.cacheDir);
     const auto t0 = std::chrono::steady_clock::now();
@@ -742,8 +752,8 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
         if (layers.empty()) continue;
         if (m.master >= 0) {
             if (!warnedMaster)
-                Diagnostics::global().warning(m.loc,
-                                              "Attribute \"strokes\" on an object instance's "
+                diag.warning(m.loc,
+                             "Attribute \"strokes\" on an object instance's "
                                               "master: instances get no streamlines");
             warnedMaster = true;
             continue;
@@ -752,7 +762,9 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
         for (uint32_t li = 0; li < layers.size(); ++li) {
             LayerJob j;
             j.mesh = &m, j.meshIndex = mi, j.layerIndex = li, j.layer = &layers[li];
-            j.formula = compileFormula(layers[li], sl->library.get());
+            j.formula = compileFormula(layers[li], sl->library.get(), session.formulas, renderFormulas);
+            if (reported.insert(j.formula.get()).second)
+                for (const Diagnostic& d : j.formula->messages) diag.report(d);
             if (!j.formula->ok) continue;
             const double det = std::fabs(m.objectToWorld.determinant());
             j.scale = det > 0 ? float(std::cbrt(det)) : 1.f;
@@ -855,7 +867,7 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             so.rotation = L.rotation;
             so.tipApproach = L.tipApproach;
             if (j.lod) so.unitCap = fieldSpacing;
-            j.lines = strokes::cachedLines(P, j.mesh->indices, N, fo, so, j.levels, cacheDir, &j.traced);
+            j.lines = session.lines.lines(P, j.mesh->indices, N, fo, so, j.levels, cacheDir, &j.traced);
         });
     });
     for (LayerJob& j : jobs) {
@@ -887,7 +899,7 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
         tbb::parallel_for(tbb::blocked_range<size_t>(0, refs.size(), 16),
                           [&](const tbb::blocked_range<size_t>& r) {
                               auto& e = evals.local();
-                              if (!e) e = std::make_unique<Evaluator>(scene, embree, camera, sv);
+                              if (!e) e = std::make_unique<Evaluator>(scene, embree, camera, sv, diag);
                               for (size_t i = r.begin(); i != r.end(); ++i) {
                                   const LayerJob& j = jobs[refs[i].job];
                                   StrokeStats s;

@@ -6,7 +6,9 @@
 // visible parts become raster-space pieces with a width per vertex: solid runs
 // and stipple dots, ready for the Cairo drawing (output/stroke_draw.h).
 #pragma once
+#include <map>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -23,14 +25,25 @@ using strokes::StrokeSet;
 using strokes::StrokeSetLayer;
 using strokes::StrokeStats;
 
+struct Session;
+struct CompiledFormula;
+
+// Compiled width/density formulas by their text (a Session keeps one across renders).
+struct FormulaCache {
+    std::mutex mutex;
+    std::map<std::string, std::shared_ptr<CompiledFormula>> byKey;
+};
+
 // True when some mesh of the scene has stroke layers.
 bool sceneHasStrokes(const scene::SceneDesc& scene);
 
 // Runs the pass. `sl` supplies the shader search path and the VM services (the
-// renderer's, or null: one is made). Problems with a layer (a formula that does not
-// compile, a missing stroke shader) are reported as errors and the layer is skipped.
-StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& embree,
-                     const CameraModel& camera, std::shared_ptr<shading::SlScene> sl, int threads);
+// renderer's, or null: one is made). Lines and compiled formulas come from and go
+// to the session's caches; problems with a layer (a formula that does not compile,
+// a missing stroke shader) are reported to its diagnostics as errors, in every
+// render, and the layer is skipped.
+StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& embree, const CameraModel& camera,
+                     std::shared_ptr<shading::SlScene> sl, int threads, Session& session);
 
 // The source slc compiles for a layer's width and density formulas (public for
 // the docs and tests): a surface shader with a varying float parameter per symbol

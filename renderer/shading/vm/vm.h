@@ -7,6 +7,7 @@
 #include <array>
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <set>
@@ -91,7 +92,7 @@ struct Services {
     const shading::Tracer* tracer = nullptr;
     std::vector<LightInstance> lights;  // by scene light index
     void* textureSystem = nullptr;      // OIIO::TextureSystem*
-    std::string (*resolveTexture)(const Services&, const std::string& name) = nullptr;
+    std::function<std::string(const Services&, const std::string& name)> resolveTexture;
     std::vector<std::string> texturePath;
     M44d worldToCamera, cameraToScreen, screenToRaster;
     M44d cameraToWorld;  // the inverse of worldToCamera
@@ -102,8 +103,7 @@ struct Services {
     uint64_t stepBudget = kStepBudget;
     int rayDepth = 0, maxRayDepth = 2;  // trace() returns black beyond the maximum
     // Reports a shader problem once per message (warnings) or as an error (exit 1).
-    void (*warn)(const std::string&) = nullptr;
-    void (*error)(const std::string&) = nullptr;
+    std::function<void(const std::string&)> warn, error;
 };
 
 // One group of points shaded together: same shader binding and spaces.
