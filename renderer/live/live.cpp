@@ -384,7 +384,7 @@ Built build(const std::string& path, const render::JobOptions& o, render::Sessio
         }
     }
     b.ok = have;
-    if (!have) session.diagnostics.formatted("error: " + path + ": no frame to render", true);
+    if (!have) session.diagnostics.error(SourceLoc::inFile(path), "no frame to render");
     return b;
 }
 

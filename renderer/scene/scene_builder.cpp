@@ -167,9 +167,7 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
     }
     if (name == "penink") {
         PeninkOptions& pk = o.penink;
-        auto num = [&](const char* n, float& v) {
-            if (const Param* q = p.find(n)) v = q->ints.empty() ? (q->floats.empty() ? v : q->floats[0]) : float(q->ints[0]);
-        };
+        auto num = [&](const char* n, float& v) { v = p.getFloat(n, v); };
         float composite = pk.composite ? 1 : 0;
         num("composite", composite);
         pk.composite = composite != 0;
@@ -223,8 +221,7 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
         return;
     }
     if (name == "trace") {
-        if (const Param* q = p.find("maxdepth"))
-            o.traceMaxDepth = std::clamp(q->ints.empty() ? (q->floats.empty() ? 2 : int(q->floats[0])) : q->ints[0], 0, 16);
+        if (p.find("maxdepth")) o.traceMaxDepth = std::clamp(p.getInt("maxdepth", 2), 0, 16);
         return;
     }
     if (name == "statistics" || name == "hider" || name == "bucket" || name == "user" ||
@@ -343,8 +340,8 @@ void SceneBuilder::displayChannel(const Loc& loc, const std::string& channel, co
 void SceneBuilder::hider(const Loc& loc, const std::string& type, const ParamList& p) {
     if (type != "hidden" && type != "raytrace")
         diag_.warning(loc, "Hider \"" + type + "\": inkray always ray traces; treated as \"raytrace\"");
-    if (const Param* q = p.find("jitter"); q && (!q->ints.empty() || !q->floats.empty()))
-        scene_.options.jitter = (q->ints.empty() ? q->floats[0] != 0 : q->ints[0] != 0) ? 1 : 0;
+    // An empty value leaves the default (-1: jitter unless one sample).
+    if (const float j = p.getFloat("jitter", NAN); !std::isnan(j)) scene_.options.jitter = j != 0 ? 1 : 0;
 }
 void SceneBuilder::shadingRate(const Loc&, float rate) { mutAttrs().shadingRate = rate; }
 void SceneBuilder::depthOfField(const Loc& loc, float fstop, float, float) {
@@ -435,7 +432,7 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
     size_t n = layers.empty() ? 1 : layers.size();
     bool counted = false;
     if (const Param* q = p.find("layers")) {
-        const double v = q->ints.empty() ? (q->floats.empty() ? -1 : double(q->floats[0])) : double(q->ints[0]);
+        const double v = p.getFloat("layers", -1);
         if (!(v >= 0 && v <= 16) || v != std::floor(v))
             sceneError(q->loc, "Attribute \"strokes\" \"layers\": must be a whole number from 0 to 16");
         n = size_t(v);

@@ -376,3 +376,18 @@ TEST(SceneBuilder, FramesDoNotInheritTransformations) {
     EXPECT_EQ(frames[0].camera.worldToCamera, frames[1].camera.worldToCamera);
     EXPECT_EQ(frames[1].options.frame, 2);
 }
+
+// Numeric options read through the parameter getters: an int or a float value
+// works, and a value with no number (a string) leaves the default.
+TEST(Options, NumbersThroughTheGetters) {
+    SceneDesc d = buildScene(world("Sphere 1 -1 1 360"));
+    SceneDesc s = buildScene("Option \"trace\" \"float maxdepth\" [5]\nHider \"hidden\" \"float jitter\" [0]\n" +
+                             world("Sphere 1 -1 1 360"));
+    EXPECT_EQ(s.options.traceMaxDepth, 5);
+    EXPECT_EQ(s.options.jitter, 0);
+    SceneDesc e = buildScene("Option \"trace\" \"string maxdepth\" [\"deep\"]\nHider \"hidden\" \"string jitter\" [\"on\"]\n" +
+                             world("Sphere 1 -1 1 360"));
+    EXPECT_EQ(e.options.traceMaxDepth, 2);
+    EXPECT_EQ(e.options.jitter, d.options.jitter);
+    EXPECT_EQ(d.options.jitter, -1);
+}
