@@ -35,8 +35,8 @@ set_source_files_properties(${inkray_vm_sources} PROPERTIES COMPILE_OPTIONS "-ff
 
 # Object-space strokes: curvature fields and streamlines on meshes (issue 5).
 add_library(inkray_strokes STATIC strokes/curvature.cpp strokes/field.cpp strokes/streamlines.cpp strokes/line_cache.cpp
-  strokes/contours.cpp)
-target_link_libraries(inkray_strokes PUBLIC inkray_rib Eigen3::Eigen)
+  strokes/contours.cpp strokes/sections.cpp)
+target_link_libraries(inkray_strokes PUBLIC inkray_rib Eigen3::Eigen TBB::tbb)
 
 if(INKRAY_FUZZ)
   return()  # the fuzz build needs only the front end, the scene builder and the VM
@@ -45,7 +45,7 @@ endif()
 add_library(inkray_core STATIC
   accel/embree_scene.cpp
   shading/default_surface.cpp shading/sl_shading.cpp shading/testshade.cpp
-  render/camera.cpp render/filter.cpp render/aov.cpp render/renderer.cpp render/passes/penink_pass.cpp render/passes/stroke_pass.cpp render/passes/post_passes.cpp render/frames.cpp render/farm.cpp render/job.cpp output/stroke_draw.cpp live/live.cpp
+  render/camera.cpp render/filter.cpp render/aov.cpp render/renderer.cpp render/passes/penink_pass.cpp render/passes/stroke_pass.cpp render/passes/section_layer.cpp render/passes/post_passes.cpp render/frames.cpp render/farm.cpp render/job.cpp output/stroke_draw.cpp live/live.cpp
   output/color.cpp output/image_io.cpp output/image_diff.cpp)
 target_link_libraries(inkray_core PUBLIC inkray_scene inkray_vm inkray_strokes inkray_slc_front embree TBB::tbb PkgConfig::OIIO PkgConfig::OCIO PkgConfig::CAIRO)
 # The shipped shader library is the last folder on the default shader search path.

@@ -427,8 +427,16 @@ namespace {
 
 // Attribute "strokes": each parameter takes one value (every layer) or one per
 // layer; "int layers" sets the count, else the longest parameter does.
-void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<StrokeLayer>& layers) {
-    auto perValue = [](const Param& q) { return q.decl.type == rib::ParamType::Color ? q.floats.size() / 3 : q.valueCount(); };
+// Parameters that hold one curve for all the layers, not a value per layer.
+bool wholeAttributeParam(const std::string& name) { return name == "axis"; }
+
+void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<StrokeLayer>& layers, const M44d& ctm) {
+    auto perValue = [](const Param& q) {
+        using T = rib::ParamType;
+        if (wholeAttributeParam(q.name)) return size_t(1);
+        const T t = q.decl.type;
+        return t == T::Color || t == T::Point || t == T::Vector || t == T::Normal ? q.floats.size() / 3 : q.valueCount();
+    };
     size_t n = layers.empty() ? 1 : layers.size();
     bool counted = false;
     if (const Param* q = p.find("layers")) {
@@ -477,7 +485,53 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                 const std::string& kind = text(i);
                 if (kind == "streamlines") L.lines = StrokeLines::Streamlines;
                 else if (kind == "contours") L.lines = StrokeLines::Contours;
-                else sceneError(q.loc, where + "lines\": unknown kind '" + kind + "' (known: streamlines contours)");
+                else if (kind == "sections") L.lines = StrokeLines::Sections;
+                else sceneError(q.loc, where + "lines\": unknown kind '" + kind + "' (known: streamlines contours sections)");
+            } else if (nm == "planes") {
+                const std::string& kind = text(i);
+                if (kind == "parallel") L.planes = SectionPlanes::Parallel;
+                else if (kind == "axis") L.planes = SectionPlanes::Axis;
+                else sceneError(q.loc, where + "planes\": unknown placement '" + kind + "' (known: parallel axis)");
+            } else if (nm == "normal") {
+                using T = rib::ParamType;
+                if (q.decl.type != T::Vector && q.decl.type != T::Normal && q.decl.type != T::Point)
+                    sceneError(q.loc, where + "normal\": expected a vector");
+                const size_t j = k == 1 ? 0 : i;
+                const V3f n(q.floats[3 * j], q.floats[3 * j + 1], q.floats[3 * j + 2]);
+                if (!(n.length2() > 0) || !finite(n)) sceneError(q.loc, where + "normal\": the zero vector has no direction");
+                L.planeNormal = n.normalized();
+                L.normalInWorld = false;
+            } else if (nm == "normalspace") {
+                const std::string& space = text(i);
+                if (space == "object") {
+                    L.normalInWorld = false;
+                } else if (space == "world") {
+                    L.normalInWorld = true;
+                } else if (space == "shader" || space == "current") {
+                    // The space current at this attribute, fixed in the world from now on.
+                    L.planeNormal = normalizedOr(xformNormal(ctm.inverse(), L.planeNormal), L.planeNormal);
+                    L.normalInWorld = true;
+                } else {
+                    sceneError(q.loc, where + "normalspace\": unknown space '" + space + "' (known: object world shader)");
+                }
+            } else if (nm == "axis") {
+                using T = rib::ParamType;
+                if (q.decl.type != T::Point) sceneError(q.loc, where + "axis\": expected points (\"point axis\")");
+                if (q.floats.size() < 6)
+                    sceneError(q.loc, where + "axis\": an axis curve needs at least 2 points, got " +
+                                          std::to_string(q.floats.size() / 3));
+                L.axis.clear();
+                for (size_t a = 0; a + 2 < q.floats.size(); a += 3)
+                    L.axis.push_back(xformPoint(ctm, V3f(q.floats[a], q.floats[a + 1], q.floats[a + 2])));
+                for (size_t a = 0; a < L.axis.size(); ++a)
+                    if (!finite(L.axis[a])) sceneError(q.loc, where + "axis\": a point is not a finite number");
+                float length = 0;
+                for (size_t a = 1; a < L.axis.size(); ++a) length += (L.axis[a] - L.axis[a - 1]).length();
+                if (!(length > 0)) sceneError(q.loc, where + "axis\": the curve has no length");
+            } else if (nm == "axissmoothing") {
+                L.axisSmoothing = int(number(i, 0, 8));
+            } else if (nm == "keepnear") {
+                L.keepNear = number(i, 0, 1000);
             } else if (nm == "silhouettes") L.silhouettes = number(i, 0, 1) != 0;
             else if (nm == "creases") L.creases = number(i, 0, 1) != 0;
             else if (nm == "borders") L.borders = number(i, 0, 1) != 0;
@@ -517,8 +571,14 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                                                "field rotation spacing pixelspacing step "
                                                "minlength color width density shader dotspacing taper tiplength minpiece "
                                                "silhouettefade "
-                                               "smoothing homogeneity anisotropy tipapproach twosided)");
+                                               "smoothing homogeneity anisotropy tipapproach twosided "
+                                               "planes normal normalspace axis axissmoothing keepnear)");
         }
+    }
+    for (StrokeLayer& L : layers) {
+        L.loc = loc;
+        if (L.lines == StrokeLines::Sections && L.planes == SectionPlanes::Axis && L.axis.size() < 2)
+            sceneError(loc, "Attribute \"strokes\": planes \"axis\" need an axis curve (\"point axis\" [...])");
     }
     // An outline reads heavier than the hatching under it: contour layers default to
     // a 1.5-pixel pen, without tapered tips.
@@ -535,7 +595,7 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
 void SceneBuilder::attribute(const Loc& loc, const std::string& name, const ParamList& p) {
     Attributes& a = mutAttrs();
     if (name == "strokes") {
-        strokeAttribute(loc, p, a.strokes);
+        strokeAttribute(loc, p, a.strokes, gs().ctm);
         return;
     }
     for (const Param& q : p.params) {

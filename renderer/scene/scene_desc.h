@@ -42,7 +42,9 @@ struct ShaderRef {
 // One layer of object-space streamline hatching: Attribute "strokes" (docs/strokes.md).
 // What a stroke layer draws: evenly spaced streamlines of a direction field, or
 // the mesh's feature lines (silhouettes, creases, borders).
-enum class StrokeLines { Streamlines, Contours };
+enum class StrokeLines { Streamlines, Contours, Sections };
+// How a section layer's planes are placed (docs/sections.md).
+enum class SectionPlanes { Parallel, Axis };
 
 struct StrokeLayer {
     StrokeLines lines = StrokeLines::Streamlines;  // "string lines"
@@ -77,6 +79,16 @@ struct StrokeLayer {
     float anisotropy = 0.2f;          // field: curvature anisotropy kept
     float tipApproach = 1;            // how near a line may come to another's tip, x stop distance
     bool twoSided = false;            // draw lines on back faces too
+    // Section layers (lines "sections"): parallel planes with `planeNormal` (in the
+    // object's space, or the world's when normalInWorld), or planes perpendicular
+    // to the `axis` curve (world space) at uniform arc length.
+    SectionPlanes planes = SectionPlanes::Parallel;
+    V3f planeNormal{0, 0, 1};
+    bool normalInWorld = false;
+    std::vector<V3f> axis;
+    int axisSmoothing = 0;            // Chaikin reverse-subdivision passes on the axis
+    float keepNear = 2;               // axis planes: chains within this x the nearest one's distance
+    SourceLoc loc;                    // the Attribute (for problems found when the lines are made)
 };
 
 struct Attributes {

@@ -110,8 +110,10 @@ void writeFile(const fs::path& path, uint64_t key, const LineSet& s) {
     if (!ok || ec) fs::remove(tmp, ec);
 }
 
+}  // namespace
+
 // The gaps of the levels from `from` on, appended to each line's (in level order).
-void addGaps(LineSet& s, uint32_t from) {
+void addLevelGaps(LineSet& s, uint32_t from) {
     s.gaps.resize(s.lines.size());
     for (uint32_t m = from; m < s.levels; ++m) {
         const float spacing = s.levelSpacing(m);
@@ -121,8 +123,6 @@ void addGaps(LineSet& s, uint32_t from) {
             for (float v : g[i]) s.gaps[i].push_back(std::min(v / spacing, 2.f));
     }
 }
-
-}  // namespace
 
 std::string cacheDirectory(const std::string& option) {
     if (option == "off") return "";
@@ -213,7 +213,7 @@ std::shared_ptr<const LineSet> LineMemory::lines(const std::vector<V3f>& P, cons
         if (!dir.empty()) writeFile(file, key, *set);
         set->fieldMs = std::chrono::duration<double, std::milli>(t1 - t0).count();
     }
-    addGaps(*set, gapsFrom);
+    addLevelGaps(*set, gapsFrom);
     if (trace) set->streamlinesMs = std::chrono::duration<double, std::milli>(Clock::now() - t1).count();
     if (!have) {
         set->closed = true;

@@ -44,6 +44,10 @@ struct LineSet {
     float gap(size_t i, uint32_t m, size_t k) const;
 };
 
+// Fills set.gaps for levels from..levels-1 (the tapering's neighbour distances,
+// per level among the lines of the levels up to it).
+void addLevelGaps(LineSet& set, uint32_t from);
+
 // The folder of the disk cache: `option` if set ("off" disables: returns ""),
 // else $INKRAY_CACHE, else $XDG_CACHE_HOME/inkray, else $HOME/.cache/inkray.
 std::string cacheDirectory(const std::string& option);

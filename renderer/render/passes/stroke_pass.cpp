@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "inkray/slc/compiler.h"
+#include "render/passes/section_layer.h"
 #include "render/session.h"
 #include "shading/builtin_lights.h"
 #include "strokes/contours.h"
@@ -207,6 +208,7 @@ struct LayerJob {
     float lambdaCap = 0;
     size_t drawn = 0;  // lines of the levels this camera needs (the first ones)
     bool cullBack = true;  // closed or one-sided, and not "twosided" (set once the lines are in)
+    std::string problem;   // why the layer has no lines (reported, the layer skipped)
 };
 
 class Evaluator {
@@ -284,8 +286,8 @@ class Evaluator {
         light(m, n);
         visibility(n, front, vx, st, contour);
         if (!run(job, n)) return;
-        // Tips where a line ends; a closed contour (a silhouette loop) has none.
-        const bool loop = contour && (l.points.front() - l.points.back()).length2() == 0;
+        // Tips where a line ends; a closed contour or section (a loop) has none.
+        const bool loop = L.lines != scene::StrokeLines::Streamlines && (l.points.front() - l.points.back()).length2() == 0;
         const float tip = loop ? 0.f : L.tipLength * job.spacingObject;
         for (size_t k = 0; k < n; ++k) {
             float w = width_[k];
@@ -828,7 +830,7 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
         const V3f centre = xformPoint(j.mesh->objectToWorld, (view.lo + view.hi) * 0.5f);
         const float pixCentre = camera.pixelSizeAt(std::max(camera.depth(centre), camera.nearClip()));
         j.spacingObject = std::clamp(L.pixelSpacing * pixCentre / j.scale, diag / 2000, diag / 4);
-        if (L.lines != scene::StrokeLines::Streamlines) continue;
+        if (L.lines == scene::StrokeLines::Contours) continue;
         // A hierarchy from a quarter of the diagonal down, deep enough for the
         // near part of what is in frame (nearer points are drawn as if they were at
         // view.nearDepth), plus one level fading in. Its lines do not depend on the
@@ -854,6 +856,13 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
                 j.lines = contourLines(*j.mesh, P, N, L, camera, L.step * j.spacingObject);
                 return;
             }
+            if (L.lines == scene::StrokeLines::Sections) {
+                // Samples as close as a streamline's steps (coarse levels at the
+                // reference level's).
+                const float unitCap = j.lod ? std::ldexp(j.baseObject, -kReferenceLevel) : INFINITY;
+                j.lines = sectionLines(*j.mesh, P, L, j.baseObject, j.levels, unitCap, j.problem);
+                return;
+            }
             // The field is the hierarchy's, the same at every level and distance: its
             // lengths are in units of the layer's spacing, or of the reference level.
             const float fieldSpacing = j.lod ? std::ldexp(j.baseObject, -kReferenceLevel) : j.baseObject;
@@ -870,12 +879,16 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             j.lines = session.lines.lines(P, j.mesh->indices, N, fo, so, j.levels, cacheDir, &j.traced);
         });
     });
+    // Layers that cannot be drawn are reported and left out.
+    for (const LayerJob& j : jobs)
+        if (!j.lines) diag.error(j.layer->loc, j.problem);
+    jobs.erase(std::remove_if(jobs.begin(), jobs.end(), [](const LayerJob& j) { return !j.lines; }), jobs.end());
     for (LayerJob& j : jobs) {
         // Back faces are culled on closed meshes and one-sided ones: an open
         // two-sided sheet shows its lines from both sides.
         // Contours are drawn where the rays see them: a silhouette lies between front
         // and back faces, and a crease may join a front face to a back one.
-        j.cullBack = j.layer->lines == scene::StrokeLines::Streamlines && !j.layer->twoSided &&
+        j.cullBack = j.layer->lines != scene::StrokeLines::Contours && !j.layer->twoSided &&
                      (j.lines->closed || scene.attributes[j.mesh->attributes].sides == 1);
         if (j.layer->lines == scene::StrokeLines::Streamlines) (j.traced ? st.tracedLayers : st.cachedLayers)++;
         if (j.traced) st.fieldMs += j.lines->fieldMs, st.streamlinesMs += j.lines->streamlinesMs;

@@ -1,0 +1,106 @@
+#include "render/passes/section_layer.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "strokes/contours.h"
+#include "strokes/sections.h"
+
+namespace inkray::render {
+
+namespace {
+
+// The positions along the family (offsets along the normal, or arc lengths along
+// the axis) in [lo, hi] of each level: level 0 at multiples of `base`, level l at
+// the odd multiples of base / 2^l, so every level only adds planes between the
+// coarser ones (and a zoom never moves a plane).
+std::vector<std::pair<uint32_t, double>> placements(double lo, double hi, double base, uint32_t levels,
+                                                    size_t limit, bool& tooMany) {
+    std::vector<std::pair<uint32_t, double>> out;
+    tooMany = false;
+    for (uint32_t l = 0; l < levels; ++l) {
+        const double step = std::ldexp(base, -int(l));
+        const double first = std::ceil(lo / step), last = std::floor(hi / step);
+        if (last - first + 1 > double(limit)) {
+            tooMany = true;
+            return out;
+        }
+        for (double k = first; k <= last; ++k) {
+            const long long ki = (long long)k;
+            if (l > 0 && (ki % 2 == 0)) continue;  // on a coarser level
+            out.push_back({l, k * step});
+            if (out.size() > limit) {
+                tooMany = true;
+                return out;
+            }
+        }
+    }
+    return out;
+}
+
+}  // namespace
+
+std::shared_ptr<const strokes::LineSet> sectionLines(const scene::Mesh& m, const std::vector<V3f>& P,
+                                                     const scene::StrokeLayer& L, float baseSpacing,
+                                                     uint32_t levels, float unitCap, std::string& problem) {
+    auto set = std::make_shared<strokes::LineSet>();
+    set->baseSpacing = baseSpacing;
+    set->levels = std::max<uint32_t>(levels, 1);
+    std::vector<strokes::Plane> planes;
+    std::vector<uint32_t> planeLevel;
+    bool tooMany = false;
+    strokes::SectionOptions options;
+    if (L.planes == scene::SectionPlanes::Parallel) {
+        V3f n = L.planeNormal;
+        if (L.normalInWorld) n = normalizedOr(xformNormal(m.objectToWorld, n), n);
+        double lo = INFINITY, hi = -INFINITY;
+        for (const V3f& p : P) {
+            const double s = double(n.dot(p));
+            lo = std::min(lo, s), hi = std::max(hi, s);
+        }
+        if (!(lo <= hi)) return set;
+        for (const auto& [level, t] : placements(lo, hi, baseSpacing, set->levels, kMaxSectionPlanes, tooMany)) {
+            planes.push_back({n, float(t), n * float(t)});
+            planeLevel.push_back(level);
+        }
+    } else {
+        // The axis in object space, smoothed, then planes at uniform arc length.
+        const M44d toObject = m.objectToWorld.inverse();
+        std::vector<V3f> axis;
+        for (const V3f& w : L.axis) axis.push_back(xformPoint(toObject, w));
+        axis = strokes::chaikinReverse(axis, L.axisSmoothing);
+        const double length = strokes::polylineLength(axis);
+        std::vector<float> at;
+        for (const auto& [level, t] : placements(0, length, baseSpacing, set->levels, kMaxSectionPlanes, tooMany))
+            at.push_back(float(t)), planeLevel.push_back(level);
+        for (const strokes::AxisFrame& f : strokes::axisFrames(axis, at))
+            planes.push_back({f.tangent, f.tangent.dot(f.point), f.point});
+        options.keepNear = L.keepNear;
+    }
+    if (tooMany) {
+        problem = "Attribute \"strokes\": more than " + std::to_string(kMaxSectionPlanes) +
+                  " section planes for this object (a larger spacing, or pixelspacing)";
+        return nullptr;
+    }
+    const strokes::SectionMesh mesh(P, m.indices);
+    std::vector<std::vector<strokes::Streamline>> cut = strokes::meshSections(mesh, planes, options);
+    // Lines level by level (the hierarchy's order), each level's planes in order.
+    for (uint32_t l = 0; l < set->levels; ++l) {
+        const float step = L.step * std::min(set->levelSpacing(l), unitCap);
+        for (size_t i = 0; i < planes.size(); ++i) {
+            if (planeLevel[i] != l) continue;
+            for (strokes::Streamline& c : cut[i]) {
+                strokes::Streamline line = strokes::resampled(c, step);
+                line.level = l;
+                set->lines.push_back(std::move(line));
+            }
+        }
+    }
+    std::vector<int32_t> neighbors = strokes::triangleNeighbors(m.indices);
+    set->closed = true;
+    for (int32_t nb : neighbors) set->closed &= nb >= 0;
+    strokes::addLevelGaps(*set, 0);
+    return set;
+}
+
+}  // namespace inkray::render

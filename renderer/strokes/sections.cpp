@@ -1,0 +1,294 @@
+#include "strokes/sections.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <map>
+#include <unordered_map>
+
+namespace inkray::strokes {
+
+namespace {
+
+uint64_t edgeKey(uint32_t a, uint32_t b) { return (uint64_t(std::min(a, b)) << 32) | std::max(a, b); }
+
+struct PositionHash {
+    size_t operator()(const V3f& p) const {
+        uint32_t b[3];
+        std::memcpy(b, &p.x, sizeof b);
+        uint64_t h = 1469598103934665603ull;
+        for (uint32_t v : b) h = (h ^ v) * 1099511628211ull;
+        return size_t(h);
+    }
+};
+
+}  // namespace
+
+SectionMesh::SectionMesh(const std::vector<V3f>& P, const std::vector<uint32_t>& indices) : P_(P) {
+    // Weld by exact position (+0 and -0 alike), so a soup's duplicated vertices join.
+    weld_.resize(P.size());
+    std::unordered_map<V3f, uint32_t, PositionHash> first;
+    first.reserve(P.size());
+    for (uint32_t v = 0; v < P.size(); ++v) {
+        V3f key = P[v];
+        for (int c = 0; c < 3; ++c)
+            if (key[c] == 0) key[c] = 0;  // -0 -> +0
+        weld_[v] = first.emplace(key, v).first->second;
+    }
+    const size_t nt = indices.size() / 3;
+    triEdges_.assign(nt * 3, ~0u);
+    triVerts_.assign(nt * 3, 0);
+    std::unordered_map<uint64_t, uint32_t> id;
+    id.reserve(nt * 2);
+    for (size_t t = 0; t < nt; ++t) {
+        uint32_t v[3];
+        bool ok = true;
+        for (int c = 0; c < 3; ++c) {
+            ok &= indices[3 * t + c] < P.size();
+            v[c] = ok ? weld_[indices[3 * t + c]] : 0;
+        }
+        if (!ok || v[0] == v[1] || v[1] == v[2] || v[0] == v[2]) continue;  // degenerate: no area
+        for (int c = 0; c < 3; ++c) {
+            triVerts_[3 * t + c] = v[c];
+            const uint32_t a = v[c], b = v[(c + 1) % 3];
+            auto [it, added] = id.emplace(edgeKey(a, b), uint32_t(ends_.size()));
+            if (added) ends_.push_back({std::min(a, b), std::max(a, b)});
+            triEdges_[3 * t + c] = it->second;
+        }
+    }
+}
+
+// Cuts one plane's triangles.
+struct SectionCutter {
+    const SectionMesh& m;
+    // Signed distances of the welded vertices for this plane (only the ones the
+    // triangles use are read).
+    template <typename Dist>
+    std::vector<Streamline> cut(const std::vector<uint32_t>& tris, Dist dist) const {
+        // Segments between crossed edges, with local node ids.
+        std::unordered_map<uint32_t, uint32_t> node;  // edge -> local node
+        node.reserve(tris.size() * 2);
+        std::vector<uint32_t> nodeEdge;
+        std::vector<std::pair<uint32_t, uint32_t>> segs;
+        std::vector<uint32_t> segTri;
+        auto local = [&](uint32_t e) {
+            auto [it, added] = node.emplace(e, uint32_t(nodeEdge.size()));
+            if (added) nodeEdge.push_back(e);
+            return it->second;
+        };
+        for (uint32_t t : tris) {
+            if (m.triEdges_[3 * size_t(t)] == ~0u) continue;
+            const uint32_t* v = &m.triVerts_[3 * size_t(t)];
+            bool neg[3];
+            for (int c = 0; c < 3; ++c) neg[c] = dist(v[c]) < 0;
+            if (neg[0] == neg[1] && neg[1] == neg[2]) continue;
+            uint32_t hit[2], k = 0;
+            for (int c = 0; c < 3; ++c)
+                if (neg[c] != neg[(c + 1) % 3]) hit[k++] = m.triEdges_[3 * size_t(t) + size_t(c)];
+            segs.push_back({local(hit[0]), local(hit[1])});
+            segTri.push_back(t);
+        }
+        // Each segment's two nodes; chain from the nodes where a chain cannot go on
+        // uniquely (a border, a non-manifold edge), then the loops that remain.
+        const size_t nodes = nodeEdge.size();
+        std::vector<uint32_t> degree(nodes + 1, 0);
+        for (const auto& s : segs) ++degree[s.first + 1], ++degree[s.second + 1];
+        for (size_t i = 0; i < nodes; ++i) degree[i + 1] += degree[i];  // prefix sums: CSR
+        std::vector<uint32_t> incident(segs.size() * 2);
+        {
+            std::vector<uint32_t> fill(degree.begin(), degree.end() - 1);
+            for (uint32_t s = 0; s < segs.size(); ++s)
+                incident[fill[segs[s].first]++] = s, incident[fill[segs[s].second]++] = s;
+        }
+        auto count = [&](uint32_t n) { return degree[n + 1] - degree[n]; };
+        auto where = [&](uint32_t n) {
+            const auto [a, b] = m.ends_[nodeEdge[n]];
+            const double da = dist(a), db = dist(b);
+            const double s = da / (da - db);
+            const V3f& pa = m.P_[a];
+            const V3f& pb = m.P_[b];
+            return V3f(float(pa.x + (double(pb.x) - pa.x) * s), float(pa.y + (double(pb.y) - pa.y) * s),
+                       float(pa.z + (double(pb.z) - pa.z) * s));
+        };
+        std::vector<char> used(segs.size(), 0);
+        std::vector<Streamline> out;
+        auto walk = [&](uint32_t start, uint32_t firstSeg) {
+            Streamline line;
+            uint32_t n = start, s = firstSeg;
+            line.points.push_back(where(n));
+            line.triangles.push_back(segTri[s]);
+            for (;;) {
+                used[s] = 1;
+                n = segs[s].first == n ? segs[s].second : segs[s].first;
+                const V3f p = where(n);
+                // A vertex on the plane gives several nodes at one point: keep it once.
+                if (p != line.points.back()) {
+                    line.points.push_back(p);
+                    line.triangles.push_back(segTri[s]);
+                }
+                if (count(n) != 2) break;
+                const uint32_t a = incident[degree[n]], b = incident[degree[n] + 1];
+                const uint32_t next = a == s ? b : a;
+                if (used[next]) {
+                    if (n == start && line.points.front() != line.points.back()) {
+                        line.points.push_back(line.points.front());  // closes the loop exactly
+                        line.triangles.push_back(segTri[s]);
+                    }
+                    break;
+                }
+                s = next;
+            }
+            if (line.points.size() >= 2) out.push_back(std::move(line));
+        };
+        // Chains start in the order of their nodes' edges, so the result does not
+        // depend on the order the triangles came in.
+        std::vector<uint32_t> order(nodes);
+        for (uint32_t i = 0; i < nodes; ++i) order[i] = i;
+        std::sort(order.begin(), order.end(), [&](uint32_t x, uint32_t y) { return nodeEdge[x] < nodeEdge[y]; });
+        for (uint32_t n : order)
+            if (count(n) != 2)
+                for (uint32_t k = degree[n]; k < degree[n + 1]; ++k)
+                    if (!used[incident[k]]) walk(n, incident[k]);
+        for (uint32_t n : order)
+            for (uint32_t k = degree[n]; k < degree[n + 1]; ++k)
+                if (!used[incident[k]]) walk(n, incident[k]);
+        return out;
+    }
+};
+
+namespace {
+
+// Keeps the chains that come nearest to the plane's origin.
+void keepNearChains(std::vector<Streamline>& chains, const V3f& origin, float factor) {
+    if (chains.size() < 2) return;
+    std::vector<float> d(chains.size(), INFINITY);
+    for (size_t i = 0; i < chains.size(); ++i)
+        for (const V3f& p : chains[i].points) d[i] = std::min(d[i], (p - origin).length());
+    const float nearest = *std::min_element(d.begin(), d.end());
+    const float limit = nearest * factor + 0.1f * nearest + 1e-30f;
+    size_t w = 0;
+    for (size_t i = 0; i < chains.size(); ++i)
+        if (d[i] <= limit) {
+            if (w != i) chains[w] = std::move(chains[i]);  // (a self-move would empty it)
+            ++w;
+        }
+    chains.resize(w);
+}
+
+}  // namespace
+
+std::vector<std::vector<Streamline>> meshSections(const SectionMesh& mesh, const std::vector<Plane>& planes,
+                                                  const SectionOptions& options) {
+    std::vector<std::vector<Streamline>> out(planes.size());
+    const size_t nt = mesh.triangleCount(), nv = mesh.P_.size();
+    // Planes grouped by their normal (bit-equal), in first-seen order.
+    std::map<std::tuple<float, float, float>, std::vector<uint32_t>> groups;
+    std::vector<std::vector<uint32_t>*> groupOrder;
+    for (uint32_t i = 0; i < planes.size(); ++i) {
+        const V3f& n = planes[i].normal;
+        auto [it, added] = groups.try_emplace({n.x, n.y, n.z});
+        if (added) groupOrder.push_back(&it->second);
+        it->second.push_back(i);
+    }
+    const SectionCutter cutter{mesh};
+    for (std::vector<uint32_t>* group : groupOrder) {
+        const V3f n = planes[(*group)[0]].normal;
+        // Projections of the vertices on the normal, in double (the crossing points
+        // are interpolated from them).
+        std::vector<double> s(nv);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, nv, 4096), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t v = r.begin(); v != r.end(); ++v) {
+                const V3f& p = mesh.P_[v];
+                s[v] = double(n.x) * p.x + double(n.y) * p.y + double(n.z) * p.z;
+            }
+        });
+        // The group's planes by offset, and each triangle in the buckets of the
+        // planes that cross it: smin < offset <= smax.
+        std::vector<uint32_t> byOffset = *group;
+        std::stable_sort(byOffset.begin(), byOffset.end(),
+                         [&](uint32_t a, uint32_t b) { return planes[a].offset < planes[b].offset; });
+        std::vector<double> offsets(byOffset.size());
+        for (size_t k = 0; k < byOffset.size(); ++k) offsets[k] = planes[byOffset[k]].offset;
+        std::vector<uint32_t> lo(nt), hi(nt);  // per triangle, its range [lo, hi) of planes
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, nt, 4096), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t t = r.begin(); t != r.end(); ++t) {
+                lo[t] = hi[t] = 0;
+                if (mesh.triEdges_[3 * t] == ~0u) continue;
+                const uint32_t* v = &mesh.triVerts_[3 * t];
+                const double a = std::min({s[v[0]], s[v[1]], s[v[2]]}), b = std::max({s[v[0]], s[v[1]], s[v[2]]});
+                // Planes with a < offset <= b.
+                lo[t] = uint32_t(std::upper_bound(offsets.begin(), offsets.end(), a) - offsets.begin());
+                hi[t] = uint32_t(std::upper_bound(offsets.begin(), offsets.end(), b) - offsets.begin());
+            }
+        });
+        std::vector<uint32_t> bucketStart(byOffset.size() + 1, 0);
+        for (size_t t = 0; t < nt; ++t)
+            for (uint32_t k = lo[t]; k < hi[t]; ++k) ++bucketStart[k + 1];
+        for (size_t k = 0; k < byOffset.size(); ++k) bucketStart[k + 1] += bucketStart[k];
+        std::vector<uint32_t> bucket(bucketStart.back());
+        {
+            std::vector<uint32_t> fill(bucketStart.begin(), bucketStart.end() - 1);
+            for (uint32_t t = 0; t < nt; ++t)  // in triangle order: deterministic
+                for (uint32_t k = lo[t]; k < hi[t]; ++k) bucket[fill[k]++] = t;
+        }
+        tbb::parallel_for(size_t(0), byOffset.size(), [&](size_t k) {
+            const Plane& pl = planes[byOffset[k]];
+            const double d = offsets[k];
+            const std::vector<uint32_t> tris(bucket.begin() + bucketStart[k], bucket.begin() + bucketStart[k + 1]);
+            std::vector<Streamline> chains = cutter.cut(tris, [&](uint32_t v) { return s[v] - d; });
+            if (options.keepNear > 0) keepNearChains(chains, pl.origin, options.keepNear);
+            out[byOffset[k]] = std::move(chains);
+        });
+    }
+    return out;
+}
+
+std::vector<V3f> chaikinReverse(const std::vector<V3f>& points, int times) {
+    std::vector<V3f> p = points;
+    for (int it = 0; it < times && p.size() > 4; ++it) {
+        std::vector<V3f> q;
+        q.push_back(p.front());
+        // The coarse point between fine points 2i and 2i+1, from them and their
+        // outer neighbours.
+        for (size_t i = 2; i + 2 < p.size(); i += 2)
+            q.push_back(p[i - 1] * -0.25f + p[i] * 0.75f + p[i + 1] * 0.75f + p[i + 2] * -0.25f);
+        q.push_back(p.back());
+        p = std::move(q);
+    }
+    return p;
+}
+
+float polylineLength(const std::vector<V3f>& points) {
+    double len = 0;
+    for (size_t i = 1; i < points.size(); ++i) len += double((points[i] - points[i - 1]).length());
+    return float(len);
+}
+
+std::vector<AxisFrame> axisFrames(const std::vector<V3f>& axis, const std::vector<float>& at) {
+    std::vector<AxisFrame> out;
+    if (axis.size() < 2) return out;
+    std::vector<double> cum(axis.size(), 0);
+    for (size_t i = 1; i < axis.size(); ++i) cum[i] = cum[i - 1] + double((axis[i] - axis[i - 1]).length());
+    for (float s : at) {
+        const double t = std::clamp(double(s), 0.0, cum.back());
+        size_t i = size_t(std::upper_bound(cum.begin(), cum.end(), t) - cum.begin());
+        i = std::clamp<size_t>(i, 1, axis.size() - 1);
+        const double segment = cum[i] - cum[i - 1];
+        const float u = segment > 0 ? float((t - cum[i - 1]) / segment) : 0.f;
+        AxisFrame f;
+        f.point = axis[i - 1] + (axis[i] - axis[i - 1]) * u;
+        // The tangent blends the neighbouring segments' directions near a joint, so
+        // planes turn smoothly along a polyline.
+        auto dir = [&](size_t k) { return normalizedOr(axis[k] - axis[k - 1], V3f(0, 0, 1)); };
+        V3f tan = dir(i);
+        if (u < 0.5f && i > 1) tan = normalizedOr(dir(i - 1) * (0.5f - u) + dir(i) * (0.5f + u), tan);
+        if (u > 0.5f && i + 1 < axis.size()) tan = normalizedOr(dir(i) * (1.5f - u) + dir(i + 1) * (u - 0.5f), tan);
+        f.tangent = tan;
+        out.push_back(f);
+    }
+    return out;
+}
+
+}  // namespace inkray::strokes

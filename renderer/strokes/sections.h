@@ -1,0 +1,91 @@
+// Plane sections of a triangle mesh (issue 13; Deussen et al., "An illustration
+// technique using hardware-based intersections and skeletons", GI 1999): the
+// curves where a family of planes cuts the object, as polylines in object space
+// that the stroke pass draws like streamlines (docs/sections.md).
+//
+// A section is the zero set of s(x) = n . x - d over the mesh: every vertex is on
+// the negative side (s < 0) or not (s >= 0, so a vertex exactly on the plane counts
+// as positive and a face lying in the plane gives nothing); an edge between the two
+// sides holds one crossing point, computed from the edge's ends in a fixed order so
+// both faces of the edge agree to the bit; each face with a crossing has exactly two
+// and gives one segment. Segments are chained through the edges they share into
+// closed loops on watertight meshes and into open chains that end at borders (edges
+// with one face) or at non-manifold edges. Vertices at the same position are welded
+// first, so triangle soups (duplicated vertices, any orientation) chain like the
+// meshes they describe.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "strokes/streamlines.h"
+#include "util/math.h"
+
+namespace inkray::strokes {
+
+// The mesh prepared for sections: welded vertices and the edge table (built once
+// per mesh, used for any number of planes).
+struct Plane;
+struct SectionOptions;
+class SectionMesh;
+std::vector<std::vector<Streamline>> meshSections(const SectionMesh& mesh, const std::vector<Plane>& planes,
+                                                  const SectionOptions& options);
+
+class SectionMesh {
+public:
+    SectionMesh(const std::vector<V3f>& P, const std::vector<uint32_t>& indices);
+    size_t triangleCount() const { return triEdges_.size() / 3; }
+
+private:
+    friend struct SectionCutter;
+    friend std::vector<std::vector<Streamline>> meshSections(const SectionMesh&, const std::vector<Plane>&,
+                                                             const SectionOptions&);
+    const std::vector<V3f>& P_;
+    std::vector<uint32_t> weld_;                        // vertex -> representative vertex (same position)
+    std::vector<std::pair<uint32_t, uint32_t>> ends_;   // per edge: its welded ends, smaller first
+    std::vector<uint32_t> triEdges_;                    // 3 edges per triangle (~0u: degenerate)
+    std::vector<uint32_t> triVerts_;                    // 3 welded vertices per triangle
+};
+
+struct Plane {
+    V3f normal{0, 0, 1};  // unit
+    float offset = 0;     // the plane is normal . x = offset
+    V3f origin{0, 0, 0};  // a point of the plane that sections are measured from (keepNear)
+};
+
+struct SectionOptions {
+    // When > 0, a plane keeps only the chains that come within keepNear times the
+    // distance of the nearest chain to its origin (plus a tenth of that): planes
+    // along an axis curve cut the part around the axis, not the rest of the object.
+    float keepNear = 0;
+};
+
+// Is every chain of the result closed? A chain is closed when it ends where it
+// starts (its last point repeats the first).
+inline bool isClosed(const Streamline& l) {
+    return l.points.size() > 2 && l.points.front() == l.points.back();
+}
+
+// meshSections(mesh, planes, options): the sections of the mesh by every plane, one list of chains per plane, in
+// parallel over the planes (TBB; the result does not depend on the thread
+// count). Planes that share a normal are handled together: the vertices are
+// projected on the normal once and each triangle goes only to the planes it
+// crosses (found by binary search among the sorted offsets).
+inline std::vector<std::vector<Streamline>> meshSections(const SectionMesh& mesh, const std::vector<Plane>& planes) {
+    return meshSections(mesh, planes, SectionOptions{});
+}
+
+// Chaikin's reverse subdivision of an open polyline (Samavati and Bartels):
+// q_j = -1/4 p_{i-1} + 3/4 p_i + 3/4 p_{i+1} - 1/4 p_{i+2} over each pair, the end
+// points kept; applied `times` times (each about halves the point count). Exact on
+// points sampled from a quadratic B-spline by Chaikin subdivision.
+std::vector<V3f> chaikinReverse(const std::vector<V3f>& points, int times);
+
+// An axis polyline resampled at uniform arc length: the point and unit tangent at
+// each of the arc lengths `at` (clamped to the curve).
+struct AxisFrame {
+    V3f point, tangent;
+};
+std::vector<AxisFrame> axisFrames(const std::vector<V3f>& axis, const std::vector<float>& at);
+float polylineLength(const std::vector<V3f>& points);
+
+}  // namespace inkray::strokes
