@@ -499,7 +499,15 @@ Mesh tessellateQuadric(const SourceLoc& loc, const std::string& request, const Q
             break;
         }
     }
-    gridSurface(mesh, nu, nv, f);
+    // A full sweep ends exactly where it starts (sin(2 pi) is not 0 in floating
+    // point), so the seam's vertices coincide and weld: no false border there.
+    const bool fullU = std::fabs(std::fabs(tmax) - 2 * M_PI) < 1e-9;
+    const bool fullV = q.kind == Quadric::Torus &&
+                       std::fabs(std::fabs(double(q.phimax) - double(q.phimin)) - 360.0) < 1e-9;
+    const SurfaceFn closed = [f, fullU, fullV](double u, double v) {
+        return f(fullU && u == 1 ? 0.0 : u, fullV && v == 1 ? 0.0 : v);
+    };
+    gridSurface(mesh, nu, nv, closed);
     mesh.derivedNormals = true;
     const int su = nu + 1;
     addParametricPrimvars(mesh, loc, request, params, 1, 4, 4,

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <unordered_map>
 
 namespace inkray::strokes {
@@ -76,15 +77,47 @@ std::vector<Streamline> chain(const std::vector<std::pair<uint32_t, uint32_t>>& 
     return out;
 }
 
+struct PositionHash {
+    size_t operator()(const V3f& p) const {
+        uint32_t b[3];
+        std::memcpy(b, &p.x, sizeof b);
+        uint64_t h = 1469598103934665603ull;
+        for (uint32_t v : b) h = (h ^ v) * 1099511628211ull;
+        return size_t(h);
+    }
+};
+
 V3f faceNormal(const std::vector<V3f>& P, const uint32_t* v) {
     return (P[v[1]] - P[v[0]]).cross(P[v[2]] - P[v[0]]);
 }
 
 }  // namespace
 
-std::vector<Streamline> featureEdges(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
+std::vector<uint32_t> weldByPosition(const std::vector<V3f>& P) {
+    std::vector<uint32_t> weld(P.size());
+    std::unordered_map<V3f, uint32_t, PositionHash> first;
+    first.reserve(P.size());
+    for (uint32_t v = 0; v < P.size(); ++v) {
+        V3f key = P[v];
+        for (int c = 0; c < 3; ++c)
+            if (key[c] == 0) key[c] = 0;  // -0 -> +0
+        weld[v] = first.emplace(key, v).first->second;
+    }
+    return weld;
+}
+
+std::vector<uint32_t> weldedIndices(const std::vector<V3f>& P, const std::vector<uint32_t>& indices) {
+    const std::vector<uint32_t> weld = weldByPosition(P);
+    std::vector<uint32_t> out(indices);
+    for (uint32_t& i : out)
+        if (i < weld.size()) i = weld[i];
+    return out;
+}
+
+std::vector<Streamline> featureEdges(const std::vector<V3f>& P, const std::vector<uint32_t>& rawIndices,
                                      const FeatureOptions& options) {
     if (!options.creases && !options.borders) return {};
+    const std::vector<uint32_t> indices = weldedIndices(P, rawIndices);
     const EdgeTable edges(indices, P.size());
     const float cosLimit = std::cos(std::clamp(options.creaseAngle, 0.f, 180.f) * float(M_PI) / 180);
     std::vector<std::pair<uint32_t, uint32_t>> segments;
@@ -108,8 +141,9 @@ std::vector<Streamline> featureEdges(const std::vector<V3f>& P, const std::vecto
     return chain(segments, tri, P.size(), [&](uint32_t v) { return P[v]; });
 }
 
-std::vector<Streamline> facetSilhouettes(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
+std::vector<Streamline> facetSilhouettes(const std::vector<V3f>& P, const std::vector<uint32_t>& rawIndices,
                                          const V3f& eye, bool perspective, const V3f& viewDir) {
+    const std::vector<uint32_t> indices = weldedIndices(P, rawIndices);
     const EdgeTable edges(indices, P.size());
     auto facing = [&](uint32_t t) {
         const uint32_t* v = &indices[3 * size_t(t)];
@@ -146,9 +180,10 @@ Streamline resampled(const Streamline& line, float step) {
     return out;
 }
 
-std::vector<Streamline> smoothSilhouettes(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
+std::vector<Streamline> smoothSilhouettes(const std::vector<V3f>& P, const std::vector<uint32_t>& rawIndices,
                                           const std::vector<V3f>& N, const V3f& eye, bool perspective,
                                           const V3f& viewDir) {
+    const std::vector<uint32_t> indices = weldedIndices(P, rawIndices);
     const size_t nv = P.size(), nt = indices.size() / 3;
     std::vector<V3f> normals = N;
     if (normals.size() != nv) {

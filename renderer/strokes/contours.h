@@ -40,6 +40,13 @@ std::vector<Streamline> smoothSilhouettes(const std::vector<V3f>& P, const std::
 std::vector<Streamline> facetSilhouettes(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
                                          const V3f& eye, bool perspective, const V3f& viewDir);
 
+// Each vertex's first vertex at the same position (exactly; +0 and -0 alike), so
+// that tessellation seams and triangle soups (duplicated vertices) join: feature
+// lines, silhouettes and sections run across them, and a seam is no border.
+std::vector<uint32_t> weldByPosition(const std::vector<V3f>& P);
+// `indices` with every vertex replaced by its weldByPosition representative.
+std::vector<uint32_t> weldedIndices(const std::vector<V3f>& P, const std::vector<uint32_t>& indices);
+
 // The polyline with points inserted so that no step is longer than `step` (each
 // new point in the triangle of the segment it splits).
 Streamline resampled(const Streamline& line, float step);

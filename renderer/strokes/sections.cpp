@@ -1,5 +1,6 @@
 #include "strokes/sections.h"
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -8,35 +9,19 @@
 #include <map>
 #include <unordered_map>
 
+#include "strokes/contours.h"
+
 namespace inkray::strokes {
 
 namespace {
 
 uint64_t edgeKey(uint32_t a, uint32_t b) { return (uint64_t(std::min(a, b)) << 32) | std::max(a, b); }
 
-struct PositionHash {
-    size_t operator()(const V3f& p) const {
-        uint32_t b[3];
-        std::memcpy(b, &p.x, sizeof b);
-        uint64_t h = 1469598103934665603ull;
-        for (uint32_t v : b) h = (h ^ v) * 1099511628211ull;
-        return size_t(h);
-    }
-};
-
 }  // namespace
 
 SectionMesh::SectionMesh(const std::vector<V3f>& P, const std::vector<uint32_t>& indices) : P_(P) {
-    // Weld by exact position (+0 and -0 alike), so a soup's duplicated vertices join.
-    weld_.resize(P.size());
-    std::unordered_map<V3f, uint32_t, PositionHash> first;
-    first.reserve(P.size());
-    for (uint32_t v = 0; v < P.size(); ++v) {
-        V3f key = P[v];
-        for (int c = 0; c < 3; ++c)
-            if (key[c] == 0) key[c] = 0;  // -0 -> +0
-        weld_[v] = first.emplace(key, v).first->second;
-    }
+    // Welded by position, so a soup's duplicated vertices and a seam join.
+    weld_ = weldByPosition(P);
     const size_t nt = indices.size() / 3;
     triEdges_.assign(nt * 3, ~0u);
     triVerts_.assign(nt * 3, 0);

@@ -396,7 +396,7 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
               "lines silhouettes creases borders creaseangle field rotation spacing "
               "pixelspacing step minlength color width density shader dotspacing taper tiplength "
               "minpiece silhouettefade smoothing homogeneity "
-              "anisotropy tipapproach twosided)");
+              "anisotropy tipapproach twosided planes normal normalspace axis axissmoothing keepnear)");
     // The longest parameter sets the layer count; a shorter one (not 1) is an error.
     EXPECT_EQ(err(R"("float rotation" [0 45] "float spacing" [1 2 3])"),
               "test.rib:2:21: error: Attribute \"strokes\" \"rotation\": 2 values for 3 layers "
@@ -406,7 +406,7 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
               "(known: curvature)");
     EXPECT_EQ(err(R"("string lines" ["outlines"])"),
               "test.rib:2:21: error: Attribute \"strokes\" \"lines\": unknown kind 'outlines' "
-              "(known: streamlines contours)");
+              "(known: streamlines contours sections)");
     EXPECT_EQ(err(R"("string lines" ["contours"] "float creaseangle" [200])"),
               "test.rib:2:49: error: Attribute \"strokes\" \"creaseangle\": 200 is out of range [0, 180]");
     EXPECT_EQ(err(R"("float taper" [2])"),
@@ -416,6 +416,21 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
               "0 to 16");
     EXPECT_EQ(err(R"("float width" [1])"),
               "test.rib:2:21: error: Attribute \"strokes\" \"width\": expected a string");
+    // Section layers (docs/sections.md).
+    EXPECT_EQ(err(R"("string lines" ["sections"] "vector normal" [0 0 0])"),
+              "test.rib:2:49: error: Attribute \"strokes\" \"normal\": the zero vector has no direction");
+    EXPECT_EQ(err(R"("string lines" ["sections"] "string planes" ["skeleton"])"),
+              "test.rib:2:49: error: Attribute \"strokes\" \"planes\": unknown placement 'skeleton' "
+              "(known: parallel axis)");
+    EXPECT_EQ(err(R"("string lines" ["sections"] "string planes" ["axis"] "point axis" [0 0 0])"),
+              "test.rib:2:74: error: Attribute \"strokes\" \"axis\": an axis curve needs at least 2 points, got 1");
+    EXPECT_EQ(err(R"("string lines" ["sections"] "string planes" ["axis"])"),
+              "test.rib:2:1: error: Attribute \"strokes\": planes \"axis\" need an axis curve (\"point axis\" [...])");
+    EXPECT_EQ(err(R"("string lines" ["sections"] "point axis" [0 0 0 0 0 0])"),
+              "test.rib:2:49: error: Attribute \"strokes\" \"axis\": the curve has no length");
+    EXPECT_EQ(err(R"("string lines" ["sections"] "string normalspace" ["camera"])"),
+              "test.rib:2:49: error: Attribute \"strokes\" \"normalspace\": unknown space 'camera' "
+              "(known: object world shader)");
     // Layers 0 turns the pass off again.
     scene::SceneDesc s = buildScene(
         "WorldBegin\nAttribute \"strokes\" \"float rotation\" [0 90]\nAttribute \"strokes\" \"int "
