@@ -15,6 +15,7 @@
 //                        (sphere_light_ink_p95: the same where the sphere's target is
 //                        below 0.3): lines in the lights are dark, not grey
 //   ramp_err_strokes     the same ramp drawn by streamline layers (their default width)
+//   ramp_err_sections    the same ramp drawn by section layers (half-toning the frame)
 //   short_pieces_frac    on the streamline-hatched bunny, solid pieces under 4 px
 //   silhouette_ink_ratio the bunny's stroke ink within 2 px of its silhouette over
 //                        the body's (beads along the silhouette)
@@ -104,6 +105,11 @@ int main(int argc, char** argv) {
     std::printf("ramp_err_strokes=%.3f\nramp_strokes=", rsm.errMax);
     for (size_t k = 0; k < rsm.mean.size(); ++k) std::printf("%s%.3f/%.3f", k ? " " : "", rsm.mean[k], rsm.target[k]);
     std::printf("\nstrokes_light_ink_p95=%.3f\n", rsm.lightInkP95);
+    // The ramp drawn by section layers, half-toning the shaded frame (their defaults).
+    const fidelity::Ramp rsec = fidelity::measureRamp(fidelity::renderScene("ramp_sections", ""), 0.9f, "strokes.A");
+    std::printf("ramp_err_sections=%.3f\nramp_sections=", rsec.errMax);
+    for (size_t k = 0; k < rsec.mean.size(); ++k) std::printf("%s%.3f/%.3f", k ? " " : "", rsec.mean[k], rsec.target[k]);
+    std::printf("\n");
 
     // The bunny hatched by a streamline layer: short pieces and beads along the silhouette.
     strokes::StrokeSet bunnyStrokes;

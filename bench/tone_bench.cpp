@@ -74,5 +74,9 @@ int main(int argc, char** argv) {
                                strokeFormula + "\"]"));
     // The layer's default width and density formulas (the tone, a 1-pixel pen at least).
     std::printf("strokes_default_tone_mae=%.4f\n", strokesToneMae("Attribute \"strokes\" \"float pixelspacing\" [5]"));
+    // Plane sections half-toning the frame (docs/sections.md), 5 pixels apart.
+    std::printf("sections_tone_mae=%.4f\n",
+                strokesToneMae("Attribute \"strokes\" \"string lines\" [\"sections\"] \"vector normal\" [1 1 0] "
+                               "\"float pixelspacing\" [5]"));
     return 0;
 }

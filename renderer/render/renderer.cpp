@@ -888,12 +888,14 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     frame.region = crop, frame.aovs = &aovs_;
     std::vector<ExtraLayer> extras;
     exposurePass(I.scene.options, frame);
+    const std::map<std::string, ToneImage> tones =
+        sceneHasStrokes(I.scene) ? toneImages(I.scene, frame) : std::map<std::string, ToneImage>();
     const PeninkLayers penink = peninkPostPass(I.scene.options, frame, extras, I.session.diagnostics);
     // Object-space strokes, drawn and composited over the frame (docs/strokes.md).
     std::vector<float> strokeLayer;
     strokes_ = strokes::StrokeSet();
     if (sceneHasStrokes(I.scene)) {
-        strokes_ = strokePass(I.scene, es, I.camera, slScene, threads, I.session);
+        strokes_ = strokePass(I.scene, es, I.camera, slScene, threads, I.session, &tones);
         strokeLayer = output::rasterizeStrokes(strokes_, crop.x0, crop.y0, W, H);
         strokesPostPass(I.scene.options, strokeLayer, frame, extras);
         stats.strokes = strokes_.stats;

@@ -532,6 +532,8 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                 L.axisSmoothing = int(number(i, 0, 8));
             } else if (nm == "keepnear") {
                 L.keepNear = number(i, 0, 1000);
+            } else if (nm == "tone") {
+                L.toneSource = text(i);
             } else if (nm == "silhouettes") L.silhouettes = number(i, 0, 1) != 0;
             else if (nm == "creases") L.creases = number(i, 0, 1) != 0;
             else if (nm == "borders") L.borders = number(i, 0, 1) != 0;
@@ -572,7 +574,7 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                                                "minlength color width density shader dotspacing taper tiplength minpiece "
                                                "silhouettefade "
                                                "smoothing homogeneity anisotropy tipapproach twosided "
-                                               "planes normal normalspace axis axissmoothing keepnear)");
+                                               "planes normal normalspace axis axissmoothing keepnear tone)");
         }
     }
     for (StrokeLayer& L : layers) {
@@ -580,6 +582,12 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
         if (L.lines == StrokeLines::Sections && L.planes == SectionPlanes::Axis && L.axis.size() < 2)
             sceneError(loc, "Attribute \"strokes\": planes \"axis\" need an axis curve (\"point axis\" [...])");
     }
+    // Section layers half-tone the frame (their default formulas read `tone`).
+    for (StrokeLayer& L : layers)
+        if (L.lines == StrokeLines::Sections && L.widthLoc.line == 0 && L.shader.empty()) {
+            if (L.width == StrokeLayer::kToneWidth) L.width = StrokeLayer::kSectionWidth;
+            if (L.density == StrokeLayer::kToneDensity) L.density = StrokeLayer::kSectionDensity;
+        }
     // An outline reads heavier than the hatching under it: contour layers default to
     // a 1.5-pixel pen, without tapered tips.
     for (StrokeLayer& L : layers)

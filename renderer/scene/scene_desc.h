@@ -65,6 +65,10 @@ struct StrokeLayer {
     // than a 1-pixel pen: below that the line breaks into dots of that pen.
     static constexpr const char* kToneWidth = "max(min(1 - light, 0.9) * spacing * clamp(gap, 1, 1.5), 1)";
     static constexpr const char* kToneDensity = "min(min(1 - light, 0.9) * spacing * clamp(gap, 1, 1.5), 1)";
+    // Section layers half-tone the shaded frame instead (Deussen et al.): `tone`
+    // is its darkness under the line.
+    static constexpr const char* kSectionWidth = "max(min(tone, 0.9) * spacing * clamp(gap, 1, 1.5), 1)";
+    static constexpr const char* kSectionDensity = "min(min(tone, 0.9) * spacing * clamp(gap, 1, 1.5), 1)";
     std::string width = kToneWidth;   // formula (pixels), or empty with `shader`
     std::string density = kToneDensity;  // formula, 0..1
     std::string shader;               // a stroke shader with output width / density
@@ -88,6 +92,7 @@ struct StrokeLayer {
     std::vector<V3f> axis;
     int axisSmoothing = 0;            // Chaikin reverse-subdivision passes on the axis
     float keepNear = 2;               // axis planes: chains within this x the nearest one's distance
+    std::string toneSource = "Ci";    // the frame output the `tone` symbol reads
     SourceLoc loc;                    // the Attribute (for problems found when the lines are made)
 };
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <set>
 
 #include "util/diagnostics.h"
 
@@ -16,6 +17,31 @@ int FrameBuffer::aovIndex(const std::string& name) const {
 int FrameBuffer::aovOffset(const std::string& name) const {
     const int k = aovIndex(name);
     return k < 0 ? -1 : aovs->aovs[size_t(k)].offset;
+}
+
+std::map<std::string, ToneImage> toneImages(const scene::SceneDesc& scene, const FrameBuffer& frame) {
+    std::set<std::string> wanted;
+    for (const scene::Mesh& m : scene.meshes)
+        for (const scene::StrokeLayer& L : scene.attributes[m.attributes].strokes) wanted.insert(L.toneSource);
+    std::map<std::string, ToneImage> out;
+    const int alpha = frame.aovOffset("a");
+    const size_t C = size_t(frame.channels), n = size_t(frame.width) * size_t(frame.height);
+    for (const std::string& name : wanted) {
+        const int k = frame.aovIndex(name);
+        if (k < 0) continue;
+        const AovSpec& spec = frame.aovs->aovs[size_t(k)];
+        if (spec.components != 1 && spec.components != 3) continue;
+        ToneImage& t = out[name];
+        t.region = frame.region;
+        t.tone.resize(n);
+        for (size_t p = 0; p < n; ++p) {
+            const float* v = frame.pixels + p * C + size_t(spec.offset);
+            const float a = alpha >= 0 ? frame.pixels[p * C + size_t(alpha)] : 1.f;
+            const float y = spec.components == 3 ? 0.2126f * v[0] + 0.7152f * v[1] + 0.0722f * v[2] : v[0];
+            t.tone[p] = a > 0 ? std::clamp(1 - y / std::min(a, 1.f), 0.f, 1.f) : 0.f;
+        }
+    }
+    return out;
 }
 
 void exposurePass(const scene::Options& options, FrameBuffer& frame) {

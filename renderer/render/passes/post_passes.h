@@ -11,6 +11,7 @@
 #include "render/aov.h"
 #include "render/camera.h"
 #include "render/passes/penink_pass.h"
+#include "render/passes/stroke_pass.h"
 #include "scene/scene_desc.h"
 #include "strokes/stroke_set.h"
 
@@ -39,6 +40,13 @@ struct ExtraLayer {
     output::ChannelFormat format = output::ChannelFormat::Half;
     int unlessAov = -1;
 };
+
+// The tone images the scene's stroke layers read (`tone`, half-toning): for every
+// layer's tone source ("Ci", the beauty, or an AOV by name) found in the frame,
+// 1 minus its luminance (a float AOV: 1 minus its value), unpremultiplied by
+// alpha, 0 where nothing was hit. Taken after exposure and before the pen-and-ink
+// composite, so sections half-tone the shading, not the hatching.
+std::map<std::string, ToneImage> toneImages(const scene::SceneDesc& scene, const FrameBuffer& frame);
 
 // Exposure on the colour: (gain * Ci) ^ (1 / gamma).
 void exposurePass(const scene::Options& options, FrameBuffer& frame);

@@ -42,6 +42,7 @@ const std::vector<std::string> kSymbols = {
     "spacing",    // the layer's line spacing in pixels at this point
     "along",      // 0 at the start of the line, 1 at its end
     "gap",        // distance to the nearest neighbouring line / spacing (at most 2)
+    "tone",       // the shaded frame's darkness under the point (0 paper .. 1 black)
 };
 
 }  // namespace
@@ -214,8 +215,9 @@ struct LayerJob {
 class Evaluator {
   public:
     Evaluator(const scene::SceneDesc& scene, const accel::EmbreeScene& embree,
-              const CameraModel& cam, const vm::Services& services, Diagnostics& diagnostics)
-        : scene_(scene), embree_(embree), cam_(cam), sv_(services), diag_(diagnostics) {
+              const CameraModel& cam, const vm::Services& services, Diagnostics& diagnostics,
+              const std::map<std::string, ToneImage>* tones)
+        : scene_(scene), embree_(embree), cam_(cam), sv_(services), diag_(diagnostics), tones_(tones) {
         eye_ = xformPoint(cam.cameraToWorld(), V3f(0, 0, 0));
         viewAxis_ = normalizedOr(xformVector(cam.cameraToWorld(), V3f(0, 0, 1)), V3f(0, 0, 1));
     }
@@ -229,6 +231,9 @@ class Evaluator {
         const size_t n = l.points.size();
         rayCount_ = 0;
         if (n < 2) return;
+        tone_ = nullptr;
+        if (tones_)
+            if (auto it = tones_->find(L.toneSource); it != tones_->end()) tone_ = &it->second;
         st.samples += n;
         resize(n);
         // Arc length, for `along` and the tips.
@@ -273,6 +278,7 @@ class Evaluator {
             sym_[3][k] = (k < l.curvature.size() ? l.curvature[k] : 0.f) / job.scale;
             sym_[4][k] = depth;
             sym_[6][k] = arc[k] / total;
+            sym_[8][k] = tone_ ? tone_->at(vx[k].raster) : 0.f;
             if (job.lod) {
                 lodAt(job, lineIndex, k, pix);
             } else {
@@ -668,8 +674,10 @@ class Evaluator {
     const CameraModel& cam_;
     const vm::Services& sv_;
     Diagnostics& diag_;
+    const std::map<std::string, ToneImage>* tones_;
+    const ToneImage* tone_ = nullptr;  // the current line's layer's
     V3f eye_, viewAxis_;
-    std::vector<float> sym_[8];
+    std::vector<float> sym_[9];
     std::vector<float> corr_, lod_, width_, density_, tmp_, cos_, vis2_;
     std::vector<V3f> P_, N_, pts_, bisect_;
     std::vector<uint32_t> who_, idx_, order_;
@@ -731,8 +739,22 @@ bool sceneHasStrokes(const scene::SceneDesc& scene) {
     return false;
 }
 
+float ToneImage::at(const V2f& raster) const {
+    if (tone.empty()) return 0;
+    const float fx = std::clamp(raster.x - 0.5f - float(region.x0), 0.f, float(region.width() - 1));
+    const float fy = std::clamp(raster.y - 0.5f - float(region.y0), 0.f, float(region.height() - 1));
+    const int x = std::min(int(fx), region.width() - 2 < 0 ? 0 : region.width() - 2);
+    const int y = std::min(int(fy), region.height() - 2 < 0 ? 0 : region.height() - 2);
+    const int x1 = std::min(x + 1, region.width() - 1), y1 = std::min(y + 1, region.height() - 1);
+    const float u = fx - float(x), v = fy - float(y);
+    const size_t W = size_t(region.width());
+    auto t = [&](int xx, int yy) { return tone[size_t(yy) * W + size_t(xx)]; };
+    return (t(x, y) * (1 - u) + t(x1, y) * u) * (1 - v) + (t(x, y1) * (1 - u) + t(x1, y1) * u) * v;
+}
+
 StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& embree, const CameraModel& camera,
-                     std::shared_ptr<shading::SlScene> sl, int threads, Session& session) {
+                     std::shared_ptr<shading::SlScene> sl, int threads, Session& session,
+                     const std::map<std::string, ToneImage>* tones) {
     StrokeSet set;
     set.width = scene.options.xres, set.height = scene.options.yres;
     set.background = scene.options.strokes.background;
@@ -912,7 +934,7 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
         tbb::parallel_for(tbb::blocked_range<size_t>(0, refs.size(), 16),
                           [&](const tbb::blocked_range<size_t>& r) {
                               auto& e = evals.local();
-                              if (!e) e = std::make_unique<Evaluator>(scene, embree, camera, sv, diag);
+                              if (!e) e = std::make_unique<Evaluator>(scene, embree, camera, sv, diag, tones);
                               for (size_t i = r.begin(); i != r.end(); ++i) {
                                   const LayerJob& j = jobs[refs[i].job];
                                   StrokeStats s;

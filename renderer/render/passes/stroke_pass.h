@@ -28,6 +28,17 @@ using strokes::StrokeStats;
 struct Session;
 struct CompiledFormula;
 
+// The tone of the shaded frame for the `tone` symbol (half-toning, docs/sections.md):
+// per pixel of `region` (raster pixels), 0 for paper to 1 for black: 1 minus the
+// luminance of the beauty (unpremultiplied; 0 where nothing was hit), or of
+// another AOV by name. Empty: every tone is 0.
+struct ToneImage {
+    PixelRange region;
+    std::vector<float> tone;
+    // Bilinear, at a raster position (pixel centres at +0.5), clamped to the region.
+    float at(const V2f& raster) const;
+};
+
 // Compiled width/density formulas by their text (a Session keeps one across renders).
 struct FormulaCache {
     std::mutex mutex;
@@ -42,8 +53,11 @@ bool sceneHasStrokes(const scene::SceneDesc& scene);
 // to the session's caches; problems with a layer (a formula that does not compile,
 // a missing stroke shader) are reported to its diagnostics as errors, in every
 // render, and the layer is skipped.
+// `tones`: the frame's tone images by source name ("Ci", or an AOV's name), for the
+// layers' `tone` symbol; a name not there gives tone 0.
 StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& embree, const CameraModel& camera,
-                     std::shared_ptr<shading::SlScene> sl, int threads, Session& session);
+                     std::shared_ptr<shading::SlScene> sl, int threads, Session& session,
+                     const std::map<std::string, ToneImage>* tones = nullptr);
 
 // The source slc compiles for a layer's width and density formulas (public for
 // the docs and tests): a surface shader with a varying float parameter per symbol
