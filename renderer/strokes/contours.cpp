@@ -1,6 +1,7 @@
 #include "strokes/contours.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <unordered_map>
@@ -77,16 +78,6 @@ std::vector<Streamline> chain(const std::vector<std::pair<uint32_t, uint32_t>>& 
     return out;
 }
 
-struct PositionHash {
-    size_t operator()(const V3f& p) const {
-        uint32_t b[3];
-        std::memcpy(b, &p.x, sizeof b);
-        uint64_t h = 1469598103934665603ull;
-        for (uint32_t v : b) h = (h ^ v) * 1099511628211ull;
-        return size_t(h);
-    }
-};
-
 V3f faceNormal(const std::vector<V3f>& P, const uint32_t* v) {
     return (P[v[1]] - P[v[0]]).cross(P[v[2]] - P[v[0]]);
 }
@@ -94,14 +85,28 @@ V3f faceNormal(const std::vector<V3f>& P, const uint32_t* v) {
 }  // namespace
 
 std::vector<uint32_t> weldByPosition(const std::vector<V3f>& P) {
+    // Sorted by position (bit patterns, with -0 as +0): equal positions are
+    // neighbours, and the first vertex of each run represents it.
+    auto bits = [&](uint32_t v) {
+        std::array<uint32_t, 3> b;
+        for (int c = 0; c < 3; ++c) {
+            const float x = P[v][c] == 0 ? 0.f : P[v][c];
+            std::memcpy(&b[size_t(c)], &x, 4);
+        }
+        return b;
+    };
+    std::vector<uint32_t> order(P.size());
+    for (uint32_t v = 0; v < P.size(); ++v) order[v] = v;
+    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+        const auto ba = bits(a), bb = bits(b);
+        return ba != bb ? ba < bb : a < b;
+    });
     std::vector<uint32_t> weld(P.size());
-    std::unordered_map<V3f, uint32_t, PositionHash> first;
-    first.reserve(P.size());
-    for (uint32_t v = 0; v < P.size(); ++v) {
-        V3f key = P[v];
-        for (int c = 0; c < 3; ++c)
-            if (key[c] == 0) key[c] = 0;  // -0 -> +0
-        weld[v] = first.emplace(key, v).first->second;
+    for (size_t i = 0; i < order.size();) {
+        size_t j = i;
+        const auto b = bits(order[i]);
+        while (j < order.size() && bits(order[j]) == b) weld[order[j++]] = order[i];
+        i = j;
     }
     return weld;
 }

@@ -20,28 +20,20 @@ uint64_t edgeKey(uint32_t a, uint32_t b) { return (uint64_t(std::min(a, b)) << 3
 }  // namespace
 
 SectionMesh::SectionMesh(const std::vector<V3f>& P, const std::vector<uint32_t>& indices) : P_(P) {
-    // Welded by position, so a soup's duplicated vertices and a seam join.
-    weld_ = weldByPosition(P);
+    // Welded by position, so a soup's duplicated vertices and a seam join. Edges
+    // are named by their two welded ends (no edge table to build).
+    const std::vector<uint32_t> weld = weldByPosition(P);
     const size_t nt = indices.size() / 3;
-    triEdges_.assign(nt * 3, ~0u);
-    triVerts_.assign(nt * 3, 0);
-    std::unordered_map<uint64_t, uint32_t> id;
-    id.reserve(nt * 2);
+    triVerts_.assign(nt * 3, ~0u);
     for (size_t t = 0; t < nt; ++t) {
         uint32_t v[3];
         bool ok = true;
         for (int c = 0; c < 3; ++c) {
             ok &= indices[3 * t + c] < P.size();
-            v[c] = ok ? weld_[indices[3 * t + c]] : 0;
+            v[c] = ok ? weld[indices[3 * t + c]] : 0;
         }
         if (!ok || v[0] == v[1] || v[1] == v[2] || v[0] == v[2]) continue;  // degenerate: no area
-        for (int c = 0; c < 3; ++c) {
-            triVerts_[3 * t + c] = v[c];
-            const uint32_t a = v[c], b = v[(c + 1) % 3];
-            auto [it, added] = id.emplace(edgeKey(a, b), uint32_t(ends_.size()));
-            if (added) ends_.push_back({std::min(a, b), std::max(a, b)});
-            triEdges_[3 * t + c] = it->second;
-        }
+        for (int c = 0; c < 3; ++c) triVerts_[3 * t + c] = v[c];
     }
 }
 
@@ -53,25 +45,26 @@ struct SectionCutter {
     template <typename Dist>
     std::vector<Streamline> cut(const std::vector<uint32_t>& tris, Dist dist) const {
         // Segments between crossed edges, with local node ids.
-        std::unordered_map<uint32_t, uint32_t> node;  // edge -> local node
+        std::unordered_map<uint64_t, uint32_t> node;  // edge (its ends) -> local node
         node.reserve(tris.size() * 2);
-        std::vector<uint32_t> nodeEdge;
+        std::vector<uint64_t> nodeEdge;
         std::vector<std::pair<uint32_t, uint32_t>> segs;
         std::vector<uint32_t> segTri;
-        auto local = [&](uint32_t e) {
+        auto local = [&](uint64_t e) {
             auto [it, added] = node.emplace(e, uint32_t(nodeEdge.size()));
             if (added) nodeEdge.push_back(e);
             return it->second;
         };
         for (uint32_t t : tris) {
-            if (m.triEdges_[3 * size_t(t)] == ~0u) continue;
             const uint32_t* v = &m.triVerts_[3 * size_t(t)];
+            if (v[0] == ~0u) continue;
             bool neg[3];
             for (int c = 0; c < 3; ++c) neg[c] = dist(v[c]) < 0;
             if (neg[0] == neg[1] && neg[1] == neg[2]) continue;
-            uint32_t hit[2], k = 0;
+            uint64_t hit[2];
+            int k = 0;
             for (int c = 0; c < 3; ++c)
-                if (neg[c] != neg[(c + 1) % 3]) hit[k++] = m.triEdges_[3 * size_t(t) + size_t(c)];
+                if (neg[c] != neg[(c + 1) % 3]) hit[k++] = edgeKey(v[c], v[(c + 1) % 3]);
             segs.push_back({local(hit[0]), local(hit[1])});
             segTri.push_back(t);
         }
@@ -89,7 +82,7 @@ struct SectionCutter {
         }
         auto count = [&](uint32_t n) { return degree[n + 1] - degree[n]; };
         auto where = [&](uint32_t n) {
-            const auto [a, b] = m.ends_[nodeEdge[n]];
+            const uint32_t a = uint32_t(nodeEdge[n] >> 32), b = uint32_t(nodeEdge[n] & 0xffffffffu);
             const double da = dist(a), db = dist(b);
             const double s = da / (da - db);
             const V3f& pa = m.P_[a];
@@ -200,8 +193,8 @@ std::vector<std::vector<Streamline>> meshSections(const SectionMesh& mesh, const
         tbb::parallel_for(tbb::blocked_range<size_t>(0, nt, 4096), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t t = r.begin(); t != r.end(); ++t) {
                 lo[t] = hi[t] = 0;
-                if (mesh.triEdges_[3 * t] == ~0u) continue;
                 const uint32_t* v = &mesh.triVerts_[3 * t];
+                if (v[0] == ~0u) continue;
                 const double a = std::min({s[v[0]], s[v[1]], s[v[2]]}), b = std::max({s[v[0]], s[v[1]], s[v[2]]});
                 // Planes with a < offset <= b.
                 lo[t] = uint32_t(std::upper_bound(offsets.begin(), offsets.end(), a) - offsets.begin());

@@ -22,7 +22,7 @@
 
 namespace inkray::strokes {
 
-// The mesh prepared for sections: welded vertices and the edge table (built once
+// The mesh prepared for sections: its triangles over welded vertices (built once
 // per mesh, used for any number of planes).
 struct Plane;
 struct SectionOptions;
@@ -33,17 +33,14 @@ std::vector<std::vector<Streamline>> meshSections(const SectionMesh& mesh, const
 class SectionMesh {
 public:
     SectionMesh(const std::vector<V3f>& P, const std::vector<uint32_t>& indices);
-    size_t triangleCount() const { return triEdges_.size() / 3; }
+    size_t triangleCount() const { return triVerts_.size() / 3; }
 
 private:
     friend struct SectionCutter;
     friend std::vector<std::vector<Streamline>> meshSections(const SectionMesh&, const std::vector<Plane>&,
                                                              const SectionOptions&);
     const std::vector<V3f>& P_;
-    std::vector<uint32_t> weld_;                        // vertex -> representative vertex (same position)
-    std::vector<std::pair<uint32_t, uint32_t>> ends_;   // per edge: its welded ends, smaller first
-    std::vector<uint32_t> triEdges_;                    // 3 edges per triangle (~0u: degenerate)
-    std::vector<uint32_t> triVerts_;                    // 3 welded vertices per triangle
+    std::vector<uint32_t> triVerts_;  // 3 welded vertices per triangle (~0u first: degenerate)
 };
 
 struct Plane {

@@ -396,7 +396,7 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
               "lines silhouettes creases borders creaseangle field rotation spacing "
               "pixelspacing step minlength color width density shader dotspacing taper tiplength "
               "minpiece silhouettefade smoothing homogeneity "
-              "anisotropy tipapproach twosided planes normal normalspace axis axissmoothing keepnear)");
+              "anisotropy tipapproach twosided planes normal normalspace axis axissmoothing keepnear tone)");
     // The longest parameter sets the layer count; a shorter one (not 1) is an error.
     EXPECT_EQ(err(R"("float rotation" [0 45] "float spacing" [1 2 3])"),
               "test.rib:2:21: error: Attribute \"strokes\" \"rotation\": 2 values for 3 layers "
