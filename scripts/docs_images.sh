@@ -48,6 +48,14 @@ done
  done)
 oiiotool "$tmp/fbunny_8.4.png" "$tmp/fbunny_4.2.png" "$tmp/fbunny_2.1.png" --mosaic 3x1 -o "$sout/hierarchy_distances.png"
 echo "docs images: $(ls "$sout" | wc -l) pictures in docs/images/strokes/"
+# docs/sections.md: the section scenes.
+secout="$root/docs/images/sections"
+mkdir -p "$secout"
+for rib in "$root"/scenes/sections/*.rib; do
+  name="$(basename "$rib" .rib)"
+  (cd "$root/scenes/sections" && "$build/bin/render" -q "$rib" -o "$tmp/sec_$name.exr" --preview "$secout/$name.png")
+done
+echo "docs images: $(ls "$secout" | wc -l) pictures in docs/images/sections/"
 # docs/animation.md: frames 1, 12 and 24 of the demo animation, side by side.
 aout="$root/docs/images/animation"
 mkdir -p "$aout"
