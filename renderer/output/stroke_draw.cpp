@@ -20,6 +20,7 @@ using strokes::StrokeSet;
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
+constexpr int kMaxPriority = 2;
 
 // Appends the piece's outline to the current path. Orientation: every sub-path
 // runs the same way (caps and joins drawn with cairo_arc_negative), so with
@@ -77,19 +78,37 @@ void outline(cairo_t* cr, const StrokePiece& p) {
     }
 }
 
-void drawLayers(cairo_t* cr, const StrokeSet& set, bool perPiece) {
+// The piece widened by its halo on each side: the paper it clears.
+StrokePiece haloOf(const StrokePiece& p) {
+    StrokePiece h = p;
+    for (float& w : h.widths) w = std::max(w, 0.f) + 2 * p.halo;
+    return h;
+}
+
+// The pieces of layer `li` with priority `pr`, in their order.
+template <class F>
+void eachPiece(const StrokeSet& set, size_t li, int pr, F&& f) {
+    for (const StrokePiece& p : set.pieces)
+        if (p.layer == li && p.priority == pr) f(p);
+}
+
+// Vectors: per layer and priority, the halos as paper-coloured paths, then the
+// lines, so a plotter or a print shop gets the raster's picture.
+void drawLayers(cairo_t* cr, const StrokeSet& set) {
     cairo_set_fill_rule(cr, CAIRO_FILL_RULE_WINDING);
     for (size_t li = 0; li < set.layers.size(); ++li) {
         const V3f c = set.layers[li].color;
-        cairo_set_source_rgb(cr, double(c.x), double(c.y), double(c.z));
-        bool any = false;
-        for (const StrokePiece& p : set.pieces) {
-            if (p.layer != li) continue;
-            outline(cr, p);
-            any = true;
-            if (perPiece) cairo_fill(cr);  // vectors: one path element per piece
+        for (int pr = 0; pr <= kMaxPriority; ++pr) {
+            cairo_set_source_rgb(cr, double(set.background.x), double(set.background.y), double(set.background.z));
+            eachPiece(set, li, pr, [&](const StrokePiece& p) {
+                if (p.halo > 0) outline(cr, haloOf(p)), cairo_fill(cr);
+            });
+            cairo_set_source_rgb(cr, double(c.x), double(c.y), double(c.z));
+            eachPiece(set, li, pr, [&](const StrokePiece& p) {
+                outline(cr, p);
+                cairo_fill(cr);  // one path element per piece
+            });
         }
-        if (any && !perPiece) cairo_fill(cr);
     }
 }
 
@@ -104,7 +123,8 @@ std::vector<float> rasterizeStrokes(const StrokeSet& set, int x0, int y0, int w,
         throw InkrayError(kExitIO, "strokes: cannot make a " + std::to_string(w) + "x" +
                                        std::to_string(h) + " drawing surface");
     const int stride = cairo_image_surface_get_stride(s);
-    for (size_t li = 0; li < set.layers.size(); ++li) {
+    // Fills the mask with the pieces `pick` takes (as `shape` gives them); false if none.
+    auto mask = [&](auto&& pick, auto&& shape) {
         cairo_t* cr = cairo_create(s);
         cairo_set_operator(cr, CAIRO_OPERATOR_CLEAR);
         cairo_paint(cr);
@@ -114,23 +134,49 @@ std::vector<float> rasterizeStrokes(const StrokeSet& set, int x0, int y0, int w,
         cairo_set_source_rgba(cr, 0, 0, 0, 1);
         bool any = false;
         for (const StrokePiece& p : set.pieces)
-            if (p.layer == li) outline(cr, p), any = true;
+            if (pick(p)) outline(cr, shape(p)), any = true;
         if (any) cairo_fill(cr);
         cairo_destroy(cr);
-        if (!any) continue;
         cairo_surface_flush(s);
-        const unsigned char* data = cairo_image_surface_get_data(s);
+        return any;
+    };
+    auto coverage = [&](int x, int y) {
+        return float(cairo_image_surface_get_data(s)[size_t(y) * size_t(stride) + size_t(x)]) / 255.f;
+    };
+    // Which (layer, priority) groups have pieces, and halos: no mask for an empty one.
+    std::vector<uint8_t> has(set.layers.size() * (kMaxPriority + 1), 0);
+    for (const StrokePiece& p : set.pieces)
+        if (p.layer < set.layers.size() && p.priority <= kMaxPriority)
+            has[p.layer * (kMaxPriority + 1) + p.priority] |= p.halo > 0 ? 3 : 1;
+    for (size_t li = 0; li < set.layers.size(); ++li) {
         const V3f c = set.layers[li].color;
-        for (int y = 0; y < h; ++y)
-            for (int x = 0; x < w; ++x) {
-                const float a = float(data[size_t(y) * size_t(stride) + size_t(x)]) / 255.f;
-                if (a == 0) continue;
-                float* o = &out[(size_t(y) * size_t(w) + size_t(x)) * 4];
-                o[0] = c.x * a + o[0] * (1 - a);
-                o[1] = c.y * a + o[1] * (1 - a);
-                o[2] = c.z * a + o[2] * (1 - a);
-                o[3] = a + o[3] * (1 - a);
-            }
+        for (int pr = 0; pr <= kMaxPriority; ++pr) {
+            const uint8_t group = has[li * (kMaxPriority + 1) + size_t(pr)];
+            if (!group) continue;
+            // Halos clear the strokes drawn so far (the paper shows), then the lines go on.
+            if ((group & 2) && mask([&](const StrokePiece& p) { return p.layer == li && p.priority == pr && p.halo > 0; },
+                     [](const StrokePiece& p) { return haloOf(p); }))
+                for (int y = 0; y < h; ++y)
+                    for (int x = 0; x < w; ++x) {
+                        const float a = coverage(x, y);
+                        if (a == 0) continue;
+                        float* o = &out[(size_t(y) * size_t(w) + size_t(x)) * 4];
+                        for (int k = 0; k < 4; ++k) o[k] *= 1 - a;
+                    }
+            if (!mask([&](const StrokePiece& p) { return p.layer == li && p.priority == pr; },
+                      [](const StrokePiece& p) -> const StrokePiece& { return p; }))
+                continue;
+            for (int y = 0; y < h; ++y)
+                for (int x = 0; x < w; ++x) {
+                    const float a = coverage(x, y);
+                    if (a == 0) continue;
+                    float* o = &out[(size_t(y) * size_t(w) + size_t(x)) * 4];
+                    o[0] = c.x * a + o[0] * (1 - a);
+                    o[1] = c.y * a + o[1] * (1 - a);
+                    o[2] = c.z * a + o[2] * (1 - a);
+                    o[3] = a + o[3] * (1 - a);
+                }
+        }
     }
     cairo_surface_destroy(s);
     return out;
@@ -163,7 +209,7 @@ void writeStrokeVectors(const StrokeSet& set, const std::string& path, VectorFor
     cairo_set_source_rgb(cr, double(set.background.x), double(set.background.y),
                          double(set.background.z));
     cairo_fill(cr);
-    drawLayers(cr, set, true);
+    drawLayers(cr, set);
     cairo_destroy(cr);
     cairo_surface_finish(s);
     const cairo_status_t st = cairo_surface_status(s);

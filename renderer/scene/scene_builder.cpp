@@ -534,6 +534,8 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                 L.keepNear = number(i, 0, 1000);
             } else if (nm == "tone") {
                 L.toneSource = text(i);
+            } else if (nm == "halo") {
+                L.halo = number(i, 0, 100);
             } else if (nm == "silhouettes") L.silhouettes = number(i, 0, 1) != 0;
             else if (nm == "creases") L.creases = number(i, 0, 1) != 0;
             else if (nm == "borders") L.borders = number(i, 0, 1) != 0;
@@ -574,7 +576,7 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                                                "minlength color width density shader dotspacing taper tiplength minpiece "
                                                "silhouettefade "
                                                "smoothing homogeneity anisotropy tipapproach twosided "
-                                               "planes normal normalspace axis axissmoothing keepnear tone)");
+                                               "planes normal normalspace axis axissmoothing keepnear tone halo)");
         }
     }
     for (StrokeLayer& L : layers) {
@@ -582,7 +584,11 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
         if (L.lines == StrokeLines::Sections && L.planes == SectionPlanes::Axis && L.axis.size() < 2)
             sceneError(loc, "Attribute \"strokes\": planes \"axis\" need an axis curve (\"point axis\" [...])");
     }
-    // Section layers half-tone the frame (their default formulas read `tone`).
+    // Section layers half-tone the frame (their default formulas read `tone`) and
+    // draw by priority with halos.
+    for (StrokeLayer& L : layers) {
+        if (L.lines == StrokeLines::Sections && !p.find("halo")) L.halo = 1;
+    }
     for (StrokeLayer& L : layers)
         if (L.lines == StrokeLines::Sections && L.widthLoc.line == 0 && L.shader.empty()) {
             if (L.width == StrokeLayer::kToneWidth) L.width = StrokeLayer::kSectionWidth;

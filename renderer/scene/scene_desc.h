@@ -93,6 +93,7 @@ struct StrokeLayer {
     int axisSmoothing = 0;            // Chaikin reverse-subdivision passes on the axis
     float keepNear = 2;               // axis planes: chains within this x the nearest one's distance
     std::string toneSource = "Ci";    // the frame output the `tone` symbol reads
+    float halo = 0;                   // pixels of paper around the lines drawn after the first quarter (sections: 1)
     SourceLoc loc;                    // the Attribute (for problems found when the lines are made)
 };
 

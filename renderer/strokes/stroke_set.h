@@ -16,6 +16,11 @@ struct StrokePiece {
     std::vector<float> widths;  // pixels, >= 0
     uint32_t layer = 0;         // index into StrokeSet::layers
     bool dot = false;           // one point: a disc of diameter widths[0]
+    // Prioritized drawing (Deussen et al.): within a layer, priority 0 is drawn
+    // first, then 1, then 2; a piece with a halo first clears `halo` pixels of paper
+    // on each side of itself (over the layer's earlier lines), then is drawn.
+    uint8_t priority = 0;
+    float halo = 0;
 };
 
 struct StrokeSetLayer {

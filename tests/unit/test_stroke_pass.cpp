@@ -384,6 +384,35 @@ TEST_F(StrokePass, ThreeLayersCrossAtTheirAngles) {
     EXPECT_EQ(r.strokes.layers[1].color, V3f(0.6f, 0, 0));
 }
 
+// Prioritized drawing with halos (docs/sections.md): a later line with a halo
+// clears paper across an earlier one, in the raster and as a paper-coloured path
+// drawn before it in the SVG.
+TEST(StrokeDrawing, HalosClearPaperAroundLaterLines) {
+    strokes::StrokeSet s;
+    s.width = 40, s.height = 40;
+    s.background = V3f(1, 1, 1);
+    s.layers.push_back({V3f(0, 0, 0), 0, 0});
+    strokes::StrokePiece first, later;
+    first.points = {V2f(20, 2), V2f(20, 38)}, first.widths = {4, 4};
+    later.points = {V2f(2, 20), V2f(38, 20)}, later.widths = {2, 2};
+    later.priority = 1, later.halo = 3;
+    s.pieces = {later, first};  // priority, not order, decides
+    const std::vector<float> px = output::rasterizeStrokes(s, 0, 0, 40, 40);
+    auto alpha = [&](int x, int y) { return px[(size_t(y) * 40 + size_t(x)) * 4 + 3]; };
+    EXPECT_GT(alpha(20, 20), 0.9f);   // the later line, over the crossing
+    EXPECT_LT(alpha(20, 17), 0.05f);  // its halo cleared the earlier line there
+    EXPECT_GT(alpha(20, 10), 0.9f);   // the earlier line away from it
+    const std::string file = ::testing::TempDir() + "/halo.svg";
+    output::writeStrokeVectors(s, file, output::VectorFormat::Svg);
+    std::ifstream in(file);
+    const std::string svg((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const size_t black1 = svg.find("fill:rgb(0%,0%,0%)"), white = svg.find("fill:rgb(100%,100%,100%)", black1 + 1);
+    ASSERT_NE(black1, std::string::npos);
+    ASSERT_NE(white, std::string::npos) << "the halo is a path";
+    EXPECT_NE(svg.find("fill:rgb(0%,0%,0%)", white), std::string::npos) << "the later line after its halo";
+    std::remove(file.c_str());
+}
+
 TEST(StrokeAttributes, BadValuesGiveClearErrors) {
     auto err = [](const std::string& attrs) {
         return errorOf([&] {
@@ -396,7 +425,7 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
               "lines silhouettes creases borders creaseangle field rotation spacing "
               "pixelspacing step minlength color width density shader dotspacing taper tiplength "
               "minpiece silhouettefade smoothing homogeneity "
-              "anisotropy tipapproach twosided planes normal normalspace axis axissmoothing keepnear tone)");
+              "anisotropy tipapproach twosided planes normal normalspace axis axissmoothing keepnear tone halo)");
     // The longest parameter sets the layer count; a shorter one (not 1) is an error.
     EXPECT_EQ(err(R"("float rotation" [0 45] "float spacing" [1 2 3])"),
               "test.rib:2:21: error: Attribute \"strokes\" \"rotation\": 2 values for 3 layers "

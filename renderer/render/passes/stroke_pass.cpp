@@ -309,7 +309,39 @@ class Evaluator {
             vx[k].width = w > 0 ? w * f * lod_[k] : w;
             vx[k].density = std::clamp(density_[k], 0.f, 1.f);
         }
+        const size_t first = out.size();
         split(vx, L, setLayer, out, st);
+        if (L.halo > 0) {
+            // Every 4th line first, then every 2nd, then the rest (Deussen et al.):
+            // in a hierarchy whose finest whole level is W, levels up to W - 2, then
+            // W - 1, then W and the one fading in; in one set, by the line's place.
+            int priority;
+            if (job.lod) {
+                const int whole = int(std::floor(std::max(job.lambdaCap, 0.f)));
+                priority = std::clamp(int(l.level) - (whole - 2), 0, 2);
+            } else {
+                priority = lineIndex % 4 == 0 ? 0 : lineIndex % 2 == 0 ? 1 : 2;
+            }
+            // The halo takes at most half the line's free space (the median over the
+            // line of half its region's width beyond the line), so it keeps lines
+            // apart without cutting into its neighbours' ink, and the tone holds.
+            // A level still fading in squeezes between whole lines: its halo fades in
+            // with it (else it would cut the whole lines' ink and lighten the tone).
+            std::vector<float> free;
+            for (size_t k = 0; k < n; ++k)
+                if (vx[k].width > 0)
+                    free.push_back(std::max(0.f, sym_[5][k] * std::max(sym_[7][k], 0.f) - vx[k].width) * 0.5f *
+                                   lod_[k] * lod_[k]);
+            float halo = 0;
+            if (!free.empty()) {
+                std::nth_element(free.begin(), free.begin() + long(free.size() / 2), free.end());
+                halo = std::min(L.halo, 0.5f * free[free.size() / 2]);
+            }
+            for (size_t i = first; i < out.size(); ++i) {
+                out[i].priority = uint8_t(priority);
+                out[i].halo = priority > 0 ? halo : 0.f;
+            }
+        }
         st.rays = rayCount_;
     }
 
