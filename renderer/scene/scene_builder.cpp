@@ -428,7 +428,9 @@ namespace {
 // Attribute "strokes": each parameter takes one value (every layer) or one per
 // layer; "int layers" sets the count, else the longest parameter does.
 // Parameters that hold one curve for all the layers, not a value per layer.
-bool wholeAttributeParam(const std::string& name) { return name == "axis"; }
+bool wholeAttributeParam(const std::string& name) {
+    return name == "axis" || name == "controlpoints" || name == "controlnormals";
+}
 
 void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<StrokeLayer>& layers, const M44d& ctm) {
     auto perValue = [](const Param& q) {
@@ -491,7 +493,24 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                 const std::string& kind = text(i);
                 if (kind == "parallel") L.planes = SectionPlanes::Parallel;
                 else if (kind == "axis") L.planes = SectionPlanes::Axis;
-                else sceneError(q.loc, where + "planes\": unknown placement '" + kind + "' (known: parallel axis)");
+                else if (kind == "spline") L.planes = SectionPlanes::Spline;
+                else sceneError(q.loc, where + "planes\": unknown placement '" + kind + "' (known: parallel axis spline)");
+            } else if (nm == "controlpoints" || nm == "controlnormals") {
+                using T = rib::ParamType;
+                const bool points = nm == "controlpoints";
+                if (points ? q.decl.type != T::Point : (q.decl.type != T::Vector && q.decl.type != T::Normal))
+                    sceneError(q.loc, where + nm + "\": expected " + (points ? "points" : "vectors"));
+                std::vector<V3f>& out = points ? L.controlPoints : L.controlNormals;
+                out.clear();
+                for (size_t a = 0; a + 2 < q.floats.size(); a += 3) {
+                    const V3f v(q.floats[a], q.floats[a + 1], q.floats[a + 2]);
+                    if (!finite(v) || (!points && !(v.length2() > 0)))
+                        sceneError(q.loc, where + nm + "\": " + (points ? "a point is not a finite number"
+                                                                         : "a zero or non-finite normal"));
+                    out.push_back(points ? xformPoint(ctm, v) : normalizedOr(xformNormal(ctm.inverse(), v), v));
+                }
+            } else if (nm == "between") {
+                L.between = int(number(i, 0, 1000));
             } else if (nm == "normal") {
                 using T = rib::ParamType;
                 if (q.decl.type != T::Vector && q.decl.type != T::Normal && q.decl.type != T::Point)
@@ -576,13 +595,18 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                                                "minlength color width density shader dotspacing taper tiplength minpiece "
                                                "silhouettefade "
                                                "smoothing homogeneity anisotropy tipapproach twosided "
-                                               "planes normal normalspace axis axissmoothing keepnear tone halo)");
+                                               "planes normal normalspace axis axissmoothing keepnear tone halo controlpoints controlnormals between)");
         }
     }
     for (StrokeLayer& L : layers) {
         L.loc = loc;
         if (L.lines == StrokeLines::Sections && L.planes == SectionPlanes::Axis && L.axis.size() < 2)
             sceneError(loc, "Attribute \"strokes\": planes \"axis\" need an axis curve (\"point axis\" [...])");
+        if (L.lines == StrokeLines::Sections && L.planes == SectionPlanes::Spline &&
+            (L.controlPoints.size() < 2 || L.controlPoints.size() != L.controlNormals.size()))
+            sceneError(loc, "Attribute \"strokes\": planes \"spline\" need 2 or more control planes: as many "
+                            "\"point controlpoints\" as \"vector controlnormals\" (got " +
+                                std::to_string(L.controlPoints.size()) + " and " + std::to_string(L.controlNormals.size()) + ")");
     }
     // Section layers half-tone the frame (their default formulas read `tone`) and
     // draw by priority with halos.

@@ -44,7 +44,7 @@ struct ShaderRef {
 // the mesh's feature lines (silhouettes, creases, borders).
 enum class StrokeLines { Streamlines, Contours, Sections };
 // How a section layer's planes are placed (docs/sections.md).
-enum class SectionPlanes { Parallel, Axis };
+enum class SectionPlanes { Parallel, Axis, Spline };
 
 struct StrokeLayer {
     StrokeLines lines = StrokeLines::Streamlines;  // "string lines"
@@ -91,6 +91,10 @@ struct StrokeLayer {
     bool normalInWorld = false;
     std::vector<V3f> axis;
     int axisSmoothing = 0;            // Chaikin reverse-subdivision passes on the axis
+    // Planes "spline": control planes (points and normals, world space) and how many
+    // planes are interpolated between each two.
+    std::vector<V3f> controlPoints, controlNormals;
+    int between = 8;
     float keepNear = 2;               // axis planes: chains within this x the nearest one's distance
     std::string toneSource = "Ci";    // the frame output the `tone` symbol reads
     float halo = 0;                   // pixels of paper around the lines drawn after the first quarter (sections: 1)

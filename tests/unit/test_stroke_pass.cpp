@@ -313,6 +313,25 @@ WorldEnd
 // Renders share lines, compiled formulas and messages only through a Session
 // (issue 12): one session's second render reuses its lines from memory; a render
 // in another session (or none) traces them again and counts its own messages.
+// Planes interpolated between control planes (the paper's interactive mode):
+// two control planes across the square with 3 between give 5 lines, the middle one
+// halfway, turned halfway between the two normals.
+TEST_F(StrokePass, SplinePlanesInterpolateBetweenControlPlanes) {
+    Rendered r = renderStrokes(square(R"("string lines" ["sections"] "string planes" ["spline"] "string width" ["1"]
+        "point controlpoints" [-0.5 0 0  0.5 0 0] "vector controlnormals" [1 0 0  1 0.2 0] "float between" [3])"));
+    EXPECT_EQ(r.strokes.stats.lines, 5u);
+    std::vector<float> xs;
+    for (const auto& p : r.strokes.pieces) {
+        double sx = 0;
+        for (const V2f& q : p.points) sx += q.x;
+        xs.push_back(float(sx / double(p.points.size())));
+    }
+    std::sort(xs.begin(), xs.end());
+    ASSERT_GE(xs.size(), 5u);
+    EXPECT_NEAR(xs[0], 50, 1.5);   // x = -0.5 at 100 pixels per unit
+    EXPECT_NEAR(xs.back(), 150, 6);
+}
+
 TEST_F(StrokePass, RendersShareStateOnlyThroughTheirSession) {
     const std::string rib = square(R"("string width" ["1"])", R"(Option "strokes" "string cache" ["off"])");
     render::Session a, b;
@@ -425,7 +444,8 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
               "lines silhouettes creases borders creaseangle field rotation spacing "
               "pixelspacing step minlength color width density shader dotspacing taper tiplength "
               "minpiece silhouettefade smoothing homogeneity "
-              "anisotropy tipapproach twosided planes normal normalspace axis axissmoothing keepnear tone halo)");
+              "anisotropy tipapproach twosided planes normal normalspace axis axissmoothing keepnear tone halo "
+              "controlpoints controlnormals between)");
     // The longest parameter sets the layer count; a shorter one (not 1) is an error.
     EXPECT_EQ(err(R"("float rotation" [0 45] "float spacing" [1 2 3])"),
               "test.rib:2:21: error: Attribute \"strokes\" \"rotation\": 2 values for 3 layers "
@@ -450,13 +470,18 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
               "test.rib:2:49: error: Attribute \"strokes\" \"normal\": the zero vector has no direction");
     EXPECT_EQ(err(R"("string lines" ["sections"] "string planes" ["skeleton"])"),
               "test.rib:2:49: error: Attribute \"strokes\" \"planes\": unknown placement 'skeleton' "
-              "(known: parallel axis)");
+              "(known: parallel axis spline)");
     EXPECT_EQ(err(R"("string lines" ["sections"] "string planes" ["axis"] "point axis" [0 0 0])"),
               "test.rib:2:74: error: Attribute \"strokes\" \"axis\": an axis curve needs at least 2 points, got 1");
     EXPECT_EQ(err(R"("string lines" ["sections"] "string planes" ["axis"])"),
               "test.rib:2:1: error: Attribute \"strokes\": planes \"axis\" need an axis curve (\"point axis\" [...])");
     EXPECT_EQ(err(R"("string lines" ["sections"] "point axis" [0 0 0 0 0 0])"),
               "test.rib:2:49: error: Attribute \"strokes\" \"axis\": the curve has no length");
+    EXPECT_EQ(err(R"("string lines" ["sections"] "string planes" ["spline"] "point controlpoints" [0 0 0 1 0 0] "vector controlnormals" [1 0 0])"),
+              "test.rib:2:1: error: Attribute \"strokes\": planes \"spline\" need 2 or more control planes: as many "
+              "\"point controlpoints\" as \"vector controlnormals\" (got 2 and 1)");
+    EXPECT_EQ(err(R"("string lines" ["sections"] "vector controlnormals" [0 0 0])"),
+              "test.rib:2:49: error: Attribute \"strokes\" \"controlnormals\": a zero or non-finite normal");
     EXPECT_EQ(err(R"("string lines" ["sections"] "string normalspace" ["camera"])"),
               "test.rib:2:49: error: Attribute \"strokes\" \"normalspace\": unknown space 'camera' "
               "(known: object world shader)");

@@ -63,6 +63,30 @@ std::shared_ptr<const strokes::LineSet> sectionLines(const scene::Mesh& m, const
             planes.push_back({n, float(t), n * float(t)});
             planeLevel.push_back(level);
         }
+    } else if (L.planes == scene::SectionPlanes::Spline) {
+        // The paper's interactive mode: `between` planes interpolated between each
+        // two control planes, the points on a Catmull-Rom spline through theirs,
+        // the normals blended (one level, the count fixed: no spacing).
+        const M44d toObject = m.objectToWorld.inverse();
+        std::vector<V3f> cp, cn;
+        for (size_t i = 0; i < L.controlPoints.size(); ++i) {
+            cp.push_back(xformPoint(toObject, L.controlPoints[i]));
+            cn.push_back(normalizedOr(xformNormal(m.objectToWorld, L.controlNormals[i]), V3f(0, 0, 1)));
+        }
+        set->levels = 1;
+        const size_t segments = cp.size() - 1, steps = size_t(L.between) + 1;
+        if (segments * steps + 1 > kMaxSectionPlanes) tooMany = true;
+        for (size_t s = 0; s < segments && !tooMany; ++s)
+            for (size_t k = 0; k < steps + (s + 1 == segments ? 1 : 0); ++k) {
+                const float u = float(k) / float(steps);
+                const V3f p0 = cp[s > 0 ? s - 1 : s], p1 = cp[s], p2 = cp[s + 1], p3 = cp[std::min(s + 2, segments)];
+                const V3f p = ((p1 * 2) + (p2 - p0) * u + (p0 * 2 - p1 * 5 + p2 * 4 - p3) * (u * u) +
+                               (p1 * 3 - p0 - p2 * 3 + p3) * (u * u * u)) * 0.5f;
+                V3f n = normalizedOr(cn[s] * (1 - u) + cn[s + 1] * u, cn[s]);
+                planes.push_back({n, n.dot(p), p});
+                planeLevel.push_back(0);
+            }
+        options.keepNear = L.keepNear;
     } else {
         // The axis in object space, smoothed, then planes at uniform arc length.
         const M44d toObject = m.objectToWorld.inverse();

@@ -885,6 +885,10 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
         const float pixCentre = camera.pixelSizeAt(std::max(camera.depth(centre), camera.nearClip()));
         j.spacingObject = std::clamp(L.pixelSpacing * pixCentre / j.scale, diag / 2000, diag / 4);
         if (L.lines == scene::StrokeLines::Contours) continue;
+        if (L.lines == scene::StrokeLines::Sections && L.planes == scene::SectionPlanes::Spline) {
+            j.baseObject = j.spacingObject;  // a fixed count of planes: one level
+            continue;
+        }
         // A hierarchy from a quarter of the diagonal down, deep enough for the
         // near part of what is in frame (nearer points are drawn as if they were at
         // view.nearDepth), plus one level fading in. Its lines do not depend on the
