@@ -29,6 +29,15 @@ struct Fnv1a {
 };
 
 // A hash key for the cell (x, y, z) of a uniform 3-D grid (Teschner et al.'s primes).
+// A 64-bit integer's bits well mixed (the splitmix64 finalizer): seeds from indices.
+inline uint64_t mix64(uint64_t x) {
+    x ^= x >> 30;
+    x *= 0xbf58476d1ce4e5b9ull;
+    x ^= x >> 27;
+    x *= 0x94d049bb133111ebull;
+    return x ^ (x >> 31);
+}
+
 inline int64_t gridCellKey(int x, int y, int z) {
     return (int64_t(x) * 73856093) ^ (int64_t(y) * 19349663) ^ (int64_t(z) * 83492791);
 }

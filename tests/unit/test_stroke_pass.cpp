@@ -332,6 +332,40 @@ TEST_F(StrokePass, SplinePlanesInterpolateBetweenControlPlanes) {
     EXPECT_NEAR(xs.back(), 150, 6);
 }
 
+// The shipped line styles (shaders/pen.sl, engraving.sl, unsteady.sl): the
+// unsteady hand moves the lines sideways by at most its amplitude, the same way
+// in every render; the engraving is solid and tapers at both ends.
+TEST_F(StrokePass, LineStyleShaders) {
+    // A mid tone (a matte square at half the light) to draw.
+    const std::string base = R"(Surface "matte" "float Kd" [0.5] Attribute "strokes" "string lines" ["sections"] "vector normal" [1 0.3 0] "string shader" [")";
+    Rendered pen = renderStrokes(square(base + R"(pen"])"));
+    Rendered wobbly = renderStrokes(square(base + R"(unsteady"])"));
+    Rendered again = renderStrokes(square(base + R"(unsteady"])"), 1);
+    ASSERT_FALSE(pen.strokes.pieces.empty());
+    ASSERT_EQ(wobbly.strokes.pieces.size(), again.strokes.pieces.size());
+    for (size_t i = 0; i < wobbly.strokes.pieces.size(); ++i)
+        EXPECT_EQ(wobbly.strokes.pieces[i].points, again.strokes.pieces[i].points);
+    // Moved, but by at most the amplitude (0.8 px) from the pen's line.
+    double moved = 0;
+    size_t compared = 0;
+    for (size_t i = 0; i < std::min(pen.strokes.pieces.size(), wobbly.strokes.pieces.size()); ++i) {
+        const auto& a = pen.strokes.pieces[i].points;
+        const auto& b = wobbly.strokes.pieces[i].points;
+        if (a.size() != b.size()) continue;
+        for (size_t k = 0; k < a.size(); ++k) {
+            const double d = (a[k] - b[k]).length();
+            EXPECT_LE(d, 0.8 + 1e-3);
+            moved = std::max(moved, d);
+            ++compared;
+        }
+    }
+    EXPECT_GT(compared, 100u);
+    EXPECT_GT(moved, 0.2);
+    Rendered engraved = renderStrokes(square(base + R"(engraving"])"));
+    ASSERT_FALSE(engraved.strokes.pieces.empty());
+    EXPECT_EQ(engraved.strokes.stats.dots, 0u);
+}
+
 TEST_F(StrokePass, RendersShareStateOnlyThroughTheirSession) {
     const std::string rib = square(R"("string width" ["1"])", R"(Option "strokes" "string cache" ["off"])");
     render::Session a, b;

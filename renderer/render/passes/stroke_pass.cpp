@@ -19,6 +19,7 @@
 #include "strokes/contours.h"
 #include "strokes/line_cache.h"
 #include "util/diagnostics.h"
+#include "util/hash.h"
 
 namespace inkray::render {
 
@@ -43,6 +44,7 @@ const std::vector<std::string> kSymbols = {
     "along",      // 0 at the start of the line, 1 at its end
     "gap",        // distance to the nearest neighbouring line / spacing (at most 2)
     "tone",       // the shaded frame's darkness under the point (0 paper .. 1 black)
+    "line",       // a number in [0, 1) of the line's own, the same every frame (seeds)
 };
 
 }  // namespace
@@ -231,6 +233,10 @@ class Evaluator {
         const size_t n = l.points.size();
         rayCount_ = 0;
         if (n < 2) return;
+        // (mesh, layer, line): stable while the lines are (they are cached and ordered).
+        const float lineSeed =
+            float(mix64(uint64_t(job.meshIndex) * 0x9e3779b97f4a7c15ull ^ (uint64_t(job.layerIndex) << 32) ^ lineIndex) >>
+                  40) / float(1 << 24);
         tone_ = nullptr;
         if (tones_)
             if (auto it = tones_->find(L.toneSource); it != tones_->end()) tone_ = &it->second;
@@ -279,6 +285,7 @@ class Evaluator {
             sym_[4][k] = depth;
             sym_[6][k] = arc[k] / total;
             sym_[8][k] = tone_ ? tone_->at(vx[k].raster) : 0.f;
+            sym_[9][k] = lineSeed;
             if (job.lod) {
                 lodAt(job, lineIndex, k, pix);
             } else {
@@ -308,6 +315,17 @@ class Evaluator {
             if (tip > 0) f *= std::clamp(std::min(arc[k], arc[n - 1] - arc[k]) / tip, 0.f, 1.f);
             vx[k].width = w > 0 ? w * f * lod_[k] : w;
             vx[k].density = std::clamp(density_[k], 0.f, 1.f);
+        }
+        // A stroke shader's `offset`: the line moved sideways on the page (an
+        // unsteady hand), along the normal of its raster path.
+        if (std::any_of(offset_.begin(), offset_.begin() + long(n), [](float o) { return o != 0; })) {
+            std::vector<V2f> moved(n);
+            for (size_t k = 0; k < n; ++k) {
+                const V2f d = vx[std::min(k + 1, n - 1)].raster - vx[k > 0 ? k - 1 : 0].raster;
+                const float len = d.length();
+                moved[k] = len > 0 ? vx[k].raster + V2f(-d.y, d.x) * (offset_[k] / len) : vx[k].raster;
+            }
+            for (size_t k = 0; k < n; ++k) vx[k].raster = moved[k];
         }
         const size_t first = out.size();
         split(vx, L, setLayer, out, st);
@@ -375,7 +393,7 @@ class Evaluator {
         for (auto& s : sym_) s.assign(n, 0.f);
         corr_.assign(n, 1.f), lod_.assign(n, 1.f);
         P_.assign(n, V3f(0)), N_.assign(n, V3f(0));
-        width_.assign(n, 1.f), density_.assign(n, 1.f);
+        width_.assign(n, 1.f), density_.assign(n, 1.f), offset_.assign(n, 0.f);
     }
 
     V3f normalAt(const scene::Mesh& m, uint32_t tri, const V3f& p) const {
@@ -539,6 +557,9 @@ class Evaluator {
             if (machine_.readOutput("density", tmp_) == 1)
                 for (size_t i = c0; i < c1; ++i)
                     density_[i] = std::isfinite(tmp_[i - c0]) ? tmp_[i - c0] : 0.f;
+            if (machine_.readOutput("offset", tmp_) == 1)
+                for (size_t i = c0; i < c1; ++i)
+                    offset_[i] = std::isfinite(tmp_[i - c0]) ? std::clamp(tmp_[i - c0], -100.f, 100.f) : 0.f;
         }
         return true;
     }
@@ -709,8 +730,8 @@ class Evaluator {
     const std::map<std::string, ToneImage>* tones_;
     const ToneImage* tone_ = nullptr;  // the current line's layer's
     V3f eye_, viewAxis_;
-    std::vector<float> sym_[9];
-    std::vector<float> corr_, lod_, width_, density_, tmp_, cos_, vis2_;
+    std::vector<float> sym_[10];
+    std::vector<float> corr_, lod_, width_, density_, offset_, tmp_, cos_, vis2_;
     std::vector<V3f> P_, N_, pts_, bisect_;
     std::vector<uint32_t> who_, idx_, order_;
     std::vector<float> ox_, oy_, oz_, dx_, dy_, dz_, tn_, tf_, vis_;
