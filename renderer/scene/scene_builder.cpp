@@ -578,7 +578,11 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                 if (L.density == StrokeLayer::kToneDensity) L.density = "1";
             }
             else if (nm == "density") L.density = text(i), L.densityLoc = q.loc, L.shader.clear();
-            else if (nm == "shader") L.shader = text(i), L.widthLoc = q.loc;
+            else if (nm == "shader") {
+                // An empty name (one layer of several without a shader) keeps the formulas.
+                L.shader = text(i);
+                if (!L.shader.empty()) L.widthLoc = q.loc;
+            }
             else if (nm == "dotspacing") L.dotSpacing = number(i, 0, 1000);
             else if (nm == "taper") L.taper = number(i, 0, 1);
             else if (nm == "tiplength") L.tipLength = number(i, 0, 100);
