@@ -60,6 +60,16 @@ TEST(Fidelity, ToneRampPrints) {
     EXPECT_GT(old.darkCoverageMax, 0.95);
 }
 
+// Section layers half-tone the shaded frame: the ramp's patches get their tone
+// with the default halos (a first version, whose halos ignored a fading level's
+// neighbours, lost a tenth of the dark tones: ramp error 0.094), and the darkest
+// keeps paper showing.
+TEST(Fidelity, SectionRampPrints) {
+    const fidelity::Ramp r = fidelity::measureRamp(fidelity::renderScene("ramp_sections"), 0.9f, "strokes.A");
+    EXPECT_LT(r.errMax, 0.05);
+    EXPECT_LE(r.darkCoverageMax, 0.905);
+}
+
 // Creases are outlined: the normal term of the outline pass.
 TEST(Fidelity, CubeCreasesAreOutlined) {
     EXPECT_GE(fidelity::measureCreases(fidelity::renderScene("cube")), 0.95);
