@@ -40,49 +40,69 @@ struct EdgeTable {
     }
 };
 
-// Chains segments (pairs of node ids, each with a triangle) into polylines: from
-// every node where the chain cannot continue uniquely (degree other than 2), then
-// the closed loops that remain. `where(node)` gives a node's position.
-template <typename Where>
-std::vector<Streamline> chain(const std::vector<std::pair<uint32_t, uint32_t>>& segments,
-                              const std::vector<uint32_t>& segmentTriangle, size_t nodes, Where where) {
-    std::vector<std::vector<uint32_t>> incident(nodes);
-    for (uint32_t s = 0; s < segments.size(); ++s)
-        incident[segments[s].first].push_back(s), incident[segments[s].second].push_back(s);
-    std::vector<char> used(segments.size(), 0);
-    std::vector<Streamline> out;
-    auto walk = [&](uint32_t startNode, uint32_t firstSegment) {
-        Streamline line;
-        uint32_t node = startNode, seg = firstSegment;
-        line.points.push_back(where(node));
-        line.triangles.push_back(segmentTriangle[seg]);
-        while (true) {
-            used[seg] = 1;
-            const auto [a, b] = segments[seg];
-            node = a == node ? b : a;
-            line.points.push_back(where(node));
-            line.triangles.push_back(segmentTriangle[seg]);
-            if (incident[node].size() != 2) break;
-            const uint32_t next = incident[node][0] == seg ? incident[node][1] : incident[node][0];
-            if (used[next]) break;  // back at the start of a loop
-            seg = next;
-        }
-        if (line.points.size() >= 2) out.push_back(std::move(line));
-    };
-    for (uint32_t n = 0; n < nodes; ++n)
-        if (incident[n].size() != 2)
-            for (uint32_t s : incident[n])
-                if (!used[s]) walk(n, s);
-    for (uint32_t s = 0; s < segments.size(); ++s)
-        if (!used[s]) walk(segments[s].first, s);
-    return out;
-}
-
 V3f faceNormal(const std::vector<V3f>& P, const uint32_t* v) {
     return (P[v[1]] - P[v[0]]).cross(P[v[2]] - P[v[0]]);
 }
 
 }  // namespace
+
+std::vector<Streamline> chainSegments(const std::vector<std::pair<uint32_t, uint32_t>>& segments,
+                                      const std::vector<uint32_t>& segmentTriangle, size_t nodes,
+                                      const std::function<V3f(uint32_t)>& where, const ChainOptions& options) {
+    // Each node's segments, in segment order (compressed rows).
+    std::vector<uint32_t> start(nodes + 1, 0);
+    for (const auto& sg : segments) ++start[sg.first + 1], ++start[sg.second + 1];
+    for (size_t i = 0; i < nodes; ++i) start[i + 1] += start[i];
+    std::vector<uint32_t> incident(segments.size() * 2);
+    {
+        std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+        for (uint32_t sg = 0; sg < segments.size(); ++sg)
+            incident[fill[segments[sg].first]++] = sg, incident[fill[segments[sg].second]++] = sg;
+    }
+    auto degree = [&](uint32_t n) { return start[n + 1] - start[n]; };
+    std::vector<char> used(segments.size(), 0);
+    std::vector<Streamline> out;
+    auto walk = [&](uint32_t node, uint32_t seg) {
+        Streamline line;
+        line.points.push_back(where(node));
+        line.triangles.push_back(segmentTriangle[seg]);
+        for (;;) {
+            used[seg] = 1;
+            const auto [a, b] = segments[seg];
+            node = a == node ? b : a;
+            const V3f p = where(node);
+            if (!options.mergeRepeats || p != line.points.back()) {
+                line.points.push_back(p);
+                line.triangles.push_back(segmentTriangle[seg]);
+            }
+            if (degree(node) != 2) break;
+            const uint32_t x = incident[start[node]], y = incident[start[node] + 1];
+            const uint32_t next = x == seg ? y : x;
+            if (used[next]) break;  // back at the start of a loop
+            seg = next;
+        }
+        if (line.points.size() >= 2) out.push_back(std::move(line));
+    };
+    auto nodeAt = [&](uint32_t i) { return options.startOrder ? (*options.startOrder)[i] : i; };
+    for (uint32_t i = 0; i < nodes; ++i) {
+        const uint32_t n = nodeAt(i);
+        if (degree(n) != 2)
+            for (uint32_t k = start[n]; k < start[n + 1]; ++k)
+                if (!used[incident[k]]) walk(n, incident[k]);
+    }
+    // The closed loops that remain.
+    if (options.startOrder) {
+        for (uint32_t i = 0; i < nodes; ++i) {
+            const uint32_t n = nodeAt(i);
+            for (uint32_t k = start[n]; k < start[n + 1]; ++k)
+                if (!used[incident[k]]) walk(n, incident[k]);
+        }
+    } else {
+        for (uint32_t sg = 0; sg < segments.size(); ++sg)
+            if (!used[sg]) walk(segments[sg].first, sg);
+    }
+    return out;
+}
 
 std::vector<uint32_t> weldByPosition(const std::vector<V3f>& P) {
     // Sorted by position (bit patterns, with -0 as +0): equal positions are
@@ -143,7 +163,7 @@ std::vector<Streamline> featureEdges(const std::vector<V3f>& P, const std::vecto
         segments.push_back(edges.ends[e]);
         tri.push_back(u[0].tri);
     }
-    return chain(segments, tri, P.size(), [&](uint32_t v) { return P[v]; });
+    return chainSegments(segments, tri, P.size(), [&](uint32_t v) { return P[v]; });
 }
 
 std::vector<Streamline> facetSilhouettes(const std::vector<V3f>& P, const std::vector<uint32_t>& rawIndices,
@@ -166,7 +186,7 @@ std::vector<Streamline> facetSilhouettes(const std::vector<V3f>& P, const std::v
         segments.push_back(edges.ends[e]);
         tri.push_back(f0 >= 0 ? u[0].tri : u[1].tri);  // the front face's
     }
-    return chain(segments, tri, P.size(), [&](uint32_t v) { return P[v]; });
+    return chainSegments(segments, tri, P.size(), [&](uint32_t v) { return P[v]; });
 }
 
 Streamline resampled(const Streamline& line, float step) {
@@ -223,7 +243,7 @@ std::vector<Streamline> smoothSilhouettes(const std::vector<V3f>& P, const std::
         }
         if (k == 2) segments.push_back({hit[0], hit[1]}), tri.push_back(t);
     }
-    return chain(segments, tri, edges.ends.size(), [&](uint32_t e) {
+    return chainSegments(segments, tri, edges.ends.size(), [&](uint32_t e) {
         const auto [a, b] = edges.ends[e];
         const float s = g[a] / (g[a] - g[b]);
         return P[a] + (P[b] - P[a]) * s;

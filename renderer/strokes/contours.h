@@ -6,6 +6,7 @@
 // one face, or more than two), which do not.
 #pragma once
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "strokes/streamlines.h"
@@ -39,6 +40,21 @@ std::vector<Streamline> smoothSilhouettes(const std::vector<V3f>& P, const std::
 // away, chained like featureEdges.
 std::vector<Streamline> facetSilhouettes(const std::vector<V3f>& P, const std::vector<uint32_t>& indices,
                                          const V3f& eye, bool perspective, const V3f& viewDir);
+
+// Chains segments (pairs of node ids, each with a triangle) into polylines: from
+// every node where a chain cannot go on uniquely (degree other than 2: a border, a
+// non-manifold edge), then the closed loops that remain, which end where they
+// start. `where(node)` gives a node's position; each point's triangle is its
+// segment's.
+struct ChainOptions {
+    // Nodes in this order (chain starts, then loops); default: by index for the
+    // starts, and the loops from the segments in their order.
+    const std::vector<uint32_t>* startOrder = nullptr;
+    bool mergeRepeats = false;  // a node at the previous point's position adds no point
+};
+std::vector<Streamline> chainSegments(const std::vector<std::pair<uint32_t, uint32_t>>& segments,
+                                      const std::vector<uint32_t>& segmentTriangle, size_t nodes,
+                                      const std::function<V3f(uint32_t)>& where, const ChainOptions& options = {});
 
 // Each vertex's first vertex at the same position (exactly; +0 and -0 alike), so
 // that tessellation seams and triangle soups (duplicated vertices) join: feature

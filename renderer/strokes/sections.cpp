@@ -43,10 +43,10 @@ struct SectionCutter {
     // Signed distances of the welded vertices for this plane (only the ones the
     // triangles use are read).
     template <typename Dist>
-    std::vector<Streamline> cut(const std::vector<uint32_t>& tris, Dist dist) const {
+    std::vector<Streamline> cut(const uint32_t* trisBegin, const uint32_t* trisEnd, Dist dist) const {
         // Segments between crossed edges, with local node ids.
         std::unordered_map<uint64_t, uint32_t> node;  // edge (its ends) -> local node
-        node.reserve(tris.size() * 2);
+        node.reserve(size_t(trisEnd - trisBegin) * 2);
         std::vector<uint64_t> nodeEdge;
         std::vector<std::pair<uint32_t, uint32_t>> segs;
         std::vector<uint32_t> segTri;
@@ -55,7 +55,8 @@ struct SectionCutter {
             if (added) nodeEdge.push_back(e);
             return it->second;
         };
-        for (uint32_t t : tris) {
+        for (const uint32_t* it = trisBegin; it != trisEnd; ++it) {
+            const uint32_t t = *it;
             const uint32_t* v = &m.triVerts_[3 * size_t(t)];
             if (v[0] == ~0u) continue;
             bool neg[3];
@@ -68,19 +69,7 @@ struct SectionCutter {
             segs.push_back({local(hit[0]), local(hit[1])});
             segTri.push_back(t);
         }
-        // Each segment's two nodes; chain from the nodes where a chain cannot go on
-        // uniquely (a border, a non-manifold edge), then the loops that remain.
         const size_t nodes = nodeEdge.size();
-        std::vector<uint32_t> degree(nodes + 1, 0);
-        for (const auto& s : segs) ++degree[s.first + 1], ++degree[s.second + 1];
-        for (size_t i = 0; i < nodes; ++i) degree[i + 1] += degree[i];  // prefix sums: CSR
-        std::vector<uint32_t> incident(segs.size() * 2);
-        {
-            std::vector<uint32_t> fill(degree.begin(), degree.end() - 1);
-            for (uint32_t s = 0; s < segs.size(); ++s)
-                incident[fill[segs[s].first]++] = s, incident[fill[segs[s].second]++] = s;
-        }
-        auto count = [&](uint32_t n) { return degree[n + 1] - degree[n]; };
         auto where = [&](uint32_t n) {
             const uint32_t a = uint32_t(nodeEdge[n] >> 32), b = uint32_t(nodeEdge[n] & 0xffffffffu);
             const double da = dist(a), db = dist(b);
@@ -90,49 +79,16 @@ struct SectionCutter {
             return V3f(float(pa.x + (double(pb.x) - pa.x) * s), float(pa.y + (double(pb.y) - pa.y) * s),
                        float(pa.z + (double(pb.z) - pa.z) * s));
         };
-        std::vector<char> used(segs.size(), 0);
-        std::vector<Streamline> out;
-        auto walk = [&](uint32_t start, uint32_t firstSeg) {
-            Streamline line;
-            uint32_t n = start, s = firstSeg;
-            line.points.push_back(where(n));
-            line.triangles.push_back(segTri[s]);
-            for (;;) {
-                used[s] = 1;
-                n = segs[s].first == n ? segs[s].second : segs[s].first;
-                const V3f p = where(n);
-                // A vertex on the plane gives several nodes at one point: keep it once.
-                if (p != line.points.back()) {
-                    line.points.push_back(p);
-                    line.triangles.push_back(segTri[s]);
-                }
-                if (count(n) != 2) break;
-                const uint32_t a = incident[degree[n]], b = incident[degree[n] + 1];
-                const uint32_t next = a == s ? b : a;
-                if (used[next]) {
-                    if (n == start && line.points.front() != line.points.back()) {
-                        line.points.push_back(line.points.front());  // closes the loop exactly
-                        line.triangles.push_back(segTri[s]);
-                    }
-                    break;
-                }
-                s = next;
-            }
-            if (line.points.size() >= 2) out.push_back(std::move(line));
-        };
         // Chains start in the order of their nodes' edges, so the result does not
-        // depend on the order the triangles came in.
+        // depend on the order the triangles came in; a vertex on the plane gives
+        // several nodes at one point, kept once.
         std::vector<uint32_t> order(nodes);
         for (uint32_t i = 0; i < nodes; ++i) order[i] = i;
         std::sort(order.begin(), order.end(), [&](uint32_t x, uint32_t y) { return nodeEdge[x] < nodeEdge[y]; });
-        for (uint32_t n : order)
-            if (count(n) != 2)
-                for (uint32_t k = degree[n]; k < degree[n + 1]; ++k)
-                    if (!used[incident[k]]) walk(n, incident[k]);
-        for (uint32_t n : order)
-            for (uint32_t k = degree[n]; k < degree[n + 1]; ++k)
-                if (!used[incident[k]]) walk(n, incident[k]);
-        return out;
+        ChainOptions chain;
+        chain.startOrder = &order;
+        chain.mergeRepeats = true;
+        return chainSegments(segs, segTri, nodes, where, chain);
     }
 };
 
@@ -214,8 +170,8 @@ std::vector<std::vector<Streamline>> meshSections(const SectionMesh& mesh, const
         tbb::parallel_for(size_t(0), byOffset.size(), [&](size_t k) {
             const Plane& pl = planes[byOffset[k]];
             const double d = offsets[k];
-            const std::vector<uint32_t> tris(bucket.begin() + bucketStart[k], bucket.begin() + bucketStart[k + 1]);
-            std::vector<Streamline> chains = cutter.cut(tris, [&](uint32_t v) { return s[v] - d; });
+            std::vector<Streamline> chains = cutter.cut(bucket.data() + bucketStart[k], bucket.data() + bucketStart[k + 1],
+                                                        [&](uint32_t v) { return s[v] - d; });
             if (options.keepNear > 0) keepNearChains(chains, pl.origin, options.keepNear);
             out[byOffset[k]] = std::move(chains);
         });
