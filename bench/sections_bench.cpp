@@ -26,6 +26,7 @@
 #include "render/session.h"
 #include "scene/mesh_io.h"
 #include "strokes/sections.h"
+#include "stroke_scene.h"
 #include "trace_only.h"
 
 using namespace inkray;
@@ -67,37 +68,12 @@ size_t naiveSections(const scene::Mesh& m, const std::vector<strokes::Plane>& pl
 }
 
 scene::SceneDesc sectionScene(const scene::Mesh& mesh, float spacing) {
-    scene::SceneDesc sc;
-    sc.options.xres = 1920, sc.options.yres = 1080;
-    sc.options.strokes.cacheDir = "off";
-    sc.camera.projection = scene::ProjectionType::Perspective;
-    sc.camera.fov = 30;
-    V3f lo(1e30f), hi(-1e30f);
-    for (const V3f& p : mesh.P)
-        for (int c = 0; c < 3; ++c) lo[c] = std::min(lo[c], p[c]), hi[c] = std::max(hi[c], p[c]);
-    const V3f centre = (lo + hi) * 0.5f;
-    const float radius = (hi - lo).length() * 0.5f;
-    M44d toCentre, back;
-    toCentre.setTranslation(Imath::V3d(-centre.x, -centre.y, -centre.z));
-    back.setTranslation(Imath::V3d(0, 0, double(radius) / std::tan(15 * M_PI / 180)));
-    sc.camera.worldToCamera = toCentre * back;
-    scene::Light L;
-    L.type = scene::LightType::Distant;
-    L.from = V3f(-1, 2, -2), L.to = V3f(0, 0, 0), L.shadows = true;
-    sc.lights.push_back(L);
-    scene::Attributes at;
-    at.lights = {0};
     scene::StrokeLayer layer;
     layer.lines = scene::StrokeLines::Sections;
     layer.planeNormal = V3f(1, 0.2f, 0).normalized();
     layer.spacing = spacing;
     layer.width = "0.5 + 2 * (1 - light)";
-    at.strokes = {layer};
-    sc.attributes.push_back(at);
-    scene::Mesh m = mesh;
-    m.attributes = 0, m.objectId = 1;
-    sc.meshes.push_back(m);
-    return sc;
+    return bench::strokeScene(mesh, layer, 0);
 }
 
 }  // namespace
