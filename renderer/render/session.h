@@ -6,6 +6,7 @@
 //   diagnostics  messages and their counts (the exit code)
 //   shaders      compiled programs by content, last good versions (--watch), textures looked up
 //   lines        streamline hierarchies in memory (bounded by points, least recently used out)
+//   skeletons    mesh skeletons for section layers with planes "skeleton" (16 most recent)
 //   formulas     stroke width/density formulas compiled at render time
 //   meshes       mesh files read by Geometry "mesh" (16 most recent)
 //   geometry     per-mesh BVHs kept across frames (null: one flat BVH per frame)
@@ -16,6 +17,7 @@
 #include "scene/mesh_io.h"
 #include "shading/sl_shading.h"
 #include "strokes/line_cache.h"
+#include "strokes/skeleton.h"
 #include "util/diagnostics.h"
 
 namespace inkray::accel {
@@ -28,6 +30,7 @@ struct Session {
     Diagnostics diagnostics;
     shading::ShaderMemory shaders;
     strokes::LineMemory lines;
+    strokes::SkeletonMemory skeletons;
     FormulaCache formulas;
     scene::MeshFileCache meshes;
     std::shared_ptr<accel::GeometryCache> geometry;

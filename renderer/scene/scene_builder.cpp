@@ -494,7 +494,8 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                 if (kind == "parallel") L.planes = SectionPlanes::Parallel;
                 else if (kind == "axis") L.planes = SectionPlanes::Axis;
                 else if (kind == "spline") L.planes = SectionPlanes::Spline;
-                else sceneError(q.loc, where + "planes\": unknown placement '" + kind + "' (known: parallel axis spline)");
+                else if (kind == "skeleton") L.planes = SectionPlanes::Skeleton;
+                else sceneError(q.loc, where + "planes\": unknown placement '" + kind + "' (known: parallel axis spline skeleton)");
             } else if (nm == "controlpoints" || nm == "controlnormals") {
                 using T = rib::ParamType;
                 const bool points = nm == "controlpoints";
@@ -551,6 +552,8 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                 L.axisSmoothing = int(number(i, 0, 8));
             } else if (nm == "keepnear") {
                 L.keepNear = number(i, 0, 1000);
+            } else if (nm == "minbranch") {
+                L.minBranch = number(i, 0, 1);
             } else if (nm == "tone") {
                 L.toneSource = text(i);
             } else if (nm == "halo") {
@@ -599,7 +602,8 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                                                "minlength color width density shader dotspacing taper tiplength minpiece "
                                                "silhouettefade "
                                                "smoothing homogeneity anisotropy tipapproach twosided "
-                                               "planes normal normalspace axis axissmoothing keepnear tone halo controlpoints controlnormals between)");
+                                               "planes normal normalspace axis axissmoothing keepnear minbranch tone halo controlpoints controlnormals "
+                                               "between)");
         }
     }
     for (StrokeLayer& L : layers) {

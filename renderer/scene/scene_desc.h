@@ -44,7 +44,7 @@ struct ShaderRef {
 // the mesh's feature lines (silhouettes, creases, borders).
 enum class StrokeLines { Streamlines, Contours, Sections };
 // How a section layer's planes are placed (docs/sections.md).
-enum class SectionPlanes { Parallel, Axis, Spline };
+enum class SectionPlanes { Parallel, Axis, Spline, Skeleton };
 
 struct StrokeLayer {
     StrokeLines lines = StrokeLines::Streamlines;  // "string lines"
@@ -96,6 +96,7 @@ struct StrokeLayer {
     std::vector<V3f> controlPoints, controlNormals;
     int between = 8;
     float keepNear = 2;               // axis planes: chains within this x the nearest one's distance
+    float minBranch = 0.1f;           // planes "skeleton": shorter leaf branches (x the object's size) pruned
     std::string toneSource = "Ci";    // the frame output the `tone` symbol reads
     float halo = 0;                   // pixels of paper around the lines drawn after the first quarter (sections: 1)
     SourceLoc loc;                    // the Attribute (for problems found when the lines are made)

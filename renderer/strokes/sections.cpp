@@ -111,7 +111,46 @@ void keepNearChains(std::vector<Streamline>& chains, const V3f& origin, float fa
     chains.resize(w);
 }
 
+// The smallest closed chain around the origin, alone; false (chains unchanged)
+// when none winds around it.
+bool keepChainAround(std::vector<Streamline>& chains, const Plane& plane) {
+    size_t best = SIZE_MAX;
+    double bestArea = INFINITY;
+    for (size_t i = 0; i < chains.size(); ++i) {
+        if (!isClosed(chains[i])) continue;
+        const LoopShape shape = loopShape(chains[i], plane.origin, plane.normal);
+        if (shape.winding != 0 && std::fabs(shape.area) < bestArea) best = i, bestArea = std::fabs(shape.area);
+    }
+    if (best == SIZE_MAX) return false;
+    Streamline keep = std::move(chains[best]);
+    chains.clear();
+    chains.push_back(std::move(keep));
+    return true;
+}
+
 }  // namespace
+
+LoopShape loopShape(const Streamline& loop, const V3f& p, const V3f& n) {
+    LoopShape out;
+    V3f e1 = std::fabs(n.x) < 0.9f ? V3f(1, 0, 0) : V3f(0, 1, 0);
+    e1 = normalizedOr(e1 - n * n.dot(e1), V3f(1, 0, 0));
+    const V3f e2 = n.cross(e1);
+    const auto& q = loop.points;
+    double area2 = 0, cx = 0, cy = 0;
+    for (size_t i = 0; i + 1 < q.size(); ++i) {
+        const V3f a = q[i] - p, b = q[i + 1] - p;
+        const double ax = a.dot(e1), ay = a.dot(e2), bx = b.dot(e1), by = b.dot(e2);
+        const double cr = ax * by - bx * ay;
+        area2 += cr, cx += (ax + bx) * cr, cy += (ay + by) * cr;
+        // Crossings of the ray from p along e1, signed by direction.
+        if (ay <= 0 && by > 0 && cr > 0) ++out.winding;
+        if (ay > 0 && by <= 0 && cr < 0) --out.winding;
+    }
+    out.area = area2 / 2;
+    if (area2 != 0) out.centroid = p + e1 * float(cx / (3 * area2)) + e2 * float(cy / (3 * area2));
+    else out.centroid = p;
+    return out;
+}
 
 std::vector<std::vector<Streamline>> meshSections(const SectionMesh& mesh, const std::vector<Plane>& planes,
                                                   const SectionOptions& options) {
@@ -172,7 +211,8 @@ std::vector<std::vector<Streamline>> meshSections(const SectionMesh& mesh, const
             const double d = offsets[k];
             std::vector<Streamline> chains = cutter.cut(bucket.data() + bucketStart[k], bucket.data() + bucketStart[k + 1],
                                                         [&](uint32_t v) { return s[v] - d; });
-            if (options.keepNear > 0) keepNearChains(chains, pl.origin, options.keepNear);
+            if (!(options.aroundOrigin && keepChainAround(chains, pl)) && options.keepNear > 0)
+                keepNearChains(chains, pl.origin, options.keepNear);
             out[byOffset[k]] = std::move(chains);
         });
     }

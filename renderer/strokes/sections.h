@@ -54,7 +54,20 @@ struct SectionOptions {
     // distance of the nearest chain to its origin (plus a tenth of that): planes
     // along an axis curve cut the part around the axis, not the rest of the object.
     float keepNear = 0;
+    // When set, a plane keeps only the smallest closed chain that winds around its
+    // origin, if one does (else keepNear applies): planes along a skeleton cut the
+    // branch around it, not another part of the object passing close by.
+    bool aroundOrigin = false;
 };
+
+// A closed chain seen in its plane (normal `n`) from `p`: how often it winds
+// around p, its area and its area centroid.
+struct LoopShape {
+    int winding = 0;
+    double area = 0;  // signed: positive when the chain turns counter-clockwise about n
+    V3f centroid{0, 0, 0};
+};
+LoopShape loopShape(const Streamline& loop, const V3f& p, const V3f& n);
 
 // Is every chain of the result closed? A chain is closed when it ends where it
 // starts (its last point repeats the first).

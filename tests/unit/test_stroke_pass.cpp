@@ -478,8 +478,8 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
               "lines silhouettes creases borders creaseangle field rotation spacing "
               "pixelspacing step minlength color width density shader dotspacing taper tiplength "
               "minpiece silhouettefade smoothing homogeneity "
-              "anisotropy tipapproach twosided planes normal normalspace axis axissmoothing keepnear tone halo "
-              "controlpoints controlnormals between)");
+              "anisotropy tipapproach twosided planes normal normalspace axis axissmoothing keepnear minbranch tone "
+              "halo controlpoints controlnormals between)");
     // The longest parameter sets the layer count; a shorter one (not 1) is an error.
     EXPECT_EQ(err(R"("float rotation" [0 45] "float spacing" [1 2 3])"),
               "test.rib:2:21: error: Attribute \"strokes\" \"rotation\": 2 values for 3 layers "
@@ -502,9 +502,11 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
     // Section layers (docs/sections.md).
     EXPECT_EQ(err(R"("string lines" ["sections"] "vector normal" [0 0 0])"),
               "test.rib:2:49: error: Attribute \"strokes\" \"normal\": the zero vector has no direction");
-    EXPECT_EQ(err(R"("string lines" ["sections"] "string planes" ["skeleton"])"),
-              "test.rib:2:49: error: Attribute \"strokes\" \"planes\": unknown placement 'skeleton' "
-              "(known: parallel axis spline)");
+    EXPECT_EQ(err(R"("string lines" ["sections"] "string planes" ["bones"])"),
+              "test.rib:2:49: error: Attribute \"strokes\" \"planes\": unknown placement 'bones' "
+              "(known: parallel axis spline skeleton)");
+    EXPECT_EQ(err(R"("string lines" ["sections"] "string planes" ["skeleton"] "float minbranch" [2])"),
+              "test.rib:2:77: error: Attribute \"strokes\" \"minbranch\": 2 is out of range [0, 1]");
     EXPECT_EQ(err(R"("string lines" ["sections"] "string planes" ["axis"] "point axis" [0 0 0])"),
               "test.rib:2:74: error: Attribute \"strokes\" \"axis\": an axis curve needs at least 2 points, got 1");
     EXPECT_EQ(err(R"("string lines" ["sections"] "string planes" ["axis"])"),

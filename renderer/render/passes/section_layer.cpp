@@ -42,7 +42,8 @@ std::vector<std::pair<uint32_t, double>> placements(double lo, double hi, double
 
 std::shared_ptr<const strokes::LineSet> sectionLines(const scene::Mesh& m, const std::vector<V3f>& P,
                                                      const scene::StrokeLayer& L, float baseSpacing,
-                                                     uint32_t levels, float unitCap, std::string& problem) {
+                                                     uint32_t levels, float unitCap, std::string& problem,
+                                                     const strokes::Skeleton* skeleton) {
     auto set = std::make_shared<strokes::LineSet>();
     set->baseSpacing = baseSpacing;
     set->levels = std::max<uint32_t>(levels, 1);
@@ -87,6 +88,39 @@ std::shared_ptr<const strokes::LineSet> sectionLines(const scene::Mesh& m, const
                 planeLevel.push_back(0);
             }
         options.keepNear = L.keepNear;
+    } else if (L.planes == scene::SectionPlanes::Skeleton) {
+        // Each branch its own family, at uniform arc length along it (a closed
+        // branch once round).
+        if (!skeleton || !skeleton->complete) {
+            problem = "Attribute \"strokes\": planes \"skeleton\": the skeleton was not found within the time limit";
+            return nullptr;
+        }
+        if (skeleton->branches.empty()) {
+            problem = "Attribute \"strokes\": planes \"skeleton\": this mesh has no skeleton (it collapses to a point)";
+            return nullptr;
+        }
+        for (const strokes::SkeletonBranch& b : skeleton->branches) {
+            std::vector<V3f> axis = b.points;
+            if (b.closed) axis.push_back(b.points.front());
+            const double length = strokes::polylineLength(axis);
+            std::vector<float> at;
+            std::vector<uint32_t> level;
+            for (const auto& [l, t] : placements(0, length, baseSpacing, set->levels, kMaxSectionPlanes, tooMany)) {
+                if (b.closed && t >= length - 1e-9 * length) continue;  // the start again
+                at.push_back(float(t)), level.push_back(l);
+            }
+            if (tooMany || planes.size() + at.size() > kMaxSectionPlanes) {
+                tooMany = true;
+                break;
+            }
+            const std::vector<strokes::AxisFrame> frames = strokes::axisFrames(axis, at);
+            for (size_t k = 0; k < frames.size(); ++k) {
+                planes.push_back({frames[k].tangent, frames[k].tangent.dot(frames[k].point), frames[k].point});
+                planeLevel.push_back(level[k]);
+            }
+        }
+        options.keepNear = L.keepNear;
+        options.aroundOrigin = true;
     } else {
         // The axis in object space, smoothed, then planes at uniform arc length.
         const M44d toObject = m.objectToWorld.inverse();
@@ -125,6 +159,13 @@ std::shared_ptr<const strokes::LineSet> sectionLines(const scene::Mesh& m, const
     for (int32_t nb : neighbors) set->closed &= nb >= 0;
     strokes::addLevelGaps(*set, 0);
     return set;
+}
+
+strokes::SkeletonOptions skeletonOptions(const scene::StrokeLayer& L) {
+    strokes::SkeletonOptions o;
+    o.minBranch = L.minBranch;
+    o.timeLimitMs = 60000;
+    return o;
 }
 
 }  // namespace inkray::render

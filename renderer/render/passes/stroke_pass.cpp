@@ -939,7 +939,10 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
                 // Samples as close as a streamline's steps (coarse levels at the
                 // reference level's).
                 const float unitCap = j.lod ? std::ldexp(j.baseObject, -kReferenceLevel) : INFINITY;
-                j.lines = sectionLines(*j.mesh, P, L, j.baseObject, j.levels, unitCap, j.problem);
+                std::shared_ptr<const strokes::Skeleton> skeleton;
+                if (L.planes == scene::SectionPlanes::Skeleton)
+                    skeleton = session.skeletons.skeleton(P, j.mesh->indices, skeletonOptions(L));
+                j.lines = sectionLines(*j.mesh, P, L, j.baseObject, j.levels, unitCap, j.problem, skeleton.get());
                 return;
             }
             // The field is the hierarchy's, the same at every level and distance: its
