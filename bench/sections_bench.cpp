@@ -12,7 +12,13 @@
 //   redraw_ms          a section layer on the Stanford bunny (spacing = diagonal /
 //                      150) drawn for a 1920x1080 camera by the stroke pass: sections,
 //                      visibility rays, symbols, the width formula, pieces;
-//   trace_ms           for scale: Embree alone, one primary ray per pixel of that frame.
+//   trace_ms           for scale: Embree alone, one primary ray per pixel of that frame;
+//   skeleton_ms        the automatic skeleton of the Stanford bunny (69k faces): weld,
+//                      decimation, contraction, collapse, branches (CGAL 5.5's
+//                      mean-curvature-flow skeleton takes 16.3 s on a 75k-face bunny;
+//                      the goal is 1.6 s), with contract_ms, collapse_ms and
+//                      branch_ms its parts, and skeleton_over_redraw its ratio to
+//                      redraw_ms measured in the same run.
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 
@@ -26,6 +32,7 @@
 #include "render/session.h"
 #include "scene/mesh_io.h"
 #include "strokes/sections.h"
+#include "strokes/skeleton.h"
 #include "stroke_scene.h"
 #include "trace_only.h"
 
@@ -127,6 +134,16 @@ int main(int argc, char** argv) {
         uint64_t hits = 0;
         tt.push_back(bench::traceOnly(sc, es, 2, &hits));
     }
+    std::vector<double> ts, tc, tcol, tb;
+    size_t branches = 0;
+    for (int r = 0; r < runs; ++r) {
+        tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+        const auto t0 = Clock::now();
+        const strokes::Skeleton sk = strokes::meshSkeleton(bunny.P, bunny.indices);
+        ts.push_back(msSince(t0));
+        tc.push_back(sk.contractMs), tcol.push_back(sk.collapseMs), tb.push_back(sk.branchMs);
+        branches = sk.branches.size();
+    }
     const double s2 = bench::median(t2), s1 = bench::median(t1), naive = bench::median(tn);
     std::printf("planes=200 faces=%zu chains=%zu points=%zu naive_segments=%zu runs=%d\n", elephant.indices.size() / 3,
                 chains, points, segments, runs);
@@ -134,5 +151,9 @@ int main(int argc, char** argv) {
     std::printf("sections_ms=%.1f\nsections_1t_ms=%.1f\nscaling_2t=%.2f\nnaive_ms=%.1f\nsections_over_naive=%.2f\n", s2,
                 s1, s1 / std::max(s2, 1e-9), naive, s2 / std::max(naive, 1e-9));
     std::printf("bunny_pieces=%zu\nredraw_ms=%.1f\ntrace_ms=%.1f\n", pieces, bench::median(tr), bench::median(tt));
+    std::printf("skeleton_branches=%zu\nskeleton_ms=%.1f\ncontract_ms=%.1f\ncollapse_ms=%.1f\nbranch_ms=%.1f\n"
+                "skeleton_over_redraw=%.2f\n",
+                branches, bench::median(ts), bench::median(tc), bench::median(tcol), bench::median(tb),
+                bench::median(ts) / std::max(bench::median(tr), 1e-9));
     return 0;
 }

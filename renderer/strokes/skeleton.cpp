@@ -438,14 +438,76 @@ std::vector<Branch> branchesOf(const std::vector<V3f>& nodes, const std::vector<
     return out;
 }
 
-// Short spurs off junctions, short loops at a junction and the longer of two short
-// parallel paths go; a junction never loses all its branches at once.
+// Independent cycles of the graph: edges - nodes + components.
+size_t cycleRank(size_t nodeCount, const std::vector<std::pair<uint32_t, uint32_t>>& edges,
+                 const std::vector<uint8_t>& removed) {
+    std::vector<uint32_t> parent(nodeCount);
+    for (uint32_t i = 0; i < nodeCount; ++i) parent[i] = i;
+    auto find = [&](uint32_t v) {
+        while (parent[v] != v) v = parent[v] = parent[parent[v]];
+        return v;
+    };
+    size_t rank = 0;
+    for (size_t e = 0; e < edges.size(); ++e) {
+        if (removed[e]) continue;
+        const uint32_t a = find(edges[e].first), b = find(edges[e].second);
+        if (a == b) ++rank;
+        else parent[a] = b;
+    }
+    return rank;
+}
+
+// The surface's genus summed over its components: (2 C - (V - E + F)) / 2.
+size_t meshGenus(const ClosedMesh& mesh) {
+    std::vector<uint64_t> edges;
+    for (const auto& f : mesh.faces)
+        for (int k = 0; k < 3; ++k) {
+            const uint32_t a = f[size_t(k)], b = f[size_t((k + 1) % 3)];
+            edges.push_back((uint64_t(std::min(a, b)) << 32) | std::max(a, b));
+        }
+    std::sort(edges.begin(), edges.end());
+    edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+    std::vector<std::pair<uint32_t, uint32_t>> pairs;
+    for (uint64_t e : edges) pairs.push_back({uint32_t(e >> 32), uint32_t(e)});
+    std::vector<uint8_t> none(pairs.size(), 0);
+    std::vector<uint8_t> used(mesh.P.size(), 0);
+    for (const auto& f : mesh.faces)
+        for (uint32_t v : f) used[v] = 1;
+    size_t vertices = 0;
+    for (uint8_t u : used) vertices += u;
+    // Components = vertices - (edges - cycle rank of the edge graph).
+    const size_t components = vertices - (pairs.size() - cycleRank(mesh.P.size(), pairs, none));
+    const long long chi = (long long)vertices - (long long)pairs.size() + (long long)mesh.faces.size();
+    return size_t(std::max(0LL, (2 * (long long)components - chi) / 2));
+}
+
+// Loops beyond the object's genus are collapse artefacts (a bubble where a
+// body flattened into a sheet): the shortest branch on a cycle goes, one at a
+// time, until the graph has as many independent cycles as the surface has handles.
+// Then short spurs off junctions, short loops at a junction and the longer of two
+// short parallel paths go; a junction never loses all its branches at once.
 std::vector<Branch> prunedBranches(const std::vector<V3f>& nodes,
                                    const std::vector<std::pair<uint32_t, uint32_t>>& edges, double minLength,
-                                   std::vector<uint32_t>& degree) {
+                                   size_t genus, std::vector<uint32_t>& degree) {
     std::vector<uint8_t> removed(edges.size(), 0);
     for (int pass = 0; pass < 10000; ++pass) {
         std::vector<Branch> branches = branchesOf(nodes, edges, removed, degree);
+        const size_t rank = cycleRank(nodes.size(), edges, removed);
+        if (rank > genus) {
+            size_t best = SIZE_MAX;
+            for (size_t i = 0; i < branches.size(); ++i) {
+                // On a cycle: without it the graph has one cycle fewer (a bridge's
+                // removal only splits a component).
+                for (uint32_t e : branches[i].edges) removed[e] = 1;
+                const bool onCycle = cycleRank(nodes.size(), edges, removed) < rank;
+                for (uint32_t e : branches[i].edges) removed[e] = 0;
+                if (onCycle && (best == SIZE_MAX || branches[i].length < branches[best].length)) best = i;
+            }
+            if (best != SIZE_MAX) {
+                for (uint32_t e : branches[best].edges) removed[e] = 1;
+                continue;
+            }
+        }
         std::vector<uint8_t> drop(branches.size(), 0);
         std::map<std::pair<uint32_t, uint32_t>, size_t> shortest;  // parallel paths: the shortest kept
         for (size_t i = 0; i < branches.size(); ++i) {
@@ -638,16 +700,19 @@ float rayToMesh(const ClosedMesh& mesh, const V3f& o, const V3f& d) {
 
 }  // namespace
 
-float distanceToPolyline(const V3f& p, const std::vector<V3f>& line, bool closed) {
-    float best = INFINITY;
+Nearest nearestOnPolyline(const V3f& p, const std::vector<V3f>& line, bool closed) {
+    Nearest best;
     const size_t n = line.size();
-    if (n == 1) return (p - line[0]).length();
+    if (n == 1) return {(p - line[0]).length(), 0};
+    float arc = 0;
     for (size_t i = 0; i + (closed ? 0 : 1) < n; ++i) {
         const V3f &a = line[i], &b = line[(i + 1) % n];
         const V3f ab = b - a;
-        const float len2 = ab.dot(ab);
+        const float len2 = ab.dot(ab), len = std::sqrt(len2);
         const float u = len2 > 0 ? std::clamp((p - a).dot(ab) / len2, 0.f, 1.f) : 0.f;
-        best = std::min(best, (p - (a + ab * u)).length());
+        const float d = (p - (a + ab * u)).length();
+        if (d < best.distance) best = {d, arc + u * len};
+        arc += len;
     }
     return best;
 }
@@ -675,12 +740,15 @@ Skeleton meshSkeleton(const std::vector<V3f>& P, const std::vector<uint32_t>& in
     for (const V3f& p : mesh.P)
         for (int c = 0; c < 3; ++c) lo[c] = std::min(lo[c], p[c]), hi[c] = std::max(hi[c], p[c]);
     const double diag = std::max(double((hi - lo).length()), 1e-30);
+    // Branches are centred on sections of the decimated mesh (its vertices are
+    // centroids of the original ones: the same loops, a fraction of the faces).
     std::vector<uint32_t> flat;
-    flat.reserve(mesh.faces.size() * 3);
-    for (const auto& f : mesh.faces) flat.insert(flat.end(), f.begin(), f.end());
-    const SectionMesh sections(mesh.P, flat);
+    flat.reserve(coarse.faces.size() * 3);
+    for (const auto& f : coarse.faces) flat.insert(flat.end(), f.begin(), f.end());
+    const SectionMesh sections(coarse.P, flat);
     std::vector<uint32_t> degree;
-    const std::vector<Branch> branches = prunedBranches(out.nodes, out.segments, options.minBranch * diag, degree);
+    const std::vector<Branch> branches =
+        prunedBranches(out.nodes, out.segments, options.minBranch * diag, out.genus = meshGenus(mesh), degree);
     for (const Branch& b : branches) {
         if (b.length < 1e-6 * diag) continue;
         std::vector<V3f> pts;

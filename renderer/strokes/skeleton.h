@@ -22,6 +22,7 @@
 //     quadratic B-spline, and its open ends are extended along their tangents to
 //     the surface so planes reach the ends of the object.
 #pragma once
+#include <cmath>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -53,6 +54,7 @@ struct Skeleton {
     std::vector<SkeletonBranch> branches;  // pruned, centred, smoothed
     bool complete = true;                  // false: the time limit stopped the collapse
     size_t collapses = 0;
+    size_t genus = 0;                      // of the welded, hole-closed surface (loops kept)
     double contractMs = 0, collapseMs = 0, branchMs = 0;
 };
 
@@ -85,7 +87,14 @@ private:
     size_t capacity_;
 };
 
-// Distance from `p` to the polyline (closed: the last point joins the first).
-float distanceToPolyline(const V3f& p, const std::vector<V3f>& line, bool closed);
+// The point of the polyline nearest to `p` (closed: the last point joins the
+// first): its distance and its arc length from the first point.
+struct Nearest {
+    float distance = INFINITY, arc = 0;
+};
+Nearest nearestOnPolyline(const V3f& p, const std::vector<V3f>& line, bool closed);
+inline float distanceToPolyline(const V3f& p, const std::vector<V3f>& line, bool closed) {
+    return nearestOnPolyline(p, line, closed).distance;
+}
 
 }  // namespace inkray::strokes

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <tbb/parallel_for.h>
+
 #include "strokes/contours.h"
 #include "strokes/sections.h"
 
@@ -38,6 +40,69 @@ std::vector<std::pair<uint32_t, double>> placements(double lo, double hi, double
     return out;
 }
 
+// Each skeleton plane hatches its own slice of the object: its chains keep the
+// runs of points whose nearest skeleton point is on the plane's branch (near a
+// junction, planes of several branches cut the same surface and would cross) and
+// no further along the branch from the plane's own place than the point is from
+// the branch (where a branch bends through a body, a plane across the bend would
+// otherwise cut the body lengthwise).
+void clipToBranches(std::vector<std::vector<strokes::Streamline>>& cut, const std::vector<uint32_t>& planeBranch,
+                    const std::vector<float>& planeArc, const strokes::Skeleton& skeleton) {
+    const auto& branches = skeleton.branches;
+    std::vector<float> length(branches.size());
+    for (size_t b = 0; b < branches.size(); ++b) {
+        std::vector<V3f> axis = branches[b].points;
+        if (branches[b].closed) axis.push_back(axis.front());
+        length[b] = strokes::polylineLength(axis);
+    }
+    tbb::parallel_for(size_t(0), cut.size(), [&](size_t i) {
+        const uint32_t own = planeBranch[i];
+        std::vector<strokes::Streamline> kept;
+        for (strokes::Streamline& c : cut[i]) {
+            const bool closed = strokes::isClosed(c);
+            std::vector<strokes::Streamline> runs;
+            strokes::Streamline run;
+            bool startsAtFirst = false;
+            auto flush = [&] {
+                if (!run.points.empty()) runs.push_back(std::move(run));
+                run = strokes::Streamline{};
+            };
+            for (size_t k = 0; k < c.points.size(); ++k) {
+                const V3f& p = c.points[k];
+                const strokes::Nearest near = strokes::nearestOnPolyline(p, branches[own].points, branches[own].closed);
+                float along = std::fabs(near.arc - planeArc[i]);
+                if (branches[own].closed) along = std::min(along, length[own] - along);
+                bool mine = along <= near.distance + 1e-6f * length[own];
+                for (size_t b = 0; b < branches.size() && mine; ++b)
+                    if (b != own && strokes::distanceToPolyline(p, branches[b].points, branches[b].closed) < near.distance)
+                        mine = false;
+                if (!mine) {
+                    flush();
+                    continue;
+                }
+                if (k == 0) startsAtFirst = true;
+                run.points.push_back(p);
+                if (k < c.triangles.size()) run.triangles.push_back(c.triangles[k]);
+                if (k < c.curvature.size()) run.curvature.push_back(c.curvature[k]);
+            }
+            const bool endsAtLast = !run.points.empty();
+            flush();
+            // A loop cut open keeps its pieces across its seam as one.
+            if (closed && runs.size() > 1 && startsAtFirst && endsAtLast) {
+                strokes::Streamline& last = runs.back();
+                strokes::Streamline& first = runs.front();
+                last.points.insert(last.points.end(), first.points.begin() + 1, first.points.end());
+                last.triangles.insert(last.triangles.end(), first.triangles.begin() + std::min<long>(1, long(first.triangles.size())), first.triangles.end());
+                last.curvature.insert(last.curvature.end(), first.curvature.begin() + std::min<long>(1, long(first.curvature.size())), first.curvature.end());
+                runs.erase(runs.begin());
+            }
+            for (strokes::Streamline& r : runs)
+                if (r.points.size() >= 2) kept.push_back(std::move(r));
+        }
+        cut[i] = std::move(kept);
+    });
+}
+
 }  // namespace
 
 std::shared_ptr<const strokes::LineSet> sectionLines(const scene::Mesh& m, const std::vector<V3f>& P,
@@ -49,6 +114,8 @@ std::shared_ptr<const strokes::LineSet> sectionLines(const scene::Mesh& m, const
     set->levels = std::max<uint32_t>(levels, 1);
     std::vector<strokes::Plane> planes;
     std::vector<uint32_t> planeLevel;
+    std::vector<uint32_t> planeBranch;  // planes "skeleton": the branch each follows, and where
+    std::vector<float> planeArc;
     bool tooMany = false;
     strokes::SectionOptions options;
     if (L.planes == scene::SectionPlanes::Parallel) {
@@ -117,6 +184,8 @@ std::shared_ptr<const strokes::LineSet> sectionLines(const scene::Mesh& m, const
             for (size_t k = 0; k < frames.size(); ++k) {
                 planes.push_back({frames[k].tangent, frames[k].tangent.dot(frames[k].point), frames[k].point});
                 planeLevel.push_back(level[k]);
+                planeBranch.push_back(uint32_t(&b - skeleton->branches.data()));
+                planeArc.push_back(at[k]);
             }
         }
         options.keepNear = L.keepNear;
@@ -142,6 +211,7 @@ std::shared_ptr<const strokes::LineSet> sectionLines(const scene::Mesh& m, const
     }
     const strokes::SectionMesh mesh(P, m.indices);
     std::vector<std::vector<strokes::Streamline>> cut = strokes::meshSections(mesh, planes, options);
+    if (!planeBranch.empty()) clipToBranches(cut, planeBranch, planeArc, *skeleton);
     // Lines level by level (the hierarchy's order), each level's planes in order.
     for (uint32_t l = 0; l < set->levels; ++l) {
         const float step = L.step * std::min(set->levelSpacing(l), unitCap);
