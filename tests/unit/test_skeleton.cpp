@@ -10,6 +10,8 @@
 #include <cmath>
 
 #include "scene/mesh_io.h"
+#include "render/passes/section_layer.h"
+#include "strokes/sections.h"
 #include "strokes/skeleton.h"
 
 using namespace inkray;
@@ -169,4 +171,61 @@ TEST(Skeleton, SharedShapesFinishAndLookRight) {
         for (const SkeletonBranch& b : s.branches) loops += b.closed;
         EXPECT_EQ(loops > 0, c.loop) << c.file;
     }
+}
+
+// The section layer with planes "skeleton": loops around the tube of a torus,
+// every point on the surface, each plane's chain the one around its branch.
+TEST(SkeletonPlanes, TorusSectionsAreTheTubesCircles) {
+    const float R = 1, a = 0.3f;
+    const Grid g = torus(96, 32, R, a);
+    scene::Mesh m;
+    m.P = g.P, m.indices = g.indices;
+    scene::StrokeLayer L;
+    L.lines = scene::StrokeLines::Sections;
+    L.planes = scene::SectionPlanes::Skeleton;
+    const Skeleton s = meshSkeleton(g.P, g.indices, render::skeletonOptions(L));
+    std::string problem;
+    const auto set = render::sectionLines(m, m.P, L, 0.1f, 1, INFINITY, problem, &s);
+    ASSERT_TRUE(set) << problem;
+    // 2 pi (R + small) / 0.1: about 63 planes, one closed loop each.
+    EXPECT_GE(set->lines.size(), 60u);
+    EXPECT_LE(set->lines.size(), 66u);
+    for (const Streamline& l : set->lines) {
+        EXPECT_TRUE(isClosed(l));
+        for (const V3f& p : l.points) EXPECT_NEAR(std::hypot(std::hypot(p.x, p.y) - R, p.z), a, 0.01f);
+    }
+}
+
+TEST(SkeletonPlanes, NoSkeletonIsAProblemNotACrash) {
+    const Grid g = torus(16, 8, 1, 0.3f);
+    scene::Mesh m;
+    m.P = g.P, m.indices = g.indices;
+    scene::StrokeLayer L;
+    L.lines = scene::StrokeLines::Sections;
+    L.planes = scene::SectionPlanes::Skeleton;
+    std::string problem;
+    Skeleton none;
+    EXPECT_FALSE(render::sectionLines(m, m.P, L, 0.1f, 1, INFINITY, problem, &none));
+    EXPECT_EQ(problem, "Attribute \"strokes\": planes \"skeleton\": this mesh has no skeleton (it collapses to a point)");
+    none.complete = false;
+    EXPECT_FALSE(render::sectionLines(m, m.P, L, 0.1f, 1, INFINITY, problem, &none));
+    EXPECT_EQ(problem, "Attribute \"strokes\": planes \"skeleton\": the skeleton was not found within the time limit");
+    // A time limit too short for the mesh stops the collapse.
+    SkeletonOptions o;
+    o.timeLimitMs = 1e-9;
+    const scene::Mesh bunny = scene::loadMeshFile(shared("stanford-bunny.obj"));
+    EXPECT_FALSE(meshSkeleton(bunny.P, bunny.indices, o).complete);
+}
+
+TEST(SkeletonPlanes, SessionKeepsSkeletons) {
+    const Grid g = torus(32, 12, 1, 0.3f);
+    SkeletonMemory memory(2);
+    const auto a = memory.skeleton(g.P, g.indices, {});
+    EXPECT_EQ(memory.skeleton(g.P, g.indices, {}), a);  // the same object, not recomputed
+    SkeletonOptions other;
+    other.minBranch = 0.2f;
+    EXPECT_NE(memory.skeleton(g.P, g.indices, other), a);
+    const Grid h = torus(32, 12, 1, 0.25f);
+    memory.skeleton(h.P, h.indices, {});
+    EXPECT_EQ(memory.size(), 2u);  // the least recently used went
 }

@@ -506,7 +506,7 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
               "test.rib:2:49: error: Attribute \"strokes\" \"planes\": unknown placement 'bones' "
               "(known: parallel axis spline skeleton)");
     EXPECT_EQ(err(R"("string lines" ["sections"] "string planes" ["skeleton"] "float minbranch" [2])"),
-              "test.rib:2:77: error: Attribute \"strokes\" \"minbranch\": 2 is out of range [0, 1]");
+              "test.rib:2:78: error: Attribute \"strokes\" \"minbranch\": 2 is out of range [0, 1]");
     EXPECT_EQ(err(R"("string lines" ["sections"] "string planes" ["axis"] "point axis" [0 0 0])"),
               "test.rib:2:74: error: Attribute \"strokes\" \"axis\": an axis curve needs at least 2 points, got 1");
     EXPECT_EQ(err(R"("string lines" ["sections"] "string planes" ["axis"])"),
