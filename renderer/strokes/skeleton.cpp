@@ -318,8 +318,10 @@ private:
 // A)) holds parts that have already shrunk where they are, and s doubles each step.
 // Thin parts shrink to curves first, so shortest-first collapse then cuts across
 // them (on the uncontracted mesh a finger collapses into a point). Stops when the
-// area is below `areaRatio` of the original or after `steps` steps.
-std::vector<V3f> contractedPositions(const ClosedMesh& mesh, int steps, double areaRatio) {
+// area is below `areaRatio` of the original, after `steps` steps, or (`inTime`
+// false) when the time limit has passed.
+std::vector<V3f> contractedPositions(const ClosedMesh& mesh, int steps, double areaRatio, double timeLimitMs,
+                                     Clock::time_point t0, bool& inTime) {
     const size_t n = mesh.P.size();
     Eigen::MatrixX3d V(n, 3);
     for (size_t i = 0; i < n; ++i) V.row(Eigen::Index(i)) << mesh.P[i].x, mesh.P[i].y, mesh.P[i].z;
@@ -343,6 +345,10 @@ std::vector<V3f> contractedPositions(const ClosedMesh& mesh, int steps, double a
     double s = 1;
     std::vector<Eigen::Triplet<double>> triplets;
     for (int step = 0; step < steps; ++step) {
+        if (timeLimitMs > 0 && msSince(t0) > timeLimitMs) {
+            inTime = false;
+            break;
+        }
         const double total = vertexAreas(area);
         if (total < areaRatio * total0) break;
         triplets.clear();
@@ -725,9 +731,13 @@ Skeleton meshSkeleton(const std::vector<V3f>& P, const std::vector<uint32_t>& in
     // Decimate (topology kept), contract the coarse mesh, collapse it to the skeleton.
     Collapser collapser(mesh);
     out.complete = collapser.run(std::max<size_t>(options.contractionVertices, 4), options.timeLimitMs, t0);
+    if (!out.complete) return out;
     std::vector<uint32_t> ids;
     const ClosedMesh coarse = collapser.liveMesh(ids);
-    const std::vector<V3f> shrunk = contractedPositions(coarse, options.contractionSteps, 1e-3);
+    bool inTime = true;
+    const std::vector<V3f> shrunk =
+        contractedPositions(coarse, options.contractionSteps, 1e-3, options.timeLimitMs, t0, inTime);
+    if (!(out.complete = inTime)) return out;
     for (size_t i = 0; i < ids.size(); ++i) collapser.setShrunk(ids[i], shrunk[i]);
     out.contractMs = msSince(t0);
     out.complete = out.complete && collapser.run(0, options.timeLimitMs, t0);
