@@ -7,6 +7,8 @@
 #include <map>
 #include <queue>
 
+#include <tbb/parallel_for.h>
+
 #include <Eigen/Geometry>
 #include <Eigen/Sparse>
 
@@ -706,6 +708,44 @@ float rayToMesh(const ClosedMesh& mesh, const V3f& o, const V3f& d) {
 
 }  // namespace
 
+std::vector<AxisFrame> branchFrames(const SkeletonBranch& branch, const std::vector<float>& at) {
+    std::vector<V3f> axis = branch.points;
+    if (branch.closed && !axis.empty()) axis.push_back(axis.front());
+    std::vector<AxisFrame> out = axisFrames(axis, at);
+    const size_t n = axis.size();
+    if (n < 2 || branch.radius.size() != branch.points.size()) return out;
+    // Segment midpoints' arc lengths, directions and lengths.
+    std::vector<double> mid(n - 1);
+    std::vector<V3f> dir(n - 1);
+    std::vector<float> len(n - 1);
+    double arc = 0;
+    for (size_t i = 0; i + 1 < n; ++i) {
+        const V3f d = axis[i + 1] - axis[i];
+        len[i] = d.length();
+        dir[i] = normalizedOr(d, V3f(0, 0, 1));
+        mid[i] = arc + 0.5 * len[i];
+        arc += len[i];
+    }
+    const double total = arc;
+    for (size_t k = 0; k < out.size(); ++k) {
+        // The radius at this arc length (the nearest sample's).
+        size_t j = 0;
+        float best = INFINITY;
+        for (size_t i = 0; i < branch.points.size(); ++i)
+            if (float d = (branch.points[i] - out[k].point).length(); d < best) best = d, j = i;
+        const double sigma = std::max(double(branch.radius[j]), 1e-12 * total);
+        V3f sum(0, 0, 0);
+        for (size_t i = 0; i + 1 < n; ++i) {
+            double d = std::fabs(mid[i] - double(at[k]));
+            if (branch.closed) d = std::min(d, total - d);
+            if (d > 3 * sigma) continue;
+            sum += dir[i] * float(len[i] * std::exp(-0.5 * d * d / (sigma * sigma)));
+        }
+        out[k].tangent = normalizedOr(sum, out[k].tangent);
+    }
+    return out;
+}
+
 Nearest nearestOnPolyline(const V3f& p, const std::vector<V3f>& line, bool closed) {
     Nearest best;
     const size_t n = line.size();
@@ -784,7 +824,12 @@ Skeleton meshSkeleton(const std::vector<V3f>& P, const std::vector<uint32_t>& in
             if (degree[b.nodes.front()] == 1) extend(true);
             if (degree[b.nodes.back()] == 1) extend(false);
         }
-        out.branches.push_back({std::move(pts), b.closed});
+        // The local radius: distance to the nearest vertex of the decimated surface.
+        std::vector<float> radius(pts.size(), INFINITY);
+        tbb::parallel_for(size_t(0), pts.size(), [&](size_t i) {
+            for (const V3f& q : coarse.P) radius[i] = std::min(radius[i], (q - pts[i]).length());
+        });
+        out.branches.push_back({std::move(pts), std::move(radius), b.closed});
     }
     out.branchMs = msSince(t1);
     return out;

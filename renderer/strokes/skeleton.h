@@ -29,6 +29,7 @@
 #include <mutex>
 #include <vector>
 
+#include "strokes/sections.h"
 #include "util/math.h"
 
 namespace inkray::strokes {
@@ -44,8 +45,15 @@ struct SkeletonOptions {
 
 struct SkeletonBranch {
     std::vector<V3f> points;  // object space; a closed branch does not repeat its first point
+    std::vector<float> radius;  // at each point: the distance to the nearest vertex of the surface
     bool closed = false;
 };
+
+// Plane frames along a branch for sections: the point at each arc length and a
+// normal that turns no faster than the object is thick (the branch's direction
+// averaged over a Gaussian window as wide as the local radius), so that the
+// planes of a branch through a fat body do not cross inside it.
+std::vector<AxisFrame> branchFrames(const SkeletonBranch& branch, const std::vector<float>& at);
 
 struct Skeleton {
     // The collapse's graph: node positions and segments (before pruning).

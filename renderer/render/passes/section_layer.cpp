@@ -180,7 +180,7 @@ std::shared_ptr<const strokes::LineSet> sectionLines(const scene::Mesh& m, const
                 tooMany = true;
                 break;
             }
-            const std::vector<strokes::AxisFrame> frames = strokes::axisFrames(axis, at);
+            const std::vector<strokes::AxisFrame> frames = strokes::branchFrames(b, at);
             for (size_t k = 0; k < frames.size(); ++k) {
                 planes.push_back({frames[k].tangent, frames[k].tangent.dot(frames[k].point), frames[k].point});
                 planeLevel.push_back(level[k]);
