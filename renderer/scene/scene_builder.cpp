@@ -429,7 +429,9 @@ namespace {
 // layer; "int layers" sets the count, else the longest parameter does.
 // Parameters that hold one curve for all the layers, not a value per layer.
 bool wholeAttributeParam(const std::string& name) {
-    return name == "axis" || name == "controlpoints" || name == "controlnormals";
+    return name == "axis" || name == "controlpoints" || name == "controlnormals" || name == "roi" ||
+           name == "roicurve" || name == "widthbefore" || name == "widthafter" || name == "spacingbefore" ||
+           name == "spacingafter" || name == "silhouettebefore" || name == "silhouetteafter";
 }
 
 void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<StrokeLayer>& layers, const M44d& ctm) {
@@ -488,7 +490,8 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                 if (kind == "streamlines") L.lines = StrokeLines::Streamlines;
                 else if (kind == "contours") L.lines = StrokeLines::Contours;
                 else if (kind == "sections") L.lines = StrokeLines::Sections;
-                else sceneError(q.loc, where + "lines\": unknown kind '" + kind + "' (known: streamlines contours sections)");
+                else if (kind == "contouring") L.lines = StrokeLines::Contouring;
+                else sceneError(q.loc, where + "lines\": unknown kind '" + kind + "' (known: streamlines contours sections contouring)");
             } else if (nm == "planes") {
                 const std::string& kind = text(i);
                 if (kind == "parallel") L.planes = SectionPlanes::Parallel;
@@ -554,6 +557,67 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                 L.keepNear = number(i, 0, 1000);
             } else if (nm == "minbranch") {
                 L.minBranch = number(i, 0, 1);
+            } else if (nm == "roi") {
+                if (q.isStringType() || q.floats.size() % 2 != 0 || q.floats.empty())
+                    sceneError(q.loc, where + "roi\": expected pairs of numbers (start and end along the axis, 0..1)");
+                auto& rois = L.contouring.rois;
+                rois.clear();
+                for (size_t a = 0; a + 1 < q.floats.size(); a += 2) {
+                    const float lo = q.floats[a], hi = q.floats[a + 1];
+                    char buf[200];
+                    if (!(lo >= 0 && hi <= 1 && lo < hi)) {
+                        std::snprintf(buf, sizeof buf, "\": [%g, %g] is not a range inside the axis (0 <= start < end <= 1)",
+                                      double(lo), double(hi));
+                        sceneError(q.loc, where + "roi" + buf);
+                    }
+                    if (!rois.empty() && lo < rois.back().second) {
+                        std::snprintf(buf, sizeof buf, "\": [%g, %g] overlaps the one before (give them in order, apart)",
+                                      double(lo), double(hi));
+                        sceneError(q.loc, where + "roi" + buf);
+                    }
+                    rois.push_back({lo, hi});
+                }
+            } else if (nm == "roicurve") {
+                if (q.decl.type != rib::ParamType::Point) sceneError(q.loc, where + "roicurve\": expected points (\"point roicurve\")");
+                if (q.floats.size() < 9)
+                    sceneError(q.loc, where + "roicurve\": a closed curve needs at least 3 points, got " +
+                                          std::to_string(q.floats.size() / 3));
+                L.contouring.roiCurve.clear();
+                for (size_t a = 0; a + 2 < q.floats.size(); a += 3) {
+                    const V3f v(q.floats[a], q.floats[a + 1], q.floats[a + 2]);
+                    if (!finite(v)) sceneError(q.loc, where + "roicurve\": a point is not a finite number");
+                    L.contouring.roiCurve.push_back(xformPoint(ctm, v));
+                }
+            } else if (nm == "widthbefore" || nm == "widthafter" || nm == "spacingbefore" || nm == "spacingafter" ||
+                       nm == "silhouettebefore" || nm == "silhouetteafter") {
+                if (q.isStringType() || q.floats.size() % 2 != 0 || q.floats.size() < 4)
+                    sceneError(q.loc, where + nm + "\": expected a function curve: 2 or more (x, y) pairs");
+                for (size_t a = 0; a + 1 < q.floats.size(); a += 2) {
+                    const float x = q.floats[a], y = q.floats[a + 1];
+                    if (!(x >= 0 && x <= 1) || !(y >= 0 && y < 1e6f))
+                        sceneError(q.loc, where + nm + "\": x must be in [0, 1] and y a number >= 0");
+                    if (a > 0 && !(x > q.floats[a - 2]))
+                        sceneError(q.loc, where + nm + "\": the function curve is not monotone in its parameter "
+                                                       "(each x must be larger than the one before)");
+                }
+                ContouringRules& c = L.contouring;
+                std::vector<float>& out = nm == "widthbefore"     ? c.widthBefore
+                                          : nm == "widthafter"    ? c.widthAfter
+                                          : nm == "spacingbefore" ? c.spacingBefore
+                                          : nm == "spacingafter"  ? c.spacingAfter
+                                          : nm == "silhouettebefore" ? c.silhouetteBefore
+                                                                     : c.silhouetteAfter;
+                out.assign(q.floats.begin(), q.floats.end());
+            } else if (nm == "roiscale") {
+                L.contouring.scale = number(i, 1, 100);
+            } else if (nm == "horizonwidth") {
+                L.contouring.horizonWidth = number(i, 0, 100);
+            } else if (nm == "horizonspacing") {
+                L.contouring.horizonSpacing = number(i, 0.1f, 100);
+            } else if (nm == "silhouette") {
+                L.contouring.silhouette = number(i, 0, 100);
+            } else if (nm == "jitter") {
+                L.contouring.jitter = number(i, 0, 0.5f);
             } else if (nm == "tone") {
                 L.toneSource = text(i);
             } else if (nm == "halo") {
@@ -603,11 +667,16 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                                                "silhouettefade "
                                                "smoothing homogeneity anisotropy tipapproach twosided "
                                                "planes normal normalspace axis axissmoothing keepnear minbranch tone halo controlpoints controlnormals "
-                                               "between)");
+                                               "between roi roicurve roiscale horizonwidth horizonspacing silhouette jitter "
+                                               "widthbefore widthafter spacingbefore spacingafter silhouettebefore "
+                                               "silhouetteafter)");
         }
     }
     for (StrokeLayer& L : layers) {
         L.loc = loc;
+        if (L.lines == StrokeLines::Contouring && L.axis.size() < 3)
+            sceneError(loc, "Attribute \"strokes\": lines \"contouring\" need an axis curve of at least 3 points "
+                            "(\"point axis\" [...]), got " + std::to_string(L.axis.size()));
         if (L.lines == StrokeLines::Sections && L.planes == SectionPlanes::Axis && L.axis.size() < 2)
             sceneError(loc, "Attribute \"strokes\": planes \"axis\" need an axis curve (\"point axis\" [...])");
         if (L.lines == StrokeLines::Sections && L.planes == SectionPlanes::Spline &&
@@ -621,6 +690,14 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
     for (StrokeLayer& L : layers) {
         if (L.lines == StrokeLines::Sections && !p.find("halo")) L.halo = 1;
     }
+    // Contouring layers draw the rules' widths, smooth their axis by the paper's
+    // three passes, and keep plain drawing order.
+    for (StrokeLayer& L : layers)
+        if (L.lines == StrokeLines::Contouring) {
+            if (L.widthLoc.line == 0 && L.shader.empty() && L.width == StrokeLayer::kToneWidth)
+                L.width = StrokeLayer::kContouringWidth, L.density = StrokeLayer::kContouringDensity;
+            if (!p.find("axissmoothing")) L.axisSmoothing = 3;
+        }
     for (StrokeLayer& L : layers)
         if (L.lines == StrokeLines::Sections && L.widthLoc.line == 0 && L.shader.empty()) {
             if (L.width == StrokeLayer::kToneWidth) L.width = StrokeLayer::kSectionWidth;

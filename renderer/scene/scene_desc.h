@@ -42,9 +42,27 @@ struct ShaderRef {
 // One layer of object-space streamline hatching: Attribute "strokes" (docs/strokes.md).
 // What a stroke layer draws: evenly spaced streamlines of a direction field, or
 // the mesh's feature lines (silhouettes, creases, borders).
-enum class StrokeLines { Streamlines, Contours, Sections };
+enum class StrokeLines { Streamlines, Contours, Sections, Contouring };
 // How a section layer's planes are placed (docs/sections.md).
 enum class SectionPlanes { Parallel, Axis, Spline, Skeleton };
+
+// Perspective contouring (lines "contouring"; docs/contouring.md): sections along
+// an axis curve whose width and spacing follow the emphasis rules around regions
+// of interest, and a silhouette that thins towards their horizons.
+struct ContouringRules {
+    // ROIs as [start, end] fractions of the axis's arc length, sorted, apart.
+    std::vector<std::pair<float, float>> rois;
+    std::vector<V3f> roiCurve;   // a closed curve (world space) projected onto the surface: one more ROI, and its highlight
+    float scale = 1.5f;          // s of value = s - d, in ROI half-lengths
+    float horizonWidth = 3;      // line width at a ROI's horizon, pixels
+    float horizonSpacing = 2.5f; // spacing at a horizon, x the layer's spacing
+    float silhouette = 1.5f;     // silhouette width at a ROI's border, pixels (0: no silhouette)
+    float jitter = 0.05f;        // random width variation of each contour line (+-, fraction)
+    // Function curves outside the ROIs: (x, y) pairs, x from 0 (the ROI's border)
+    // to 1 (the axis's end, or halfway to the next ROI), y multiplying the value at
+    // the border. Empty: constant.
+    std::vector<float> widthBefore, widthAfter, spacingBefore, spacingAfter, silhouetteBefore, silhouetteAfter;
+};
 
 struct StrokeLayer {
     StrokeLines lines = StrokeLines::Streamlines;  // "string lines"
@@ -69,6 +87,9 @@ struct StrokeLayer {
     // is its darkness under the line.
     static constexpr const char* kSectionWidth = "max(min(tone, 0.9) * spacing * clamp(gap, 1, 1.5), 1)";
     static constexpr const char* kSectionDensity = "min(min(tone, 0.9) * spacing * clamp(gap, 1, 1.5), 1)";
+    // Contouring layers draw the emphasis rules' width (`rule`, pixels).
+    static constexpr const char* kContouringWidth = "rule";
+    static constexpr const char* kContouringDensity = "1";
     std::string width = kToneWidth;   // formula (pixels), or empty with `shader`
     std::string density = kToneDensity;  // formula, 0..1
     std::string shader;               // a stroke shader with output width / density
@@ -97,6 +118,7 @@ struct StrokeLayer {
     int between = 8;
     float keepNear = 2;               // axis planes: chains within this x the nearest one's distance
     float minBranch = 0.1f;           // planes "skeleton": shorter leaf branches (x the object's size) pruned
+    ContouringRules contouring;       // lines "contouring"
     std::string toneSource = "Ci";    // the frame output the `tone` symbol reads
     float halo = 0;                   // pixels of paper around the lines drawn after the first quarter (sections: 1)
     SourceLoc loc;                    // the Attribute (for problems found when the lines are made)

@@ -219,21 +219,6 @@ std::vector<std::vector<Streamline>> meshSections(const SectionMesh& mesh, const
     return out;
 }
 
-std::vector<V3f> chaikinReverse(const std::vector<V3f>& points, int times) {
-    std::vector<V3f> p = points;
-    for (int it = 0; it < times && p.size() > 4; ++it) {
-        std::vector<V3f> q;
-        q.push_back(p.front());
-        // The coarse point between fine points 2i and 2i+1, from them and their
-        // outer neighbours.
-        for (size_t i = 2; i + 2 < p.size(); i += 2)
-            q.push_back(p[i - 1] * -0.25f + p[i] * 0.75f + p[i + 1] * 0.75f + p[i + 2] * -0.25f);
-        q.push_back(p.back());
-        p = std::move(q);
-    }
-    return p;
-}
-
 float polylineLength(const std::vector<V3f>& points) {
     double len = 0;
     for (size_t i = 1; i < points.size(); ++i) len += double((points[i] - points[i - 1]).length());

@@ -84,11 +84,57 @@ inline std::vector<std::vector<Streamline>> meshSections(const SectionMesh& mesh
     return meshSections(mesh, planes, SectionOptions{});
 }
 
-// Chaikin's reverse subdivision of an open polyline (Samavati and Bartels):
-// q_j = -1/4 p_{i-1} + 3/4 p_i + 3/4 p_{i+1} - 1/4 p_{i+2} over each pair, the end
-// points kept; applied `times` times (each about halves the point count). Exact on
-// points sampled from a quadratic B-spline by Chaikin subdivision.
-std::vector<V3f> chaikinReverse(const std::vector<V3f>& points, int times);
+// Chaikin's reverse subdivision (Samavati and Bartels): each pair of fine points
+// gives one coarse point q_j = -1/4 p_{i-1} + 3/4 p_i + 3/4 p_{i+1} - 1/4 p_{i+2};
+// an open polyline keeps its end points, a closed one wraps. Applied `times` times
+// (each about halves the point count; stops below 5 points, 8 when closed). Exact
+// on points made by Chaikin subdivision: it gives back the quadratic B-spline's
+// control points (in double precision to the last bits).
+template <class V>
+std::vector<V> chaikinReverse(const std::vector<V>& points, int times, bool closed = false) {
+    using T = typename V::BaseType;
+    const T a = T(-0.25), b = T(0.75);
+    std::vector<V> p = points;
+    for (int it = 0; it < times && p.size() > (closed ? 7u : 4u); ++it) {
+        std::vector<V> q;
+        const size_t n = p.size();
+        if (closed) {
+            // Coarse point j sits between fine points 2j - 1 and 2j.
+            for (size_t j = 0; 2 * j + 1 < n; ++j) {
+                const size_t i = (2 * j + n - 1) % n;
+                q.push_back(p[(i + n - 1) % n] * a + p[i] * b + p[(i + 1) % n] * b + p[(i + 2) % n] * a);
+            }
+        } else {
+            q.push_back(p.front());
+            for (size_t i = 2; i + 2 < n; i += 2) q.push_back(p[i - 1] * a + p[i] * b + p[i + 1] * b + p[i + 2] * a);
+            q.push_back(p.back());
+        }
+        p = std::move(q);
+    }
+    return p;
+}
+
+// Chaikin's corner cutting, `times` times: a control polygon refined towards its
+// quadratic B-spline (an open curve keeps its end points as well, so that
+// chaikinReverse undoes it exactly).
+template <class V>
+std::vector<V> chaikinSubdivide(const std::vector<V>& points, int times, bool closed = false) {
+    using T = typename V::BaseType;
+    const T a = T(0.75), b = T(0.25);
+    std::vector<V> q = points;
+    for (int it = 0; it < times && q.size() >= 3; ++it) {
+        std::vector<V> r;
+        const size_t n = q.size(), segments = closed ? n : n - 1;
+        if (!closed) r.push_back(q.front());
+        for (size_t i = 0; i < segments; ++i) {
+            const V &p0 = q[i], &p1 = q[(i + 1) % n];
+            r.push_back(p0 * a + p1 * b), r.push_back(p0 * b + p1 * a);
+        }
+        if (!closed) r.push_back(q.back());
+        q = std::move(r);
+    }
+    return q;
+}
 
 // An axis polyline resampled at uniform arc length: the point and unit tangent at
 // each of the arc lengths `at` (clamped to the curve).

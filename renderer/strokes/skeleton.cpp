@@ -621,43 +621,11 @@ bool loopAround(const std::vector<Streamline>& chains, const V3f& p, const V3f& 
 // holds its neighbours back.
 void centre(std::vector<V3f>& p, bool closed, const SectionMesh& mesh, int passes, int smoothing);
 
-std::vector<V3f> chaikinReverseClosed(const std::vector<V3f>& p, int times) {
-    std::vector<V3f> q = p;
-    for (int it = 0; it < times && q.size() >= 8; ++it) {
-        std::vector<V3f> c;
-        const size_t n = q.size();
-        for (size_t i = 0; i + 1 < n; i += 2)
-            c.push_back(q[(i + n - 1) % n] * -0.25f + q[i] * 0.75f + q[i + 1] * 0.75f + q[(i + 2) % n] * -0.25f);
-        q = std::move(c);
-    }
-    return q;
-}
-
-// Chaikin's corner cutting: the control polygon refined towards its quadratic
-// B-spline (an open curve keeps its end points).
-std::vector<V3f> chaikinRefine(const std::vector<V3f>& p, bool closed, int times) {
-    std::vector<V3f> q = p;
-    for (int it = 0; it < times && q.size() >= 3; ++it) {
-        std::vector<V3f> r;
-        const size_t n = q.size(), segments = closed ? n : n - 1;
-        if (!closed) r.push_back(q.front());
-        for (size_t i = 0; i < segments; ++i) {
-            const V3f &a = q[i], &b = q[(i + 1) % n];
-            if (closed || i > 0) r.push_back(a * 0.75f + b * 0.25f);
-            if (closed || i + 1 < segments) r.push_back(a * 0.25f + b * 0.75f);
-        }
-        if (!closed) r.push_back(q.back());
-        q = std::move(r);
-    }
-    return q;
-}
-
 void centre(std::vector<V3f>& p, bool closed, const SectionMesh& mesh, int passes, int smoothing) {
     const size_t n = p.size();
     if (n < 3 || passes <= 0) return;
     // The smoothed branch, resampled back to the samples' arc lengths for its tangents.
-    std::vector<V3f> smooth = closed ? chaikinRefine(chaikinReverseClosed(p, smoothing), true, smoothing + 1)
-                                     : chaikinRefine(chaikinReverse(p, smoothing), false, smoothing + 1);
+    const std::vector<V3f> smooth = chaikinSubdivide(chaikinReverse(p, smoothing, closed), smoothing + 1, closed);
     const std::vector<V3f> t = tangents(resampledPolyline(smooth, closed, n), closed);
     if (t.size() != n) return;
     std::vector<Plane> planes(n);
@@ -805,10 +773,8 @@ Skeleton meshSkeleton(const std::vector<V3f>& P, const std::vector<uint32_t>& in
         for (uint32_t n : b.nodes) pts.push_back(out.nodes[n]);
         pts = resampledPolyline(pts, b.closed, std::max<size_t>(b.closed ? 8 : 4, size_t(std::ceil(b.length / (diag / 100)))));
         centre(pts, b.closed, sections, options.centring, options.smoothing);
-        if (b.closed) {
-            pts = chaikinRefine(chaikinReverseClosed(pts, options.smoothing), true, options.smoothing + 1);
-        } else {
-            pts = chaikinRefine(chaikinReverse(pts, options.smoothing), false, options.smoothing + 1);
+        pts = chaikinSubdivide(chaikinReverse(pts, options.smoothing, b.closed), options.smoothing + 1, b.closed);
+        if (!b.closed) {
             // Open ends run on to the surface along their tangents, so the planes
             // reach the tips of the object (ends at junctions stay).
             auto extend = [&](bool atFront) {

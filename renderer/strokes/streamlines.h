@@ -41,6 +41,8 @@ struct Streamline {
     std::vector<V3f> points;
     std::vector<uint32_t> triangles;  // the triangle each point lies in
     std::vector<float> curvature;     // max(|k1|, |k2|) at each point
+    std::vector<float> rule;          // contouring layers: the emphasis rules' width at each point, pixels
+    bool feature = false;             // a silhouette drawn by a layer of another kind (seen as contours are)
 };
 
 // A mesh whose indices point past its vertices, or a spacing that is not a

@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "inkray/slc/compiler.h"
+#include "render/passes/contouring.h"
 #include "render/passes/section_layer.h"
 #include "render/session.h"
 #include "shading/builtin_lights.h"
@@ -45,6 +46,7 @@ const std::vector<std::string> kSymbols = {
     "gap",        // distance to the nearest neighbouring line / spacing (at most 2)
     "tone",       // the shaded frame's darkness under the point (0 paper .. 1 black)
     "line",       // a number in [0, 1) of the line's own, the same every frame (seeds)
+    "rule",       // contouring layers: the emphasis rules' width here, pixels (0 elsewhere)
 };
 
 }  // namespace
@@ -200,6 +202,7 @@ struct LayerJob {
     bool traced = false;  // by this pass (not from a cache)
     std::shared_ptr<CompiledFormula> formula;
     float spacingObject = 0, scale = 1;  // object spacing, and world units per object unit
+    float pixelObject = 0;               // a pixel at the object's centre, object units
     // Level of detail (streamlines at "pixelspacing"): the hierarchy's level 0
     // spacing (object units), and how many levels this camera can need.
     bool lod = false;
@@ -251,7 +254,7 @@ class Evaluator {
         const float spacingWorld = job.spacingObject * job.scale;
         std::vector<Vertex> vx(n);
         std::vector<uint8_t> front(n, 0);
-        const bool contour = L.lines == scene::StrokeLines::Contours;
+        const bool contour = L.lines == scene::StrokeLines::Contours || l.feature;
         for (size_t k = 0; k < n; ++k)
             vx[k].world = identity ? l.points[k] : xformPoint(m.objectToWorld, l.points[k]);
         for (size_t k = 0; k < n; ++k) {
@@ -259,7 +262,7 @@ class Evaluator {
             const V3f N = normalAt(m, l.triangles[k], p);
             const V3f V = cam_.perspective() ? normalizedOr(eye_ - p, -viewAxis_) : -viewAxis_;
             float facing = N.dot(V);
-            front[k] = facing > 0 || !job.cullBack;
+            front[k] = facing > 0 || !job.cullBack || contour;
             const V3f Nf = facing < 0 ? -N : N;
             facing = std::fabs(facing);
             float depth = 0;
@@ -286,6 +289,7 @@ class Evaluator {
             sym_[6][k] = arc[k] / total;
             sym_[8][k] = tone_ ? tone_->at(vx[k].raster) : 0.f;
             sym_[9][k] = lineSeed;
+            sym_[10][k] = k < l.rule.size() ? l.rule[k] : 0.f;
             if (job.lod) {
                 lodAt(job, lineIndex, k, pix);
             } else {
@@ -730,7 +734,7 @@ class Evaluator {
     const std::map<std::string, ToneImage>* tones_;
     const ToneImage* tone_ = nullptr;  // the current line's layer's
     V3f eye_, viewAxis_;
-    std::vector<float> sym_[10];
+    std::vector<float> sym_[11];
     std::vector<float> corr_, lod_, width_, density_, offset_, tmp_, cos_, vis2_;
     std::vector<V3f> P_, N_, pts_, bisect_;
     std::vector<uint32_t> who_, idx_, order_;
@@ -897,17 +901,19 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
         const scene::StrokeLayer& L = *j.layer;
         const MeshView& view = objectSpace[j.meshIndex];
         const float diag = std::max((view.hi - view.lo).length(), 1e-20f);
+        // From target pixels at the object's centre (tips, contour samples).
+        const V3f centre = xformPoint(j.mesh->objectToWorld, (view.lo + view.hi) * 0.5f);
+        const float pixCentre = camera.pixelSizeAt(std::max(camera.depth(centre), camera.nearClip()));
+        j.pixelObject = pixCentre / j.scale;
         if (L.spacing > 0) {
             j.spacingObject = j.baseObject = L.spacing;
             continue;
         }
-        // From target pixels at the object's centre (tips, contour samples).
-        const V3f centre = xformPoint(j.mesh->objectToWorld, (view.lo + view.hi) * 0.5f);
-        const float pixCentre = camera.pixelSizeAt(std::max(camera.depth(centre), camera.nearClip()));
         j.spacingObject = std::clamp(L.pixelSpacing * pixCentre / j.scale, diag / 2000, diag / 4);
         if (L.lines == scene::StrokeLines::Contours) continue;
-        if (L.lines == scene::StrokeLines::Sections && L.planes == scene::SectionPlanes::Spline) {
-            j.baseObject = j.spacingObject;  // a fixed count of planes: one level
+        if ((L.lines == scene::StrokeLines::Sections && L.planes == scene::SectionPlanes::Spline) ||
+            L.lines == scene::StrokeLines::Contouring) {
+            j.baseObject = j.spacingObject;  // placed by count or by the emphasis rules: one level
             continue;
         }
         // A hierarchy from a quarter of the diagonal down, deep enough for the
@@ -933,6 +939,10 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             const auto& N = objectSpace[j.meshIndex].N;
             if (L.lines == scene::StrokeLines::Contours) {
                 j.lines = contourLines(*j.mesh, P, N, L, camera, L.step * j.spacingObject);
+                return;
+            }
+            if (L.lines == scene::StrokeLines::Contouring) {
+                j.lines = contouringLines(*j.mesh, P, N, L, camera, j.spacingObject, j.pixelObject, j.problem);
                 return;
             }
             if (L.lines == scene::StrokeLines::Sections) {
