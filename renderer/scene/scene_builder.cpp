@@ -674,7 +674,9 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
     }
     for (StrokeLayer& L : layers) {
         L.loc = loc;
-        if (L.lines == StrokeLines::Contouring && L.axis.size() < 3)
+        // (The axis may come in a later request, a sketch file read with ReadArchive:
+        // a layer still without one is reported when the frame renders.)
+        if (L.lines == StrokeLines::Contouring && p.find("axis") && L.axis.size() < 3)
             sceneError(loc, "Attribute \"strokes\": lines \"contouring\" need an axis curve of at least 3 points "
                             "(\"point axis\" [...]), got " + std::to_string(L.axis.size()));
         if (L.lines == StrokeLines::Sections && L.planes == SectionPlanes::Axis && L.axis.size() < 2)

@@ -479,7 +479,24 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
               "pixelspacing step minlength color width density shader dotspacing taper tiplength "
               "minpiece silhouettefade smoothing homogeneity "
               "anisotropy tipapproach twosided planes normal normalspace axis axissmoothing keepnear minbranch tone "
-              "halo controlpoints controlnormals between)");
+              "halo controlpoints controlnormals between roi roicurve roiscale horizonwidth horizonspacing "
+              "silhouette jitter widthbefore widthafter spacingbefore spacingafter silhouettebefore "
+              "silhouetteafter)");
+    // Perspective contouring (docs/contouring.md).
+    EXPECT_EQ(err(R"("string lines" ["contouring"] "point axis" [0 0 0 0 0 1])"),
+              "test.rib:2:1: error: Attribute \"strokes\": lines \"contouring\" need an axis curve of at least 3 "
+              "points (\"point axis\" [...]), got 2");
+    EXPECT_EQ(err(R"("string lines" ["contouring"] "point axis" [0 0 0 0 0 1 0 0 2] "float roi" [0.8 1.2])"),
+              "test.rib:2:84: error: Attribute \"strokes\" \"roi\": [0.8, 1.2] is not a range inside the axis "
+              "(0 <= start < end <= 1)");
+    EXPECT_EQ(err(R"("string lines" ["contouring"] "point axis" [0 0 0 0 0 1 0 0 2] "float roi" [0.5 0.7 0.6 0.9])"),
+              "test.rib:2:84: error: Attribute \"strokes\" \"roi\": [0.6, 0.9] overlaps the one before (give them "
+              "in order, apart)");
+    EXPECT_EQ(err(R"("string lines" ["contouring"] "point axis" [0 0 0 0 0 1 0 0 2] "float widthafter" [0 1 0.5 2 0.4 1])"),
+              "test.rib:2:84: error: Attribute \"strokes\" \"widthafter\": the function curve is not monotone in "
+              "its parameter (each x must be larger than the one before)");
+    EXPECT_EQ(err(R"("string lines" ["contouring"] "point axis" [0 0 0 0 0 1 0 0 2] "point roicurve" [0 0 0 1 0 0])"),
+              "test.rib:2:84: error: Attribute \"strokes\" \"roicurve\": a closed curve needs at least 3 points, got 2");
     // The longest parameter sets the layer count; a shorter one (not 1) is an error.
     EXPECT_EQ(err(R"("float rotation" [0 45] "float spacing" [1 2 3])"),
               "test.rib:2:21: error: Attribute \"strokes\" \"rotation\": 2 values for 3 layers "
@@ -489,7 +506,7 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
               "(known: curvature)");
     EXPECT_EQ(err(R"("string lines" ["outlines"])"),
               "test.rib:2:21: error: Attribute \"strokes\" \"lines\": unknown kind 'outlines' "
-              "(known: streamlines contours sections)");
+              "(known: streamlines contours sections contouring)");
     EXPECT_EQ(err(R"("string lines" ["contours"] "float creaseangle" [200])"),
               "test.rib:2:49: error: Attribute \"strokes\" \"creaseangle\": 200 is out of range [0, 180]");
     EXPECT_EQ(err(R"("float taper" [2])"),

@@ -205,6 +205,11 @@ std::shared_ptr<const strokes::LineSet> contouringLines(const scene::Mesh& m, co
     auto set = std::make_shared<strokes::LineSet>();
     set->baseSpacing = float(spacing);
     set->levels = 1;
+    if (L.axis.size() < 3) {
+        problem = "Attribute \"strokes\": lines \"contouring\" need an axis curve of at least 3 points "
+                  "(\"point axis\" [...]), got " + std::to_string(L.axis.size());
+        return nullptr;
+    }
     const std::vector<V3f> axis = contouringAxis(m, L);
     const double length = strokes::polylineLength(axis);
     if (!(length > 0)) return set;
