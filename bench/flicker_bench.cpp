@@ -4,9 +4,14 @@
 // and with screen-space hatching (shaders/screenhatch.sl), every pair of
 // consecutive frames warped onto each other (bench/flicker.h).
 // Prints flicker (ours), flicker_baseline and flicker_ratio over the moving
-// objects, medians over the frame pairs, and per object.
+// objects, medians over the frame pairs, and per object. Then the same for a
+// turntable of perspective contouring (issue 14, docs/contouring.md): the curved
+// vessel of scenes/contouring/vessel.rib with two ROIs, turning 3 degrees a frame,
+// against screen-space hatching of the same frames (contouring_flicker_ratio;
+// the issue's goal is 0.1 at most).
 // flicker_bench [--frames N] [--res WxH] [--errors DIR]   (default: 24 frames at 640x400;
 // --errors writes the first pair's per-pixel differences)
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <string>
@@ -73,5 +78,42 @@ int main(int argc, char** argv) {
     for (auto& [n, v] : objO)
         std::printf("%s_flicker=%.4f %s_flicker_baseline=%.4f\n", n.c_str(), bench::median(v),
                     n.c_str(), bench::median(objB[n]));
+    // Perspective contouring on a turntable.
+    std::string axis;
+    for (int i = 0; i <= 24; ++i) {
+        const double t = 240.0 * M_PI / 180 * i / 24;
+        char b[64];
+        std::snprintf(b, sizeof b, "%.4f %.4f 0  ", 1.3 * std::cos(t), 1.3 * std::sin(t));
+        axis += b;
+    }
+    std::string rib =
+        "Option \"penink\" \"int composite\" [1] \"color papercolor\" [0.97 0.95 0.89]\n"
+        "Option \"strokes\" \"string composite\" [\"over\"]\n"
+        "Format 640 400 1\nPixelSamples 3 3\nPixelFilter \"gaussian\" 2 2\nProjection \"perspective\" \"fov\" [32]\n";
+    for (int f = 1; f <= frames; ++f) {
+        rib += "FrameBegin " + std::to_string(f) + "\n";
+        rib += "Display \"c.####.exr\" \"openexr\" \"rgba\"\nDisplay \"+c.####.exr\" \"openexr\" \"P\"\n"
+               "Display \"+c.####.exr\" \"openexr\" \"Pref\"\nDisplay \"+c.####.exr\" \"openexr\" \"id\"\n";
+        rib += "Translate 0 -0.5 6\nRotate -40 1 0 0\nWorldBegin\n"
+               "LightSource \"distantlight\" 1 \"from\" [-3 5 -4] \"to\" [0 0 0] \"intensity\" [1]\n"
+               "AttributeBegin\nAttribute \"identifier\" \"name\" [\"vessel\"]\n";
+        rib += "Rotate " + std::to_string(3 * (f - 1) - 30) + " 0 0 1\n";
+        rib += "Surface \"penink\" \"float planes\" [0]\n";
+        rib += "Attribute \"strokes\" \"string lines\" [\"contouring\"] \"float pixelspacing\" [5] \"point axis\" [" +
+               axis + "] \"float roi\" [0.2 0.42 0.62 0.84] \"float silhouette\" [0]\n";
+        rib += "Torus 1.3 0.35 0 360 240\nAttributeEnd\nWorldEnd\nFrameEnd\n";
+    }
+    const std::string cbase = flicker::screenSpaceVersion(rib);
+    const auto C = flicker::renderFrames(rib, path, wanted, W, H, 2, spp);
+    const auto D = flicker::renderFrames(cbase, path, wanted, W, H, 2, spp);
+    std::vector<double> co, cb, cr;
+    for (int f = 1; f < frames; ++f) {
+        if (!C.count(f) || !C.count(f + 1)) continue;
+        const auto o = flicker::measure(C.at(f), C.at(f + 1), {"vessel"});
+        const auto b = flicker::measure(D.at(f), D.at(f + 1), {"vessel"});
+        co.push_back(o.flicker), cb.push_back(b.flicker), cr.push_back(b.flicker > 0 ? o.flicker / b.flicker : 0);
+    }
+    std::printf("contouring_flicker=%.4f\ncontouring_flicker_baseline=%.4f\ncontouring_flicker_ratio=%.3f\n",
+                bench::median(co), bench::median(cb), bench::median(cr));
     return 0;
 }

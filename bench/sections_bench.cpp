@@ -18,7 +18,11 @@
 //                      mean-curvature-flow skeleton takes 16.3 s on a 75k-face bunny;
 //                      the issue's goal is 1.6 s), with contract_ms, collapse_ms and
 //                      branch_ms its parts, and skeleton_over_redraw its ratio to
-//                      redraw_ms measured in the same run.
+//                      redraw_ms measured in the same run;
+//   contouring_ms      perspective contouring on the bunny (issue 14): the axis
+//                      smoothed, one ROI's rules placing about 100 contour lines,
+//                      their exact sections (no silhouette), 2 threads; the goal
+//                      is 100 ms.
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 
@@ -33,6 +37,7 @@
 #include "scene/mesh_io.h"
 #include "strokes/sections.h"
 #include "strokes/skeleton.h"
+#include "render/passes/contouring.h"
 #include "stroke_scene.h"
 #include "trace_only.h"
 
@@ -144,6 +149,27 @@ int main(int argc, char** argv) {
         tc.push_back(sk.contractMs), tcol.push_back(sk.collapseMs), tb.push_back(sk.branchMs);
         branches = sk.branches.size();
     }
+    std::vector<double> tcon;
+    size_t contourLines = 0;
+    {
+        scene::StrokeLayer L;
+        L.lines = scene::StrokeLines::Contouring;
+        L.axis = {{0.07f, 0.07f, 0}, {0.05f, 0.075f, 0}, {0.03f, 0.08f, 0}, {0.01f, 0.085f, 0}, {-0.01f, 0.09f, 0},
+                  {-0.03f, 0.1f, 0}, {-0.045f, 0.11f, 0}, {-0.06f, 0.125f, 0}, {-0.075f, 0.14f, 0}, {-0.09f, 0.15f, 0}};
+        L.axisSmoothing = 3;
+        L.keepNear = 3;
+        L.contouring.rois = {{0.35f, 0.65f}};
+        L.contouring.silhouette = 0;
+        const double length = strokes::polylineLength(render::contouringAxis(bunny, L));
+        for (int r = 0; r < runs; ++r) {
+            tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+            std::string problem;
+            const auto t0 = Clock::now();
+            const auto set = render::contouringLines(bunny, bunny.P, bunny.N, L, cam, length / 110, length / 2000, problem);
+            tcon.push_back(msSince(t0));
+            contourLines = set ? set->lines.size() : 0;
+        }
+    }
     const double s2 = bench::median(t2), s1 = bench::median(t1), naive = bench::median(tn);
     std::printf("planes=200 faces=%zu chains=%zu points=%zu naive_segments=%zu runs=%d\n", elephant.indices.size() / 3,
                 chains, points, segments, runs);
@@ -155,5 +181,6 @@ int main(int argc, char** argv) {
                 "skeleton_over_redraw=%.2f\n",
                 branches, bench::median(ts), bench::median(tc), bench::median(tcol), bench::median(tb),
                 bench::median(ts) / std::max(bench::median(tr), 1e-9));
+    std::printf("contouring_lines=%zu\ncontouring_ms=%.1f\n", contourLines, bench::median(tcon));
     return 0;
 }

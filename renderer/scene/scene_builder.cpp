@@ -699,6 +699,7 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
             if (L.widthLoc.line == 0 && L.shader.empty() && L.width == StrokeLayer::kToneWidth)
                 L.width = StrokeLayer::kContouringWidth, L.density = StrokeLayer::kContouringDensity;
             if (!p.find("axissmoothing")) L.axisSmoothing = 3;
+            if (!p.find("taper")) L.taper = 0;  // the rules' widths, not thinned by neighbours
         }
     for (StrokeLayer& L : layers)
         if (L.lines == StrokeLines::Sections && L.widthLoc.line == 0 && L.shader.empty()) {

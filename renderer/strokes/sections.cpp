@@ -35,6 +35,18 @@ SectionMesh::SectionMesh(const std::vector<V3f>& P, const std::vector<uint32_t>&
         if (!ok || v[0] == v[1] || v[1] == v[2] || v[0] == v[2]) continue;  // degenerate: no area
         for (int c = 0; c < 3; ++c) triVerts_[3 * t + c] = v[c];
     }
+    bounds_.resize(nt);
+    for (size_t t = 0; t < nt; ++t) {
+        const uint32_t* v = &triVerts_[3 * t];
+        if (v[0] == ~0u) {
+            bounds_[t] = {V3f(0, 0, 0), -1};
+            continue;
+        }
+        const V3f c = (P[v[0]] + P[v[1]] + P[v[2]]) / 3.f;
+        float r = 0;
+        for (int k = 0; k < 3; ++k) r = std::max(r, (P[v[k]] - c).length());
+        bounds_[t] = {c, r * 1.001f + 1e-5f * (std::fabs(c.x) + std::fabs(c.y) + std::fabs(c.z)) + 1e-30f};
+    }
 }
 
 // Cuts one plane's triangles.
@@ -166,7 +178,40 @@ std::vector<std::vector<Streamline>> meshSections(const SectionMesh& mesh, const
         it->second.push_back(i);
     }
     const SectionCutter cutter{mesh};
+    auto finish = [&](std::vector<Streamline>& chains, const Plane& pl) {
+        if (!(options.aroundOrigin && keepChainAround(chains, pl)) && options.keepNear > 0)
+            keepNearChains(chains, pl.origin, options.keepNear);
+    };
+    // A plane alone on its normal (planes along a curve) is cut by one pass over
+    // the triangles, the planes in parallel: projecting every vertex and bucketing
+    // for one plane would cost more than the cut. The distances are the same
+    // numbers as the grouped path's, so the chains are too.
+    std::vector<uint32_t> singles;
+    for (std::vector<uint32_t>* group : groupOrder)
+        if (group->size() == 1) singles.push_back((*group)[0]);
+    tbb::parallel_for(size_t(0), singles.size(), [&](size_t k) {
+        const Plane& pl = planes[singles[k]];
+        const V3f n = pl.normal;
+        const double d = pl.offset;
+        auto dist = [&](uint32_t v) {
+            const V3f& p = mesh.P_[v];
+            return double(n.x) * p.x + double(n.y) * p.y + double(n.z) * p.z - d;
+        };
+        std::vector<uint32_t> crossed;
+        const float df = pl.offset;
+        for (uint32_t t = 0; t < nt; ++t) {
+            const SectionMesh::Sphere& bound = mesh.bounds_[t];
+            if (std::fabs(n.dot(bound.centre) - df) > bound.radius) continue;  // (degenerate: radius -1)
+            const uint32_t* v = &mesh.triVerts_[3 * size_t(t)];
+            const bool a = dist(v[0]) < 0, b = dist(v[1]) < 0, c = dist(v[2]) < 0;
+            if (a != b || b != c) crossed.push_back(t);
+        }
+        std::vector<Streamline> chains = cutter.cut(crossed.data(), crossed.data() + crossed.size(), dist);
+        finish(chains, pl);
+        out[singles[k]] = std::move(chains);
+    });
     for (std::vector<uint32_t>* group : groupOrder) {
+        if (group->size() == 1) continue;
         const V3f n = planes[(*group)[0]].normal;
         // Projections of the vertices on the normal, in double (the crossing points
         // are interpolated from them).
@@ -211,8 +256,7 @@ std::vector<std::vector<Streamline>> meshSections(const SectionMesh& mesh, const
             const double d = offsets[k];
             std::vector<Streamline> chains = cutter.cut(bucket.data() + bucketStart[k], bucket.data() + bucketStart[k + 1],
                                                         [&](uint32_t v) { return s[v] - d; });
-            if (!(options.aroundOrigin && keepChainAround(chains, pl)) && options.keepNear > 0)
-                keepNearChains(chains, pl.origin, options.keepNear);
+            finish(chains, pl);
             out[byOffset[k]] = std::move(chains);
         });
     }

@@ -41,6 +41,11 @@ private:
                                                              const SectionOptions&);
     const std::vector<V3f>& P_;
     std::vector<uint32_t> triVerts_;  // 3 welded vertices per triangle (~0u first: degenerate)
+    struct Sphere {
+        V3f centre;
+        float radius;  // with a margin for float rounding: a plane further away cannot cross
+    };
+    std::vector<Sphere> bounds_;  // per triangle (planes alone on their normal skip by it)
 };
 
 struct Plane {

@@ -336,3 +336,20 @@ TEST(Sections, ManyPlanesOnALargeMeshAreFast) {
     EXPECT_EQ(cut.size(), 200u);
     EXPECT_LT(ms, 3000);
 }
+
+// A plane alone on its normal takes the one-pass path (with the triangles'
+// bounding spheres), planes sharing one the bucketed path: the same chains.
+TEST(Sections, LonePlanesCutLikeGroupedOnes) {
+    const scene::Mesh m = scene::loadMeshFile(shared("cgal/knot1.obj"));
+    const SectionMesh mesh(m.P, m.indices);
+    for (int i = 0; i < 20; ++i) {
+        const float a = 0.3f * float(i), b = 0.17f * float(i);
+        const V3f n = V3f(std::cos(a) * std::cos(b), std::sin(a) * std::cos(b), std::sin(b)).normalized();
+        const Plane p{n, 0.013f * float(i - 10), n * (0.013f * float(i - 10))};
+        const Plane q{n, p.offset + 0.05f, n * (p.offset + 0.05f)};
+        const auto alone = meshSections(mesh, {p});
+        const auto grouped = meshSections(mesh, {p, q});
+        ASSERT_EQ(alone[0].size(), grouped[0].size()) << i;
+        for (size_t c = 0; c < alone[0].size(); ++c) EXPECT_EQ(alone[0][c].points, grouped[0][c].points) << i;
+    }
+}

@@ -273,7 +273,8 @@ std::shared_ptr<const strokes::LineSet> contouringLines(const scene::Mesh& m, co
     std::vector<int32_t> neighbors = strokes::triangleNeighbors(m.indices);
     set->closed = true;
     for (int32_t nb : neighbors) set->closed &= nb >= 0;
-    strokes::addLevelGaps(*set, 0);
+    // (No gaps: the rules set the widths, nothing tapers them; see the layer's defaults.)
+    set->gaps.resize(set->lines.size());
     // The silhouette, each point as wide as the rules say at its nearest axis point.
     if (rules.silhouette > 0) {
         const M44d toObject = m.objectToWorld.inverse();
@@ -292,8 +293,8 @@ std::shared_ptr<const strokes::LineSet> contouringLines(const scene::Mesh& m, co
                     silhouetteWidth(rules, spans, length, strokes::nearestOnPolyline(line.points[k], axis, false).arc);
             set->lines.push_back(std::move(line));
         }
-        set->gaps.resize(set->lines.size());
     }
+    set->gaps.resize(set->lines.size());
     return set;
 }
 
