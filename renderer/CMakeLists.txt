@@ -45,7 +45,7 @@ endif()
 add_library(inkray_core STATIC
   accel/embree_scene.cpp
   shading/default_surface.cpp shading/sl_shading.cpp shading/testshade.cpp
-  render/camera.cpp render/filter.cpp render/aov.cpp render/renderer.cpp render/passes/penink_pass.cpp render/passes/stroke_pass.cpp render/passes/section_layer.cpp render/passes/contouring.cpp render/passes/post_passes.cpp render/frames.cpp render/farm.cpp render/job.cpp output/stroke_draw.cpp live/live.cpp
+  render/camera.cpp render/filter.cpp render/aov.cpp render/renderer.cpp render/passes/penink_pass.cpp render/passes/stroke_pass.cpp render/passes/section_layer.cpp render/passes/contouring.cpp render/passes/post_passes.cpp render/frames.cpp render/farm.cpp render/job.cpp output/stroke_draw.cpp live/live.cpp live/sketch.cpp
   output/color.cpp output/image_io.cpp output/image_diff.cpp)
 target_link_libraries(inkray_core PUBLIC inkray_scene inkray_vm inkray_strokes inkray_slc_front embree TBB::tbb PkgConfig::OIIO PkgConfig::OCIO PkgConfig::CAIRO)
 # The shipped shader library is the last folder on the default shader search path.

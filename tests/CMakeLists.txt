@@ -46,6 +46,10 @@ find_program(PYTHON3 python3)
 add_test(NAME live.chromium COMMAND ${PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/live/live_test.py ${RENDER_BIN}
          ${CMAKE_CURRENT_BINARY_DIR}/live-out)
 set_tests_properties(live.chromium PROPERTIES LABELS "live;cli" TIMEOUT 180)
+# Sketching an axis and a ROI over the bunny on the live page, with the mouse (docs/contouring.md).
+add_test(NAME live.sketch COMMAND ${PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/live/sketch_test.py ${RENDER_BIN}
+         ${CMAKE_CURRENT_BINARY_DIR}/sketch-out ${INKRAY_SHARED_DIR})
+set_tests_properties(live.sketch PROPERTIES LABELS "live;cli" TIMEOUT 240)
 
 # A real one-node Slurm (munged, slurmctld, slurmd) in a network namespace: a
 # 6-frame array job through `render submit --slurm --wait` (docs/farm.md).

@@ -12,11 +12,13 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cctype>
 #include <condition_variable>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <list>
 #include <map>
 #include <memory>
@@ -27,6 +29,7 @@
 #include <vector>
 
 #include "accel/embree_scene.h"
+#include "live/sketch.h"
 #include "output/color.h"
 #include "output/image_io.h"
 #include "render/frames.h"
@@ -67,6 +70,8 @@ struct State {
     int progress = 0;
     std::vector<std::string> errors;  // of the last render
     std::string pngPath;
+    int width = 0, height = 0;        // the frame's full resolution (sketch points are sent in it)
+    int sketches = 0;                 // curves in the scene's sketch file
 
     void update(const std::function<void(State&)>& f) {
         {
@@ -99,6 +104,7 @@ std::string stateJson(State& s) {
     std::ostringstream j;
     j << "{\"revision\":" << s.revision << ",\"image\":" << s.imageVersion
       << ",\"status\":" << jsonString(s.status) << ",\"progress\":" << s.progress
+      << ",\"width\":" << s.width << ",\"height\":" << s.height << ",\"sketches\":" << s.sketches
       << ",\"errors\":[";
     for (size_t i = 0; i < s.errors.size(); ++i) j << (i ? "," : "") << jsonString(s.errors[i]);
     j << "]}";
@@ -175,23 +181,31 @@ const char* kPage = R"(<!doctype html>
 body { font: 14px system-ui, sans-serif; margin: 1.5em; background: #f4f1ea; color: #222; }
 #status { margin: 0.5em 0; }
 #errors { background: #fff0f0; color: #900; border: 1px solid #d99; padding: 0.8em; white-space: pre-wrap; }
-img { max-width: 100%; border: 1px solid #ccc; background: white; }
+#frame { position: relative; display: inline-block; max-width: 100%; }
+img { max-width: 100%; border: 1px solid #ccc; background: white; display: block; }
+#overlay { position: absolute; left: 0; top: 0; width: 100%; height: 100%; pointer-events: none; }
+#tools button.on { background: #333; color: white; }
 </style></head>
 <body>
 <h1>inkray live</h1>
+<div id="tools">sketch:
+  <button id="axis">axis</button> <button id="roi">region of interest</button> <button id="undo">undo</button>
+  <span id="sketchinfo"></span></div>
 <div id="status">connecting</div>
 <pre id="errors" hidden></pre>
-<img id="image" alt="latest render">
+<div id="frame"><img id="image" alt="latest render" draggable="false"><canvas id="overlay"></canvas></div>
 <script>
-let shown = -1;
+let shown = -1, size = [0, 0], mode = null, stroke = null;
+const img = document.getElementById('image'), overlay = document.getElementById('overlay');
 const events = new EventSource('/events');
 events.onmessage = (e) => {
   const s = JSON.parse(e.data);
   document.getElementById('status').textContent = s.status + (s.progress < 100 ? ' ' + s.progress + '%' : '');
   document.body.dataset.revision = s.revision;
+  size = [s.width, s.height];
+  document.getElementById('sketchinfo').textContent = s.sketches ? s.sketches + ' curves' : '';
   if (s.image > 0 && s.image !== shown) {
     shown = s.image;
-    const img = document.getElementById('image');
     img.src = '/image.png?v=' + s.image;
     img.dataset.version = s.image;
   }
@@ -200,13 +214,64 @@ events.onmessage = (e) => {
   err.hidden = s.errors.length === 0;
 };
 events.onerror = () => { document.getElementById('status').textContent = 'disconnected'; };
+// Sketching: choose a kind, then draw over the image with the pointer.
+function setMode(m) {
+  mode = mode === m ? null : m;
+  for (const id of ['axis', 'roi']) document.getElementById(id).classList.toggle('on', mode === id);
+  document.body.dataset.mode = mode || '';
+}
+document.getElementById('axis').onclick = () => setMode('axis');
+document.getElementById('roi').onclick = () => setMode('roi');
+document.getElementById('undo').onclick = () => post('/undo', {});
+function post(url, body) {
+  return fetch(url, {method: 'POST', headers: {'Content-Type': 'application/json'}, body: JSON.stringify(body)})
+    .then(r => r.json()).then(j => {
+      document.body.dataset.sketchReply = JSON.stringify(j);
+      if (!j.ok) document.getElementById('sketchinfo').textContent = j.error;
+    });
+}
+function toFrame(e) {  // pointer position in the frame's full-resolution pixels
+  const r = img.getBoundingClientRect();
+  return [(e.clientX - r.left) / r.width * size[0], (e.clientY - r.top) / r.height * size[1]];
+}
+function redraw() {
+  const r = img.getBoundingClientRect();
+  overlay.width = r.width, overlay.height = r.height;
+  const g = overlay.getContext('2d');
+  g.clearRect(0, 0, r.width, r.height);
+  if (!stroke || stroke.length < 2) return;
+  g.strokeStyle = mode === 'roi' ? '#c22' : '#22c', g.lineWidth = 2;
+  g.beginPath();
+  stroke.forEach((p, i) => { const x = p[0] / size[0] * r.width, y = p[1] / size[1] * r.height; i ? g.lineTo(x, y) : g.moveTo(x, y); });
+  g.stroke();
+}
+img.addEventListener('pointerdown', (e) => {
+  if (!mode || !size[0]) return;
+  e.preventDefault();
+  img.setPointerCapture(e.pointerId);
+  stroke = [toFrame(e)];
+});
+img.addEventListener('pointermove', (e) => { if (stroke) { stroke.push(toFrame(e)); redraw(); } });
+img.addEventListener('pointerup', (e) => {
+  if (!stroke) return;
+  stroke.push(toFrame(e));
+  const points = [].concat(...stroke);
+  const kind = mode;
+  stroke = null;
+  redraw();
+  document.body.dataset.sketchSent = String(Date.now());
+  post('/sketch', {kind: kind, points: points});
+});
 </script>
 </body></html>
 )";
 
+// Answers a POST (the sketch requests): HTTP status and a JSON body.
+using PostHandler = std::function<std::pair<int, std::string>(const std::string& route, const std::string& body)>;
+
 class Server {
   public:
-    Server(State& state, int port) : state_(state) {
+    Server(State& state, int port, PostHandler post) : state_(state), post_(std::move(post)) {
         fd_ = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
         if (fd_ < 0)
             throw InkrayError(
@@ -278,8 +343,41 @@ class Server {
             req.append(buf, size_t(n));
         }
         std::string path;
+        const bool isPost = req.rfind("POST ", 0) == 0;
         if (req.rfind("GET ", 0) == 0) path = req.substr(4, req.find(' ', 4) - 4);
+        if (isPost) path = req.substr(5, req.find(' ', 5) - 5);
         const std::string route = path.substr(0, path.find('?'));
+        if (isPost) {
+            // The body: Content-Length bytes after the headers (at most 1 MiB).
+            const size_t headerEnd = req.find("\r\n\r\n");
+            size_t length = 0;
+            std::string lower = req.substr(0, headerEnd == std::string::npos ? req.size() : headerEnd);
+            std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char ch) { return std::tolower(ch); });
+            if (const size_t at = lower.find("content-length:"); at != std::string::npos)
+                length = size_t(std::strtoull(lower.c_str() + at + 15, nullptr, 10));
+            std::string body = headerEnd == std::string::npos ? "" : req.substr(headerEnd + 4);
+            if (headerEnd == std::string::npos || length > (1u << 20)) {
+                reply(c, "413 Payload Too Large", "application/json", "{\"ok\":false,\"error\":\"request too large\"}");
+                close(c);
+                return;
+            }
+            while (body.size() < length && !stop_) {
+                pollfd p{c, POLLIN, 0};
+                if (poll(&p, 1, 2000) <= 0) break;
+                const ssize_t n = recv(c, buf, sizeof buf, 0);
+                if (n <= 0) break;
+                body.append(buf, size_t(n));
+            }
+            body.resize(std::min(body.size(), length));
+            if (post_ && (route == "/sketch" || route == "/undo")) {
+                const auto [code, json] = post_(route, body);
+                reply(c, code == 200 ? "200 OK" : "400 Bad Request", "application/json", json);
+            } else {
+                reply(c, "404 Not Found", "text/plain", "not found\n");
+            }
+            close(c);
+            return;
+        }
         if (route == "/") {
             reply(c, "200 OK", "text/html; charset=utf-8", kPage);
         } else if (route == "/state") {
@@ -342,6 +440,7 @@ class Server {
     }
 
     State& state_;
+    PostHandler post_;
     int fd_ = -1;
     std::atomic<bool> stop_{false};
     std::thread thread_;
@@ -404,8 +503,54 @@ int runLive(const std::string& scenePath, const LiveOptions& lo, render::Session
     State state;
     Watcher watcher;
     if (!watcher.ok()) throw InkrayError(kExitIO, "--watch: inotify is not available");
+    // Sketch requests (docs/contouring.md "Sketching"): the curve cast onto the
+    // scene as the last render framed it (its own session: the renders' caches are
+    // the render loop's), written into the sketch file; the watcher then sees the
+    // file change and renders again.
+    const std::string sketchFile = sketchPath(scenePath);
+    std::mutex sketchMutex;
+    render::Session sketchSession;
+    auto onPost = [&](const std::string& route, const std::string& body) -> std::pair<int, std::string> {
+        std::lock_guard<std::mutex> lock(sketchMutex);
+        auto fail = [](const std::string& why) {
+            return std::pair<int, std::string>(400, "{\"ok\":false,\"error\":" + jsonString(why) + "}");
+        };
+        try {
+            std::vector<SketchCurve> curves = readSketches(sketchFile);
+            if (route == "/undo") {
+                if (curves.empty()) return fail("nothing to undo");
+                curves.pop_back();
+            } else {
+                std::string kind, error;
+                std::vector<V2f> raster;
+                if (!parseSketchRequest(body, kind, raster, error)) return fail(error);
+                if (!fs::exists(sketchFile)) writeSketches(sketchFile, {});
+                Built b = build(scenePath, o, sketchSession);
+                if (!b.ok) return fail("the scene does not parse; fix it first");
+                render::applyOverrides(o, b.scene);
+                const std::vector<V3f> world = castStroke(b.scene, raster, kind == "roi");
+                if (world.size() < 3) return fail("the curve does not cross any object");
+                curves.push_back({kind, world});
+            }
+            writeSketches(sketchFile, curves);
+            state.update([&](State& st) { st.sketches = int(curves.size()); });
+            return {200, "{\"ok\":true,\"curves\":" + std::to_string(curves.size()) + ",\"file\":" +
+                             jsonString(sketchFile) + "}"};
+        } catch (const InkrayError& e) {
+            return fail(e.what());
+        }
+    };
     std::unique_ptr<Server> server;
-    if (lo.port > 0) server = std::make_unique<Server>(state, lo.port);
+    if (lo.port > 0) server = std::make_unique<Server>(state, lo.port, onPost);
+    // A scene that reads its sketch file gets an empty one to start from, so that it
+    // renders before the first curve is drawn.
+    if (server && !fs::exists(sketchFile)) {
+        std::ifstream in(scenePath);
+        std::stringstream text;
+        text << in.rdbuf();
+        if (text.str().find(fs::path(sketchFile).filename().string()) != std::string::npos) writeSketches(sketchFile, {});
+    }
+    state.update([&](State& st) { st.sketches = int(readSketches(sketchFile).size()); });
     if (pipe2(gWakePipe, O_CLOEXEC | O_NONBLOCK) != 0)
         throw InkrayError(kExitIO, "--watch: cannot make a pipe");
     struct sigaction sa {};
@@ -454,6 +599,7 @@ int runLive(const std::string& scenePath, const LiveOptions& lo, render::Session
     int renders = 0;
     uint64_t imageVersion = 0;
     std::set<std::string> deps = {scenePath};
+    if (server) deps.insert(sketchFile);  // (watched even before a scene reads it)
     while (!gStop) {
         dirty = false;
         cancel = false;
@@ -471,6 +617,7 @@ int runLive(const std::string& scenePath, const LiveOptions& lo, render::Session
             deps.insert(b.scene.inputFiles.begin(), b.scene.inputFiles.end());
             scene::SceneDesc& sc = b.scene;
             render::applyOverrides(o, sc);
+            state.update([&](State& st) { st.width = sc.options.xres, st.height = sc.options.yres; });
             const int f = sc.options.frame;
             // Pass 1: a quarter of the resolution, one sample, for the page only.
             for (int pass = 0; pass < 2 && !cancel && !gStop; ++pass) {

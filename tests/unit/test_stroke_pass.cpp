@@ -565,3 +565,60 @@ WorldEnd
             EXPECT_TRUE(std::isfinite(p.widths[k]) && p.widths[k] >= 0);
         }
 }
+
+// Perspective contouring drawn (docs/contouring.md): a tube seen from the side
+// with a ROI in its middle. The line at the horizon is drawn at the rule's width
+// (horizonwidth, 3 px) to 1%, lines are wider and further apart at the horizon
+// than towards the ends, and the SVG holds every piece as a filled outline (the
+// vector file keeps the variable width).
+TEST_F(StrokePass, ContouringDrawsTheRulesWidthsAndSpacings) {
+    const Rendered r = renderStrokes(R"(
+Format 480 200 1
+PixelSamples 1 1
+Projection "orthographic"
+ScreenWindow -2.4 2.4 -1 1
+Translate 0 0 6
+WorldBegin
+  LightSource "distantlight" 1 "from" [0 0 -1] "to" [0 0 0]
+  AttributeBegin
+    Rotate 90 0 1 0
+    Attribute "strokes" "string lines" ["contouring"] "float pixelspacing" [5] "float jitter" [0]
+      "float silhouette" [0] "point axis" [0 0 -2  0 0 0  0 0 2] "float roi" [0.35 0.65] "float silhouettefade" [0]
+    Cylinder 0.6 -2 2 360
+  AttributeEnd
+WorldEnd
+)");
+    const auto& pieces = r.strokes.pieces;
+    ASSERT_GT(pieces.size(), 40u);
+    struct Line {
+        float x, width;
+    };
+    std::vector<Line> lines;
+    for (const auto& p : pieces) {
+        float x = 0, w = 0;
+        for (size_t k = 0; k < p.points.size(); ++k) x += p.points[k].x, w = std::max(w, p.widths[k]);
+        lines.push_back({x / float(p.points.size()), w});
+    }
+    std::sort(lines.begin(), lines.end(), [](const Line& a, const Line& b) { return a.x < b.x; });
+    // The horizon line: at the middle of the frame, the widest.
+    const auto widest = std::max_element(lines.begin(), lines.end(), [](const Line& a, const Line& b) { return a.width < b.width; });
+    EXPECT_NEAR(widest->x, 240, 3);
+    EXPECT_NEAR(widest->width, 3.f, 0.03f);
+    // Wider and further apart at the horizon than at the ends.
+    auto gapNear = [&](float x) {
+        size_t i = 0;
+        while (i + 1 < lines.size() && lines[i + 1].x < x) ++i;
+        return lines[std::min(i + 1, lines.size() - 1)].x - lines[i].x;
+    };
+    EXPECT_GT(gapNear(250), 1.5f * gapNear(40));
+    EXPECT_GT(widest->width, 1.5f * lines.front().width);
+    // The SVG: one filled path per piece, over the background.
+    const std::string file = ::testing::TempDir() + "/contouring.svg";
+    output::writeStrokeVectors(r.strokes, file, output::VectorFormat::Svg);
+    std::ifstream in(file);
+    const std::string svg((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    size_t paths = 0;
+    for (size_t at = svg.find("<path"); at != std::string::npos; at = svg.find("<path", at + 1)) ++paths;
+    EXPECT_GE(paths, pieces.size());
+    std::remove(file.c_str());
+}
