@@ -56,6 +56,15 @@ for rib in "$root"/scenes/sections/*.rib; do
   (cd "$root/scenes/sections" && "$build/bin/render" -q "$rib" -o "$tmp/sec_$name.exr" --preview "$secout/$name.png")
 done
 echo "docs images: $(ls "$secout" | wc -l) pictures in docs/images/sections/"
+# docs/contouring.md: the contouring scenes (bunny.sketch.rib is the bunny's axis, not a scene).
+conout="$root/docs/images/contouring"
+mkdir -p "$conout"
+for rib in "$root"/scenes/contouring/*.rib; do
+  name="$(basename "$rib" .rib)"
+  case "$name" in *.sketch) continue ;; esac
+  (cd "$root/scenes/contouring" && "$build/bin/render" -q "$rib" -o "$tmp/con_$name.exr" --preview "$conout/$name.png")
+done
+echo "docs images: $(ls "$conout" | wc -l) pictures in docs/images/contouring/"
 # docs/animation.md: frames 1, 12 and 24 of the demo animation, side by side.
 aout="$root/docs/images/animation"
 mkdir -p "$aout"
