@@ -10,6 +10,10 @@
 //   hierarchy_ms  a level-of-detail hierarchy of 7 levels (the finest at diagonal /
 //               256, streamlines + gaps), against single_256_ms, one set at that
 //               spacing, in the same run (hierarchy_ratio).
+//   sph_ms      the fluid field (issue 15, docs/fluid.md) on the bunny: the SPH run
+//               (particles at the vertices and Gauss points) and the field at the
+//               vertices, 2 threads, against bunny_field_ms (the curvature field) of
+//               the same run: sph_over_curvature.
 // Medians of --runs runs (default 5).
 #include <chrono>
 #include <cmath>
@@ -26,6 +30,7 @@
 #include "scene/mesh_io.h"
 #include "strokes/line_cache.h"
 #include "strokes/field.h"
+#include "strokes/fluid.h"
 #include "strokes/streamlines.h"
 #include "render/session.h"
 #include "stroke_scene.h"
@@ -160,5 +165,20 @@ int main(int argc, char** argv) {
     const scene::Mesh ring = torus(320, 160);
     measure("bunny", bunny, runs);
     measure("torus", ring, runs);
+    std::vector<double> ts, tc;
+    size_t particles = 0;
+    for (int r = 0; r < runs; ++r) {
+        strokes::FluidOptions o;
+        o.gravity = V3f(0.3f, -9.81f, 0.2f);
+        auto t0 = std::chrono::steady_clock::now();
+        const strokes::DirectionField f = strokes::fluidField(bunny.P, bunny.indices, o);
+        ts.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+        t0 = std::chrono::steady_clock::now();
+        const strokes::DirectionField c = strokes::curvatureField(bunny.P, bunny.indices, bunny.N);
+        tc.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+        particles = strokes::runFluid(bunny.P, bunny.indices, o).position.size();
+    }
+    std::printf("sph_particles=%zu\nsph_ms=%.1f\nsph_over_curvature=%.2f\n", particles, bench::median(ts),
+                bench::median(ts) / std::max(bench::median(tc), 1e-9));
     return 0;
 }

@@ -35,7 +35,7 @@ set_source_files_properties(${inkray_vm_sources} PROPERTIES COMPILE_OPTIONS "-ff
 
 # Object-space strokes: curvature fields and streamlines on meshes (issue 5).
 add_library(inkray_strokes STATIC strokes/curvature.cpp strokes/field.cpp strokes/streamlines.cpp strokes/line_cache.cpp
-  strokes/contours.cpp strokes/sections.cpp strokes/skeleton.cpp)
+  strokes/contours.cpp strokes/sections.cpp strokes/skeleton.cpp strokes/fluid.cpp)
 target_link_libraries(inkray_strokes PUBLIC inkray_rib Eigen3::Eigen TBB::tbb)
 
 if(INKRAY_FUZZ)

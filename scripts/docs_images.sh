@@ -65,6 +65,13 @@ for rib in "$root"/scenes/contouring/*.rib; do
   (cd "$root/scenes/contouring" && "$build/bin/render" -q "$rib" -o "$tmp/con_$name.exr" --preview "$conout/$name.png")
 done
 echo "docs images: $(ls "$conout" | wc -l) pictures in docs/images/contouring/"
+# docs/fluid.md: the fluid scenes.
+flout="$root/docs/images/fluid"
+mkdir -p "$flout"
+for rib in "$root"/scenes/fluid/*.rib; do
+  name="$(basename "$rib" .rib)"
+  (cd "$root/scenes/fluid" && "$build/bin/render" -q "$rib" -o "$tmp/fl_$name.exr" --preview "$flout/$name.png")
+done
 # docs/animation.md: frames 1, 12 and 24 of the demo animation, side by side.
 aout="$root/docs/images/animation"
 mkdir -p "$aout"

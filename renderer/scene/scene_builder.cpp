@@ -628,8 +628,21 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
             else if (nm == "creaseangle") L.creaseAngle = number(i, 0, 180);
             else if (nm == "field") {
                 L.field = text(i);
-                if (L.field != "curvature")
-                    sceneError(q.loc, where + "field\": unknown field '" + L.field + "' (known: curvature)");
+                if (L.field != "curvature" && L.field != "fluid")
+                    sceneError(q.loc, where + "field\": unknown field '" + L.field + "' (known: curvature fluid)");
+            } else if (nm == "g") {
+                using T = rib::ParamType;
+                if (q.decl.type != T::Vector && q.decl.type != T::Normal && q.decl.type != T::Point)
+                    sceneError(q.loc, where + "g\": expected a vector (\"vector g\")");
+                const size_t j = k == 1 ? 0 : i;
+                const V3f g(q.floats[3 * j], q.floats[3 * j + 1], q.floats[3 * j + 2]);
+                if (!(g.length2() > 0) || !finite(g)) sceneError(q.loc, where + "g\": the zero vector has no direction");
+                L.gravity = xformVector(ctm, g);
+            } else if (nm == "sphh") {
+                L.sphH = number(i, -1e30f, 1e30f);
+                if (!(L.sphH > 0)) sceneError(q.loc, where + "sphh\": the smoothing length must be > 0");
+            } else if (nm == "sphsteps") {
+                L.sphSteps = int(number(i, 1, 1000));
             } else if (nm == "rotation") L.rotation = number(i, -3600, 3600);
             else if (nm == "spacing") L.spacing = number(i, 0, 1e6f);
             else if (nm == "pixelspacing") L.pixelSpacing = number(i, 0.5f, 1000);
@@ -667,7 +680,7 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                                                "silhouettefade "
                                                "smoothing homogeneity anisotropy tipapproach twosided "
                                                "planes normal normalspace axis axissmoothing keepnear minbranch tone halo controlpoints controlnormals "
-                                               "between roi roicurve roiscale horizonwidth horizonspacing silhouette jitter "
+                                               "between roi roicurve roiscale horizonwidth horizonspacing silhouette jitter g sphh sphsteps "
                                                "widthbefore widthafter spacingbefore spacingafter silhouettebefore "
                                                "silhouetteafter)");
         }

@@ -69,7 +69,10 @@ struct StrokeLayer {
     // Contour layers: which feature lines, and the dihedral angle of a crease.
     bool silhouettes = true, creases = true, borders = true;
     float creaseAngle = 30;           // degrees
-    std::string field = "curvature";  // the direction field's source
+    std::string field = "curvature";  // the direction field's source: "curvature" or "fluid" (docs/fluid.md)
+    V3f gravity{0, -9.81f, 0};        // field "fluid": world space, sets the drawing direction
+    float sphH = 0;                   // field "fluid": smoothing length h, object units (0: from the particles)
+    int sphSteps = 2;                 // field "fluid": solver steps
     float rotation = 0;               // degrees, about the normal
     float spacing = 0;                // object units (0: from pixelSpacing)
     float pixelSpacing = 6;           // target screen pixels, when spacing is 0

@@ -29,6 +29,12 @@ struct FieldOptions {
     // 1 / object units: where |k1 - k2| (smoothed, with smoothRadius) is below this
     // the surface counts as flat and its directions come from the solve. 0: no test.
     float flatCurvature = 0;
+    // The field's source: the curvature (above), or an SPH fluid run over the
+    // surface (strokes/fluid.h; Paiva et al. 2009), which needs no curvature.
+    bool fluid = false;
+    V3f gravity{0, -9.81f, 0};  // fluid: object space
+    float fluidSmoothing = 0;   // fluid: h, object units (0: from the particle spacing)
+    int fluidSteps = 2;
 };
 
 struct DirectionField {

@@ -1,5 +1,7 @@
 #include "strokes/line_cache.h"
 
+#include "strokes/fluid.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -34,7 +36,7 @@ using Clock = std::chrono::steady_clock;
 constexpr char kMagic[8] = {'I', 'N', 'K', 'L', 'I', 'N', 'E', 'S'};
 // Part of every key: bump it whenever curvature.cpp, field.cpp or streamlines.cpp
 // change the lines they produce, or caches keep serving the old lines.
-constexpr uint32_t kFormatVersion = 4;  // 4: levels
+constexpr uint32_t kFormatVersion = 5;  // 4: levels; 5: fluid fields
 
 size_t pointsOf(const LineSet& s) {
     size_t n = 0;
@@ -143,6 +145,9 @@ uint64_t lineKey(const std::vector<V3f>& P, const std::vector<uint32_t>& indices
     h.vec(P), h.vec(indices), h.vec(N);
     h.value(fo.anisotropy), h.value(fo.homogeneity), h.value(fo.fitWeight), h.value(fo.iterations),
         h.value(fo.smoothRadius), h.value(fo.flatCurvature);
+    h.value(uint32_t(fo.fluid));
+    if (fo.fluid) h.value(fo.gravity.x), h.value(fo.gravity.y), h.value(fo.gravity.z), h.value(fo.fluidSmoothing),
+        h.value(fo.fluidSteps);
     h.value(so.spacing), h.value(so.stopDistance), h.value(so.step), h.value(so.minLength),
         h.value(so.rotation), h.value(so.tipApproach), h.value(so.unitCap);
     h.value(uint64_t(so.maxPoints));
@@ -198,7 +203,15 @@ std::shared_ptr<const LineSet> LineMemory::lines(const std::vector<V3f>& P, cons
     if (trace) {
         if (traced) *traced = true;
         const auto t0 = Clock::now();
-        if (!set->field) set->field = std::make_shared<DirectionField>(curvatureField(P, indices, N, fo));
+        if (!set->field) {
+            if (fo.fluid) {
+                FluidOptions flo;
+                flo.gravity = fo.gravity, flo.smoothing = fo.fluidSmoothing, flo.steps = fo.fluidSteps;
+                set->field = std::make_shared<DirectionField>(fluidField(P, indices, flo));
+            } else {
+                set->field = std::make_shared<DirectionField>(curvatureField(P, indices, N, fo));
+            }
+        }
         t1 = Clock::now();
         if (gapsFrom > set->levels) gapsFrom = set->levels;
         for (uint32_t l = set->levels; l < levels; ++l) {

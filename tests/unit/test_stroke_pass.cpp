@@ -480,7 +480,7 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
               "minpiece silhouettefade smoothing homogeneity "
               "anisotropy tipapproach twosided planes normal normalspace axis axissmoothing keepnear minbranch tone "
               "halo controlpoints controlnormals between roi roicurve roiscale horizonwidth horizonspacing "
-              "silhouette jitter widthbefore widthafter spacingbefore spacingafter silhouettebefore "
+              "silhouette jitter g sphh sphsteps widthbefore widthafter spacingbefore spacingafter silhouettebefore "
               "silhouetteafter)");
     // Perspective contouring (docs/contouring.md).
     EXPECT_EQ(err(R"("string lines" ["contouring"] "point axis" [0 0 0 0 0 1])"),
@@ -501,9 +501,14 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
     EXPECT_EQ(err(R"("float rotation" [0 45] "float spacing" [1 2 3])"),
               "test.rib:2:21: error: Attribute \"strokes\" \"rotation\": 2 values for 3 layers "
               "(give 1 or 3)");
-    EXPECT_EQ(err(R"("string field" ["fluid"])"),
-              "test.rib:2:21: error: Attribute \"strokes\" \"field\": unknown field 'fluid' "
-              "(known: curvature)");
+    EXPECT_EQ(err(R"("string field" ["water"])"),
+              "test.rib:2:21: error: Attribute \"strokes\" \"field\": unknown field 'water' "
+              "(known: curvature fluid)");
+    // Fluid fields (docs/fluid.md).
+    EXPECT_EQ(err(R"("string field" ["fluid"] "vector g" [0 0 0])"),
+              "test.rib:2:46: error: Attribute \"strokes\" \"g\": the zero vector has no direction");
+    EXPECT_EQ(err(R"("string field" ["fluid"] "float sphh" [0])"),
+              "test.rib:2:46: error: Attribute \"strokes\" \"sphh\": the smoothing length must be > 0");
     EXPECT_EQ(err(R"("string lines" ["outlines"])"),
               "test.rib:2:21: error: Attribute \"strokes\" \"lines\": unknown kind 'outlines' "
               "(known: streamlines contours sections contouring)");

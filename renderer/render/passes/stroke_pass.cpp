@@ -963,6 +963,12 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             fo.smoothRadius = 2 * L.smoothing * fieldSpacing;
             // Bends with a radius over 40 line spacings count as flat.
             fo.flatCurvature = 1 / (40 * fieldSpacing);
+            if (L.field == "fluid") {
+                fo.fluid = true;
+                fo.gravity = normalizedOr(xformVector(j.mesh->objectToWorld.inverse(), L.gravity), V3f(0, -1, 0)) *
+                             L.gravity.length();
+                fo.fluidSmoothing = L.sphH, fo.fluidSteps = L.sphSteps;
+            }
             strokes::StreamlineOptions so;
             so.spacing = j.baseObject, so.step = L.step, so.minLength = L.minLength,
             so.rotation = L.rotation;

@@ -1,0 +1,145 @@
+// Fluid-based hatching directions (strokes/fluid.h, issue 15): on a sphere and a
+// torus with gravity along an axis the field is tangent, smooth, and early in
+// the run gravity projected onto the tangent plane; triangle soups (duplicated
+// vertices, flipped faces, several components) get a direction everywhere.
+#include <gtest/gtest.h>
+
+#include <tbb/global_control.h>
+
+#include <cmath>
+
+#include "scene/mesh_io.h"
+#include "strokes/fluid.h"
+
+using namespace inkray;
+using namespace inkray::strokes;
+
+namespace {
+
+struct Grid {
+    std::vector<V3f> P;
+    std::vector<uint32_t> indices;
+};
+
+constexpr float kPiF = float(M_PI);
+
+Grid sphere(int nu, int nv, float r) {
+    Grid m;
+    m.P.push_back(V3f(0, 0, r));
+    for (int j = 1; j < nv; ++j)
+        for (int i = 0; i < nu; ++i) {
+            const float th = kPiF * float(j) / float(nv), ph = 2 * kPiF * float(i) / float(nu);
+            m.P.push_back(V3f(r * std::sin(th) * std::cos(ph), r * std::sin(th) * std::sin(ph), r * std::cos(th)));
+        }
+    m.P.push_back(V3f(0, 0, -r));
+    const uint32_t south = uint32_t(m.P.size() - 1);
+    auto at = [&](int j, int i) { return uint32_t(1 + (j - 1) * nu + (i % nu)); };
+    for (int i = 0; i < nu; ++i) m.indices.insert(m.indices.end(), {0, at(1, i), at(1, i + 1)});
+    for (int j = 1; j + 1 < nv; ++j)
+        for (int i = 0; i < nu; ++i)
+            m.indices.insert(m.indices.end(), {at(j, i), at(j + 1, i), at(j + 1, i + 1), at(j, i), at(j + 1, i + 1), at(j, i + 1)});
+    for (int i = 0; i < nu; ++i) m.indices.insert(m.indices.end(), {south, at(nv - 1, i + 1), at(nv - 1, i)});
+    return m;
+}
+
+Grid torus(int nu, int nv, float R, float a) {
+    Grid m;
+    for (int j = 0; j < nv; ++j)
+        for (int i = 0; i < nu; ++i) {
+            const float u = 2 * kPiF * float(i) / float(nu), v = 2 * kPiF * float(j) / float(nv);
+            m.P.push_back(V3f((R + a * std::cos(v)) * std::cos(u), (R + a * std::cos(v)) * std::sin(u), a * std::sin(v)));
+        }
+    for (int j = 0; j < nv; ++j)
+        for (int i = 0; i < nu; ++i) {
+            const uint32_t p = uint32_t(j * nu + i), q = uint32_t(j * nu + (i + 1) % nu);
+            const uint32_t r = uint32_t(((j + 1) % nv) * nu + (i + 1) % nu), s = uint32_t(((j + 1) % nv) * nu + i);
+            m.indices.insert(m.indices.end(), {p, q, r, p, r, s});
+        }
+    return m;
+}
+
+std::vector<V3f> vertexNormals(const Grid& g) {
+    std::vector<V3f> n(g.P.size(), V3f(0, 0, 0));
+    for (size_t t = 0; t < g.indices.size(); t += 3) {
+        const V3f& a = g.P[g.indices[t]];
+        const V3f f = (g.P[g.indices[t + 1]] - a).cross(g.P[g.indices[t + 2]] - a);
+        for (int k = 0; k < 3; ++k) n[g.indices[t + k]] += f;
+    }
+    for (V3f& v : n) v = normalizedOr(v, V3f(0, 0, 1));
+    return n;
+}
+
+float angleDeg(const V3f& a, const V3f& b) {  // between lines (d and -d alike)
+    return std::acos(std::min(1.f, std::fabs(a.normalized().dot(b.normalized())))) * 180 / kPiF;
+}
+
+}  // namespace
+
+TEST(Fluid, SphereAndTorusFieldsAreTangentSmoothAndFollowGravity) {
+    for (int shape = 0; shape < 2; ++shape) {
+        const Grid g = shape == 0 ? sphere(128, 64, 1) : torus(192, 64, 1, 0.35f);
+        FluidOptions o;
+        // Along an axis: the sphere's poles and four points of the torus's equators
+        // are where it has no tangential part (the field's singularities).
+        o.gravity = shape == 0 ? V3f(0, 0, -9.81f) : V3f(-9.81f, 0, 0);
+        o.steps = 2;  // early in the run
+        const DirectionField f = fluidField(g.P, g.indices, o);
+        const std::vector<V3f> N = vertexNormals(g);
+        size_t checked = 0, smooth = 0, edges = 0, followed = 0;
+        for (size_t v = 0; v < g.P.size(); ++v) {
+            const V3f& d = f.direction[v];
+            ASSERT_TRUE(std::isfinite(d.x) && std::isfinite(d.y) && std::isfinite(d.z));
+            EXPECT_LT(std::fabs(d.dot(f.normal[v])), 1e-3f) << v;
+            // Gravity in the tangent plane, where it has one (away from the poles).
+            const V3f gt = o.gravity - N[v] * o.gravity.dot(N[v]);
+            if (gt.length() > 0.3f * o.gravity.length()) {
+                ++checked;
+                followed += angleDeg(d, gt) < 2;
+            }
+        }
+        // Neighbours compared in one tangent plane (b's direction moved into a's:
+        // the surface's own turning between them is not the field's), away from
+        // the singularities (where the direction turns all the way round).
+        auto regular = [&](uint32_t v) {
+            return (o.gravity - N[v] * o.gravity.dot(N[v])).length() > 0.3f * o.gravity.length();
+        };
+        for (size_t t = 0; t < g.indices.size(); t += 3)
+            for (int k = 0; k < 3; ++k) {
+                const uint32_t a = g.indices[t + k], b = g.indices[t + (k + 1) % 3];
+                if (!regular(a) || !regular(b)) continue;
+                const V3f db = f.direction[b] - f.normal[a] * f.direction[b].dot(f.normal[a]);
+                ++edges;
+                smooth += angleDeg(f.direction[a], db) < 10;
+            }
+        EXPECT_GT(checked, g.P.size() / 2) << shape;
+        EXPECT_GE(double(followed), 0.95 * double(checked)) << shape;
+        EXPECT_GE(double(smooth), 0.95 * double(edges)) << shape;
+    }
+}
+
+TEST(Fluid, SameBitsForOneAndTwoThreads) {
+    const Grid g = torus(48, 16, 1, 0.35f);
+    DirectionField a, b;
+    {
+        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
+        a = fluidField(g.P, g.indices, {});
+    }
+    {
+        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
+        b = fluidField(g.P, g.indices, {});
+    }
+    EXPECT_EQ(a.direction, b.direction);
+}
+
+TEST(Fluid, TriangleSoupsGetADirectionEverywhere) {
+    for (const char* file : {"cgal/blobby-shuffled.obj", "cgal/blobby_3cc.obj", "cgal/elephant-with-holes.obj"}) {
+        const scene::Mesh m = scene::loadMeshFile(std::string(INKRAY_SHARED_DIR) + "/models/" + file);
+        const DirectionField f = fluidField(m.P, m.indices, {});
+        std::vector<uint8_t> used(m.P.size(), 0);
+        for (uint32_t i : m.indices) used[i] = 1;
+        size_t bad = 0;
+        for (size_t v = 0; v < m.P.size(); ++v)
+            if (used[v] && !(std::fabs(f.direction[v].length() - 1) < 1e-3f)) ++bad;
+        EXPECT_EQ(bad, 0u) << file;
+    }
+}
