@@ -431,7 +431,7 @@ namespace {
 bool wholeAttributeParam(const std::string& name) {
     return name == "axis" || name == "controlpoints" || name == "controlnormals" || name == "roi" ||
            name == "roicurve" || name == "widthbefore" || name == "widthafter" || name == "spacingbefore" ||
-           name == "spacingafter" || name == "silhouettebefore" || name == "silhouetteafter";
+           name == "spacingafter" || name == "silhouettebefore" || name == "silhouetteafter" || name == "fluidthresholds";
 }
 
 void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<StrokeLayer>& layers, const M44d& ctm) {
@@ -643,6 +643,15 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                 if (!(L.sphH > 0)) sceneError(q.loc, where + "sphh\": the smoothing length must be > 0");
             } else if (nm == "sphsteps") {
                 L.sphSteps = int(number(i, 1, 1000));
+            } else if (nm == "fluidthresholds") {
+                if (q.isStringType() || q.floats.size() != 2)
+                    sceneError(q.loc, where + "fluidthresholds\": expected two numbers, theta1 (highlights) and theta2 (shadows)");
+                const float t1 = q.floats[0], t2 = q.floats[1];
+                if (!(t1 >= -1 && t1 <= 1 && t2 >= -1 && t2 <= 1))
+                    sceneError(q.loc, where + "fluidthresholds\": each must be in [-1, 1]");
+                if (t1 < t2)
+                    sceneError(q.loc, where + "fluidthresholds\": theta1 (highlights) must not be below theta2 (shadows)");
+                L.fluidHighlight = t1, L.fluidShadow = t2;
             } else if (nm == "rotation") L.rotation = number(i, -3600, 3600);
             else if (nm == "spacing") L.spacing = number(i, 0, 1e6f);
             else if (nm == "pixelspacing") L.pixelSpacing = number(i, 0.5f, 1000);
@@ -680,7 +689,7 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                                                "silhouettefade "
                                                "smoothing homogeneity anisotropy tipapproach twosided "
                                                "planes normal normalspace axis axissmoothing keepnear minbranch tone halo controlpoints controlnormals "
-                                               "between roi roicurve roiscale horizonwidth horizonspacing silhouette jitter g sphh sphsteps "
+                                               "between roi roicurve roiscale horizonwidth horizonspacing silhouette jitter g sphh sphsteps fluidthresholds "
                                                "widthbefore widthafter spacingbefore spacingafter silhouettebefore "
                                                "silhouetteafter)");
         }
@@ -705,6 +714,13 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
     for (StrokeLayer& L : layers) {
         if (L.lines == StrokeLines::Sections && !p.find("halo")) L.halo = 1;
     }
+    // Fluid layers without their own formulas draw the paper's tone levels.
+    for (StrokeLayer& L : layers)
+        if (L.field == "fluid" && L.lines == StrokeLines::Streamlines && L.widthLoc.line == 0 && L.shader.empty() &&
+            L.width == StrokeLayer::kToneWidth) {
+            L.width = StrokeLayer::fluidWidth(L.rotation == 0 ? L.fluidHighlight : L.fluidShadow);
+            L.density = "1";
+        }
     // Contouring layers draw the rules' widths, smooth their axis by the paper's
     // three passes, and keep plain drawing order.
     for (StrokeLayer& L : layers)

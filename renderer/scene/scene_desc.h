@@ -73,6 +73,8 @@ struct StrokeLayer {
     V3f gravity{0, -9.81f, 0};        // field "fluid": world space, sets the drawing direction
     float sphH = 0;                   // field "fluid": smoothing length h, object units (0: from the particles)
     int sphSteps = 2;                 // field "fluid": solver steps
+    float fluidHighlight = 0.4f;      // field "fluid": theta1, fluid_d above it has no lines
+    float fluidShadow = 0.05f;        // field "fluid": theta2, fluid_d below it cross-hatches (rotated layers)
     float rotation = 0;               // degrees, about the normal
     float spacing = 0;                // object units (0: from pixelSpacing)
     float pixelSpacing = 6;           // target screen pixels, when spacing is 0
@@ -90,6 +92,12 @@ struct StrokeLayer {
     // is its darkness under the line.
     static constexpr const char* kSectionWidth = "max(min(tone, 0.9) * spacing * clamp(gap, 1, 1.5), 1)";
     static constexpr const char* kSectionDensity = "min(min(tone, 0.9) * spacing * clamp(gap, 1, 1.5), 1)";
+    // Fluid layers (field "fluid", docs/fluid.md): the paper's tone levels by
+    // fluid_d: nothing above theta1, lines of thickness 2 - d below it; a layer turned
+    // (rotation, the cross field) only below theta2. Filled in by the builder.
+    static std::string fluidWidth(float threshold) {
+        return "(1 - step(" + std::to_string(threshold) + ", fluid_d)) * (2 - fluid_d) * 0.8";
+    }
     // Contouring layers draw the emphasis rules' width (`rule`, pixels).
     static constexpr const char* kContouringWidth = "rule";
     static constexpr const char* kContouringDensity = "1";

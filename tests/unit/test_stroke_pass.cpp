@@ -480,7 +480,7 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
               "minpiece silhouettefade smoothing homogeneity "
               "anisotropy tipapproach twosided planes normal normalspace axis axissmoothing keepnear minbranch tone "
               "halo controlpoints controlnormals between roi roicurve roiscale horizonwidth horizonspacing "
-              "silhouette jitter g sphh sphsteps widthbefore widthafter spacingbefore spacingafter silhouettebefore "
+              "silhouette jitter g sphh sphsteps fluidthresholds widthbefore widthafter spacingbefore spacingafter silhouettebefore "
               "silhouetteafter)");
     // Perspective contouring (docs/contouring.md).
     EXPECT_EQ(err(R"("string lines" ["contouring"] "point axis" [0 0 0 0 0 1])"),
@@ -507,6 +507,9 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
     // Fluid fields (docs/fluid.md).
     EXPECT_EQ(err(R"("string field" ["fluid"] "vector g" [0 0 0])"),
               "test.rib:2:46: error: Attribute \"strokes\" \"g\": the zero vector has no direction");
+    EXPECT_EQ(err(R"("string field" ["fluid"] "float fluidthresholds" [0.1 0.5])"),
+              "test.rib:2:46: error: Attribute \"strokes\" \"fluidthresholds\": theta1 (highlights) must not be below "
+              "theta2 (shadows)");
     EXPECT_EQ(err(R"("string field" ["fluid"] "float sphh" [0])"),
               "test.rib:2:46: error: Attribute \"strokes\" \"sphh\": the smoothing length must be > 0");
     EXPECT_EQ(err(R"("string lines" ["outlines"])"),
@@ -626,4 +629,39 @@ WorldEnd
     for (size_t at = svg.find("<path"); at != std::string::npos; at = svg.find("<path", at + 1)) ++paths;
     EXPECT_GE(paths, pieces.size());
     std::remove(file.c_str());
+}
+
+// Fluid layers' tone levels (docs/fluid.md; Paiva et al.): with gravity straight
+// down, fluid_d is the normal's y on a sphere seen from the front: no lines above
+// theta1 (0.4), the flow's lines from there down, the cross field's (rotation 90)
+// only below theta2 (0.05).
+TEST_F(StrokePass, FluidToneLevelsFollowTheTable) {
+    const Rendered r = renderStrokes(R"(
+Format 200 200 1
+PixelSamples 1 1
+Projection "orthographic"
+ScreenWindow -1.1 1.1 -1.1 1.1
+Translate 0 0 6
+WorldBegin
+  LightSource "distantlight" 1 "from" [0 0 -1] "to" [0 0 0]
+  Attribute "strokes" "float layers" [2] "string field" ["fluid"] "vector g" [0 -9.81 0]
+    "float rotation" [0 90] "float pixelspacing" [5]
+  Sphere 1 -1 1 360
+WorldEnd
+)");
+    size_t count[2] = {0, 0}, below[2] = {0, 0};
+    for (const auto& p : r.strokes.pieces) {
+        const uint32_t layer = r.strokes.layers[p.layer].layer;
+        for (size_t k = 0; k < p.points.size(); ++k) {
+            if (p.widths[k] <= 0) continue;
+            const float y = 1.1f - p.points[k].y / 200 * 2.2f;  // world y (raster y grows down)
+            ++count[layer];
+            const float limit = layer == 0 ? 0.4f : 0.05f;
+            below[layer] += y <= limit + 0.03f;
+        }
+    }
+    EXPECT_GT(count[0], 500u);
+    EXPECT_GT(count[1], 200u);
+    EXPECT_EQ(below[0], count[0]) << "the flow's lines stop at theta1";
+    EXPECT_EQ(below[1], count[1]) << "the cross field's lines stop at theta2";
 }

@@ -47,6 +47,7 @@ const std::vector<std::string> kSymbols = {
     "tone",       // the shaded frame's darkness under the point (0 paper .. 1 black)
     "line",       // a number in [0, 1) of the line's own, the same every frame (seeds)
     "rule",       // contouring layers: the emphasis rules' width here, pixels (0 elsewhere)
+    "fluid_d",    // -(l . n) / |l||n|, l the layer's gravity (its light for tone): 1 facing up it, -1 down
 };
 
 }  // namespace
@@ -240,6 +241,7 @@ class Evaluator {
         const float lineSeed =
             float(mix64(uint64_t(job.meshIndex) * 0x9e3779b97f4a7c15ull ^ (uint64_t(job.layerIndex) << 32) ^ lineIndex) >>
                   40) / float(1 << 24);
+        gravityDir_ = normalizedOr(L.gravity, V3f(0, -1, 0));
         tone_ = nullptr;
         if (tones_)
             if (auto it = tones_->find(L.toneSource); it != tones_->end()) tone_ = &it->second;
@@ -290,6 +292,7 @@ class Evaluator {
             sym_[8][k] = tone_ ? tone_->at(vx[k].raster) : 0.f;
             sym_[9][k] = lineSeed;
             sym_[10][k] = k < l.rule.size() ? l.rule[k] : 0.f;
+            sym_[11][k] = -gravityDir_.dot(Nf);  // (the normal facing the eye: soups of any orientation)
             if (job.lod) {
                 lodAt(job, lineIndex, k, pix);
             } else {
@@ -734,7 +737,8 @@ class Evaluator {
     const std::map<std::string, ToneImage>* tones_;
     const ToneImage* tone_ = nullptr;  // the current line's layer's
     V3f eye_, viewAxis_;
-    std::vector<float> sym_[11];
+    std::vector<float> sym_[12];
+    V3f gravityDir_{0, -1, 0};  // the layer's gravity, world space (fluid_d)
     std::vector<float> corr_, lod_, width_, density_, offset_, tmp_, cos_, vis2_;
     std::vector<V3f> P_, N_, pts_, bisect_;
     std::vector<uint32_t> who_, idx_, order_;
