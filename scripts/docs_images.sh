@@ -48,30 +48,22 @@ done
  done)
 oiiotool "$tmp/fbunny_8.4.png" "$tmp/fbunny_4.2.png" "$tmp/fbunny_2.1.png" --mosaic 3x1 -o "$sout/hierarchy_distances.png"
 echo "docs images: $(ls "$sout" | wc -l) pictures in docs/images/strokes/"
-# docs/sections.md: the section scenes.
-secout="$root/docs/images/sections"
-mkdir -p "$secout"
-for rib in "$root"/scenes/sections/*.rib; do
-  name="$(basename "$rib" .rib)"
-  (cd "$root/scenes/sections" && "$build/bin/render" -q "$rib" -o "$tmp/sec_$name.exr" --preview "$secout/$name.png")
-done
-echo "docs images: $(ls "$secout" | wc -l) pictures in docs/images/sections/"
-# docs/contouring.md: the contouring scenes (bunny.sketch.rib is the bunny's axis, not a scene).
-conout="$root/docs/images/contouring"
-mkdir -p "$conout"
-for rib in "$root"/scenes/contouring/*.rib; do
-  name="$(basename "$rib" .rib)"
-  case "$name" in *.sketch) continue ;; esac
-  (cd "$root/scenes/contouring" && "$build/bin/render" -q "$rib" -o "$tmp/con_$name.exr" --preview "$conout/$name.png")
-done
-echo "docs images: $(ls "$conout" | wc -l) pictures in docs/images/contouring/"
-# docs/fluid.md: the fluid scenes.
-flout="$root/docs/images/fluid"
-mkdir -p "$flout"
-for rib in "$root"/scenes/fluid/*.rib; do
-  name="$(basename "$rib" .rib)"
-  (cd "$root/scenes/fluid" && "$build/bin/render" -q "$rib" -o "$tmp/fl_$name.exr" --preview "$flout/$name.png")
-done
+# Every scene of a folder rendered to docs/images/<name>/ (sketch files read by
+# the scenes are not scenes).
+scene_pictures() {
+  local folder="$1" out="$root/docs/images/$1"
+  mkdir -p "$out"
+  for rib in "$root"/scenes/"$folder"/*.rib; do
+    local name
+    name="$(basename "$rib" .rib)"
+    case "$name" in *.sketch) continue ;; esac
+    (cd "$root/scenes/$folder" && "$build/bin/render" -q "$rib" -o "$tmp/${folder}_$name.exr" --preview "$out/$name.png")
+  done
+  echo "docs images: $(ls "$out" | wc -l) pictures in docs/images/$folder/"
+}
+scene_pictures sections    # docs/sections.md
+scene_pictures contouring  # docs/contouring.md
+scene_pictures fluid       # docs/fluid.md
 # docs/animation.md: frames 1, 12 and 24 of the demo animation, side by side.
 aout="$root/docs/images/animation"
 mkdir -p "$aout"

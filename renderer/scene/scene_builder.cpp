@@ -478,6 +478,17 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
             }
             return v;
         };
+        // A layer's vector (a direction: not zero, finite).
+        auto direction = [&](size_t i) {
+            using T = rib::ParamType;
+            if (q.decl.type != T::Vector && q.decl.type != T::Normal && q.decl.type != T::Point)
+                sceneError(q.loc, where + q.name + "\": expected a vector (\"vector " + q.name + "\")");
+            const size_t j = k == 1 ? 0 : i;
+            const V3f v(q.floats[3 * j], q.floats[3 * j + 1], q.floats[3 * j + 2]);
+            if (!(v.length2() > 0) || !finite(v))
+                sceneError(q.loc, where + q.name + "\": the zero vector has no direction");
+            return v;
+        };
         auto text = [&](size_t i) -> const std::string& {
             if (!q.isStringType()) sceneError(q.loc, where + q.name + "\": expected a string");
             return q.strings[k == 1 ? 0 : i];
@@ -516,13 +527,7 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
             } else if (nm == "between") {
                 L.between = int(number(i, 0, 1000));
             } else if (nm == "normal") {
-                using T = rib::ParamType;
-                if (q.decl.type != T::Vector && q.decl.type != T::Normal && q.decl.type != T::Point)
-                    sceneError(q.loc, where + "normal\": expected a vector");
-                const size_t j = k == 1 ? 0 : i;
-                const V3f n(q.floats[3 * j], q.floats[3 * j + 1], q.floats[3 * j + 2]);
-                if (!(n.length2() > 0) || !finite(n)) sceneError(q.loc, where + "normal\": the zero vector has no direction");
-                L.planeNormal = n.normalized();
+                L.planeNormal = direction(i).normalized();
                 L.normalInWorld = false;
             } else if (nm == "normalspace") {
                 const std::string& space = text(i);
@@ -631,13 +636,7 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                 if (L.field != "curvature" && L.field != "fluid")
                     sceneError(q.loc, where + "field\": unknown field '" + L.field + "' (known: curvature fluid)");
             } else if (nm == "g") {
-                using T = rib::ParamType;
-                if (q.decl.type != T::Vector && q.decl.type != T::Normal && q.decl.type != T::Point)
-                    sceneError(q.loc, where + "g\": expected a vector (\"vector g\")");
-                const size_t j = k == 1 ? 0 : i;
-                const V3f g(q.floats[3 * j], q.floats[3 * j + 1], q.floats[3 * j + 2]);
-                if (!(g.length2() > 0) || !finite(g)) sceneError(q.loc, where + "g\": the zero vector has no direction");
-                L.gravity = xformVector(ctm, g);
+                L.gravity = xformVector(ctm, direction(i));
             } else if (nm == "sphh") {
                 L.sphH = number(i, -1e30f, 1e30f);
                 if (!(L.sphH > 0)) sceneError(q.loc, where + "sphh\": the smoothing length must be > 0");

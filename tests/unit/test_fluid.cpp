@@ -10,16 +10,14 @@
 
 #include "scene/mesh_io.h"
 #include "strokes/fluid.h"
+#include "test_meshes.h"
 
 using namespace inkray;
 using namespace inkray::strokes;
+using inkray::testing::Grid;
+using inkray::testing::torus;
 
 namespace {
-
-struct Grid {
-    std::vector<V3f> P;
-    std::vector<uint32_t> indices;
-};
 
 constexpr float kPiF = float(M_PI);
 
@@ -39,22 +37,6 @@ Grid sphere(int nu, int nv, float r) {
         for (int i = 0; i < nu; ++i)
             m.indices.insert(m.indices.end(), {at(j, i), at(j + 1, i), at(j + 1, i + 1), at(j, i), at(j + 1, i + 1), at(j, i + 1)});
     for (int i = 0; i < nu; ++i) m.indices.insert(m.indices.end(), {south, at(nv - 1, i + 1), at(nv - 1, i)});
-    return m;
-}
-
-Grid torus(int nu, int nv, float R, float a) {
-    Grid m;
-    for (int j = 0; j < nv; ++j)
-        for (int i = 0; i < nu; ++i) {
-            const float u = 2 * kPiF * float(i) / float(nu), v = 2 * kPiF * float(j) / float(nv);
-            m.P.push_back(V3f((R + a * std::cos(v)) * std::cos(u), (R + a * std::cos(v)) * std::sin(u), a * std::sin(v)));
-        }
-    for (int j = 0; j < nv; ++j)
-        for (int i = 0; i < nu; ++i) {
-            const uint32_t p = uint32_t(j * nu + i), q = uint32_t(j * nu + (i + 1) % nu);
-            const uint32_t r = uint32_t(((j + 1) % nv) * nu + (i + 1) % nu), s = uint32_t(((j + 1) % nv) * nu + i);
-            m.indices.insert(m.indices.end(), {p, q, r, p, r, s});
-        }
     return m;
 }
 

@@ -12,48 +12,17 @@
 
 #include "scene/mesh_io.h"
 #include "strokes/sections.h"
+#include "test_meshes.h"
 #include "test_util.h"
 
 using namespace inkray;
 using namespace inkray::strokes;
+using inkray::testing::Grid;
+using inkray::testing::cylinder;
+using inkray::testing::torus;
+using inkray::testing::wrapped;
 
 namespace {
-
-struct Grid {
-    std::vector<V3f> P;
-    std::vector<uint32_t> indices;
-};
-
-// (nu x (nv + 1)) vertices, wrapped in u: a surface of revolution-like grid.
-template <class F>
-Grid wrapped(int nu, int nv, bool wrapV, F f) {
-    Grid m;
-    const int rows = wrapV ? nv : nv + 1;
-    for (int j = 0; j < rows; ++j)
-        for (int i = 0; i < nu; ++i) m.P.push_back(f(float(i) / float(nu), float(j) / float(nv)));
-    for (int j = 0; j < nv; ++j)
-        for (int i = 0; i < nu; ++i) {
-            const uint32_t a = uint32_t(j * nu + i), b = uint32_t(j * nu + (i + 1) % nu);
-            const uint32_t c = uint32_t(((j + 1) % rows) * nu + (i + 1) % nu), d = uint32_t(((j + 1) % rows) * nu + i);
-            m.indices.insert(m.indices.end(), {a, b, c, a, c, d});
-        }
-    return m;
-}
-
-Grid cylinder(int nu, int nv, float r, float h) {
-    const float pi = float(M_PI);
-    return wrapped(nu, nv, false, [&](float s, float t) {
-        return V3f(r * std::cos(2 * pi * s), r * std::sin(2 * pi * s), h * t);
-    });
-}
-
-Grid torus(int nu, int nv, float R, float a) {
-    const float pi = float(M_PI);
-    return wrapped(nu, nv, true, [&](float s, float t) {
-        const float u = 2 * pi * s, v = 2 * pi * t;
-        return V3f((R + a * std::cos(v)) * std::cos(u), (R + a * std::cos(v)) * std::sin(u), a * std::sin(v));
-    });
-}
 
 std::vector<Plane> parallel(const V3f& n, float from, float to, float step) {
     std::vector<Plane> out;

@@ -13,41 +13,17 @@
 #include "render/passes/section_layer.h"
 #include "strokes/sections.h"
 #include "strokes/skeleton.h"
+#include "test_meshes.h"
 
 using namespace inkray;
 using namespace inkray::strokes;
+using inkray::testing::Grid;
+using inkray::testing::torus;
+using inkray::testing::wrapped;
 
 namespace {
 
-struct Grid {
-    std::vector<V3f> P;
-    std::vector<uint32_t> indices;
-};
-
-// nu x rows vertices wrapped in u (and in v when wrapV): a torus or a tube.
-template <class F>
-Grid wrapped(int nu, int nv, bool wrapV, F f) {
-    Grid m;
-    const int rows = wrapV ? nv : nv + 1;
-    for (int j = 0; j < rows; ++j)
-        for (int i = 0; i < nu; ++i) m.P.push_back(f(float(i) / float(nu), float(j) / float(nv)));
-    for (int j = 0; j < nv; ++j)
-        for (int i = 0; i < nu; ++i) {
-            const uint32_t a = uint32_t(j * nu + i), b = uint32_t(j * nu + (i + 1) % nu);
-            const uint32_t c = uint32_t(((j + 1) % rows) * nu + (i + 1) % nu), d = uint32_t(((j + 1) % rows) * nu + i);
-            m.indices.insert(m.indices.end(), {a, b, c, a, c, d});
-        }
-    return m;
-}
-
 constexpr float kPiF = float(M_PI);
-
-Grid torus(int nu, int nv, float R, float a) {
-    return wrapped(nu, nv, true, [&](float s, float t) {
-        const float u = 2 * kPiF * s, v = 2 * kPiF * t;
-        return V3f((R + a * std::cos(v)) * std::cos(u), (R + a * std::cos(v)) * std::sin(u), a * std::sin(v));
-    });
-}
 
 // A tube of radius r along z from -h to h, open at both ends (the skeleton closes
 // the holes) or capped by fans to the ends' centres.
