@@ -13,7 +13,8 @@
 //   sph_ms      the fluid field (issue 15, docs/fluid.md) on the bunny: the SPH run
 //               (particles at the vertices and Gauss points) and the field at the
 //               vertices, 2 threads, against bunny_field_ms (the curvature field) of
-//               the same run: sph_over_curvature.
+//               the same run: sph_over_curvature; sph_1m_ms the same on a torus of
+//               a million particles. --fluid measures only these.
 // Medians of --runs runs (default 5).
 #include <chrono>
 #include <cmath>
@@ -158,27 +159,43 @@ void measure(const char* name, const scene::Mesh& m, int runs) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
-    std::string unused;
-    const int runs = bench::parseRuns(argc, argv, unused);
-    const scene::Mesh bunny = scene::loadMeshFile(INKRAY_SHARED_DIR "/models/stanford-bunny.obj");
-    const scene::Mesh ring = torus(320, 160);
-    measure("bunny", bunny, runs);
-    measure("torus", ring, runs);
-    std::vector<double> ts, tc;
-    size_t particles = 0;
+// The fluid run's figures: sph_ms on the bunny and sph_1m_ms on a torus of about a
+// million particles (vertices only: its triangles are smaller than a particle's share).
+void measureFluid(const scene::Mesh& bunny, int runs) {
+    std::vector<double> ts, tc, tm;
+    size_t particles = 0, bigParticles = 0;
+    strokes::FluidOptions o;
+    o.gravity = V3f(0.3f, -9.81f, 0.2f);
     for (int r = 0; r < runs; ++r) {
-        strokes::FluidOptions o;
-        o.gravity = V3f(0.3f, -9.81f, 0.2f);
         auto t0 = std::chrono::steady_clock::now();
         const strokes::DirectionField f = strokes::fluidField(bunny.P, bunny.indices, o);
         ts.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
         t0 = std::chrono::steady_clock::now();
         const strokes::DirectionField c = strokes::curvatureField(bunny.P, bunny.indices, bunny.N);
         tc.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-        particles = strokes::runFluid(bunny.P, bunny.indices, o).position.size();
     }
-    std::printf("sph_particles=%zu\nsph_ms=%.1f\nsph_over_curvature=%.2f\n", particles, bench::median(ts),
-                bench::median(ts) / std::max(bench::median(tc), 1e-9));
+    particles = strokes::runFluid(bunny.P, bunny.indices, o).position.size();
+    const scene::Mesh big = torus(1000, 1000);
+    for (int r = 0; r < std::min(runs, 3); ++r) {
+        auto t0 = std::chrono::steady_clock::now();
+        const strokes::DirectionField f = strokes::fluidField(big.P, big.indices, o);
+        tm.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    }
+    bigParticles = strokes::runFluid(big.P, big.indices, o).position.size();
+    std::printf("sph_particles=%zu\nsph_ms=%.1f\nsph_over_curvature=%.2f\nsph_1m_particles=%zu\nsph_1m_ms=%.1f\n",
+                particles, bench::median(ts), bench::median(ts) / std::max(bench::median(tc), 1e-9), bigParticles,
+                bench::median(tm));
+}
+
+int main(int argc, char** argv) {
+    std::string unused;
+    bool fluidOnly = false;
+    const int runs = bench::parseRuns(argc, argv, unused, "--fluid", &fluidOnly);
+    const scene::Mesh bunny = scene::loadMeshFile(INKRAY_SHARED_DIR "/models/stanford-bunny.obj");
+    if (!fluidOnly) {
+        measure("bunny", bunny, runs);
+        measure("torus", torus(320, 160), runs);
+    }
+    measureFluid(bunny, runs);
     return 0;
 }

@@ -1,5 +1,7 @@
 #include "strokes/contours.h"
 
+#include <tbb/parallel_sort.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -107,25 +109,20 @@ std::vector<Streamline> chainSegments(const std::vector<std::pair<uint32_t, uint
 std::vector<uint32_t> weldByPosition(const std::vector<V3f>& P) {
     // Sorted by position (bit patterns, with -0 as +0): equal positions are
     // neighbours, and the first vertex of each run represents it.
-    auto bits = [&](uint32_t v) {
-        std::array<uint32_t, 3> b;
+    std::vector<std::array<uint32_t, 3>> bits(P.size());
+    for (size_t v = 0; v < P.size(); ++v)
         for (int c = 0; c < 3; ++c) {
             const float x = P[v][c] == 0 ? 0.f : P[v][c];
-            std::memcpy(&b[size_t(c)], &x, 4);
+            std::memcpy(&bits[v][size_t(c)], &x, 4);
         }
-        return b;
-    };
     std::vector<uint32_t> order(P.size());
     for (uint32_t v = 0; v < P.size(); ++v) order[v] = v;
-    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
-        const auto ba = bits(a), bb = bits(b);
-        return ba != bb ? ba < bb : a < b;
-    });
+    tbb::parallel_sort(order.begin(), order.end(),  // a total order: the same for any thread count
+                       [&](uint32_t a, uint32_t b) { return bits[a] != bits[b] ? bits[a] < bits[b] : a < b; });
     std::vector<uint32_t> weld(P.size());
     for (size_t i = 0; i < order.size();) {
         size_t j = i;
-        const auto b = bits(order[i]);
-        while (j < order.size() && bits(order[j]) == b) weld[order[j++]] = order[i];
+        while (j < order.size() && bits[order[j]] == bits[order[i]]) weld[order[j++]] = order[i];
         i = j;
     }
     return weld;

@@ -3,6 +3,7 @@
 #include "strokes/contours.h"
 
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <array>
@@ -34,37 +35,98 @@ struct Kernel {
     }
 };
 
-// A uniform grid of cell size H over points, as sorted (cell, index) pairs.
+// A uniform grid of cell size `cell` over points: the points sorted by (cell, index)
+// (a spatial order, which the solver also runs in for memory locality) and an
+// open-addressing table from a cell's key to its run in that order.
 class Grid {
 public:
     Grid(const std::vector<V3f>& points, float cell) : cell_(cell) {
-        order_.resize(points.size());
-        std::vector<uint64_t> key(points.size());
-        for (size_t i = 0; i < points.size(); ++i) key[i] = keyOf(coord(points[i])), order_[i] = uint32_t(i);
-        std::sort(order_.begin(), order_.end(), [&](uint32_t a, uint32_t b) {
+        const size_t n = points.size();
+        std::vector<uint64_t> key(n);
+        order_.resize(n);
+        tbb::parallel_for(size_t(0), n, [&](size_t i) { key[i] = keyOf(coord(points[i])), order_[i] = uint32_t(i); });
+        tbb::parallel_sort(order_.begin(), order_.end(), [&](uint32_t a, uint32_t b) {
             return key[a] != key[b] ? key[a] < key[b] : a < b;
         });
-        for (size_t k = 0; k < order_.size();) {
+        size_t cells = 0;
+        for (size_t k = 0; k < n; ++k) cells += k == 0 || key[order_[k]] != key[order_[k - 1]];
+        size_t capacity = 16;
+        shift_ = 60;
+        while (capacity < 2 * cells) capacity *= 2, --shift_;
+        mask_ = capacity - 1;
+        slots_.assign(capacity, Slot{kEmpty, 0, 0});
+        for (size_t k = 0; k < n;) {
             size_t e = k;
-            while (e < order_.size() && key[order_[e]] == key[order_[k]]) ++e;
-            cells_[key[order_[k]]] = {uint32_t(k), uint32_t(e)};
+            const uint64_t c = key[order_[k]];
+            while (e < n && key[order_[e]] == c) ++e;
+            size_t h = hash(c);
+            while (slots_[h].key != kEmpty) h = (h + 1) & mask_;
+            slots_[h] = {c, uint32_t(k), uint32_t(e)};
             k = e;
         }
     }
-    // Calls f(j) for the points in the 27 cells around p, in a fixed order.
+    const std::vector<uint32_t>& order() const { return order_; }
+
+    // The runs in order() of the 27 cells around a cell, in a fixed order.
+    struct Runs {
+        uint32_t begin[27], end[27];
+        int count = 0;
+        template <class F>
+        void each(F f) const {  // f(k) for every position k of the runs
+            for (int r = 0; r < count; ++r)
+                for (uint32_t k = begin[r]; k < end[r]; ++k) f(k);
+        }
+    };
+
+    // Calls f(q, runs) for every query point q, with the runs of the cells
+    // around it. Queries are visited cell by cell (in parallel), so each cell's
+    // 27 look-ups serve all its queries.
+    template <class F>
+    void aroundEach(const std::vector<V3f>& queries, F f) const {
+        const size_t n = queries.size();
+        std::vector<uint64_t> key(n);
+        std::vector<uint32_t> order(n);
+        tbb::parallel_for(size_t(0), n, [&](size_t i) { key[i] = keyOf(coord(queries[i])), order[i] = uint32_t(i); });
+        tbb::parallel_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+            return key[a] != key[b] ? key[a] < key[b] : a < b;
+        });
+        std::vector<uint32_t> start;
+        for (size_t k = 0; k < n; ++k)
+            if (k == 0 || key[order[k]] != key[order[k - 1]]) start.push_back(uint32_t(k));
+        start.push_back(uint32_t(n));
+        tbb::parallel_for(size_t(0), start.size() - 1, [&](size_t c) {
+            const Runs runs = runsAround(coord(queries[order[start[c]]]));
+            for (uint32_t k = start[c]; k < start[c + 1]; ++k) f(order[k], runs);
+        });
+    }
+
+    // Calls f(j) for the points (their own indices) in the 27 cells around p,
+    // in a fixed order.
     template <class F>
     void around(const V3f& p, F f) const {
-        const auto c = coord(p);
-        for (int dz = -1; dz <= 1; ++dz)
-            for (int dy = -1; dy <= 1; ++dy)
-                for (int dx = -1; dx <= 1; ++dx) {
-                    auto it = cells_.find(keyOf({c[0] + dx, c[1] + dy, c[2] + dz}));
-                    if (it == cells_.end()) continue;
-                    for (uint32_t k = it->second.first; k < it->second.second; ++k) f(order_[k]);
-                }
+        runsAround(coord(p)).each([&](uint32_t k) { f(order_[k]); });
     }
 
 private:
+    struct Slot {
+        uint64_t key;
+        uint32_t begin, end;
+    };
+    static constexpr uint64_t kEmpty = ~uint64_t(0);  // keys use 63 bits
+    Runs runsAround(const std::array<int, 3>& c) const {
+        Runs runs;
+        for (int dz = -1; dz <= 1; ++dz)
+            for (int dy = -1; dy <= 1; ++dy)
+                for (int dx = -1; dx <= 1; ++dx) {
+                    const uint64_t k = keyOf({c[0] + dx, c[1] + dy, c[2] + dz});
+                    for (size_t h = hash(k); slots_[h].key != kEmpty; h = (h + 1) & mask_)
+                        if (slots_[h].key == k) {
+                            runs.begin[runs.count] = slots_[h].begin, runs.end[runs.count++] = slots_[h].end;
+                            break;
+                        }
+                }
+        return runs;
+    }
     std::array<int, 3> coord(const V3f& p) const {
         return {int(std::floor(p.x / cell_)), int(std::floor(p.y / cell_)), int(std::floor(p.z / cell_))};
     }
@@ -72,9 +134,13 @@ private:
         return (uint64_t(uint32_t(c[0]) & 0x1fffff) << 42) | (uint64_t(uint32_t(c[1]) & 0x1fffff) << 21) |
                uint64_t(uint32_t(c[2]) & 0x1fffff);
     }
+    // Fibonacci hashing: the product's top bits depend on all of the key's.
+    size_t hash(uint64_t k) const { return size_t((k * 0x9E3779B97F4A7C15ull) >> shift_); }
     float cell_;
     std::vector<uint32_t> order_;
-    std::unordered_map<uint64_t, std::pair<uint32_t, uint32_t>> cells_;
+    std::vector<Slot> slots_;
+    size_t mask_ = 0;
+    int shift_ = 60;
 };
 
 struct Surface {
@@ -122,14 +188,21 @@ struct Surface {
     }
 };
 
-}  // namespace
+// The kernel's support: the option, or 2.5 x the mean particle spacing.
+float supportOf(const Surface& surf, size_t particles, const FluidOptions& o) {
+    V3f lo(INFINITY, INFINITY, INFINITY), hi(-INFINITY, -INFINITY, -INFINITY);
+    for (const V3f& p : surf.P)
+        for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], p[k]), hi[k] = std::max(hi[k], p[k]);
+    const float H = o.smoothing > 0 ? o.smoothing
+                                    : float(2.5 * std::sqrt(surf.totalArea / double(std::max<size_t>(particles, 1))));
+    return std::max(H, 1e-6f * (hi - lo).length());
+}
 
-FluidParticles runFluid(const std::vector<V3f>& P, const std::vector<uint32_t>& indices, const FluidOptions& o) {
+FluidParticles simulate(const Surface& surf, const FluidOptions& o) {
     FluidParticles fp;
+    const std::vector<V3f>& P = surf.P;
+    const std::vector<uint32_t>& indices = surf.indices;
     const size_t nt = indices.size() / 3;
-    for (size_t i = 0; i < indices.size(); ++i)
-        if (indices[i] >= P.size()) return fp;
-    const Surface surf(P, indices);
     // Particles: the vertices, then Gauss points by triangle size.
     const size_t nv = P.size();
     fp.position = P;
@@ -154,14 +227,13 @@ FluidParticles runFluid(const std::vector<V3f>& P, const std::vector<uint32_t>& 
     const size_t n = fp.position.size();
     fp.velocity.assign(n, V3f(0, 0, 0));
     fp.density.assign(n, o.restDensity);
-    if (n == 0 || nt == 0) return fp;
+    if (n == 0 || nt == 0 || o.steps <= 0) return fp;
     V3f lo(INFINITY, INFINITY, INFINITY), hi(-INFINITY, -INFINITY, -INFINITY);
     for (const V3f& p : P)
         for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], p[k]), hi[k] = std::max(hi[k], p[k]);
     const V3f ext = hi - lo;
     const double diag = std::max(double(ext.length()), 1e-20);
-    const float H = o.smoothing > 0 ? o.smoothing : float(2.5 * std::sqrt(surf.totalArea / double(n)));
-    const Kernel K(std::max(H, float(1e-6 * diag)));
+    const Kernel K(supportOf(surf, n, o));
     // A flat or thin box still has a volume for the mass.
     const double volume = std::max(double(ext.x), 1e-3 * diag) * std::max(double(ext.y), 1e-3 * diag) *
                           std::max(double(ext.z), 1e-3 * diag);
@@ -180,126 +252,162 @@ FluidParticles runFluid(const std::vector<V3f>& P, const std::vector<uint32_t>& 
         std::vector<uint32_t> fill(cornerStart.begin(), cornerStart.end() - 1);
         for (size_t i = 0; i < nt * 3; ++i) cornerTris[fill[weld[indices[i]]]++] = uint32_t(i / 3);
     }
-    std::vector<float> pressure(n), drho(n);
-    std::vector<V3f> accel(n), corrected(n);
-    // Neighbour lists, found once through the hash grid (in its fixed order) with a
-    // margin: the particles move a small part of H in the run.
+    // The run works in the grid's spatial order (neighbours near in memory);
+    // sorted particle k is particle perm[k].
+    const float reach = K.H * 1.1f;  // neighbour lists with a margin: particles move a small part of H
+    const Grid grid(fp.position, reach);
+    const std::vector<uint32_t>& perm = grid.order();
+    std::vector<V3f> x(n), v(n, V3f(0, 0, 0)), accel(n), corrected(n);
+    std::vector<float> rho(n, o.restDensity), pressure(n), drho(n);
+    std::vector<uint32_t> tri(n);
+    for (size_t k = 0; k < n; ++k) x[k] = fp.position[perm[k]], tri[k] = fp.triangle[perm[k]];
+    // Neighbour lists (sorted indices, in the grid's fixed order): counted, then filled.
     std::vector<uint32_t> nbStart(n + 1, 0), nb;
-    {
-        const Grid grid(fp.position, K.H * 1.1f);
-        std::vector<std::vector<uint32_t>> lists(n);
-        tbb::parallel_for(size_t(0), n, [&](size_t i) {
-            grid.around(fp.position[i], [&](uint32_t j) {
-                if (j != i && (fp.position[j] - fp.position[i]).length() < K.H * 1.1f) lists[i].push_back(j);
-            });
+    const float reach2 = reach * reach;
+    grid.aroundEach(x, [&](uint32_t i, const Grid::Runs& runs) {
+        uint32_t count = 0;
+        runs.each([&](uint32_t j) { count += j != i && (x[j] - x[i]).length2() < reach2; });
+        nbStart[i + 1] = count;
+    });
+    for (size_t i = 0; i < n; ++i) nbStart[i + 1] += nbStart[i];
+    nb.resize(nbStart.back());
+    grid.aroundEach(x, [&](uint32_t i, const Grid::Runs& runs) {
+        uint32_t at = nbStart[i];
+        runs.each([&](uint32_t j) {
+            if (j != i && (x[j] - x[i]).length2() < reach2) nb[at++] = j;
         });
-        for (size_t i = 0; i < n; ++i) nbStart[i + 1] = nbStart[i] + uint32_t(lists[i].size());
-        nb.reserve(nbStart.back());
-        for (const auto& l : lists) nb.insert(nb.end(), l.begin(), l.end());
-    }
-    auto neighbours = [&](size_t i, auto f) {
-        for (uint32_t k = nbStart[i]; k < nbStart[i + 1]; ++k) f(nb[k]);
-    };
+    });
+    const float H2 = K.H * K.H;
     for (int step = 0; step < o.steps; ++step) {
         float vmax = 0;
-        for (const V3f& v : fp.velocity) vmax = std::max(vmax, v.length());
+        for (const V3f& u : v) vmax = std::max(vmax, u.length());
         float dt = 0.4f * K.H / (o.soundSpeed + vmax);
         if (gLen > 0) dt = std::min(dt, 0.25f * std::sqrt(K.H / gLen));
-        for (size_t i = 0; i < n; ++i) pressure[i] = c2 * (fp.density[i] - o.restDensity);
+        for (size_t i = 0; i < n; ++i) pressure[i] = c2 * (rho[i] - o.restDensity);
         // Continuity and momentum (the symmetric pressure term), neighbours in grid order.
         tbb::parallel_for(size_t(0), n, [&](size_t i) {
-            const V3f xi = fp.position[i], vi = fp.velocity[i];
-            const float ri = fp.density[i], pi = pressure[i] / (ri * ri);
+            const V3f xi = x[i], vi = v[i];
+            const float ri = rho[i], pi = pressure[i] / (ri * ri);
             float dr = 0;
             V3f a = o.gravity;
-            neighbours(i, [&](uint32_t j) {
-                const V3f d = xi - fp.position[j];
-                const float r = d.length();
-                if (r >= K.H || r <= 0) return;
+            for (uint32_t k = nbStart[i]; k < nbStart[i + 1]; ++k) {
+                const uint32_t j = nb[k];
+                const V3f d = xi - x[j];
+                const float r2 = d.length2();
+                if (r2 >= H2 || r2 <= 0) continue;
+                const float r = std::sqrt(r2);
                 const V3f gradW = d * (K.dW(r) / r);
-                const float rj = fp.density[j];
-                dr += m / rj * (vi - fp.velocity[j]).dot(gradW);
+                const float rj = rho[j];
+                dr += m / rj * (vi - v[j]).dot(gradW);
                 a -= gradW * (m * (pi + pressure[j] / (rj * rj)));
-            });
+            }
             drho[i] = ri * dr;
             accel[i] = a;
         });
         for (size_t i = 0; i < n; ++i) {
-            fp.velocity[i] += accel[i] * dt;
-            fp.density[i] = std::max(fp.density[i] + drho[i] * dt, 0.5f * o.restDensity);
+            v[i] += accel[i] * dt;
+            rho[i] = std::max(rho[i] + drho[i] * dt, 0.5f * o.restDensity);
         }
         // XSPH: each velocity drawn towards its neighbours' mean.
         tbb::parallel_for(size_t(0), n, [&](size_t i) {
-            const V3f xi = fp.position[i], vi = fp.velocity[i];
+            const V3f xi = x[i], vi = v[i];
             V3f s(0, 0, 0);
-            neighbours(i, [&](uint32_t j) {
-                const float r = (xi - fp.position[j]).length();
-                if (r >= K.H) return;
-                s += (fp.velocity[j] - vi) * (m / (fp.density[i] + fp.density[j]) * K.W(r));
-            });
+            for (uint32_t k = nbStart[i]; k < nbStart[i + 1]; ++k) {
+                const uint32_t j = nb[k];
+                const float r2 = (xi - x[j]).length2();
+                if (r2 >= H2) continue;
+                s += (v[j] - vi) * (m / (rho[i] + rho[j]) * K.W(std::sqrt(r2)));
+            }
             corrected[i] = vi + s * o.xsph;
         });
-        fp.velocity = corrected;
-        // Move, and stay on the surface: the nearest triangle among those binned
-        // around the new position (the old one if none is near); the velocity keeps
-        // its tangential part.
+        v.swap(corrected);
+        // Move, and stay on the surface: the nearest triangle among those around
+        // the old one's corners; the velocity keeps its tangential part.
         tbb::parallel_for(size_t(0), n, [&](size_t i) {
-            if (fp.triangle[i] == ~0u) return;  // a vertex no triangle uses
-            const V3f x = fp.position[i] + fp.velocity[i] * dt;
-            uint32_t best = fp.triangle[i];
-            V3f bestP = closestOnTriangle(x, P[indices[3 * best]], P[indices[3 * best + 1]], P[indices[3 * best + 2]]);
-            float bestD = (bestP - x).length2();
-            const uint32_t around = best;
+            if (tri[i] == ~0u) return;  // a vertex no triangle uses
+            const V3f to = x[i] + v[i] * dt;
+            uint32_t best = tri[i];
+            V3f bestP = closestOnTriangle(to, P[indices[3 * best]], P[indices[3 * best + 1]], P[indices[3 * best + 2]]);
+            float bestD = (bestP - to).length2();
+            const uint32_t from = best;
+            uint32_t corner[3];
+            for (int c = 0; c < 3; ++c) corner[c] = weld[indices[3 * from + c]];
+            auto hasCorner = [&](uint32_t t, uint32_t w) {
+                return weld[indices[3 * t]] == w || weld[indices[3 * t + 1]] == w || weld[indices[3 * t + 2]] == w;
+            };
             for (int c = 0; c < 3; ++c) {
-                const uint32_t w = weld[indices[3 * around + c]];
+                const uint32_t w = corner[c];
                 for (uint32_t k = cornerStart[w]; k < cornerStart[w + 1]; ++k) {
                     const uint32_t t = cornerTris[k];
-                    const V3f q = closestOnTriangle(x, P[indices[3 * t]], P[indices[3 * t + 1]], P[indices[3 * t + 2]]);
-                    const float d = (q - x).length2();
+                    // Each triangle once: skip the own one and those an earlier corner has.
+                    if (t == from || (c > 0 && hasCorner(t, corner[0])) || (c > 1 && hasCorner(t, corner[1]))) continue;
+                    const V3f q = closestOnTriangle(to, P[indices[3 * t]], P[indices[3 * t + 1]], P[indices[3 * t + 2]]);
+                    const float d = (q - to).length2();
                     if (d < bestD || (d == bestD && t < best)) bestD = d, bestP = q, best = t;
                 }
             }
-            fp.position[i] = bestP;
-            fp.triangle[i] = best;
+            x[i] = bestP;
+            tri[i] = best;
             const V3f nT = surf.normalAt(best, bestP);
-            fp.velocity[i] -= nT * fp.velocity[i].dot(nT);
+            v[i] -= nT * v[i].dot(nT);
         });
+    }
+    for (size_t k = 0; k < n; ++k) {
+        const uint32_t i = perm[k];
+        fp.position[i] = x[k], fp.velocity[i] = v[k], fp.density[i] = rho[k], fp.triangle[i] = tri[k];
     }
     return fp;
 }
 
+bool indicesValid(const std::vector<V3f>& P, const std::vector<uint32_t>& indices) {
+    for (uint32_t i : indices)
+        if (i >= P.size()) return false;
+    return true;
+}
+
+}  // namespace
+
+FluidParticles runFluid(const std::vector<V3f>& P, const std::vector<uint32_t>& indices, const FluidOptions& o) {
+    if (!indicesValid(P, indices)) return {};
+    return simulate(Surface(P, indices), o);
+}
+
 DirectionField fluidField(const std::vector<V3f>& P, const std::vector<uint32_t>& indices, const FluidOptions& o) {
     DirectionField f;
-    const FluidParticles fp = runFluid(P, indices, o);
-    const size_t nv = P.size(), n = fp.position.size();
+    const size_t nv = P.size();
     f.direction.assign(nv, V3f(0, 0, 0));
     f.normal.assign(nv, V3f(0, 0, 1));
     f.kept.assign(nv, 1);
-    if (n == 0) return f;
+    if (!indicesValid(P, indices)) return f;
     const Surface surf(P, indices);
-    V3f lo(INFINITY, INFINITY, INFINITY), hi(-INFINITY, -INFINITY, -INFINITY);
-    for (const V3f& p : P)
-        for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], p[k]), hi[k] = std::max(hi[k], p[k]);
-    const float H = o.smoothing > 0 ? o.smoothing : float(2.5 * std::sqrt(surf.totalArea / double(n)));
-    const Kernel K(std::max(H, 1e-6f * (hi - lo).length()));
+    const FluidParticles fp = simulate(surf, o);
+    const size_t n = fp.position.size();
+    if (n == 0) return f;
+    const Kernel K(supportOf(surf, n, o));
+    // Each particle's smooth normal and tangential velocity, once.
+    std::vector<V3f> nT(n, V3f(0, 0, 0)), vT(n, V3f(0, 0, 0));
+    tbb::parallel_for(size_t(0), n, [&](size_t j) {
+        if (fp.triangle[j] == ~0u) return;
+        nT[j] = surf.normalAt(fp.triangle[j], fp.position[j]);
+        vT[j] = fp.velocity[j] - nT[j] * fp.velocity[j].dot(nT[j]);
+    });
     const Grid grid(fp.position, K.H);
     const float m = 1;  // (a constant mass cancels in the normalized sums)
     // SPH interpolation at each vertex: the tangential velocity and the smoothed
     // normal (the triangles' normals turned to agree with the vertex's own
     // triangle's, for soups with flipped faces).
-    tbb::parallel_for(size_t(0), nv, [&](size_t v) {
+    grid.aroundEach(P, [&](uint32_t v, const Grid::Runs& runs) {
         const uint32_t own = v < fp.vertexParticles ? fp.triangle[v] : ~0u;
         if (own == ~0u) return;
         const V3f ref = surf.vertexNormal[v];
         V3f vt(0, 0, 0), ns(0, 0, 0);
-        grid.around(P[v], [&](uint32_t j) {
+        runs.each([&](uint32_t k) {
+            const uint32_t j = grid.order()[k];
             const float w = K.W((P[v] - fp.position[j]).length());
             if (w <= 0 || fp.triangle[j] == ~0u) return;
             const float wj = m / fp.density[j] * w;
-            V3f nT = surf.normalAt(fp.triangle[j], fp.position[j]);
-            if (nT.dot(ref) < 0) nT = -nT;
-            const V3f vj = fp.velocity[j] - nT * fp.velocity[j].dot(nT);
-            vt += vj * wj, ns += nT * wj;
+            vt += vT[j] * wj;
+            ns += (nT[j].dot(ref) < 0 ? -nT[j] : nT[j]) * wj;
         });
         ns = normalizedOr(ns, ref);
         f.normal[v] = ns;
@@ -307,9 +415,19 @@ DirectionField fluidField(const std::vector<V3f>& P, const std::vector<uint32_t>
     });
     // Unit directions; where the flow stands still, the neighbours' mean (a few
     // passes over the mesh's edges).
-    std::vector<std::vector<uint32_t>> adj(nv);
+    std::vector<uint32_t> adjStart(nv + 1, 0), adj;
     for (size_t t = 0; t + 2 < indices.size(); t += 3)
-        for (int k = 0; k < 3; ++k) adj[indices[t + k]].push_back(indices[t + (k + 1) % 3]), adj[indices[t + (k + 1) % 3]].push_back(indices[t + k]);
+        for (int k = 0; k < 3; ++k) ++adjStart[indices[t + k] + 1], ++adjStart[indices[t + (k + 1) % 3] + 1];
+    for (size_t v = 0; v < nv; ++v) adjStart[v + 1] += adjStart[v];
+    adj.resize(adjStart.back());
+    {
+        std::vector<uint32_t> fill(adjStart.begin(), adjStart.end() - 1);
+        for (size_t t = 0; t + 2 < indices.size(); t += 3)
+            for (int k = 0; k < 3; ++k) {
+                const uint32_t a = indices[t + k], b = indices[t + (k + 1) % 3];
+                adj[fill[a]++] = b, adj[fill[b]++] = a;
+            }
+    }
     float typical = 0;
     for (const V3f& d : f.direction) typical = std::max(typical, d.length());
     const float still = 1e-4f * typical + 1e-30f;
@@ -322,8 +440,8 @@ DirectionField fluidField(const std::vector<V3f>& P, const std::vector<uint32_t>
         for (size_t v = 0; v < nv; ++v) {
             if (ok[v]) continue;
             V3f s(0, 0, 0);
-            for (uint32_t w : adj[v])
-                if (ok[w]) s += f.direction[w];
+            for (uint32_t k = adjStart[v]; k < adjStart[v + 1]; ++k)
+                if (ok[adj[k]]) s += f.direction[adj[k]];
             s -= f.normal[v] * s.dot(f.normal[v]);
             if (s.length() > 0) f.direction[v] = s.normalized(), ok[v] = 1, changed = true;
         }
