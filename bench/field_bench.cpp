@@ -14,7 +14,8 @@
 //               (particles at the vertices and Gauss points) and the field at the
 //               vertices, 2 threads, against bunny_field_ms (the curvature field) of
 //               the same run: sph_over_curvature; sph_1m_ms the same on a torus of
-//               a million particles. --fluid measures only these.
+//               a million particles; sph_redraw_ms a new 1920x1080 camera on a
+//               cached fluid layer of the bunny. --fluid measures only these.
 // Medians of --runs runs (default 5).
 #include <chrono>
 #include <cmath>
@@ -175,6 +176,32 @@ void measureFluid(const scene::Mesh& bunny, int runs) {
         tc.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     }
     particles = strokes::runFluid(bunny.P, bunny.indices, o).position.size();
+    // A new camera on a cached fluid layer: only the redraw (the field is kept with the lines).
+    std::vector<double> tr;
+    {
+        V3f lo(1e30f), hi(-1e30f);
+        for (const V3f& p : bunny.P)
+            for (int c = 0; c < 3; ++c) lo[c] = std::min(lo[c], p[c]), hi[c] = std::max(hi[c], p[c]);
+        scene::StrokeLayer layer;
+        layer.field = "fluid", layer.gravity = o.gravity, layer.spacing = (hi - lo).length() / 150;
+        layer.width = scene::StrokeLayer::fluidWidth(layer.fluidHighlight);
+        tbb::task_arena arena(2);
+        render::Session session;
+        const scene::SceneDesc first = bench::strokeScene(bunny, layer, 0);
+        accel::EmbreeScene es(first);
+        const render::CameraModel cam0(first.options, first.camera);
+        render::strokePass(first, es, cam0, nullptr, 2, session);
+        for (int r = 0; r < runs; ++r) {
+            const scene::SceneDesc next = bench::strokeScene(bunny, layer, float(20 + 10 * r));
+            const render::CameraModel cam(next.options, next.camera);
+            auto shared = std::make_shared<shading::SlScene>(next, cam.worldToCamera(), session.shaders,
+                                                              session.diagnostics);
+            const auto t0 = Clock::now();
+            strokes::StrokeSet warm = render::strokePass(next, es, cam, shared, 2, session);
+            std::vector<float> raster = output::rasterizeStrokes(warm, 0, 0, 1920, 1080);
+            tr.push_back(msSince(t0));
+        }
+    }
     const scene::Mesh big = torus(1000, 1000);
     for (int r = 0; r < std::min(runs, 3); ++r) {
         auto t0 = std::chrono::steady_clock::now();
@@ -182,9 +209,10 @@ void measureFluid(const scene::Mesh& bunny, int runs) {
         tm.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     }
     bigParticles = strokes::runFluid(big.P, big.indices, o).position.size();
-    std::printf("sph_particles=%zu\nsph_ms=%.1f\nsph_over_curvature=%.2f\nsph_1m_particles=%zu\nsph_1m_ms=%.1f\n",
-                particles, bench::median(ts), bench::median(ts) / std::max(bench::median(tc), 1e-9), bigParticles,
-                bench::median(tm));
+    std::printf("sph_particles=%zu\nsph_ms=%.1f\nsph_over_curvature=%.2f\nsph_redraw_ms=%.1f\nsph_1m_particles=%zu\n"
+                "sph_1m_ms=%.1f\n",
+                particles, bench::median(ts), bench::median(ts) / std::max(bench::median(tc), 1e-9), bench::median(tr),
+                bigParticles, bench::median(tm));
 }
 
 int main(int argc, char** argv) {

@@ -252,37 +252,48 @@ FluidParticles simulate(const Surface& surf, const FluidOptions& o) {
         std::vector<uint32_t> fill(cornerStart.begin(), cornerStart.end() - 1);
         for (size_t i = 0; i < nt * 3; ++i) cornerTris[fill[weld[indices[i]]]++] = uint32_t(i / 3);
     }
-    // The run works in the grid's spatial order (neighbours near in memory);
-    // sorted particle k is particle perm[k].
-    const float reach = K.H * 1.1f;  // neighbour lists with a margin: particles move a small part of H
-    const Grid grid(fp.position, reach);
-    const std::vector<uint32_t>& perm = grid.order();
-    std::vector<V3f> x(n), v(n, V3f(0, 0, 0)), accel(n), corrected(n);
-    std::vector<float> rho(n, o.restDensity), pressure(n), drho(n);
-    std::vector<uint32_t> tri(n);
-    for (size_t k = 0; k < n; ++k) x[k] = fp.position[perm[k]], tri[k] = fp.triangle[perm[k]];
-    // Neighbour lists (sorted indices, in the grid's fixed order): counted, then filled.
-    std::vector<uint32_t> nbStart(n + 1, 0), nb;
-    const float reach2 = reach * reach;
-    grid.aroundEach(x, [&](uint32_t i, const Grid::Runs& runs) {
-        uint32_t count = 0;
-        runs.each([&](uint32_t j) { count += j != i && (x[j] - x[i]).length2() < reach2; });
-        nbStart[i + 1] = count;
-    });
-    for (size_t i = 0; i < n; ++i) nbStart[i + 1] += nbStart[i];
-    nb.resize(nbStart.back());
-    grid.aroundEach(x, [&](uint32_t i, const Grid::Runs& runs) {
-        uint32_t at = nbStart[i];
-        runs.each([&](uint32_t j) {
-            if (j != i && (x[j] - x[i]).length2() < reach2) nb[at++] = j;
+    // The run works in the grid's spatial order (neighbours near in memory),
+    // sorted particle k being particle perm[k]; neighbour lists reach a margin
+    // past H and are rebuilt (and the particles re-sorted) when the particles
+    // have moved far enough for a pair to come from outside it.
+    const float reach = K.H * 1.1f, reach2 = reach * reach;
+    std::vector<V3f> x = fp.position, v(n, V3f(0, 0, 0)), accel(n), corrected(n);
+    std::vector<float> rho(n, o.restDensity), pressure(n), drho(n), moved2(n, 0);
+    std::vector<uint32_t> tri = fp.triangle, perm(n), nbStart(n + 1, 0), nb;
+    for (size_t k = 0; k < n; ++k) perm[k] = uint32_t(k);
+    auto relist = [&] {
+        const Grid grid(x, reach);
+        const std::vector<uint32_t>& ord = grid.order();
+        auto reorder = [&](auto& a) {
+            auto b = a;
+            for (size_t k = 0; k < n; ++k) b[k] = a[ord[k]];
+            a.swap(b);
+        };
+        reorder(x), reorder(v), reorder(rho), reorder(tri), reorder(perm);
+        // Sorted indices, in the grid's fixed order: counted, then filled.
+        grid.aroundEach(x, [&](uint32_t i, const Grid::Runs& runs) {
+            uint32_t count = 0;
+            runs.each([&](uint32_t j) { count += j != i && (x[j] - x[i]).length2() < reach2; });
+            nbStart[i + 1] = count;
         });
-    });
+        for (size_t i = 0; i < n; ++i) nbStart[i + 1] += nbStart[i];
+        nb.resize(nbStart.back());
+        grid.aroundEach(x, [&](uint32_t i, const Grid::Runs& runs) {
+            uint32_t at = nbStart[i];
+            runs.each([&](uint32_t j) {
+                if (j != i && (x[j] - x[i]).length2() < reach2) nb[at++] = j;
+            });
+        });
+    };
+    relist();
+    float moved = 0;  // the largest distance a particle has gone since the lists were made
     const float H2 = K.H * K.H;
     for (int step = 0; step < o.steps; ++step) {
         float vmax = 0;
         for (const V3f& u : v) vmax = std::max(vmax, u.length());
         float dt = 0.4f * K.H / (o.soundSpeed + vmax);
         if (gLen > 0) dt = std::min(dt, 0.25f * std::sqrt(K.H / gLen));
+        if (2 * moved > reach - K.H) relist(), moved = 0;
         for (size_t i = 0; i < n; ++i) pressure[i] = c2 * (rho[i] - o.restDensity);
         // Continuity and momentum (the symmetric pressure term), neighbours in grid order.
         tbb::parallel_for(size_t(0), n, [&](size_t i) {
@@ -322,35 +333,42 @@ FluidParticles simulate(const Surface& surf, const FluidOptions& o) {
         });
         v.swap(corrected);
         // Move, and stay on the surface: the nearest triangle among those around
-        // the old one's corners; the velocity keeps its tangential part.
+        // the old one's corners (walking on while that finds a nearer one); the
+        // velocity keeps its tangential part.
         tbb::parallel_for(size_t(0), n, [&](size_t i) {
             if (tri[i] == ~0u) return;  // a vertex no triangle uses
             const V3f to = x[i] + v[i] * dt;
             uint32_t best = tri[i];
             V3f bestP = closestOnTriangle(to, P[indices[3 * best]], P[indices[3 * best + 1]], P[indices[3 * best + 2]]);
             float bestD = (bestP - to).length2();
-            const uint32_t from = best;
-            uint32_t corner[3];
-            for (int c = 0; c < 3; ++c) corner[c] = weld[indices[3 * from + c]];
             auto hasCorner = [&](uint32_t t, uint32_t w) {
                 return weld[indices[3 * t]] == w || weld[indices[3 * t + 1]] == w || weld[indices[3 * t + 2]] == w;
             };
-            for (int c = 0; c < 3; ++c) {
-                const uint32_t w = corner[c];
-                for (uint32_t k = cornerStart[w]; k < cornerStart[w + 1]; ++k) {
-                    const uint32_t t = cornerTris[k];
-                    // Each triangle once: skip the own one and those an earlier corner has.
-                    if (t == from || (c > 0 && hasCorner(t, corner[0])) || (c > 1 && hasCorner(t, corner[1]))) continue;
-                    const V3f q = closestOnTriangle(to, P[indices[3 * t]], P[indices[3 * t + 1]], P[indices[3 * t + 2]]);
-                    const float d = (q - to).length2();
-                    if (d < bestD || (d == bestD && t < best)) bestD = d, bestP = q, best = t;
-                }
+            for (int walk = 0; walk < 4; ++walk) {
+                const uint32_t from = best;
+                uint32_t corner[3];
+                for (int c = 0; c < 3; ++c) corner[c] = weld[indices[3 * from + c]];
+                for (int c = 0; c < 3; ++c)
+                    for (uint32_t k = cornerStart[corner[c]]; k < cornerStart[corner[c] + 1]; ++k) {
+                        const uint32_t t = cornerTris[k];
+                        // Each triangle once: not the own one, nor one an earlier corner has.
+                        if (t == from || (c > 0 && hasCorner(t, corner[0])) || (c > 1 && hasCorner(t, corner[1])))
+                            continue;
+                        const V3f q = closestOnTriangle(to, P[indices[3 * t]], P[indices[3 * t + 1]], P[indices[3 * t + 2]]);
+                        const float d = (q - to).length2();
+                        if (d < bestD || (d == bestD && t < best)) bestD = d, bestP = q, best = t;
+                    }
+                if (best == from) break;
             }
+            moved2[i] = (bestP - x[i]).length2();
             x[i] = bestP;
             tri[i] = best;
             const V3f nT = surf.normalAt(best, bestP);
             v[i] -= nT * v[i].dot(nT);
         });
+        float most = 0;
+        for (float d2 : moved2) most = std::max(most, d2);
+        moved += std::sqrt(most);
     }
     for (size_t k = 0; k < n; ++k) {
         const uint32_t i = perm[k];

@@ -231,6 +231,8 @@ std::shared_ptr<const LineSet> LineMemory::lines(const std::vector<V3f>& P, cons
     if (!have) {
         set->closed = true;
         for (int32_t nb : neighbors) set->closed &= nb >= 0;
+        // (A soup's flipped faces are not back faces: it is not culled like a closed mesh.)
+        set->closed = set->closed && consistentlyOriented(indices, neighbors);
     }
     std::lock_guard<std::mutex> lock(mutex_);
     Entry& slot = entries_[key];

@@ -32,7 +32,7 @@ struct LineSet {
     // (neighbourGaps) among the lines of levels <= m, in units of level m's spacing
     // (at most 2). Kept with the lines, not on disk.
     std::vector<std::vector<float>> gaps;
-    bool closed = false;  // every mesh edge joins two triangles (kept with the lines, not on disk)
+    bool closed = false;  // every mesh edge joins two consistently oriented triangles (not on disk)
     std::shared_ptr<const DirectionField> field;  // to add levels (memory only)
     double fieldMs = 0, streamlinesMs = 0;  // streamlines include the gaps
     bool fromCache = false;

@@ -37,6 +37,18 @@ std::vector<int32_t> triangleNeighbors(const std::vector<uint32_t>& indices) {
     return nb;
 }
 
+bool consistentlyOriented(const std::vector<uint32_t>& indices, const std::vector<int32_t>& neighbors) {
+    for (size_t e = 0; e < neighbors.size(); ++e) {
+        if (neighbors[e] < 0) continue;
+        const size_t t = e / 3, k = e % 3;
+        const uint32_t a = indices[3 * t + k], b = indices[3 * t + (k + 1) % 3];
+        const uint32_t* u = &indices[3 * size_t(neighbors[e])];
+        for (int c = 0; c < 3; ++c)  // u's corner b must be followed by a
+            if (u[c] == b && u[(c + 1) % 3] != a) return false;
+    }
+    return true;
+}
+
 namespace {
 
 struct Location {

@@ -18,6 +18,10 @@ namespace inkray::strokes {
 // corner k to corner k + 1), or -1 at a boundary or a non-manifold edge.
 std::vector<int32_t> triangleNeighbors(const std::vector<uint32_t>& indices);
 
+// Whether every pair of neighbouring triangles runs their shared edge in opposite
+// directions (their normals agree); a soup with flipped faces is not.
+bool consistentlyOriented(const std::vector<uint32_t>& indices, const std::vector<int32_t>& neighbors);
+
 struct StreamlineOptions {
     float spacing = 0.05f;      // distance between neighbouring lines (object units)
     float stopDistance = 0.8f;  // a line stops this close to another, times `spacing`

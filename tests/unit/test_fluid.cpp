@@ -55,6 +55,29 @@ float angleDeg(const V3f& a, const V3f& b) {  // between lines (d and -d alike)
     return std::acos(std::min(1.f, std::fabs(a.normalized().dot(b.normalized())))) * 180 / kPiF;
 }
 
+// The index of a vector field's singularities, face by face: the turning of the
+// corners' directions (each moved into the face's plane) around the face, in
+// whole turns. Away from singularities a face's turning is 0.
+struct IndexCount {
+    int sum = 0, singularFaces = 0;
+};
+IndexCount fieldIndex(const Grid& g, const DirectionField& f) {
+    IndexCount c;
+    for (size_t t = 0; t < g.indices.size(); t += 3) {
+        const V3f& a = g.P[g.indices[t]];
+        const V3f n = (g.P[g.indices[t + 1]] - a).cross(g.P[g.indices[t + 2]] - a).normalized();
+        double turn = 0;
+        for (int k = 0; k < 3; ++k) {
+            V3f da = f.direction[g.indices[t + k]], db = f.direction[g.indices[t + (k + 1) % 3]];
+            da -= n * da.dot(n), db -= n * db.dot(n);
+            turn += std::atan2(double(n.dot(da.cross(db))), double(da.dot(db)));
+        }
+        const int w = int(std::lround(turn / (2 * M_PI)));
+        c.sum += w, c.singularFaces += w != 0;
+    }
+    return c;
+}
+
 }  // namespace
 
 TEST(Fluid, SphereAndTorusFieldsAreTangentSmoothAndFollowGravity) {
@@ -101,16 +124,20 @@ TEST(Fluid, SphereAndTorusFieldsAreTangentSmoothAndFollowGravity) {
 
 TEST(Fluid, SameBitsForOneAndTwoThreads) {
     const Grid g = torus(48, 16, 1, 0.35f);
-    DirectionField a, b;
-    {
-        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
-        a = fluidField(g.P, g.indices, {});
+    for (int steps : {2, 40}) {  // 40: the neighbour lists rebuilt on the way
+        FluidOptions o;
+        o.steps = steps;
+        DirectionField a, b;
+        {
+            tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
+            a = fluidField(g.P, g.indices, o);
+        }
+        {
+            tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
+            b = fluidField(g.P, g.indices, o);
+        }
+        EXPECT_EQ(a.direction, b.direction) << steps;
     }
-    {
-        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
-        b = fluidField(g.P, g.indices, {});
-    }
-    EXPECT_EQ(a.direction, b.direction);
 }
 
 TEST(Fluid, TriangleSoupsGetADirectionEverywhere) {
@@ -123,5 +150,41 @@ TEST(Fluid, TriangleSoupsGetADirectionEverywhere) {
         for (size_t v = 0; v < m.P.size(); ++v)
             if (used[v] && !(std::fabs(f.direction[v].length() - 1) < 1e-3f)) ++bad;
         EXPECT_EQ(bad, 0u) << file;
+    }
+}
+
+// Poincare-Hopf: the indices of the field's singularities sum to the surface's
+// Euler characteristic (sphere 2: a source and a sink at the poles; torus 0: a
+// source, a sink and two saddles on the equators), and there are no others.
+TEST(Fluid, SingularitiesSumToTheEulerCharacteristic) {
+    for (int shape = 0; shape < 2; ++shape) {
+        const Grid g = shape == 0 ? sphere(128, 64, 1) : torus(192, 64, 1, 0.35f);
+        FluidOptions o;
+        o.gravity = shape == 0 ? V3f(0, 0, -9.81f) : V3f(-9.81f, 0, 0);
+        const IndexCount c = fieldIndex(g, fluidField(g.P, g.indices, o));
+        EXPECT_EQ(c.sum, shape == 0 ? 2 : 0) << shape;
+        EXPECT_EQ(c.singularFaces, shape == 0 ? 2 : 4) << shape;
+    }
+}
+
+// Long runs: the neighbour lists are rebuilt as the particles travel, and the
+// field stays finite, tangent and on the surface.
+TEST(Fluid, LongRunsStayOnTheSurface) {
+    const Grid g = sphere(64, 32, 1);
+    FluidOptions o;
+    o.gravity = V3f(0, 0, -9.81f);
+    o.steps = 120;
+    const FluidParticles fp = runFluid(g.P, g.indices, o);
+    float far = 0;
+    for (const V3f& p : fp.position) far = std::max(far, std::fabs(p.length() - 1));
+    EXPECT_LT(far, 0.01f);  // the facets' sag
+    // They went somewhere: gravity pooled them towards the south pole.
+    double meanZ = 0;
+    for (const V3f& p : fp.position) meanZ += p.z;
+    EXPECT_LT(meanZ / double(fp.position.size()), -0.01);
+    const DirectionField f = fluidField(g.P, g.indices, o);
+    for (size_t v = 0; v < g.P.size(); ++v) {
+        ASSERT_NEAR(f.direction[v].length(), 1, 1e-3) << v;
+        EXPECT_LT(std::fabs(f.direction[v].dot(f.normal[v])), 1e-3f) << v;
     }
 }

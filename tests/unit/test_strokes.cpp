@@ -2,6 +2,7 @@
 // known (sphere, cylinder, torus).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
@@ -9,6 +10,7 @@
 #include "strokes/field.h"
 #include "strokes/line_cache.h"
 #include "strokes/streamlines.h"
+#include "scene/mesh_io.h"
 
 using namespace inkray;
 
@@ -225,6 +227,17 @@ TEST(Streamlines, TriangleNeighbours) {
     auto fan = strokes::triangleNeighbors({0, 1, 2, 1, 0, 3, 0, 1, 4});
     EXPECT_EQ(fan[0], -1);
     EXPECT_EQ(fan[3], -1);
+}
+
+TEST(Streamlines, ConsistentOrientation) {
+    const std::vector<uint32_t> good = {0, 1, 2, 2, 1, 3}, flipped = {0, 1, 2, 1, 2, 3};
+    EXPECT_TRUE(strokes::consistentlyOriented(good, strokes::triangleNeighbors(good)));
+    EXPECT_FALSE(strokes::consistentlyOriented(flipped, strokes::triangleNeighbors(flipped)));
+    // The shuffled cube of ../shared is closed but not consistently oriented.
+    const scene::Mesh cube = scene::loadMeshFile(std::string(INKRAY_SHARED_DIR) + "/models/cgal/cube-shuffled.obj");
+    const auto nb = strokes::triangleNeighbors(cube.indices);
+    EXPECT_TRUE(std::all_of(nb.begin(), nb.end(), [](int32_t t) { return t >= 0; }));
+    EXPECT_FALSE(strokes::consistentlyOriented(cube.indices, nb));
 }
 
 TEST(Streamlines, CylinderLinesGoAround) {
