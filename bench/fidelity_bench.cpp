@@ -33,6 +33,7 @@
 #include <cstring>
 #include <string>
 
+#include "bench_cli.h"
 #include "fidelity.h"
 
 using namespace inkray;
@@ -50,18 +51,14 @@ void writeInk(const std::string& path, const output::Image& img, const std::stri
 
 }  // namespace
 
-int main(int argc, char** argv) {
+int main(int argc, char** argv) try {
     bool legacy = false;
     std::string images, strokeWidth;
-    for (int i = 1; i < argc; ++i) {
-        if (!std::strcmp(argv[i], "--legacy")) legacy = true;
-        else if (!std::strcmp(argv[i], "--images") && i + 1 < argc) images = argv[++i];
-        else if (!std::strcmp(argv[i], "--stroke-width") && i + 1 < argc) strokeWidth = argv[++i];
-        else {
-            std::fprintf(stderr, "usage: fidelity_bench [--legacy] [--images DIR] [--stroke-width FORMULA]\n");
-            return 2;
-        }
-    }
+    bench::Cli cli("fidelity_bench", "What an illustrator would not print, measured (docs/penink.md)");
+    cli.app().add_flag("--legacy", legacy, "the fixed lines and directions of before (no level of detail)");
+    cli.app().add_option("--images", images, "write the measured pictures to this folder");
+    cli.app().add_option("--stroke-width", strokeWidth, "another width formula for the stroke layers");
+    cli.parse(argc, argv);
     // Legacy: seed 002's fixed lines and directions, no crease term.
     const std::string prefix = legacy ? "Option \"penink\" \"float autolod\" [0] \"float creaseangle\" [0]\n"
                                       : "";
@@ -161,4 +158,6 @@ int main(int argc, char** argv) {
         writeInk(images + "/cube.png", cube, "outline");
     }
     return 0;
+} catch (const std::exception& e) {
+    return bench::reportError("fidelity_bench", e);
 }

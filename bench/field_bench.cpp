@@ -25,6 +25,7 @@
 #include <embree3/rtcore.h>
 #include <tbb/task_arena.h>
 
+#include "bench_cli.h"
 #include "accel/embree_scene.h"
 #include "output/stroke_draw.h"
 #include "render/camera.h"
@@ -215,10 +216,12 @@ void measureFluid(const scene::Mesh& bunny, int runs) {
                 bigParticles, bench::median(tm));
 }
 
-int main(int argc, char** argv) {
-    std::string unused;
+int main(int argc, char** argv) try {
     bool fluidOnly = false;
-    const int runs = bench::parseRuns(argc, argv, unused, "--fluid", &fluidOnly);
+    bench::Cli cli("field_bench", "Object-space strokes: fields, streamlines, redraw, SVG, the fluid run");
+    cli.app().add_flag("--fluid", fluidOnly, "only the fluid figures (sph_*)");
+    cli.parse(argc, argv);
+    const int runs = cli.runs();
     const scene::Mesh bunny = scene::loadMeshFile(INKRAY_SHARED_DIR "/models/stanford-bunny.obj");
     if (!fluidOnly) {
         measure("bunny", bunny, runs);
@@ -226,4 +229,6 @@ int main(int argc, char** argv) {
     }
     measureFluid(bunny, runs);
     return 0;
+} catch (const std::exception& e) {
+    return bench::reportError("field_bench", e);
 }

@@ -16,24 +16,32 @@
 #include <cstring>
 #include <string>
 
+#include "bench_cli.h"
 #include "flicker.h"
 #include "output/image_io.h"
 #include "trace_only.h"
 
 using namespace inkray;
 
-int main(int argc, char** argv) {
+int main(int argc, char** argv) try {
     int frames = 24, W = 640, H = 400, spp = 0;
     std::string errorsDir;  // --errors DIR: the per-pixel differences of the first pair, as EXR
-    for (int i = 1; i < argc; ++i) {
-        if (!std::strcmp(argv[i], "--frames") && i + 1 < argc) frames = std::atoi(argv[++i]);
-        if (!std::strcmp(argv[i], "--spp") && i + 1 < argc)
-            spp = std::atoi(argv[++i]);
-        else if (!std::strcmp(argv[i], "--errors") && i + 1 < argc)
-            errorsDir = argv[++i];
-        else if (!std::strcmp(argv[i], "--res") && i + 1 < argc)
-            std::sscanf(argv[++i], "%dx%d", &W, &H);
-    }
+    std::string res;
+    bench::Cli cli("flicker_bench", "Frame-to-frame flicker of the turntable against screen-space hatching");
+    cli.app().add_option("--frames", frames, "frames of the turntable")->check(CLI::Range(2, 10000));
+    cli.app().add_option("--spp", spp, "samples per pixel side (0: the scene's)")->check(CLI::Range(0, 64));
+    cli.app().add_option("--errors", errorsDir, "write the first pair's per-pixel differences here, as EXR");
+    cli.app()
+        .add_option("--res", res, "resolution, WxH")
+        ->check([](const std::string& s) {
+            int w = 0, h = 0;
+            char end = 0;
+            return std::sscanf(s.c_str(), "%dx%d%c", &w, &h, &end) == 2 && w > 0 && h > 0 && w <= 16384 && h <= 16384
+                       ? std::string()
+                       : std::string("expected WxH, e.g. 640x400");
+        });
+    cli.parse(argc, argv);
+    if (!res.empty()) std::sscanf(res.c_str(), "%dx%d", &W, &H);
     const std::string path = std::string(INKRAY_SOURCE_DIR) + "/scenes/animation/turntable.rib";
     const std::string ours = flicker::readText(path);
     const std::string base = flicker::screenSpaceVersion(ours);
@@ -116,4 +124,6 @@ int main(int argc, char** argv) {
     std::printf("contouring_flicker=%.4f\ncontouring_flicker_baseline=%.4f\ncontouring_flicker_ratio=%.3f\n",
                 bench::median(co), bench::median(cb), bench::median(cr));
     return 0;
+} catch (const std::exception& e) {
+    return bench::reportError("flicker_bench", e);
 }

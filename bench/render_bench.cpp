@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_cli.h"
 #include "accel/embree_scene.h"
 #include "render/camera.h"
 #include "render/renderer.h"
@@ -25,9 +26,12 @@ using namespace inkray;
 using bench::median;
 using bench::traceOnly;
 
-int main(int argc, char** argv) {
+int main(int argc, char** argv) try {
     std::string sceneFile = INKRAY_BENCH_DIR "/torus_bench.rib";
-    const int runs = bench::parseRuns(argc, argv, sceneFile);
+    bench::Cli cli("render_bench", "The renderer against Embree's trace-only time of the same frame");
+    cli.app().add_option("scene", sceneFile, "the RIB scene (default bench/torus_bench.rib)");
+    cli.parse(argc, argv);
+    const int runs = cli.runs();
     const scene::SceneDesc scene = bench::loadScene(sceneFile);
     accel::EmbreeScene es(scene);
     std::printf("scene=%s triangles=%zu resolution=%dx%d spp=1 runs=%d\n", sceneFile.c_str(), es.triangleCount(),
@@ -55,4 +59,6 @@ int main(int argc, char** argv) {
     std::printf("trace_only_1t_ms=%.1f\nrender_1t_ms=%.1f\nrender_over_trace_1t=%.3f\nscaling_2t=%.3f\n", t1, r1,
                 r1 / t1, r1 / r2);
     return 0;
+} catch (const std::exception& e) {
+    return bench::reportError("render_bench", e);
 }

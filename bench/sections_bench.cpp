@@ -30,6 +30,7 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "bench_cli.h"
 #include "accel/embree_scene.h"
 #include "render/camera.h"
 #include "render/passes/stroke_pass.h"
@@ -90,9 +91,10 @@ scene::SceneDesc sectionScene(const scene::Mesh& mesh, float spacing) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
-    std::string unused;
-    const int runs = bench::parseRuns(argc, argv, unused);
+int main(int argc, char** argv) try {
+    bench::Cli cli("sections_bench", "Plane sections, skeletons and contouring");
+    cli.parse(argc, argv);
+    const int runs = cli.runs();
     const std::string models = std::string(INKRAY_SHARED_DIR) + "/models/";
     const std::string elephantPath = models + "cgal/refined_elephant.obj", bunnyPath = models + "stanford-bunny.obj";
     if (!std::filesystem::exists(elephantPath) || !std::filesystem::exists(bunnyPath)) {
@@ -183,4 +185,6 @@ int main(int argc, char** argv) {
                 bench::median(ts) / std::max(bench::median(tr), 1e-9));
     std::printf("contouring_lines=%zu\ncontouring_ms=%.1f\n", contourLines, bench::median(tcon));
     return 0;
+} catch (const std::exception& e) {
+    return bench::reportError("sections_bench", e);
 }

@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <cstring>
 
+#include "bench_cli.h"
 #include "tone.h"
 
 using namespace inkray;
@@ -28,15 +29,15 @@ void writeGrey(const std::string& path, const std::vector<float>& v, int W, int 
 // also writes the beauty, the blurred ink and the target tone as PNGs
 // (docs/penink.md shows them); --stroke-width tries another width formula for the
 // streamline tone (strokes_tone_mae).
-int main(int argc, char** argv) {
+int main(int argc, char** argv) try {
     int res = 400;
     std::string images;
     std::string strokeFormula = "(1 - light) * spacing * 1.3";  // --stroke-width: another formula
-    for (int i = 1; i < argc; ++i) {
-        if (!std::strcmp(argv[i], "--images") && i + 1 < argc) images = argv[++i];
-        else if (!std::strcmp(argv[i], "--stroke-width") && i + 1 < argc) strokeFormula = argv[++i];
-        else res = std::atoi(argv[i]);
-    }
+    bench::Cli cli("tone_bench", "Printed tone against the target on a sphere and a ramp");
+    cli.app().add_option("resolution", res, "the frame's side in pixels")->check(CLI::Range(16, 8192));
+    cli.app().add_option("--images", images, "write the measured pictures to this folder");
+    cli.app().add_option("--stroke-width", strokeFormula, "another width formula for the stroke layers");
+    cli.parse(argc, argv);
     // The line spacing on screen: the sphere's radius in pixels over the lines per unit.
     const float radiusPx = float(res) / 2 / std::tan(15 * float(M_PI) / 180) / 5;
     const float spacingPx = radiusPx / 18;  // penink's detail x scale
@@ -79,4 +80,6 @@ int main(int argc, char** argv) {
                 strokesToneMae("Attribute \"strokes\" \"string lines\" [\"sections\"] \"vector normal\" [1 1 0] "
                                "\"float pixelspacing\" [5]"));
     return 0;
+} catch (const std::exception& e) {
+    return bench::reportError("tone_bench", e);
 }

@@ -20,17 +20,6 @@
 
 namespace inkray::bench {
 
-// `--runs N` (default 5) and an optional scene file; `flag` names one more switch.
-inline int parseRuns(int argc, char** argv, std::string& scene, const char* flag = nullptr, bool* flagSet = nullptr) {
-    int runs = 5;
-    for (int i = 1; i < argc; ++i) {
-        if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs = std::max(1, std::atoi(argv[++i]));
-        else if (flag && !std::strcmp(argv[i], flag)) *flagSet = true;
-        else scene = argv[i];
-    }
-    return runs;
-}
-
 // The first frame of a RIB file, as the benchmarks render it.
 inline scene::SceneDesc loadScene(const std::string& file) {
     scene::SceneDesc scene;

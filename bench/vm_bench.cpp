@@ -8,6 +8,7 @@
 #include <cstring>
 #include <string>
 
+#include "bench_cli.h"
 #include "render/renderer.h"
 #include "scene/scene_builder.h"
 #include "shading/sl_shading.h"
@@ -95,10 +96,14 @@ private:
 
 }  // namespace
 
-int main(int argc, char** argv) {
+int main(int argc, char** argv) try {
     std::string sceneFile = INKRAY_BENCH_DIR "/torus_hatch.rib";
     bool vmOnly = false;  // --vm-only: just the batched VM's shading (for profiling)
-    const int runs = bench::parseRuns(argc, argv, sceneFile, "--vm-only", &vmOnly);
+    bench::Cli cli("vm_bench", "The shading VM against native C++ shading and the trace-only time");
+    cli.app().add_option("scene", sceneFile, "the RIB scene (default bench/torus_hatch.rib)");
+    cli.app().add_flag("--vm-only", vmOnly, "only the batched VM's shading (for profiling)");
+    cli.parse(argc, argv);
+    const int runs = cli.runs();
     const scene::SceneDesc scene = bench::loadScene(sceneFile);
     accel::EmbreeScene es(scene);
     std::printf("scene=%s triangles=%zu resolution=%dx%d spp=1 runs=%d\n", sceneFile.c_str(), es.triangleCount(),
@@ -174,4 +179,6 @@ int main(int argc, char** argv) {
     const double nf = bench::median(nativeFlat), vf = bench::median(vmFlat);
     std::printf("native_unshadowed_ms=%.1f\nvm_unshadowed_ms=%.1f\nvm_over_native_unshadowed=%.3f\n", nf, vf, vf / nf);
     return 0;
+} catch (const std::exception& e) {
+    return bench::reportError("vm_bench", e);
 }

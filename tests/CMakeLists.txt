@@ -1,7 +1,7 @@
 # Unit tests (label "unit", also run under ASan/UBSan), CLI and bad-input tests
 # ("cli"), and image-diff render cases ("render").
 add_executable(unit_tests
-  unit/test_rib.cpp unit/test_scene.cpp unit/test_render.cpp unit/test_output.cpp unit/test_sl_front.cpp unit/test_sl.cpp unit/test_penink.cpp unit/test_strokes.cpp unit/test_stroke_pass.cpp unit/test_batch.cpp unit/test_fidelity.cpp unit/test_contours.cpp unit/test_sections.cpp unit/test_skeleton.cpp unit/test_contouring.cpp unit/test_fluid.cpp)
+  unit/test_rib.cpp unit/test_scene.cpp unit/test_render.cpp unit/test_output.cpp unit/test_sl_front.cpp unit/test_sl.cpp unit/test_penink.cpp unit/test_strokes.cpp unit/test_stroke_pass.cpp unit/test_batch.cpp unit/test_fidelity.cpp unit/test_contours.cpp unit/test_sections.cpp unit/test_skeleton.cpp unit/test_contouring.cpp unit/test_fluid.cpp unit/test_bench.cpp)
 target_link_libraries(unit_tests PRIVATE inkray_core inkray_slc_front GTest::gtest_main)
 target_include_directories(unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/bench
   ${PROJECT_SOURCE_DIR}/sl_compiler/src)  # white-box tests of the compiler's front end
@@ -39,6 +39,10 @@ endforeach()
 add_test(NAME cli.suite COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.sh ${RENDER_BIN}
          ${CMAKE_CURRENT_BINARY_DIR}/cli-out ${INKRAY_SHARED_DIR})
 set_tests_properties(cli.suite PROPERTIES LABELS cli)
+
+# The benchmarks' command lines: usage, bad arguments and errors, never terminate().
+add_test(NAME bench.cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench/bench_cli_test.sh $<TARGET_FILE_DIR:render_bench>)
+set_tests_properties(bench.cli PROPERTIES LABELS cli)
 
 # The live preview page end to end in headless Chromium (render --watch --serve):
 # edit, break and fix a shader with the page open (docs/live.md).
