@@ -213,7 +213,10 @@ std::string reportJson(const JobReport& r, const std::string& scene) {
           << "\", \"build_ms\": " << f.stats.buildMs << ", \"render_ms\": " << f.stats.renderMs
           << ", \"threads\": " << f.stats.threads << ", \"triangles\": " << f.stats.triangles
           << ", \"primary_rays\": " << f.stats.primaryRays
-          << ", \"shadow_rays\": " << f.stats.shadowRays << ", \"hits\": " << f.stats.hits;
+          << ", \"shadow_rays\": " << f.stats.shadowRays << ", \"hits\": " << f.stats.hits
+          << ", \"samples_per_pixel\": " << f.stats.samplesPerPixel
+          << ", \"pixel_samples_min\": " << f.stats.minPixelSamples
+          << ", \"pixel_samples_max\": " << f.stats.maxPixelSamples;
         if (f.stats.strokes.lines)
             j << ", \"stroke_lines\": " << f.stats.strokes.lines
               << ", \"stroke_samples\": " << f.stats.strokes.samples

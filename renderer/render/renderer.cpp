@@ -132,11 +132,55 @@ struct Renderer::Impl {
     std::vector<float> missValues;
     int border = 0;
     bool boxFastPath = false;              // box filter within the pixel: no splatting, no merge
+    // Adaptive sampling (PixelVariance > 0 and more strata than minsamples).
+    bool adaptive = false;
+    int minSamples = 4;
+    std::vector<uint16_t> progressive;  // the strata in the order a pixel takes them
+    std::vector<int> varianceFloats;    // the sample floats whose variance decides (Ci, alpha)
     std::vector<std::pair<int, int>> filterMap;  // (sample offset, accumulator offset) per filtered float
     std::vector<int> minAovs, nearestAovs;      // AOV indices combined without the filter
     std::set<std::string> primvarNames;         // every primvar name in the scene
     uint32_t aovGlobals = 0;                    // globals the AOVs read
     const AovTable& aovs_;                      // the Renderer's (it outlives this)
+
+    void setUpAdaptiveSampling(const scene::Options& o, const AovTable& aovs) {
+        const int spp = xs * ys;
+        // Hider "minsamples", by default the square root of the strata (at least
+        // 4); a variance needs two.
+        const int byDefault = std::max(4, int(std::lround(std::sqrt(double(spp)))));
+        minSamples = std::clamp(o.minSamples > 0 ? o.minSamples : byDefault, 2, spp);
+        adaptive = o.pixelVariance > 0 && spp > minSamples;
+        if (!adaptive) return;
+        // Farthest-point order of the strata's centres, from the one nearest the
+        // pixel's centre: every prefix covers the pixel evenly.
+        const size_t strata = size_t(spp);
+        std::vector<float> cx(strata), cy(strata), nearest(strata, INFINITY);
+        for (int k = 0; k < spp; ++k) cx[size_t(k)] = (float(k % xs) + 0.5f) / float(xs), cy[size_t(k)] = (float(k / xs) + 0.5f) / float(ys);
+        int next = 0;
+        float best = INFINITY;
+        for (int k = 0; k < spp; ++k) {
+            const float d = (cx[size_t(k)] - 0.5f) * (cx[size_t(k)] - 0.5f) + (cy[size_t(k)] - 0.5f) * (cy[size_t(k)] - 0.5f);
+            if (d < best) best = d, next = k;
+        }
+        std::vector<uint8_t> taken(strata, 0);
+        for (int n = 0; n < spp; ++n) {
+            progressive.push_back(uint16_t(next));
+            taken[size_t(next)] = 1;
+            int far = -1;
+            for (int k = 0; k < spp; ++k) {
+                if (taken[size_t(k)]) continue;
+                const float dx = cx[size_t(k)] - cx[size_t(next)], dy = cy[size_t(k)] - cy[size_t(next)];
+                nearest[size_t(k)] = std::min(nearest[size_t(k)], dx * dx + dy * dy);
+                if (far < 0 || nearest[size_t(k)] > nearest[size_t(far)]) far = k;
+            }
+            next = far;
+        }
+        for (const AovSpec& a : aovs.aovs)
+            if (a.combine == PixelCombine::Filter && (a.source == AovSource::Ci || a.source == AovSource::Alpha))
+                for (int c = 0; c < a.components; ++c) varianceFloats.push_back(a.offset + c);
+        if (varianceFloats.empty())  // no colour or alpha written: every filtered float
+            for (const auto& fm : filterMap) varianceFloats.push_back(fm.first);
+    }
 
     // One frame's sampling (Renderer::render): its buffers and constants, and the
     // stages every tile goes through (defined below, with the scratch types).
@@ -182,6 +226,7 @@ struct Renderer::Impl {
         }
         for (const auto& m : s.meshes)
             for (const auto& pv : m.primvars) primvarNames.insert(pv.name);
+        setUpAdaptiveSampling(s.options, aovs);
         region = crop;
         region.x0 = std::max(0, crop.x0 - border), region.y0 = std::max(0, crop.y0 - border);
         region.x1 = std::min(s.options.xres, crop.x1 + border), region.y1 = std::min(s.options.yres, crop.y1 + border);
@@ -483,6 +528,14 @@ void fillSampleValues(const AovTable& aovs, const ShadingBatch& b, const Shading
 // Per-thread buffers reused from tile to tile.
 struct TileScratch {
     std::vector<float> rx, ry, tHit, values;
+    // Adaptive sampling: per pixel of the tile, samples taken and wanted and the
+    // sums of the deciding floats; every round's samples gathered.
+    std::vector<uint16_t> taken, wanted;
+    std::vector<uint8_t> unsettled;
+    std::vector<double> sum, sumSq;
+    std::vector<float> allRx, allRy, allValues;
+    std::vector<uint16_t> allSampleIndex;
+    std::vector<uint32_t> slots;
     std::vector<float> ox, oy, oz, dx, dy, dz;  // the camera rays
     std::vector<uint16_t> sampleIndex;
     std::vector<uint32_t> order;
@@ -516,7 +569,10 @@ struct Renderer::Impl::Frame {
     // Every tile goes through sampleTile (positions, camera rays, shading,
     // reconstruction, own-sample AOVs); then the tiles are merged.
     void sampleTile(TileScratch& S, int ti);
+    void tileRect(TileRect& T);
     void placeSamples(TileScratch& S, TileRect& T);
+    void sampleAdaptively(TileScratch& S, TileRect& T);
+    void splatOrder(TileScratch& S, const TileRect& T) const;
     void traceCameraRays(TileScratch& S, const TileRect& T);
     void shadeSamples(TileScratch& S, TileRect& T);
     void reconstruct(TileScratch& S, const TileRect& T);
@@ -536,6 +592,7 @@ struct Renderer::Impl::Frame {
     shading::ShadingContext ctx;
     std::function<std::unique_ptr<shading::ShadingStage>()> makeStage;
     std::atomic<uint64_t> primary{0}, hitCount{0};
+    std::atomic<int> fewestSamples{1 << 30}, mostSamples{0};
     std::atomic<int> tilesDone{0};
     std::mutex progressMutex;
     int lastPercent = -1;
@@ -548,27 +605,35 @@ void Renderer::Impl::Frame::sampleTile(TileScratch& S, int ti) {
     if (!S.stage) S.stage = makeStage();
     TileRect T;
     T.ti = ti;
-    placeSamples(S, T);
-    traceCameraRays(S, T);
-    shadeSamples(S, T);
+    tileRect(T);
+    if (I.adaptive) {
+        sampleAdaptively(S, T);
+    } else {
+        placeSamples(S, T);
+        traceCameraRays(S, T);
+        shadeSamples(S, T);
+    }
     reconstruct(S, T);
     ownSampleAovs(S, T);
     reportProgress();
 }
 
-// Sample positions in 4x4-pixel blocks, sample index outside pixel (coherent
-// packets), from (seed, frame, pixel, sample); the tile's pixels cleared.
-void Renderer::Impl::Frame::placeSamples(TileScratch& S, TileRect& T) {
-    const int ti = T.ti;
-    const int tx = ti % tilesX, ty = ti / tilesX;
+// The tile's pixels, cleared.
+void Renderer::Impl::Frame::tileRect(TileRect& T) {
+    const int tx = T.ti % tilesX, ty = T.ti / tilesX;
     T.gx0 = (tileX0 + tx) * kTile, T.gy0 = (tileY0 + ty) * kTile;  // grid cell origin
     T.px0 = std::max(T.gx0, crop.x0), T.py0 = std::max(T.gy0, crop.y0);
     T.px1 = std::min(T.gx0 + kTile, crop.x1), T.py1 = std::min(T.gy0 + kTile, crop.y1);
-    const int px0 = T.px0, py0 = T.py0, px1 = T.px1, py1 = T.py1;
-    for (int y = py0; y < py1; ++y) {
-        float* row = &image[(size_t(y - crop.y0) * size_t(W) + size_t(px0 - crop.x0)) * size_t(C)];
-        std::fill(row, row + size_t(px1 - px0) * size_t(C), 0.f);
+    for (int y = T.py0; y < T.py1; ++y) {
+        float* row = &image[(size_t(y - crop.y0) * size_t(W) + size_t(T.px0 - crop.x0)) * size_t(C)];
+        std::fill(row, row + size_t(T.px1 - T.px0) * size_t(C), 0.f);
     }
+}
+
+// Sample positions in 4x4-pixel blocks, sample index outside pixel (coherent
+// packets), from (seed, frame, pixel, sample).
+void Renderer::Impl::Frame::placeSamples(TileScratch& S, TileRect& T) {
+    const int px0 = T.px0, py0 = T.py0, px1 = T.px1, py1 = T.py1;
     T.ns = size_t(px1 - px0) * size_t(py1 - py0) * size_t(spp);
     const size_t ns = T.ns;
     S.rx.resize(ns), S.ry.resize(ns), S.sampleIndex.resize(ns);
@@ -595,6 +660,139 @@ void Renderer::Impl::Frame::placeSamples(TileScratch& S, TileRect& T) {
                 }
             }
     }
+}
+
+// Adaptive sampling (PixelVariance): every pixel takes minsamples strata in the
+// progressive order, then rounds double the samples of the pixels whose value's
+// estimated variance (the deciding floats' sample variance over the count, the
+// largest) is above PixelVariance, and of their neighbours in the tile, up to
+// every stratum. A pixel's samples are the same strata at the same positions as
+// without adaptive sampling, so what it takes depends only on (seed, frame,
+// pixel): the same bits for any thread count.
+void Renderer::Impl::Frame::sampleAdaptively(TileScratch& S, TileRect& T) {
+    const int px0 = T.px0, py0 = T.py0, px1 = T.px1, py1 = T.py1, tw = px1 - px0, th = py1 - py0;
+    const size_t np = size_t(tw) * size_t(th), nv = I.varianceFloats.size();
+    S.taken.assign(np, 0), S.wanted.assign(np, uint16_t(I.minSamples)), S.unsettled.assign(np, 0);
+    S.sum.assign(np * nv, 0.0), S.sumSq.assign(np * nv, 0.0);
+    S.allRx.clear(), S.allRy.clear(), S.allValues.clear(), S.allSampleIndex.clear();
+    const float invXs = 1.f / float(I.xs), invYs = 1.f / float(I.ys);
+    const int jitterOpt = I.scene.options.jitter;
+    const bool jitter = jitterOpt != 0;  // (adaptive means more than one sample)
+    const double limit = double(I.scene.options.pixelVariance);
+    for (;;) {
+        // This round's samples: each pixel's next strata, in 4x4 blocks, rank outside pixel.
+        S.rx.clear(), S.ry.clear(), S.sampleIndex.clear();
+        int most = 0;
+        for (size_t p = 0; p < np; ++p) most = std::max(most, int(S.wanted[p]));
+        for (int by = py0; by < py1; by += 4)
+            for (int bx = px0; bx < px1; bx += 4) {
+                const int bw = std::min(4, px1 - bx), bh = std::min(4, py1 - by);
+                for (int rank = 0; rank < most; ++rank)
+                    for (int y = by; y < by + bh; ++y)
+                        for (int x = bx; x < bx + bw; ++x) {
+                            const size_t p = size_t(y - py0) * size_t(tw) + size_t(x - px0);
+                            if (rank < S.taken[p] || rank >= S.wanted[p]) continue;
+                            const int st = I.progressive[size_t(rank)];
+                            const uint32_t h = SampleKey::sampleHash(SampleKey::pixelKey(frameHash, x, y), uint32_t(st));
+                            S.rx.push_back(stratumPosition(x, float(st % I.xs), invXs, jitter ? uniformHigh(h) : 0.5f));
+                            S.ry.push_back(stratumPosition(y, float(st / I.xs), invYs, jitter ? uniformLow(h) : 0.5f));
+                            S.sampleIndex.push_back(uint16_t(st));
+                        }
+            }
+        T.ns = S.rx.size();
+        if (T.ns == 0) break;
+        traceCameraRays(S, T);
+        shadeSamples(S, T);
+        for (size_t i = 0; i < T.ns; ++i) {
+            const size_t p = size_t(int(S.ry[i]) - py0) * size_t(tw) + size_t(int(S.rx[i]) - px0);
+            const float* v = &S.values[i * size_t(C)];
+            for (size_t c = 0; c < nv; ++c) {
+                const double x = double(v[I.varianceFloats[c]]);
+                S.sum[p * nv + c] += x, S.sumSq[p * nv + c] += x * x;
+            }
+        }
+        S.allRx.insert(S.allRx.end(), S.rx.begin(), S.rx.end());
+        S.allRy.insert(S.allRy.end(), S.ry.begin(), S.ry.end());
+        S.allSampleIndex.insert(S.allSampleIndex.end(), S.sampleIndex.begin(), S.sampleIndex.end());
+        S.allValues.insert(S.allValues.end(), S.values.begin(), S.values.begin() + std::ptrdiff_t(T.ns * size_t(C)));
+        for (size_t p = 0; p < np; ++p) {
+            S.taken[p] = S.wanted[p];
+            const double n = double(S.taken[p]);
+            double worst = 0;
+            for (size_t c = 0; c < nv; ++c) {
+                const double mean = S.sum[p * nv + c] / n;
+                const double var = std::max(0.0, (S.sumSq[p * nv + c] - n * mean * mean) / (n - 1));
+                worst = std::max(worst, var / n);
+            }
+            S.unsettled[p] = worst > limit;
+        }
+        // A pixel whose samples agree but whose mean stands apart from a
+        // neighbour's (a pattern finer than its samples, aliased) is not settled
+        // either: the two pixels' samples together would have a variance of about
+        // a quarter of the difference squared.
+        for (int y = 0; y < th; ++y)
+            for (int x = 0; x < tw; ++x) {
+                const size_t p = size_t(y) * size_t(tw) + size_t(x);
+                if (S.unsettled[p] || S.taken[p] >= spp) continue;
+                const double n = double(S.taken[p]);
+                static const int nx[4] = {1, -1, 0, 0}, ny[4] = {0, 0, 1, -1};
+                for (int k = 0; k < 4 && !S.unsettled[p]; ++k) {
+                    const int qx = x + nx[k], qy = y + ny[k];
+                    if (qx < 0 || qy < 0 || qx >= tw || qy >= th) continue;
+                    const size_t q = size_t(qy) * size_t(tw) + size_t(qx);
+                    for (size_t c = 0; c < nv; ++c) {
+                        const double d = S.sum[p * nv + c] / n - S.sum[q * nv + c] / double(S.taken[q]);
+                        if (d * d / 4 / n > limit) {
+                            S.unsettled[p] = 1;
+                            break;
+                        }
+                    }
+                }
+            }
+        // The unsettled pixels and their neighbours take twice as many.
+        for (int y = 0; y < th; ++y)
+            for (int x = 0; x < tw; ++x) {
+                const size_t p = size_t(y) * size_t(tw) + size_t(x);
+                bool more = false;
+                for (int dy = -1; dy <= 1 && !more; ++dy)
+                    for (int dx = -1; dx <= 1 && !more; ++dx) {
+                        const int qx = x + dx, qy = y + dy;
+                        more = qx >= 0 && qy >= 0 && qx < tw && qy < th && S.unsettled[size_t(qy) * size_t(tw) + size_t(qx)];
+                    }
+                if (more) S.wanted[p] = uint16_t(std::min(spp, 2 * int(S.taken[p])));
+            }
+    }
+    S.rx.swap(S.allRx), S.ry.swap(S.allRy), S.sampleIndex.swap(S.allSampleIndex), S.values.swap(S.allValues);
+    T.ns = S.rx.size();
+    int fewest = 1 << 30, mostTaken = 0;
+    for (size_t p = 0; p < np; ++p) fewest = std::min(fewest, int(S.taken[p])), mostTaken = std::max(mostTaken, int(S.taken[p]));
+    for (int f = fewestSamples.load(); fewest < f && !fewestSamples.compare_exchange_weak(f, fewest);) {
+    }
+    for (int m = mostSamples.load(); mostTaken > m && !mostSamples.compare_exchange_weak(m, mostTaken);) {
+    }
+}
+
+// The tile's samples in (y, x, stratum) order, whatever order they were taken in.
+void Renderer::Impl::Frame::splatOrder(TileScratch& S, const TileRect& T) const {
+    const int tw = T.px1 - T.px0;
+    const size_t ns = T.ns;
+    S.order.resize(ns);
+    if (!I.adaptive) {  // every pixel has every stratum: place them directly
+        for (size_t i = 0; i < ns; ++i) {
+            const int x = int(S.rx[i]), y = int(S.ry[i]);
+            S.order[(size_t(y - T.py0) * size_t(tw) + size_t(x - T.px0)) * size_t(spp) + size_t(S.sampleIndex[i])] = uint32_t(i);
+        }
+        return;
+    }
+    // A slot per (pixel, stratum), filled, then read in order.
+    S.slots.assign(size_t(tw) * size_t(T.py1 - T.py0) * size_t(spp), ~0u);
+    for (size_t i = 0; i < ns; ++i) {
+        const size_t p = size_t(int(S.ry[i]) - T.py0) * size_t(tw) + size_t(int(S.rx[i]) - T.px0);
+        S.slots[p * size_t(spp) + S.sampleIndex[i]] = uint32_t(i);
+    }
+    size_t j = 0;
+    for (uint32_t i : S.slots)
+        if (i != ~0u) S.order[j++] = i;
 }
 
 // The camera rays of the tile's samples, 16 at a time; the samples that hit.
@@ -686,11 +884,15 @@ void Renderer::Impl::Frame::reconstruct(TileScratch& S, const TileRect& T) {
     if (direct) {
         // Done: every channel of every pixel holds its one sample.
     } else if (I.boxFastPath) {
-        // Every sample lands in its own pixel with weight 1: average in place.
-        const float inv = 1.f / float(spp);
+        // Every sample lands in its own pixel with weight 1: average in place
+        // (adaptive: over the pixel's own count, in stratum order).
+        float inv = 1.f / float(spp);
         const bool allFiltered = I.filterMap.size() == size_t(C);  // then the map is 0..C-1
-        for (size_t i = 0; i < ns; ++i) {
+        if (I.adaptive) splatOrder(S, T);
+        for (size_t j = 0; j < ns; ++j) {
+            const size_t i = I.adaptive ? S.order[j] : j;
             const int opx = int(S.rx[i]), opy = int(S.ry[i]);
+            if (I.adaptive) inv = 1.f / float(S.taken[size_t(opy - py0) * size_t(px1 - px0) + size_t(opx - px0)]);
             float* img = &image[(size_t(opy - crop.y0) * size_t(W) + size_t(opx - crop.x0)) * size_t(C)];
             const float* val = &S.values[i * size_t(C)];
             if (allFiltered)
@@ -703,13 +905,7 @@ void Renderer::Impl::Frame::reconstruct(TileScratch& S, const TileRect& T) {
         float* acc = &accum[size_t(ti) * size_t(padded) * size_t(padded) * size_t(stride)];
         std::fill(acc, acc + size_t(padded) * size_t(padded) * size_t(stride), 0.f);
         // Splat in (y, x, sample) order, whatever order the packets took.
-        const int tw = px1 - px0;
-        S.order.resize(ns);
-        for (size_t i = 0; i < ns; ++i) {
-            const int x = int(S.rx[i]), y = int(S.ry[i]);
-            const int s = int(S.sampleIndex[i]);
-            S.order[(size_t(y - py0) * size_t(tw) + size_t(x - px0)) * size_t(spp) + size_t(s)] = uint32_t(i);
-        }
+        splatOrder(S, T);
         for (size_t j = 0; j < ns; ++j) {
             const size_t i = S.order[j];
             const float sx = S.rx[i], sy = S.ry[i];
@@ -718,9 +914,14 @@ void Renderer::Impl::Frame::reconstruct(TileScratch& S, const TileRect& T) {
             int ix1 = std::min(int(std::floor(sx - 0.5f + frx)), ax0 + padded - 1);
             int iy0 = std::max(int(std::ceil(sy - 0.5f - fry)), ay0);
             int iy1 = std::min(int(std::floor(sy - 0.5f + fry)), ay0 + padded - 1);
+            // Adaptive: a sample stands for its pixel's area over the pixel's count,
+            // so a pixel that took few samples weighs as much as one that took many.
+            const float share =
+                I.adaptive ? float(spp) / float(S.taken[size_t(int(sy) - py0) * size_t(px1 - px0) + size_t(int(sx) - px0)])
+                           : 1.f;
             for (int py = iy0; py <= iy1; ++py)
                 for (int px = ix0; px <= ix1; ++px) {
-                    const float w = I.filter.eval(float(px) + 0.5f - sx, float(py) + 0.5f - sy);
+                    const float w = share * I.filter.eval(float(px) + 0.5f - sx, float(py) + 0.5f - sy);
                     if (w == 0) continue;
                     float* a = &acc[(size_t(py - ay0) * size_t(padded) + size_t(px - ax0)) * size_t(stride)];
                     for (const auto& [src, dst] : I.filterMap) a[dst] += w * val[src];
@@ -879,6 +1080,10 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     if (I.settings.cancel && I.settings.cancel->load()) return {};
     stats.renderMs = std::chrono::duration<double, std::milli>(t2 - t1).count();
     stats.primaryRays = F.primary;
+    const double sampled = double(crop.width()) * double(crop.height());
+    stats.samplesPerPixel = sampled > 0 ? double(F.primary) / sampled : 0;
+    stats.minPixelSamples = I.adaptive ? F.fewestSamples.load() : F.spp;
+    stats.maxPixelSamples = I.adaptive ? F.mostSamples.load() : F.spp;
     stats.shadowRays = tracer.rays;
     stats.hits = F.hitCount;
 

@@ -42,6 +42,10 @@ struct RenderStats {
     size_t triangles = 0;
     int threads = 1;
     int xsamples = 1, ysamples = 1;
+    // Camera samples per sampled pixel (adaptive sampling, PixelVariance: fewer
+    // than xsamples x ysamples where the pixel converged).
+    double samplesPerPixel = 0;
+    int minPixelSamples = 0, maxPixelSamples = 0;
     strokes::StrokeStats strokes;
 };
 

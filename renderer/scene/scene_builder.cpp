@@ -302,6 +302,11 @@ void SceneBuilder::pixelSamples(const Loc& loc, float x, float y) {
     scene_.options.xsamples = std::floor(x);
     scene_.options.ysamples = std::floor(y);
 }
+void SceneBuilder::pixelVariance(const Loc& loc, float variance) {
+    if (!(variance >= 0) || !std::isfinite(variance))
+        sceneError(loc, "PixelVariance: the variance must be a number >= 0 (0: no adaptive sampling)");
+    scene_.options.pixelVariance = variance;
+}
 void SceneBuilder::pixelFilter(const Loc& loc, const std::string& name, float x, float y) {
     static const char* known[] = {"box", "triangle", "gaussian", "catmull-rom", "mitchell", "sinc"};
     bool ok = false;
@@ -342,6 +347,11 @@ void SceneBuilder::hider(const Loc& loc, const std::string& type, const ParamLis
         diag_.warning(loc, "Hider \"" + type + "\": inkray always ray traces; treated as \"raytrace\"");
     // An empty value leaves the default (-1: jitter unless one sample).
     if (const float j = p.getFloat("jitter", NAN); !std::isnan(j)) scene_.options.jitter = j != 0 ? 1 : 0;
+    if (const float m = p.getFloat("minsamples", NAN); !std::isnan(m)) {
+        if (!(m >= 1 && m <= 4096 && m == std::floor(m)))
+            sceneError(loc, "Hider: \"minsamples\" must be a whole number from 1 to 4096");
+        scene_.options.minSamples = int(m);
+    }
 }
 void SceneBuilder::shadingRate(const Loc&, float rate) { mutAttrs().shadingRate = rate; }
 void SceneBuilder::depthOfField(const Loc& loc, float fstop, float, float) {

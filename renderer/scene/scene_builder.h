@@ -66,7 +66,7 @@ public:
     void shadingRate(const Loc&, float rate) override;
     // Accepted without effect (docs/rib.md): inkray ray traces every pixel sample.
     void shadingInterpolation(const Loc&, const std::string&) override {}
-    void pixelVariance(const Loc&, float) override {}
+    void pixelVariance(const Loc& loc, float variance) override;
     void shutter(const Loc&, float, float) override {}
     void depthOfField(const Loc& loc, float fstop, float, float) override;
     void camera(const Loc&, const std::string&, const rib::ParamList&) override {}

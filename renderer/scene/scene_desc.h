@@ -293,6 +293,13 @@ struct Options {
     // Hider "hidden" "int jitter": -1 (default) jitters the samples unless there is
     // one per pixel (then the pixel centre is sampled); 0 never, 1 always.
     int jitter = -1;
+    // PixelVariance: above 0, adaptive sampling (docs/rib.md): a pixel takes
+    // minSamples samples (Hider "hidden" "int minsamples"; 0: the square root of
+    // PixelSamples x PixelSamples, at least 4), then doubles them
+    // until the estimated variance of its value is at most this, or it has
+    // PixelSamples x PixelSamples. 0 (the default): every pixel takes them all.
+    float pixelVariance = 0;
+    int minSamples = 0;
     PeninkOptions penink;
     StrokeOptions strokes;
 };

@@ -319,3 +319,77 @@ TEST(Camera, ScreenWindowAndRays) {
     EXPECT_NEAR(dir.x, 2, 1e-5f);
     EXPECT_NEAR(dir.y, 1, 1e-5f);
 }
+
+namespace {
+
+// A sphere and a torus under the legacy hard-threshold hatching shader
+// (bench/peer/hardhatch.sl): only the pixel samples antialias its lines.
+std::string hatchedFrame(const std::string& options) {
+    return "Option \"searchpath\" \"shader\" [\"" INKRAY_SOURCE_DIR "/bench/peer:&\"]\nFormat 128 96 1\n"
+           "PixelFilter \"gaussian\" 2 2\nProjection \"perspective\" \"fov\" [30]\n" +
+           options +
+           "Translate 0 0 6\nWorldBegin\nLightSource \"distantlight\" 1 \"from\" [-2 3 -4] \"to\" [0 0 0]\n"
+           "LightSource \"ambientlight\" 2 \"intensity\" [0.1]\nSurface \"hardhatch\"\n"
+           "AttributeBegin\nTranslate -0.9 0 0\nSphere 0.8 -0.8 0.8 360\nAttributeEnd\n"
+           "AttributeBegin\nTranslate 1 0 0\nRotate 60 1 0 0\nTorus 0.6 0.25 0 360 360\nAttributeEnd\nWorldEnd\n";
+}
+
+double meanAbsRgb(const output::Image& a, const output::Image& b) {
+    double e = 0;
+    for (int y = 0; y < a.height; ++y)
+        for (int x = 0; x < a.width; ++x)
+            for (int c = 0; c < 3; ++c) e += std::fabs(double(a.at(x, y)[c]) - double(b.at(x, y)[c]));
+    return e / (3.0 * a.width * a.height);
+}
+
+}  // namespace
+
+// PixelVariance: pixels stop where their value has settled, so the frame costs
+// far fewer samples at about the error of taking them all.
+TEST(AdaptiveSampling, FewerSamplesAtTheErrorOfAllOfThem) {
+    const auto reference = renderRib(hatchedFrame("PixelSamples 16 16\n"));
+    render::RenderStats all, adaptive;
+    const auto full = renderRib(hatchedFrame("PixelSamples 8 8\n"), 2, &all);
+    const auto fewer = renderRib(hatchedFrame("PixelSamples 8 8\nPixelVariance 0.0005\n"), 2, &adaptive);
+    EXPECT_DOUBLE_EQ(all.samplesPerPixel, 64);
+    EXPECT_LT(adaptive.samplesPerPixel, 0.5 * 64);
+    EXPECT_EQ(adaptive.minPixelSamples, 8);  // the default minsamples: sqrt(64)
+    EXPECT_EQ(adaptive.maxPixelSamples, 64);
+    const double eAll = meanAbsRgb(full[0], reference[0]), eAdaptive = meanAbsRgb(fewer[0], reference[0]);
+    EXPECT_GT(eAll, 0);
+    EXPECT_LT(eAdaptive, 1.25 * eAll) << eAdaptive << " against " << eAll;
+    // Without PixelVariance nothing changes.
+    render::RenderStats none;
+    renderRib(hatchedFrame("PixelSamples 8 8\nPixelVariance 0\n"), 2, &none);
+    EXPECT_DOUBLE_EQ(none.samplesPerPixel, 64);
+}
+
+TEST(AdaptiveSampling, SameBitsForAnyThreadCount) {
+    const std::string rib = hatchedFrame("PixelSamples 6 6\nPixelVariance 0.001\n");
+    const auto a = renderRib(rib, 1), b = renderRib(rib, 2);
+    EXPECT_TRUE(std::equal(a[0].pixels.begin(), a[0].pixels.end(), b[0].pixels.begin()));
+}
+
+// A flat frame settles at once: minsamples everywhere (Hider "hidden" "int
+// minsamples" sets it), and the picture is the one every sample gives.
+TEST(AdaptiveSampling, FlatFramesTakeTheMinimum) {
+    const std::string body = "Format 64 48 1\nPixelFilter \"gaussian\" 2 2\nProjection \"perspective\" \"fov\" [30]\n"
+                             "Translate 0 0 2\nWorldBegin\nSurface \"constant\"\nColor [0.3 0.5 0.7]\n"
+                             "Polygon \"P\" [-5 -5 0 5 -5 0 5 5 0 -5 5 0]\nWorldEnd\n";
+    render::RenderStats st;
+    const auto fewer = renderRib("PixelSamples 8 8\nPixelVariance 0.0001\nHider \"hidden\" \"int minsamples\" [5]\n" + body,
+                                 2, &st);
+    EXPECT_EQ(st.minPixelSamples, 5);
+    EXPECT_EQ(st.maxPixelSamples, 5);
+    const auto full = renderRib("PixelSamples 8 8\n" + body);
+    for (size_t i = 0; i < full[0].pixels.size(); ++i) ASSERT_NEAR(fewer[0].pixels[i], full[0].pixels[i], 1e-6) << i;
+}
+
+TEST(AdaptiveSampling, BadValuesAreErrors) {
+    using inkray::testing::buildScene;
+    using inkray::testing::errorOf;
+    EXPECT_EQ(errorOf([] { buildScene("PixelVariance -1\nWorldBegin\nWorldEnd\n"); }),
+              "test.rib:1:1: error: PixelVariance: the variance must be a number >= 0 (0: no adaptive sampling)");
+    EXPECT_EQ(errorOf([] { buildScene("Hider \"hidden\" \"int minsamples\" [0]\nWorldBegin\nWorldEnd\n"); }),
+              "test.rib:1:1: error: Hider: \"minsamples\" must be a whole number from 1 to 4096");
+}
