@@ -44,6 +44,7 @@ find_package(Imath REQUIRED)
 # OpenImageIO's CMake config names OpenCV's include folder; OCIO 2.1 ships none: use pkg-config.
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 pkg_check_modules(OCIO REQUIRED IMPORTED_TARGET OpenColorIO)
+pkg_check_modules(OPENEXR REQUIRED IMPORTED_TARGET OpenEXR)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 # OpenSubdiv's CMake config references static libraries Debian does not ship.
 find_library(OSD_CPU_LIBRARY osdCPU REQUIRED)

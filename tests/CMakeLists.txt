@@ -2,7 +2,7 @@
 # ("cli"), and image-diff render cases ("render").
 add_executable(unit_tests
   unit/test_rib.cpp unit/test_scene.cpp unit/test_render.cpp unit/test_output.cpp unit/test_sl_front.cpp unit/test_sl.cpp unit/test_penink.cpp unit/test_strokes.cpp unit/test_stroke_pass.cpp unit/test_batch.cpp unit/test_fidelity.cpp unit/test_contours.cpp unit/test_sections.cpp unit/test_skeleton.cpp unit/test_contouring.cpp unit/test_fluid.cpp unit/test_bench.cpp)
-target_link_libraries(unit_tests PRIVATE inkray_core inkray_slc_front GTest::gtest_main)
+target_link_libraries(unit_tests PRIVATE inkray_core inkray_slc_front GTest::gtest_main PkgConfig::OIIO)  # tests inspect files with OIIO
 target_include_directories(unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/bench
   ${PROJECT_SOURCE_DIR}/sl_compiler/src)  # white-box tests of the compiler's front end
 target_compile_definitions(unit_tests PRIVATE INKRAY_SHARED_DIR="${INKRAY_SHARED_DIR}" INKRAY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

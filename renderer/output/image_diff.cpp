@@ -1,17 +1,13 @@
 #include "output/image_diff.h"
 
 #include "output/image_io.h"
-
-#include <OpenImageIO/imagebuf.h>
-#include <OpenImageIO/imagebufalgo.h>
+#include "output/oiio_backend.h"
 
 #include <cmath>
 #include <filesystem>
 #include <iomanip>
 
 namespace inkray::output {
-
-OIIO_NAMESPACE_USING
 
 DiffResult diffImages(const std::string& a, const std::string& b, const DiffOptions& o, std::ostream& report) {
     // Read directly (not through the shared ImageCache, which would keep stale copies
@@ -35,33 +31,33 @@ DiffResult diffImages(const std::string& a, const std::string& b, const DiffOpti
     // Infinite values that agree (background depth) are equal, not NaN apart.
     for (size_t i = 0; i < ia.pixels.size(); ++i)
         if (std::isinf(ia.pixels[i]) && ia.pixels[i] == ib.pixels[i]) ia.pixels[i] = ib.pixels[i] = 0;
-    ImageSpec sa(ia.width, ia.height, ia.channels(), TypeDesc::FLOAT);
-    sa.x = ia.x, sa.y = ia.y;
-    sa.channelnames = ia.channelNames;
-    ImageBuf A(sa, ia.pixels.data()), B(sa, ib.pixels.data());
-    const ImageBuf &Ac = A, &Bc = B;
-    ImageBufAlgo::CompareResults r = ImageBufAlgo::compare(Ac, Bc, o.fail, o.warn);
-    // r.error is not checked: OIIO sets it whenever any value exceeds the failure
-    // threshold; both images were read and their sizes match.
-    const double npels = double(sa.image_pixels());
+    CompareStats r;
+    std::string why;
+    OiioBackend* oiio = oiioBackendOrNull(&why);
+    if (!oiio) {
+        report << "error: " << why << "\n";
+        return kDiffFile;
+    }
+    r = oiio->compare(ia, ib, o.fail, o.warn);
+    const double npels = double(ia.width) * double(ia.height);
     report << std::setprecision(6);
-    report << "  Mean error = " << r.meanerror << "\n";
-    report << "  RMS error = " << r.rms_error << "\n";
-    report << "  Peak SNR = " << r.PSNR << "\n";
-    report << "  Max error  = " << r.maxerror;
-    if (r.maxerror > 0)
-        report << " @ (" << r.maxx << ", " << r.maxy << ", " << (r.maxc < sa.nchannels ? sa.channel_name(r.maxc) : "?")
-               << ")";
+    report << "  Mean error = " << r.meanError << "\n";
+    report << "  RMS error = " << r.rmsError << "\n";
+    report << "  Peak SNR = " << r.psnr << "\n";
+    report << "  Max error  = " << r.maxError;
+    if (r.maxError > 0)
+        report << " @ (" << r.maxX << ", " << r.maxY << ", "
+               << (r.maxChannel < ia.channels() ? ia.channelNames[size_t(r.maxChannel)] : "?") << ")";
     report << "\n";
-    report << "  " << r.nwarn << " pixels (" << 100.0 * double(r.nwarn) / npels << "%) over " << o.warn << "\n";
-    report << "  " << r.nfail << " pixels (" << 100.0 * double(r.nfail) / npels << "%) over " << o.fail << "\n";
+    report << "  " << r.warned << " pixels (" << 100.0 * double(r.warned) / npels << "%) over " << o.warn << "\n";
+    report << "  " << r.failed << " pixels (" << 100.0 * double(r.failed) / npels << "%) over " << o.fail << "\n";
     if (!o.diffImage.empty()) {
-        ImageBuf diff = ImageBufAlgo::absdiff(A, B);
-        if (!diff.write(o.diffImage)) report << "warning: cannot write '" << o.diffImage << "'\n";
+        const std::string err = oiio->writeDifference(ia, ib, o.diffImage);
+        if (!err.empty()) report << "warning: cannot write '" << o.diffImage << "'\n";
     }
     DiffResult result = kDiffPass;
-    if (double(r.nfail) > o.failPercent / 100.0 * npels || r.maxerror > o.hardFail || std::isnan(r.maxerror)) result = kDiffFail;
-    else if (double(r.nwarn) > o.warnPercent / 100.0 * npels) result = kDiffWarn;
+    if (double(r.failed) > o.failPercent / 100.0 * npels || r.maxError > o.hardFail || std::isnan(r.maxError)) result = kDiffFail;
+    else if (double(r.warned) > o.warnPercent / 100.0 * npels) result = kDiffWarn;
     report << (result == kDiffPass ? "PASS" : result == kDiffWarn ? "WARNING" : "FAILURE") << "\n";
     return result;
 }

@@ -1,6 +1,11 @@
 #include "output/image_io.h"
 
-#include <OpenImageIO/imageio.h>
+#include <Imath/half.h>
+#include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfOutputFile.h>
+#include <OpenEXR/ImfStringAttribute.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -9,12 +14,12 @@
 #include <cstring>
 #include <filesystem>
 
+#include "output/oiio_backend.h"
 #include "util/diagnostics.h"
 
 namespace inkray::output {
 
 namespace fs = std::filesystem;
-OIIO_NAMESPACE_USING
 
 namespace {
 
@@ -22,6 +27,55 @@ std::string extensionOf(const std::string& path) {
     std::string e = fs::path(path).extension().string();
     std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return char(std::tolower(c)); });
     return e;
+}
+
+// EXR with OpenEXR itself (no OIIO to load): the channels in the image's order,
+// half or float each, ZIP compression, the crop as the data window inside the
+// full frame's display window, and the metadata as string attributes.
+std::string writeExr(const std::string& file, const Image& image) {
+    try {
+        const Imath::Box2i display(Imath::V2i(0, 0), Imath::V2i(std::max(image.fullWidth, 1) - 1,
+                                                               std::max(image.fullHeight, 1) - 1));
+        const Imath::Box2i data(Imath::V2i(image.x, image.y),
+                                Imath::V2i(image.x + image.width - 1, image.y + image.height - 1));
+        Imf::Header header(display, data);
+        header.compression() = Imf::ZIP_COMPRESSION;
+        header.insert("oiio:ColorSpace", Imf::StringAttribute("lin_rec709"));
+        for (const auto& [k, v] : image.metadata) header.insert(k, Imf::StringAttribute(v));
+        const int nc = image.channels();
+        const size_t w = size_t(image.width), n = w * size_t(image.height);
+        // One plane per channel in its stored type (OpenEXR writes without converting).
+        std::vector<std::vector<Imath::half>> halves{size_t(nc)};
+        std::vector<std::vector<float>> floats{size_t(nc)};
+        Imf::FrameBuffer fb;
+        for (int c = 0; c < nc; ++c) {
+            const bool half = size_t(c) < image.formats.size() && image.formats[size_t(c)] == ChannelFormat::Half;
+            const std::string& name = image.channelNames[size_t(c)];
+            header.channels().insert(name, Imf::Channel(half ? Imf::HALF : Imf::FLOAT));
+            const size_t bytes = half ? sizeof(Imath::half) : sizeof(float);
+            char* plane;
+            if (half) {
+                halves[size_t(c)].resize(n);
+                for (size_t p = 0; p < n; ++p) halves[size_t(c)][p] = Imath::half(image.pixels[p * size_t(nc) + size_t(c)]);
+                plane = reinterpret_cast<char*>(halves[size_t(c)].data());
+            } else {
+                floats[size_t(c)].resize(n);
+                for (size_t p = 0; p < n; ++p) floats[size_t(c)][p] = image.pixels[p * size_t(nc) + size_t(c)];
+                plane = reinterpret_cast<char*>(floats[size_t(c)].data());
+            }
+            // OpenEXR addresses pixel (x, y) of the data window at base + x xStride + y
+            // yStride; formed as an integer, since that origin may lie before the plane.
+            const uintptr_t origin = reinterpret_cast<uintptr_t>(plane) - uintptr_t(image.x) * bytes -
+                                     uintptr_t(image.y) * bytes * w;
+            fb.insert(name, Imf::Slice(half ? Imf::HALF : Imf::FLOAT, reinterpret_cast<char*>(origin), bytes, bytes * w));
+        }
+        Imf::OutputFile out(file.c_str(), header);
+        out.setFrameBuffer(fb);
+        out.writePixels(image.height);
+        return "";
+    } catch (const std::exception& e) {
+        return e.what();
+    }
 }
 
 }  // namespace
@@ -41,59 +95,52 @@ void writeImage(const std::string& path, const Image& image, const ColorManager&
     // The temporary keeps the extension so OIIO picks the same format.
     fs::path tmp = dir / ("." + target.stem().string() + ".tmp" + std::to_string(getpid()) + ext);
 
-    ImageSpec spec;
-    std::vector<float> pixels;
-    const bool display = isDisplayFormat(path);
-    if (display) {
-        // Colour channels R G B (A) through the display transform, unpremultiplied.
-        int r = image.channelIndex("R"), g = image.channelIndex("G"), b = image.channelIndex("B"),
-            a = image.channelIndex("A");
-        int nc = r >= 0 && g >= 0 && b >= 0 ? (a >= 0 ? 4 : 3) : std::min(image.channels(), 4);
-        if (r < 0 && nc == 4) nc = 3;
-        size_t n = size_t(image.width) * size_t(image.height);
-        pixels.resize(n * size_t(nc));
-        for (size_t p = 0; p < n; ++p) {
-            const float* s = &image.pixels[p * size_t(image.channels())];
-            float* d = &pixels[p * size_t(nc)];
-            if (r >= 0 && g >= 0 && b >= 0) {
-                float alpha = a >= 0 ? s[a] : 1.f;
-                float inv = alpha > 1e-6f ? 1.f / alpha : 0.f;
-                d[0] = s[r] * (a >= 0 ? inv : 1.f), d[1] = s[g] * (a >= 0 ? inv : 1.f), d[2] = s[b] * (a >= 0 ? inv : 1.f);
-                if (nc == 4) d[3] = alpha;
-            } else {
-                for (int c = 0; c < nc; ++c) d[c] = s[c];
-            }
-        }
-        if (r >= 0 && g >= 0 && b >= 0) color.toDisplay(pixels.data(), n, nc);
-        spec = ImageSpec(image.width, image.height, nc, ext == ".tif" || ext == ".tiff" ? TypeDesc::UINT16 : TypeDesc::UINT8);
-        if (nc == 4) spec.alpha_channel = 3;
-        spec.attribute("oiio:ColorSpace", nc >= 3 && r >= 0 ? "sRGB" : "raw");
+    std::string err;
+    if (ext == ".exr") {
+        err = writeExr(tmp.string(), image);
     } else {
-        spec = ImageSpec(image.width, image.height, image.channels(), TypeDesc::FLOAT);
-        spec.channelnames = image.channelNames;
-        spec.channelformats.clear();
-        for (ChannelFormat f : image.formats) spec.channelformats.push_back(f == ChannelFormat::Half ? TypeDesc::HALF : TypeDesc::FLOAT);
-        spec.x = image.x, spec.y = image.y;
-        spec.full_x = 0, spec.full_y = 0, spec.full_width = image.fullWidth, spec.full_height = image.fullHeight;
-        spec.alpha_channel = image.channelIndex("A");
-        spec.z_channel = image.channelIndex("Z");
-        spec.attribute("compression", "zip");
-        spec.attribute("oiio:ColorSpace", "lin_rec709");
-        pixels.assign(image.pixels.begin(), image.pixels.end());
+        PlainSpec spec;
+        std::vector<float> pixels;
+        const bool display = isDisplayFormat(path);
+        if (display) {
+            // Colour channels R G B (A) through the display transform, unpremultiplied.
+            int r = image.channelIndex("R"), g = image.channelIndex("G"), b = image.channelIndex("B"),
+                a = image.channelIndex("A");
+            int nc = r >= 0 && g >= 0 && b >= 0 ? (a >= 0 ? 4 : 3) : std::min(image.channels(), 4);
+            if (r < 0 && nc == 4) nc = 3;
+            size_t n = size_t(image.width) * size_t(image.height);
+            pixels.resize(n * size_t(nc));
+            for (size_t p = 0; p < n; ++p) {
+                const float* s = &image.pixels[p * size_t(image.channels())];
+                float* d = &pixels[p * size_t(nc)];
+                if (r >= 0 && g >= 0 && b >= 0) {
+                    float alpha = a >= 0 ? s[a] : 1.f;
+                    float inv = alpha > 1e-6f ? 1.f / alpha : 0.f;
+                    d[0] = s[r] * (a >= 0 ? inv : 1.f), d[1] = s[g] * (a >= 0 ? inv : 1.f), d[2] = s[b] * (a >= 0 ? inv : 1.f);
+                    if (nc == 4) d[3] = alpha;
+                } else {
+                    for (int c = 0; c < nc; ++c) d[c] = s[c];
+                }
+            }
+            if (r >= 0 && g >= 0 && b >= 0) color.toDisplay(pixels.data(), n, nc);
+            spec.width = image.width, spec.height = image.height, spec.channels = nc;
+            spec.stored = ext == ".tif" || ext == ".tiff" ? StoredAs::UInt16 : StoredAs::UInt8;
+            if (nc == 4) spec.alphaChannel = 3;
+            spec.colorSpace = nc >= 3 && r >= 0 ? "sRGB" : "raw";
+        } else {
+            // Another float format (e.g. .hdr, .pfm): the channels as they are.
+            spec.width = image.width, spec.height = image.height, spec.channels = image.channels();
+            spec.stored = StoredAs::Float;
+            spec.alphaChannel = image.channelIndex("A");
+            spec.colorSpace = "lin_rec709";
+            pixels.assign(image.pixels.begin(), image.pixels.end());
+        }
+        spec.attributes = image.metadata;
+        std::string why;
+        OiioBackend* oiio = oiioBackendOrNull(&why);
+        err = oiio ? oiio->write(tmp.string(), spec, pixels.data()) : why;
     }
-    for (auto& [k, v] : image.metadata) spec.attribute(k, v);
-    auto out = ImageOutput::create(tmp.string());
-    if (!out) ioError("cannot write '" + path + "': " + OIIO::geterror());
-    if (!out->open(tmp.string(), spec)) {
-        std::string err = out->geterror();
-        fs::remove(tmp, ec);
-        ioError("cannot write '" + path + "': " + err);
-    }
-    bool ok = out->write_image(TypeDesc::FLOAT, pixels.data());
-    std::string err = ok ? "" : out->geterror();
-    ok = out->close() && ok;
-    if (!ok) {
-        if (err.empty()) err = out->geterror();
+    if (!err.empty()) {
         fs::remove(tmp, ec);
         ioError("cannot write '" + path + "': " + err);
     }
@@ -105,19 +152,9 @@ void writeImage(const std::string& path, const Image& image, const ColorManager&
 }
 
 Image readImage(const std::string& path) {
-    auto in = ImageInput::open(path);
-    if (!in) ioError("cannot read '" + path + "': " + OIIO::geterror());
-    const ImageSpec& spec = in->spec();
     Image img;
-    img.width = spec.width, img.height = spec.height, img.x = spec.x, img.y = spec.y;
-    img.fullWidth = spec.full_width, img.fullHeight = spec.full_height;
-    img.channelNames = spec.channelnames;
-    for (int c = 0; c < spec.nchannels; ++c)
-        img.formats.push_back(spec.channelformat(c) == TypeDesc::HALF ? ChannelFormat::Half : ChannelFormat::Float);
-    img.pixels.resize(size_t(spec.width) * size_t(spec.height) * size_t(spec.nchannels));
-    if (!in->read_image(0, 0, 0, spec.nchannels, TypeDesc::FLOAT, img.pixels.data()))
-        ioError("cannot read '" + path + "': " + in->geterror());
-    for (const auto& p : spec.extra_attribs) img.metadata[p.name().string()] = p.get_string();
+    const std::string err = oiioBackend().read(path, img);
+    if (!err.empty()) ioError("cannot read '" + path + "': " + err);
     return img;
 }
 

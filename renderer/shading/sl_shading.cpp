@@ -1,7 +1,5 @@
 #include "shading/sl_shading.h"
 
-#include <OpenImageIO/texture.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -10,6 +8,7 @@
 #include <sstream>
 
 #include "inkray/slc/compiler.h"
+#include "output/oiio_backend.h"
 #include "util/diagnostics.h"
 #include "util/hash.h"
 
@@ -362,11 +361,8 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera, ShaderMem
         toRaster = M44d(sx, 0, 0, 0, 0, -sy, 0, 0, 0, 0, 1, 0, -sw[0] * sx, sw[3] * sy, 0, 1);
         services.screenToRaster = toRaster;
     }
-    // OIIO's process-wide texture system: its cache serves every render of the
-    // process (animation frames, re-renders); it is never destroyed.
-    auto* ts = OIIO::TextureSystem::create(true);
-    ts->attribute("automip", 1);
-    services.textureSystem = ts;
+    // Textures through OIIO's process-wide texture system, opened on the first lookup.
+    services.textures = [] { return output::oiioBackendOrNull(); };
 
     globalsUsed = 0;
     for (const scene::Mesh& mesh : s.meshes)
@@ -667,8 +663,9 @@ void SlShading::shade(const ShadingContext& ctx, const ShadingBatch& b0, Shading
 }
 
 void refreshTextures() {
-    // Only files whose modification time changed since they were opened.
-    OIIO::TextureSystem::create(true)->invalidate_all(false);
+    // Only files whose modification time changed since they were opened (and
+    // nothing to do if no texture was ever read).
+    if (output::oiioBackendLoaded()) output::oiioBackend().refreshTextures();
 }
 
 }  // namespace inkray::shading

@@ -137,6 +137,12 @@ cd ..
 check "watch: a missing scene exits 4 at once" bash -c "timeout 10 '$RENDER' --watch nothere.rib 2>err.txt; [ \$? = 4 ] && grep -qx \"error: cannot open 'nothere.rib': No such file or directory\" err.txt"
 check "submit: -o without a frame pattern exits 2" bash -c "'$RENDER' submit --slurm scene.rib --frames 1-3 -o out.exr --dry-run 2>err.txt; [ \$? = 2 ] && grep -qx 'error: submit: -o needs a frame pattern such as out.####.exr (one file per frame)' err.txt"
 check "submit: a bad frame list exits 2" bash -c "'$RENDER' submit --slurm scene.rib --frames 3-1 -o 'o.####.exr' --dry-run 2>err.txt; [ \$? = 2 ] && grep -qx \"error: --frames '3-1': range '3-1' ends before it starts\" err.txt"
+# OpenImageIO (some 260 libraries) is opened only when needed: not for --version
+# or an EXR render, but for a PNG preview and for `render diff`.
+check "startup: no OpenImageIO for --version" bash -c "LD_DEBUG=libs '$RENDER' --version 2>&1 | grep -c 'calling init: .*libOpenImageIO' | grep -qx 0"
+check "startup: no OpenImageIO for an EXR render" bash -c "cd '$OUT' && LD_DEBUG=libs '$RENDER' scene.rib -o lazy.exr 2>&1 | grep -c 'calling init: .*libOpenImageIO' | grep -qx 0 && test -s lazy.exr"
+check "startup: OpenImageIO opened for a PNG" bash -c "cd '$OUT' && LD_DEBUG=libs '$RENDER' scene.rib -o lazy.exr --preview lazy.png 2>&1 | grep -q 'calling init: .*libOpenImageIO.so' && test -s lazy.png"
+check "startup: render diff reads the EXR it wrote" bash -c "cd '$OUT' && '$RENDER' diff lazy.exr lazy.exr | grep -qx PASS"
 python3 -c "import socket,time; s=socket.socket(); s.bind(('127.0.0.1',0)); s.listen(1); print(s.getsockname()[1], flush=True); time.sleep(15)" >port.txt &
 busy=$!
 sleep 0.5

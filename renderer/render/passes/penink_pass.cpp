@@ -1,10 +1,9 @@
 #include "render/passes/penink_pass.h"
 
-#include <OpenImageIO/imagebuf.h>
-
 #include <algorithm>
 #include <cmath>
 
+#include "output/oiio_backend.h"
 #include "shading/vm/noise.h"
 #include "util/diagnostics.h"
 
@@ -99,23 +98,35 @@ PeninkLayers peninkPass(const scene::PeninkOptions& o, float* image, int W, int 
         }
     blur(L.outline, W, H, o.outlineSoftness);
     // Paper: colour x image x grain.
-    OIIO::ImageBuf tex;
+    output::Image tex;
     bool hasTex = false;
     if (!o.paperTexture.empty()) {
-        tex.reset(o.paperTexture);
-        hasTex = tex.read(0, 0, true, OIIO::TypeDesc::FLOAT);
+        std::string why;
+        output::OiioBackend* oiio = output::oiioBackendOrNull(&why);
+        hasTex = oiio && oiio->read(o.paperTexture, tex).empty() && tex.width > 0 && tex.height > 0 && tex.channels() > 0;
         if (!hasTex)
             L.warnings.push_back({SourceLoc{}, "Option \"penink\" \"papertexture\": cannot read " + o.paperTexture + "; plain paper"});
     }
+    // The paper image stretched over the frame, bilinear between its pixel centres.
+    auto paperAt = [&](float u, float v) {
+        const float fx = std::clamp(u * float(tex.width) - 0.5f, 0.f, float(tex.width - 1));
+        const float fy = std::clamp(v * float(tex.height) - 0.5f, 0.f, float(tex.height - 1));
+        const int x0 = int(fx), y0 = int(fy), x1 = std::min(x0 + 1, tex.width - 1), y1 = std::min(y0 + 1, tex.height - 1);
+        const float ax = fx - float(x0), ay = fy - float(y0);
+        const int nc = tex.channels();
+        V3f c;
+        for (int k = 0; k < 3; ++k) {
+            const int ch = nc >= 3 ? k : 0;
+            const float top = tex.at(x0, y0)[ch] * (1 - ax) + tex.at(x1, y0)[ch] * ax;
+            const float bottom = tex.at(x0, y1)[ch] * (1 - ax) + tex.at(x1, y1)[ch] * ax;
+            c[k] = top * (1 - ay) + bottom * ay;
+        }
+        return c;
+    };
     for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x) {
             V3f paper = o.paperColor;
-            if (hasTex) {
-                float t[4] = {1, 1, 1, 1};
-                tex.interppixel_NDC((float(x) + 0.5f) / float(W), (float(y) + 0.5f) / float(H), t);
-                const int nc = tex.nchannels();
-                paper *= nc >= 3 ? V3f(t[0], t[1], t[2]) : V3f(t[0], t[0], t[0]);
-            }
+            if (hasTex) paper *= paperAt((float(x) + 0.5f) / float(W), (float(y) + 0.5f) / float(H));
             if (o.paperGrain > 0) {
                 // Fibres: fine noise stretched along x, and a coarser mottling.
                 const float g = 0.6f * vm::noise::perlin2(float(x) * 0.35f, float(y) * 1.1f, 11) +

@@ -1,7 +1,8 @@
-// Texture opcodes: texture() and environment(), through OpenImageIO's texture system.
+// Texture opcodes: texture() and environment(), through OpenImageIO's texture
+// system (output/oiio_backend.h, opened on the first lookup).
 #include "shading/vm/exec.h"
 
-#include <OpenImageIO/texture.h>
+#include "output/oiio_backend.h"
 
 namespace inkray::vm {
 
@@ -10,10 +11,9 @@ void Exec::texture(Op op, const Instr& in, uint32_t, const Mask& mk) {
     const uint32_t d = a[0];
     Out D = out(d);
     const uint32_t dc = slot(d).comps;
-    auto* ts = static_cast<OIIO::TextureSystem*>(sv.textureSystem);
+    output::OiioBackend* ts = sv.textures ? sv.textures() : nullptr;
     const std::string file = sv.resolveTexture ? sv.resolveTexture(sv, str(a[1])) : str(a[1]);
-    OIIO::TextureOpt opt;
-    opt.swrap = opt.twrap = OIIO::TextureOpt::WrapPeriodic;
+    output::TextureQuery opt;
     const int firstPair = op == Op::Texture ? 4 : 3;
     float blur = 0, width = 1;
     for (int k = firstPair; k + 1 < in.nargs; k += 2) {
@@ -28,11 +28,10 @@ void Exec::texture(Op op, const Instr& in, uint32_t, const Mask& mk) {
         else if (name == "swidth") opt.swidth = v;
         else if (name == "twidth") opt.twidth = v;
         else if (name == "fill") opt.fill = v;
-        else if (name == "firstchannel") opt.firstchannel = std::clamp(toInt(v), 0, 64);
+        else if (name == "firstchannel") opt.firstChannel = std::clamp(toInt(v), 0, 64);
     }
     opt.sblur = opt.tblur = blur;
     opt.swidth *= width, opt.twidth *= width;
-    const OIIO::ustring name(file);
     bool failed = false;
     each(mk, [&](int i) {
         float res[4] = {0, 0, 0, 0};
@@ -42,11 +41,11 @@ void Exec::texture(Op op, const Instr& in, uint32_t, const Mask& mk) {
                 const In s0 = this->in(a[2], 0), s1 = this->in(a[2], 1), s2 = this->in(a[2], 2);
                 const In t0 = this->in(a[3], 0), t1 = this->in(a[3], 1), t2 = this->in(a[3], 2);
                 const float s = s0(0, i), t = t0(0, i);
-                ok = ts->texture(name, opt, s, t, s1(0, i) - s, t1(0, i) - t, s2(0, i) - s, t2(0, i) - t, int(dc), res);
+                ok = ts->texture(file, opt, s, t, s1(0, i) - s, t1(0, i) - t, s2(0, i) - s, t2(0, i) - t, int(dc), res);
             } else {
                 const In R = this->in(a[2]);
-                const Imath::V3f dir(R(0, i), R(1, i), R(2, i)), zero(0, 0, 0);
-                ok = ts->environment(name, opt, dir, zero, zero, int(dc), res);
+                const float dir[3] = {R(0, i), R(1, i), R(2, i)};
+                ok = ts->environment(file, opt, dir, int(dc), res);
             }
         }
         failed |= !ok;

@@ -18,6 +18,10 @@
 #include "scene/scene_desc.h"
 #include "shading/shading_points.h"
 
+namespace inkray::output {
+class OiioBackend;
+}
+
 namespace inkray::vm {
 
 constexpr int kWidth = 256;  // points per VM run
@@ -91,7 +95,9 @@ struct Services {
     std::shared_ptr<PrintLog> printLog;
     const shading::Tracer* tracer = nullptr;
     std::vector<LightInstance> lights;  // by scene light index
-    void* textureSystem = nullptr;      // OIIO::TextureSystem*
+    // The texture lookups' backend, opened on first use (output/oiio_backend.h);
+    // null when there is none (then lookups give 0 and a warning).
+    output::OiioBackend* (*textures)() = nullptr;
     std::function<std::string(const Services&, const std::string& name)> resolveTexture;
     std::vector<std::string> texturePath;
     M44d worldToCamera, cameraToScreen, screenToRaster;
