@@ -139,9 +139,10 @@ check "submit: -o without a frame pattern exits 2" bash -c "'$RENDER' submit --s
 check "submit: a bad frame list exits 2" bash -c "'$RENDER' submit --slurm scene.rib --frames 3-1 -o 'o.####.exr' --dry-run 2>err.txt; [ \$? = 2 ] && grep -qx \"error: --frames '3-1': range '3-1' ends before it starts\" err.txt"
 # OpenImageIO (some 260 libraries) is opened only when needed: not for --version
 # or an EXR render, but for a PNG preview and for `render diff`.
-check "startup: no OpenImageIO for --version" bash -c "LD_DEBUG=libs '$RENDER' --version 2>&1 | grep -c 'calling init: .*libOpenImageIO' | grep -qx 0"
-check "startup: no OpenImageIO for an EXR render" bash -c "cd '$OUT' && LD_DEBUG=libs '$RENDER' scene.rib -o lazy.exr 2>&1 | grep -c 'calling init: .*libOpenImageIO' | grep -qx 0 && test -s lazy.exr"
-check "startup: OpenImageIO opened for a PNG" bash -c "cd '$OUT' && LD_DEBUG=libs '$RENDER' scene.rib -o lazy.exr --preview lazy.png 2>&1 | grep -q 'calling init: .*libOpenImageIO.so' && test -s lazy.png"
+# (The loader's log goes to a file: grep -q on a pipe could stop the render early.)
+check "startup: no OpenImageIO for --version" bash -c "LD_DEBUG=libs '$RENDER' --version 2>ld1.txt >/dev/null; ! grep -q 'calling init: .*libOpenImageIO' ld1.txt"
+check "startup: no OpenImageIO for an EXR render" bash -c "cd '$OUT' && LD_DEBUG=libs '$RENDER' scene.rib -o lazy.exr 2>ld2.txt && ! grep -q 'calling init: .*libOpenImageIO' ld2.txt && test -s lazy.exr"
+check "startup: OpenImageIO opened for a PNG" bash -c "cd '$OUT' && LD_DEBUG=libs '$RENDER' scene.rib -o lazy.exr --preview lazy.png 2>ld3.txt && grep -q 'calling init: .*libOpenImageIO.so' ld3.txt && test -s lazy.png"
 check "startup: render diff reads the EXR it wrote" bash -c "cd '$OUT' && '$RENDER' diff lazy.exr lazy.exr | grep -qx PASS"
 python3 -c "import socket,time; s=socket.socket(); s.bind(('127.0.0.1',0)); s.listen(1); print(s.getsockname()[1], flush=True); time.sleep(15)" >port.txt &
 busy=$!
