@@ -10,6 +10,8 @@
 //   hierarchy_ms  a level-of-detail hierarchy of 7 levels (the finest at diagonal /
 //               256, streamlines + gaps), against single_256_ms, one set at that
 //               spacing, in the same run (hierarchy_ratio).
+//   scaling_2t  one layer's cold field and lines on 1 thread over 2 threads
+//               (field_scaling_2t: the field alone; layer_1t_ms, layer_2t_ms).
 //   sph_ms      the fluid field (issue 15, docs/fluid.md) on the bunny: the SPH run
 //               (particles at the vertices and Gauss points) and the field at the
 //               vertices, 2 threads, against bunny_field_ms (the curvature field) of
@@ -23,6 +25,7 @@
 #include <string>
 
 #include <embree3/rtcore.h>
+#include <tbb/global_control.h>
 #include <tbb/task_arena.h>
 
 #include "bench_cli.h"
@@ -148,6 +151,23 @@ void measure(const char* name, const scene::Mesh& m, int runs) {
         const auto s1 = memory.lines(m.P, m.indices, m.N, fo, one, 1, "");
         t1.push_back(s1->streamlinesMs), singleLines = s1->lines.size();
     }
+    // One layer's cold field and lines on 1 and on 2 threads (the same lines).
+    std::vector<double> one, two, fieldOne, fieldTwo;
+    for (int r = 0; r < runs; ++r)
+        for (int threads : {1, 2}) {
+            tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
+            strokes::StreamlineOptions so;
+            so.spacing = diag / 150;
+            strokes::FieldOptions fo;
+            fo.smoothRadius = 2 * diag / 150, fo.flatCurvature = 1 / (40 * diag / 150);
+            strokes::LineMemory memory;
+            const auto set = memory.lines(m.P, m.indices, m.N, fo, so, 1, "");
+            (threads == 1 ? one : two).push_back(set->fieldMs + set->streamlinesMs);
+            (threads == 1 ? fieldOne : fieldTwo).push_back(set->fieldMs);
+        }
+    std::printf("%s_layer_1t_ms=%.1f\n%s_layer_2t_ms=%.1f\n%s_scaling_2t=%.2f\n%s_field_scaling_2t=%.2f\n", name,
+                bench::median(one), name, bench::median(two), name, bench::median(one) / std::max(bench::median(two), 1e-9),
+                name, bench::median(fieldOne) / std::max(bench::median(fieldTwo), 1e-9));
     std::printf("%s_hierarchy_ms=%.1f\n%s_hierarchy_lines=%zu\n%s_single_256_ms=%.1f\n%s_single_256_lines=%zu\n"
                 "%s_hierarchy_ratio=%.2f\n",
                 name, bench::median(th), name, hierarchyLines, name, bench::median(t1), name, singleLines, name,

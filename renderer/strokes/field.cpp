@@ -1,6 +1,6 @@
 #include "strokes/field.h"
 
-#include <Eigen/Sparse>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
@@ -25,6 +25,30 @@ Frame frameOf(const VertexCurvature& c) {
 
 // The angle of j's frame u axis, carried to i's tangent plane by the smallest
 // rotation, measured in i's frame.
+// Per vertex, its edges: the neighbour and the rotation (cos, sin of 2 phi) that
+// brings the neighbour's doubled angle into this vertex's frame, in edge order.
+struct Ring {
+    std::vector<uint32_t> start, other;
+    std::vector<double> c, s;
+    size_t degree(size_t i) const { return start[i + 1] - start[i]; }
+};
+
+// A sum over [0, n) in fixed chunks added in order: the same bits for any thread count.
+template <class F>
+double deterministicSum(size_t n, F term) {
+    constexpr size_t kChunk = 4096;
+    const size_t chunks = (n + kChunk - 1) / kChunk;
+    std::vector<double> part(chunks, 0.0);
+    tbb::parallel_for(size_t(0), chunks, [&](size_t k) {
+        double acc = 0;
+        for (size_t i = k * kChunk, e = std::min(n, i + kChunk); i < e; ++i) acc += term(i);
+        part[k] = acc;
+    });
+    double total = 0;
+    for (double v : part) total += v;
+    return total;
+}
+
 double transportAngle(const Frame& fi, const Frame& fj) {
     V3f u = fj.u;
     const float d = fj.n.dot(fi.n);
@@ -79,6 +103,22 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
         const uint32_t a = uint32_t(k >> 32), b = uint32_t(k & 0xffffffffu);
         edges.push_back({a, b, transportAngle(frame[a], frame[b])});
     }
+    // The rings: j's doubled angle in i's frame is rotated by 2 phi, i's in j's by -2 phi.
+    Ring ring;
+    ring.start.assign(nv + 1, 0);
+    for (const Edge& e : edges) ++ring.start[e.i + 1], ++ring.start[e.j + 1];
+    for (size_t i = 0; i < nv; ++i) ring.start[i + 1] += ring.start[i];
+    ring.other.resize(ring.start[nv]), ring.c.resize(ring.start[nv]), ring.s.resize(ring.start[nv]);
+    {
+        std::vector<uint32_t> fill(ring.start.begin(), ring.start.end() - 1);
+        for (const Edge& e : edges) {
+            const double c = std::cos(2 * e.phi), sn = std::sin(2 * e.phi);
+            uint32_t k = fill[e.i]++;
+            ring.other[k] = e.j, ring.c[k] = c, ring.s[k] = sn;
+            k = fill[e.j]++;
+            ring.other[k] = e.i, ring.c[k] = c, ring.s[k] = -sn;
+        }
+    }
     // Homogeneity: agreement with the neighbours, as the mean of cos 2(difference).
     std::vector<double> agree(nv, 0.0), count(nv, 0.0);
     for (const Edge& e : edges) {
@@ -101,21 +141,19 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
             const double w = double(c.k1 - c.k2);
             zx[i] = w * std::cos(2 * theta[i]), zy[i] = w * std::sin(2 * theta[i]), mag[i] = std::fabs(w);
         }
-        std::vector<double> c2(edges.size()), s2(edges.size());
-        for (size_t k = 0; k < edges.size(); ++k) c2[k] = std::cos(2 * edges[k].phi), s2[k] = std::sin(2 * edges[k].phi);
         for (int it = 0; it < steps; ++it) {
-            nx = zx, ny = zy, nm = mag;
-            for (size_t k = 0; k < edges.size(); ++k) {
-                const Edge& e = edges[k];
-                // j's value in i's frame: rotate by 2 phi; i's in j's: by -2 phi.
-                nx[e.i] += c2[k] * zx[e.j] - s2[k] * zy[e.j], ny[e.i] += s2[k] * zx[e.j] + c2[k] * zy[e.j];
-                nx[e.j] += c2[k] * zx[e.i] + s2[k] * zy[e.i], ny[e.j] += -s2[k] * zx[e.i] + c2[k] * zy[e.i];
-                nm[e.i] += mag[e.j], nm[e.j] += mag[e.i];
-            }
-            for (size_t i = 0; i < nv; ++i) {
-                const double inv = 1.0 / (1.0 + count[i]);
-                zx[i] = nx[i] * inv, zy[i] = ny[i] * inv, mag[i] = nm[i] * inv;
-            }
+            // Each vertex gathers its ring (in parallel; every sum in ring order).
+            tbb::parallel_for(size_t(0), nv, [&](size_t i) {
+                double x = zx[i], y = zy[i], m = mag[i];
+                for (uint32_t k = ring.start[i]; k < ring.start[i + 1]; ++k) {
+                    const uint32_t j = ring.other[k];
+                    x += ring.c[k] * zx[j] - ring.s[k] * zy[j], y += ring.s[k] * zx[j] + ring.c[k] * zy[j];
+                    m += mag[j];
+                }
+                const double inv = 1.0 / (1.0 + double(ring.degree(i)));
+                nx[i] = x * inv, ny[i] = y * inv, nm[i] = m * inv;
+            });
+            zx.swap(nx), zy.swap(ny), mag.swap(nm);
         }
         for (size_t i = 0; i < nv; ++i) {
             if (zx[i] * zx[i] + zy[i] * zy[i] > 0) theta[i] = 0.5 * std::atan2(zy[i], zx[i]);
@@ -135,43 +173,60 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
     // so the smoothest field has a direction to grow from.
     if (!keptCount && nv) out.kept[best] = 1;
     // Least squares: sum over edges |z_i - r_ij z_j|^2 + w sum over kept |z_i - z_i0|^2,
-    // z = x + i y as two real unknowns per vertex.
-    using Triplet = Eigen::Triplet<double>;
-    std::vector<Triplet> t;
-    t.reserve(edges.size() * 8 + nv * 2);
-    Eigen::VectorXd rhs = Eigen::VectorXd::Zero(Eigen::Index(2 * nv));
-    for (const Edge& e : edges) {
-        const double c = std::cos(2 * e.phi), s = std::sin(2 * e.phi);
-        const int xi = int(2 * e.i), yi = xi + 1, xj = int(2 * e.j), yj = xj + 1;
-        // Residual (x_i - (c x_j - s y_j), y_i - (s x_j + c y_j)): A^T A blocks.
-        t.push_back({xi, xi, 1}), t.push_back({yi, yi, 1});
-        t.push_back({xj, xj, 1}), t.push_back({yj, yj, 1});
-        t.push_back({xi, xj, -c}), t.push_back({xi, yj, s}), t.push_back({yi, xj, -s}), t.push_back({yi, yj, -c});
-        t.push_back({xj, xi, -c}), t.push_back({yj, xi, s}), t.push_back({xj, yi, -s}), t.push_back({yj, yi, -c});
-    }
+    // z = x + i y per vertex. Its normal equations have, per vertex, the diagonal
+    // (degree + w) and, per edge, the block -R(2 phi) (its transpose the other way):
+    // applied without forming the matrix, a vertex gathering its ring (in parallel,
+    // in ring order), and solved by conjugate gradients with the diagonal as the
+    // preconditioner, from the raw field.
+    std::vector<double> diag(nv), rhs(2 * nv), z(2 * nv);
     for (size_t i = 0; i < nv; ++i) {
         // A little of every vertex's own direction keeps the system well posed
         // where parts of the mesh have no kept vertex.
         const double w = out.kept[i] ? double(o.fitWeight) : 1e-6;
-        t.push_back({int(2 * i), int(2 * i), w}), t.push_back({int(2 * i + 1), int(2 * i + 1), w});
-        rhs(Eigen::Index(2 * i)) += w * std::cos(2 * theta[i]);
-        rhs(Eigen::Index(2 * i + 1)) += w * std::sin(2 * theta[i]);
+        diag[i] = double(ring.degree(i)) + w;
+        rhs[2 * i] = w * std::cos(2 * theta[i]), rhs[2 * i + 1] = w * std::sin(2 * theta[i]);
+        z[2 * i] = std::cos(2 * theta[i]), z[2 * i + 1] = std::sin(2 * theta[i]);
     }
-    Eigen::SparseMatrix<double> A(Eigen::Index(2 * nv), Eigen::Index(2 * nv));
-    A.setFromTriplets(t.begin(), t.end());
-    // Conjugate gradients from the raw field: the system is symmetric positive
-    // definite, and a few hundred iterations settle the directions.
-    Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> solver;
-    solver.setMaxIterations(o.iterations);
-    solver.setTolerance(1e-5);
-    solver.compute(A);
-    Eigen::VectorXd guess(Eigen::Index(2 * nv));
-    for (size_t i = 0; i < nv; ++i) guess(Eigen::Index(2 * i)) = std::cos(2 * theta[i]), guess(Eigen::Index(2 * i + 1)) = std::sin(2 * theta[i]);
-    Eigen::VectorXd z = solver.solveWithGuess(rhs, guess);
+    auto apply = [&](const std::vector<double>& x, std::vector<double>& y) {
+        tbb::parallel_for(size_t(0), nv, [&](size_t i) {
+            double ax = diag[i] * x[2 * i], ay = diag[i] * x[2 * i + 1];
+            for (uint32_t k = ring.start[i]; k < ring.start[i + 1]; ++k) {
+                const uint32_t j = ring.other[k];
+                const double c = ring.c[k], sn = ring.s[k];
+                ax -= c * x[2 * j] - sn * x[2 * j + 1], ay -= sn * x[2 * j] + c * x[2 * j + 1];
+            }
+            y[2 * i] = ax, y[2 * i + 1] = ay;
+        });
+    };
+    {
+        const size_t n2 = 2 * nv;
+        std::vector<double> r(n2), q(n2), p(n2), t(n2);
+        apply(z, t);
+        for (size_t k = 0; k < n2; ++k) r[k] = rhs[k] - t[k];
+        const double rhsNorm2 = deterministicSum(n2, [&](size_t k) { return rhs[k] * rhs[k]; });
+        const double threshold = std::max(1e-10 * rhsNorm2, 1e-300);  // tolerance 1e-5, relative
+        double rNorm2 = deterministicSum(n2, [&](size_t k) { return r[k] * r[k]; });
+        for (size_t k = 0; k < n2; ++k) p[k] = r[k] / diag[k / 2];
+        double rq = deterministicSum(n2, [&](size_t k) { return r[k] * p[k]; });
+        for (int it = 0; it < o.iterations && rNorm2 >= threshold; ++it) {
+            apply(p, t);
+            const double pt = deterministicSum(n2, [&](size_t k) { return p[k] * t[k]; });
+            if (!(std::fabs(pt) > 0)) break;
+            const double alpha = rq / pt;
+            tbb::parallel_for(size_t(0), n2, [&](size_t k) { z[k] += alpha * p[k], r[k] -= alpha * t[k]; });
+            rNorm2 = deterministicSum(n2, [&](size_t k) { return r[k] * r[k]; });
+            if (rNorm2 < threshold) break;
+            for (size_t k = 0; k < n2; ++k) q[k] = r[k] / diag[k / 2];
+            const double rqNew = deterministicSum(n2, [&](size_t k) { return r[k] * q[k]; });
+            const double beta = rqNew / rq;
+            rq = rqNew;
+            tbb::parallel_for(size_t(0), n2, [&](size_t k) { p[k] = q[k] + beta * p[k]; });
+        }
+    }
     out.direction.resize(nv);
     out.normal.resize(nv);
     for (size_t i = 0; i < nv; ++i) {
-        double x = z(Eigen::Index(2 * i)), y = z(Eigen::Index(2 * i + 1));
+        double x = z[2 * i], y = z[2 * i + 1];
         if (!(x * x + y * y > 1e-30) || !std::isfinite(x) || !std::isfinite(y)) x = std::cos(2 * theta[i]), y = std::sin(2 * theta[i]);
         const double th = 0.5 * std::atan2(y, x);
         out.direction[i] = normalizedOr(frame[i].u * float(std::cos(th)) + frame[i].v * float(std::sin(th)), frame[i].u);

@@ -2,6 +2,8 @@
 // known (sphere, cylinder, torus).
 #include <gtest/gtest.h>
 
+#include <tbb/global_control.h>
+
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -454,4 +456,23 @@ TEST(StreamlineHierarchy, MemoryCacheEvictsTheLeastRecentlyUsed) {
     EXPECT_GT(memory.points(), 0u);
     memory.lines(m.P, m.indices, m.N, {}, a, 2, "", &traced);
     EXPECT_FALSE(traced);
+}
+
+// The field's smoothing and solve run in parallel with every sum in a fixed
+// order: 1 and 2 threads give the same directions.
+TEST(Field, SameBitsForOneAndTwoThreads) {
+    const scene::Mesh bunny = scene::loadMeshFile(std::string(INKRAY_SHARED_DIR) + "/models/stanford-bunny.obj");
+    strokes::FieldOptions fo;
+    fo.smoothRadius = 0.01f, fo.flatCurvature = 1;
+    strokes::DirectionField a, b;
+    {
+        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
+        a = strokes::curvatureField(bunny.P, bunny.indices, bunny.N, fo);
+    }
+    {
+        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
+        b = strokes::curvatureField(bunny.P, bunny.indices, bunny.N, fo);
+    }
+    EXPECT_EQ(a.direction, b.direction);
+    EXPECT_EQ(a.kept, b.kept);
 }
