@@ -41,8 +41,10 @@ add_test(NAME cli.suite COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.sh
 set_tests_properties(cli.suite PROPERTIES LABELS cli)
 
 # The benchmarks' command lines: usage, bad arguments and errors, never terminate().
-add_test(NAME bench.cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench/bench_cli_test.sh $<TARGET_FILE_DIR:render_bench>)
-set_tests_properties(bench.cli PROPERTIES LABELS cli)
+if(INKRAY_BENCH)
+  add_test(NAME bench.cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench/bench_cli_test.sh $<TARGET_FILE_DIR:render_bench>)
+  set_tests_properties(bench.cli PROPERTIES LABELS cli)
+endif()
 
 # The live preview page end to end in headless Chromium (render --watch --serve):
 # edit, break and fix a shader with the page open (docs/live.md).

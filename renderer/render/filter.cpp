@@ -31,6 +31,28 @@ PixelFilter::PixelFilter(const std::string& name, float xwidth, float ywidth)
     else if (name == "mitchell") kind_ = Mitchell;
     else if (name == "sinc") kind_ = Sinc;
     else throw std::invalid_argument("unknown filter '" + name + "'");
+    if (separable()) {
+        tableX_.resize(kTable + 1), tableY_.resize(kTable + 1);
+        for (int i = 0; i <= kTable; ++i) {
+            tableX_[size_t(i)] = eval1(rx_ * float(i) / float(kTable), xw_, rx_);
+            tableY_[size_t(i)] = eval1(ry_ * float(i) / float(kTable), yw_, ry_);
+        }
+    }
+}
+
+float PixelFilter::eval1(float d, float width, float radius) const {
+    switch (kind_) {
+        case Box: return 1;
+        case Triangle: return 1 - std::fabs(d) / radius;
+        case Gaussian: {
+            const float a = 2 * d / width;
+            return std::exp(-2 * a * a);
+        }
+        case Mitchell: return mitchell1D(4 * d / width);
+        case Sinc: return sinc1D(d);
+        case CatmullRom: break;
+    }
+    return 0;
 }
 
 float PixelFilter::eval(float x, float y) const {

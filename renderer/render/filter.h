@@ -2,6 +2,7 @@
 // width of the support, so "gaussian" 2 2 reaches one pixel either side).
 #pragma once
 #include <string>
+#include <vector>
 
 namespace inkray::render {
 
@@ -11,12 +12,30 @@ public:
     PixelFilter(const std::string& name, float xwidth, float ywidth);
     // Weight of a sample at offset (dx, dy) pixels from the pixel centre.
     float eval(float dx, float dy) const;
+    // Every filter but catmull-rom (radial in RenderMan) is a product of one
+    // function of x and one of y: then the splat weighs a sample by two lookups
+    // in precomputed tables (linear between 4096 entries over the radius).
+    bool separable() const { return kind_ != CatmullRom; }
+    float weightX(float dx) const { return lookup(tableX_, rx_, dx); }
+    float weightY(float dy) const { return lookup(tableY_, ry_, dy); }
     float radiusX() const { return rx_; }
     float radiusY() const { return ry_; }
     const std::string& name() const { return name_; }
 
 private:
+    static constexpr int kTable = 4096;
+    float eval1(float d, float width, float radius) const;  // the 1-D factor, |d| <= radius
+    static float lookup(const std::vector<float>& table, float radius, float d) {
+        const float a = d < 0 ? -d : d;
+        if (!(a <= radius)) return 0;
+        const float f = a / radius * float(kTable);
+        const int i = int(f);
+        if (i >= kTable) return table[kTable];
+        const float t = f - float(i);
+        return table[size_t(i)] * (1 - t) + table[size_t(i) + 1] * t;
+    }
     enum Kind { Box, Triangle, Gaussian, CatmullRom, Mitchell, Sinc } kind_;
+    std::vector<float> tableX_, tableY_;
     std::string name_;
     float xw_, yw_, rx_, ry_;
 };

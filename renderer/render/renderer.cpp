@@ -919,9 +919,17 @@ void Renderer::Impl::Frame::reconstruct(TileScratch& S, const TileRect& T) {
             const float share =
                 I.adaptive ? float(spp) / float(S.taken[size_t(int(sy) - py0) * size_t(px1 - px0) + size_t(int(sx) - px0)])
                            : 1.f;
+            // Separable filters: the row and column factors once, from the tables.
+            float wx[64], wy[64];
+            const bool separable = I.filter.separable() && ix1 - ix0 < 64 && iy1 - iy0 < 64;
+            if (separable) {
+                for (int px = ix0; px <= ix1; ++px) wx[px - ix0] = I.filter.weightX(float(px) + 0.5f - sx);
+                for (int py = iy0; py <= iy1; ++py) wy[py - iy0] = share * I.filter.weightY(float(py) + 0.5f - sy);
+            }
             for (int py = iy0; py <= iy1; ++py)
                 for (int px = ix0; px <= ix1; ++px) {
-                    const float w = share * I.filter.eval(float(px) + 0.5f - sx, float(py) + 0.5f - sy);
+                    const float w = separable ? wy[py - iy0] * wx[px - ix0]
+                                              : share * I.filter.eval(float(px) + 0.5f - sx, float(py) + 0.5f - sy);
                     if (w == 0) continue;
                     float* a = &acc[(size_t(py - ay0) * size_t(padded) + size_t(px - ax0)) * size_t(stride)];
                     for (const auto& [src, dst] : I.filterMap) a[dst] += w * val[src];

@@ -82,6 +82,19 @@ TEST(Filters, WeightsAndSupport) {
     EXPECT_NEAR(m.eval(1, 0) / m.eval(0, 0), (1.f / 18) / (16.f / 18), 1e-5f);
 }
 
+// The splat's tables give the filter's own weights (every filter but the radial
+// catmull-rom is a product of an x and a y factor).
+TEST(Filters, TablesMatchTheFilter) {
+    for (const char* name : {"box", "triangle", "gaussian", "mitchell", "sinc"}) {
+        render::PixelFilter f(name, 3, 2.5f);
+        ASSERT_TRUE(f.separable()) << name;
+        for (float x = -1.6f; x <= 1.6f; x += 0.037f)
+            for (float y = -1.4f; y <= 1.4f; y += 0.041f)
+                ASSERT_NEAR(f.weightX(x) * f.weightY(y), f.eval(x, y), 2e-5f) << name << " " << x << "," << y;
+    }
+    EXPECT_FALSE(render::PixelFilter("catmull-rom", 4, 4).separable());
+}
+
 // A constant colour stays constant through every filter: the weights are normalized.
 TEST(Filters, ConstantImageStaysConstant) {
     for (const char* name : {"box", "triangle", "gaussian", "catmull-rom", "mitchell", "sinc"}) {
