@@ -363,8 +363,10 @@ void Parser::dispatch(Request& r) {
          [](Parser& P, Request& r) {
              int x = r.integer("the x resolution"), y = r.integer("the y resolution");
              float a = r.number("the pixel aspect ratio");
-             if (x < 1 || y < 1 || x > 65536 || y > 65536)
-                 r.fail(r.loc, "resolution " + std::to_string(x) + "x" + std::to_string(y) + " is out of range (1 to 65536)");
+             // (A negative value asks for the default: the scene builder gives it.)
+             if (x == 0 || y == 0 || x > 65536 || y > 65536)
+                 r.fail(r.loc, "resolution " + std::to_string(x) + "x" + std::to_string(y) +
+                                   " is out of range (1 to 65536; negative for the default)");
              P.target_.format(r.loc, x, y, a);
          }},
         {"FrameAspectRatio", [](Parser& P, Request& r) { P.target_.frameAspectRatio(r.loc, r.number("an aspect ratio")); }},

@@ -256,7 +256,16 @@ void SceneBuilder::frameEnd(const Loc&) {
 }
 
 void SceneBuilder::format(const Loc& loc, int x, int y, float a) {
-    if (!(a > 0)) sceneError(loc, "Format: pixel aspect ratio must be positive");
+    // RenderMan reads a negative resolution or pixel aspect ratio as "the default"
+    // (public scenes write Format 380 380 -1): 640 x 480 and square pixels.
+    if (a == 0 || !std::isfinite(a)) sceneError(loc, "Format: pixel aspect ratio must be positive (negative for the default, 1)");
+    if (x < 0 || y < 0 || a < 0) {
+        std::string what;
+        if (x < 0) x = 640, what += "x resolution 640";
+        if (y < 0) y = 480, what += std::string(what.empty() ? "" : ", ") + "y resolution 480";
+        if (a < 0) a = 1, what += std::string(what.empty() ? "" : ", ") + "pixel aspect ratio 1";
+        diag_.warning(loc, "Format: a negative value means the default: " + what);
+    }
     scene_.options.xres = x;
     scene_.options.yres = y;
     scene_.options.pixelAspect = a;

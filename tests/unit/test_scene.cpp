@@ -391,3 +391,17 @@ TEST(Options, NumbersThroughTheGetters) {
     EXPECT_EQ(e.options.jitter, d.options.jitter);
     EXPECT_EQ(d.options.jitter, -1);
 }
+
+// A negative resolution or pixel aspect ratio asks for the default (public scenes
+// write Format 380 380 -1); zero is still an error.
+TEST(SceneBuilder, NegativeFormatValuesMeanTheDefault) {
+    const SceneDesc a = buildScene("Format 380 380 -1\nWorldBegin\nWorldEnd\n");
+    EXPECT_EQ(a.options.xres, 380);
+    EXPECT_EQ(a.options.yres, 380);
+    EXPECT_EQ(a.options.pixelAspect, 1.f);
+    const SceneDesc b = buildScene("Format -1 -1 1\nWorldBegin\nWorldEnd\n");
+    EXPECT_EQ(b.options.xres, 640);
+    EXPECT_EQ(b.options.yres, 480);
+    EXPECT_EQ(errorOf([] { buildScene("Format 64 48 0\nWorldBegin\nWorldEnd\n"); }),
+              "test.rib:1:1: error: Format: pixel aspect ratio must be positive (negative for the default, 1)");
+}
