@@ -3,7 +3,7 @@
 // master, ObjectInstance), at 1080p and 4K, 1 sample, the default surface; and
 // the 1M flat scene at 4K under penink. Each configuration runs in a process of
 // its own, so its peak RSS is its own. Printed per configuration:
-//   <name>_build_ms   the scene to Embree (the BVH);
+//   <name>_build_ms   the scene to Embree (the BVH), as the render builds it;
 //   <name>_trace_ms   Embree alone: primary and shadow rays of the frame;
 //   <name>_render_ms  the render (tiles, shading, reconstruction);
 //   <name>_rss_mb     peak resident memory of the process.
@@ -88,19 +88,22 @@ void measure(const Config& c, int runs) {
     size_t triangles = 0;
     for (int r = 0; r < runs; ++r) {
         const scene::SceneDesc s = sceneOf(c);
-        const auto t0 = std::chrono::steady_clock::now();
+        {
+            // The render builds its own Embree scene (build_ms is its build).
+            render::RenderSettings rs;
+            rs.session = &bench::session();
+            rs.threads = 2;
+            render::Renderer renderer(s, rs);
+            render::RenderStats st;
+            renderer.render(&st);
+            build.push_back(st.buildMs), render.push_back(st.renderMs);
+            triangles = st.triangles;
+        }
+        // Then Embree alone on a scene of its own (the render's is gone: the peak
+        // RSS is one scene's, not two).
         accel::EmbreeScene es(s);
-        build.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-        triangles = es.triangleCount();
         uint64_t hits = 0;
         trace.push_back(bench::traceOnly(s, es, 2, &hits));
-        render::RenderSettings rs;
-        rs.session = &bench::session();
-        rs.threads = 2;
-        render::Renderer renderer(s, rs);
-        render::RenderStats st;
-        renderer.render(&st);
-        render.push_back(st.renderMs);
     }
     struct rusage ru {};
     getrusage(RUSAGE_SELF, &ru);
