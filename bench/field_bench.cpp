@@ -97,6 +97,20 @@ double traceOnly(const scene::SceneDesc& sc, const accel::EmbreeScene& es) {
     return msSince(t0);
 }
 
+// A new camera on lines the session already holds: the pass (visibility rays,
+// symbols, the width formula in the VM, pieces) and the Cairo raster, timed.
+double redrawMs(const scene::SceneDesc& sc, const accel::EmbreeScene& es, render::Session& session,
+                strokes::StrokeSet* out = nullptr) {
+    const render::CameraModel cam(sc.options, sc.camera);
+    auto shared = std::make_shared<shading::SlScene>(sc, cam.worldToCamera(), session.shaders, session.diagnostics);
+    const auto t0 = Clock::now();
+    strokes::StrokeSet warm = render::strokePass(sc, es, cam, shared, 2, session);
+    std::vector<float> raster = output::rasterizeStrokes(warm, 0, 0, 1920, 1080);
+    const double ms = msSince(t0);
+    if (out) *out = std::move(warm);
+    return ms;
+}
+
 void measure(const char* name, const scene::Mesh& m, int runs) {
     std::vector<double> tf, ts, tr, tv, tt;
     size_t lines = 0, samples = 0, visible = 0, pieces = 0;
@@ -118,13 +132,8 @@ void measure(const char* name, const scene::Mesh& m, int runs) {
         lines = cold.stats.lines, samples = cold.stats.samples;
         // Warm: a new camera, the same object (its BVH and its lines kept).
         const scene::SceneDesc second = strokeScene(m, spacing, 40);
-        const render::CameraModel cam1(second.options, second.camera);
-        auto shared = std::make_shared<shading::SlScene>(second, cam1.worldToCamera(), session.shaders,
-                                                          session.diagnostics);
-        const auto t0 = Clock::now();
-        strokes::StrokeSet warm = render::strokePass(second, es, cam1, shared, 2, session);
-        std::vector<float> raster = output::rasterizeStrokes(warm, 0, 0, 1920, 1080);
-        tr.push_back(msSince(t0));
+        strokes::StrokeSet warm;
+        tr.push_back(redrawMs(second, es, session, &warm));
         visible = warm.stats.visibleSamples, pieces = warm.pieces.size();
         const auto t1 = Clock::now();
         output::writeStrokeVectors(warm, svg, output::VectorFormat::Svg);
@@ -212,16 +221,8 @@ void measureFluid(const scene::Mesh& bunny, int runs) {
         accel::EmbreeScene es(first);
         const render::CameraModel cam0(first.options, first.camera);
         render::strokePass(first, es, cam0, nullptr, 2, session);
-        for (int r = 0; r < runs; ++r) {
-            const scene::SceneDesc next = bench::strokeScene(bunny, layer, float(20 + 10 * r));
-            const render::CameraModel cam(next.options, next.camera);
-            auto shared = std::make_shared<shading::SlScene>(next, cam.worldToCamera(), session.shaders,
-                                                              session.diagnostics);
-            const auto t0 = Clock::now();
-            strokes::StrokeSet warm = render::strokePass(next, es, cam, shared, 2, session);
-            std::vector<float> raster = output::rasterizeStrokes(warm, 0, 0, 1920, 1080);
-            tr.push_back(msSince(t0));
-        }
+        for (int r = 0; r < runs; ++r)
+            tr.push_back(redrawMs(bench::strokeScene(bunny, layer, float(20 + 10 * r)), es, session));
     }
     const scene::Mesh big = torus(1000, 1000);
     for (int r = 0; r < std::min(runs, 3); ++r) {

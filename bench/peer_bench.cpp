@@ -12,6 +12,7 @@
 #include <string>
 
 #include "render/renderer.h"
+#include "output/image_diff.h"
 #include "bench_cli.h"
 #include "bench_session.h"
 #include "trace_only.h"
@@ -39,14 +40,6 @@ Shot shoot(scene::SceneDesc s, int samples, float variance) {
     return out;
 }
 
-double meanAbsRgb(const output::Image& a, const output::Image& b) {
-    double e = 0;
-    for (int y = 0; y < a.height; ++y)
-        for (int x = 0; x < a.width; ++x)
-            for (int c = 0; c < 3; ++c) e += std::fabs(double(a.at(x, y)[c]) - double(b.at(x, y)[c]));
-    return e / (3.0 * a.width * a.height);
-}
-
 }  // namespace
 
 int main(int argc, char** argv) try {
@@ -63,7 +56,7 @@ int main(int argc, char** argv) try {
     for (int r = 0; r < cli.runs(); ++r) {
         const Shot a = shoot(scene, 8, variance), f = shoot(scene, 8, 0);
         tAdaptive.push_back(a.ms), tFull.push_back(f.ms);
-        eAdaptive = meanAbsRgb(a.image, reference.image), eFull = meanAbsRgb(f.image, reference.image);
+        eAdaptive = output::meanAbsRgbDifference(a.image, reference.image), eFull = output::meanAbsRgbDifference(f.image, reference.image);
         spp = a.spp;
     }
     const double ta = bench::median(tAdaptive), tf = bench::median(tFull);

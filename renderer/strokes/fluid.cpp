@@ -100,13 +100,6 @@ public:
         });
     }
 
-    // Calls f(j) for the points (their own indices) in the 27 cells around p,
-    // in a fixed order.
-    template <class F>
-    void around(const V3f& p, F f) const {
-        runsAround(coord(p)).each([&](uint32_t k) { f(order_[k]); });
-    }
-
 private:
     struct Slot {
         uint64_t key;

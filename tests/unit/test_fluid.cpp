@@ -16,29 +16,11 @@ using namespace inkray;
 using namespace inkray::strokes;
 using inkray::testing::Grid;
 using inkray::testing::torus;
+using inkray::testing::uvSphere;
 
 namespace {
 
 constexpr float kPiF = float(M_PI);
-
-Grid sphere(int nu, int nv, float r) {
-    Grid m;
-    m.P.push_back(V3f(0, 0, r));
-    for (int j = 1; j < nv; ++j)
-        for (int i = 0; i < nu; ++i) {
-            const float th = kPiF * float(j) / float(nv), ph = 2 * kPiF * float(i) / float(nu);
-            m.P.push_back(V3f(r * std::sin(th) * std::cos(ph), r * std::sin(th) * std::sin(ph), r * std::cos(th)));
-        }
-    m.P.push_back(V3f(0, 0, -r));
-    const uint32_t south = uint32_t(m.P.size() - 1);
-    auto at = [&](int j, int i) { return uint32_t(1 + (j - 1) * nu + (i % nu)); };
-    for (int i = 0; i < nu; ++i) m.indices.insert(m.indices.end(), {0, at(1, i), at(1, i + 1)});
-    for (int j = 1; j + 1 < nv; ++j)
-        for (int i = 0; i < nu; ++i)
-            m.indices.insert(m.indices.end(), {at(j, i), at(j + 1, i), at(j + 1, i + 1), at(j, i), at(j + 1, i + 1), at(j, i + 1)});
-    for (int i = 0; i < nu; ++i) m.indices.insert(m.indices.end(), {south, at(nv - 1, i + 1), at(nv - 1, i)});
-    return m;
-}
 
 std::vector<V3f> vertexNormals(const Grid& g) {
     std::vector<V3f> n(g.P.size(), V3f(0, 0, 0));
@@ -82,7 +64,7 @@ IndexCount fieldIndex(const Grid& g, const DirectionField& f) {
 
 TEST(Fluid, SphereAndTorusFieldsAreTangentSmoothAndFollowGravity) {
     for (int shape = 0; shape < 2; ++shape) {
-        const Grid g = shape == 0 ? sphere(128, 64, 1) : torus(192, 64, 1, 0.35f);
+        const Grid g = shape == 0 ? uvSphere(128, 64, 1) : torus(192, 64, 1, 0.35f);
         FluidOptions o;
         // Along an axis: the sphere's poles and four points of the torus's equators
         // are where it has no tangential part (the field's singularities).
@@ -158,7 +140,7 @@ TEST(Fluid, TriangleSoupsGetADirectionEverywhere) {
 // source, a sink and two saddles on the equators), and there are no others.
 TEST(Fluid, SingularitiesSumToTheEulerCharacteristic) {
     for (int shape = 0; shape < 2; ++shape) {
-        const Grid g = shape == 0 ? sphere(128, 64, 1) : torus(192, 64, 1, 0.35f);
+        const Grid g = shape == 0 ? uvSphere(128, 64, 1) : torus(192, 64, 1, 0.35f);
         FluidOptions o;
         o.gravity = shape == 0 ? V3f(0, 0, -9.81f) : V3f(-9.81f, 0, 0);
         const IndexCount c = fieldIndex(g, fluidField(g.P, g.indices, o));
@@ -170,7 +152,7 @@ TEST(Fluid, SingularitiesSumToTheEulerCharacteristic) {
 // Long runs: the neighbour lists are rebuilt as the particles travel, and the
 // field stays finite, tangent and on the surface.
 TEST(Fluid, LongRunsStayOnTheSurface) {
-    const Grid g = sphere(64, 32, 1);
+    const Grid g = uvSphere(64, 32, 1);
     FluidOptions o;
     o.gravity = V3f(0, 0, -9.81f);
     o.steps = 120;

@@ -6,6 +6,7 @@
 
 #include "render/camera.h"
 #include "render/filter.h"
+#include "output/image_diff.h"
 #include "util/random.h"
 #include "test_util.h"
 
@@ -347,14 +348,6 @@ std::string hatchedFrame(const std::string& options) {
            "AttributeBegin\nTranslate 1 0 0\nRotate 60 1 0 0\nTorus 0.6 0.25 0 360 360\nAttributeEnd\nWorldEnd\n";
 }
 
-double meanAbsRgb(const output::Image& a, const output::Image& b) {
-    double e = 0;
-    for (int y = 0; y < a.height; ++y)
-        for (int x = 0; x < a.width; ++x)
-            for (int c = 0; c < 3; ++c) e += std::fabs(double(a.at(x, y)[c]) - double(b.at(x, y)[c]));
-    return e / (3.0 * a.width * a.height);
-}
-
 }  // namespace
 
 // PixelVariance: pixels stop where their value has settled, so the frame costs
@@ -368,7 +361,7 @@ TEST(AdaptiveSampling, FewerSamplesAtTheErrorOfAllOfThem) {
     EXPECT_LT(adaptive.samplesPerPixel, 0.5 * 64);
     EXPECT_EQ(adaptive.minPixelSamples, 8);  // the default minsamples: sqrt(64)
     EXPECT_EQ(adaptive.maxPixelSamples, 64);
-    const double eAll = meanAbsRgb(full[0], reference[0]), eAdaptive = meanAbsRgb(fewer[0], reference[0]);
+    const double eAll = output::meanAbsRgbDifference(full[0], reference[0]), eAdaptive = output::meanAbsRgbDifference(fewer[0], reference[0]);
     EXPECT_GT(eAll, 0);
     EXPECT_LT(eAdaptive, 1.25 * eAll) << eAdaptive << " against " << eAll;
     // Without PixelVariance nothing changes.

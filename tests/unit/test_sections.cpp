@@ -117,22 +117,8 @@ TEST(Sections, PlanesThroughVerticesAndFacesInThePlane) {
 // error of the tessellation), and their spacing is the planes'.
 TEST(Sections, SphereSectionsHaveTheRightRadii) {
     const float R = 1.5f, pi = float(M_PI);
-    Grid m;
     const int rings = 120, segs = 160;
-    m.P.push_back(V3f(0, 0, R));
-    for (int i = 1; i < rings; ++i)
-        for (int j = 0; j < segs; ++j) {
-            const float th = pi * float(i) / float(rings), ph = 2 * pi * float(j) / float(segs);
-            m.P.push_back(V3f(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th)) * R);
-        }
-    m.P.push_back(V3f(0, 0, -R));
-    const uint32_t south = uint32_t(m.P.size() - 1);
-    auto at = [&](int i, int j) { return uint32_t(1 + (i - 1) * segs + (j % segs)); };
-    for (int j = 0; j < segs; ++j) m.indices.insert(m.indices.end(), {0, at(1, j), at(1, j + 1)});
-    for (int i = 1; i + 1 < rings; ++i)
-        for (int j = 0; j < segs; ++j)
-            m.indices.insert(m.indices.end(), {at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j), at(i + 1, j + 1), at(i, j + 1)});
-    for (int j = 0; j < segs; ++j) m.indices.insert(m.indices.end(), {at(rings - 1, j), south, at(rings - 1, j + 1)});
+    const Grid m = inkray::testing::uvSphere(segs, rings, R);
     SectionMesh mesh(m.P, m.indices);
     const V3f n = V3f(1, 2, 2).normalized();
     auto planes = parallel(n, -1.3f, 1.3f, 0.2f);
