@@ -101,7 +101,7 @@ int main(int argc, char** argv) try {
     for (int f = 1; f <= frames; ++f) {
         rib += "FrameBegin " + std::to_string(f) + "\n";
         rib += "Display \"c.####.exr\" \"openexr\" \"rgba\"\nDisplay \"+c.####.exr\" \"openexr\" \"P\"\n"
-               "Display \"+c.####.exr\" \"openexr\" \"Pref\"\nDisplay \"+c.####.exr\" \"openexr\" \"id\"\n";
+               "Display \"+c.####.exr\" \"openexr\" \"id\"\n";  // (a torus: no Pref)
         rib += "Translate 0 -0.5 6\nRotate -40 1 0 0\nWorldBegin\n"
                "LightSource \"distantlight\" 1 \"from\" [-3 5 -4] \"to\" [0 0 0] \"intensity\" [1]\n"
                "AttributeBegin\nAttribute \"identifier\" \"name\" [\"vessel\"]\n";
@@ -112,8 +112,9 @@ int main(int argc, char** argv) try {
         rib += "Torus 1.3 0.35 0 360 240\nAttributeEnd\nWorldEnd\nFrameEnd\n";
     }
     const std::string cbase = flicker::screenSpaceVersion(rib);
-    const auto C = flicker::renderFrames(rib, path, wanted, W, H, 2, spp);
-    const auto D = flicker::renderFrames(cbase, path, wanted, W, H, 2, spp);
+    const std::string contouringPath = "contouring-turntable.rib";  // generated here, named for messages
+    const auto C = flicker::renderFrames(rib, contouringPath, wanted, W, H, 2, spp);
+    const auto D = flicker::renderFrames(cbase, contouringPath, wanted, W, H, 2, spp);
     std::vector<double> co, cb, cr;
     for (int f = 1; f < frames; ++f) {
         if (!C.count(f) || !C.count(f + 1)) continue;

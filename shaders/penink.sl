@@ -95,7 +95,7 @@ surface penink(float planes = 3;
 
     float lod = peninksetting(autolod, "autolod", 1);
     float freq = detail * (lod != 0 ? 1 : levelofdetail);
-    float fscale = filterscale >= 0 ? filterscale : (lod != 0 ? 1 : 2);
+    float fscale = peninksetting(filterscale, "filterscale", lod != 0 ? 1 : 2);
     float spacing = peninksetting(pixelspacing, "pixelspacing", INKRAY_PIXELSPACING) / max(levelofdetail, 1e-3);
     float wmin = peninksetting(minwidth, "minwidth", INKRAY_MINWIDTH);
     float wmax = max(peninksetting(maxwidth, "maxwidth", INKRAY_MAXWIDTH), wmin);

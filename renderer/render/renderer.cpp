@@ -362,14 +362,30 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
             // do not jump from facet to facet of a tessellated curved surface.
             // (At grazing angles the facet's own plane is the safer one.)
             const V3f plane = std::fabs(D.dot(smooth)) > 0.05f * D.length() ? smooth : ng;
-            auto transfer = [&](const V3f& dO, const V3f& dD) {
+            // The step to a neighbour is the central difference of the pixels on
+            // either side: on a plane running to the horizon one pixel's far side
+            // is much farther than its near side, and a one-sided step would centre
+            // the footprint off the pixel. Where one side's ray misses the plane (it
+            // passes above the horizon) the other side alone gives the step.
+            auto transfer = [&](const V3f& dO, const V3f& dD, V3f& step) {
                 const V3f o2 = O + dO, d2 = D + dD;
                 const float den = d2.dot(plane);
-                if (std::fabs(den) < 1e-12f) return V3f(0, 0, 0);
-                return o2 + d2 * ((P - o2).dot(plane) / den) - P;
+                if (std::fabs(den) < 1e-12f) return false;
+                const float t2 = (P - o2).dot(plane) / den;
+                if (!(t2 > 0)) return false;
+                step = o2 + d2 * t2 - P;
+                return true;
             };
-            b.dPdx.set(k, transfer(dOdx, dDdx));
-            b.dPdy.set(k, transfer(dOdy, dDdy));
+            auto central = [&](const V3f& dO, const V3f& dD) {
+                V3f ahead, behind;
+                const bool a = transfer(dO, dD, ahead), c = transfer(-dO, -dD, behind);
+                if (a && c) return (ahead - behind) * 0.5f;
+                if (a) return ahead;
+                if (c) return -behind;
+                return V3f(0, 0, 0);
+            };
+            b.dPdx.set(k, central(dOdx, dDdx));
+            b.dPdy.set(k, central(dOdy, dDdy));
         }
         if (use & kUseDepth) b.depth[k] = cam.depth(P);
         b.objectId[k] = m.objectId;

@@ -198,6 +198,7 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
         setting("minwidth", pk.minWidth, 0, 100);
         setting("maxwidth", pk.maxWidth, 0.1f, 100);
         setting("maxcoverage", pk.maxCoverage, 0, 1);
+        setting("filterscale", pk.filterScale, 0.01f, 16);
         pk.outlineWidth = std::clamp(pk.outlineWidth, 0.f, 64.f);
         pk.outlineSoftness = std::clamp(pk.outlineSoftness, 0.f, 16.f);
         pk.paperColor = p.getVec3("papercolor", pk.paperColor);

@@ -255,6 +255,7 @@ struct PeninkOptions {
     float minWidth = -1;             // "minwidth": thinnest line, pixels
     float maxWidth = -1;             // "maxwidth": widest line, pixels
     float maxCoverage = -1;          // "maxcoverage": darkest tone, 0..1
+    float filterScale = -1;          // "filterscale": line filter width, in pixel footprints
 };
 
 // Option "strokes": how the stroke layers meet the frame.

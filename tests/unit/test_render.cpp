@@ -3,11 +3,13 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
 
 #include "render/camera.h"
 #include "render/filter.h"
 #include "output/image_diff.h"
 #include "util/random.h"
+#include "temp_dir.h"
 #include "test_util.h"
 
 using namespace inkray;
@@ -138,6 +140,32 @@ TEST(Render, DepthOfAPlane) {
                                                 "Rotate 90 1 0 0\nWorldEnd\n");
     for (int y = 0; y < 200; y += 17)
         for (int x = 0; x < 200; x += 13) ASSERT_NEAR(channel(img[0], x, y, "Z"), 3.f, 1e-5f);
+}
+
+// Derivatives on a ground plane running to the horizon, where depth is far from
+// linear in the raster row: filterwidth(depth) is the central difference of the
+// rows on either side, and just under the horizon (where the row above sees the
+// sky) the one-sided difference towards the camera.
+TEST(Render, DerivativesAreCentralDifferences) {
+    const std::string dir = inkray::testing::tempDir("central_differences");
+    std::ofstream(dir + "/depthwidth.sl")
+        << "surface depthwidth(output varying float fw = 0) {\n"
+           "    fw = filterwidth(zcomp(transform(\"camera\", P)));\n    Ci = 1;\n}\n";
+    // 64 x 64, fov 90: the ray through row centre r (pixels below the middle) has
+    // y = -r / 32, so it meets the plane y = -1 at depth 32 / r.
+    auto img = renderRib("Option \"searchpath\" \"shader\" [\"" + dir +
+                         ":&\"]\nFormat 64 64 1\nPixelSamples 1 1\nPixelFilter \"box\" 1 1\n"
+                         "DisplayChannel \"float fw\"\nDisplay \"x.exr\" \"exr\" \"rgba\"\n"
+                         "Display \"+x.exr\" \"exr\" \"fw\"\nProjection \"perspective\" \"fov\" [90]\n"
+                         "WorldBegin\nSurface \"depthwidth\"\n"
+                         "Polygon \"P\" [-1000 -1 0.1  1000 -1 0.1  1000 -1 1000  -1000 -1 1000]\nWorldEnd\n");
+    auto depth = [](double r) { return 32 / r; };
+    for (int row : {34, 36, 40, 50}) {
+        const double r = row + 0.5 - 32;
+        const double central = (depth(r - 1) - depth(r + 1)) / 2;
+        EXPECT_NEAR(channel(img[0], 20, row, "fw"), central, 2e-3 * central) << "row " << row;
+    }
+    EXPECT_NEAR(channel(img[0], 20, 32, "fw"), depth(0.5) - depth(1.5), 2e-3 * depth(0.5));
 }
 
 TEST(Render, BackgroundDepthIsInfinite) {

@@ -166,7 +166,8 @@ void Exec::message(Op op, const Instr& in, uint32_t, const Mask& mk) {
                                              {"penink:pixelspacing", pk.pixelSpacing},
                                              {"penink:minwidth", pk.minWidth},
                                              {"penink:maxwidth", pk.maxWidth},
-                                             {"penink:maxcoverage", pk.maxCoverage}})
+                                             {"penink:maxcoverage", pk.maxCoverage},
+                                             {"penink:filterscale", pk.filterScale}})
                 if (name == key) return value >= 0 ? give({value}, nullptr) : setFound(false);
             return setFound(false);
         }
