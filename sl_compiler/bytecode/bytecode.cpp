@@ -417,9 +417,10 @@ struct Verifier {
                 need(floatOrTrip(S(pc, 0)), "float or triple");
                 return;
             case Op::Spline:
-                need(floatOrTrip(S(pc, 0)) && isFloat(S(pc, 1)), "spline(t, values...)");
-                for (int k = 2; k < n; ++k)
-                    need(S(pc, k).type == S(pc, 0).type || (S(pc, k).arrayLen && n == 3 && typeComps(S(pc, k).type) == S(pc, 0).comps()),
+                need(floatOrTrip(S(pc, 0)) && isFloat(S(pc, 1)) && !S(pc, 1).varying && isFloat(S(pc, 2)),
+                     "spline(uniform basis, t, values...)");
+                for (int k = 3; k < n; ++k)
+                    need(S(pc, k).type == S(pc, 0).type || (S(pc, k).arrayLen && n == 4 && typeComps(S(pc, k).type) == S(pc, 0).comps()),
                          "values of the result's type");
                 return;
             case Op::Du: case Op::Dv: case Op::FilterWidth:
@@ -470,6 +471,9 @@ struct Verifier {
                 return;
             case Op::Format:
                 need(isStr(S(pc, 0)) && !S(pc, 0).varying, "uniform string");
+                return;
+            case Op::Match:
+                need(isFloat(S(pc, 0)) && isStr(S(pc, 1)) && isStr(S(pc, 2)), "match(string pattern, string subject)");
                 return;
             case Op::Printf:
                 return;

@@ -49,9 +49,14 @@ enum OpFlags : uint8_t {
     kNeedsPoints = 4,    // reads the batch context (lights, tracer, derivatives)
     kExact = 8,          // exactly rounded (IEEE or exact): the constant folder may fold it and
                          // get the VM's bits; it has a scalar::Kernel
-    kUniformResult = 16, // its result may be uniform whatever its inputs' rates (string
+    kUniformResult = 16, // its result may be uniform whatever its inputs' rates (random, string
                          // results, per-object queries)
 };
+
+// Spline's basis operand (a uniform float): RenderMan's cubic bases (RISpec 3.2
+// section 5.1.1) with their steps, plus linear and constant, whose segments use
+// the middle two values of each window of four, as Catmull-Rom's do.
+enum class SplineBasis : uint8_t { CatmullRom, Bezier, BSpline, Hermite, Power, Linear, Constant, Count };
 
 // X(Name, operand signature, shape, flags, VM handler, semantics). The handler is
 // the Exec member function (renderer/shading/vm/ops_*.cpp) that runs the opcode:
@@ -133,8 +138,9 @@ enum OpFlags : uint8_t {
     X(Noise, "wrr?", Custom, kPure, noise, "d = Perlin noise of a (and b) in [0,1]")                                   \
     X(PNoise, "wrrr?r?", Custom, kPure, noise, "d = periodic noise of a (and b), periods after them")                  \
     X(CellNoise, "wrr?", Custom, kPure, noise, "d = value constant on unit cells of a (and b)")                        \
-    X(Random, "w", Custom, kNeedsPoints, random, "d = random in [0,1) from (seed, frame, pixel, sample)")              \
-    X(Spline, "wrr*", Custom, kPure, spline, "d = Catmull-Rom spline through the values at t")                         \
+    X(Random, "w", Custom, kNeedsPoints | kUniformResult, random,                                                    \
+      "d = random in [0,1) from (seed, frame, pixel, sample); uniform d: one per attribute block")              \
+    X(Spline, "wrrr*", Custom, kPure, spline, "d = spline of basis b (SplineBasis) through the values at t")                         \
     X(Du, "wr", Custom, kPure | kNeedsPoints, derivative, "d = derivative of a along u")                               \
     X(Dv, "wr", Custom, kPure | kNeedsPoints, derivative, "d = derivative of a along v")                               \
     X(Deriv, "wrr", Custom, kPure | kNeedsPoints, derivative, "d = da/db")                                             \
@@ -154,6 +160,7 @@ enum OpFlags : uint8_t {
     X(Environment, "wsr*", Custom, kNeedsPoints, texture, "d = environment map a in direction b; then name, value pairs") \
     X(Concat, "ws*", Custom, kPure | kUniformResult, strings, "d = strings joined")                                    \
     X(Format, "ws*", Custom, kPure | kUniformResult, strings, "d = printf-style formatted string")                     \
+    X(Match, "wss", Custom, kPure | kUniformResult, strings, "d = 1 if regular expression a matches within b, else 0")  \
     X(Printf, "s*", Custom, kNeedsPoints, print, "print (rate-limited)")                                               \
     X(Attribute, "wsw", Custom, kNeedsPoints | kUniformResult, message, "d = 1 and value written if attribute a exists") \
     X(Option, "wsw", Custom, kNeedsPoints | kUniformResult, message, "d = 1 and value written if option a exists")     \

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <map>
 
+#include "regex_match.h"
+#include "spline_basis.h"
 #include "codegen_internal.h"
 
 namespace inkray::sl {
@@ -159,26 +161,38 @@ bool Gen::builtin(const Expr& e, const std::string& name, std::vector<Val>& args
         return true;
     }
     if (name == "spline") {
+        // spline([basis,] t, v0, v1, ...) or spline([basis,] t, values[]).
         size_t first = 0;
+        slo::SplineBasis basis = slo::SplineBasis::CatmullRom;
+        std::string basisName = "catmull-rom";
         if (n && args[0].type == Type::String) {
-            if (!isConst(args[0]) || (constStringOf(args[0]) != "catmull-rom" && constStringOf(args[0]) != "catmullrom"))
-                return fail("only the catmull-rom basis is supported");
+            if (!isConst(args[0])) return fail("the basis must be a constant string");
+            basisName = constStringOf(args[0]);
+            if (!slo::splineBasisByName(basisName, basis))
+                return fail("unknown basis \"" + basisName +
+                            "\" (catmull-rom, bezier, bspline, hermite, power, linear or constant)");
             first = 1;
         }
         if (n < first + 2) return badArgs();
         Val t = F(first);
-        std::vector<Val> vals{t};
+        std::vector<Val> vals{constFloat(float(int(basis))), t};
         Type rt;
+        size_t count = 0;
         if (n == first + 2 && args[first + 1].arr) {
-            if (args[first + 1].arr < 4) return fail("a spline needs at least 4 values");
+            count = size_t(args[first + 1].arr);
             rt = args[first + 1].type;
             if (!(rt == Type::Float || isTriple(rt))) return badArgs();
             vals.push_back(args[first + 1]);
         } else {
-            if (n - first - 1 < 4) return fail("a spline needs at least 4 values");
+            count = n - first - 1;
             if (!numType(first + 1, rt)) return badArgs();
             for (size_t i = first + 1; i < n; ++i) vals.push_back(convert(args[i], rt, 0, argLoc(i), "spline value"));
         }
+        const int step = slo::splineBasisStep(basis);
+        if (count < 4 || (count - 4) % size_t(step) != 0)
+            return fail("the " + basisName + " basis needs " +
+                        (step == 1 ? std::string("at least 4 values") : std::to_string(step) + "k + 4 values") + " (got " +
+                        std::to_string(count) + ")");
         result = op(Op::Spline, rt, vals, loc);
         return true;
     }
@@ -378,7 +392,8 @@ bool Gen::builtin(const Expr& e, const std::string& name, std::vector<Val>& args
     }
     if (name == "random") {
         if (n) return badArgs();
-        Val d = temp(resultTriple(Type::Float), 0, true);
+        // Uniform where its value goes to a uniform variable: one value per object.
+        Val d = temp(resultTriple(Type::Float), 0, uniformTarget_ == 0);
         emit(Op::Random, {uint32_t(d.sym)}, loc);
         result = d;
         return true;
@@ -480,6 +495,18 @@ bool Gen::builtin(const Expr& e, const std::string& name, std::vector<Val>& args
     }
 
     // ---- strings
+    if (name == "match") {
+        // match(pattern, subject): a POSIX extended regular expression found anywhere
+        // in the subject (RSL's regex(3) semantics). A constant pattern is checked here.
+        if (n != 2 || args[0].type != Type::String || args[1].type != Type::String || args[0].arr || args[1].arr)
+            return badArgs();
+        if (isConst(args[0])) {
+            std::string why;
+            if (!slo::checkRegex(constStringOf(args[0]), why)) return fail(why);
+        }
+        result = op(Op::Match, Type::Float, {S(0), S(1)}, loc);
+        return true;
+    }
     if (name == "concat") {
         if (n < 1) return badArgs();
         std::vector<Val> ops;
@@ -532,7 +559,8 @@ bool Gen::builtin(const Expr& e, const std::string& name, std::vector<Val>& args
         return true;
     }
     static const std::set<std::string> unsupported = {"displacement", "atmosphere", "incident", "opposite", "bake",
-                                                       "gather", "occlusion", "indirectdiffuse", "photonmap", "textureinfo"};
+                                                       "gather", "occlusion", "indirectdiffuse", "photonmap", "textureinfo",
+                                                       "visibility", "rayinfo", "caustic", "subsurface"};
     if (unsupported.count(name)) return fail("not supported by inkray");
     return false;
 }

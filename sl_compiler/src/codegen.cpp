@@ -618,7 +618,11 @@ Val Gen::assign(const Expr& e) {
     }
     const Symbol s = m_.symbols[size_t(var->sym)];
     Type hintT = s.type;
-    Val rhs = expr(*e.args[1], &hintT);
+    Val rhs;
+    {
+        UniformTarget target(uniformTarget_, isUniformTarget(*var));
+        rhs = expr(*e.args[1], &hintT);
+    }
     if (lhs.kind == Expr::Index) {
         if (!s.arrayLen) {
             diags_.error(lhs.loc, "'" + name + "' is not an array");
@@ -1051,6 +1055,7 @@ void Gen::declare(const Stmt& s) {
 
 void Gen::initialize(Var& v, const Expr& init, const Loc& loc) {
     const Symbol s = m_.symbols[size_t(v.sym)];
+    UniformTarget target(uniformTarget_, isUniformTarget(v));
     if (init.kind == Expr::Tuple && init.text == "{}") {
         if (!s.arrayLen) {
             diags_.error(init.loc, "an array initializer {...} for '" + v.name + "', which is not an array");

@@ -147,6 +147,18 @@ private:
     std::vector<size_t> lightLoopLoops_;
     std::vector<const FunctionDef*> inlineStack_;
     int varyingControl_ = 0;
+    // > 0 while compiling a value for a uniform variable: random() is uniform there
+    // (RSL's rule: `uniform color c = color(random(), random(), random())`).
+    int uniformTarget_ = 0;
+    struct UniformTarget {
+        int& depth;
+        bool on;
+        UniformTarget(int& d, bool o) : depth(d), on(o) { depth += on; }
+        ~UniformTarget() { depth -= on; }
+    };
+    bool isUniformTarget(const Var& v) const {
+        return !v.inferred && !m_.symbols[size_t(v.sym)].varying && varyingControl_ == 0;
+    }
     int illuminanceDepth_ = 0;
     int instance_ = 0, instanceCounter_ = 0;
     int lastDest_ = -1;  // the temp the last instruction wrote (store() may retarget it)

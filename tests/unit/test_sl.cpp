@@ -195,6 +195,14 @@ TEST(SlErrors, Messages) {
               "t.sl:1:21: error: cannot assign to 'x': it is a parameter not declared output");
     EXPECT_EQ(firstError("surface t() { Ci = P . Cs + 1; }"), "t.sl:1:22: error: operator '.' cannot take point and color");
     EXPECT_EQ(firstError("surface t() { Ci = occlusion(P, N); }"), "t.sl:1:20: error: occlusion(): not supported by inkray");
+    EXPECT_EQ(firstError("surface t() { Ci = spline(\"bezier\", u, 0, 1, 2, 3, 4); }"),
+              "t.sl:1:20: error: spline(): the bezier basis needs 3k + 4 values (got 5)");
+    EXPECT_EQ(firstError("surface t() { Ci = spline(\"cubic\", u, 0, 1, 2, 3); }"),
+              "t.sl:1:20: error: spline(): unknown basis \"cubic\" (catmull-rom, bezier, bspline, hermite, power, linear or constant)");
+    EXPECT_EQ(firstError("surface t(string b = \"linear\") { Ci = spline(b, u, 0, 1, 2, 3); }"),
+              "t.sl:1:39: error: spline(): the basis must be a constant string");
+    EXPECT_EQ(firstError("surface t() { Ci = spline(u, 0, 1, 2); }"),
+              "t.sl:1:20: error: spline(): the catmull-rom basis needs at least 4 values (got 3)");
     EXPECT_EQ(firstError("surface t() { string names[2] = {\"a\", \"b\"}; string n = names[u * 2]; }"),
               "t.sl:1:64: error: a varying index into a string array: strings are uniform");
     EXPECT_EQ(firstError("float helper() { return 1; }"),
@@ -335,6 +343,7 @@ TEST(SlVm, BatchedEqualsOneAtATimeAndO0EqualsO2) {
         "color(ntransform(\"camera\", N))", "color(noise(P * 3), noise(u * 5), noise(u * 4, v * 4))",
         "color noise(P * 4) + color noise(P, u) * 0.5", "color(pnoise(u * 8, 4), cellnoise(P * 4), cellnoise(u * 3))",
         "color \"hsv\" (u, v, 1)", "ctransform(\"hsl\", color(u, v, 0.5))", "color(spline(u, 0, 1, 0.3, 0.9, 0.2, 1))",
+        "color(match(\"a.c\", \"xabcx\"), spline(\"bezier\", u, 0, 1, 0.2, 1), spline(\"hermite\", v, 0, 1, 1, 0))",
         "color(filterwidth(u * 10), area(P) * 100, Du(u * 3))", "color(Dv(v * v), Deriv(u * u, u), depth(P))",
         "diffuse(N) + 0.5 * specular(N, -normalize(I), 0.2) + phong(N, -normalize(I), 10) + ambient()",
         "specularbrdf(vector(0, 0, -1), N, -normalize(I), 0.3)", "color(random())",
@@ -458,6 +467,99 @@ TEST(SlVm, DefinedValuesInsteadOfTraps) {
     EXPECT_EQ(r.Ci[0], 0.f + 0.f);
     EXPECT_EQ(r.Ci[1], 0.f + float(M_PI / 2));
     EXPECT_EQ(r.Ci[2], -FLT_MAX + 0.f);
+}
+
+// spline() in every basis against values worked out by hand from RISpec's matrices.
+TEST(SlVm, SplineBases) {
+    auto three = [](const std::string& a, const std::string& b, const std::string& c) {
+        auto r = shadeSource("surface t() { Ci = color(" + a + ", " + b + ", " + c + "); }\n", 0, 2, 2);
+        EXPECT_TRUE(r.ok) << r.messages;
+        return r.ok ? std::vector<float>{r.Ci[0], r.Ci[1], r.Ci[2]} : std::vector<float>{0, 0, 0};
+    };
+    // Catmull-Rom passes through its inner values; linear data stays linear.
+    auto v = three("spline(0, 5, 1, 2, 7)", "spline(\"catmull-rom\", 0.5, 0, 1, 2, 3)", "spline(\"catmullrom\", 1, 5, 1, 2, 7)");
+    EXPECT_NEAR(v[0], 1, 1e-6);
+    EXPECT_NEAR(v[1], 1.5, 1e-6);
+    EXPECT_NEAR(v[2], 2, 1e-6);
+    // Bezier: end points, and (0 1 1 0) at 1/2 is 3/4; a second segment starts 3 values on.
+    v = three("spline(\"bezier\", 0.5, 0, 0, 1, 1)", "spline(\"bezier\", 0.5, 0, 1, 1, 0)", "spline(\"bezier\", 0.75, 0, 0, 0, 4, 8, 8, 8)");
+    EXPECT_NEAR(v[0], 0.5, 1e-6);
+    EXPECT_NEAR(v[1], 0.75, 1e-6);
+    EXPECT_NEAR(v[2], (4 + 3 * 8 + 3 * 8 + 8) / 8.0, 1e-5);  // (4 8 8 8) at 1/2
+    // B-spline: (p0 + 4 p1 + p2) / 6 at the start of a segment, (p1 + 4 p2 + p3) / 6 at its end.
+    v = three("spline(\"bspline\", 0, 0, 6, 12, 30)", "spline(\"b-spline\", 1, 0, 6, 12, 30)", "spline(\"bspline\", 0.5, 0, 6, 12, 18)");
+    EXPECT_NEAR(v[0], (0 + 24 + 12) / 6.0, 1e-5);
+    EXPECT_NEAR(v[1], (6 + 48 + 30) / 6.0, 1e-5);
+    EXPECT_NEAR(v[2], 9, 1e-5);
+    // Hermite (p0 r0 p1 r1): from 0 to 1 with unit slopes is the straight line;
+    // a second segment starts 2 values on.
+    v = three("spline(\"hermite\", 0.5, 0, 1, 1, 1)", "spline(\"hermite\", 0.25, 0, 0, 1, 0)", "spline(\"hermite\", 1, 0, 0, 1, 0, 5, 0)");
+    EXPECT_NEAR(v[0], 0.5, 1e-6);
+    EXPECT_NEAR(v[1], 3 * 0.0625 - 2 * 0.015625, 1e-6);
+    EXPECT_NEAR(v[2], 5, 1e-6);
+    // Power: the values are the coefficients of u^3, u^2, u, 1. Linear and constant
+    // use the inner values, as Catmull-Rom does.
+    v = three("spline(\"power\", 0.5, 1, 0, 0, 2)", "spline(\"linear\", 0.25, 9, 0, 4, 8, 9)", "spline(\"constant\", 0.6, 9, 1, 2, 3, 9)");
+    EXPECT_NEAR(v[0], 2.125, 1e-6);
+    EXPECT_NEAR(v[1], 2, 1e-6);
+    EXPECT_NEAR(v[2], 2, 1e-6);
+    // The array form, and colours.
+    auto r = shadeSource("surface t() { float k[4] = {0, 0, 1, 1}; color c[4] = {0, color(0, 1, 2), color(2, 3, 4), 0};\n"
+                         "  Ci = color(spline(\"bezier\", 0.5, k), 0, 0) + spline(\"linear\", 0.5, c); }\n", 0, 2, 2);
+    ASSERT_TRUE(r.ok) << r.messages;
+    EXPECT_NEAR(r.Ci[0], 0.5 + 1, 1e-6);
+    EXPECT_NEAR(r.Ci[1], 2, 1e-6);
+    EXPECT_NEAR(r.Ci[2], 3, 1e-6);
+}
+
+// random() is uniform where its value goes to a uniform variable (RSL's rule, common
+// in debug shaders): one value for the whole run, another for each call; varying
+// elsewhere.
+TEST(SlVm, UniformRandom) {
+    auto r = shadeSource("surface t() { uniform color c = color(random(), random(), random());\n"
+                         "  uniform float k; k = random(); float v = random();\n"
+                         "  Ci = u < 0.5 ? c : color(k, v, 0); }\n", 0, 2, 8);
+    ASSERT_TRUE(r.ok) << r.messages;
+    const float* first = &r.Ci[0];
+    EXPECT_NE(first[0], first[1]);
+    EXPECT_NE(first[1], first[2]);
+    std::set<float> ks, vs;
+    for (int y = 0; y < 8; ++y)
+        for (int x = 0; x < 8; ++x) {
+            const float* c = &r.Ci[3 * size_t(y * 8 + x)];
+            if (x < 4) {
+                for (int k = 0; k < 3; ++k) EXPECT_EQ(c[k], first[k]) << x << "," << y;
+            } else {
+                ks.insert(c[0]), vs.insert(c[1]);
+                EXPECT_GE(c[0], 0.f);
+                EXPECT_LT(c[0], 1.f);
+            }
+        }
+    EXPECT_EQ(ks.size(), 1u);
+    EXPECT_GT(vs.size(), 20u);
+    EXPECT_EQ(firstError("surface t() { uniform float k = random() + u; }"),
+              "t.sl:1:29: error: cannot assign a varying value to uniform variable 'k'");
+}
+
+// match(): POSIX extended regular expressions found anywhere in the subject, with
+// patterns built at run time too (message passing names lights and objects).
+TEST(SlVm, MatchRegularExpressions) {
+    auto r = shadeSource("surface t(string who = \"keylight_02\") {\n"
+                         "  float a = match(\"light_[0-9]+$\", who), b = match(\"^fill\", who);\n"
+                         "  float c = match(concat(\"key\", \"(light)?\"), who) + match(\"(a|b)*c{2}\", \"xxabacc\");\n"
+                         "  Ci = color(a, b, c); }\n", 0, 2, 2);
+    ASSERT_TRUE(r.ok) << r.messages;
+    EXPECT_EQ(r.Ci[0], 1.f);
+    EXPECT_EQ(r.Ci[1], 0.f);
+    EXPECT_EQ(r.Ci[2], 2.f);
+    // A bad pattern: at compile time when it is a constant, at run time otherwise.
+    EXPECT_EQ(firstError("surface t() { Ci = match(\"([a-z\", \"abc\"); }").rfind("t.sl:1:20: error: match(): bad regular expression \"([a-z\": ", 0), 0u);
+    ::testing::internal::CaptureStderr();
+    shadeSource("surface t(string p = \"(\") { Ci = match(concat(p, \"x\"), \"x\"); }\n", 0, 2, 2);
+    const std::string err = ::testing::internal::GetCapturedStderr();
+    EXPECT_NE(err.find("match(): bad regular expression \"(x\""), std::string::npos) << err;
+    EXPECT_EQ(firstError("surface t() { Ci = match(1, \"a\"); }"), "t.sl:1:20: error: match(): no version takes (float, string)");
+    EXPECT_EQ(firstError("surface t() { Ci = visibility(P, P + N); }"), "t.sl:1:20: error: visibility(): not supported by inkray");
 }
 
 TEST(SlVm, StepBudgetStopsEndlessLoops) {

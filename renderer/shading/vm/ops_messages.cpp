@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <mutex>
 
+#include "regex_match.h"
 #include "shading/vm/exec.h"
 
 namespace inkray::vm {
@@ -18,10 +19,19 @@ PrintLog& processPrintLog() {
 
 }  // namespace
 
-void Exec::strings(Op op, const Instr& in, uint32_t, const Mask&) {
+void Exec::strings(Op op, const Instr& in, uint32_t, const Mask& mk) {
     const uint32_t* a = m.operands(in);
     if (op == Op::Format) {
         str(a[0]) = format(in, 1, 0);
+        return;
+    }
+    if (op == Op::Match) {
+        bool found = false;
+        std::string why;
+        if (!slo::regexMatch(str(a[1]), str(a[2]), found, why)) stop(in, "match(): " + why);
+        const Out D = out(a[0]);
+        each(maskFor(a[0], mk), [&](int i) { D(0, i) = found ? 1.f : 0.f; });
+        flatPlanes(a[0], maskFor(a[0], mk));
         return;
     }
     std::string s;

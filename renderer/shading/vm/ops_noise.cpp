@@ -3,6 +3,7 @@
 #include "shading/vm/exec.h"
 #include "shading/vm/noise.h"
 #include "shading/vm/noise_batch.h"
+#include "spline_basis.h"
 
 namespace inkray::vm {
 
@@ -83,6 +84,15 @@ void Exec::random(Op, const Instr& in, uint32_t, const Mask& mk) {
 
     const uint32_t call = f.randomCounter++;
     const uint32_t dc = slot(d).comps;
+    if (!slot(d).varying) {
+        // Uniform (assigned to a uniform variable): one value per attribute block, the
+        // rate at which a run's uniform values are shared, whatever tile or thread
+        // shades it.
+        const uint32_t block = g.batch ? g.batch->attributes[point(0)] : 0;
+        for (uint32_t c = 0; c < dc; ++c)
+            D(c, 0) = noise::cell(noise::hash(block, call, c, uint32_t(sv.frame), uint32_t(sv.seed) ^ 0x6a09e667u));
+        return;
+    }
     each(mm, [&](int i) {
         const uint32_t key = g.sampleKeys ? g.sampleKeys[point(i)] : point(i);
         for (uint32_t c = 0; c < dc; ++c)
@@ -99,22 +109,32 @@ void Exec::spline(Op op, const Instr& in, uint32_t, const Mask& mk) {
         switch (op) {
             case Op::Spline: {
                 const uint32_t dc = slot(d).comps;
-                const In t = A(1);
-                const bool arrayForm = in.nargs == 3 && m.symbols[a[2]].arrayLen;
-                const int nv = arrayForm ? m.symbols[a[2]].elements() : in.nargs - 2;
+                const auto basis = slo::SplineBasis(std::clamp(toInt(*ptr(a[1])), 0, int(slo::SplineBasis::Count) - 1));
+                const slo::SplineBasisInfo& B = slo::splineBasisInfo(basis);
+                const In t = A(2);
+                const bool arrayForm = in.nargs == 4 && m.symbols[a[3]].arrayLen;
+                const int nv = arrayForm ? m.symbols[a[3]].elements() : in.nargs - 3;
+                // (The compiler and the verifier make nv >= 4; a short array still
+                // stays inside the values.)
+                const int segs = nv >= 4 ? slo::splineSegments(basis, nv) : 1;
                 each(mm, [&](int i) {
                     auto value = [&](int k, uint32_t c) {
-                        if (arrayForm) return this->in(a[2], pl)(uint32_t(k) * dc + c, i);
-                        return this->in(a[2 + k], pl)(c, i);
+                        k = std::min(k, nv - 1);
+                        if (arrayForm) return this->in(a[3], pl)(uint32_t(k) * dc + c, i);
+                        return this->in(a[3 + k], pl)(c, i);
                     };
-                    const int segs = nv - 3;
-                    float x = std::clamp(t(0, i), 0.f, 1.f) * float(segs);
-                    int s = std::min(toInt(x), segs - 1);
+                    const float x = std::clamp(t(0, i), 0.f, 1.f) * float(segs);
+                    const int s = std::min(toInt(x), segs - 1);
                     const float u = x - float(s);
+                    const float w[4] = {u * u * u, u * u, u, 1};
+                    float weight[4];
+                    for (int k = 0; k < 4; ++k)
+                        weight[k] = w[0] * B.m[0][k] + w[1] * B.m[1][k] + w[2] * B.m[2][k] + w[3] * B.m[3][k];
+                    const int first = s * B.step;
                     for (uint32_t c = 0; c < dc; ++c) {
-                        const float p0 = value(s, c), p1 = value(s + 1, c), p2 = value(s + 2, c), p3 = value(s + 3, c);
-                        D(c, i) = 0.5f * ((2 * p1) + (-p0 + p2) * u + (2 * p0 - 5 * p1 + 4 * p2 - p3) * u * u +
-                                          (-p0 + 3 * p1 - 3 * p2 + p3) * u * u * u);
+                        float v = 0;
+                        for (int k = 0; k < 4; ++k) v += weight[k] * value(first + k, c);
+                        D(c, i) = v;
                     }
                 });
                 break;
