@@ -236,6 +236,7 @@ void SceneBuilder::frameBegin(const Loc&, int frame) {
     // transformation of one frame must not carry into the next).
     frameSaved_.push_back({scene_.options, scene_.camera});
     frameStackDepth_.push_back(stack_.size());
+    framePendingLights_.push_back(pendingLights_.size());
     stack_.push_back(gs());
     scene_.options.frame = frame;
     scene_.options.numbered = true;
@@ -252,6 +253,11 @@ void SceneBuilder::frameEnd(const Loc&) {
         // Whatever the frame left open is closed with it.
         if (stack_.size() > frameStackDepth_.back()) stack_.resize(frameStackDepth_.back());
         frameStackDepth_.pop_back();
+    }
+    if (!framePendingLights_.empty()) {
+        // Lights declared before the world of this frame end with it.
+        pendingLights_.resize(std::min(pendingLights_.size(), framePendingLights_.back()));
+        framePendingLights_.pop_back();
     }
     frameOpen_ = !frameSaved_.empty();
 }
@@ -384,6 +390,8 @@ void SceneBuilder::worldBegin(const Loc& loc) {
     scene_.coordinateSystems["camera"] = gs().ctm.inverse();
     scene_.coordinateSystems["world"] = M44d();
     gs().ctm.makeIdentity();
+    const M44d cameraToWorld = scene_.camera.worldToCamera.inverse();
+    for (const PendingLight& l : pendingLights_) addLight(l.loc, l.name, l.handle, l.params, l.toCamera * cameraToWorld);
 }
 
 void SceneBuilder::resetFrameState() {
@@ -823,12 +831,22 @@ void SceneBuilder::atmosphere(const Loc& loc, const std::string& name, const Par
 }
 
 void SceneBuilder::lightSource(const Loc& loc, const std::string& name, const rib::Handle& h, const ParamList& p) {
-    requireWorld(loc, "LightSource");
+    if (!inWorld_) {
+        // Before WorldBegin (a light fixed to the camera, as prman and Aqsis allow):
+        // its space is known relative to the camera now, relative to the world only
+        // at WorldBegin, which turns it on for the whole world.
+        pendingLights_.push_back({loc, name, h, p, gs().ctm});
+        return;
+    }
+    addLight(loc, name, h, p, gs().ctm);
+}
+
+void SceneBuilder::addLight(const Loc& loc, const std::string& name, const rib::Handle& h, const ParamList& p,
+                            const M44d& m) {
     Light L;
     L.shader = name;
     L.loc = loc;
     L.params = p;
-    const M44d& m = gs().ctm;
     L.shaderToWorld = m;
     float intensity = p.getFloat("intensity", 1);
     V3f lc = p.getVec3("lightcolor", V3f(1, 1, 1));

@@ -92,6 +92,7 @@ public:
     void displacement(const Loc&, const std::string& name, const rib::ParamList& p) override;
     void atmosphere(const Loc&, const std::string& name, const rib::ParamList& p) override;
     void lightSource(const Loc&, const std::string& name, const rib::Handle& h, const rib::ParamList& p) override;
+    void addLight(const Loc&, const std::string& name, const rib::Handle& h, const rib::ParamList& p, const M44d& toWorld);
     void illuminate(const Loc&, const rib::Handle& h, bool on) override;
     void sphere(const Loc&, float r, float z0, float z1, float tm, const rib::ParamList& p) override;
     void cylinder(const Loc&, float r, float z0, float z1, float tm, const rib::ParamList& p) override;
@@ -170,6 +171,16 @@ private:
     int motionDepth_ = 0, motionSample_ = 0;
     int currentMaster_ = -1;
     std::map<std::string, uint32_t> lightHandles_;   // handle key -> light index
+    // Lights declared before WorldBegin, in camera space; added at WorldBegin.
+    struct PendingLight {
+        SourceLoc loc;
+        std::string name;
+        rib::Handle handle;
+        rib::ParamList params;
+        M44d toCamera;
+    };
+    std::vector<PendingLight> pendingLights_;
+    std::vector<size_t> framePendingLights_;  // pendingLights_.size() at each open FrameBegin
     std::map<std::string, uint32_t> objectHandles_;  // handle key -> master index
     std::map<std::string, uint32_t> objectIds_;      // identifier name -> id
     std::map<std::string, std::string> searchPaths_;

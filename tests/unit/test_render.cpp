@@ -184,6 +184,24 @@ TEST(Render, LambertTone) {
     EXPECT_NEAR(channel(img[0], 100, 100, "G"), 0.8f * 0.25f, 1e-4f);
 }
 
+// A light declared before WorldBegin is fixed to the camera (prman and Aqsis take
+// these; public scenes use them as headlights): here it shines along the view
+// whatever way the camera turns, so the sphere's middle faces it squarely; it lasts
+// for the frame it was declared in.
+TEST(Render, LightsBeforeTheWorldAreInCameraSpace) {
+    const std::string frame =
+        "Format 41 41 1\nPixelSamples 1 1\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+        "LightSource \"distantlight\" 1 \"from\" [0 0 0] \"to\" [0 0 1] \"intensity\" [0.8]\n"
+        "Translate 0 0 5\nRotate 40 0 1 0\nRotate -25 1 0 0\nWorldBegin\nSurface \"matte\"\nSphere 0.9 -0.9 0.9 360\nWorldEnd\n";
+    auto img = renderRib("FrameBegin 1\n" + frame + "FrameEnd\n");
+    EXPECT_NEAR(channel(img[0], 20, 20, "R"), 0.8f, 0.01f);
+    // The next frame has no light of its own: black.
+    auto frames = inkray::testing::buildScenes("FrameBegin 1\n" + frame + "FrameEnd\nFrameBegin 2\nWorldBegin\nWorldEnd\nFrameEnd\n");
+    ASSERT_EQ(frames.size(), 2u);
+    EXPECT_EQ(frames[0].lights.size(), 1u);
+    EXPECT_EQ(frames[1].lights.size(), 0u);
+}
+
 TEST(Render, RayTracedShadow) {
     std::string rib = std::string(kHeader) +
                       "Projection \"orthographic\"\nScreenWindow -2 2 -2 2\nWorldBegin\n"
