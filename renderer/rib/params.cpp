@@ -208,6 +208,21 @@ DeclarationTable::DeclarationTable() {
     d("transmission", "uniform integer");
     d("diffuse", "uniform integer");
     d("specular", "uniform integer");
+    // Names RenderMan renderers predeclare that public scenes use without a type:
+    // REYES limits and hider settings (accepted; a ray tracer has no buckets or
+    // grids), displacement bounds, statistics, the background imager's colour.
+    d("bucketsize", "uniform integer[2]");
+    d("eyesplits", "uniform integer");
+    d("gridsize", "uniform integer");
+    d("texturememory", "uniform integer");
+    d("othreshold", "uniform color");
+    d("zthreshold", "uniform color");
+    d("jitter", "uniform integer");
+    d("depthfilter", "uniform string");
+    d("endofframe", "uniform integer");
+    d("sphere", "uniform float");
+    d("coordinatesystem", "uniform string");
+    d("color", "uniform color");
 }
 
 const ParamDecl* DeclarationTable::find(const std::string& name) const {

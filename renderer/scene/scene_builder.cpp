@@ -373,7 +373,15 @@ void SceneBuilder::shadingRate(const Loc&, float rate) { mutAttrs().shadingRate 
 void SceneBuilder::depthOfField(const Loc& loc, float fstop, float, float) {
     if (std::isfinite(fstop)) diag_.warning(loc, "DepthOfField: depth of field is not rendered; pinhole camera used");
 }
-void SceneBuilder::imager(const Loc& loc, const std::string& name, const ParamList&) {
+void SceneBuilder::imager(const Loc& loc, const std::string& name, const ParamList& p) {
+    if (name == "background") {
+        // The standard background imager: its colour fills where nothing is hit.
+        const Param* q = p.find("background");
+        if (!q) q = p.find("color");
+        if (q && q->floats.size() >= 3) scene_.options.background = V3f(q->floats[0], q->floats[1], q->floats[2]);
+        else if (q) diag_.warning(q->loc, "Imager \"background\": the colour needs three values; ignored");
+        return;
+    }
     if (name != "null" && !name.empty()) diag_.warning(loc, "Imager \"" + name + "\": imager shaders do not run; ignored");
 }
 void SceneBuilder::matte(const Loc& loc, bool on) {

@@ -405,3 +405,30 @@ TEST(SceneBuilder, NegativeFormatValuesMeanTheDefault) {
     EXPECT_EQ(errorOf([] { buildScene("Format 64 48 0\nWorldBegin\nWorldEnd\n"); }),
               "test.rib:1:1: error: Format: pixel aspect ratio must be positive (negative for the default, 1)");
 }
+
+// What public REYES scenes say without declaring it (bucket sizes, grid sizes,
+// hider jitter, displacement bounds, statistics) is accepted without a word, and the
+// standard background imager sets the background.
+TEST(SceneBuilder, ReyesNamesAndTheBackgroundImager) {
+    char* buf = nullptr;
+    size_t len = 0;
+    FILE* mem = open_memstream(&buf, &len);
+    Diagnostics diag;
+    diag.setStream(mem);
+    scene::BuilderOptions bo;
+    bo.diagnostics = &diag;
+    std::vector<scene::SceneDesc> frames;
+    scene::SceneBuilder b([&](scene::SceneDesc&& f) { frames.push_back(std::move(f)); }, bo);
+    b.parseString("Option \"limits\" \"bucketsize\" [16 16] \"eyesplits\" [10] \"gridsize\" [256]\n"
+                  "Option \"statistics\" \"endofframe\" [1]\nHider \"hidden\" \"jitter\" [0] \"depthfilter\" \"midpoint\"\n"
+                  "Imager \"background\" \"color\" [0.2 0.4 0.6]\nWorldBegin\n"
+                  "Attribute \"displacementbound\" \"sphere\" [0.1] \"coordinatesystem\" \"object\"\nWorldEnd\n",
+                  "reyes.rib");
+    std::fclose(mem);
+    const std::string err(buf, len);
+    std::free(buf);
+    EXPECT_EQ(err, "");
+    ASSERT_EQ(frames.size(), 1u);
+    EXPECT_EQ(frames[0].options.background, V3f(0.2f, 0.4f, 0.6f));
+    EXPECT_EQ(frames[0].options.jitter, 0);
+}
