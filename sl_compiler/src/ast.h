@@ -47,6 +47,7 @@ struct Expr {
     BaseType castType = BaseType::Float;
     bool prefix = false;
     std::vector<ExprPtr> args;
+    uint32_t depth = 1;  // of the tree below (the parser caps it)
 };
 
 struct Stmt;

@@ -58,6 +58,33 @@ private:
         d_.error(at.loc, m);
         throw SyntaxError{};
     }
+    [[noreturn]] void failAt(const Loc& at, const std::string& m) {
+        d_.error(at, m);
+        throw SyntaxError{};
+    }
+
+    // Nesting caps: the parser and every later pass recurse over the tree, so a
+    // hostile `((((...` or a 100 000-term chain must end in an error, not overflow
+    // the stack. No hand-written shader comes near either.
+    static constexpr int kMaxNesting = 256;     // parentheses, unary operators, statements
+    static constexpr uint32_t kMaxTreeDepth = 1000;  // an expression tree, chains of operators too
+    int nesting_ = 0;
+    struct Nest {
+        Parser& p;
+        Nest(Parser& parser, const char* what) : p(parser) {
+            if (++p.nesting_ > kMaxNesting) {
+                --p.nesting_;
+                p.fail(p.peek(), std::string(what) + " nested deeper than " + std::to_string(kMaxNesting));
+            }
+        }
+        ~Nest() { --p.nesting_; }
+    };
+    void add(Expr& e, ExprPtr child) {
+        e.depth = std::max(e.depth, child->depth + 1);
+        if (e.depth > kMaxTreeDepth)
+            failAt(e.loc, "expression nested deeper than " + std::to_string(kMaxTreeDepth) + " (operators included)");
+        e.args.push_back(std::move(child));
+    }
     static std::string describe(const Token& t) {
         switch (t.kind) {
             case Tok::End: return "the end of the file";
@@ -249,6 +276,7 @@ private:
     }
 
     StmtPtr statement() {
+        Nest nest(*this, "statements");
         auto s = std::make_unique<Stmt>();
         s->loc = peek().loc;
         if (peek().is("{")) return block();
@@ -349,7 +377,7 @@ private:
         const Token& open = next();
         auto list = make(Expr::Tuple, open.loc, "{}");
         while (!peek().is("}")) {
-            list->args.push_back(expression());
+            add(*list, expression());
             if (!accept(",")) break;
         }
         expect("}", "to close the array initializer");
@@ -373,8 +401,9 @@ private:
                 if (lhs->kind != Expr::Ident && lhs->kind != Expr::Index)
                     fail(t, std::string("the left side of '") + op + "' must be a variable or an array element");
                 auto e = make(Expr::Assign, t.loc, op);
-                e->args.push_back(std::move(lhs));
-                e->args.push_back(assignment());  // right-associative
+                add(*e, std::move(lhs));
+                Nest nest(*this, "expression");
+                add(*e, assignment());  // right-associative
                 return e;
             }
         return lhs;
@@ -385,10 +414,10 @@ private:
         if (peek().is("?")) {
             const Token& q = next();
             auto e = make(Expr::Ternary, q.loc, "?");
-            e->args.push_back(std::move(c));
-            e->args.push_back(assignment());
+            add(*e, std::move(c));
+            add(*e, assignment());
             expect(":", "in the conditional expression");
-            e->args.push_back(ternary());
+            add(*e, ternary());
             return e;
         }
         return c;
@@ -414,39 +443,41 @@ private:
             const bool rightAssoc = p == 9;  // a formula's power: 2^3^2 = 2^(3^2)
             ExprPtr rhs = rightAssoc ? binaryPowerOperand() : binary(p + 1);
             auto e = make(Expr::Binary, op.loc, op.text);
-            e->args.push_back(std::move(lhs));
-            e->args.push_back(std::move(rhs));
+            add(*e, std::move(lhs));
+            add(*e, std::move(rhs));
             lhs = std::move(e);
         }
     }
 
     // The right operand of a formula's power: a unary operand, itself raised.
     ExprPtr binaryPowerOperand() {
+        Nest nest(*this, "expression");
         ExprPtr base = unary();
         if (peek().is("^")) {
             const Token& op = next();
             auto e = make(Expr::Binary, op.loc, op.text);
-            e->args.push_back(std::move(base));
-            e->args.push_back(binaryPowerOperand());
+            add(*e, std::move(base));
+            add(*e, binaryPowerOperand());
             return e;
         }
         return base;
     }
 
     ExprPtr unary() {
+        Nest nest(*this, "expression");
         if (peek().is("-") || peek().is("!") || peek().is("+")) {
             const Token& op = next();
             ExprPtr operand = unary();
             if (op.text == "+") return operand;
             auto e = make(Expr::Unary, op.loc, op.text);
-            e->args.push_back(std::move(operand));
+            add(*e, std::move(operand));
             return e;
         }
         if (peek().is("++") || peek().is("--")) {
             const Token& op = next();
             auto e = make(Expr::Increment, op.loc, op.text);
             e->prefix = true;
-            e->args.push_back(unary());
+            add(*e, unary());
             return e;
         }
         // Type casts and space-qualified constructors: color "hsv" (1, 0, 0), float x.
@@ -456,7 +487,7 @@ private:
             auto e = make(Expr::Cast, t.loc, t.text);
             e->castType = b;
             if (peek().kind == Tok::String) e->space = next().text;
-            e->args.push_back(unary());
+            add(*e, unary());
             return e;
         }
         return postfix(primary());
@@ -467,14 +498,14 @@ private:
             if (peek().is("[")) {
                 const Token& t = next();
                 auto ix = make(Expr::Index, t.loc);
-                ix->args.push_back(std::move(e));
-                ix->args.push_back(expression());
+                add(*ix, std::move(e));
+                add(*ix, expression());
                 expect("]");
                 e = std::move(ix);
             } else if (peek().is("++") || peek().is("--")) {
                 const Token& t = next();
                 auto inc = make(Expr::Increment, t.loc, t.text);
-                inc->args.push_back(std::move(e));
+                add(*inc, std::move(e));
                 e = std::move(inc);
             } else {
                 return e;
@@ -505,7 +536,7 @@ private:
                 // texture("map"[1], s, t): the channel index after the name is kept
                 // as an Index expression on the first argument.
                 while (!peek().is(")")) {
-                    call->args.push_back(expression());
+                    add(*call, expression());
                     if (!accept(",")) break;
                 }
                 expect(")", ("to close the call of '" + t.text + "'").c_str());
@@ -518,8 +549,8 @@ private:
             ExprPtr first = expression();
             if (accept(")")) return first;
             auto tuple = make(Expr::Tuple, t.loc);
-            tuple->args.push_back(std::move(first));
-            while (accept(",")) tuple->args.push_back(expression());
+            add(*tuple, std::move(first));
+            while (accept(",")) add(*tuple, expression());
             expect(")", "to close the parenthesis");
             if (tuple->args.size() != 3 && tuple->args.size() != 16)
                 fail(t, "a tuple has 3 (point, color...) or 16 (matrix) values, not " + std::to_string(tuple->args.size()));

@@ -209,6 +209,28 @@ TEST(SlErrors, Messages) {
               "t.sl:1:1: error: no shader definition (surface, light, displacement, volume or imager) in the file");
 }
 
+// Hostile nesting ends in an error, not a stack overflow (issue 18): parentheses,
+// unary operators, statements, and long chains of operators, which make a deep
+// tree without deep parsing.
+TEST(SlErrors, NestingIsCapped) {
+    auto starts = [](const std::string& msg, const std::string& prefix) { return msg.rfind(prefix, 0) == 0; };
+    const std::string parens = "surface t() { Ci = " + std::string(30000, '(') + "1" + std::string(30000, ')') + "; }";
+    EXPECT_TRUE(starts(firstError(parens), "t.sl:1:")) << firstError(parens);
+    EXPECT_NE(firstError(parens).find(": error: expression nested deeper than 256"), std::string::npos);
+    const std::string minus = "surface t() { Ci = " + std::string(50000, '-') + "1; }";
+    EXPECT_NE(firstError(minus).find(": error: expression nested deeper than 256"), std::string::npos);
+    std::string chain = "surface t() { float x = 1; Ci = x";
+    for (int i = 0; i < 100000; ++i) chain += "+x";
+    EXPECT_NE(firstError(chain + "; }").find(": error: expression nested deeper than 1000 (operators included)"),
+              std::string::npos);
+    const std::string blocks = "surface t() { " + std::string(5000, '{') + std::string(5000, '}') + " }";
+    EXPECT_NE(firstError(blocks).find(": error: statements nested deeper than 256"), std::string::npos);
+    // What real shaders nest stays well inside.
+    std::string fine = "surface t() { float x = 1; Ci = " + std::string(200, '(') + "x";
+    for (int i = 0; i < 200; ++i) fine += "+x)";
+    EXPECT_EQ(firstError(fine + "; }"), "<no error>");
+}
+
 TEST(SlErrors, SeveralErrorsInOneFile) {
     Compiled c = compile("surface t() {\n  Ci = a;\n  Oi = b;\n  float x = \"s\";\n}\n");
     ASSERT_EQ(c.errors.size(), 3u);
