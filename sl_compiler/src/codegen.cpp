@@ -52,6 +52,9 @@ uint16_t Gen::fileIndex(const Loc& loc) {
 }
 
 uint32_t Gen::emit(Op op, const std::vector<uint32_t>& args, const Loc& loc) {
+    // Functions are inlined at every call, so calls that each call a function twice
+    // grow the code exponentially: stop at a size no real shader reaches.
+    if (m_.code.size() >= kMaxInstructions) throw CodeTooLarge{};
     Instr in;
     in.op = op;
     in.arg = uint32_t(m_.args.size());
@@ -1276,7 +1279,14 @@ std::vector<Module> generate(const Program& program, Diagnostics& diags, int opt
             Diagnostics local;
             bool changed = false;
             Gen g(program, local, optimize, varyingKeys, changed);
-            Module m = g.shader(sd);
+            Module m;
+            try {
+                m = g.shader(sd);
+            } catch (const CodeTooLarge&) {
+                diags.error(sd.loc, "shader '" + sd.name + "' is larger than " + std::to_string(kMaxInstructions) +
+                                        " instructions once its function calls are inlined");
+                break;
+            }
             if (changed && pass < 64) continue;
             for (const Diagnostic& d : local.all()) {
                 if (d.severity == Severity::Error) diags.error(d.loc, d.message);

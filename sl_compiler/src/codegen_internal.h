@@ -15,6 +15,11 @@
 
 namespace inkray::sl {
 
+// The most instructions one shader may compile to (functions inlined).
+inline constexpr size_t kMaxInstructions = size_t(1) << 21;
+struct CodeTooLarge {};
+
+
 // A value during generation: a register and what the checker knows of it.
 struct Val {
     int sym = -1;

@@ -1,6 +1,7 @@
 #include "preprocessor.h"
 
 #include <filesystem>
+#include <cstdint>
 #include <fstream>
 #include <sstream>
 
@@ -12,6 +13,11 @@ namespace {
 
 constexpr int kMaxIncludeDepth = 64;
 constexpr size_t kMaxExpansion = 1 << 20;  // tokens one macro use may produce
+// Tokens all macro expansion of one compile may make (with their intermediate
+// arguments): a function-like macro doubling its argument at each of 30 levels
+// must end in an error, not in gigabytes.
+constexpr size_t kMaxTotalExpansion = size_t(1) << 22;
+constexpr std::uintmax_t kMaxSourceBytes = 16u << 20;  // a shader source or include
 
 // Integer expressions of #if, by precedence climbing.
 class CondEval {
@@ -131,9 +137,19 @@ Preprocessor::Preprocessor(SourceFiles& sources, Diagnostics& diags, PreprocessO
     }
 }
 
-bool Preprocessor::readFile(const std::string& path, std::string& text) {
+bool Preprocessor::readFile(const std::string& path, std::string& text, std::string& why) {
+    why.clear();
+    std::error_code ec;
+    const fs::file_status st = fs::status(path, ec);
+    if (ec || !fs::exists(st)) return false;
+    // Devices, FIFOs and folders would hang or never end (/dev/zero, a pipe).
+    if (!fs::is_regular_file(st)) return why = "is not a regular file", false;
+    const std::uintmax_t size = fs::file_size(path, ec);
+    if (ec) return why = ec.message(), false;
+    if (size > kMaxSourceBytes)
+        return why = "is larger than " + std::to_string(kMaxSourceBytes >> 20) + " MB", false;
     std::ifstream in(path, std::ios::binary);
-    if (!in) return false;
+    if (!in) return why = "cannot be opened", false;
     std::ostringstream ss;
     ss << in.rdbuf();
     text = ss.str();
@@ -142,9 +158,9 @@ bool Preprocessor::readFile(const std::string& path, std::string& text) {
 
 std::vector<Token> Preprocessor::runFile(const std::string& path) {
     std::vector<Token> out;
-    std::string text;
-    if (!readFile(path, text)) {
-        diags_.error(Loc{sources_.add(path, ""), 0, 0}, "cannot open '" + path + "'");
+    std::string text, why;
+    if (!readFile(path, text, why)) {
+        diags_.error(Loc{sources_.add(path, ""), 0, 0}, why.empty() ? "cannot open '" + path + "'" : "'" + path + "' " + why);
         return out;
     }
     files_.push_back(path);
@@ -302,14 +318,21 @@ void Preprocessor::directive(const std::vector<Token>& line, const std::string& 
         if (!angled) candidates.push_back((fs::path(fileName).parent_path() / target).string());
         for (const std::string& dir : options_.includeDirs) candidates.push_back((fs::path(dir) / target).string());
         for (const std::string& c : candidates) {
-            std::string text;
-            if (!readFile(c, text)) continue;
+            std::string text, why;
+            if (!readFile(c, text, why)) {
+                if (why.empty()) continue;  // not there: the next folder
+                diags_.error(line[2].loc, "#include '" + target + "' " + why);
+                return;
+            }
             std::string canon = fs::weakly_canonical(c).string();
-            for (const std::string& s : includeStack_)
-                if (s == canon) {
-                    diags_.error(at, "#include of '" + target + "' includes itself");
-                    return;
-                }
+            // A file may include one that is already open, as in C: guarded mutual
+            // includes are legal. Without a guard the depth cap ends it, named so.
+            if (depth + 1 >= kMaxIncludeDepth)
+                for (const std::string& s : includeStack_)
+                    if (s == canon) {
+                        diags_.error(at, "#include of '" + target + "' includes itself (no include guard?)");
+                        return;
+                    }
             files_.push_back(c);
             auto file = sources_.add(c, text);
             includeStack_.push_back(canon);
@@ -384,8 +407,18 @@ void Preprocessor::expandAll(const std::vector<Token>& in, std::set<std::string>
 void Preprocessor::expand(const std::vector<Token>& in, size_t& i, std::set<std::string>& disabled,
                           std::vector<Token>& out, const Loc* useLoc) {
     const Token& t = in[i];
+    if (expandDepth_ == 0) topUse_ = t.loc;
+    struct Depth {
+        int& d;
+        ~Depth() { --d; }
+    } depthGuard{++expandDepth_};
+    if (expansionOverflow_) {  // reported once; the rest is dropped
+        i = in.size();
+        return;
+    }
     auto emit = [&](Token tok) {
         if (useLoc) tok.loc = *useLoc;
+        ++expandedTokens_;
         out.push_back(std::move(tok));
     };
     auto it = t.kind == Tok::Identifier && !disabled.count(t.text) ? macros_.find(t.text) : macros_.end();
@@ -396,8 +429,10 @@ void Preprocessor::expand(const std::vector<Token>& in, size_t& i, std::set<std:
     }
     const Macro& m = it->second;
     const Loc loc = useLoc ? *useLoc : t.loc;
-    if (out.size() > kMaxExpansion) {
-        diags_.error(loc, "macro expansion of '" + t.text + "' is too large");
+    if (out.size() > kMaxExpansion || expandedTokens_ > kMaxTotalExpansion) {
+        diags_.error(topUse_, "macro expansion of '" + t.text + "' is too large (over " +
+                                  std::to_string(out.size() > kMaxExpansion ? kMaxExpansion : kMaxTotalExpansion) + " tokens)");
+        expansionOverflow_ = expandedTokens_ > kMaxTotalExpansion;
         i = in.size();
         return;
     }
@@ -486,11 +521,19 @@ void Preprocessor::expand(const std::vector<Token>& in, size_t& i, std::set<std:
                 expandAll(args[size_t(p)], argDisabled, arg, nullptr);
             }
             if (!arg.empty()) arg[0].spaceBefore = bt.spaceBefore;
+            if (expansionOverflow_ || expandedTokens_ + subst.size() + arg.size() > kMaxTotalExpansion) {
+                if (!expansionOverflow_)
+                    diags_.error(topUse_, "macro expansion of '" + t.text + "' is too large (over " +
+                                              std::to_string(kMaxTotalExpansion) + " tokens)");
+                expansionOverflow_ = true;
+                return;
+            }
             subst.insert(subst.end(), arg.begin(), arg.end());
             continue;
         }
         subst.push_back(bt);
     }
+    expandedTokens_ += subst.size();
     if (!subst.empty()) subst[0].spaceBefore = t.spaceBefore, subst[0].lineStart = t.lineStart;
     disabled.insert(t.text);
     expandAll(subst, disabled, out, &loc);

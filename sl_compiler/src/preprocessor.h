@@ -54,7 +54,9 @@ private:
     void expandAll(const std::vector<Token>& in, std::set<std::string>& disabled, std::vector<Token>& out,
                    const Loc* useLoc);
     long long evalCondition(const std::vector<Token>& line, size_t start);
-    bool readFile(const std::string& path, std::string& text);
+    // Reads a source file: regular files only, at most kMaxSourceBytes; false with
+    // `why` ("" when there is no such file) otherwise.
+    bool readFile(const std::string& path, std::string& text, std::string& why);
 
     SourceFiles& sources_;
     Diagnostics& diags_;
@@ -62,6 +64,10 @@ private:
     std::map<std::string, Macro> macros_;
     std::vector<std::string> files_;
     std::vector<std::string> includeStack_;
+    size_t expandedTokens_ = 0;     // tokens macro expansion has made in this run
+    int expandDepth_ = 0;           // expand() calls under way
+    Loc topUse_;                    // where the outermost of them is (errors point there)
+    bool expansionOverflow_ = false;
 };
 
 }  // namespace inkray::sl

@@ -55,7 +55,12 @@ Preprocessed preprocessFile(const std::string& path, const Options& options) {
     auto s = std::make_unique<Preprocessed::State>();
     s->options = options;
     sl::Preprocessor pp(s->sources, s->diags, internalOptions(options).preprocess);
-    s->tokens = pp.runFile(path);
+    try {
+        s->tokens = pp.runFile(path);
+    } catch (const std::bad_alloc&) {
+        s->tokens.clear();
+        s->diags.error(sl::Loc{}, "out of memory preprocessing '" + path + "'");
+    }
     s->files = pp.filesRead();
     s->key = std::to_string(slo::kBytecodeVersion) + ":" + std::to_string(options.optimize) + "\n" +
              sl::spell(s->tokens);
@@ -72,7 +77,14 @@ Result compile(const Preprocessed& source) {
         else diags.warning(d.loc, d.message);
     }
     sl::CompileOutput out;
-    if (!diags.errorCount()) out = sl::compileTokens(s.tokens, s.files, internalOptions(s.options), diags);
+    if (!diags.errorCount()) {
+        try {
+            out = sl::compileTokens(s.tokens, s.files, internalOptions(s.options), diags);
+        } catch (const std::bad_alloc&) {
+            out = sl::CompileOutput();
+            diags.error(sl::Loc{}, "out of memory compiling '" + (s.files.empty() ? std::string("the shader") : s.files[0]) + "'");
+        }
+    }
     return finish(std::move(out), diags, s.files);
 }
 
@@ -83,7 +95,13 @@ Result compileFile(const std::string& path, const Options& options) {
 Result compileText(const std::string& text, const std::string& name, const Options& options) {
     sl::SourceFiles sources;
     sl::Diagnostics diags(&sources);
-    sl::CompileOutput out = sl::compileText(text, name, internalOptions(options), sources, diags);
+    sl::CompileOutput out;
+    try {
+        out = sl::compileText(text, name, internalOptions(options), sources, diags);
+    } catch (const std::bad_alloc&) {
+        out = sl::CompileOutput();
+        diags.error(sl::Loc{}, "out of memory compiling '" + name + "'");
+    }
     return finish(std::move(out), diags, {});
 }
 

@@ -54,7 +54,9 @@ bool writeAtomically(const fs::path& target, const std::string& bytes, std::stri
 
 }  // namespace
 
-int main(int argc, char** argv) {
+// Whatever escapes the compiler (it reports errors itself) ends with a message and
+// exit 1, never an abort.
+int main(int argc, char** argv) try {
     CLI::App app{"slc: the inkray shading-language compiler (.sl to .slo bytecode)"};
     std::string input, output;
     std::vector<std::string> includes, defines;
@@ -130,4 +132,10 @@ int main(int argc, char** argv) {
     }
     (void)ast;
     return 0;
+} catch (const std::bad_alloc&) {
+    std::cerr << "slc: error: out of memory\n";
+    return 1;
+} catch (const std::exception& e) {
+    std::cerr << "slc: error: " << e.what() << "\n";
+    return 1;
 }

@@ -231,6 +231,23 @@ TEST(SlErrors, NestingIsCapped) {
     EXPECT_EQ(firstError(fine + "; }"), "<no error>");
 }
 
+// Compiler bombs end in errors (issue 18 item 2): a function-like macro that
+// doubles at every level, includes of devices and FIFOs, and functions whose
+// inlining doubles at every level.
+TEST(SlErrors, BombsAreCapped) {
+    std::string bomb = "#define A0(x) x x\n";
+    for (int i = 1; i < 40; ++i) bomb += "#define A" + std::to_string(i) + "(x) A" + std::to_string(i - 1) + "(A" + std::to_string(i - 1) + "(x))\n";
+    bomb += "surface t() { float y = A39(1 +) 0; Ci = y; }\n";
+    EXPECT_EQ(firstError(bomb), "t.sl:41:25: error: macro expansion of 'A1' is too large (over 4194304 tokens)");
+    EXPECT_EQ(firstError("#include \"/dev/zero\"\nsurface t() { Ci = 1; }\n"),
+              "t.sl:1:10: error: #include '/dev/zero' is not a regular file");
+    std::string calls = "float f0(float x) { return x * 2; }\n";
+    for (int i = 1; i < 40; ++i)
+        calls += "float f" + std::to_string(i) + "(float x) { return f" + std::to_string(i - 1) + "(x) + f" + std::to_string(i - 1) + "(x + 1); }\n";
+    calls += "surface t() { Ci = f39(u); }\n";
+    EXPECT_EQ(firstError(calls), "t.sl:41:1: error: shader 't' is larger than 2097152 instructions once its function calls are inlined");
+}
+
 TEST(SlErrors, SeveralErrorsInOneFile) {
     Compiled c = compile("surface t() {\n  Ci = a;\n  Oi = b;\n  float x = \"s\";\n}\n");
     ASSERT_EQ(c.errors.size(), 3u);

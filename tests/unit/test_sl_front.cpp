@@ -129,7 +129,16 @@ TEST(SlPreprocessor, Includes) {
     Preprocessor p2(s2, d2, {});
     p2.runFile(dir + "/loop.sl");
     ASSERT_EQ(d2.errorCount(), 1);
-    EXPECT_EQ(d2.headlines()[0], dir + "/loop.h:1:1: error: #include of 'loop.h' includes itself");
+    EXPECT_EQ(d2.headlines()[0], dir + "/loop.h:1:1: error: #include of 'loop.h' includes itself (no include guard?)");
+    // Guarded mutual includes are legal, as in C.
+    std::ofstream(dir + "/a.h") << "#ifndef A_H\n#define A_H\n#include \"b.h\"\nfloat fa() { return 1; }\n#endif\n";
+    std::ofstream(dir + "/b.h") << "#ifndef B_H\n#define B_H\n#include \"a.h\"\nfloat fb() { return 2; }\n#endif\n";
+    std::ofstream(dir + "/mutual.sl") << "#include \"a.h\"\n#include \"b.h\"\nsurface t() { Ci = fa() + fb(); }\n";
+    SourceFiles s4;
+    Diagnostics d4(&s4);
+    Preprocessor p4(s4, d4, {});
+    p4.runFile(dir + "/mutual.sl");
+    EXPECT_EQ(d4.errorCount(), 0) << (d4.headlines().empty() ? "" : d4.headlines()[0]);
     // Angle brackets do not look beside the including file.
     std::ofstream(dir + "/angled.sl") << "#include <local.h>\n";
     SourceFiles s3;
