@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <cctype>
+#include <cstring>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -38,6 +39,22 @@ std::string jobStem(const std::string& scene) {
     return stem;
 }
 
+// Every user string that reaches the script: a newline (or CR, or NUL) would end
+// the line it is on and make the rest a command when the job runs.
+void refuseLineBreaks(const std::string& what, const std::string& value) {
+    if (value.find_first_of(std::string("\n\r\0", 3)) != std::string::npos)
+        throw InkrayError(kExitUsage, "submit: " + what + " contains a line break or NUL; refused");
+}
+
+// A value on an #SBATCH line, which Slurm splits on white space and does not unquote
+// the way bash does: only characters that need no quoting.
+void refuseForSbatch(const std::string& what, const std::string& value, const char* allowedPunct) {
+    for (char c : value)
+        if (!std::isalnum(static_cast<unsigned char>(c)) && !std::strchr(allowedPunct, c))
+            throw InkrayError(kExitUsage, "submit: " + what + " '" + value + "' has a character an #SBATCH line cannot carry ('" +
+                                              std::string(1, c) + "'); use letters, digits and " + allowedPunct);
+}
+
 std::string selfBinary() {
     std::error_code ec;
     const fs::path p = fs::read_symlink("/proc/self/exe", ec);
@@ -66,6 +83,13 @@ std::vector<std::string> frameChunks(const std::vector<int>& frames, int chunk) 
 }
 
 std::string slurmScript(const SubmitOptions& o) {
+    refuseLineBreaks("the scene path", o.scene);
+    refuseLineBreaks("--frames", o.frames);
+    refuseLineBreaks("-o", o.output);
+    refuseLineBreaks("--partition", o.partition);
+    refuseLineBreaks("the working folder", o.workDir);
+    refuseLineBreaks("the render binary", o.renderBinary);
+    for (const std::string& a : o.renderArgs) refuseLineBreaks("a render option", a);
     if (o.frames.empty())
         throw InkrayError(kExitUsage, "submit: --frames is required (the frames to render)");
     if (o.output.empty() || !hasFramePattern(o.output))
@@ -77,6 +101,8 @@ std::string slurmScript(const SubmitOptions& o) {
         o.workDir.empty() ? fs::current_path().string() : fs::absolute(o.workDir).string();
     const std::string scene = fs::absolute(o.scene).string();
     const std::string stem = jobStem(o.scene);
+    refuseForSbatch("--partition", o.partition, "_.,-");
+    refuseForSbatch("the working folder", work, "/_.,-+@%~");
     std::ostringstream s;
     s << "#!/bin/bash\n";
     s << "# inkray: " << scene << ", frames " << o.frames << ", " << chunks.size()

@@ -2,6 +2,8 @@
 // builder's per-frame failure handling.
 #include <gtest/gtest.h>
 
+#include <functional>
+
 #include "render/frames.h"
 #include "test_util.h"
 
@@ -176,6 +178,56 @@ TEST(Farm, FrameChunksAndTheSlurmScript) {
     o.output = "f.####.exr", o.frames = "";
     EXPECT_EQ(errorOf([&] { render::slurmScript(o); }),
               "error: submit: --frames is required (the frames to render)");
+}
+
+// Hostile values in every field that reaches the job script (issue 18 item 4): a
+// line break would make the rest of the line a command when the job runs.
+TEST(Farm, SlurmScriptRefusesInjection) {
+    auto base = [] {
+        render::SubmitOptions o;
+        o.scene = "/scenes/a.rib", o.frames = "1-3", o.output = "f.####.exr", o.workDir = "/work/farm";
+        o.renderBinary = "/opt/render";
+        return o;
+    };
+    const std::string evil = std::string("x\nrm -rf ~\n#");
+    struct Case {
+        std::string field;
+        std::function<void(render::SubmitOptions&, const std::string&)> set;
+    } cases[] = {
+        {"the scene path", [](auto& o, const std::string& v) { o.scene = "/scenes/" + v + ".rib"; }},
+        {"--frames", [](auto& o, const std::string& v) { o.frames = "1-3" + v; }},
+        {"-o", [](auto& o, const std::string& v) { o.output = v + "f.####.exr"; }},
+        {"--partition", [](auto& o, const std::string& v) { o.partition = v; }},
+        {"the working folder", [](auto& o, const std::string& v) { o.workDir = "/work/" + v; }},
+        {"the render binary", [](auto& o, const std::string& v) { o.renderBinary = v; }},
+        {"a render option", [](auto& o, const std::string& v) { o.renderArgs = {"--res", v}; }},
+    };
+    for (const Case& c : cases)
+        for (const std::string& v : {evil, std::string("a\rb"), std::string("a\0b", 3)}) {
+            render::SubmitOptions o = base();
+            c.set(o, v);
+            EXPECT_EQ(errorOf([&] { render::slurmScript(o); }), "error: submit: " + c.field + " contains a line break or NUL; refused")
+                << c.field;
+        }
+    // #SBATCH lines are split on spaces and not unquoted: only plain characters there.
+    render::SubmitOptions o = base();
+    o.partition = "gpu --wrap=evil";
+    EXPECT_EQ(errorOf([&] { render::slurmScript(o); }),
+              "error: submit: --partition 'gpu --wrap=evil' has a character an #SBATCH line cannot carry (' '); use letters, "
+              "digits and _.,-");
+    o = base();
+    o.workDir = "/work/my farm";
+    EXPECT_EQ(errorOf([&] { render::slurmScript(o); }),
+              "error: submit: the working folder '/work/my farm' has a character an #SBATCH line cannot carry (' '); use "
+              "letters, digits and /_.,-+@%~");
+    // Quotes and $ in the scene, output and options are quoted for bash, not refused.
+    o = base();
+    o.scene = "/scenes/it's $(x).rib", o.partition = "gpu,short";
+    o.renderArgs = {"--seed", "`7`"};
+    const std::string script = render::slurmScript(o);
+    EXPECT_NE(script.find("exec '/opt/render' '/scenes/it'\\''s $(x).rib' --frames"), std::string::npos) << script;
+    EXPECT_NE(script.find(" '--seed' '`7`'\n"), std::string::npos) << script;
+    EXPECT_NE(script.find("#SBATCH --partition=gpu,short\n"), std::string::npos);
 }
 
 #include "accel/embree_scene.h"
