@@ -8,7 +8,12 @@
 #include <OpenImageIO/imageio.h>
 #include <OpenImageIO/texture.h>
 
+#include <algorithm>
+#include <atomic>
+#include <unordered_map>
+
 #include "output/oiio_backend.h"
+#include "util/files.h"
 
 namespace {
 
@@ -41,9 +46,11 @@ public:
     }
 
     std::string read(const std::string& path, Image& img) override {
+        if (const std::string why = inkray::whyNotARegularFile(path); !why.empty()) return path + ": " + why;
         auto in = OIIO::ImageInput::open(path);
         if (!in) return OIIO::geterror();
         const OIIO::ImageSpec& spec = in->spec();
+        if (const std::string why = tooLarge(spec); !why.empty()) return path + ": " + why;
         img.width = spec.width, img.height = spec.height, img.x = spec.x, img.y = spec.y;
         img.fullWidth = spec.full_width, img.fullHeight = spec.full_height;
         img.channelNames = spec.channelnames;
@@ -60,18 +67,23 @@ public:
 
     bool texture(const std::string& file, const TextureQuery& q, float s, float t, float dsdx, float dtdx, float dsdy,
                  float dtdy, int channels, float* result) override {
+        if (!acceptable(file)) return false;
         OIIO::TextureOpt opt = options(q);
         return system()->texture(OIIO::ustring(file), opt, s, t, dsdx, dtdx, dsdy, dtdy, channels, result);
     }
 
     bool environment(const std::string& file, const TextureQuery& q, const float d[3], int channels,
                      float* result) override {
+        if (!acceptable(file)) return false;
         OIIO::TextureOpt opt = options(q);
         const Imath::V3f dir(d[0], d[1], d[2]), zero(0, 0, 0);
         return system()->environment(OIIO::ustring(file), opt, dir, zero, zero, channels, result);
     }
 
-    void refreshTextures() override { system()->invalidate_all(false); }
+    void refreshTextures() override {
+        system()->invalidate_all(false);
+        ++generation_;  // files are checked again
+    }
 
     CompareStats compare(const Image& a, const Image& b, float fail, float warn) override {
         const OIIO::ImageBuf A = wrap(a), B = wrap(b);
@@ -89,6 +101,37 @@ public:
     }
 
 private:
+    // Images larger than this many values (width x height x channels, 2^30: 4 GB of
+    // floats) are refused from the header, before any pixel is read: a 74-byte PNG
+    // may claim 65535 x 65535 pixels.
+    static constexpr double kMaxImageValues = double(1u << 30);
+    static std::string tooLarge(const OIIO::ImageSpec& spec) {
+        const double values = double(spec.width) * double(spec.height) * double(std::max(1, spec.depth)) *
+                              double(std::max(1, spec.nchannels));
+        if (spec.width <= 0 || spec.height <= 0) return "has no pixels";
+        if (values > kMaxImageValues)
+            return "is " + std::to_string(spec.width) + " x " + std::to_string(spec.height) + " x " +
+                   std::to_string(spec.nchannels) + ", more than the " + std::to_string(size_t(kMaxImageValues)) +
+                   " values an image may have";
+        return "";
+    }
+    // A texture is looked up only if it is a regular file whose header is within
+    // the limit; each thread checks a file once (per refresh), without a lock.
+    std::atomic<int> generation_{0};
+    bool acceptable(const std::string& file) {
+        thread_local std::unordered_map<std::string, bool> verdicts;
+        thread_local int seen = -1;
+        if (seen != generation_.load(std::memory_order_relaxed)) verdicts.clear(), seen = generation_.load();
+        auto it = verdicts.find(file);
+        if (it != verdicts.end()) return it->second;
+        bool ok = inkray::whyNotARegularFile(file).empty();
+        if (ok) {
+            auto in = OIIO::ImageInput::open(file);
+            ok = in && tooLarge(in->spec()).empty();
+            if (!in) (void)OIIO::geterror();  // (the lookup reports the failure)
+        }
+        return verdicts[file] = ok;
+    }
     // An ImageBuf over the image's own floats (no copy).
     static OIIO::ImageBuf wrap(const Image& img) {
         OIIO::ImageSpec spec(img.width, img.height, img.channels(), OIIO::TypeDesc::FLOAT);

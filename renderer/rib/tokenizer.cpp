@@ -8,10 +8,14 @@
 #include <cstring>
 
 #include "util/diagnostics.h"
+#include "util/files.h"
 
 namespace inkray::rib {
 
 std::string readMaybeGzipped(const std::string& path) {
+    if (path != "-")
+        if (const std::string why = whyNotARegularFile(path); why == "is not a regular file")
+            ioError("cannot read '" + path + "': it " + why);
     gzFile f = path == "-" ? gzdopen(dup(0), "rb") : gzopen(path.c_str(), "rb");
     if (!f) ioError("cannot open '" + path + "': " + std::strerror(errno));
     std::string out;

@@ -14,12 +14,15 @@
 
 #include "scene/tessellate.h"
 #include "util/diagnostics.h"
+#include "util/files.h"
 
 namespace inkray::scene {
 
 namespace {
 
 std::string readFile(const std::string& path) {
+    if (const std::string why = whyNotARegularFile(path); why == "is not a regular file")
+        ioError("cannot read mesh '" + path + "': it " + why);
     std::ifstream in(path, std::ios::binary);
     if (!in) ioError("cannot open mesh '" + path + "': " + std::strerror(errno));
     std::ostringstream ss;

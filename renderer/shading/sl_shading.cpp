@@ -11,6 +11,7 @@
 #include "output/oiio_backend.h"
 #include "util/diagnostics.h"
 #include "util/hash.h"
+#include "util/files.h"
 
 namespace fs = std::filesystem;
 
@@ -52,6 +53,10 @@ std::shared_ptr<const vm::Program> compileSource(ShaderMemory& memory, const std
 }
 
 std::shared_ptr<const vm::Program> loadSlo(const std::string& path, std::string& why) {
+    if (const std::string bad = whyNotARegularFile(path); !bad.empty()) {
+        why = SourceLoc::inFile(path).diagnostic("error", "cannot read: " + bad);
+        return nullptr;
+    }
     std::ifstream in(path, std::ios::binary);
     std::stringstream ss;
     ss << in.rdbuf();

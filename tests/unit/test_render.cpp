@@ -5,6 +5,8 @@
 #include <cmath>
 #include <fstream>
 
+#include <sys/stat.h>
+
 #include "render/camera.h"
 #include "render/filter.h"
 #include "output/image_diff.h"
@@ -200,6 +202,38 @@ TEST(Render, LightsBeforeTheWorldAreInCameraSpace) {
     ASSERT_EQ(frames.size(), 2u);
     EXPECT_EQ(frames[0].lights.size(), 1u);
     EXPECT_EQ(frames[1].lights.size(), 0u);
+}
+
+// Inputs that are not regular files or claim absurd sizes are refused at once
+// (issue 18 item 9): a FIFO as an archive or a mesh, /dev/zero and a 68-byte PNG
+// that claims 65535 x 65535 pixels as textures.
+TEST(HostileInput, DevicesFifosAndHugeImageHeaders) {
+    const std::string dir = inkray::testing::tempDir("hostile_files");
+    ASSERT_EQ(mkfifo((dir + "/pipe.rib").c_str(), 0600), 0);
+    ASSERT_EQ(mkfifo((dir + "/pipe.obj").c_str(), 0600), 0);
+    auto parseFile = [&](const std::string& text) {
+        std::ofstream(dir + "/scene.rib") << text;
+        return inkray::testing::errorOf([&] {
+            scene::SceneBuilder b([](scene::SceneDesc&&) {});
+            b.parseFile(dir + "/scene.rib");
+        });
+    };
+    EXPECT_EQ(parseFile("WorldBegin\nReadArchive \"pipe.rib\"\nWorldEnd\n"),
+              "error: cannot read '" + dir + "/pipe.rib': it is not a regular file");
+    EXPECT_NE(parseFile("WorldBegin\nGeometry \"mesh\" \"string filename\" [\"pipe.obj\"]\nWorldEnd\n").find("it is not a regular file"),
+              std::string::npos);
+    // The huge PNG: a valid header and a few bytes of data.
+    const unsigned char png[] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n', 0, 0, 0, 13, 'I', 'H', 'D', 'R', 0, 0, 0xff,
+                                 0xff, 0, 0, 0xff, 0xff, 8, 0, 0, 0, 0, 0x5c, 0x6d, 0x4c, 0x8a};
+    std::ofstream(dir + "/huge.png", std::ios::binary).write(reinterpret_cast<const char*>(png), sizeof png);
+    for (const std::string& tex : {std::string("/dev/zero"), dir + "/huge.png"}) {
+        ::testing::internal::CaptureStderr();
+        auto img = renderRib("Format 16 12 1\nWorldBegin\nSurface \"paintedplastic\" \"string texturename\" [\"" + tex +
+                             "\"]\nSphere 1 -1 1 360\nWorldEnd\n");
+        const std::string err = ::testing::internal::GetCapturedStderr();
+        EXPECT_EQ(img.size(), 1u);
+        EXPECT_NE(err.find("cannot read texture \"" + tex + "\""), std::string::npos) << err;
+    }
 }
 
 TEST(Render, RayTracedShadow) {
