@@ -6,6 +6,7 @@
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfStringAttribute.h>
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -85,11 +86,28 @@ bool isDisplayFormat(const std::string& path) {
     return e == ".png" || e == ".jpg" || e == ".jpeg" || e == ".tif" || e == ".tiff" || e == ".bmp" || e == ".tga";
 }
 
+void checkCanWrite(const std::string& path) {
+    const fs::path target(path);
+    const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
+    std::error_code ec;
+    if (!fs::is_directory(dir, ec)) ioError("cannot write '" + path + "': directory '" + dir.string() + "' does not exist");
+    if (fs::is_directory(target, ec)) ioError("cannot write '" + path + "': it is a folder");
+    // The file is written beside its name and renamed into place: the folder must
+    // take new files.
+    // (A probe file rather than access(): root passes access() on read-only folders,
+    // but not on a read-only filesystem.)
+    const fs::path probe = dir / (".inkray-probe-" + std::to_string(getpid()));
+    const int fd = ::open(probe.c_str(), O_CREAT | O_EXCL | O_WRONLY | O_CLOEXEC, 0600);
+    if (fd < 0 && errno != EEXIST)
+        ioError("cannot write '" + path + "': folder '" + dir.string() + "': " + std::strerror(errno));
+    if (fd >= 0) ::close(fd), ::unlink(probe.c_str());
+}
+
 void writeImage(const std::string& path, const Image& image, const ColorManager& color) {
     fs::path target(path);
     fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
     std::error_code ec;
-    if (!fs::is_directory(dir, ec)) ioError("cannot write '" + path + "': directory '" + dir.string() + "' does not exist");
+    checkCanWrite(path);
     std::string ext = extensionOf(path);
     if (ext.empty()) ioError("cannot write '" + path + "': the file name has no extension");
     // The temporary keeps the extension so OIIO picks the same format.

@@ -12,6 +12,11 @@ namespace inkray::output {
 // Writes `image` to `path`; the format follows the extension. 8-bit formats get the
 // colour channels (R G B [A]) display-transformed; EXR keeps scene-linear floats.
 // Throws InkrayError(kExitIO) with the reason on failure; no partial file remains.
+// Throws (kExitIO) unless `path` can be written: its folder exists and is
+// writable, and it is not itself a folder or a read-only file. Checked for every
+// output before a frame renders, so a bad output is reported at once, not after it.
+void checkCanWrite(const std::string& path);
+
 void writeImage(const std::string& path, const Image& image, const ColorManager& color);
 
 // Reads any OIIO-readable image as floats.

@@ -115,6 +115,8 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o, Session& ses
             report.frames.push_back(std::move(fr));
             return;
         }
+        // Every output must be writable before the frame renders, not found out after.
+        for (const std::string& p : outputs) output::checkCanWrite(p);
         for (const std::string& p : outputs)
             if (!written.insert(p).second)
                 session.diagnostics.warning(

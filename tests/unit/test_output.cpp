@@ -9,7 +9,10 @@
 #include "output/color.h"
 #include "output/image_diff.h"
 #include "output/image_io.h"
+#include "temp_dir.h"
 #include "test_util.h"
+
+#include <unistd.h>
 
 using namespace inkray;
 using namespace inkray::output;
@@ -117,4 +120,23 @@ TEST(Diff, IdiffSemantics) {
     writeImage(pa, inf, cm);
     writeImage(pb, inf2, cm);
     EXPECT_EQ(diffImages(pa, pb, DiffOptions(), r), kDiffPass);
+}
+
+// Every output is checked before a frame renders (issue 18 item 8): a missing
+// folder, a folder named as the file, a folder that takes no new files.
+TEST(Output, CheckCanWriteBeforeRendering) {
+    const std::string dir = inkray::testing::tempDir("can_write");
+    EXPECT_EQ(inkray::testing::errorOf([&] { output::checkCanWrite(dir + "/none/x.exr"); }),
+              "error: cannot write '" + dir + "/none/x.exr': directory '" + dir + "/none' does not exist");
+    std::filesystem::create_directories(dir + "/folder.exr");
+    EXPECT_EQ(inkray::testing::errorOf([&] { output::checkCanWrite(dir + "/folder.exr"); }),
+              "error: cannot write '" + dir + "/folder.exr': it is a folder");
+    EXPECT_EQ(inkray::testing::errorOf([&] { output::checkCanWrite(dir + "/ok.exr"); }), "<no error>");
+    EXPECT_TRUE(std::filesystem::is_empty(dir + "/folder.exr"));  // (no probe left behind)
+    if (geteuid() != 0) {  // root writes into read-only folders
+        std::filesystem::create_directories(dir + "/ro");
+        std::filesystem::permissions(dir + "/ro", std::filesystem::perms::owner_read | std::filesystem::perms::owner_exec);
+        EXPECT_EQ(inkray::testing::errorOf([&] { output::checkCanWrite(dir + "/ro/x.exr"); }),
+                  "error: cannot write '" + dir + "/ro/x.exr': folder '" + dir + "/ro': Permission denied");
+    }
 }
