@@ -1,5 +1,6 @@
 #include "rib/parser.h"
 
+#include <cctype>
 #include <algorithm>
 #include <cmath>
 #include <functional>
@@ -209,6 +210,12 @@ void Parser::run(Tokenizer& tok) {
                 for (;;) {
                     Token e = tok.next();
                     if (e.kind == TokenKind::ArrayClose) break;
+                    if (e.kind == TokenKind::Request) {
+                        std::string w = e.text;
+                        for (char& ch : w) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+                        if (w == "nan" || w == "inf" || w == "infinity")
+                            sceneError(e.loc, "'" + e.text + "' is not a number (RIB writes numbers in digits)");
+                    }
                     if (e.kind == TokenKind::End || e.kind == TokenKind::Request)
                         sceneError(a.loc, "unterminated array");
                     if (e.kind == TokenKind::ArrayOpen) sceneError(e.loc, "nested arrays are not allowed");
