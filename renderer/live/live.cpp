@@ -271,7 +271,7 @@ using PostHandler = std::function<std::pair<int, std::string>(const std::string&
 
 class Server {
   public:
-    Server(State& state, int port, PostHandler post) : state_(state), post_(std::move(post)) {
+    Server(State& state, int port, PostHandler post) : state_(state), post_(std::move(post)), port_(port) {
         fd_ = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
         if (fd_ < 0)
             throw InkrayError(
@@ -314,13 +314,46 @@ class Server {
             if (poll(&p, 1, 100) <= 0) continue;
             const int c = accept4(fd_, nullptr, nullptr, SOCK_CLOEXEC);
             if (c < 0) continue;
+            // A thread per client, at most kMaxClients of them (each /events client
+            // keeps one): beyond, 503 at once, so many clients cannot exhaust threads
+            // or address space.
+            if (clients_.size() >= kMaxClients) {
+                busy(c);
+                continue;
+            }
             auto done = std::make_shared<std::atomic<bool>>(false);
-            clients_.push_back({std::thread([this, c, done] {
-                                    serve(c);
-                                    *done = true;
-                                }),
-                                done});
+            try {
+                clients_.push_back({std::thread([this, c, done] {
+                                        serve(c);
+                                        *done = true;
+                                    }),
+                                    done});
+            } catch (const std::system_error&) {  // no thread to be had
+                busy(c);
+            }
         }
+    }
+    static constexpr size_t kMaxClients = 64;
+    static void busy(int c) {
+        const timeval t{0, 200000};  // a client that does not read cannot hold the loop
+        setsockopt(c, SOL_SOCKET, SO_SNDTIMEO, &t, sizeof t);
+        reply(c, "503 Service Unavailable", "text/plain", "too many clients\n");
+        close(c);
+    }
+    // The Host a request names must be this server (127.0.0.1, localhost or [::1]
+    // with our port): a page of another site that resolves its own name to
+    // 127.0.0.1 (DNS rebinding) sends its own name and is refused.
+    bool hostAllowed(const std::string& lowerHeaders) const {
+        const size_t at = lowerHeaders.find("\r\nhost:");
+        if (at == std::string::npos) return false;
+        size_t b = at + 7, e = lowerHeaders.find("\r\n", b);
+        std::string host = lowerHeaders.substr(b, e == std::string::npos ? std::string::npos : e - b);
+        host.erase(0, host.find_first_not_of(" \t"));
+        host.erase(host.find_last_not_of(" \t") + 1);
+        const std::string port = ":" + std::to_string(port_);
+        for (const char* name : {"127.0.0.1", "localhost", "[::1]"})
+            if (host == name + port) return true;
+        return false;
     }
     static bool sendAll(int fd, const std::string& s) {
         size_t off = 0;
@@ -343,10 +376,28 @@ class Server {
             req.append(buf, size_t(n));
         }
         std::string path;
-        const bool isPost = req.rfind("POST ", 0) == 0;
+        const bool isPost = req.rfind("POST ", 0) == 0, isHead = req.rfind("HEAD ", 0) == 0;
         if (req.rfind("GET ", 0) == 0) path = req.substr(4, req.find(' ', 4) - 4);
         if (isPost) path = req.substr(5, req.find(' ', 5) - 5);
+        if (isHead) path = req.substr(5, req.find(' ', 5) - 5);
         const std::string route = path.substr(0, path.find('?'));
+        {
+            std::string lower = req.substr(0, req.find("\r\n\r\n") + 2);
+            std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char ch) { return std::tolower(ch); });
+            if (!hostAllowed(lower)) {
+                reply(c, "421 Misdirected Request", "text/plain", "this server answers only to 127.0.0.1:" + std::to_string(port_) + "\n");
+                close(c);
+                return;
+            }
+        }
+        if (isHead) {
+            // HEAD: the headers GET would send, no body (no event stream).
+            if (route == "/events") {
+                reply(c, "200 OK", "text/event-stream", "", true);
+                close(c);
+                return;
+            }
+        }
         if (isPost) {
             // The body: Content-Length bytes after the headers (at most 1 MiB).
             const size_t headerEnd = req.find("\r\n\r\n");
@@ -379,14 +430,14 @@ class Server {
             return;
         }
         if (route == "/") {
-            reply(c, "200 OK", "text/html; charset=utf-8", kPage);
+            reply(c, "200 OK", "text/html; charset=utf-8", kPage, isHead);
         } else if (route == "/state") {
             std::string body;
             {
                 std::lock_guard<std::mutex> lock(state_.mutex);
                 body = stateJson(state_);
             }
-            reply(c, "200 OK", "application/json", body);
+            reply(c, "200 OK", "application/json", body, isHead);
         } else if (route == "/image.png") {
             std::string file;
             {
@@ -397,22 +448,22 @@ class Server {
             std::stringstream ss;
             ss << in.rdbuf();
             if (file.empty() || !in)
-                reply(c, "404 Not Found", "text/plain", "no image yet\n");
+                reply(c, "404 Not Found", "text/plain", "no image yet\n", isHead);
             else
-                reply(c, "200 OK", "image/png", ss.str());
+                reply(c, "200 OK", "image/png", ss.str(), isHead);
         } else if (route == "/events") {
             events(c);
         } else {
-            reply(c, "404 Not Found", "text/plain", "not found\n");
+            reply(c, "404 Not Found", "text/plain", "not found\n", isHead);
         }
         close(c);
     }
-    static void reply(int c, const char* status, const char* type, const std::string& body) {
+    static void reply(int c, const char* status, const char* type, const std::string& body, bool headOnly = false) {
         std::ostringstream h;
         h << "HTTP/1.1 " << status << "\r\nContent-Type: " << type
           << "\r\nContent-Length: " << body.size()
           << "\r\nCache-Control: no-store\r\nConnection: close\r\n\r\n";
-        sendAll(c, h.str()) && sendAll(c, body);
+        if (sendAll(c, h.str()) && !headOnly) sendAll(c, body);
     }
     // Server-sent events: the state now, then at every change (a comment every
     // 10 s keeps the connection alive).
@@ -441,6 +492,7 @@ class Server {
 
     State& state_;
     PostHandler post_;
+    int port_ = 0;
     int fd_ = -1;
     std::atomic<bool> stop_{false};
     std::thread thread_;

@@ -110,6 +110,44 @@ try:
     first = wait_for(lambda: (s := state()) and s["image"] >= 2 and s, "first render")
     check(first is not None and first["errors"] == [], "first render without errors")
 
+    # Issue 18: the Host must be this server (DNS rebinding), HEAD is answered, and
+    # clients beyond the cap get 503 instead of a thread each.
+    import socket
+    def raw(request, read_all=True):
+        c = socket.create_connection(("127.0.0.1", port), timeout=5)
+        c.sendall(request.encode())
+        data = b""
+        while read_all:
+            chunk = c.recv(65536)
+            if not chunk:
+                break
+            data += chunk
+        c.close()
+        return data.decode(errors="replace")
+    evil = raw("GET /state HTTP/1.1\r\nHost: attacker.example:%d\r\n\r\n" % port)
+    check(evil.startswith("HTTP/1.1 421"), "a foreign Host is refused: %r" % evil[:40])
+    check(raw("GET /state HTTP/1.1\r\n\r\n").startswith("HTTP/1.1 421"), "no Host is refused")
+    head = raw("HEAD /state HTTP/1.1\r\nHost: localhost:%d\r\n\r\n" % port)
+    check(head.startswith("HTTP/1.1 200") and head.endswith("\r\n\r\n") and "Content-Length:" in head,
+          "HEAD answers with headers only: %r" % head[-60:])
+    held = []
+    for _ in range(70):
+        c = socket.create_connection(("127.0.0.1", port), timeout=5)
+        c.sendall(("GET /events HTTP/1.1\r\nHost: 127.0.0.1:%d\r\n\r\n" % port).encode())
+        held.append(c)
+    time.sleep(1.0)
+    busy = 0
+    for c in held:
+        c.settimeout(0.2)
+        try:
+            busy += c.recv(64).startswith(b"HTTP/1.1 503")
+        except Exception:
+            pass
+    check(busy >= 6, "clients beyond 64 get 503 (%d did)" % busy)
+    for c in held:
+        c.close()
+    check(wait_for(lambda: state(), "the server answers after the crowd") is not None, "still serving")
+
     wd = "http://127.0.0.1:%d" % dport
     for _ in range(100):
         try:
