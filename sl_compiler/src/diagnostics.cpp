@@ -1,5 +1,7 @@
 #include "diagnostics.h"
 
+#include "inkray/slc/compiler.h"
+
 namespace inkray::sl {
 
 std::shared_ptr<const std::string> SourceFiles::add(const std::string& name, std::string text) {
@@ -42,9 +44,8 @@ void Diagnostics::print(std::ostream& out) const {
         if (!sources_) continue;
         std::string src = sources_->line(list_[i].loc);
         if (src.empty()) continue;
-        out << "  " << src << "\n  ";
-        for (int c = 1; c < list_[i].loc.column; ++c) out << (c - 1 < int(src.size()) && src[size_t(c - 1)] == '\t' ? '\t' : ' ');
-        out << "^\n";
+        const auto [shown, caret] = slc::quoteSourceLine(src, list_[i].loc.column);
+        out << "  " << shown << "\n  " << caret << "\n";
     }
 }
 

@@ -92,6 +92,22 @@ Result compileFile(const std::string& path, const Options& options) {
     return compile(preprocessFile(path, options));
 }
 
+std::pair<std::string, std::string> quoteSourceLine(const std::string& line, int column) {
+    constexpr size_t kWidth = 160, kBefore = 70;
+    size_t col = size_t(std::max(1, column)) - 1;
+    std::string shown = line, prefix;
+    if (line.size() > kWidth) {
+        const size_t start = col > kBefore ? col - kBefore : 0;
+        shown = line.substr(start, kWidth);
+        if (start > 0) prefix = "...", col = col - start + 3;
+        if (start + kWidth < line.size()) shown += "...";
+        shown = prefix + shown;
+    }
+    std::string caret;
+    for (size_t c = 0; c < col; ++c) caret += c < shown.size() && shown[c] == '\t' ? '\t' : ' ';
+    return {shown, caret + "^"};
+}
+
 Result compileText(const std::string& text, const std::string& name, const Options& options) {
     sl::SourceFiles sources;
     sl::Diagnostics diags(&sources);

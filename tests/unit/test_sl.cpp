@@ -4,6 +4,8 @@
 // -O2, defined values, the step budget) and in renders (the analytic matte test).
 #include <gtest/gtest.h>
 
+#include "inkray/slc/compiler.h"
+
 #include <cfloat>
 #include <cmath>
 #include <cstring>
@@ -246,6 +248,20 @@ TEST(SlErrors, BombsAreCapped) {
         calls += "float f" + std::to_string(i) + "(float x) { return f" + std::to_string(i - 1) + "(x) + f" + std::to_string(i - 1) + "(x + 1); }\n";
     calls += "surface t() { Ci = f39(u); }\n";
     EXPECT_EQ(firstError(calls), "t.sl:41:1: error: shader 't' is larger than 2097152 instructions once its function calls are inlined");
+}
+
+// The source line under a diagnostic: whole when short; a window around the column
+// when long, the caret under the same character.
+TEST(SlErrors, QuotedSourceLines) {
+    EXPECT_EQ(slc::quoteSourceLine("Ci = x;", 6), (std::pair<std::string, std::string>{"Ci = x;", "     ^"}));
+    EXPECT_EQ(slc::quoteSourceLine("\tCi = x;", 7).second, "\t     ^");
+    std::string line(1000, 'a');
+    line[500] = 'X';
+    const auto [shown, caret] = slc::quoteSourceLine(line, 501);
+    EXPECT_LE(shown.size(), 170u);
+    EXPECT_EQ(shown.substr(0, 3), "...");
+    EXPECT_EQ(shown.substr(shown.size() - 3), "...");
+    EXPECT_EQ(shown[caret.size() - 1], 'X');
 }
 
 TEST(SlErrors, SeveralErrorsInOneFile) {

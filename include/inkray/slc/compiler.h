@@ -64,4 +64,10 @@ Result compileFile(const std::string& path, const Options& options);
 // `name` stands for the file in locations.
 Result compileText(const std::string& text, const std::string& name, const Options& options);
 
+// The source line of a diagnostic and a caret under `column` (1-based), as two
+// lines without their newline. A line longer than a terminal shows a window
+// around the column, with "..." where it is cut (a hostile one-line file would
+// otherwise be echoed whole).
+std::pair<std::string, std::string> quoteSourceLine(const std::string& line, int column);
+
 }  // namespace inkray::slc

@@ -72,8 +72,8 @@ void formulaErrors(const slc::Result& result, int formulaLine, const std::string
         m << "Attribute \"strokes\" \"" << which << "\": " << d.text;
         if (d.loc.line == formulaLine) {
             const int col = std::max(1, d.loc.column);
-            m << " (column " << col << " of the formula)\n    " << text << "\n    "
-              << std::string(size_t(col - 1), ' ') << "^";
+            const auto [shown, caret] = slc::quoteSourceLine(text, col);
+            m << " (column " << col << " of the formula)\n    " << shown << "\n    " << caret;
         }
         out.push_back({loc, m.str(), true});
         return;  // the first error is the useful one
