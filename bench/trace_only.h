@@ -34,12 +34,14 @@ inline double median(std::vector<double> v) {
 }
 
 // Primary rays per 16x16 tile in 4x4 packets, then shadow rays for the hits toward
-// the first light: the work a renderer cannot avoid.
+// the first light (if there is one): the work a renderer cannot avoid.
 inline double traceOnly(const scene::SceneDesc& s, const accel::EmbreeScene& es, int threads, uint64_t* hitsOut) {
     render::CameraModel cam(s.options, s.camera);
     const int W = s.options.xres, H = s.options.yres, T = 16;
     const int tx = (W + T - 1) / T, ty = (H + T - 1) / T;
-    V3f lightDir = (s.lights[0].from - s.lights[0].to).normalized();
+    // Without a light: the camera rays alone.
+    const bool lit = !s.lights.empty();
+    V3f lightDir = lit ? (s.lights[0].from - s.lights[0].to).normalized() : V3f(0, 0, 1);
     std::atomic<uint64_t> hits{0};
     auto t0 = std::chrono::steady_clock::now();
     tbb::task_arena arena(threads);
@@ -70,7 +72,7 @@ inline double traceOnly(const scene::SceneDesc& s, const accel::EmbreeScene& es,
                             }
                         rtcIntersect16(valid, es.handle(), &ctx, &rh);
                         for (k = 0; k < 16; ++k) {
-                            if (valid[k] != -1 || rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
+                            if (!lit || valid[k] != -1 || rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
                             float t = rh.ray.tfar[k];
                             float ngx = rh.hit.Ng_x[k], ngy = rh.hit.Ng_y[k], ngz = rh.hit.Ng_z[k];
                             // Like the renderer, only surfaces facing the light (on the

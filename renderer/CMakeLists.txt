@@ -27,7 +27,8 @@ target_link_libraries(inkray_scene PUBLIC inkray_rib inkray_osd)
 # vm.cpp runs programs and dispatches; each op family's handlers are in ops_*.cpp.
 set(inkray_vm_sources shading/vm/vm.cpp shading/vm/ops_arith.cpp shading/vm/ops_geometry.cpp
   shading/vm/ops_matrix.cpp shading/vm/ops_colour.cpp shading/vm/ops_noise.cpp shading/vm/ops_texture.cpp
-  shading/vm/ops_messages.cpp shading/vm/ops_lights.cpp shading/vm/noise_batch.cpp)
+  shading/vm/ops_messages.cpp shading/vm/ops_lights.cpp shading/vm/ops_occlusion.cpp
+  shading/vm/noise_batch.cpp)
 add_library(inkray_vm STATIC shading/shading_points.cpp ${inkray_vm_sources})
 target_link_libraries(inkray_vm PUBLIC inkray_scene inkray_bytecode)
 # Same floating-point results whichever loop (vector or scalar tail) a lane runs in.

@@ -8,6 +8,7 @@
 
 #include "util/diagnostics.h"
 #include "util/hash.h"
+#include "util/math.h"
 
 namespace inkray::accel {
 
@@ -267,9 +268,26 @@ void EmbreeScene::occluded(size_t n, const float* ox, const float* oy, const flo
     }
 }
 
+V3f EmbreeScene::frontNormal(const RTCHit& h) const {
+    // Embree's Ng for world-space meshes (the same (p1-p0)x(p2-p0) as RenderMan's),
+    // from the vertices for instances.
+    const unsigned inst = h.instID[0];
+    const scene::Mesh& m = mesh(inst, h.geomID);
+    V3f ng;
+    if (const M44d* toWorld = instanceTransform(inst)) {
+        const uint32_t* idx = &m.indices[3 * size_t(h.primID)];
+        const V3f &p0 = m.P[idx[0]], &p1 = m.P[idx[1]], &p2 = m.P[idx[2]];
+        ng = xformNormal(*instanceInverse(inst), (p1 - p0).cross(p2 - p0));
+        if (toWorld->determinant() < 0) ng = -ng;
+    } else {
+        ng = V3f(h.Ng_x, h.Ng_y, h.Ng_z);
+    }
+    return m.flipNormals ? -ng : ng;
+}
+
 void EmbreeScene::intersect(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
                             const float* dy, const float* dz, float tnear, float tfar, RTCHit* hits,
-                            float* tHit, unsigned mask, bool coherent) const {
+                            float* tHit, unsigned mask, bool coherent, const float* tfarEach) const {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     ctx.flags = coherent ? contextFlags() : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
@@ -282,7 +300,7 @@ void EmbreeScene::intersect(size_t n, const float* ox, const float* oy, const fl
             valid[k] = k < m ? -1 : 0;
             rh.ray.org_x[k] = ox[i], rh.ray.org_y[k] = oy[i], rh.ray.org_z[k] = oz[i];
             rh.ray.dir_x[k] = dx[i], rh.ray.dir_y[k] = dy[i], rh.ray.dir_z[k] = dz[i];
-            rh.ray.tnear[k] = tnear, rh.ray.tfar[k] = tfar;
+            rh.ray.tnear[k] = tnear, rh.ray.tfar[k] = tfarEach ? tfarEach[i] : tfar;
             rh.ray.time[k] = 0, rh.ray.mask[k] = mask, rh.ray.id[k] = unsigned(k), rh.ray.flags[k] = 0;
             rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
             rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;

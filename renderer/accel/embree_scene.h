@@ -89,13 +89,16 @@ public:
                   const float* dy, const float* dz, const float* tnear, const float* tfar,
                   float* visible, unsigned mask = kShadowRays) const;
 
-    // Closest hits for n rays (origin, direction; one tnear and tfar for all), 16 at
-    // a time: hits[i] and tHit[i] (the hit distance); hits[i].geomID is
-    // RTC_INVALID_GEOMETRY_ID where ray i hits nothing. `coherent`: camera-ray
-    // packets (contextFlags()); false for scattered rays.
+    // Closest hits for n rays (origin, direction; one tnear and tfar for all, or
+    // tfarEach[i] per ray when given), 16 at a time: hits[i] and tHit[i] (the hit
+    // distance); hits[i].geomID is RTC_INVALID_GEOMETRY_ID where ray i hits nothing.
+    // `coherent`: camera-ray packets (contextFlags()); false for scattered rays.
     void intersect(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
                    const float* dy, const float* dz, float tnear, float tfar, RTCHit* hits, float* tHit,
-                   unsigned mask = kCameraRays, bool coherent = true) const;
+                   unsigned mask = kCameraRays, bool coherent = true, const float* tfarEach = nullptr) const;
+    // World-space geometric normal of a hit, facing the side RenderMan calls the
+    // front (Orientation and Sides applied), not normalized.
+    V3f frontNormal(const RTCHit& h) const;
 
     size_t triangleCount() const { return triangles_; }
 

@@ -72,16 +72,18 @@ struct EmbreeTracer : shading::Tracer {
         rays += n;
         scene->occluded(n, ox, oy, oz, dx, dy, dz, tn, tf, vis);
     }
+    void occludedSides(size_t n, const float* ox, const float* oy, const float* oz, const float* dx, const float* dy,
+                       const float* dz, const float* tn, const float* tf, int sides, float* vis) const override;
     void trace(size_t n, const float* ox, const float* oy, const float* oz, const float* dx, const float* dy,
-               const float* dz, int depth, float* rgb) const override {
-        traceLayers(n, ox, oy, oz, dx, dy, dz, depth, 0, rgb, nullptr);
+               const float* dz, const float* tfar, int depth, float* rgb, float* alpha) const override {
+        traceLayers(n, ox, oy, oz, dx, dy, dz, depth, 0, rgb, alpha, tfar);
     }
     // Shades the first hits of the rays, and behind partly transparent ones (Oi < 1)
     // the next surfaces, up to kMaxLayers deep, composited front to back. `alpha`
     // (optional) receives the accumulated opacity.
     static constexpr int kMaxLayers = 16;
     void traceLayers(size_t n, const float* ox, const float* oy, const float* oz, const float* dx, const float* dy,
-                     const float* dz, int depth, int layer, float* rgb, float* alpha) const;
+                     const float* dz, int depth, int layer, float* rgb, float* alpha, const float* tfar = nullptr) const;
 };
 
 // Where rays that passed through partly transparent surfaces continue: a little
@@ -307,20 +309,8 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
         rays.ray(s, O, D);
         const float t = tHit[s];
         const V3f P = O + D * t;
-        // Geometric normal: Embree's for world-space meshes (the same (p1-p0)x(p2-p0)
-        // as RenderMan's), from the vertices for instances.
-        V3f ng;
-        const M44d* toInst = nullptr;
-        if (toWorld) {
-            toInst = es.instanceInverse(inst);
-            const V3f &p0 = m.P[idx[0]], &p1 = m.P[idx[1]], &p2 = m.P[idx[2]];
-            ng = xformNormal(*toInst, (p1 - p0).cross(p2 - p0));
-            if (toWorld->determinant() < 0) ng = -ng;
-        } else {
-            ng = V3f(h.Ng_x, h.Ng_y, h.Ng_z);
-        }
-        if (m.flipNormals) ng = -ng;
-        ng = normalizedOr(ng, V3f(0, 0, 1));
+        const M44d* toInst = toWorld ? es.instanceInverse(inst) : nullptr;
+        const V3f ng = normalizedOr(es.frontNormal(h), V3f(0, 0, 1));
         b.P.set(k, P);
         b.Ng.set(k, ng);
         b.I.set(k, D * t);
@@ -418,8 +408,50 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
             if (has[k]) b.t[k] = tmp[k];
 }
 
+void EmbreeTracer::occludedSides(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
+                                 const float* dy, const float* dz, const float* tn, const float* tf, int sides,
+                                 float* vis) const {
+    if ((sides & 3) == 3) return occluded(n, ox, oy, oz, dx, dy, dz, tn, tf, vis);
+    rays += n;
+    // Closest hits; a ray whose hit is on a side that does not count goes on from
+    // just beyond it (a few times: each pass is one more surface along the ray).
+    std::vector<uint32_t> live(n);
+    std::vector<float> buf(n * 8);
+    std::vector<RTCHit> hits(n);
+    for (size_t i = 0; i < n; ++i) live[i] = uint32_t(i), vis[i] = 1;
+    float *Ox = buf.data(), *Oy = Ox + n, *Oz = Oy + n, *Dx = Oz + n, *Dy = Dx + n, *Dz = Dy + n, *Tf = Dz + n,
+          *Th = Tf + n;
+    for (size_t i = 0; i < n; ++i) {
+        const float t0 = tn ? tn[i] : 0.f;
+        Ox[i] = ox[i] + dx[i] * t0, Oy[i] = oy[i] + dy[i] * t0, Oz[i] = oz[i] + dz[i] * t0;
+        Dx[i] = dx[i], Dy[i] = dy[i], Dz[i] = dz[i], Tf[i] = tf[i] - t0;
+    }
+    for (int pass = 0; pass < 8 && !live.empty(); ++pass) {
+        // Buffer slot j holds ray live[j]; the rays that go on move down to the front.
+        const size_t m = live.size();
+        scene->intersect(m, Ox, Oy, Oz, Dx, Dy, Dz, 0, INFINITY, hits.data(), Th, accel::kShadowRays, false, Tf);
+        size_t next = 0;
+        for (size_t j = 0; j < m; ++j) {
+            if (hits[j].geomID == RTC_INVALID_GEOMETRY_ID) continue;
+            const V3f ng = scene->frontNormal(hits[j]);
+            const bool front = ng.dot(V3f(Dx[j], Dy[j], Dz[j])) < 0;
+            if (sides & (front ? kFrontSide : kBackSide)) {
+                vis[live[j]] = 0;
+                continue;
+            }
+            const V3f P(Ox[j] + Dx[j] * Th[j], Oy[j] + Dy[j] * Th[j], Oz[j] + Dz[j] * Th[j]);
+            const float eps = 1e-4f * (1 + std::max({std::fabs(P.x), std::fabs(P.y), std::fabs(P.z)}));
+            Ox[next] = P.x + Dx[j] * eps, Oy[next] = P.y + Dy[j] * eps, Oz[next] = P.z + Dz[j] * eps;
+            Dx[next] = Dx[j], Dy[next] = Dy[j], Dz[next] = Dz[j], Tf[next] = Tf[j] - Th[j] - eps;
+            live[next++] = live[j];
+        }
+        live.resize(next);
+    }
+}
+
 void EmbreeTracer::traceLayers(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
-                               const float* dy, const float* dz, int depth, int layer, float* rgb, float* alpha) const {
+                               const float* dy, const float* dz, int depth, int layer, float* rgb, float* alpha,
+                               const float* tfar) const {
     rays += n;
     auto& perDepth = bounces.local();
     const size_t slot = size_t(depth) * (kMaxLayers + 1) + size_t(layer);
@@ -430,7 +462,7 @@ void EmbreeTracer::traceLayers(size_t n, const float* ox, const float* oy, const
     B.tHit.resize(n);
     B.hitIndex.clear();
     scene->intersect(n, ox, oy, oz, dx, dy, dz, 0, INFINITY, B.hits.data(), B.tHit.data(), accel::kCameraRays,
-                     false);
+                     false, tfar);
     const V3f bg = desc->options.background;
     for (size_t i = 0; i < n; ++i) {
         rgb[3 * i] = bg.x, rgb[3 * i + 1] = bg.y, rgb[3 * i + 2] = bg.z;
@@ -456,14 +488,16 @@ void EmbreeTracer::traceLayers(size_t n, const float* ox, const float* oy, const
     std::vector<float> buf;
     const size_t m = transparentHits(B.batch, B.outs, which, buf);
     if (!m) return;
-    std::vector<float> behind(3 * m), behindAlpha(m), oi(3 * m);
+    std::vector<float> behind(3 * m), behindAlpha(m), oi(3 * m), rest;
+    if (tfar) rest.resize(m);
     for (size_t j = 0; j < m; ++j) {
         const V3f o = B.outs.Oi.get(which[j]);
         oi[3 * j] = o.x, oi[3 * j + 1] = o.y, oi[3 * j + 2] = o.z;
         which[j] = B.hitIndex[which[j]];  // ray index: B is reused by the next layer
+        if (tfar) rest[j] = std::max(0.f, tfar[which[j]] - B.tHit[which[j]]);
     }
     traceLayers(m, buf.data(), buf.data() + m, buf.data() + 2 * m, buf.data() + 3 * m, buf.data() + 4 * m,
-                buf.data() + 5 * m, depth, layer + 1, behind.data(), behindAlpha.data());
+                buf.data() + 5 * m, depth, layer + 1, behind.data(), behindAlpha.data(), tfar ? rest.data() : nullptr);
     for (size_t j = 0; j < m; ++j) {
         const size_t i = which[j];
         for (int c = 0; c < 3; ++c) rgb[3 * i + size_t(c)] += (1 - oi[3 * j + size_t(c)]) * behind[3 * j + size_t(c)];

@@ -80,12 +80,24 @@ public:
     virtual void occluded(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
                           const float* dy, const float* dz, const float* tnear, const float* tfar,
                           float* visible) const = 0;
-    // The colour seen along each ray (shaded at the first hit, `depth` bounces from
-    // the camera), or the background where it escapes: 3 floats per ray in rgb.
+    // As occluded(), counting only hits on the given sides of surfaces (kFrontSide,
+    // kBackSide; the front is where N points): the rays go on through the others.
+    static constexpr int kFrontSide = 1, kBackSide = 2;
+    virtual void occludedSides(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
+                               const float* dy, const float* dz, const float* tnear, const float* tfar, int sides,
+                               float* visible) const {
+        (void)sides;
+        occluded(n, ox, oy, oz, dx, dy, dz, tnear, tfar, visible);
+    }
+    // The colour seen along each ray (shaded at the first hit within tfar[i], or
+    // anywhere when tfar is null, `depth` bounces from the camera), or the background
+    // where it escapes: 3 floats per ray in rgb. alpha (optional) receives the
+    // coverage: 0 where the ray escaped.
     virtual void trace(size_t n, const float* ox, const float* oy, const float* oz, const float* dx, const float* dy,
-                       const float* dz, int depth, float* rgb) const {
-        (void)ox, (void)oy, (void)oz, (void)dx, (void)dy, (void)dz, (void)depth;
+                       const float* dz, const float* tfar, int depth, float* rgb, float* alpha) const {
+        (void)ox, (void)oy, (void)oz, (void)dx, (void)dy, (void)dz, (void)tfar, (void)depth;
         std::fill(rgb, rgb + 3 * n, 0.f);
+        if (alpha) std::fill(alpha, alpha + n, 0.f);
     }
 };
 

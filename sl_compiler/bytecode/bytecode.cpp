@@ -459,6 +459,11 @@ struct Verifier {
             case Op::Shadow:
                 need(isFloat(S(pc, 0)) && isTrip(S(pc, 2)), "float, name, point");
                 return;
+            case Op::Occlusion: case Op::IndirectDiffuse:
+                need((in.op == Op::Occlusion ? isFloat(S(pc, 0)) : isTrip(S(pc, 0))) && isTrip(S(pc, 1)) && isTrip(S(pc, 2)) &&
+                         isFloat(S(pc, 3)),
+                     "result, point, normal, samples");
+                return;
             case Op::Texture:
                 need(floatOrTrip(S(pc, 0)) && isFloat(S(pc, 2)) && isFloat(S(pc, 3)), "texture(name, s, t)");
                 return;

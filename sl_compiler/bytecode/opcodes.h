@@ -156,6 +156,8 @@ enum class SplineBasis : uint8_t { CatmullRom, Bezier, BSpline, Hermite, Power, 
     X(Trace, "wrr", Custom, kNeedsPoints, rays, "d = colour seen along the ray from a in direction b")                 \
     X(Transmission, "wrr", Custom, kNeedsPoints, rays, "d = visibility between points a and b (0 or 1)")               \
     X(Shadow, "wsr*", Custom, kNeedsPoints, rays, "d = 1 - transmission from b to the current light; then name, value pairs") \
+    X(Occlusion, "wrrr*", Custom, kNeedsPoints, hemisphere, "d = fraction of the cone about normal b seen from a that is blocked; c rays; then name, value pairs") \
+    X(IndirectDiffuse, "wrrr*", Custom, kNeedsPoints, hemisphere, "d = mean colour seen over the cone about normal b from a; c rays; then name, value pairs") \
     X(Texture, "wsrr*", Custom, kNeedsPoints, texture, "d = texture file a at (b, c), channels by d's size; then name, value pairs") \
     X(Environment, "wsr*", Custom, kNeedsPoints, texture, "d = environment map a in direction b; then name, value pairs") \
     X(Concat, "ws*", Custom, kPure | kUniformResult, strings, "d = strings joined")                                    \

@@ -434,7 +434,10 @@ bool Gen::builtin(const Expr& e, const std::string& name, std::vector<Val>& args
         result = op(Op::Transmission, Type::Color, {args[0], args[1]}, loc);
         return true;
     }
-    auto paramPairs = [&](size_t from, std::vector<Val>& out) {
+    static const std::set<std::string> textureParams = {"blur", "width", "swidth", "twidth", "fill", "filter",
+                                                        "firstchannel", "samples", "bias"};
+    auto paramPairs = [&](size_t from, std::vector<Val>& out, const std::set<std::string>* knownNames = nullptr) {
+        const std::set<std::string>& known = knownNames ? *knownNames : textureParams;
         for (size_t i = from; i < n; i += 2) {
             if (args[i].type != Type::String || !isConst(args[i])) {
                 diags_.error(argLoc(i), name + "(): expected a parameter name string, got " + typeText(args[i]));
@@ -444,8 +447,6 @@ bool Gen::builtin(const Expr& e, const std::string& name, std::vector<Val>& args
                 diags_.error(argLoc(i), name + "(): parameter \"" + constStringOf(args[i]) + "\" has no value");
                 return false;
             }
-            static const std::set<std::string> known = {"blur", "width", "swidth", "twidth", "fill", "filter", "firstchannel",
-                                                        "samples", "bias"};
             if (!known.count(constStringOf(args[i])))
                 diags_.warning(argLoc(i), name + "(): parameter \"" + constStringOf(args[i]) + "\" is ignored");
             out.push_back(args[i]);
@@ -491,6 +492,38 @@ bool Gen::builtin(const Expr& e, const std::string& name, std::vector<Val>& args
         std::vector<Val> ops{S(0), args[1]};
         if (!paramPairs(2, ops)) return result = poison(), true;
         result = op(Op::Shadow, Type::Float, ops, loc);
+        return true;
+    }
+    if (name == "occlusion" || name == "indirectdiffuse") {
+        // occlusion(P, N, samples, ...) and indirectdiffuse(P, N, samples, ...), ray
+        // traced. The older occlusion(mapname, P, N, samples, ...) form (Aqsis, PRMan
+        // 12) is read too: the map is not needed, the rays answer the same question.
+        size_t at = 0;
+        if (name == "occlusion" && n >= 1 && args[0].type == Type::String && !args[0].arr) {
+            diags_.warning(argLoc(0), "occlusion(): the map name is ignored: occlusion is ray traced");
+            at = 1;
+        }
+        if (n < at + 2 || !isTriple(args[at].type) || !isTriple(args[at + 1].type) || args[at].arr || args[at + 1].arr)
+            return badArgs();
+        std::vector<Val> ops{args[at], args[at + 1]};
+        size_t from = at + 2;
+        if (from < n && args[from].type != Type::String) ops.push_back(F(from++));
+        else ops.push_back(constFloat(0));  // 0: the default count
+        static const std::set<std::string> known = {"maxdist", "coneangle", "bias", "hitsides", "adaptive",
+                                                    "minsamples", "distribution", "samples", "environmentmap"};
+        if (!paramPairs(from, ops, &known)) return result = poison(), true;
+        for (size_t i = from; i + 1 < n; i += 2) {
+            const std::string p = constStringOf(args[i]);
+            if ((p != "hitsides" && p != "distribution") || !isConst(args[i + 1])) continue;
+            if (args[i + 1].type != Type::String) return fail("\"" + p + "\" takes a string");
+            const std::string v = constStringOf(args[i + 1]);
+            if (p == "hitsides" && v != "front" && v != "back" && v != "both")
+                return fail("\"hitsides\" is \"front\", \"back\" or \"both\", not \"" + v + "\"");
+            if (p == "distribution" && v != "cosine" && v != "uniform")
+                return fail("\"distribution\" is \"cosine\" or \"uniform\", not \"" + v + "\"");
+        }
+        result = op(name == "occlusion" ? Op::Occlusion : Op::IndirectDiffuse,
+                    name == "occlusion" ? Type::Float : Type::Color, ops, loc);
         return true;
     }
 
@@ -559,7 +592,7 @@ bool Gen::builtin(const Expr& e, const std::string& name, std::vector<Val>& args
         return true;
     }
     static const std::set<std::string> unsupported = {"displacement", "atmosphere", "incident", "opposite", "bake",
-                                                       "gather", "occlusion", "indirectdiffuse", "photonmap", "textureinfo",
+                                                       "gather", "photonmap", "textureinfo",
                                                        "visibility", "rayinfo", "caustic", "subsurface"};
     if (unsupported.count(name)) return fail("not supported by inkray");
     return false;

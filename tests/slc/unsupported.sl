@@ -1,7 +1,7 @@
 /* Constructs inkray does not support are errors, never wrong output. */
 surface unsupported()
 {
-    Ci = occlusion(P, N) + indirectdiffuse(P, N, 16);
+    Ci = photonmap("caustics", P, N) + bake("baked", s, t, Ci);
     illuminance(P) {
         break;
     }

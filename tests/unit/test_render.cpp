@@ -285,6 +285,103 @@ TEST(Render, VisibilityAttributes) {
     EXPECT_GT(channel(alsoHidden[0], 100, 100, "R"), 0.99f);  // plane, unshadowed
 }
 
+// occlusion() and indirectdiffuse() against form factors known in closed form: a
+// unit sphere whose centre is D from a point of a plane, seen at angle theta from
+// the plane's normal, covers cos(theta) / D^2 of the cosine-weighted hemisphere
+// (while it stays wholly above the horizon); a disc of radius r at height h on the
+// normal's axis covers r^2 / (h^2 + r^2).
+namespace {
+
+std::string hemisphereScene(const std::string& dir, const std::string& surface, const std::string& occluder,
+                            const std::string& extra = "") {
+    std::ofstream(dir + "/ao.sl") << "surface ao(float samples = 256; string sides = \"both\"; float maxdist = 1e30;) {\n"
+                                     "    normal Nf = faceforward(normalize(N), I);\n"
+                                     "    Ci = 1 - occlusion(P, Nf, samples, \"hitsides\", sides, \"maxdist\", maxdist);\n}\n";
+    std::ofstream(dir + "/bounce.sl") << "surface bounce(float samples = 256;) {\n"
+                                         "    Ci = indirectdiffuse(P, faceforward(normalize(N), I), samples);\n}\n";
+    std::ofstream(dir + "/glow.sl") << "surface glow() { Ci = Cs; }\n";
+    // Orthographic, looking straight down at the plane y = 0: pixel (px, py) of 200
+    // sees (-4 + 8 (px + 0.5) / 200, 0, 4 - 8 (py + 0.5) / 200).
+    return "Option \"searchpath\" \"shader\" [\"" + dir + ":&\"]\nFormat 200 200 1\nPixelSamples 1 1\n" + extra +
+           "Display \"x.exr\" \"exr\" \"rgba\"\nProjection \"orthographic\"\nScreenWindow -4 4 -4 4\n"
+           "Rotate -90 1 0 0\nTranslate 0 -10 0\nWorldBegin\nAttributeBegin\n" + surface +
+           "\nPolygon \"P\" [-100 0 -100  100 0 -100  100 0 100  -100 0 100]\nAttributeEnd\n"
+           "AttributeBegin\nTranslate 0 2 0\n" + occluder + "\nAttributeEnd\nWorldEnd\n";
+}
+
+double worldX(int px) { return -4 + 8 * (px + 0.5) / 200; }
+double worldZ(int py) { return 4 - 8 * (py + 0.5) / 200; }
+
+}  // namespace
+
+TEST(Render, AmbientOcclusionOfASphereAboveAPlane) {
+    const std::string dir = inkray::testing::tempDir("occlusion_sphere");
+    // Hidden from the camera, the sphere still occludes (occlusion rays are shadow rays).
+    auto img = renderRib(hemisphereScene(dir, "Surface \"ao\"",
+                                         "Attribute \"visibility\" \"int camera\" [0]\nSphere 1 -1 1 360"));
+    double sum = 0, sum2 = 0;
+    int n = 0;
+    for (int py = 0; py < 200; ++py)
+        for (int px = 0; px < 200; ++px) {
+            const double x = worldX(px), z = worldZ(py), D = std::sqrt(x * x + z * z + 4), c = 2 / D;
+            if (std::acos(c) + std::asin(1 / D) > M_PI / 2) continue;  // partly below the horizon
+            const double e = channel(img[0], px, py, "R") - (1 - c / (D * D));
+            sum += e, sum2 += e * e, ++n;
+        }
+    ASSERT_GT(n, 30000);
+    // Unbiased (the tessellated sphere is a little smaller than the true one) and
+    // stratified: the error of 256 rays is well under a binomial's 0.02.
+    EXPECT_NEAR(sum / n, 0, 0.002);
+    EXPECT_LT(std::sqrt(sum2 / n), 0.006);
+    // Straight under the centre: 1 / 2^2 of the hemisphere.
+    double centre = 0;
+    for (int py = 98; py < 102; ++py)
+        for (int px = 98; px < 102; ++px) centre += channel(img[0], px, py, "R") / 16;
+    EXPECT_NEAR(centre, 0.75, 0.005);
+    // The same bits for one thread and two.
+    auto one = renderRib(hemisphereScene(dir, "Surface \"ao\" \"float samples\" [64]", "Sphere 1 -1 1 360"), 1);
+    auto two = renderRib(hemisphereScene(dir, "Surface \"ao\" \"float samples\" [64]", "Sphere 1 -1 1 360"), 2);
+    EXPECT_TRUE(std::equal(one[0].pixels.begin(), one[0].pixels.end(), two[0].pixels.begin()));
+}
+
+TEST(Render, OcclusionHitSidesAndMaxDist) {
+    const std::string dir = inkray::testing::tempDir("occlusion_sides");
+    // A disc of radius 1 at height 2 whose front faces up: the plane sees its back.
+    const std::string disc = "Attribute \"visibility\" \"int camera\" [0]\nRotate -90 1 0 0\nDisk 0 1 360";
+    auto at = [&](const std::string& params) {
+        auto img = renderRib(hemisphereScene(dir, "Surface \"ao\" " + params, disc));
+        double v = 0;
+        for (int py = 98; py < 102; ++py)
+            for (int px = 98; px < 102; ++px) v += channel(img[0], px, py, "R") / 16;
+        return 1 - v;
+    };
+    EXPECT_NEAR(at(""), 0.2, 0.006);
+    EXPECT_NEAR(at("\"string sides\" [\"back\"]"), 0.2, 0.006);
+    EXPECT_EQ(at("\"string sides\" [\"front\"]"), 0);
+    EXPECT_EQ(at("\"float maxdist\" [1.9]"), 0);
+    EXPECT_NEAR(at("\"float maxdist\" [2.5]"), 0.2, 0.006);
+}
+
+TEST(Render, IndirectDiffuseFromAGlowingSphere) {
+    const std::string dir = inkray::testing::tempDir("indirect_sphere");
+    // A constant-coloured sphere above the plane; escaping rays see black, not the
+    // background colour.
+    auto img = renderRib(hemisphereScene(dir, "Surface \"bounce\"",
+                                         "Color [1 0.5 0.25]\nSurface \"glow\"\nSphere 1 -1 1 360",
+                                         "Option \"inkray\" \"color background\" [0.3 0.3 0.3]\n"));
+    // Off to the side (x = 2.5, z = 0; the camera looks past the sphere there).
+    const int px = 137;  // x = 1.5
+    const double D = std::sqrt(1.5 * 1.5 + 4), F = (2 / D) / (D * D);
+    double r = 0, g = 0, b = 0;
+    for (int py = 96; py < 104; ++py) {
+        r += channel(img[0], px, py, "R") / 8, g += channel(img[0], px, py, "G") / 8, b += channel(img[0], px, py, "B") / 8;
+    }
+    EXPECT_NEAR(r, F, 0.006);
+    EXPECT_NEAR(g, F / 2, 0.004);
+    EXPECT_NEAR(b, F / 4, 0.003);
+    EXPECT_NEAR(channel(img[0], 2, 2, "R"), 0.01, 0.01);  // far out: little of the sphere, no background
+}
+
 TEST(Render, DeterministicAcrossThreadCounts) {
     std::string rib =
         "Format 96 64 1\nPixelSamples 3 3\nPixelFilter \"gaussian\" 2.5 2.5\nProjection \"perspective\" \"fov\" [40]\n"

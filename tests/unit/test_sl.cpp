@@ -196,7 +196,9 @@ TEST(SlErrors, Messages) {
     EXPECT_EQ(firstError("void g(float x) { x = 1; }\nsurface t() { g(u); }"),
               "t.sl:1:21: error: cannot assign to 'x': it is a parameter not declared output");
     EXPECT_EQ(firstError("surface t() { Ci = P . Cs + 1; }"), "t.sl:1:22: error: operator '.' cannot take point and color");
-    EXPECT_EQ(firstError("surface t() { Ci = occlusion(P, N); }"), "t.sl:1:20: error: occlusion(): not supported by inkray");
+    EXPECT_EQ(firstError("surface t() { Ci = photonmap(\"map\", P); }"), "t.sl:1:20: error: photonmap(): not supported by inkray");
+    EXPECT_EQ(firstError("surface t() { Ci = occlusion(P, N, 4, \"distribution\", \"gaussian\"); }"),
+              "t.sl:1:20: error: occlusion(): \"distribution\" is \"cosine\" or \"uniform\", not \"gaussian\"");
     EXPECT_EQ(firstError("surface t() { Ci = spline(\"bezier\", u, 0, 1, 2, 3, 4); }"),
               "t.sl:1:20: error: spline(): the bezier basis needs 3k + 4 values (got 5)");
     EXPECT_EQ(firstError("surface t() { Ci = spline(\"cubic\", u, 0, 1, 2, 3); }"),
@@ -419,6 +421,7 @@ TEST(SlVm, BatchedEqualsOneAtATimeAndO0EqualsO2) {
         "uniform float k = 1; string s = format(\"%g\", k); Ci = color(s == \"1\", concat(\"a\", s) != \"a0\", u);",
         "float f = 0, g = 0; uniform float ok = attribute(\"Sides\", f); Ci = color(ok * f, option(\"Frame\", g), g);",
         "float s = 0; illuminance(P) { s += shadow(\"raytrace\", P); } Ci = color(s) + trace(P, N) + color(calculatenormal(P));",
+        "Ci = color(occlusion(P, N, 8, \"maxdist\", 2)) + indirectdiffuse(P, N, 8, \"coneangle\", 0.5);",
     };
     std::vector<std::string> sources;
     for (const char* e : exprs) sources.push_back(std::string("surface t() { Ci = ") + e + "; }\n");

@@ -319,6 +319,8 @@ struct Exec {
     LightResult& light(uint32_t li, const In& P, const Mask& mk);
     In surfaceP() { return In{f.Psurf[0], uint32_t(kWidth), 1u, 3u}; }
     void nativeLight(const scene::Light& L, LightResult& r, const Mask& mk);
+    // occlusion() and indirectdiffuse() (ops_occlusion.cpp)
+    void hemisphere(Op op, const Instr& in, uint32_t pc, const Mask& mk);
     void occlusion(const Mask& mk, const float* const ox[3], const float* const target[3], const bool* toInfinity,
                    bool fromSurface, float* visible);
 };

@@ -394,7 +394,7 @@ void Exec::rays(Op op, const Instr& in, uint32_t, const Mask& mk) {
             Ox[k] = o.x, Oy[k] = o.y, Oz[k] = o.z, Dx[k] = dir.x, Dy[k] = dir.y, Dz[k] = dir.z;
             ++k;
         });
-        sv.tracer->trace(size_t(mk.count), Ox, Oy, Oz, Dx, Dy, Dz, sv.rayDepth + 1, rgb);
+        sv.tracer->trace(size_t(mk.count), Ox, Oy, Oz, Dx, Dy, Dz, nullptr, sv.rayDepth + 1, rgb, nullptr);
         k = 0;
         each(mk, [&](int i) {
             for (uint32_t c = 0; c < 3; ++c) D(c, i) = rgb[size_t(k) * 3 + c];
