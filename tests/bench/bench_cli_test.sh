@@ -19,12 +19,12 @@ check() {  # name expected-rc expected-text command...
     echo "ok   $name"
   fi
 }
-for b in render_bench vm_bench field_bench sections_bench tone_bench flicker_bench fidelity_bench peer_bench scale_bench; do
+for b in render_bench vm_bench field_bench sections_bench tone_bench flicker_bench fidelity_bench peer_bench scale_bench occlusion_bench; do
   check "$b --help" 0 "Usage:" "$bin/$b" --help
   check "$b --bogus" 2 "The following argument was not expected: --bogus" "$bin/$b" --bogus
   check "$b --runs 0" 2 "--runs" "$bin/$b" --runs 0
 done
-for b in render_bench vm_bench peer_bench; do
+for b in render_bench vm_bench peer_bench occlusion_bench; do
   check "$b missing scene" 1 "$b: error: cannot open '/nonexistent/scene.rib'" "$bin/$b" /nonexistent/scene.rib
 done
 exit $fail
