@@ -5,6 +5,7 @@
 #include <fstream>
 #include <iostream>
 
+#include "util/atomic_write.h"
 #include "output/image_diff.h"
 #include "rib/catrib.h"
 #include "rib/parser.h"
@@ -163,15 +164,15 @@ int main(int argc, char** argv) {
             lo.port = servePort;
             return live::runLive(scene, lo, session);
         }
+        // Ctrl-C, scancel: remove the temporaries being written, exit 128 + signal.
+        util::installSignalCleanup();
         render::JobReport report = render::runJob(scene, job, session);
         if (stats) {
             std::string json = render::reportJson(report, scene);
             if (statsFile.empty()) {
                 std::cerr << json;
             } else {
-                std::ofstream out(statsFile);
-                if (!out) throw InkrayError(kExitIO, "cannot write stats to '" + statsFile + "'");
-                out << json;
+                util::writeFileAtomically(statsFile, json);
             }
         }
         return session.diagnostics.errorCount() > 0 || report.failed > 0 ? kExitRenderedWithErrors : kExitOk;

@@ -364,13 +364,25 @@ class Server {
         }
         return true;
     }
+    // Idle clients are let go: the headers must arrive within kHeaderSeconds and a
+    // body within kBodySeconds (a slow sender cannot hold one of the 64 threads),
+    // and a send that waits kSendSeconds for a client that does not read fails.
+    static constexpr int kHeaderSeconds = 10, kBodySeconds = 30, kSendSeconds = 10;
+    static int msLeft(std::chrono::steady_clock::time_point deadline) {
+        const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+        return int(std::clamp<long long>(ms.count(), 0, 1000));
+    }
     void serve(int c) {
+        const timeval sendLimit{kSendSeconds, 0};
+        setsockopt(c, SOL_SOCKET, SO_SNDTIMEO, &sendLimit, sizeof sendLimit);
         // The request line is enough: GET <path> HTTP/1.x.
         std::string req;
         char buf[2048];
+        const auto headerDeadline = std::chrono::steady_clock::now() + std::chrono::seconds(kHeaderSeconds);
         while (req.find("\r\n\r\n") == std::string::npos && req.size() < 16384 && !stop_) {
             pollfd p{c, POLLIN, 0};
-            if (poll(&p, 1, 1000) <= 0) break;
+            const int wait = msLeft(headerDeadline);
+            if (wait <= 0 || poll(&p, 1, wait) <= 0) break;
             const ssize_t n = recv(c, buf, sizeof buf, 0);
             if (n <= 0) break;
             req.append(buf, size_t(n));
@@ -412,9 +424,11 @@ class Server {
                 close(c);
                 return;
             }
+            const auto bodyDeadline = std::chrono::steady_clock::now() + std::chrono::seconds(kBodySeconds);
             while (body.size() < length && !stop_) {
                 pollfd p{c, POLLIN, 0};
-                if (poll(&p, 1, 2000) <= 0) break;
+                const int wait = msLeft(bodyDeadline);
+                if (wait <= 0 || poll(&p, 1, wait) <= 0) break;
                 const ssize_t n = recv(c, buf, sizeof buf, 0);
                 if (n <= 0) break;
                 body.append(buf, size_t(n));

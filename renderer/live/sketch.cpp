@@ -10,6 +10,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "util/atomic_write.h"
 #include "accel/embree_scene.h"
 #include "util/diagnostics.h"
 #include "render/camera.h"
@@ -69,18 +70,7 @@ void writeSketches(const std::string& path, const std::vector<SketchCurve>& curv
         }
         o << "\nTransformEnd\n";
     }
-    const std::string tmp = path + ".tmp" + std::to_string(::getpid());
-    {
-        std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-        out << o.str();
-        if (!out) throw InkrayError(kExitIO, "cannot write '" + tmp + "'");
-    }
-    std::error_code ec;
-    fs::rename(tmp, path, ec);
-    if (ec) {
-        fs::remove(tmp);
-        throw InkrayError(kExitIO, "cannot write '" + path + "': " + ec.message());
-    }
+    util::writeFileAtomically(path, o.str());
 }
 
 std::vector<V3f> castStroke(const scene::SceneDesc& scene, const std::vector<V2f>& raster, bool closed) {

@@ -6,6 +6,7 @@
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imageio.h>
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/texture.h>
 
 #include <algorithm>
@@ -28,7 +29,8 @@ class Backend final : public OiioBackend {
 public:
     int abi() const override { return kAbi; }
 
-    std::string write(const std::string& path, const PlainSpec& p, const float* pixels) override {
+    std::string encode(const std::string& path, const PlainSpec& p, const float* pixels,
+                       std::vector<unsigned char>& bytes) override {
         const OIIO::TypeDesc type = p.stored == StoredAs::UInt16  ? OIIO::TypeDesc::UINT16
                                     : p.stored == StoredAs::Float ? OIIO::TypeDesc::FLOAT
                                                                   : OIIO::TypeDesc::UINT8;
@@ -38,11 +40,31 @@ public:
         for (const auto& [k, v] : p.attributes) spec.attribute(k, v);
         auto out = OIIO::ImageOutput::create(path);
         if (!out) return OIIO::geterror();
+        bytes.clear();
+        // Into memory where the format's writer takes an I/O proxy (PNG, JPEG, TIFF,
+        // ...): no write of the library's can fail half way or end the process.
+        OIIO::Filesystem::IOVecOutput memory(bytes);
+        const bool inMemory = out->supports("ioproxy") && out->set_ioproxy(&memory);
         if (!out->open(path, spec)) return out->geterror();
         const bool ok = out->write_image(OIIO::TypeDesc::FLOAT, pixels);
         std::string err = ok ? "" : out->geterror();
         if (!out->close() && err.empty()) err = out->geterror();
-        return ok && err.empty() ? "" : (err.empty() ? "write failed" : err);
+        if (!ok || !err.empty()) return err.empty() ? "write failed" : err;
+        if (inMemory) return "";
+        // Otherwise the writer wrote `path`: read it back, and decode it, so a file
+        // cut short by a full disk is caught.
+        std::string why;
+        {
+            auto in = OIIO::ImageInput::open(path);
+            std::vector<float> check(size_t(p.width) * size_t(p.height) * size_t(p.channels));
+            if (!in || !in->read_image(0, 0, 0, p.channels, OIIO::TypeDesc::FLOAT, check.data()))
+                why = "the file written does not read back (a full disk?)";
+        }
+        OIIO::Filesystem::IOFile file(path, OIIO::Filesystem::IOProxy::Read);
+        bytes.resize(file.size());
+        if (why.empty() && (!file.opened() || file.read(bytes.data(), bytes.size()) != bytes.size()))
+            why = "the file written does not read back";
+        return why;
     }
 
     std::string read(const std::string& path, Image& img) override {

@@ -4,6 +4,7 @@
 #include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfIO.h>
 #include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfStringAttribute.h>
 #include <fcntl.h>
@@ -16,6 +17,7 @@
 #include <filesystem>
 
 #include "output/oiio_backend.h"
+#include "util/atomic_write.h"
 #include "util/diagnostics.h"
 
 namespace inkray::output {
@@ -30,10 +32,27 @@ std::string extensionOf(const std::string& path) {
     return e;
 }
 
+// OpenEXR's output stream into memory (the file is then written whole, checked).
+class MemoryStream final : public Imf::OStream {
+public:
+    explicit MemoryStream(std::vector<unsigned char>& bytes) : Imf::OStream("memory"), bytes_(bytes) {}
+    void write(const char c[], int n) override {
+        if (pos_ + uint64_t(n) > bytes_.size()) bytes_.resize(size_t(pos_) + size_t(n));
+        std::memcpy(bytes_.data() + pos_, c, size_t(n));
+        pos_ += uint64_t(n);
+    }
+    uint64_t tellp() override { return pos_; }
+    void seekp(uint64_t pos) override { pos_ = pos; }
+
+private:
+    std::vector<unsigned char>& bytes_;
+    uint64_t pos_ = 0;
+};
+
 // EXR with OpenEXR itself (no OIIO to load): the channels in the image's order,
 // half or float each, ZIP compression, the crop as the data window inside the
 // full frame's display window, and the metadata as string attributes.
-std::string writeExr(const std::string& file, const Image& image) {
+std::string encodeExr(const Image& image, std::vector<unsigned char>& bytes) {
     try {
         const Imath::Box2i display(Imath::V2i(0, 0), Imath::V2i(std::max(image.fullWidth, 1) - 1,
                                                                std::max(image.fullHeight, 1) - 1));
@@ -70,7 +89,8 @@ std::string writeExr(const std::string& file, const Image& image) {
                                      uintptr_t(image.y) * bytes * w;
             fb.insert(name, Imf::Slice(half ? Imf::HALF : Imf::FLOAT, reinterpret_cast<char*>(origin), bytes, bytes * w));
         }
-        Imf::OutputFile out(file.c_str(), header);
+        MemoryStream stream(bytes);
+        Imf::OutputFile out(stream, header);
         out.setFrameBuffer(fb);
         out.writePixels(image.height);
         return "";
@@ -110,12 +130,13 @@ void writeImage(const std::string& path, const Image& image, const ColorManager&
     checkCanWrite(path);
     std::string ext = extensionOf(path);
     if (ext.empty()) ioError("cannot write '" + path + "': the file name has no extension");
-    // The temporary keeps the extension so OIIO picks the same format.
-    fs::path tmp = dir / ("." + target.stem().string() + ".tmp" + std::to_string(getpid()) + ext);
-
+    // Encoded in memory, then written whole (util/atomic_write.h). The scratch name
+    // keeps the extension, for writers OIIO cannot point at memory.
+    const std::string scratch = util::temporaryNameFor(path);
+    std::vector<unsigned char> bytes;
     std::string err;
     if (ext == ".exr") {
-        err = writeExr(tmp.string(), image);
+        err = encodeExr(image, bytes);
     } else {
         PlainSpec spec;
         std::vector<float> pixels;
@@ -156,17 +177,13 @@ void writeImage(const std::string& path, const Image& image, const ColorManager&
         spec.attributes = image.metadata;
         std::string why;
         OiioBackend* oiio = oiioBackendOrNull(&why);
-        err = oiio ? oiio->write(tmp.string(), spec, pixels.data()) : why;
+        err = oiio ? oiio->encode(scratch, spec, pixels.data(), bytes) : why;
     }
     if (!err.empty()) {
-        fs::remove(tmp, ec);
+        fs::remove(scratch, ec);
         ioError("cannot write '" + path + "': " + err);
     }
-    fs::rename(tmp, target, ec);
-    if (ec) {
-        fs::remove(tmp, ec);
-        ioError("cannot write '" + path + "': " + ec.message());
-    }
+    util::writeFileAtomically(path, bytes.data(), bytes.size());
 }
 
 Image readImage(const std::string& path) {

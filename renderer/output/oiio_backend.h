@@ -6,6 +6,7 @@
 // directly, output/image_io.cpp) and reads no texture never opens it.
 #pragma once
 #include <string>
+#include <vector>
 
 #include "output/image.h"
 
@@ -37,12 +38,15 @@ struct CompareStats {
 
 class OiioBackend {
 public:
-    static constexpr int kAbi = 1;  // bumped when this interface changes
+    static constexpr int kAbi = 2;  // bumped when this interface changes
     virtual ~OiioBackend() = default;
     virtual int abi() const = 0;
-    // Writes `pixels` (floats, spec.channels per pixel) to `path` in the format of
-    // its extension; "" or the reason it failed.
-    virtual std::string write(const std::string& path, const PlainSpec& spec, const float* pixels) = 0;
+    // Encodes `pixels` (floats, spec.channels per pixel) in the format of `path`'s
+    // extension into `bytes`; "" or the reason it failed. In memory where the
+    // format's writer allows; otherwise the file is written at `path` (a scratch
+    // name) and read back, so the caller writes the bytes out either way.
+    virtual std::string encode(const std::string& path, const PlainSpec& spec, const float* pixels,
+                               std::vector<unsigned char>& bytes) = 0;
     // Reads any image OIIO reads as floats into `out`; "" or the reason.
     virtual std::string read(const std::string& path, Image& out) = 0;
     // Filtered lookups through OIIO's process-wide texture system (automip on),

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 
+#include "util/atomic_write.h"
 #include "util/diagnostics.h"
 
 namespace inkray::output {
@@ -189,17 +190,18 @@ void writeStrokeVectors(const StrokeSet& set, const std::string& path, VectorFor
     if (!fs::is_directory(dir, ec))
         throw InkrayError(
             kExitIO, path + ": cannot write: the folder '" + dir.string() + "' does not exist");
-    const fs::path tmp =
-        dir /
-        ("." + target.filename().string() + ".tmp" +
-         std::to_string(uint64_t(std::chrono::steady_clock::now().time_since_epoch().count())));
+    // Drawn into memory, then written whole (util/atomic_write.h).
+    std::string bytes;
+    auto append = [](void* closure, const unsigned char* data, unsigned int length) -> cairo_status_t {
+        static_cast<std::string*>(closure)->append(reinterpret_cast<const char*>(data), length);
+        return CAIRO_STATUS_SUCCESS;
+    };
     cairo_surface_t* s = format == VectorFormat::Svg
-                             ? cairo_svg_surface_create(tmp.c_str(), set.width, set.height)
-                             : cairo_pdf_surface_create(tmp.c_str(), set.width, set.height);
+                             ? cairo_svg_surface_create_for_stream(append, &bytes, set.width, set.height)
+                             : cairo_pdf_surface_create_for_stream(append, &bytes, set.width, set.height);
     if (cairo_surface_status(s) != CAIRO_STATUS_SUCCESS) {
         const std::string why = cairo_status_to_string(cairo_surface_status(s));
         cairo_surface_destroy(s);
-        fs::remove(tmp, ec);
         throw InkrayError(kExitIO, path + ": cannot write: " + why);
     }
     if (format == VectorFormat::Svg)
@@ -214,15 +216,8 @@ void writeStrokeVectors(const StrokeSet& set, const std::string& path, VectorFor
     cairo_surface_finish(s);
     const cairo_status_t st = cairo_surface_status(s);
     cairo_surface_destroy(s);
-    if (st != CAIRO_STATUS_SUCCESS) {
-        fs::remove(tmp, ec);
-        throw InkrayError(kExitIO, path + ": cannot write: " + cairo_status_to_string(st));
-    }
-    fs::rename(tmp, target, ec);
-    if (ec) {
-        fs::remove(tmp, ec);
-        throw InkrayError(kExitIO, path + ": cannot write: " + ec.message());
-    }
+    if (st != CAIRO_STATUS_SUCCESS) throw InkrayError(kExitIO, path + ": cannot write: " + cairo_status_to_string(st));
+    util::writeFileAtomically(path, bytes);
 }
 
 }  // namespace inkray::output

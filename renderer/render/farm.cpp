@@ -12,6 +12,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "util/atomic_write.h"
 #include "render/frames.h"
 #include "util/diagnostics.h"
 
@@ -134,18 +135,7 @@ int submitSlurm(const SubmitOptions& o) {
     }
     const fs::path work = o.workDir.empty() ? fs::current_path() : fs::absolute(o.workDir);
     const fs::path file = work / ("inkray-" + jobStem(o.scene) + ".sbatch");
-    {
-        const fs::path tmp = file.string() + ".tmp";
-        std::ofstream out(tmp);
-        out << script;
-        out.close();
-        if (!out) throw InkrayError(kExitIO, file.string() + ": cannot write the job script");
-        std::error_code ec;
-        fs::rename(tmp, file, ec);
-        if (ec)
-            throw InkrayError(kExitIO,
-                              file.string() + ": cannot write the job script: " + ec.message());
-    }
+    util::writeFileAtomically(file.string(), script);
     std::vector<std::string> args = {"sbatch", "--parsable"};
     if (o.wait) args.push_back("--wait");
     args.push_back(file.string());

@@ -150,5 +150,35 @@ sleep 0.5
 port=$(head -1 port.txt)
 check "serve: a port in use exits 4" bash -c "timeout 10 '$RENDER' --watch --serve $port scene.rib -o w.exr 2>err.txt; [ \$? = 4 ] && grep -qx 'error: --serve $port: cannot listen on 127.0.0.1: Address already in use' err.txt"
 kill $busy 2>/dev/null
+# A full disk (issue 18): every writer checks its writes, exits 4 naming the file
+# and the OS error, and leaves nothing under the file's name (nor a temporary).
+# Needs a small tmpfs: skipped where mount is not allowed.
+mkdir -p full
+if mount -t tmpfs -o size=48k tmpfs full 2>/dev/null; then
+    for f in x.exr x.png x.jpg x.tif; do
+        check "full disk: $f exits 4 with the OS error, leaves nothing" bash -c "'$RENDER' '$ROOT/scenes/demo.rib' --res 1024x768 -o full/$f 2>err.txt; [ \$? = 4 ] && grep -qx \"error: cannot write 'full/$f': No space left on device\" err.txt && [ -z \"\$(ls -A full)\" ]"
+    done
+    check "full disk: a preview" bash -c "'$RENDER' scene.rib -o ok.exr --res 1024x768 --preview full/p.png 2>err.txt; [ \$? = 4 ] && grep -qx \"error: cannot write 'full/p.png': No space left on device\" err.txt && [ -z \"\$(ls -A full)\" ]"
+    for f in x.svg x.pdf; do
+        check "full disk: $f" bash -c "'$RENDER' '$ROOT/tests/render/sections_torus/scene.rib' --res 1600x1200 -o ok.exr --${f#x.} full/$f 2>err.txt; [ \$? = 4 ] && grep -q \"cannot write 'full/$f': No space left on device\" err.txt && [ -z \"\$(ls -A full)\" ]"
+    done
+    head -c 100000 /dev/zero > full/filler 2>/dev/null  # fills it
+    check "full disk: stats" bash -c "'$RENDER' scene.rib -o ok.exr --stats full/stats.json 2>err.txt; [ \$? = 4 ] && grep -qx \"error: cannot write 'full/stats.json': No space left on device\" err.txt && [ \"\$(ls -A full)\" = filler ]"
+    umount full
+else
+    echo "full disk: skipped (cannot mount a tmpfs here)"
+fi
+# SIGTERM (scancel, a time limit) and SIGINT: the render stops with 128 + the
+# signal and leaves no temporary; a later run removes temporaries of dead processes.
+mkdir -p sig && touch sig/.s.tmp999999999.exr sig/.keep.tmp.exr sig/.t.tmp1.exr
+"$RENDER" "$ROOT/scenes/demo.rib" --res 1920x1440 --spp 64 -o sig/s.exr 2>/dev/null &
+pid=$!
+sleep 1.5
+kill -TERM $pid
+wait $pid
+rc=$?
+check "SIGTERM: exit 143" test "$rc" = 143
+check "SIGTERM: no output and no temporary of its own" bash -c "! ls sig/s.exr && ! ls sig/.s.tmp$pid.exr"
+check "a new run removes stale temporaries of dead processes only" bash -c "'$RENDER' scene.rib -o sig/s.exr && ! ls sig/.s.tmp999999999.exr && ls sig/.keep.tmp.exr sig/.t.tmp1.exr sig/s.exr"
 echo "cli: $passed passed, $failed failed"
 [ "$failed" -eq 0 ]

@@ -147,6 +147,26 @@ try:
     for c in held:
         c.close()
     check(wait_for(lambda: state(), "the server answers after the crowd") is not None, "still serving")
+    # An idle client (headers trickling in a byte every 0.5 s, never finished) is let
+    # go when the 10 s header deadline passes, not held for the 16 KB cap.
+    slow = socket.create_connection(("127.0.0.1", port), timeout=5)
+    started = time.time()
+    closed_after = None
+    for ch in ("GET /state HTTP/1.1\r\nX-Pad: " + "a" * 100):
+        try:
+            slow.sendall(ch.encode())
+            slow.settimeout(0.5)
+            slow.recv(64)  # the server's answer (421: the headers never ended) or its close
+            closed_after = time.time() - started
+            break
+        except socket.timeout:
+            continue
+        except OSError:
+            closed_after = time.time() - started
+            break
+    slow.close()
+    check(closed_after is not None and 9 <= closed_after <= 14,
+          "a trickling client is dropped after the header deadline (%s s)" % closed_after)
 
     wd = "http://127.0.0.1:%d" % dport
     for _ in range(100):
