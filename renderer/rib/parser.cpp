@@ -160,8 +160,9 @@ struct Parser::Request {
 Parser::Parser(RibTarget& target, DeclarationTable& declarations) : target_(target), decls_(declarations) {}
 
 void Parser::parseFile(const std::string& path) {
-    std::string text = readMaybeGzipped(path);
-    parseString(text, path == "-" ? "<stdin>" : path);
+    Tokenizer tok(openMaybeGzipped(path), std::make_shared<const std::string>(path == "-" ? "<stdin>" : path),
+                  maxInputBytes_);
+    run(tok);
 }
 
 void Parser::parseString(const std::string& text, const std::string& fileName) {

@@ -39,8 +39,10 @@ class Parser {
 public:
     Parser(RibTarget& target, DeclarationTable& declarations);
 
-    // Parses a file ("-" is stdin); gzip-compressed input is read transparently.
+    // Parses a file ("-" is stdin) as it reads it; gzip-compressed input is inflated
+    // transparently. A file larger than the cap (as read) is an error where it passes it.
     void parseFile(const std::string& path);
+    void setMaxInputBytes(uint64_t bytes) { maxInputBytes_ = bytes; }
     void parseString(const std::string& text, const std::string& fileName);
     // Whether to call target.endOfInput() at the end (true for the top-level file).
     void setTopLevel(bool top) { topLevel_ = top; }
@@ -58,6 +60,7 @@ private:
     void popBlock(const std::string& kind, const std::string& request, const Loc& loc);
 
     RibTarget& target_;
+    uint64_t maxInputBytes_ = kDefaultMaxRibBytes;
     DeclarationTable& decls_;
     bool topLevel_ = true;
     FrameControl* frames_ = nullptr;

@@ -2,6 +2,7 @@
 
 #include <zlib.h>
 
+#include <algorithm>
 #include <cctype>
 #include <cerrno>
 #include <cstdlib>
@@ -12,31 +13,60 @@
 
 namespace inkray::rib {
 
-std::string readMaybeGzipped(const std::string& path) {
+Tokenizer::Source openMaybeGzipped(const std::string& path) {
     if (path != "-")
         if (const std::string why = whyNotARegularFile(path); why == "is not a regular file")
             ioError("cannot read '" + path + "': it " + why);
     gzFile f = path == "-" ? gzdopen(dup(0), "rb") : gzopen(path.c_str(), "rb");
     if (!f) ioError("cannot open '" + path + "': " + std::strerror(errno));
-    std::string out;
-    char buf[1 << 16];
-    for (;;) {
-        int n = gzread(f, buf, sizeof buf);
+    gzbuffer(f, 1 << 17);
+    std::shared_ptr<gzFile_s> file(f, [](gzFile g) { gzclose(g); });
+    return [file, path](char* dst, size_t capacity) -> size_t {
+        const int n = gzread(file.get(), dst, unsigned(std::min<size_t>(capacity, 1u << 30)));
         if (n < 0) {
             int err = 0;
-            std::string msg = gzerror(f, &err);
-            gzclose(f);
+            const std::string msg = gzerror(file.get(), &err);
             ioError("cannot read '" + path + "': " + msg);
         }
-        if (n == 0) break;
-        out.append(buf, size_t(n));
-    }
-    gzclose(f);
+        return size_t(n);
+    };
+}
+
+std::string readMaybeGzipped(const std::string& path) {
+    Tokenizer::Source src = openMaybeGzipped(path);
+    std::string out;
+    char buf[1 << 16];
+    while (const size_t n = src(buf, sizeof buf)) out.append(buf, n);
     return out;
 }
 
 Tokenizer::Tokenizer(std::string text, std::shared_ptr<const std::string> fileName)
     : text_(std::move(text)), file_(std::move(fileName)) {}
+
+Tokenizer::Tokenizer(Source source, std::shared_ptr<const std::string> fileName, uint64_t maxBytes)
+    : source_(std::move(source)), maxBytes_(maxBytes), file_(std::move(fileName)) {}
+
+bool Tokenizer::refill() {
+    if (!source_) return false;
+    // Everything before pos_ has been read: keep only the rest (tokens are built
+    // as they are read, so none points into the window).
+    text_.erase(0, pos_);
+    pos_ = 0;
+    constexpr size_t kWindow = 1 << 17;
+    const size_t had = text_.size();
+    text_.resize(had + kWindow);
+    const size_t n = source_(text_.data() + had, kWindow);
+    text_.resize(had + n);
+    readBytes_ += n;
+    if (n == 0) {
+        source_ = nullptr;  // the end: no more reads
+        return pos_ < text_.size();
+    }
+    if (maxBytes_ && readBytes_ > maxBytes_)
+        sceneError(here(), "the file is larger than the limit of " + std::to_string(maxBytes_ >> 20) +
+                               " MiB as read (after gunzipping; Option \"limits\" \"int ribmegabytes\" raises it)");
+    return true;
+}
 
 char Tokenizer::get() {
     char c = text_[pos_++];
@@ -65,6 +95,8 @@ Token Tokenizer::next() {
     return lex();
 }
 
+constexpr size_t kMaxWord = 1024;  // a number or a request name
+
 static bool isDelimiter(char c) {
     return std::isspace(static_cast<unsigned char>(c)) || c == '[' || c == ']' || c == '"' || c == '#';
 }
@@ -72,18 +104,18 @@ static bool isDelimiter(char c) {
 Token Tokenizer::lex() {
     // Skip white space and comments.
     for (;;) {
-        while (pos_ < text_.size() && std::isspace(static_cast<unsigned char>(text_[pos_]))) get();
-        if (pos_ < text_.size() && text_[pos_] == '#') {
-            while (pos_ < text_.size() && text_[pos_] != '\n') get();
+        while (more() && std::isspace(static_cast<unsigned char>(cur()))) get();
+        if (more() && cur() == '#') {
+            while (more() && cur() != '\n') get();
             continue;
         }
         break;
     }
     Token t;
     t.loc = here();
-    if (pos_ >= text_.size()) return t;  // End
+    if (!more()) return t;  // End
 
-    char c = text_[pos_];
+    char c = cur();
     if (static_cast<unsigned char>(c) >= 0x80 || (c < 0x20 && !std::isspace(static_cast<unsigned char>(c)))) {
         sceneError(t.loc, "unexpected byte 0x" + [&] {
             char b[8];
@@ -105,11 +137,11 @@ Token Tokenizer::lex() {
         get();
         t.kind = TokenKind::String;
         for (;;) {
-            if (pos_ >= text_.size()) sceneError(t.loc, "unterminated string");
+            if (!more()) sceneError(t.loc, "unterminated string");
             char d = get();
             if (d == '"') break;  // strings may span lines; only the end of input leaves one open
             if (d == '\\') {
-                if (pos_ >= text_.size()) sceneError(t.loc, "unterminated string");
+                if (!more()) sceneError(t.loc, "unterminated string");
                 char e = get();
                 switch (e) {
                     case 'n': t.text += '\n'; break;
@@ -127,9 +159,9 @@ Token Tokenizer::lex() {
         return t;
     }
     if (std::isdigit(static_cast<unsigned char>(c)) || c == '-' || c == '+' || c == '.') {
-        size_t start = pos_;
-        while (pos_ < text_.size() && !isDelimiter(text_[pos_])) get();
-        std::string s = text_.substr(start, pos_ - start);
+        std::string s;
+        while (more() && !isDelimiter(cur()) && s.size() <= kMaxWord) s += get();
+        if (s.size() > kMaxWord) sceneError(t.loc, "number longer than " + std::to_string(kMaxWord) + " characters");
         char* end = nullptr;
         errno = 0;
         double v = std::strtod(s.c_str(), &end);
@@ -141,10 +173,9 @@ Token Tokenizer::lex() {
         return t;
     }
     if (std::isalpha(static_cast<unsigned char>(c)) || c == '_') {
-        size_t start = pos_;
-        while (pos_ < text_.size() && !isDelimiter(text_[pos_])) get();
         t.kind = TokenKind::Request;
-        t.text = text_.substr(start, pos_ - start);
+        while (more() && !isDelimiter(cur()) && t.text.size() <= kMaxWord) t.text += get();
+        if (t.text.size() > kMaxWord) sceneError(t.loc, "request name longer than " + std::to_string(kMaxWord) + " characters");
         return t;
     }
     sceneError(t.loc, std::string("unexpected character '") + c + "'");

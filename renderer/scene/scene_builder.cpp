@@ -161,6 +161,12 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
         if (number("maxtessellation", n = o.maxTessellation)) o.maxTessellation = std::clamp(n, 8, 4096);
         if (number("shaderoptimize", n = 0)) o.shaderOptimize = n > 0 ? 2 : 0;
         if (number("subdivlevel", n = o.subdivLevel)) o.subdivLevel = std::clamp(n, 1, 6);
+        if (const Param* q = p.find("ribmegabytes"); q && number("ribmegabytes", n = 0)) {
+            if (n < 1 || n > (1 << 20))
+                sceneError(q->loc, "Option \"" + name + "\" \"ribmegabytes\": " + std::to_string(n) +
+                                       " is out of range [1, 1048576]");
+            maxRibBytes_ = uint64_t(n) << 20;
+        }
         if (const Param* q = p.find("background"); q && q->floats.size() >= 3)
             o.background = V3f(q->floats[0], q->floats[1], q->floats[2]);
         return;
@@ -1328,6 +1334,7 @@ void SceneBuilder::includeFile(const Loc& loc, const std::string& path) {
     parser.setDiagnostics(&diag_);
     parser.setFrameControl(options_.frames);
     parser.setTopLevel(false);
+    parser.setMaxInputBytes(maxRibBytes_);
     parser.parseFile(path);
 }
 

@@ -128,6 +128,7 @@ public:
     void abandonFrame(const Loc&) override;
 
 private:
+    uint64_t maxRibBytes_ = rib::kDefaultMaxRibBytes;  // Option "limits" "int ribmegabytes": archives read after it
     Diagnostics ownDiag_;  // when the options give none
     enum class Orient { Outside, Inside, LH, RH };
     struct GState {

@@ -92,6 +92,35 @@ TEST(Tokenizer, ReadsGzip) {
     std::remove(path.c_str());
 }
 
+// A compressed file is read a window at a time, tokens spanning the windows, and
+// stops with an error where it passes the cap on its size as read.
+TEST(Tokenizer, StreamsAndCapsTheInflatedSize) {
+    const std::string path = ::testing::TempDir() + "/gz_stream.rib.gz";
+    gzFile f = gzopen(path.c_str(), "wb9");
+    std::string body;
+    for (int i = 0; i < 40000; ++i) body += "Translate " + std::to_string(i) + " 0.5 \"x" + std::to_string(i) + "\"\n";
+    gzwrite(f, body.data(), unsigned(body.size()));  // 1.2 MB, many windows of 128 KB
+    gzclose(f);
+    auto lexFile = [&](uint64_t cap) {
+        Tokenizer t(openMaybeGzipped(path), std::make_shared<const std::string>("s.rib.gz"), cap);
+        size_t n = 0;
+        double last = 0;
+        for (Token k = t.next(); k.kind != TokenKind::End; k = t.next()) ++n, last = k.kind == TokenKind::Number ? k.number : last;
+        return std::make_pair(n, last);
+    };
+    const auto [n, last] = lexFile(0);
+    EXPECT_EQ(n, 40000u * 4);
+    EXPECT_EQ(last, 0.5);
+    EXPECT_EQ(errorOf([&] { lexFile(1 << 20); }),
+              "s.rib.gz:36925:1: error: the file is larger than the limit of 1 MiB as read (after gunzipping; "
+              "Option \"limits\" \"int ribmegabytes\" raises it)");
+    std::remove(path.c_str());
+    // Words are short: a number or a request name of megabytes is an error, not a
+    // buffer that grows with the input.
+    EXPECT_EQ(errorOf([] { lexAll("Sphere " + std::string(5000, '7')); }), "t.rib:1:8: error: number longer than 1024 characters");
+    EXPECT_EQ(errorOf([] { lexAll(std::string(5000, 'S')); }), "t.rib:1:1: error: request name longer than 1024 characters");
+}
+
 TEST(Params, Declarations) {
     std::string name;
     auto d = parseDeclaration("uniform float[2] foo", &name);
