@@ -167,6 +167,12 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
                                        " is out of range [1, 1048576]");
             maxRibBytes_ = uint64_t(n) << 20;
         }
+        if (const Param* q = p.find("megatriangles"); q && number("megatriangles", n = 0)) {
+            if (n < 1 || n > 100000)
+                sceneError(q->loc, "Option \"" + name + "\" \"megatriangles\": " + std::to_string(n) +
+                                       " is out of range [1, 100000]");
+            maxTriangles_ = uint64_t(n) * 1000000;
+        }
         if (const Param* q = p.find("background"); q && q->floats.size() >= 3)
             o.background = V3f(q->floats[0], q->floats[1], q->floats[2]);
         return;
@@ -414,6 +420,7 @@ void SceneBuilder::resetFrameState() {
     scene_ = SceneDesc();
     scene_.options = o;
     scene_.camera = c;
+    frameTriangles_ = 0;
     lightHandles_.clear();
     objectHandles_.clear();
     objectIds_.clear();
@@ -991,6 +998,11 @@ void SceneBuilder::addMesh(Mesh&& mesh) {
     for (const Diagnostic& d : mesh.warnings) diag_.report(d);
     mesh.warnings.clear();
     if (mesh.indices.empty()) return;
+    // The frame's triangle budget (instances of an object count once).
+    frameTriangles_ += mesh.triangleCount();
+    if (frameTriangles_ > maxTriangles_)
+        sceneError(mesh.loc, "the frame's geometry passes " + std::to_string(maxTriangles_ / 1000000) +
+                                 " million triangles (Option \"limits\" \"int megatriangles\" raises it)");
     const GState& g = gs();
     // Attributes are stored once per distinct state seen at a primitive: a state
     // keeps its version number until something changes it.
@@ -1071,9 +1083,24 @@ void SceneBuilder::addMesh(Mesh&& mesh) {
 
 int SceneBuilder::segmentsFor(const V3f& center, float radius) const {
     const Options& o = scene_.options;
-    if (o.tessellation > 0) return o.tessellation;
+    // A forced count (Option "inkray" "tessellation") is kept but for what the
+    // screen cannot show: at most two segments per pixel of the circumference.
+    const double rpx = radiusInPixels(center, radius);
+    if (o.tessellation > 0)
+        return std::isfinite(rpx) ? std::clamp(int(std::ceil(4 * M_PI * rpx)), 8, o.tessellation) : o.tessellation;
     // Inside an object definition the placement is not known yet.
     if (currentMaster_ >= 0 || !std::isfinite(radius)) return std::min(128, o.maxTessellation);
+    if (rpx < 0) return 8;                              // wholly behind the camera
+    if (!std::isfinite(rpx)) return o.maxTessellation;  // around the camera
+    // Chord error r (1 - cos(pi / n)) ~ r pi^2 / (2 n^2) within the tolerance.
+    const double tolerance = 0.05 * std::max(0.01, double(gs().attrs.shadingRate));
+    const int n = int(std::ceil(M_PI * std::sqrt(std::max(rpx, 0.0) / (2 * tolerance))));
+    return std::clamp(n, 8, o.maxTessellation);
+}
+
+double SceneBuilder::radiusInPixels(const V3f& center, float radius) const {
+    const Options& o = scene_.options;
+    if (currentMaster_ >= 0 || !std::isfinite(radius)) return INFINITY;
     const M44d toCamera = gs().ctm * scene_.camera.worldToCamera;
     double scale = 0;
     for (int r = 0; r < 3; ++r)
@@ -1085,19 +1112,16 @@ int SceneBuilder::segmentsFor(const V3f& center, float radius) const {
     double unitsAcross = double(screen[1] - screen[0]);
     double pixelsPerUnit;
     if (scene_.camera.projection == ProjectionType::Perspective) {
-        double nearest = double(c.z) - R;
-        if (double(c.z) + R < 0) return 8;                   // wholly behind the camera
-        if (nearest < 1e-3 * R) return o.maxTessellation;   // around the camera
+        const double nearest = double(c.z) - R;
+        if (double(c.z) + R < 0) return -1;        // wholly behind the camera
+        if (nearest < 1e-3 * R) return INFINITY;  // around the camera
         unitsAcross *= std::tan(double(scene_.camera.fov) * M_PI / 360);
         pixelsPerUnit = o.xres / (unitsAcross * nearest);
     } else {
         pixelsPerUnit = o.xres / unitsAcross;
     }
-    // Chord error r (1 - cos(pi / n)) ~ r pi^2 / (2 n^2) within the tolerance.
-    const double tolerance = 0.05 * std::max(0.01, double(gs().attrs.shadingRate));
     const double rpx = R * pixelsPerUnit;
-    const int n = int(std::ceil(M_PI * std::sqrt(std::max(rpx, 0.0) / (2 * tolerance))));
-    return std::clamp(n, 8, o.maxTessellation);
+    return std::isfinite(rpx) ? rpx : INFINITY;
 }
 
 void SceneBuilder::quadric(const Loc& loc, const char* request, const QuadricArgs& q, const ParamList& p) {

@@ -128,7 +128,10 @@ public:
     void abandonFrame(const Loc&) override;
 
 private:
-    uint64_t maxRibBytes_ = rib::kDefaultMaxRibBytes;  // Option "limits" "int ribmegabytes": archives read after it
+    uint64_t maxRibBytes_ = rib::kDefaultMaxRibBytes;
+    // Option "limits" "int megatriangles": the triangles one frame may hold (about
+    // 150 bytes each, with its BVH).
+    uint64_t maxTriangles_ = 64'000'000, frameTriangles_ = 0;  // Option "limits" "int ribmegabytes": archives read after it
     Diagnostics ownDiag_;  // when the options give none
     enum class Orient { Outside, Inside, LH, RH };
     struct GState {
@@ -151,6 +154,10 @@ private:
     void addMesh(Mesh&& mesh);
     void quadric(const Loc& loc, const char* request, const QuadricArgs& q, const rib::ParamList& p);
     // Segments per full turn for a primitive bounded by (center, radius) in object space.
+    // A sphere about `center` of `radius` (object space) on screen: its radius in
+    // pixels; infinite around the camera or where the placement is unknown, negative
+    // wholly behind the camera.
+    double radiusInPixels(const V3f& center, float radius) const;
     int segmentsFor(const V3f& center, float radius) const;
     std::string resolve(const Loc& loc, const std::string& request, const std::string& name,
                         const std::string& pathKind);

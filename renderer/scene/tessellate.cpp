@@ -499,6 +499,12 @@ Mesh tessellateQuadric(const SourceLoc& loc, const std::string& request, const Q
             break;
         }
     }
+    // One primitive holds at most kMaxQuadricTriangles: a forced count of thousands
+    // of segments would otherwise make gigabytes from one Sphere.
+    if (const double tris = 2.0 * nu * nv; tris > double(kMaxQuadricTriangles)) {
+        const double k = std::sqrt(double(kMaxQuadricTriangles) / tris);
+        nu = std::max(3, int(nu * k)), nv = std::max(1, int(nv * k));
+    }
     // A full sweep ends exactly where it starts (sin(2 pi) is not 0 in floating
     // point), so the seam's vertices coincide and weld: no false border there.
     const bool fullU = std::fabs(std::fabs(tmax) - 2 * M_PI) < 1e-9;

@@ -34,6 +34,9 @@ struct QuadricArgs {
     V3f point1, point2;                                     // hyperboloid
 };
 
+// The most triangles one quadric is tessellated into (whatever the segment count).
+constexpr int64_t kMaxQuadricTriangles = 4'000'000;
+
 // `segments` is the number of segments for a full 360-degree turn.
 Mesh tessellateQuadric(const SourceLoc& loc, const std::string& request, const QuadricArgs& q,
                        int segments, const rib::ParamList& params);

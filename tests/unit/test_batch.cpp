@@ -268,7 +268,9 @@ TEST(Frames, UnchangedMeshesKeepTheirBvh) {
                                 << " values differ";
     }
     // Frame 2 builds the torus's own BVH (seen in frame 1), frame 3 reuses it; the
-    // moving sphere stays in each frame's BVH.
+    // moving sphere stays in each frame's BVH (a few pixels across, its forced
+    // tessellation is lowered to what the screen shows, under the size the cache
+    // takes).
     EXPECT_EQ(session.geometry->hits(), 1u);
-    EXPECT_EQ(session.geometry->misses(), 5u);
+    EXPECT_EQ(session.geometry->misses(), 2u);
 }

@@ -49,6 +49,31 @@ TEST(Quadrics, SphereVerticesLieOnTheSphere) {
     EXPECT_NEAR(a, 4 * M_PI * 4, 0.01 * 4 * M_PI * 4);
 }
 
+// Issue 18: "int tessellation" [4096] made 2.7 GB from one Sphere. A forced count
+// is kept to what the screen shows (two segments per pixel of the circumference),
+// no quadric passes 4M triangles, and a frame's geometry has a budget.
+TEST(Quadrics, TessellationBudgets) {
+    const std::string view = "Format 320 240 1\nProjection \"perspective\" \"fov\" [40]\nOption \"inkray\" \"int tessellation\" [4096]\n";
+    // Far away: a few pixels across.
+    SceneDesc far = buildScene(view + "Translate 0 0 400\n" + world("Sphere 1 -1 1 360"));
+    ASSERT_EQ(far.meshes.size(), 1u);
+    EXPECT_LT(far.meshes[0].triangleCount(), 2000u);
+    // Filling the frame: the forced count, but under the per-primitive cap.
+    SceneDesc near = buildScene(view + "Translate 0 0 1.2\n" + world("Sphere 1 -1 1 360"));
+    ASSERT_EQ(near.meshes.size(), 1u);
+    EXPECT_LE(near.meshes[0].triangleCount(), size_t(kMaxQuadricTriangles));
+    EXPECT_GT(near.meshes[0].triangleCount(), size_t(kMaxQuadricTriangles) / 2);
+    // The budget: a sphere of 1.44M triangles against a cap of 1 million.
+    EXPECT_EQ(errorOf([&] {
+                  buildScene("Option \"limits\" \"int megatriangles\" [1]\nOption \"inkray\" \"int tessellation\" [1200]\n" +
+                             world("Sphere 1 -1 1 360"));
+              }),
+              "test.rib:4:1: error: the frame's geometry passes 1 million triangles (Option \"limits\" \"int "
+              "megatriangles\" raises it)");
+    EXPECT_EQ(errorOf([&] { buildScene("Option \"limits\" \"int megatriangles\" [0]\n"); }),
+              "test.rib:1:17: error: Option \"limits\" \"megatriangles\": 0 is out of range [1, 100000]");
+}
+
 TEST(Quadrics, PartialSweeps) {
     SceneDesc s = buildScene(world("Sphere 1 -0.5 0.5 180\nCylinder 1 0 2 90\nTorus 2 0.5 0 180 360\nParaboloid 1 0 2 360\nDisk 1 2 360\nCone 2 1 360\nHyperboloid 1 0 0  1 1 1 360"));
     ASSERT_EQ(s.meshes.size(), 7u);
