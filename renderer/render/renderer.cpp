@@ -635,6 +635,8 @@ struct Renderer::Impl::Frame {
     int tileX0 = 0, tileY0 = 0, tilesX = 0, tilesY = 0, ntiles = 0;
     int spp = 1, C = 0, CF = 0, W = 0, H = 0, stride = 1, padded = 0;
     output::FloatBuffer accum, image;  // zeroed tile by tile by the workers (first touch)
+    std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
+    std::atomic<bool> timedOut{false};
     std::vector<float> nearestDist;
     std::vector<uint8_t> minSet;
     const accel::EmbreeScene& es;
@@ -651,6 +653,10 @@ struct Renderer::Impl::Frame {
 };
 
 void Renderer::Impl::Frame::sampleTile(TileScratch& S, int ti) {
+    if (timedOut || (deadline != std::chrono::steady_clock::time_point::max() && std::chrono::steady_clock::now() > deadline)) {
+        timedOut = true;
+        return;
+    }
     if (I.settings.cancel && I.settings.cancel->load(std::memory_order_relaxed)) return;
     if (!S.stage) S.stage = makeStage();
     TileRect T;
@@ -1117,6 +1123,12 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                                     : std::unique_ptr<shading::ShadingStage>(new shading::SlShading(slScene));
     };
     tracer.makeStage = F.makeStage;
+    // Option "limits" "float frameseconds": past it, shader runs stop and no more
+    // tiles start; the frame fails.
+    if (I.scene.options.frameSeconds > 0) {
+        F.deadline = t1 + std::chrono::microseconds(int64_t(double(I.scene.options.frameSeconds) * 1e6));
+        if (slScene) slScene->services.deadline = F.deadline, slScene->services.frameSeconds = I.scene.options.frameSeconds;
+    }
     tbb::enumerable_thread_specific<TileScratch> scratch;
     F.frameHash = SampleKey::frameHash(I.scene.options.seed, I.scene.options.frame);
     F.frx = I.filter.radiusX(), F.fry = I.filter.radiusY();
@@ -1131,8 +1143,14 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                               for (int ti = r.begin(); ti != r.end(); ++ti) F.sampleTile(scratch.local(), ti);
                           },
                           tbb::simple_partitioner());
-        if (!I.boxFastPath) F.mergeTiles();
+        if (!I.boxFastPath && !F.timedOut) F.mergeTiles();
     });
+    if (F.timedOut) {
+        char secs[32];
+        std::snprintf(secs, sizeof secs, "%g", double(I.scene.options.frameSeconds));
+        throw InkrayError(kExitRenderedWithErrors, std::string("the frame passed its time limit of ") + secs +
+                                                       " s (Option \"limits\" \"float frameseconds\"); it is not written");
+    }
     auto t2 = std::chrono::steady_clock::now();
     if (slScene) shaderFiles_ = slScene->library->filesRead();
     if (I.settings.cancel && I.settings.cancel->load()) return {};

@@ -167,6 +167,16 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
                                        " is out of range [1, 1048576]");
             maxRibBytes_ = uint64_t(n) << 20;
         }
+        if (const Param* q = p.find("frameseconds")) {
+            const float secs = p.getFloat("frameseconds", -1);
+            if (!(secs >= 0 && secs <= 1e7f)) {
+                char buf[32];
+                std::snprintf(buf, sizeof buf, "%g", double(secs));
+                sceneError(q->loc, "Option \"" + name + "\" \"frameseconds\": " + buf +
+                                       " is out of range [0, 1e7] (0: no limit)");
+            }
+            o.frameSeconds = secs;
+        }
         if (const Param* q = p.find("megatriangles"); q && number("megatriangles", n = 0)) {
             if (n < 1 || n > 100000)
                 sceneError(q->loc, "Option \"" + name + "\" \"megatriangles\": " + std::to_string(n) +

@@ -284,6 +284,7 @@ struct Options {
     // screen (chords within 0.05 pixel x ShadingRate), else this fixed number.
     int tessellation = 0;
     int maxTessellation = 512;
+    float frameSeconds = 0;  // Option "limits" "float frameseconds": a frame's wall-clock limit (0: none)
     int subdivLevel = 3;
     V3f background{0, 0, 0};
     std::string sceneFile;

@@ -146,7 +146,7 @@ check "startup: OpenImageIO opened for a PNG" bash -c "cd '$OUT' && LD_DEBUG=lib
 check "startup: render diff reads the EXR it wrote" bash -c "cd '$OUT' && '$RENDER' diff lazy.exr lazy.exr | grep -qx PASS"
 python3 -c "import socket,time; s=socket.socket(); s.bind(('127.0.0.1',0)); s.listen(1); print(s.getsockname()[1], flush=True); time.sleep(15)" >port.txt &
 busy=$!
-sleep 0.5
+for _ in $(seq 100); do [ -s port.txt ] && break; sleep 0.1; done  # python starts slowly on a busy machine
 port=$(head -1 port.txt)
 check "serve: a port in use exits 4" bash -c "timeout 10 '$RENDER' --watch --serve $port scene.rib -o w.exr 2>err.txt; [ \$? = 4 ] && grep -qx 'error: --serve $port: cannot listen on 127.0.0.1: Address already in use' err.txt"
 kill $busy 2>/dev/null

@@ -2,6 +2,7 @@
 // tones, filter normalization; plus determinism, crop, AOVs and instancing.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
 #include <fstream>
 
@@ -380,6 +381,26 @@ TEST(Render, IndirectDiffuseFromAGlowingSphere) {
     EXPECT_NEAR(g, F / 2, 0.004);
     EXPECT_NEAR(b, F / 4, 0.003);
     EXPECT_NEAR(channel(img[0], 2, 2, "R"), 0.01, 0.01);  // far out: little of the sphere, no background
+}
+
+// Option "limits" "float frameseconds": a frame that runs past it stops (shader
+// runs at the deadline, no tile starts after it) and fails instead of being written.
+TEST(Render, FrameTimeLimit) {
+    const std::string dir = inkray::testing::tempDir("frame_time_limit");
+    std::ofstream(dir + "/forever.sl") << "surface forever() { float i = 0; while (i >= 0) i += 1; Ci = i; }\n";
+    const std::string rib = "Option \"searchpath\" \"shader\" [\"" + dir +
+                            ":&\"]\nOption \"limits\" \"float frameseconds\" [0.2]\nFormat 64 48 1\n"
+                            "Projection \"perspective\" \"fov\" [40]\nTranslate 0 0 4\nWorldBegin\nSurface \"forever\"\n"
+                            "Sphere 1 -1 1 360\nWorldEnd\n";
+    render::Session session;
+    session.diagnostics.setQuiet(true);
+    const auto t0 = std::chrono::steady_clock::now();
+    EXPECT_EQ(inkray::testing::errorOf([&] { renderRib(rib, 2, nullptr, &session); }),
+              "error: the frame passed its time limit of 0.2 s (Option \"limits\" \"float frameseconds\"); it is not "
+              "written");
+    // (Not a timing test: the limit only has to be what stopped it, well before the
+    // 20M-step budget of every run would.)
+    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 30.0);
 }
 
 TEST(Render, DeterministicAcrossThreadCounts) {

@@ -211,6 +211,13 @@ struct Exec {
     // Lane i's batch index.
     uint32_t point(int i) const { return g.points[i]; }
 
+    // Adds to the run's step budget (an instruction is 1; costly opcodes add their
+    // work: per ray, per lookup) and stops the run past it or past the deadline.
+    void charge(const Instr& in, uint64_t steps);
+    void charge(uint64_t steps) {
+        if (current_) charge(*current_, steps);
+    }
+    const Instr* current_ = nullptr;  // the instruction running (for charges deep in helpers)
     [[noreturn]] void stop(const Instr& in, const std::string& why) {
         const std::string file = in.file < m.files.size() ? m.files[in.file] : p.path;
         throw RunError{"shader \"" + m.name + "\" (" + file + ":" + std::to_string(in.line) + "): " + why};

@@ -102,6 +102,7 @@ void Exec::nativeLight(const scene::Light& L, LightResult& r, const Mask& mk) {
 void Exec::occlusion(const Mask& mk, const float* const ox[3], const float* const target[3], const bool* toInfinity,
                      bool fromSurface, float* visible) {
     if (!mk.count) return;
+    charge(uint64_t(mk.count));  // a shadow ray: about an instruction over a run
     const shading::ShadingBatch& b = *g.batch;
     std::vector<float> buf(size_t(mk.count) * 9);
     float *Ox = buf.data(), *Oy = Ox + mk.count, *Oz = Oy + mk.count, *Dx = Oz + mk.count, *Dy = Dx + mk.count,
@@ -394,6 +395,7 @@ void Exec::rays(Op op, const Instr& in, uint32_t, const Mask& mk) {
             Ox[k] = o.x, Oy[k] = o.y, Oz[k] = o.z, Dx[k] = dir.x, Dy[k] = dir.y, Dz[k] = dir.z;
             ++k;
         });
+        charge(in, 8 * uint64_t(mk.count));  // a ray and the shading of its hit
         sv.tracer->trace(size_t(mk.count), Ox, Oy, Oz, Dx, Dy, Dz, nullptr, sv.rayDepth + 1, rgb, nullptr);
         k = 0;
         each(mk, [&](int i) {

@@ -21,8 +21,16 @@ PrintLog& processPrintLog() {
 
 void Exec::strings(Op op, const Instr& in, uint32_t, const Mask& mk) {
     const uint32_t* a = m.operands(in);
+    // Strings are capped: a concat() in a loop doubles its length each time.
+    auto capped = [&](std::string&& s) {
+        if (s.size() > kMaxString)
+            stop(in, std::string(op == Op::Format ? "format()" : "concat()") + ": a string longer than " +
+                         std::to_string(kMaxString) + " characters");
+        charge(in, s.size() / 256);
+        str(a[0]) = std::move(s);
+    };
     if (op == Op::Format) {
-        str(a[0]) = format(in, 1, 0);
+        capped(format(in, 1, 0));
         return;
     }
     if (op == Op::Match) {
@@ -34,9 +42,13 @@ void Exec::strings(Op op, const Instr& in, uint32_t, const Mask& mk) {
         flatPlanes(a[0], maskFor(a[0], mk));
         return;
     }
+    size_t length = 0;
+    for (int k = 1; k < in.nargs; ++k) length += str(a[k]).size();
+    if (length > kMaxString) capped(std::string(kMaxString + 1, ' '));
     std::string s;
+    s.reserve(length);
     for (int k = 1; k < in.nargs; ++k) s += str(a[k]);
-    str(a[0]) = s;
+    capped(std::move(s));
 }
 
 void Exec::print(Op, const Instr& in, uint32_t, const Mask& mk) {

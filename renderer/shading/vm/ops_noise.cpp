@@ -11,6 +11,8 @@ void Exec::noise(Op op, const Instr& in, uint32_t, const Mask& mk) {
     const uint32_t* a = m.operands(in);
     const uint32_t d = a[0];
     const Mask& mm = maskFor(d, mk);
+    // A gradient noise is some twenty operations a point and component.
+    charge(in, uint64_t(mm.count) * slot(d).comps * uint64_t(planesOf(d)) / 8);
     forPlanes(in, [&](int pl, const Out& D, const auto& A) {
         switch (op) {
             case Op::Noise:

@@ -189,6 +189,7 @@ void Exec::hemisphere(Op op, const Instr& in, uint32_t pc, const Mask& mk) {
         for (size_t r = 0; r < nr; ++r)
             for (size_t c = 0; c < 6; ++c) soa[c * nr + r] = buf[r * 6 + c];
         const float *Ox = soa.data(), *Oy = Ox + nr, *Oz = Oy + nr, *Dx = Oz + nr, *Dy = Dx + nr, *Dz = Dy + nr;
+        charge(in, (op == Op::Occlusion ? 1 : 8) * uint64_t(nr));
         tnear.assign(nr, hp.bias);
         tfar.assign(nr, hp.maxDist);
         if (op == Op::Occlusion) {

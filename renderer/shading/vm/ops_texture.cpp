@@ -31,6 +31,7 @@ void Exec::texture(Op op, const Instr& in, uint32_t, const Mask& mk) {
         else if (name == "firstchannel") opt.firstChannel = std::clamp(toInt(v), 0, 64);
     }
     opt.sblur = opt.tblur = blur;
+    charge(in, uint64_t(mk.count));  // a filtered lookup: about an instruction over a run
     opt.swidth *= width, opt.twidth *= width;
     bool failed = false;
     each(mk, [&](int i) {

@@ -114,11 +114,27 @@ void Exec::wrongHandler(const Instr& in) {
                  ", which does not implement it");
 }
 
+void Exec::charge(const Instr& in, uint64_t steps) {
+    M.steps_ += steps;
+    if (M.steps_ > sv.stepBudget)
+        stop(in, "stopped after " + std::to_string(sv.stepBudget) + " steps (an endless loop?)");
+    if (M.steps_ >= M.nextClockCheck_) {
+        M.nextClockCheck_ = M.steps_ + 65536;
+        if (std::chrono::steady_clock::now() > sv.deadline) {
+            char secs[32];
+            std::snprintf(secs, sizeof secs, "%g", double(sv.frameSeconds));
+            stop(in, std::string("stopped at the frame's time limit of ") + secs +
+                         " s (Option \"limits\" \"float frameseconds\")");
+        }
+    }
+}
+
 void Exec::run(uint32_t begin, uint32_t end, const Mask& mk) {
     uint32_t pc = begin;
     while (pc < end) {
-        if (++M.steps_ > sv.stepBudget) stop(m.code[pc], "stopped after " + std::to_string(sv.stepBudget) + " steps (an endless loop?)");
         const Instr& in = m.code[pc];
+        current_ = &in;
+        charge(in, 1);
         dispatch(in, pc, mk);
         // A control opcode ran its whole region; its last operand is where it ends.
         pc = slo::hasFlag(in.op, slo::kControl) ? m.operands(in)[in.nargs - 1] : pc + 1;
@@ -226,6 +242,7 @@ void bindParams(Exec& x, const ShaderInstance& si, const Mask& mk) {
 
 void Machine::runSurface(const Services& sv, const ShaderInstance& shader, const Group& g) {
     steps_ = 0;
+    nextClockCheck_ = 0;
     sawNaN_ = false;
     depth_ = 0;
     const Program& p = *shader.program;

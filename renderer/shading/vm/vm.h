@@ -4,6 +4,7 @@
 // over the batch, so the loops vectorize; varying control flow runs under run-flag
 // masks. The VM knows only the bytecode header (bytecode.h), never the compiler.
 #pragma once
+#include <chrono>
 #include <array>
 #include <atomic>
 #include <cstdint>
@@ -27,6 +28,8 @@ namespace inkray::vm {
 constexpr int kWidth = 256;  // points per VM run
 // Instructions one run may execute before it is stopped as stuck (docs/sl_language.md).
 constexpr uint64_t kStepBudget = 20'000'000;
+// The longest string a shader may make (concat, format).
+constexpr size_t kMaxString = 1 << 20;
 
 // A module ready to run: the register layout and the constants in place.
 struct Program {
@@ -107,6 +110,9 @@ struct Services {
     uint64_t seed = 0;
     int frame = 0;
     uint64_t stepBudget = kStepBudget;
+    // Option "limits" "float frameseconds": runs past it stop (checked every 64k steps).
+    std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
+    float frameSeconds = 0;
     int rayDepth = 0, maxRayDepth = 2;  // trace() returns black beyond the maximum
     // Reports a shader problem once per message (warnings) or as an error (exit 1).
     std::function<void(const std::string&)> warn, error;
@@ -162,7 +168,7 @@ private:
     size_t depth_ = 0;
     Frame* surface_ = nullptr;
     bool sawNaN_ = false;
-    uint64_t steps_ = 0;
+    uint64_t steps_ = 0, nextClockCheck_ = 0;
     Frame& push(const Program& p, int n);
     void pop();
 };
