@@ -81,14 +81,269 @@ double signedArea(const std::vector<V2f>& pts, const std::vector<uint32_t>& ids)
     return 0.5 * a;
 }
 
-bool segmentsCross(const V2f& a, const V2f& b, const V2f& c, const V2f& d) {
-    double d1 = cross2(c, d, a), d2 = cross2(c, d, b), d3 = cross2(a, b, c), d4 = cross2(a, b, d);
-    return ((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) && ((d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0));
-}
-
 bool pointInTriangle(const V2f& p, const V2f& a, const V2f& b, const V2f& c) {
     return cross2(a, b, p) >= 0 && cross2(b, c, p) >= 0 && cross2(c, a, p) >= 0;
 }
+
+// Ear clipping over a doubly linked ring, in O(n log n) for the polygons met in
+// practice: the test that no vertex lies inside a candidate ear looks only at the
+// vertices near it, found along a z-order (Morton) list of the ring; holes are
+// joined to the outline one at a time by a bridge found with one ray each, so
+// thousands of holes cost thousands of passes over the ring, not a search of
+// every pair. (The method of mapbox's earcut, written afresh here.)
+class EarClipper {
+public:
+    explicit EarClipper(const std::vector<V2f>& pts) : pts_(pts) {}
+
+    // A ring of the given point ids, in their order; returns its first node.
+    int ring(const std::vector<uint32_t>& ids) {
+        int first = -1, last = -1;
+        for (uint32_t id : ids) {
+            const int n = node(id);
+            if (first < 0) {
+                first = last = n;
+                N_[size_t(n)].prev = N_[size_t(n)].next = n;
+                continue;
+            }
+            link(last, n);
+            last = n;
+        }
+        return first;
+    }
+
+    // Joins the hole rings (clockwise, the outline counter-clockwise) into the
+    // outline, leftmost holes first; a hole that cannot be bridged is left out.
+    int joinHoles(int outer, std::vector<int> holes) {
+        std::vector<std::pair<float, int>> order;
+        for (int h : holes) order.push_back({P(leftmost(h)).x, leftmost(h)});
+        std::sort(order.begin(), order.end());
+        for (const auto& [x, h] : order) {
+            (void)x;
+            const int bridge = findBridge(h, outer);
+            if (bridge < 0) continue;
+            split(bridge, h);
+        }
+        return outer;
+    }
+
+    void clip(int start, std::vector<uint32_t>& tris) {
+        size_t count = 0;
+        for (int p = start;;) {
+            ++count;
+            p = N_[size_t(p)].next;
+            if (p == start) break;
+        }
+        if (count > 64) zIndex(start);
+        int ear = start, stop = start;
+        int pass = 0;
+        while (N_[size_t(ear)].prev != N_[size_t(ear)].next) {
+            const int a = N_[size_t(ear)].prev, c = N_[size_t(ear)].next;
+            if (isEar(ear)) {
+                tris.insert(tris.end(), {N_[size_t(a)].id, N_[size_t(ear)].id, N_[size_t(c)].id});
+                remove(ear);
+                ear = N_[size_t(c)].next;
+                stop = ear;
+                pass = 0;
+                continue;
+            }
+            ear = c;
+            if (ear != stop) continue;
+            // A whole turn without an ear: drop repeated and collinear vertices and try
+            // again; then fan what is left (self-touching or degenerate input).
+            if (pass == 0) {
+                ear = stop = filter(ear);
+                pass = 1;
+                continue;
+            }
+            const int first = ear;
+            for (int q = N_[size_t(first)].next; N_[size_t(q)].next != first; q = N_[size_t(q)].next)
+                tris.insert(tris.end(), {N_[size_t(first)].id, N_[size_t(q)].id, N_[size_t(N_[size_t(q)].next)].id});
+            return;
+        }
+    }
+
+private:
+    struct Node {
+        uint32_t id;
+        int prev = -1, next = -1, prevZ = -1, nextZ = -1;
+        uint32_t z = 0;
+        bool removed = false;
+    };
+    const std::vector<V2f>& pts_;
+    std::vector<Node> N_;
+    bool zOrdered_ = false;
+
+    const V2f& P(int n) const { return pts_[N_[size_t(n)].id]; }
+    int node(uint32_t id) {
+        N_.push_back(Node{id});
+        return int(N_.size()) - 1;
+    }
+    void link(int a, int b) {  // inserts b after a
+        const int an = N_[size_t(a)].next < 0 ? a : N_[size_t(a)].next;
+        N_[size_t(b)].prev = a, N_[size_t(b)].next = an;
+        N_[size_t(a)].next = b, N_[size_t(an)].prev = b;
+    }
+    void remove(int n) {
+        Node& x = N_[size_t(n)];
+        N_[size_t(x.prev)].next = x.next, N_[size_t(x.next)].prev = x.prev;
+        if (x.prevZ >= 0) N_[size_t(x.prevZ)].nextZ = x.nextZ;
+        if (x.nextZ >= 0) N_[size_t(x.nextZ)].prevZ = x.prevZ;
+        x.removed = true;
+    }
+    double turn(int n) const { return cross2(P(N_[size_t(n)].prev), P(n), P(N_[size_t(n)].next)); }
+
+    bool isEar(int b) const {
+        const int a = N_[size_t(b)].prev, c = N_[size_t(b)].next;
+        const V2f &pa = P(a), &pb = P(b), &pc = P(c);
+        if (cross2(pa, pb, pc) <= 0) return false;  // reflex or degenerate
+        auto blocks = [&](int q) {
+            if (q == a || q == b || q == c) return false;
+            const V2f& pq = P(q);
+            if (pq == pa || pq == pb || pq == pc) return false;  // a bridge's twin
+            return pointInTriangle(pq, pa, pb, pc);
+        };
+        if (!zOrdered_) {
+            for (int q = N_[size_t(c)].next; q != a; q = N_[size_t(q)].next)
+                if (blocks(q)) return false;
+            return true;
+        }
+        // Only the vertices whose z-order lies within the ear's bounding box.
+        const float x0 = std::min({pa.x, pb.x, pc.x}), x1 = std::max({pa.x, pb.x, pc.x});
+        const float y0 = std::min({pa.y, pb.y, pc.y}), y1 = std::max({pa.y, pb.y, pc.y});
+        const uint32_t z0 = zOf(x0, y0), z1 = zOf(x1, y1);
+        for (int q = N_[size_t(b)].nextZ; q >= 0 && N_[size_t(q)].z <= z1; q = N_[size_t(q)].nextZ)
+            if (blocks(q)) return false;
+        for (int q = N_[size_t(b)].prevZ; q >= 0 && N_[size_t(q)].z >= z0; q = N_[size_t(q)].prevZ)
+            if (blocks(q)) return false;
+        return true;
+    }
+
+    float minX_ = 0, minY_ = 0, inv_ = 0;
+    uint32_t zOf(float x, float y) const {
+        auto spread = [](uint32_t v) {
+            v = (v | (v << 8)) & 0x00FF00FFu;
+            v = (v | (v << 4)) & 0x0F0F0F0Fu;
+            v = (v | (v << 2)) & 0x33333333u;
+            v = (v | (v << 1)) & 0x55555555u;
+            return v;
+        };
+        const auto q = [&](float v, float lo) {
+            return uint32_t(std::clamp(double(v - lo) * double(inv_), 0.0, 32767.0));
+        };
+        return spread(q(x, minX_)) | (spread(q(y, minY_)) << 1);
+    }
+    void zIndex(int start) {
+        minX_ = minY_ = INFINITY;
+        float maxX = -INFINITY, maxY = -INFINITY;
+        std::vector<int> ring;
+        int p = start;
+        do {
+            const V2f& v = P(p);
+            minX_ = std::min(minX_, v.x), minY_ = std::min(minY_, v.y);
+            maxX = std::max(maxX, v.x), maxY = std::max(maxY, v.y);
+            ring.push_back(p);
+            p = N_[size_t(p)].next;
+        } while (p != start);
+        const float size = std::max(maxX - minX_, maxY - minY_);
+        inv_ = size > 0 ? 32767.f / size : 0.f;
+        for (int n : ring) N_[size_t(n)].z = zOf(P(n).x, P(n).y);
+        std::stable_sort(ring.begin(), ring.end(), [&](int a, int b) { return N_[size_t(a)].z < N_[size_t(b)].z; });
+        for (size_t k = 0; k < ring.size(); ++k) {
+            N_[size_t(ring[k])].prevZ = k ? ring[k - 1] : -1;
+            N_[size_t(ring[k])].nextZ = k + 1 < ring.size() ? ring[k + 1] : -1;
+        }
+        zOrdered_ = true;
+    }
+
+    // Drops repeated vertices and collinear ones; returns a node still in the ring.
+    int filter(int start) {
+        int p = start;
+        bool again;
+        do {
+            again = false;
+            const int nx = N_[size_t(p)].next;
+            if (nx == p || N_[size_t(nx)].next == p) return p;
+            if (P(p) == P(nx) || turn(p) == 0) {
+                remove(p);
+                p = start = N_[size_t(p)].prev;
+                again = true;
+            } else {
+                p = nx;
+            }
+        } while (again || p != start);
+        return p;
+    }
+
+    int leftmost(int start) const {
+        int best = start;
+        for (int p = N_[size_t(start)].next; p != start; p = N_[size_t(p)].next)
+            if (P(p).x < P(best).x || (P(p).x == P(best).x && P(p).y < P(best).y)) best = p;
+        return best;
+    }
+
+    // Whether the segment from a toward point b leaves a into the polygon's inside
+    // (counter-clockwise ring: the inside is on the left of each edge).
+    bool locallyInside(int a, const V2f& b) const {
+        const V2f &pp = P(N_[size_t(a)].prev), &pa = P(a), &pn = P(N_[size_t(a)].next);
+        const bool leftOfNext = cross2(pa, pn, b) >= 0, leftOfPrev = cross2(pp, pa, b) >= 0;
+        return cross2(pp, pa, pn) >= 0 ? leftOfNext && leftOfPrev : leftOfNext || leftOfPrev;
+    }
+
+    // The outline vertex to join hole vertex h to: the ray from h toward -x meets
+    // the nearest edge at q; of that edge's left end and the vertices inside the
+    // triangle (h, q, that end), the one seen at the smallest angle from the ray.
+    int findBridge(int h, int outer) const {
+        const V2f hp = P(h);
+        double qx = -INFINITY;
+        int m = -1;
+        int p = outer;
+        do {
+            const int n = N_[size_t(p)].next;
+            const V2f &a = P(p), &b = P(n);
+            if (a.y != b.y && hp.y >= std::min(a.y, b.y) && hp.y <= std::max(a.y, b.y)) {
+                const double x = double(a.x) + (double(hp.y) - a.y) * (double(b.x) - a.x) / (double(b.y) - a.y);
+                if (x <= hp.x && x > qx) {
+                    qx = x;
+                    m = a.x < b.x ? p : n;
+                    // The hole touches the outline at a vertex: join them there.
+                    if (x == hp.x && hp.y == a.y) return p;
+                    if (x == hp.x && hp.y == b.y) return n;
+                }
+            }
+            p = n;
+        } while (p != outer);
+        if (m < 0) return -1;
+        const V2f mp = P(m);
+        const V2f q(float(qx), hp.y);
+        auto inTriangle = [&](const V2f& v) {
+            const double d1 = cross2(hp, q, v), d2 = cross2(q, mp, v), d3 = cross2(mp, hp, v);
+            return (d1 >= 0 && d2 >= 0 && d3 >= 0) || (d1 <= 0 && d2 <= 0 && d3 <= 0);
+        };
+        int best = m;
+        double bestTan = INFINITY;
+        p = m;
+        do {
+            const V2f& v = P(p);
+            if (hp.x >= v.x && v.x >= mp.x && hp.x != v.x && inTriangle(v)) {
+                const double t = std::fabs(double(hp.y) - v.y) / (double(hp.x) - v.x);
+                if (locallyInside(p, hp) && (t < bestTan || (t == bestTan && v.x > P(best).x))) best = p, bestTan = t;
+            }
+            p = N_[size_t(p)].next;
+        } while (p != m);
+        return best;
+    }
+
+    // Joins the ring of b into the ring of a by the segment a-b, walked both ways:
+    // a, b, (b's ring), b', a', (the rest of a's ring).
+    void split(int a, int b) {
+        const int a2 = node(N_[size_t(a)].id), b2 = node(N_[size_t(b)].id);
+        const int an = N_[size_t(a)].next, bp = N_[size_t(b)].prev;
+        N_[size_t(a)].next = b, N_[size_t(b)].prev = a;
+        N_[size_t(a2)].next = an, N_[size_t(an)].prev = a2;
+        N_[size_t(b2)].next = a2, N_[size_t(a2)].prev = b2;
+        N_[size_t(bp)].next = b2, N_[size_t(b2)].prev = bp;
+    }
+};
 
 }  // namespace
 
@@ -103,85 +358,19 @@ std::vector<uint32_t> triangulatePolygon(const std::vector<std::vector<V3f>>& lo
             ids[l].push_back(uint32_t(pts.size()));
             pts.push_back(proj(p));
         }
-    // Fast path: a triangle, or a convex quad.
     if (loops.size() == 1 && loops[0].size() == 3) return {0, 1, 2};
-    std::vector<uint32_t> poly = ids[0];
-    if (signedArea(pts, poly) < 0) std::reverse(poly.begin(), poly.end());
-    // Bridge each hole into the outline: from its rightmost vertex to the nearest
-    // outline vertex whose connecting segment crosses no edge.
-    std::vector<size_t> holeOrder;
-    for (size_t l = 1; l < loops.size(); ++l)
-        if (ids[l].size() >= 3) holeOrder.push_back(l);
-    auto maxX = [&](size_t l) {
-        float m = -INFINITY;
-        for (uint32_t i : ids[l]) m = std::max(m, pts[i].x);
-        return m;
-    };
-    std::sort(holeOrder.begin(), holeOrder.end(), [&](size_t a, size_t b) { return maxX(a) > maxX(b); });
-    for (size_t l : holeOrder) {
+    std::vector<uint32_t> outline = ids[0];
+    if (signedArea(pts, outline) < 0) std::reverse(outline.begin(), outline.end());
+    EarClipper ec(pts);
+    const int outer = ec.ring(outline);
+    std::vector<int> holes;
+    for (size_t l = 1; l < loops.size(); ++l) {
+        if (ids[l].size() < 3) continue;
         std::vector<uint32_t> hole = ids[l];
         if (signedArea(pts, hole) > 0) std::reverse(hole.begin(), hole.end());  // holes clockwise
-        size_t hi = 0;
-        for (size_t i = 1; i < hole.size(); ++i)
-            if (pts[hole[i]].x > pts[hole[hi]].x) hi = i;
-        const V2f& hp = pts[hole[hi]];
-        size_t best = SIZE_MAX;
-        double bestD = INFINITY;
-        for (size_t i = 0; i < poly.size(); ++i) {
-            const V2f& op = pts[poly[i]];
-            double d = double((op - hp).length2());
-            if (d >= bestD) continue;
-            bool blocked = false;
-            auto testLoop = [&](const std::vector<uint32_t>& loop) {
-                for (size_t k = 0; k < loop.size() && !blocked; ++k)
-                    blocked = segmentsCross(hp, op, pts[loop[k]], pts[loop[(k + 1) % loop.size()]]);
-            };
-            testLoop(poly);
-            testLoop(hole);
-            for (size_t other : holeOrder)
-                if (other != l) testLoop(ids[other]);
-            if (!blocked) {
-                best = i;
-                bestD = d;
-            }
-        }
-        if (best == SIZE_MAX) continue;  // cannot bridge: drop the hole
-        std::vector<uint32_t> merged(poly.begin(), poly.begin() + long(best) + 1);
-        for (size_t k = 0; k <= hole.size(); ++k) merged.push_back(hole[(hi + k) % hole.size()]);
-        merged.push_back(poly[best]);
-        merged.insert(merged.end(), poly.begin() + long(best) + 1, poly.end());
-        poly.swap(merged);
+        holes.push_back(ec.ring(hole));
     }
-    // Ear clipping.
-    std::vector<uint32_t> v = poly;
-    size_t guard = 0;
-    while (v.size() > 3 && guard < v.size() * v.size() + 16) {
-        bool clipped = false;
-        for (size_t i = 0; i < v.size(); ++i) {
-            size_t ip = (i + v.size() - 1) % v.size(), in = (i + 1) % v.size();
-            const V2f &a = pts[v[ip]], &b = pts[v[i]], &c = pts[v[in]];
-            if (cross2(a, b, c) <= 0) continue;  // reflex or degenerate
-            bool inside = false;
-            for (size_t k = 0; k < v.size() && !inside; ++k) {
-                if (k == ip || k == i || k == in) continue;
-                const V2f& p = pts[v[k]];
-                if (p == a || p == b || p == c) continue;  // bridge duplicates
-                inside = pointInTriangle(p, a, b, c);
-            }
-            if (inside) continue;
-            tris.insert(tris.end(), {v[ip], v[i], v[in]});
-            v.erase(v.begin() + long(i));
-            clipped = true;
-            break;
-        }
-        if (!clipped) {
-            // Degenerate remainder (collinear or self-touching): fan it.
-            for (size_t i = 1; i + 1 < v.size(); ++i) tris.insert(tris.end(), {v[0], v[i], v[i + 1]});
-            v.clear();
-        }
-        ++guard;
-    }
-    if (v.size() == 3) tris.insert(tris.end(), {v[0], v[1], v[2]});
+    ec.clip(ec.joinHoles(outer, holes), tris);
     // The 2-D winding was made counter-clockwise; keep the original 3-D orientation.
     bool reversed = signedArea(pts, ids[0]) < 0;
     if (reversed)

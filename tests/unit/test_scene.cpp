@@ -119,6 +119,72 @@ TEST(Polygons, TriangulationKeepsArea) {
     }
 }
 
+// Issue 18: triangulation was quadratic or worse (a 100k-vertex Polygon took 19 s,
+// 3025 holes 67 s). Large outlines and many holes keep their area exactly, with
+// every triangle the outline's way round.
+TEST(Polygons, LargeOutlinesAndManyHoles) {
+    auto area2d = [](const std::vector<V3f>& P, const std::vector<uint32_t>& tris, bool& allCcw) {
+        double a = 0;
+        allCcw = true;
+        for (size_t t = 0; t < tris.size(); t += 3) {
+            const V3f &p0 = P[tris[t]], &p1 = P[tris[t + 1]], &p2 = P[tris[t + 2]];
+            const double z = 0.5 * (double(p1.x - p0.x) * (p2.y - p0.y) - double(p1.y - p0.y) * (p2.x - p0.x));
+            allCcw = allCcw && z >= -1e-12;
+            a += z;
+        }
+        return a;
+    };
+    // A star of 100k vertices (radii 1 and 0.9 alternating): concave at every other vertex.
+    std::vector<V3f> star;
+    const int n = 100000;
+    for (int i = 0; i < n; ++i) {
+        const double t = 2 * M_PI * i / n, r = i % 2 ? 0.9 : 1.0;
+        star.push_back(V3f(float(r * std::cos(t)), float(r * std::sin(t)), 0));
+    }
+    double shoelace = 0;
+    for (int i = 0; i < n; ++i)
+        shoelace += 0.5 * (double(star[size_t(i)].x) * star[size_t((i + 1) % n)].y -
+                           double(star[size_t((i + 1) % n)].x) * star[size_t(i)].y);
+    auto tris = triangulatePolygon({star});
+    bool ccw = false;
+    EXPECT_EQ(tris.size(), size_t(3 * (n - 2)));
+    EXPECT_NEAR(area2d(star, tris, ccw), shoelace, 1e-6 * shoelace);
+    EXPECT_TRUE(ccw);
+    // A square with 55 x 55 square holes.
+    std::vector<std::vector<V3f>> loops = {{V3f(-1, -1, 0), V3f(1, -1, 0), V3f(1, 1, 0), V3f(-1, 1, 0)}};
+    const int k = 55;
+    const float side = 0.8f / k;
+    for (int gy = 0; gy < k; ++gy)
+        for (int gx = 0; gx < k; ++gx) {
+            const float x0 = -1 + 2 * (gx + 0.3f) / k, y0 = -1 + 2 * (gy + 0.3f) / k;
+            loops.push_back({V3f(x0, y0, 0), V3f(x0, y0 + side, 0), V3f(x0 + side, y0 + side, 0), V3f(x0 + side, y0, 0)});
+        }
+    std::vector<V3f> all;
+    for (const auto& l : loops) all.insert(all.end(), l.begin(), l.end());
+    tris = triangulatePolygon(loops);
+    EXPECT_NEAR(area2d(all, tris, ccw), 4.0 - double(k) * k * side * side, 1e-4);
+    EXPECT_TRUE(ccw);
+    // Random star-shaped outlines (simple by construction) of 5 to 300 vertices.
+    uint32_t seed = 12345;
+    auto rnd = [&] { return float((seed = seed * 1664525u + 1013904223u) >> 8) / 16777216.f; };
+    for (int trial = 0; trial < 200; ++trial) {
+        const int m = 5 + int(rnd() * 296);
+        std::vector<V3f> poly;
+        for (int i = 0; i < m; ++i) {
+            const double t = 2 * M_PI * (i + 0.8 * rnd()) / m, r = 0.2 + rnd();
+            poly.push_back(V3f(float(r * std::cos(t)), float(r * std::sin(t)), 0));
+        }
+        double want = 0;
+        for (int i = 0; i < m; ++i)
+            want += 0.5 * (double(poly[size_t(i)].x) * poly[size_t((i + 1) % m)].y -
+                           double(poly[size_t((i + 1) % m)].x) * poly[size_t(i)].y);
+        tris = triangulatePolygon({poly});
+        EXPECT_EQ(tris.size(), size_t(3 * (m - 2))) << "trial " << trial;
+        EXPECT_NEAR(area2d(poly, tris, ccw), want, 1e-5) << "trial " << trial;
+        EXPECT_TRUE(ccw) << "trial " << trial;
+    }
+}
+
 TEST(Polygons, PrimvarClasses) {
     SceneDesc s = buildScene(world(
         "PointsPolygons [3 4] [0 1 2  0 2 3 4] \"P\" [0 0 0 1 0 0 1 1 0 0 1 0 -1 0.5 0]"
