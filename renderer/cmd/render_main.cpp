@@ -1,5 +1,6 @@
 // `render`: the inkray command line. See docs/cli.md.
 #include <CLI/CLI.hpp>
+#include <tbb/global_control.h>
 
 #include <cstdio>
 #include <fstream>
@@ -156,6 +157,11 @@ int main(int argc, char** argv) {
         std::copy(crop.begin(), crop.end(), job.crop);
     }
     job.seedSet = app.count("--seed") > 0;
+    // More threads than cores: raise TBB's worker limit to match, so its arenas get
+    // them (and TBB does not print a warning of its own that -q cannot silence).
+    std::unique_ptr<tbb::global_control> workers;
+    if (job.threads > 0)
+        workers = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(job.threads));
     try {
         if (doCatrib) return catrib(scene);
         if (watch || servePort > 0) {

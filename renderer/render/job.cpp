@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <thread>
 #include <cstdio>
 #include <filesystem>
 #include <set>
@@ -43,7 +44,9 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o, Session& ses
     JobReport report;
     auto start = std::chrono::steady_clock::now();
     output::ColorManager color(o.ocioConfig);
-    accel::setDeviceThreads(o.threads);
+    // Embree sets TBB's process-wide worker limit to its thread count, clamped to the
+    // cores: asked for more, it would cap every arena of ours below -t.
+    accel::setDeviceThreads(o.threads > int(std::thread::hardware_concurrency()) ? 0 : o.threads);
     scene::BuilderOptions bo;
     bo.allowRunProgram = o.allowProcedurals;
     bo.extraRoots = o.extraRoots;

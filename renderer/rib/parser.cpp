@@ -235,7 +235,7 @@ void Parser::run(Tokenizer& tok) {
         }
         if (frames_ && skipRequest(r)) continue;
         if (!frames_ || !frames_->failed) {
-            dispatch(r);
+            dispatchChecked(r);
             continue;
         }
         // In a batch, an error inside a frame fails that frame only.
@@ -243,7 +243,7 @@ void Parser::run(Tokenizer& tok) {
         for (size_t i = 0; i < blocks_.size(); ++i)
             if (blocks_[i].kind == "Frame") frameBlock = i;
         try {
-            dispatch(r);
+            dispatchChecked(r);
         } catch (const InkrayError& e) {
             if (frameBlock >= blocks_.size()) throw;  // not inside a frame: the batch stops
             frames_->failed(frames_->currentFrame, e);
@@ -254,6 +254,20 @@ void Parser::run(Tokenizer& tok) {
                 frames_->skipDepth = 0;
             }
         }
+    }
+}
+
+// Running out of memory is an error at the request that did (a frame renders at
+// its WorldEnd), so it says where, and in a batch fails that frame only.
+void Parser::dispatchChecked(Request& r) {
+    try {
+        dispatch(r);
+    } catch (const std::bad_alloc&) {
+        const bool renders = r.name == "WorldEnd" || r.name == "FrameEnd";
+        throw InkrayError(kExitRenderedWithErrors, r.loc,
+                          r.name + ": out of memory" +
+                              (renders ? " rendering the frame (lower its resolution, PixelSamples or tessellation)"
+                                       : ""));
     }
 }
 

@@ -55,6 +55,7 @@ private:
     struct Request;
     void run(Tokenizer& tok);
     void dispatch(Request& r);
+    void dispatchChecked(Request& r);
     ParamList readParams(Request& r);
     void pushBlock(const std::string& kind, const Loc& loc);
     void popBlock(const std::string& kind, const std::string& request, const Loc& loc);

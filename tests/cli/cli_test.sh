@@ -168,6 +168,11 @@ if mount -t tmpfs -o size=48k tmpfs full 2>/dev/null; then
 else
     echo "full disk: skipped (cannot mount a tmpfs here)"
 fi
+# Out of memory (under a 4 GB address-space limit): an error at the request that
+# ran out, exit 1; and more threads than cores without TBB's own warnings.
+printf 'Format 30000 30000 1\nDisplay "huge.exr" "openexr" "rgba"\nWorldBegin\nSphere 1 -1 1 360\nWorldEnd\n' >huge.rib
+check "out of memory: the request and advice, exit 1" bash -c "(ulimit -v 4000000; '$RENDER' huge.rib 2>err.txt; [ \$? = 1 ]) && grep -qx 'huge.rib:5:1: error: WorldEnd: out of memory rendering the frame (lower its resolution, PixelSamples or tessellation)' err.txt && ! ls huge.exr"
+check "-q -t 64: nothing on stderr" bash -c "'$RENDER' -q -t 64 scene.rib -o t64.exr 2>err.txt && [ ! -s err.txt ]"
 # SIGTERM (scancel, a time limit) and SIGINT: the render stops with 128 + the
 # signal and leaves no temporary; a later run removes temporaries of dead processes.
 mkdir -p sig && touch sig/.s.tmp999999999.exr sig/.keep.tmp.exr sig/.t.tmp1.exr
