@@ -83,7 +83,7 @@ private:
             if (L.shadows) {
                 const V3f o = b.shadowOrigin(i, toLight) + b.Ng.get(i) * (b.Ng.get(i).dot(toLight) >= 0 ? 1e-4f : -1e-4f);
                 const float tn = 0, tf = INFINITY;
-                ctx.tracer->occluded(1, &o.x, &o.y, &o.z, &toLight.x, &toLight.y, &toLight.z, &tn, &tf, &visible);
+                ctx.tracer->occluded(1, &o.x, &o.y, &o.z, &toLight.x, &toLight.y, &toLight.z, &tn, &tf, &visible, ctx.rayDepth);
             }
             lit += L.color.x * visible * cosine;
         }

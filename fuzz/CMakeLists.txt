@@ -15,3 +15,11 @@ target_link_options(sl_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
 add_executable(vm_fuzz vm_fuzz.cpp)
 target_link_libraries(vm_fuzz PRIVATE inkray_vm)
 target_link_options(vm_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
+
+add_executable(mesh_fuzz mesh_fuzz.cpp)
+target_link_libraries(mesh_fuzz PRIVATE inkray_scene)
+target_link_options(mesh_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
+
+add_executable(http_fuzz http_fuzz.cpp)
+target_include_directories(http_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/renderer)
+target_link_options(http_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)

@@ -1,5 +1,7 @@
 #include "live/live.h"
 
+#include "live/http.h"
+
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>
@@ -340,21 +342,6 @@ class Server {
         reply(c, "503 Service Unavailable", "text/plain", "too many clients\n");
         close(c);
     }
-    // The Host a request names must be this server (127.0.0.1, localhost or [::1]
-    // with our port): a page of another site that resolves its own name to
-    // 127.0.0.1 (DNS rebinding) sends its own name and is refused.
-    bool hostAllowed(const std::string& lowerHeaders) const {
-        const size_t at = lowerHeaders.find("\r\nhost:");
-        if (at == std::string::npos) return false;
-        size_t b = at + 7, e = lowerHeaders.find("\r\n", b);
-        std::string host = lowerHeaders.substr(b, e == std::string::npos ? std::string::npos : e - b);
-        host.erase(0, host.find_first_not_of(" \t"));
-        host.erase(host.find_last_not_of(" \t") + 1);
-        const std::string port = ":" + std::to_string(port_);
-        for (const char* name : {"127.0.0.1", "localhost", "[::1]"})
-            if (host == name + port) return true;
-        return false;
-    }
     static bool sendAll(int fd, const std::string& s) {
         size_t off = 0;
         while (off < s.size()) {
@@ -387,20 +374,18 @@ class Server {
             if (n <= 0) break;
             req.append(buf, size_t(n));
         }
-        std::string path;
-        const bool isPost = req.rfind("POST ", 0) == 0, isHead = req.rfind("HEAD ", 0) == 0;
-        if (req.rfind("GET ", 0) == 0) path = req.substr(4, req.find(' ', 4) - 4);
-        if (isPost) path = req.substr(5, req.find(' ', 5) - 5);
-        if (isHead) path = req.substr(5, req.find(' ', 5) - 5);
-        const std::string route = path.substr(0, path.find('?'));
-        {
-            std::string lower = req.substr(0, req.find("\r\n\r\n") + 2);
-            std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char ch) { return std::tolower(ch); });
-            if (!hostAllowed(lower)) {
-                reply(c, "421 Misdirected Request", "text/plain", "this server answers only to 127.0.0.1:" + std::to_string(port_) + "\n");
-                close(c);
-                return;
-            }
+        const HttpRequest hr = parseHttpRequest(req, port_);
+        const bool isPost = hr.method == HttpRequest::Method::Post, isHead = hr.method == HttpRequest::Method::Head;
+        const std::string& route = hr.route;
+        if (!hr.headersComplete) {  // too slow, too long, or the client went away
+            reply(c, "400 Bad Request", "text/plain", "the request's headers did not end\n");
+            close(c);
+            return;
+        }
+        if (!hr.hostAllowed) {
+            reply(c, "421 Misdirected Request", "text/plain", "this server answers only to 127.0.0.1:" + std::to_string(port_) + "\n");
+            close(c);
+            return;
         }
         if (isHead) {
             // HEAD: the headers GET would send, no body (no event stream).
@@ -412,18 +397,13 @@ class Server {
         }
         if (isPost) {
             // The body: Content-Length bytes after the headers (at most 1 MiB).
-            const size_t headerEnd = req.find("\r\n\r\n");
-            size_t length = 0;
-            std::string lower = req.substr(0, headerEnd == std::string::npos ? req.size() : headerEnd);
-            std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char ch) { return std::tolower(ch); });
-            if (const size_t at = lower.find("content-length:"); at != std::string::npos)
-                length = size_t(std::strtoull(lower.c_str() + at + 15, nullptr, 10));
-            std::string body = headerEnd == std::string::npos ? "" : req.substr(headerEnd + 4);
-            if (headerEnd == std::string::npos || length > (1u << 20)) {
+            if (!hr.headersComplete || hr.contentLength > (1u << 20)) {
                 reply(c, "413 Payload Too Large", "application/json", "{\"ok\":false,\"error\":\"request too large\"}");
                 close(c);
                 return;
             }
+            const size_t length = size_t(hr.contentLength);
+            std::string body = req.substr(hr.bodyStart);
             const auto bodyDeadline = std::chrono::steady_clock::now() + std::chrono::seconds(kBodySeconds);
             while (body.size() < length && !stop_) {
                 pollfd p{c, POLLIN, 0};

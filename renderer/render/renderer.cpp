@@ -67,10 +67,25 @@ struct EmbreeTracer : shading::Tracer {
         std::vector<uint32_t> hitIndex;
     };
     mutable tbb::enumerable_thread_specific<std::vector<std::unique_ptr<Bounce>>> bounces;
+    mutable tbb::enumerable_thread_specific<std::vector<std::unique_ptr<Bounce>>> shadowBounces;  // by depth
+    // Per attribute set: whether its surfaces may let light through (Opacity below 1,
+    // or a shader that computes Oi); meshes with an "Os" primitive variable too.
+    std::vector<uint8_t> seeThrough;
+    bool anySeeThrough = false;
+    int maxDepth = 2;
     void occluded(size_t n, const float* ox, const float* oy, const float* oz, const float* dx, const float* dy,
-                  const float* dz, const float* tn, const float* tf, float* vis) const override {
-        rays += n;
-        scene->occluded(n, ox, oy, oz, dx, dy, dz, tn, tf, vis);
+                  const float* dz, const float* tn, const float* tf, float* vis, int depth) const override {
+        if (!anySeeThrough) {
+            rays += n;
+            scene->occluded(n, ox, oy, oz, dx, dy, dz, tn, tf, vis);
+            return;
+        }
+        occludedThrough(n, ox, oy, oz, dx, dy, dz, tn, tf, vis, depth);
+    }
+    void occludedThrough(size_t n, const float* ox, const float* oy, const float* oz, const float* dx, const float* dy,
+                         const float* dz, const float* tn, const float* tf, float* vis, int depth) const;
+    bool letsLightThrough(const scene::Mesh& m) const {
+        return (m.attributes < seeThrough.size() && seeThrough[m.attributes]) || m.findPrimvar("Os") != nullptr;
     }
     void occludedSides(size_t n, const float* ox, const float* oy, const float* oz, const float* dx, const float* dy,
                        const float* dz, const float* tn, const float* tf, int sides, float* vis) const override;
@@ -411,7 +426,10 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
 void EmbreeTracer::occludedSides(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
                                  const float* dy, const float* dz, const float* tn, const float* tf, int sides,
                                  float* vis) const {
-    if ((sides & 3) == 3) return occluded(n, ox, oy, oz, dx, dy, dz, tn, tf, vis);
+    if ((sides & 3) == 3) {
+        rays += n;
+        return scene->occluded(n, ox, oy, oz, dx, dy, dz, tn, tf, vis);  // occlusion: every surface counts whole
+    }
     rays += n;
     // Closest hits; a ray whose hit is on a side that does not count goes on from
     // just beyond it (a few times: each pass is one more surface along the ray).
@@ -437,6 +455,84 @@ void EmbreeTracer::occludedSides(size_t n, const float* ox, const float* oy, con
             const bool front = ng.dot(V3f(Dx[j], Dy[j], Dz[j])) < 0;
             if (sides & (front ? kFrontSide : kBackSide)) {
                 vis[live[j]] = 0;
+                continue;
+            }
+            const V3f P(Ox[j] + Dx[j] * Th[j], Oy[j] + Dy[j] * Th[j], Oz[j] + Dz[j] * Th[j]);
+            const float eps = 1e-4f * (1 + std::max({std::fabs(P.x), std::fabs(P.y), std::fabs(P.z)}));
+            Ox[next] = P.x + Dx[j] * eps, Oy[next] = P.y + Dy[j] * eps, Oz[next] = P.z + Dz[j] * eps;
+            Dx[next] = Dx[j], Dy[next] = Dy[j], Dz[next] = Dz[j], Tf[next] = Tf[j] - Th[j] - eps;
+            live[next++] = live[j];
+        }
+        live.resize(next);
+    }
+}
+
+// Shadow rays through partly transparent surfaces: closest hits, layer by layer; an
+// opaque surface blocks, one that may let light through is shaded (its surface
+// shader, one bounce deeper) and passes 1 - Oi (the mean of its channels). Beyond
+// the trace depth such surfaces pass 1 - Os without being shaded.
+void EmbreeTracer::occludedThrough(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
+                                   const float* dy, const float* dz, const float* tn, const float* tf, float* vis,
+                                   int depth) const {
+    std::vector<uint32_t> live(n);
+    std::vector<float> buf(n * 8);
+    std::vector<RTCHit> hits(n);
+    float *Ox = buf.data(), *Oy = Ox + n, *Oz = Oy + n, *Dx = Oz + n, *Dy = Dx + n, *Dz = Dy + n, *Tf = Dz + n,
+          *Th = Tf + n;
+    for (size_t i = 0; i < n; ++i) {
+        live[i] = uint32_t(i), vis[i] = 1;
+        const float t0 = tn ? tn[i] : 0.f;
+        Ox[i] = ox[i] + dx[i] * t0, Oy[i] = oy[i] + dy[i] * t0, Oz[i] = oz[i] + dz[i] * t0;
+        Dx[i] = dx[i], Dy[i] = dy[i], Dz[i] = dz[i], Tf[i] = tf[i] - t0;
+    }
+    const bool shade = depth + 1 <= maxDepth;
+    std::vector<uint32_t> shadeSlots;
+    for (int layer = 0; layer <= kMaxLayers && !live.empty(); ++layer) {
+        // Buffer slot j holds ray live[j]; the rays that go on move down to the front.
+        const size_t m = live.size();
+        rays += m;
+        scene->intersect(m, Ox, Oy, Oz, Dx, Dy, Dz, 0, INFINITY, hits.data(), Th, accel::kShadowRays, false, Tf);
+        shadeSlots.clear();
+        for (size_t j = 0; j < m; ++j) {
+            if (hits[j].geomID == RTC_INVALID_GEOMETRY_ID) continue;
+            const scene::Mesh& mesh = scene->mesh(hits[j].instID[0], hits[j].geomID);
+            if (!letsLightThrough(mesh) || layer == kMaxLayers) {
+                vis[live[j]] = 0;
+                continue;
+            }
+            if (shade) {
+                shadeSlots.push_back(uint32_t(j));
+            } else {
+                const V3f os = desc->attributes[mesh.attributes].opacity;
+                vis[live[j]] *= 1 - (os.x + os.y + os.z) * (1.f / 3);
+            }
+        }
+        if (!shadeSlots.empty()) {
+            auto& perDepth = shadowBounces.local();
+            const size_t slot = size_t(depth + 1);
+            while (perDepth.size() <= slot) perDepth.push_back(std::make_unique<Bounce>());
+            Bounce& B = *perDepth[slot];
+            if (!B.stage) B.stage = makeStage ? makeStage() : std::unique_ptr<shading::ShadingStage>(new shading::DefaultSurface());
+            B.hits.assign(hits.begin(), hits.begin() + long(m));
+            B.tHit.assign(Th, Th + m);
+            B.hitIndex = shadeSlots;
+            buildBatch(*desc, *primvarNames, B.stage->globalsUsed() | shading::kUseOs, *scene, *camera, B.hitIndex,
+                       GivenRays{Ox, Oy, Oz, Dx, Dy, Dz}, B.hits, B.tHit, B.batch);
+            for (size_t k = 0; k < B.batch.count; ++k)
+                B.batch.sampleKey[k] = uint32_t(live[B.hitIndex[k]]) * 2654435761u + uint32_t(depth + 1) * 97u + uint32_t(layer);
+            B.outs.aovs.clear();
+            shading::ShadingContext ctx{desc, this, depth + 1};
+            B.stage->shade(ctx, B.batch, B.outs);
+            for (size_t k = 0; k < B.batch.count; ++k) {
+                const V3f oi = B.outs.Oi.get(k);
+                vis[live[B.hitIndex[k]]] *= std::clamp(1 - (oi.x + oi.y + oi.z) * (1.f / 3), 0.f, 1.f);
+            }
+        }
+        // Rays that crossed a surface and still carry light go on from just beyond it.
+        size_t next = 0;
+        for (size_t j = 0; j < m; ++j) {
+            if (hits[j].geomID == RTC_INVALID_GEOMETRY_ID || vis[live[j]] <= 1e-4f) {
+                if (hits[j].geomID != RTC_INVALID_GEOMETRY_ID) vis[live[j]] = 0;
                 continue;
             }
             const V3f P(Ox[j] + Dx[j] * Th[j], Oy[j] + Dy[j] * Th[j], Oz[j] + Dz[j] * Th[j]);
@@ -1123,6 +1219,19 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                                     : std::unique_ptr<shading::ShadingStage>(new shading::SlShading(slScene));
     };
     tracer.makeStage = F.makeStage;
+    // Which surfaces shadow rays must shade to see how much light passes them.
+    {
+        const auto probe = F.makeStage();
+        tracer.seeThrough.assign(I.scene.attributes.size(), 0);
+        for (size_t a = 0; a < I.scene.attributes.size(); ++a) {
+            const V3f os = I.scene.attributes[a].opacity;
+            tracer.seeThrough[a] = os.x < 1 || os.y < 1 || os.z < 1 || probe->computesOpacity(uint32_t(a));
+        }
+        tracer.anySeeThrough = false;
+        for (const scene::Mesh& m : I.scene.meshes)
+            tracer.anySeeThrough = tracer.anySeeThrough || tracer.letsLightThrough(m);
+        tracer.maxDepth = I.scene.options.traceMaxDepth;
+    }
     // Option "limits" "float frameseconds": past it, shader runs stop and no more
     // tiles start; the frame fails.
     if (I.scene.options.frameSeconds > 0) {

@@ -66,8 +66,7 @@ Mesh finishPolygons(const std::string& path, const std::vector<V3f>& P, const st
     return m;
 }
 
-Mesh loadObj(const std::string& path, const std::string& shown) {
-    std::string text = readFile(path);
+Mesh parseObj(const std::string& text, const std::string& shown) {
     auto file = std::make_shared<const std::string>(shown);
     std::vector<V3f> v, vn;
     std::vector<V2f> vt;
@@ -220,8 +219,7 @@ private:
     std::shared_ptr<const std::string> file_;
 };
 
-Mesh loadPly(const std::string& path, const std::string& shown) {
-    std::string data = readFile(path);
+Mesh parsePly(const std::string& data, const std::string& shown) {
     auto file = std::make_shared<const std::string>(shown);
     size_t pos = 0;
     int lineNo = 0;
@@ -354,9 +352,13 @@ Mesh loadMeshFile(const std::string& path, const std::string& shownName) {
     const std::string& shown = shownName.empty() ? path : shownName;
     std::string ext = path.size() > 4 ? path.substr(path.size() - 4) : "";
     std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-    if (ext == ".obj") return loadObj(path, shown);
-    if (ext == ".ply") return loadPly(path, shown);
+    if (ext == ".obj") return parseObj(readFile(path), shown);
+    if (ext == ".ply") return parsePly(readFile(path), shown);
     ioError("mesh '" + shown + "': unknown format (OBJ and PLY are supported)");
+}
+
+Mesh parseMeshText(const std::string& data, MeshFormat format, const std::string& name) {
+    return format == MeshFormat::Obj ? parseObj(data, name) : parsePly(data, name);
 }
 
 }  // namespace inkray::scene

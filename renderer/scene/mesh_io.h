@@ -15,6 +15,10 @@ namespace inkray::scene {
 // `shownName` is the name messages use (default: `path`).
 Mesh loadMeshFile(const std::string& path, const std::string& shownName = "");
 
+// The same from a file's bytes (the fuzzers' way in).
+enum class MeshFormat { Obj, Ply };
+Mesh parseMeshText(const std::string& data, MeshFormat format, const std::string& name);
+
 // Loaded mesh files kept across frames and re-renders (owned by a render
 // Session), keyed by the file's path, size and modification time: an unchanged
 // file is read once. Holds the 16 most recently used meshes. Thread-safe.

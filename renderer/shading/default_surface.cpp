@@ -81,7 +81,7 @@ void DefaultSurface::shade(const ShadingContext& ctx, const ShadingBatch& b, Sha
         }
         if (L.shadows && m)
             ctx.tracer->occluded(m, ox_.data(), oy_.data(), oz_.data(), dx_.data(), dy_.data(), dz_.data(),
-                                 tn_.data(), tf_.data(), vis_.data());
+                                 tn_.data(), tf_.data(), vis_.data(), ctx.rayDepth);
         for (size_t k = 0; k < m; ++k) {
             uint32_t i = who_[k];
             float w = cos_[k] * vis_[k];

@@ -77,9 +77,12 @@ struct ShadingOutputs {
 class Tracer {
 public:
     virtual ~Tracer() = default;
+    // visible[i]: 1 where nothing blocks ray i, 0 behind an opaque surface, and the
+    // product of (1 - opacity) of the surfaces crossed where they are partly
+    // transparent (shaded for their Oi, `depth` bounces from the camera).
     virtual void occluded(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
                           const float* dy, const float* dz, const float* tnear, const float* tfar,
-                          float* visible) const = 0;
+                          float* visible, int depth) const = 0;
     // As occluded(), counting only hits on the given sides of surfaces (kFrontSide,
     // kBackSide; the front is where N points): the rays go on through the others.
     static constexpr int kFrontSide = 1, kBackSide = 2;
@@ -87,7 +90,7 @@ public:
                                const float* dy, const float* dz, const float* tnear, const float* tfar, int sides,
                                float* visible) const {
         (void)sides;
-        occluded(n, ox, oy, oz, dx, dy, dz, tnear, tfar, visible);
+        occluded(n, ox, oy, oz, dx, dy, dz, tnear, tfar, visible, 0);
     }
     // The colour seen along each ray (shaded at the first hit within tfar[i], or
     // anywhere when tfar is null, `depth` bounces from the camera), or the background
@@ -129,6 +132,13 @@ class ShadingStage {
 public:
     virtual ~ShadingStage() = default;
     virtual uint32_t globalsUsed() const { return kUseAll; }
+    // Whether the surface bound to attribute set `attributes` computes its opacity
+    // (sets Oi to other than Os), so shadow rays must shade it to know how much
+    // light it lets through.
+    virtual bool computesOpacity(uint32_t attributes) const {
+        (void)attributes;
+        return false;
+    }
     // Fills out.Ci / out.Oi for all batch points (and any AOVs the shaders write).
     virtual void shade(const ShadingContext& ctx, const ShadingBatch& batch, ShadingOutputs& out) = 0;
 };

@@ -296,6 +296,28 @@ uint32_t usesFor(const vm::Program& p) {
 }
 }  // namespace
 
+// Whether a shader sets Oi to anything but Os (RSL's usual `Oi = Os`): then its
+// points must be shaded to know how much light passes them.
+static bool writesComputedOpacity(const vm::Program& p) {
+    const int oi = p.global[size_t(slo::Global::Oi)], os = p.global[size_t(slo::Global::Os)];
+    if (oi < 0) return false;
+    for (const slo::Instr& in : p.module.code) {
+        const char* sig = slo::opInfo(in.op).signature;
+        if (!in.nargs || (sig[0] != 'w' && sig[0] != 'm')) continue;
+        const uint32_t* a = p.module.operands(in);
+        if (int(a[0]) != oi) continue;
+        if (in.op == slo::Op::Mov && in.nargs == 2 && int(a[1]) == os) continue;
+        return true;
+    }
+    return false;
+}
+
+bool SlShading::computesOpacity(uint32_t attributes) const {
+    const auto& surfaces = shared_->surfaces;
+    if (attributes >= surfaces.size() || !surfaces[attributes]) return false;
+    return writesComputedOpacity(*surfaces[attributes]->program);
+}
+
 void SlScene::reportOnce(const std::string& key, const std::string& message, bool isError, const SourceLoc* loc,
                          const std::string& before) {
     {

@@ -99,6 +99,7 @@ class SlShading : public ShadingStage {
 public:
     explicit SlShading(std::shared_ptr<SlScene> shared) : shared_(std::move(shared)) {}
     uint32_t globalsUsed() const override { return shared_->globalsUsed | fallback_.globalsUsed(); }
+    bool computesOpacity(uint32_t attributes) const override;
     void shade(const ShadingContext& ctx, const ShadingBatch& batch, ShadingOutputs& out) override;
     // Points per VM run (tests run them one at a time to compare with whole batches).
     void setRunWidth(int w) { runWidth_ = std::max(1, std::min(w, vm::kWidth)); }

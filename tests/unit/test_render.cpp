@@ -261,6 +261,36 @@ TEST(Render, RayTracedShadow) {
     EXPECT_GT(channel(img2[0], 60, 100, "R"), 0.8f);
 }
 
+// Shadow rays pass partly transparent surfaces: Opacity 0.5 lets half the light
+// through, two such cards a quarter, a shader that computes Oi what 1 - Oi says; an
+// opaque card (a shader whose Oi is its Os) still blocks it all.
+TEST(Render, ShadowsThroughPartlyTransparentSurfaces) {
+    const std::string dir = inkray::testing::tempDir("transparent_shadows");
+    std::ofstream(dir + "/veil.sl") << "surface veil() { Oi = 0.25; Ci = Oi * Cs; }\n";
+    std::ofstream(dir + "/solid.sl") << "surface solid() { Oi = Os; Ci = Oi * Cs; }\n";
+    auto shadowUnder = [&](const std::string& cards) {
+        const std::string rib =
+            "Option \"searchpath\" \"shader\" [\"" + dir + ":&\"]\nFormat 64 64 1\nPixelSamples 1 1\n"
+            "Display \"x.exr\" \"exr\" \"rgba\"\nProjection \"orthographic\"\nScreenWindow -2 2 -2 2\n"
+            "Rotate -90 1 0 0\nTranslate 0 -10 0\nWorldBegin\n"
+            "LightSource \"distantlight\" 1 \"from\" [0 10 0] \"to\" [0 0 0] \"string shadowname\" [\"raytrace\"]\n" +
+            cards + "Surface \"matte\"\nPolygon \"P\" [-4 0 -4  4 0 -4  4 0 4  -4 0 4]\nWorldEnd\n";
+        auto img = renderRib(rib);
+        return std::make_pair(channel(img[0], 32, 32, "R"), channel(img[0], 2, 2, "R"));
+    };
+    auto card = [](float y, const std::string& attrs) {
+        return "AttributeBegin\nAttribute \"visibility\" \"int camera\" [0]\n" + attrs + "\nTranslate 0 " +
+               std::to_string(y) + " 0\nPolygon \"P\" [-1 0 -1  1 0 -1  1 0 1  -1 0 1]\nAttributeEnd\n";
+    };
+    auto [half, open] = shadowUnder(card(1, "Opacity [0.5 0.5 0.5]"));
+    EXPECT_NEAR(half, 0.5f, 1e-5f);
+    EXPECT_NEAR(open, 1.0f, 1e-5f);  // outside the card's shadow
+    EXPECT_NEAR(shadowUnder(card(1, "Opacity [0.5 0.5 0.5]") + card(2, "Opacity [0.5 0.5 0.5]")).first, 0.25f, 1e-5f);
+    EXPECT_NEAR(shadowUnder(card(1, "Surface \"veil\"")).first, 0.75f, 1e-5f);
+    EXPECT_NEAR(shadowUnder(card(1, "Surface \"solid\"")).first, 0.0f, 1e-6f);
+    EXPECT_NEAR(shadowUnder(card(1, "Surface \"solid\"") + card(2, "Opacity [0.5 0.5 0.5]")).first, 0.0f, 1e-6f);
+}
+
 TEST(Render, VisibilityAttributes) {
     std::string head = std::string(kHeader) +
                        "Projection \"orthographic\"\nScreenWindow -2 2 -2 2\nWorldBegin\n"

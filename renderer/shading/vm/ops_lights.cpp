@@ -130,7 +130,7 @@ void Exec::occlusion(const Mask& mk, const float* const ox[3], const float* cons
         tf[k] = toInfinity[i] ? INFINITY : len * (1 - 1e-4f);
         ++k;
     });
-    if (sv.tracer) sv.tracer->occluded(size_t(mk.count), Ox, Oy, Oz, Dx, Dy, Dz, tn, tf, vis);
+    if (sv.tracer) sv.tracer->occluded(size_t(mk.count), Ox, Oy, Oz, Dx, Dy, Dz, tn, tf, vis, sv.rayDepth);
     else std::fill_n(vis, mk.count, 1.f);
     k = 0;
     each(mk, [&](int i) { visible[i] = vis[k++]; });
