@@ -32,13 +32,14 @@ inline int typeComps(Type t) {
 inline bool isTriple(Type t) { return t == Type::Color || t == Type::Point || t == Type::Vector || t == Type::Normal; }
 
 // The shader globals (RISpec 3.2 section 11.1), in a fixed order: a module's
-// globals-used mask has bit i set when it reads or writes global i.
+// globals-used mask has bit i set when it reads or writes global i. Ns (Aqsis's and
+// PRMan's) is, in a light shader, the normal of the surface point being lit.
 #define INKRAY_SLO_GLOBALS(X)                                                                  \
     X(Cs, Color, 1) X(Os, Color, 1) X(P, Point, 1) X(dPdu, Vector, 1) X(dPdv, Vector, 1)        \
     X(N, Normal, 1) X(Ng, Normal, 1) X(u, Float, 1) X(v, Float, 1) X(du, Float, 1)            \
     X(dv, Float, 1) X(s, Float, 1) X(t, Float, 1) X(I, Vector, 1) X(E, Point, 0)              \
     X(L, Vector, 1) X(Cl, Color, 1) X(Ol, Color, 1) X(Ps, Point, 1) X(ncomps, Float, 0)       \
-    X(time, Float, 0) X(Ci, Color, 1) X(Oi, Color, 1)
+    X(time, Float, 0) X(Ci, Color, 1) X(Oi, Color, 1) X(Ns, Normal, 1)
 
 enum class Global : uint8_t {
 #define INKRAY_SLO_GLOBAL_ENUM(name, type, varying) name,

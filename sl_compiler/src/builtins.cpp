@@ -41,8 +41,17 @@ Val Gen::call(const Expr& e, const Type* hint) {
     static const std::set<std::string> textureLike = {"texture", "environment", "shadow"};
     for (size_t i = 0; i < e.args.size(); ++i) {
         const Expr& a = *e.args[i];
-        if (i == 0 && textureLike.count(e.text) && a.kind == Expr::Index && a.args[0]->kind == Expr::String) {
-            args.push_back(constString(a.args[0]->text));
+        // The channel subscript of a texture name, a literal or a string variable
+        // (`texture(mapname[1], s, t)`), not an array index.
+        const bool nameSubscript =
+            i == 0 && textureLike.count(e.text) && a.kind == Expr::Index &&
+            (a.args[0]->kind == Expr::String ||
+             (a.args[0]->kind == Expr::Ident && [&] {
+                 const Val base = expr(*a.args[0], nullptr);
+                 return base.type == Type::String && !base.arr;
+             }()));
+        if (nameSubscript) {
+            args.push_back(a.args[0]->kind == Expr::String ? constString(a.args[0]->text) : expr(*a.args[0], nullptr));
             Val ch = expr(*a.args[1], nullptr);
             if (!isConst(ch) || ch.type != Type::Float) diags_.error(a.args[1]->loc, "a texture channel must be a constant number");
             else channel = int(constData(ch)[0]);
@@ -413,8 +422,10 @@ bool Gen::builtin(const Expr& e, const std::string& name, std::vector<Val>& args
         return true;
     }
     if (name == "specular" || name == "phong") {
-        if (n != 3 || !isTriple(args[0].type) || !isTriple(args[1].type)) return badArgs();
-        result = op(name == "specular" ? Op::Specular : Op::Phong, Type::Color, {args[0], args[1], F(2)}, loc);
+        // A float where a direction goes is promoted to (f, f, f), as RSL promotes it.
+        auto dir = [&](size_t i) { return args[i].type == Type::Float && !args[i].arr ? T(i, Type::Vector) : args[i]; };
+        if (n != 3 || !isTriple(dir(0).type) || !isTriple(dir(1).type) || args[0].arr || args[1].arr) return badArgs();
+        result = op(name == "specular" ? Op::Specular : Op::Phong, Type::Color, {dir(0), dir(1), F(2)}, loc);
         return true;
     }
     if (name == "specularbrdf") {

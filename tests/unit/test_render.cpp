@@ -291,6 +291,26 @@ TEST(Render, ShadowsThroughPartlyTransparentSurfaces) {
     EXPECT_NEAR(shadowUnder(card(1, "Surface \"solid\"") + card(2, "Opacity [0.5 0.5 0.5]")).first, 0.0f, 1e-6f);
 }
 
+// RSL forms public shader libraries use: Ns in a light shader (the lit point's
+// normal), a float promoted where specular() takes a direction, and a texture
+// channel chosen by subscripting a string parameter.
+TEST(Render, AqsisShaderForms) {
+    const std::string dir = inkray::testing::tempDir("aqsis_forms");
+    std::ofstream(dir + "/nslight.sl")
+        << "light nslight() { illuminate(point \"world\" (0, 0, -100)) { Cl = color(abs(zcomp(normalize(Ns))), xcomp(Ns), 0); } }\n";
+    std::ofstream(dir + "/gatherlight.sl") << "surface gatherlight(string map = \"\";) {\n"
+                                         "    Ci = 0;\n    illuminance(P) { Ci += Cl; }\n"
+                                         "    Ci += 0 * specular(N, v, 0.1);\n"
+                                         "    if (map != \"\") Ci += float texture(map[1], s, t);\n}\n";
+    auto img = renderRib("Option \"searchpath\" \"shader\" [\"" + dir +
+                         ":&\"]\nFormat 16 16 1\nPixelSamples 1 1\nProjection \"orthographic\"\nWorldBegin\n"
+                         "LightSource \"nslight\" 1\nSurface \"gatherlight\"\n"
+                         "Polygon \"P\" [-5 -5 2  5 -5 2  5 5 2  -5 5 2]\nWorldEnd\n");
+    // The polygon is square to the view: N = (0, 0, +-1).
+    EXPECT_NEAR(channel(img[0], 8, 8, "R"), 1.f, 1e-5f);
+    EXPECT_NEAR(channel(img[0], 8, 8, "G"), 0.f, 1e-5f);
+}
+
 TEST(Render, VisibilityAttributes) {
     std::string head = std::string(kHeader) +
                        "Projection \"orthographic\"\nScreenWindow -2 2 -2 2\nWorldBegin\n"

@@ -175,6 +175,18 @@ LightResult& Exec::light(uint32_t li, const In& P, const Mask& mk) {
         });
     };
     setGlobal(Global::Ps, r.P);
+    if (lp.global[size_t(Global::Ns)] >= 0) {
+        // The lit point's normal: the surface shader's N as it is now (a bump may have
+        // changed it), else the batch's.
+        float ns[3][kWidth];
+        const int Nsym = p.global[size_t(Global::N)];
+        const In Nv = Nsym >= 0 ? this->in(uint32_t(Nsym)) : In{nullptr, 0, 0, 3};
+        each(mk, [&](int i) {
+            const V3f n = Nsym >= 0 ? V3f(Nv(0, i), Nv(1, i), Nv(2, i)) : g.batch->N.get(point(i));
+            for (int c = 0; c < 3; ++c) ns[c][i] = n[c];
+        });
+        setGlobal(Global::Ns, ns);
+    }
     if (lp.global[size_t(Global::E)] >= 0) {
         float* e = x.ptr(uint32_t(lp.global[size_t(Global::E)]));
         e[0] = sv.eye.x, e[1] = sv.eye.y, e[2] = sv.eye.z;
