@@ -87,8 +87,7 @@ int main(int argc, char** argv) try {
     const int runs = cli.runs();
     const scene::SceneDesc scene = bench::loadScene(sceneFile);
     accel::EmbreeScene es(scene);
-    std::printf("scene=%s triangles=%zu resolution=%dx%d spp=1 runs=%d\n", sceneFile.c_str(), es.triangleCount(),
-                scene.options.xres, scene.options.yres, runs);
+    bench::printSceneLine(sceneFile, es, scene, runs);
     std::vector<double> renderMs, embreeMs;
     uint64_t rays = 0, hits = 0;
     for (int r = 0; r < runs; ++r) {

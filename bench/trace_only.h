@@ -8,6 +8,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <string>
@@ -26,6 +27,12 @@ inline scene::SceneDesc loadScene(const std::string& file) {
     scene::SceneBuilder builder([&](scene::SceneDesc&& f) { scene = std::move(f); });
     builder.parseFile(file);
     return scene;
+}
+
+// The first line every ray-tracing benchmark prints: what it measured.
+inline void printSceneLine(const std::string& file, const accel::EmbreeScene& es, const scene::SceneDesc& s, int runs) {
+    std::printf("scene=%s triangles=%zu resolution=%dx%d spp=1 runs=%d\n", file.c_str(), es.triangleCount(), s.options.xres,
+                s.options.yres, runs);
 }
 
 inline double median(std::vector<double> v) {

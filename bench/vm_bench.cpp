@@ -106,8 +106,7 @@ int main(int argc, char** argv) try {
     const int runs = cli.runs();
     const scene::SceneDesc scene = bench::loadScene(sceneFile);
     accel::EmbreeScene es(scene);
-    std::printf("scene=%s triangles=%zu resolution=%dx%d spp=1 runs=%d\n", sceneFile.c_str(), es.triangleCount(),
-                scene.options.xres, scene.options.yres, runs);
+    bench::printSceneLine(sceneFile, es, scene, runs);
     const M44d w2c = render::CameraModel(scene.options, scene.camera).worldToCamera();
     render::Session& session = bench::session();
     auto shared = std::make_shared<shading::SlScene>(scene, w2c, session.shaders, session.diagnostics);

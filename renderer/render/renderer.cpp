@@ -423,47 +423,62 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
             if (has[k]) b.t[k] = tmp[k];
 }
 
+// Shadow-like rays walked surface by surface: buffer slot j holds ray live[j];
+// after each closest-hit pass the rays that go on are moved, just beyond their
+// hit, down to the front of the buffers.
+struct SurfaceWalk {
+    std::vector<uint32_t> live;
+    std::vector<float> buf;
+    std::vector<RTCHit> hits;
+    float *Ox, *Oy, *Oz, *Dx, *Dy, *Dz, *Tf, *Th;
+    size_t next = 0;
+    SurfaceWalk(size_t n, const float* ox, const float* oy, const float* oz, const float* dx, const float* dy,
+                const float* dz, const float* tn, const float* tf)
+        : live(n), buf(n * 8), hits(n) {
+        Ox = buf.data(), Oy = Ox + n, Oz = Oy + n, Dx = Oz + n, Dy = Dx + n, Dz = Dy + n, Tf = Dz + n, Th = Tf + n;
+        for (size_t i = 0; i < n; ++i) {
+            live[i] = uint32_t(i);
+            const float t0 = tn ? tn[i] : 0.f;
+            Ox[i] = ox[i] + dx[i] * t0, Oy[i] = oy[i] + dy[i] * t0, Oz[i] = oz[i] + dz[i] * t0;
+            Dx[i] = dx[i], Dy[i] = dy[i], Dz[i] = dz[i], Tf[i] = tf[i] - t0;
+        }
+    }
+    size_t size() const { return live.size(); }
+    // The closest hits of the live rays (masked as shadow rays).
+    void intersect(const accel::EmbreeScene& es) {
+        es.intersect(live.size(), Ox, Oy, Oz, Dx, Dy, Dz, 0, INFINITY, hits.data(), Th, accel::kShadowRays, false, Tf);
+        next = 0;
+    }
+    bool hit(size_t j) const { return hits[j].geomID != RTC_INVALID_GEOMETRY_ID; }
+    // The ray in slot j goes on from just beyond its hit.
+    void goOn(size_t j) {
+        const V3f P(Ox[j] + Dx[j] * Th[j], Oy[j] + Dy[j] * Th[j], Oz[j] + Dz[j] * Th[j]);
+        const float eps = 1e-4f * (1 + std::max({std::fabs(P.x), std::fabs(P.y), std::fabs(P.z)}));
+        Ox[next] = P.x + Dx[j] * eps, Oy[next] = P.y + Dy[j] * eps, Oz[next] = P.z + Dz[j] * eps;
+        Dx[next] = Dx[j], Dy[next] = Dy[j], Dz[next] = Dz[j], Tf[next] = Tf[j] - Th[j] - eps;
+        live[next++] = live[j];
+    }
+    void endPass() { live.resize(next); }
+};
+
 void EmbreeTracer::occludedSides(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
                                  const float* dy, const float* dz, const float* tn, const float* tf, int sides,
                                  float* vis) const {
-    if ((sides & 3) == 3) {
-        rays += n;
-        return scene->occluded(n, ox, oy, oz, dx, dy, dz, tn, tf, vis);  // occlusion: every surface counts whole
-    }
     rays += n;
-    // Closest hits; a ray whose hit is on a side that does not count goes on from
-    // just beyond it (a few times: each pass is one more surface along the ray).
-    std::vector<uint32_t> live(n);
-    std::vector<float> buf(n * 8);
-    std::vector<RTCHit> hits(n);
-    for (size_t i = 0; i < n; ++i) live[i] = uint32_t(i), vis[i] = 1;
-    float *Ox = buf.data(), *Oy = Ox + n, *Oz = Oy + n, *Dx = Oz + n, *Dy = Dx + n, *Dz = Dy + n, *Tf = Dz + n,
-          *Th = Tf + n;
-    for (size_t i = 0; i < n; ++i) {
-        const float t0 = tn ? tn[i] : 0.f;
-        Ox[i] = ox[i] + dx[i] * t0, Oy[i] = oy[i] + dy[i] * t0, Oz[i] = oz[i] + dz[i] * t0;
-        Dx[i] = dx[i], Dy[i] = dy[i], Dz[i] = dz[i], Tf[i] = tf[i] - t0;
-    }
-    for (int pass = 0; pass < 8 && !live.empty(); ++pass) {
-        // Buffer slot j holds ray live[j]; the rays that go on move down to the front.
-        const size_t m = live.size();
-        scene->intersect(m, Ox, Oy, Oz, Dx, Dy, Dz, 0, INFINITY, hits.data(), Th, accel::kShadowRays, false, Tf);
-        size_t next = 0;
-        for (size_t j = 0; j < m; ++j) {
-            if (hits[j].geomID == RTC_INVALID_GEOMETRY_ID) continue;
-            const V3f ng = scene->frontNormal(hits[j]);
-            const bool front = ng.dot(V3f(Dx[j], Dy[j], Dz[j])) < 0;
-            if (sides & (front ? kFrontSide : kBackSide)) {
-                vis[live[j]] = 0;
-                continue;
-            }
-            const V3f P(Ox[j] + Dx[j] * Th[j], Oy[j] + Dy[j] * Th[j], Oz[j] + Dz[j] * Th[j]);
-            const float eps = 1e-4f * (1 + std::max({std::fabs(P.x), std::fabs(P.y), std::fabs(P.z)}));
-            Ox[next] = P.x + Dx[j] * eps, Oy[next] = P.y + Dy[j] * eps, Oz[next] = P.z + Dz[j] * eps;
-            Dx[next] = Dx[j], Dy[next] = Dy[j], Dz[next] = Dz[j], Tf[next] = Tf[j] - Th[j] - eps;
-            live[next++] = live[j];
+    if ((sides & 3) == 3) return scene->occluded(n, ox, oy, oz, dx, dy, dz, tn, tf, vis);  // every surface counts
+    // A ray whose hit is on a side that does not count goes on beyond it (a few
+    // times: each pass is one more surface along the ray).
+    std::fill(vis, vis + n, 1.f);
+    SurfaceWalk w(n, ox, oy, oz, dx, dy, dz, tn, tf);
+    for (int pass = 0; pass < 8 && w.size(); ++pass) {
+        w.intersect(*scene);
+        for (size_t j = 0; j < w.size(); ++j) {
+            if (!w.hit(j)) continue;
+            const bool front = scene->frontNormal(w.hits[j]).dot(V3f(w.Dx[j], w.Dy[j], w.Dz[j])) < 0;
+            if (sides & (front ? kFrontSide : kBackSide)) vis[w.live[j]] = 0;
+            else w.goOn(j);
         }
-        live.resize(next);
+        w.endPass();
     }
 }
 
@@ -474,37 +489,25 @@ void EmbreeTracer::occludedSides(size_t n, const float* ox, const float* oy, con
 void EmbreeTracer::occludedThrough(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
                                    const float* dy, const float* dz, const float* tn, const float* tf, float* vis,
                                    int depth) const {
-    std::vector<uint32_t> live(n);
-    std::vector<float> buf(n * 8);
-    std::vector<RTCHit> hits(n);
-    float *Ox = buf.data(), *Oy = Ox + n, *Oz = Oy + n, *Dx = Oz + n, *Dy = Dx + n, *Dz = Dy + n, *Tf = Dz + n,
-          *Th = Tf + n;
-    for (size_t i = 0; i < n; ++i) {
-        live[i] = uint32_t(i), vis[i] = 1;
-        const float t0 = tn ? tn[i] : 0.f;
-        Ox[i] = ox[i] + dx[i] * t0, Oy[i] = oy[i] + dy[i] * t0, Oz[i] = oz[i] + dz[i] * t0;
-        Dx[i] = dx[i], Dy[i] = dy[i], Dz[i] = dz[i], Tf[i] = tf[i] - t0;
-    }
+    std::fill(vis, vis + n, 1.f);
+    SurfaceWalk w(n, ox, oy, oz, dx, dy, dz, tn, tf);
     const bool shade = depth + 1 <= maxDepth;
     std::vector<uint32_t> shadeSlots;
-    for (int layer = 0; layer <= kMaxLayers && !live.empty(); ++layer) {
-        // Buffer slot j holds ray live[j]; the rays that go on move down to the front.
-        const size_t m = live.size();
+    for (int layer = 0; layer <= kMaxLayers && w.size(); ++layer) {
+        const size_t m = w.size();
         rays += m;
-        scene->intersect(m, Ox, Oy, Oz, Dx, Dy, Dz, 0, INFINITY, hits.data(), Th, accel::kShadowRays, false, Tf);
+        w.intersect(*scene);
         shadeSlots.clear();
         for (size_t j = 0; j < m; ++j) {
-            if (hits[j].geomID == RTC_INVALID_GEOMETRY_ID) continue;
-            const scene::Mesh& mesh = scene->mesh(hits[j].instID[0], hits[j].geomID);
+            if (!w.hit(j)) continue;
+            const scene::Mesh& mesh = scene->mesh(w.hits[j].instID[0], w.hits[j].geomID);
             if (!letsLightThrough(mesh) || layer == kMaxLayers) {
-                vis[live[j]] = 0;
-                continue;
-            }
-            if (shade) {
+                vis[w.live[j]] = 0;
+            } else if (shade) {
                 shadeSlots.push_back(uint32_t(j));
             } else {
                 const V3f os = desc->attributes[mesh.attributes].opacity;
-                vis[live[j]] *= 1 - (os.x + os.y + os.z) * (1.f / 3);
+                vis[w.live[j]] *= 1 - (os.x + os.y + os.z) * (1.f / 3);
             }
         }
         if (!shadeSlots.empty()) {
@@ -513,35 +516,29 @@ void EmbreeTracer::occludedThrough(size_t n, const float* ox, const float* oy, c
             while (perDepth.size() <= slot) perDepth.push_back(std::make_unique<Bounce>());
             Bounce& B = *perDepth[slot];
             if (!B.stage) B.stage = makeStage ? makeStage() : std::unique_ptr<shading::ShadingStage>(new shading::DefaultSurface());
-            B.hits.assign(hits.begin(), hits.begin() + long(m));
-            B.tHit.assign(Th, Th + m);
+            B.hits.assign(w.hits.begin(), w.hits.begin() + long(m));
+            B.tHit.assign(w.Th, w.Th + m);
             B.hitIndex = shadeSlots;
             buildBatch(*desc, *primvarNames, B.stage->globalsUsed() | shading::kUseOs, *scene, *camera, B.hitIndex,
-                       GivenRays{Ox, Oy, Oz, Dx, Dy, Dz}, B.hits, B.tHit, B.batch);
+                       GivenRays{w.Ox, w.Oy, w.Oz, w.Dx, w.Dy, w.Dz}, B.hits, B.tHit, B.batch);
             for (size_t k = 0; k < B.batch.count; ++k)
-                B.batch.sampleKey[k] = uint32_t(live[B.hitIndex[k]]) * 2654435761u + uint32_t(depth + 1) * 97u + uint32_t(layer);
+                B.batch.sampleKey[k] =
+                    uint32_t(w.live[B.hitIndex[k]]) * 2654435761u + uint32_t(depth + 1) * 97u + uint32_t(layer);
             B.outs.aovs.clear();
             shading::ShadingContext ctx{desc, this, depth + 1};
             B.stage->shade(ctx, B.batch, B.outs);
             for (size_t k = 0; k < B.batch.count; ++k) {
                 const V3f oi = B.outs.Oi.get(k);
-                vis[live[B.hitIndex[k]]] *= std::clamp(1 - (oi.x + oi.y + oi.z) * (1.f / 3), 0.f, 1.f);
+                vis[w.live[B.hitIndex[k]]] *= std::clamp(1 - (oi.x + oi.y + oi.z) * (1.f / 3), 0.f, 1.f);
             }
         }
-        // Rays that crossed a surface and still carry light go on from just beyond it.
-        size_t next = 0;
+        // Rays that crossed a surface and still carry light go on beyond it.
         for (size_t j = 0; j < m; ++j) {
-            if (hits[j].geomID == RTC_INVALID_GEOMETRY_ID || vis[live[j]] <= 1e-4f) {
-                if (hits[j].geomID != RTC_INVALID_GEOMETRY_ID) vis[live[j]] = 0;
-                continue;
-            }
-            const V3f P(Ox[j] + Dx[j] * Th[j], Oy[j] + Dy[j] * Th[j], Oz[j] + Dz[j] * Th[j]);
-            const float eps = 1e-4f * (1 + std::max({std::fabs(P.x), std::fabs(P.y), std::fabs(P.z)}));
-            Ox[next] = P.x + Dx[j] * eps, Oy[next] = P.y + Dy[j] * eps, Oz[next] = P.z + Dz[j] * eps;
-            Dx[next] = Dx[j], Dy[next] = Dy[j], Dz[next] = Dz[j], Tf[next] = Tf[j] - Th[j] - eps;
-            live[next++] = live[j];
+            if (!w.hit(j)) continue;
+            if (vis[w.live[j]] > 1e-4f) w.goOn(j);
+            else vis[w.live[j]] = 0;
         }
-        live.resize(next);
+        w.endPass();
     }
 }
 
