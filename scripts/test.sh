@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Quick start 2 (and CI): install what is missing, build, run every test; then the
 # unit tests again under AddressSanitizer + UndefinedBehaviorSanitizer, and the
-# fuzzers: RIB parser and scene builder 20 s each, shading-language compiler and
-# verifier + VM 60 s each.
+# fuzzers: RIB parser, scene builder, meshes and HTTP requests 20 s each,
+# shading-language compiler and verifier + VM 60 s each.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 bash "$root/scripts/install-deps.sh"
@@ -25,7 +25,7 @@ for scene in "$root/scenes/demo.rib" "$root"/tests/render/*/scene.rib; do
 done
 echo "sanitized renders: ok"
 
-echo "== libFuzzer: RIB parser, scene builder (20 s each), SL compiler, verifier + VM (60 s each)"
+echo "== libFuzzer: RIB parser, scene builder, meshes, HTTP (20 s each), SL compiler, verifier + VM (60 s each)"
 bash "$root/scripts/build.sh" "$root/build-fuzz" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang \
   -DCMAKE_CXX_COMPILER=clang++ -DINKRAY_FUZZ=ON -DINKRAY_TESTS=OFF -DINKRAY_BENCH=OFF
 bash "$root/fuzz/run.sh" "$root/build-fuzz" 60
