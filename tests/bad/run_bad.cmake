@@ -10,7 +10,9 @@ if(EXISTS ${DIR}/${CASE}.args)
   string(REPLACE "%OUT%" "${OUT}" argtext "${argtext}")  # the case's output folder
   separate_arguments(args UNIX_COMMAND "${argtext}")
 endif()
-execute_process(COMMAND ${RENDER} ${CASE}.rib ${args}
+# Hostile input runs as it would on a shared machine: at most 4 GB of address space
+# (ulimit -v 4000000) and 60 s.
+execute_process(COMMAND prlimit --as=4096000000 -- ${RENDER} ${CASE}.rib ${args}
   WORKING_DIRECTORY ${DIR} RESULT_VARIABLE rc ERROR_VARIABLE err OUTPUT_VARIABLE out TIMEOUT 60)
 set(actual "${rc}\n${err}")
 include(${CMAKE_CURRENT_LIST_DIR}/../expect.cmake)

@@ -15,7 +15,8 @@ if(EXISTS ${DIR}/${CASE}.args)
   separate_arguments(args UNIX_COMMAND "${argtext}")
 endif()
 file(REMOVE ${OUT}/${CASE}.slo)
-execute_process(COMMAND ${SLC} ${input} ${args}
+# Under 4 GB of address space (ulimit -v 4000000) and 60 s, as hostile input is.
+execute_process(COMMAND prlimit --as=4096000000 -- ${SLC} ${input} ${args}
   WORKING_DIRECTORY ${DIR} RESULT_VARIABLE rc ERROR_VARIABLE err OUTPUT_VARIABLE out TIMEOUT 60)
 # The bytecode version is a hash of the opcode table; listings name it, and the
 # references do not depend on it.
