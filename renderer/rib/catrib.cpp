@@ -264,6 +264,15 @@ void CatribTarget::pointsGeneralPolygons(const Loc&, const std::vector<int>& l, 
     line() << "PointsGeneralPolygons " << array(l) << ' ' << array(n) << ' ' << array(v);
     params(p);
 }
+void CatribTarget::curves(const Loc&, const std::string& type, const std::vector<int>& n, const std::string& wrap,
+                          const ParamList& p) {
+    line() << "Curves " << quote(type) << ' ' << array(n) << ' ' << quote(wrap);
+    params(p);
+}
+void CatribTarget::points(const Loc&, int, const ParamList& p) {
+    line() << "Points";
+    params(p);
+}
 void CatribTarget::basis(const Loc&, const Basis& u, int us, const Basis& v, int vs) {
     line() << "Basis " << basisText(u) << ' ' << us << ' ' << basisText(v) << ' ' << vs << '\n';
 }

@@ -76,6 +76,9 @@ public:
     void hyperboloid(const Loc&, const V3f& a, const V3f& b, float tm, const ParamList& p) override;
     void polygon(const Loc&, int n, const ParamList& p) override;
     void generalPolygon(const Loc&, const std::vector<int>& n, const ParamList& p) override;
+    void curves(const Loc&, const std::string& type, const std::vector<int>& n, const std::string& wrap,
+                const ParamList& p) override;
+    void points(const Loc&, int npoints, const ParamList& p) override;
     void pointsPolygons(const Loc&, const std::vector<int>& n, const std::vector<int>& v,
                         const ParamList& p) override;
     void pointsGeneralPolygons(const Loc&, const std::vector<int>& l, const std::vector<int>& n,

@@ -514,6 +514,20 @@ void Parser::dispatch(Request& r) {
              auto v = r.intArray("an array of vertex indices");
              P.target_.pointsGeneralPolygons(r.loc, l, n, v, P.readParams(r));
          }},
+        {"Curves",
+         [](Parser& P, Request& r) {
+             auto type = r.string("a curve type (\"linear\" or \"cubic\")");
+             auto n = r.intArray("an array of vertex counts");
+             auto wrap = r.string("\"periodic\" or \"nonperiodic\"");
+             P.target_.curves(r.loc, type, n, wrap, P.readParams(r));
+         }},
+        {"Points",
+         [](Parser& P, Request& r) {
+             ParamList pl = P.readParams(r);
+             const Param* p = pl.find("P");
+             if (!p) r.fail(r.loc, "requires a \"P\" parameter");
+             P.target_.points(r.loc, int(p->floats.size() / 3), pl);
+         }},
         {"Basis",
          [](Parser& P, Request& r) {
              Basis u = r.basis("a basis name or 16 numbers");

@@ -126,6 +126,9 @@ public:
                                        const std::vector<int>& nvertices,
                                        const std::vector<int>& vertices,
                                        const ParamList& params) = 0;
+    virtual void curves(const Loc&, const std::string& type, const std::vector<int>& nvertices,
+                        const std::string& wrap, const ParamList& params) = 0;
+    virtual void points(const Loc&, int npoints, const ParamList& params) = 0;
     virtual void basis(const Loc&, const Basis& ubasis, int ustep, const Basis& vbasis,
                        int vstep) = 0;
     virtual void patch(const Loc&, const std::string& type, const ParamList& params) = 0;

@@ -1224,6 +1224,36 @@ void SceneBuilder::generalPolygon(const Loc& loc, const std::vector<int>& nv, co
     for (size_t i = 0; i < total; ++i) verts[i] = int(i);
     addMesh(buildPolygonMesh(loc, "GeneralPolygon", {int(nv.size())}, nv, verts, p));
 }
+ViewInObject SceneBuilder::viewInObject() const {
+    // Masters are placed later: their own space stands in for the world's.
+    const M44d toCamera = (currentMaster_ >= 0 ? M44d() : gs().ctm) * scene_.camera.worldToCamera;
+    const M44d fromCamera = toCamera.inverse();
+    ViewInObject v;
+    v.perspective = scene_.camera.projection == ProjectionType::Perspective;
+    v.eye = xformPoint(fromCamera, V3f(0, 0, 0));
+    const V3f ahead = xformPoint(fromCamera, V3f(0, 0, 1)) - v.eye;
+    v.dir = ahead.length() > 0 ? ahead.normalized() : V3f(0, 0, 1);
+    return v;
+}
+
+void SceneBuilder::curves(const Loc& loc, const std::string& type, const std::vector<int>& n, const std::string& wrap,
+                          const ParamList& p) {
+    requireWorld(loc, "Curves");
+    if (skipMotionSample(loc)) return;
+    addMesh(tessellateCurves(loc, type, n, wrap, basisFromRib(gs().vbasis, gs().vstep), viewInObject(), 8, p));
+}
+
+void SceneBuilder::points(const Loc& loc, int, const ParamList& p) {
+    requireWorld(loc, "Points");
+    if (skipMotionSample(loc)) return;
+    // Sides for a rim whose chords stay within about a pixel: 6 for a dot, at most 48.
+    auto sidesFor = [&](const V3f& centre, float radius) {
+        const double rpx = radiusInPixels(centre, radius);
+        return std::isfinite(rpx) && rpx > 0 ? std::clamp(int(std::ceil(M_PI * std::sqrt(rpx * 2))), 6, 48) : 12;
+    };
+    addMesh(tessellatePoints(loc, viewInObject(), sidesFor, p));
+}
+
 void SceneBuilder::pointsPolygons(const Loc& loc, const std::vector<int>& n, const std::vector<int>& v,
                                   const ParamList& p) {
     requireWorld(loc, "PointsPolygons");

@@ -103,6 +103,9 @@ public:
     void hyperboloid(const Loc&, const V3f& a, const V3f& b, float tm, const rib::ParamList& p) override;
     void polygon(const Loc&, int n, const rib::ParamList& p) override;
     void generalPolygon(const Loc&, const std::vector<int>& n, const rib::ParamList& p) override;
+    void curves(const Loc& loc, const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
+                const rib::ParamList& params) override;
+    void points(const Loc& loc, int npoints, const rib::ParamList& params) override;
     void pointsPolygons(const Loc&, const std::vector<int>& n, const std::vector<int>& v,
                         const rib::ParamList& p) override;
     void pointsGeneralPolygons(const Loc&, const std::vector<int>& l, const std::vector<int>& n,
@@ -157,6 +160,8 @@ private:
     // A sphere about `center` of `radius` (object space) on screen: its radius in
     // pixels; infinite around the camera or where the placement is unknown, negative
     // wholly behind the camera.
+    // The camera in the current object space (for Curves and Points).
+    ViewInObject viewInObject() const;
     double radiusInPixels(const V3f& center, float radius) const;
     int segmentsFor(const V3f& center, float radius) const;
     std::string resolve(const Loc& loc, const std::string& request, const std::string& name,

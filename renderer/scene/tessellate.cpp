@@ -739,7 +739,6 @@ PatchBasis basisFromRib(const rib::Basis& b, int step) {
     return pb;
 }
 
-namespace {
 // Weights of the four control points of a cubic segment at parameter t: T * M.
 void cubicWeights(const PatchBasis& b, double t, double w[4]) {
     double T[4] = {t * t * t, t * t, t, 1};
@@ -748,7 +747,6 @@ void cubicWeights(const PatchBasis& b, double t, double w[4]) {
         for (int i = 0; i < 4; ++i) w[j] += T[i] * b.matrix[i][j];
     }
 }
-}  // namespace
 
 Mesh tessellatePatchMesh(const SourceLoc& loc, const std::string& request, const std::string& type, int nu,
                          bool uperiodic, int nv, bool vperiodic, const PatchBasis& ub, const PatchBasis& vb,

@@ -46,6 +46,33 @@ struct PatchBasis {
     int step = 3;
 };
 PatchBasis basisFromRib(const rib::Basis& b, int step);
+// Weights of a cubic segment's four control points at parameter t (T * M).
+void cubicWeights(const PatchBasis& b, double t, double w[4]);
+
+// Where the camera is, in the object space of a primitive: Curves without normals
+// turn their ribbons, and Points their discs, to face it.
+struct ViewInObject {
+    bool perspective = true;
+    V3f eye{0, 0, 0};  // perspective: the camera's position
+    V3f dir{0, 0, 1};  // orthographic: the direction it looks
+    V3f toward(const V3f& p) const {
+        const V3f d = perspective ? eye - p : -dir;
+        const float l = d.length();
+        return l > 0 ? d / l : V3f(0, 0, -1);
+    }
+};
+
+// Curves "linear"/"cubic" (the v basis and step for cubic), as ribbons of their
+// "width" (varying) or "constantwidth" facing the camera, or across their "N";
+// `samples` points per cubic segment. u runs across a ribbon, v along it. Vertex,
+// varying, uniform and constant primitive variables become per-vertex ones.
+Mesh tessellateCurves(const SourceLoc& loc, const std::string& type, const std::vector<int>& nvertices,
+                      const std::string& wrap, const PatchBasis& vbasis, const ViewInObject& view, int samples,
+                      const rib::ParamList& params);
+// Points as discs of their "width" (varying) or "constantwidth" facing the camera,
+// sidesFor(centre, radius) sides each; a point's primitive variables hold over its disc.
+Mesh tessellatePoints(const SourceLoc& loc, const ViewInObject& view,
+                      const std::function<int(const V3f&, float)>& sidesFor, const rib::ParamList& params);
 
 // Patch "bilinear"/"bicubic" and PatchMesh. `segments` per patch edge.
 Mesh tessellatePatchMesh(const SourceLoc& loc, const std::string& request, const std::string& type,

@@ -258,6 +258,8 @@ Hyperboloid 1 0 0 0 1 1 360
 Polygon "P" [0 0 0 1 0 0 1 1 0]
 GeneralPolygon [4 3] "P" [0 0 0 4 0 0 4 4 0 0 4 0 1 1 0 2 1 0 1 2 0]
 PointsPolygons [3 3] [0 1 2 0 2 3] "P" [0 0 0 1 0 0 1 1 0 0 1 0]
+Curves "linear" [2] "nonperiodic" "P" [0 0 0 1 0 0] "constantwidth" [0.1]
+Points "P" [0 0 0 1 1 1] "width" [0.1 0.2]
 PointsGeneralPolygons [1] [3] [0 1 2] "P" [0 0 0 1 0 0 1 1 0]
 Basis "catmull-rom" 1 "bspline" 1
 Patch "bilinear" "P" [0 0 0 1 0 0 0 1 0 1 1 0]

@@ -185,6 +185,52 @@ TEST(Polygons, LargeOutlinesAndManyHoles) {
     }
 }
 
+// Curves are ribbons of their width facing the camera (or across their normals),
+// Points discs facing it; counts are checked as RISpec gives them.
+TEST(CurvesAndPoints, RibbonsAndDiscs) {
+    const std::string view = "Projection \"perspective\" \"fov\" [40]\nTranslate 0 0 5\n";
+    SceneDesc s = buildScene(view + world("Curves \"linear\" [3] \"nonperiodic\" \"P\" [-1 0 0  0 1 0  1 0 0] "
+                                          "\"width\" [0.1 0.2 0.3] \"Cs\" [1 0 0  0 1 0  0 0 1]"));
+    ASSERT_EQ(s.meshes.size(), 1u);
+    const Mesh& m = s.meshes[0];
+    EXPECT_EQ(m.triangleCount(), 4u);  // two segments, two triangles each
+    ASSERT_EQ(m.P.size(), 6u);
+    // Each pair of vertices is the width apart, across the curve and square to the view.
+    const float widths[3] = {0.1f, 0.2f, 0.3f};
+    for (int k = 0; k < 3; ++k) {
+        const V3f a = m.P[size_t(2 * k)], b = m.P[size_t(2 * k + 1)];
+        EXPECT_NEAR((b - a).length(), widths[k], 1e-5f);
+        const V3f toEye = (V3f(0, 0, -5) - (a + b) * 0.5f).normalized();  // the camera is at z = -5
+        EXPECT_NEAR((b - a).normalized().dot(toEye), 0.f, 1e-5f);
+        EXPECT_GT(m.N[size_t(2 * k)].dot(toEye), 0.98f);
+    }
+    const Primvar* cs = m.findPrimvar("Cs");
+    ASSERT_NE(cs, nullptr);
+    EXPECT_EQ(cs->data.size(), 6u * 3u);
+    EXPECT_FLOAT_EQ(cs->data[3 * 2 + 1], 1.f);  // the middle vertex pair is green
+    // Cubic B-spline, step 1: 6 vertices make 3 segments and 4 varying values.
+    s = buildScene(view + world("Basis \"bspline\" 1 \"bspline\" 1\nCurves \"cubic\" [6] \"nonperiodic\" \"P\" "
+                                "[0 0 0  1 1 0  2 0 0  3 1 0  4 0 0  5 1 0] \"width\" [0.1 0.1 0.1 0.1]"));
+    ASSERT_EQ(s.meshes.size(), 1u);
+    EXPECT_EQ(s.meshes[0].triangleCount(), 3u * 8u * 2u);
+    // Points: discs of the width facing the camera.
+    s = buildScene(view + world("Points \"P\" [0 0 0  1 1 1] \"width\" [0.2 0.4]"));
+    ASSERT_EQ(s.meshes.size(), 1u);
+    float rmax = 0;
+    for (const V3f& p : s.meshes[0].P)
+        if ((p - V3f(1, 1, 1)).length() < 0.5f) rmax = std::max(rmax, (p - V3f(1, 1, 1)).length());
+    EXPECT_NEAR(rmax, 0.2f, 1e-5f);
+    // Bad counts and kinds name the request.
+    EXPECT_EQ(errorOf([&] { buildScene(world("Curves \"linear\" [3] \"nonperiodic\" \"P\" [0 0 0 1 0 0 2 0 0] \"width\" [1 2]")); }),
+              "test.rib:2:59: error: Curves: \"width\" (varying) needs 3 values of 1 floats, got 2");
+    EXPECT_EQ(errorOf([&] { buildScene(world("Curves \"cubic\" [3] \"nonperiodic\" \"P\" [0 0 0 1 0 0 2 0 0]")); }),
+              "test.rib:2:1: error: Curves: curve 0 has 3 vertices; a cubic curve needs at least 4");
+    EXPECT_EQ(errorOf([&] { buildScene(world("Curves \"spiral\" [2] \"nonperiodic\" \"P\" [0 0 0 1 0 0]")); }),
+              "test.rib:2:1: error: Curves: unknown type 'spiral' (linear or cubic)");
+    EXPECT_EQ(errorOf([&] { buildScene(world("Curves \"linear\" [4] \"nonperiodic\" \"P\" [0 0 0 1 0 0]")); }),
+              "test.rib:2:1: error: Curves: \"P\" has 2 points; the curves' vertex counts add up to 4");
+}
+
 TEST(Polygons, PrimvarClasses) {
     SceneDesc s = buildScene(world(
         "PointsPolygons [3 4] [0 1 2  0 2 3 4] \"P\" [0 0 0 1 0 0 1 1 0 0 1 0 -1 0.5 0]"
