@@ -234,7 +234,10 @@ Mesh tessellatePoints(const SourceLoc& loc, const ViewInObject& view,
     std::vector<const Param*> carried;
     for (const Param& p : params.params) {
         if (p.name == "P" || p.name == "constantwidth" || !floatLike(p)) continue;
-        const bool perPoint = p.decl.cls != ParamClass::Constant;
+        // Points are one primitive: constant and uniform values are one for all.
+        const bool perPoint = p.decl.cls == ParamClass::Varying || p.decl.cls == ParamClass::Vertex;
+        if (!perPoint && p.decl.cls != ParamClass::Constant && p.decl.cls != ParamClass::Uniform)
+            bad("\"" + p.name + "\": " + rib::paramClassName(p.decl.cls) + " is not a class points have");
         checkPrimvarCount(loc, request, p, perPoint ? n : 1);
         if (p.name == "width") {
             if (p.decl.type != rib::ParamType::Float) bad("\"width\" must be a float");
@@ -249,7 +252,8 @@ Mesh tessellatePoints(const SourceLoc& loc, const ViewInObject& view,
     std::vector<std::vector<float>> carriedData(carried.size());
     for (size_t i = 0; i < n; ++i) {
         const V3f C(P->floats[3 * i], P->floats[3 * i + 1], P->floats[3 * i + 2]);
-        const float w = width ? (width->decl.cls == ParamClass::Constant ? width->floats[0] : width->floats[i]) : constantWidth;
+        auto perPoint = [](const Param& p) { return p.decl.cls == ParamClass::Varying || p.decl.cls == ParamClass::Vertex; };
+        const float w = width ? width->floats[perPoint(*width) ? i : 0] : constantWidth;
         const V3f facing = view.toward(C);
         const V3f a = facing.cross(std::fabs(facing.x) < 0.9f ? V3f(1, 0, 0) : V3f(0, 1, 0)).normalized();
         const V3f b = facing.cross(a);
@@ -263,7 +267,7 @@ Mesh tessellatePoints(const SourceLoc& loc, const ViewInObject& view,
             m.uv.push_back(k == 0 ? V2f(0.5f, 0.5f) : V2f(0.5f + std::cos(ang) * 0.5f, 0.5f + std::sin(ang) * 0.5f));
             for (size_t q = 0; q < carried.size(); ++q) {
                 const Param& p = *carried[q];
-                const size_t per = size_t(p.decl.valuesPerItem()), item = p.decl.cls == ParamClass::Constant ? 0 : i;
+                const size_t per = size_t(p.decl.valuesPerItem()), item = perPoint(p) ? i : 0;
                 carriedData[q].insert(carriedData[q].end(), p.floats.begin() + long(item * per),
                                       p.floats.begin() + long((item + 1) * per));
             }
