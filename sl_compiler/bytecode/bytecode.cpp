@@ -294,6 +294,14 @@ struct Verifier {
                 if (!(this->*pred)(S(pc, k))) return false;
             return true;
         };
+        // A tail of name, value pairs (texture, shadow, occlusion options): the
+        // handlers read each name as a string and each value as a string or number.
+        auto pairs = [&](int from) {
+            if (n < from || (n - from) % 2 != 0) return false;
+            for (int k = from; k < n; k += 2)
+                if (!isStr(S(pc, k)) || S(pc, k).varying || S(pc, k + 1).arrayLen) return false;
+            return true;
+        };
         const Shape shape = opInfo(in.op).shape;
         if (shape == Shape::Elem) {
             const Symbol& d = S(pc, 0);
@@ -458,17 +466,21 @@ struct Verifier {
                 return;
             case Op::Shadow:
                 need(isFloat(S(pc, 0)) && isTrip(S(pc, 2)), "float, name, point");
+                need(pairs(3), "name, value pairs");
                 return;
             case Op::Occlusion: case Op::IndirectDiffuse:
                 need((in.op == Op::Occlusion ? isFloat(S(pc, 0)) : isTrip(S(pc, 0))) && isTrip(S(pc, 1)) && isTrip(S(pc, 2)) &&
                          isFloat(S(pc, 3)),
                      "result, point, normal, samples");
+                need(pairs(4), "name, value pairs");
                 return;
             case Op::Texture:
                 need(floatOrTrip(S(pc, 0)) && isFloat(S(pc, 2)) && isFloat(S(pc, 3)), "texture(name, s, t)");
+                need(pairs(4), "name, value pairs");
                 return;
             case Op::Environment:
                 need(floatOrTrip(S(pc, 0)) && isTrip(S(pc, 2)), "environment(name, direction)");
+                need(pairs(3), "name, value pairs");
                 return;
             case Op::Concat:
                 need(all(0, &Verifier::isStr), "strings");

@@ -310,6 +310,19 @@ TEST(SlBytecode, RoundTripAndRejections) {
     bad.args[bad.code[bad.mainBegin].arg + 1] = 999;
     EXPECT_EQ(rejection(slo::serialize(bad)), "invalid bytecode: instruction " + std::to_string(bad.mainBegin) +
                                                   " (Mov at t.sl:1): register 999 out of range");
+    // Found by vm_fuzz: an option name that is not a string (the handlers read names
+    // as strings) is refused, for every opcode with name, value pairs.
+    Compiled o = compile("surface t() { Ci = occlusion(P, N, 4, \"maxdist\", 2) + float texture(\"x.tx\", s, t, \"blur\", 0.1); }\n");
+    ASSERT_EQ(o.shaders.size(), 1u);
+    for (slo::Op op : {slo::Op::Occlusion, slo::Op::Texture}) {
+        slo::Module m = o.shaders[0];
+        size_t pc = 0;
+        while (pc < m.code.size() && m.code[pc].op != op) ++pc;
+        ASSERT_LT(pc, m.code.size());
+        m.args[m.code[pc].arg + 4] = m.args[m.code[pc].arg + 5];  // the name operand: now a number
+        EXPECT_NE(rejection(slo::serialize(m)).find("operand types: name, value pairs"), std::string::npos)
+            << slo::opInfo(op).name;
+    }
 }
 
 // ---------------------------------------------------------------------------
