@@ -356,6 +356,13 @@ ParamList Parser::readParams(Request& r) {
     return list;
 }
 
+// The points of a request that must have "P" (Polygon, Points).
+int Parser::pointCount(Request& r, const ParamList& pl) {
+    const Param* p = pl.find("P");
+    if (!p) r.fail(r.loc, "requires a \"P\" parameter");
+    return int(p->floats.size() / 3);
+}
+
 void Parser::dispatch(Request& r) {
     using Fn = std::function<void(Parser&, Request&)>;
     static const std::unordered_map<std::string, Fn> table = {
@@ -496,9 +503,7 @@ void Parser::dispatch(Request& r) {
         {"Polygon",
          [](Parser& P, Request& r) {
              ParamList pl = P.readParams(r);
-             const Param* p = pl.find("P");
-             if (!p) r.fail(r.loc, "requires a \"P\" parameter");
-             P.target_.polygon(r.loc, int(p->floats.size() / 3), pl);
+             P.target_.polygon(r.loc, pointCount(r, pl), pl);
          }},
         {"GeneralPolygon", [](Parser& P, Request& r) { auto n = r.intArray("an array of loop vertex counts"); P.target_.generalPolygon(r.loc, n, P.readParams(r)); }},
         {"PointsPolygons",
@@ -524,9 +529,7 @@ void Parser::dispatch(Request& r) {
         {"Points",
          [](Parser& P, Request& r) {
              ParamList pl = P.readParams(r);
-             const Param* p = pl.find("P");
-             if (!p) r.fail(r.loc, "requires a \"P\" parameter");
-             P.target_.points(r.loc, int(p->floats.size() / 3), pl);
+             P.target_.points(r.loc, pointCount(r, pl), pl);
          }},
         {"Basis",
          [](Parser& P, Request& r) {

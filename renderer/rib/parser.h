@@ -56,6 +56,7 @@ private:
     void run(Tokenizer& tok);
     void dispatch(Request& r);
     void dispatchChecked(Request& r);
+    static int pointCount(Request& r, const ParamList& pl);
     ParamList readParams(Request& r);
     void pushBlock(const std::string& kind, const Loc& loc);
     void popBlock(const std::string& kind, const std::string& request, const Loc& loc);

@@ -423,9 +423,11 @@ bool Gen::builtin(const Expr& e, const std::string& name, std::vector<Val>& args
     }
     if (name == "specular" || name == "phong") {
         // A float where a direction goes is promoted to (f, f, f), as RSL promotes it.
-        auto dir = [&](size_t i) { return args[i].type == Type::Float && !args[i].arr ? T(i, Type::Vector) : args[i]; };
-        if (n != 3 || !isTriple(dir(0).type) || !isTriple(dir(1).type) || args[0].arr || args[1].arr) return badArgs();
-        result = op(name == "specular" ? Op::Specular : Op::Phong, Type::Color, {dir(0), dir(1), F(2)}, loc);
+        if (n != 3 || args[0].arr || args[1].arr) return badArgs();
+        const Val a = args[0].type == Type::Float ? T(0, Type::Vector) : args[0];
+        const Val b = args[1].type == Type::Float ? T(1, Type::Vector) : args[1];
+        if (!isTriple(a.type) || !isTriple(b.type)) return badArgs();
+        result = op(name == "specular" ? Op::Specular : Op::Phong, Type::Color, {a, b, F(2)}, loc);
         return true;
     }
     if (name == "specularbrdf") {

@@ -151,7 +151,7 @@ void Exec::hemisphere(Op op, const Instr& in, uint32_t pc, const Mask& mk) {
     std::vector<float> hitsSeen(lanes.size(), 0), taken(lanes.size(), 0);
     std::vector<V3f> colour(op == Op::IndirectDiffuse ? lanes.size() : 0, V3f(0, 0, 0));
     std::vector<uint8_t> agreed(lanes.size(), 1);
-    std::vector<float> buf, tnear, tfar, vis, rgb, alpha;
+    std::vector<float> soa, tnear, tfar, vis, rgb, alpha;
     std::vector<uint32_t> owner;
     output::OiioBackend* ts = nullptr;
     const std::string envFile =
@@ -160,12 +160,21 @@ void Exec::hemisphere(Op op, const Instr& in, uint32_t pc, const Mask& mk) {
     const V3f bg = sv.scene ? sv.scene->options.background : V3f(0, 0, 0);
     bool envFailed = false;
     for (int round = 0; round < 2; ++round) {
-        owner.clear();
-        buf.clear();
+        // The round's rays, straight into the tracer's structure of arrays.
+        size_t nr = 0;
+        for (size_t l = 0; l < lanes.size(); ++l) {
+            const int from = round == 0 ? 0 : first[l], to = round == 0 ? first[l] : (agreed[l] ? first[l] : lanes[l].samples);
+            nr += size_t(std::max(0, to - from));
+        }
+        if (!nr) continue;
+        soa.resize(nr * 6);
+        owner.resize(nr);
+        float *Ox = soa.data(), *Oy = Ox + nr, *Oz = Oy + nr, *Dx = Oz + nr, *Dy = Dx + nr, *Dz = Dy + nr;
+        size_t r = 0;
         for (size_t l = 0; l < lanes.size(); ++l) {
             const Lane& L = lanes[l];
             const int from = round == 0 ? 0 : first[l], to = round == 0 ? first[l] : (agreed[l] ? first[l] : L.samples);
-            for (int j = from; j < to; ++j) {
+            for (int j = from; j < to; ++j, ++r) {
                 const float u1 = unitFloat(reverseBits(uint32_t(j)) ^ L.scramble[0]);
                 const float u2 = unitFloat(sobolSecond(uint32_t(j)) ^ L.scramble[1]);
                 float sinT, cosT;
@@ -178,18 +187,10 @@ void Exec::hemisphere(Op op, const Instr& in, uint32_t pc, const Mask& mk) {
                 }
                 const float phi = float(2 * M_PI) * u2;
                 const V3f dir = L.t * (sinT * std::cos(phi)) + L.bt * (sinT * std::sin(phi)) + L.n * cosT;
-                buf.insert(buf.end(), {L.o.x, L.o.y, L.o.z, dir.x, dir.y, dir.z});
-                owner.push_back(uint32_t(l));
+                Ox[r] = L.o.x, Oy[r] = L.o.y, Oz[r] = L.o.z, Dx[r] = dir.x, Dy[r] = dir.y, Dz[r] = dir.z;
+                owner[r] = uint32_t(l);
             }
         }
-        const size_t nr = owner.size();
-        if (!nr) continue;
-        // Structure of arrays for the tracer.
-        std::vector<float> soa(nr * 6);
-        for (size_t r = 0; r < nr; ++r)
-            for (size_t c = 0; c < 6; ++c) soa[c * nr + r] = buf[r * 6 + c];
-        const float *Ox = soa.data(), *Oy = Ox + nr, *Oz = Oy + nr, *Dx = Oz + nr, *Dy = Dx + nr, *Dz = Dy + nr;
-        charge(in, (op == Op::Occlusion ? 1 : 8) * uint64_t(nr));
         tnear.assign(nr, hp.bias);
         tfar.assign(nr, hp.maxDist);
         if (op == Op::Occlusion) {
