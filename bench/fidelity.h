@@ -6,6 +6,7 @@
 // are scenes/fidelity/*.rib; bench/fidelity_bench prints the figures and the unit
 // tests hold them. Shared by both.
 #pragma once
+#include "bench_roots.h"
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -34,7 +35,7 @@ inline output::Image renderScene(const std::string& name, const std::string& pre
     std::stringstream text;
     text << in.rdbuf();
     scene::SceneDesc s;
-    scene::SceneBuilder b([&](scene::SceneDesc&& f) { s = std::move(f); });
+    scene::SceneBuilder b([&](scene::SceneDesc&& f) { s = std::move(f); }, bench::builderOptions());
     b.parseString(prefix + "\n" + text.str(), path);
     render::RenderSettings rs;
     rs.session = &bench::session();

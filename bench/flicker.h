@@ -11,6 +11,7 @@
 // layer combined with the `strokes` layer's coverage. Shared by bench/flicker_bench
 // and the tests.
 #pragma once
+#include "bench_roots.h"
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -44,7 +45,7 @@ inline std::map<int, Frame> renderFrames(const std::string& text, const std::str
     std::map<int, Frame> out;
     rib::FrameControl fc;
     fc.wanted = [&](int f) { return wanted.count(f) > 0; };
-    scene::BuilderOptions bo;
+    scene::BuilderOptions bo = bench::builderOptions();
     bo.frames = &fc;
     scene::SceneBuilder b(
         [&](scene::SceneDesc&& s) {

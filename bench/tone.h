@@ -2,6 +2,7 @@
 // sphere, blurred with a Gaussian of about the line spacing, against the tone it
 // should give, 1 - diffuse (N.L). Shared by bench/tone_bench and the tests.
 #pragma once
+#include "bench_roots.h"
 #include <cmath>
 #include <string>
 #include <vector>
@@ -86,7 +87,7 @@ inline Result measure(const output::Image& img, float sigma) {
 
 inline output::Image render(const std::string& rib) {
     scene::SceneDesc s;
-    scene::SceneBuilder b([&](scene::SceneDesc&& f) { s = std::move(f); });
+    scene::SceneBuilder b([&](scene::SceneDesc&& f) { s = std::move(f); }, bench::builderOptions());
     b.parseString(rib, "tone.rib");
     render::RenderSettings rs;
     rs.session = &bench::session();

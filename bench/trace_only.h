@@ -1,6 +1,7 @@
 // Shared by the benchmarks: the median of runs, and the Embree trace-only time of a
 // frame, the baseline every ratio is measured against.
 #pragma once
+#include "bench_roots.h"
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
@@ -24,7 +25,7 @@ namespace inkray::bench {
 // The first frame of a RIB file, as the benchmarks render it.
 inline scene::SceneDesc loadScene(const std::string& file) {
     scene::SceneDesc scene;
-    scene::SceneBuilder builder([&](scene::SceneDesc&& f) { scene = std::move(f); });
+    scene::SceneBuilder builder([&](scene::SceneDesc&& f) { scene = std::move(f); }, builderOptions());
     builder.parseFile(file);
     return scene;
 }

@@ -13,7 +13,7 @@ file(WRITE ${INKRAY_GEN_DIR}/version.h.in
 configure_file(${INKRAY_GEN_DIR}/version.h.in ${INKRAY_GEN_DIR}/version.h @ONLY)
 
 add_library(inkray_rib STATIC
-  util/diagnostics.cpp util/atomic_write.cpp
+  util/diagnostics.cpp util/atomic_write.cpp util/confinement.cpp
   rib/tokenizer.cpp rib/params.cpp rib/parser.cpp rib/catrib.cpp)
 target_include_directories(inkray_rib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${INKRAY_GEN_DIR})
 target_link_libraries(inkray_rib PUBLIC inkray_common Imath::Imath ZLIB::ZLIB)
@@ -22,6 +22,7 @@ target_link_libraries(inkray_rib PUBLIC inkray_common Imath::Imath ZLIB::ZLIB)
 add_library(inkray_scene STATIC
   scene/tessellate.cpp scene/curves.cpp scene/mesh_io.cpp scene/subdiv.cpp scene/scene_builder.cpp)
 target_link_libraries(inkray_scene PUBLIC inkray_rib inkray_osd)
+target_compile_definitions(inkray_scene PRIVATE INKRAY_SHADER_DIR="${PROJECT_SOURCE_DIR}/shaders")
 
 # The shading-language VM: bytecode in, shaded points out (no Embree).
 # vm.cpp runs programs and dispatches; each op family's handlers are in ops_*.cpp.

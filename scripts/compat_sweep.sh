@@ -8,6 +8,8 @@ set -u
 dir=${1:?usage: scripts/compat_sweep.sh FOLDER [BUILD_DIR]}
 build=${2:-$(cd "$(dirname "$0")/.." && pwd)/build}
 render="$build/bin/render"
+# The collection's scenes read its shaders and archives from anywhere in it.
+export INKRAY_ALLOW_PATH="$(cd "$dir" && pwd)"
 slc="$build/bin/slc"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT

@@ -4,6 +4,9 @@
 # the pictures of docs/penink.md (docs/images/penink/).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
+# The project's scenes read models from ../shared and archives from scenes/: allow
+# those folders (docs/cli.md, "What a scene can touch").
+export INKRAY_ALLOW_PATH="$root/scenes:$root/bench:$root/../shared/models${INKRAY_ALLOW_PATH:+:$INKRAY_ALLOW_PATH}"
 bash "$root/scripts/install-deps.sh"
 bash "$root/scripts/build.sh" "$root/build"
 mkdir -p "$root/out"

@@ -4,6 +4,9 @@
 # scripts/docs_images.sh [BUILD_DIR]   (default: build)
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
+# The project's scenes read models from ../shared and archives from scenes/: allow
+# those folders (docs/cli.md, "What a scene can touch").
+export INKRAY_ALLOW_PATH="$root/scenes:$root/bench:$root/../shared/models${INKRAY_ALLOW_PATH:+:$INKRAY_ALLOW_PATH}"
 build="${1:-$root/build}"
 out="$root/docs/images/penink"
 mkdir -p "$out"

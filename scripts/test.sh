@@ -5,6 +5,9 @@
 # shading-language compiler and verifier + VM 60 s each.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
+# The project's scenes read models from ../shared and archives from scenes/: allow
+# those folders (docs/cli.md, "What a scene can touch").
+export INKRAY_ALLOW_PATH="$root/scenes:$root/bench:$root/../shared/models${INKRAY_ALLOW_PATH:+:$INKRAY_ALLOW_PATH}"
 bash "$root/scripts/install-deps.sh"
 
 echo "== Release build and full test suite"

@@ -1,4 +1,5 @@
 // `render`: the inkray command line. See docs/cli.md.
+#include <filesystem>
 #include <CLI/CLI.hpp>
 #include <tbb/global_control.h>
 
@@ -64,7 +65,10 @@ int main(int argc, char** argv) {
     auto* statsOpt = app.add_option("--stats", statsFile, "print statistics; with a file name, write them as JSON")->expected(0, 1);
     app.add_flag("--catrib", doCatrib, "print the parsed RIB instead of rendering");
     app.add_flag("--allow-procedurals", job.allowProcedurals, "allow Procedural \"RunProgram\" to run programs");
-    app.add_option("--allow-path", job.extraRoots, "another folder archives and meshes may be read from");
+    app.add_option("--allow-path", job.extraRoots,
+                   "a folder the scene may also read and write (archives, meshes, shaders, textures, outputs); "
+                   "repeatable")
+        ->allow_extra_args(false);
     app.add_flag("-q,--quiet", quiet, "no warnings");
 
     // render diff A B: idiff semantics.
@@ -98,6 +102,8 @@ int main(int argc, char** argv) {
     submit->add_option("--spp", subSpp, "passed to every task's render");
     submit->add_option("-t,--threads", subThreads, "passed to every task's render");
     submit->add_option("--seed", subSeed, "passed to every task's render");
+    std::vector<std::string> subAllow;
+    submit->add_option("--allow-path", subAllow, "passed to every task's render (made absolute)")->allow_extra_args(false);
     submit->add_option("--workdir", sub.workDir, "where the script and the task logs go (default: here)");
 
     try {
@@ -115,6 +121,8 @@ int main(int argc, char** argv) {
         if (subSpp > 0) sub.renderArgs.insert(sub.renderArgs.end(), {"--spp", std::to_string(subSpp)});
         if (subThreads > 0) sub.renderArgs.insert(sub.renderArgs.end(), {"-t", std::to_string(subThreads)});
         if (!subSeed.empty()) sub.renderArgs.insert(sub.renderArgs.end(), {"--seed", subSeed});
+        for (const std::string& a : subAllow)
+            sub.renderArgs.insert(sub.renderArgs.end(), {"--allow-path", std::filesystem::absolute(a).string()});
         try {
             return render::submitSlurm(sub);
         } catch (const InkrayError& e) {

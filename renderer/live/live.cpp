@@ -708,6 +708,7 @@ int runLive(const std::string& scenePath, const LiveOptions& lo, render::Session
                         [&](State& st) { st.pngPath = png, st.imageVersion = imageVersion; });
                     if (!old.empty()) fs::remove(old);
                     if (pass == 1) {
+                        render::refuseOutputsOutsideRoots(s, aovs, !rs.mainOutput.empty());
                         for (size_t i = 0; i < images.size(); ++i)
                             if (aovs.files[i].type != "null")
                                 output::writeImage(aovs.files[i].path, images[i], color);

@@ -1,5 +1,7 @@
 #include "render/aov.h"
 
+#include "util/confinement.h"
+
 #include <algorithm>
 
 #include "util/diagnostics.h"
@@ -90,6 +92,19 @@ std::string withExtension(const std::string& path, const std::string& type, cons
 }
 
 }  // namespace
+
+void refuseOutputsOutsideRoots(const scene::SceneDesc& frame, const AovTable& table, bool mainFromCommandLine) {
+    if (frame.options.writeRoots.empty()) return;  // a scene built in code
+    PathRoots writable;
+    writable.dirs = frame.options.writeRoots;
+    for (const OutputFile& file : table.files) {
+        if (file.type == "null" || (file.isMain && mainFromCommandLine)) continue;
+        if (file.displays.empty() || file.displays[0] >= frame.options.displays.size()) continue;
+        if (const std::string why = whyWriteRefused(file.path, writable); !why.empty())
+            throw InkrayError(kExitInvalidScene, frame.options.displays[file.displays[0]].loc,
+                              "Display: '" + file.path + "' " + why + "; " + kRootsAdvice);
+    }
+}
 
 AovTable buildAovTable(const scene::SceneDesc& scene, const std::string& mainOverride) {
     AovTable table;

@@ -52,6 +52,11 @@ struct AovTable {
 // Builds the table from the scene's Display and DisplayChannel requests. Throws
 // sceneError for a mode it cannot satisfy. `mainOverride` replaces the first
 // Display's file name (`-o`). With no Display, writes "inkray.exr" rgba.
+// A scene's own Display names may write only below the current folder or into
+// an allowed folder (docs/cli.md, "What a scene can touch"); the first Display is
+// the user's when -o renamed it. Throws (exit 3) at the Display request.
+void refuseOutputsOutsideRoots(const scene::SceneDesc& frame, const AovTable& table, bool mainFromCommandLine);
+
 AovTable buildAovTable(const scene::SceneDesc& scene, const std::string& mainOverride);
 
 }  // namespace inkray::render

@@ -102,6 +102,7 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o, Session& ses
         std::vector<std::string> outputs;
         {
             const AovTable table = buildAovTable(frame, rs.mainOutput);
+            refuseOutputsOutsideRoots(frame, table, !rs.mainOutput.empty());
             for (const OutputFile& file : table.files)
                 if (file.type != "null") outputs.push_back(file.path);
             for (const std::string* x : {&preview, &svg, &pdf})

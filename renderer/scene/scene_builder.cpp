@@ -17,6 +17,7 @@
 #include "scene/mesh_io.h"
 #include "scene/subdiv.h"
 #include "scene/tessellate.h"
+#include "util/confinement.h"
 #include "util/diagnostics.h"
 
 namespace inkray::scene {
@@ -40,31 +41,57 @@ std::string dirOf(const std::string& file) {
     return p.string();
 }
 
-bool isUnder(const std::string& path, const std::string& root) {
-    if (root.empty()) return false;
-    std::string r = root;
-    if (r.back() != '/') r += '/';
-    return path.compare(0, r.size(), r) == 0 || path + "/" == r;
-}
-
-std::string canonical(const std::string& p) {
-    std::error_code ec;
-    fs::path c = fs::weakly_canonical(fs::path(p), ec);
-    return ec ? p : c.string();
-}
+std::string canonical(const std::string& p) { return canonicalPath(p); }
 
 }  // namespace
 
 SceneBuilder::SceneBuilder(FrameSink sink, BuilderOptions options)
     : sink_(std::move(sink)), options_(std::move(options)), diag_(options_.diagnostics ? *options_.diagnostics : ownDiag_) {
     stack_.emplace_back();
-    for (auto& r : options_.extraRoots) roots_.push_back(canonical(fs::absolute(r).string()));
+    // The command line's folders, the project's shader library and the folders of
+    // $INKRAY_SHADERPATH (the user's own setting) may be read; the scene's folder
+    // is added when the scene is known. Outputs go below the current folder or
+    // into an allowed one.
+    for (auto& r : options_.extraRoots) addRoot(roots_, r), addRoot(writeRoots_, r);
+    // $INKRAY_ALLOW_PATH: the same as --allow-path for every folder it lists.
+    if (const char* env = std::getenv("INKRAY_ALLOW_PATH")) {
+        std::string e = env;
+        for (size_t start = 0; start <= e.size();) {
+            size_t c = e.find(':', start);
+            if (c == std::string::npos) c = e.size();
+            if (c > start) addRoot(roots_, e.substr(start, c - start)), addRoot(writeRoots_, e.substr(start, c - start));
+            start = c + 1;
+        }
+    }
+#ifdef INKRAY_SHADER_DIR
+    addRoot(roots_, INKRAY_SHADER_DIR);
+#endif
+    if (const char* env = std::getenv("INKRAY_SHADERPATH")) {
+        std::string e = env;
+        for (size_t start = 0; start <= e.size();) {
+            size_t c = e.find(':', start);
+            if (c == std::string::npos) c = e.size();
+            if (c > start) addRoot(roots_, e.substr(start, c - start));
+            start = c + 1;
+        }
+    }
+    std::error_code ec;
+    addRoot(writeRoots_, fs::current_path(ec).string());
+}
+
+void SceneBuilder::addRoot(std::vector<std::string>& list, const std::string& dir) {
+    const std::string c = canonical(dir);
+    if (std::find(list.begin(), list.end(), c) == list.end()) list.push_back(c);
+}
+
+bool SceneBuilder::readable(const std::string& canon) const {
+    return std::any_of(roots_.begin(), roots_.end(), [&](const std::string& r) { return isUnderRoot(canon, r); });
 }
 
 void SceneBuilder::parseFile(const std::string& path) {
     std::string shown = path == "-" ? "<stdin>" : path;
     topDir_ = path == "-" ? fs::current_path().string() : dirOf(path);
-    roots_.push_back(canonical(topDir_));
+    addRoot(roots_, topDir_);
     scene_.options.sceneFile = shown;
     if (path != "-") includeStack_.push_back(canonical(fs::absolute(path).string())), inputFiles_.insert(includeStack_.back());
     rib::Parser parser(*this, decls_);
@@ -75,7 +102,7 @@ void SceneBuilder::parseFile(const std::string& path) {
 
 void SceneBuilder::parseString(const std::string& text, const std::string& name) {
     topDir_ = fs::current_path().string();
-    roots_.push_back(canonical(topDir_));
+    addRoot(roots_, topDir_);
     scene_.options.sceneFile = name;
     rib::Parser parser(*this, decls_);
     parser.setDiagnostics(&diag_);
@@ -135,8 +162,16 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
                 fs::path ep(entry);
                 if (ep.is_relative()) ep = fs::path(baseDir) / ep;
                 std::string c = canonical(ep.string());
+                // A scene's search path may only point inside what it may read: it
+                // cannot make a folder readable (docs/cli.md).
+                if (!readable(c)) {
+                    diag_.warning(q.loc, "Option \"searchpath\" \"" + q.name + "\": '" + entry +
+                                             "' is outside the folders this scene may read (its own folder, the "
+                                             "shader library and --allow-path folders), ignored; " +
+                                             kRootsAdvice);
+                    continue;
+                }
                 joined += (joined.empty() ? "" : ":") + c;
-                if (std::find(roots_.begin(), roots_.end(), c) == roots_.end()) roots_.push_back(c);
             }
             searchPaths_[q.name] = joined;
             if (q.name == "shader") o.shaderPath = searchPath("shader");
@@ -228,6 +263,11 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
         pk.paperTexture = p.getString("papertexture", pk.paperTexture);
         if (!pk.paperTexture.empty() && fs::path(pk.paperTexture).is_relative())
             pk.paperTexture = (fs::path(dirOf(loc.fileName())) / pk.paperTexture).string();
+        if (!pk.paperTexture.empty() && !readable(canonical(pk.paperTexture))) {
+            diag_.warning(loc, "Option \"penink\" \"papertexture\": '" + p.getString("papertexture", "") +
+                                   "' is outside the folders this scene may read, plain paper; " + kRootsAdvice);
+            pk.paperTexture.clear();
+        }
         return;
     }
     if (name == "strokes") {
@@ -240,7 +280,14 @@ void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamLi
             else if (c == "replace") so.composite = StrokeComposite::Replace;
             else sceneError(q->loc, "Option \"strokes\" \"composite\": expected \"over\", \"multiply\" or \"replace\"");
         }
-        so.cacheDir = p.getString("cache", so.cacheDir);
+        const std::string cache = p.getString("cache", so.cacheDir);
+        PathRoots writable;
+        writable.dirs = writeRoots_;
+        if (const std::string why = cache.empty() ? "" : whyWriteRefused(cache, writable); !why.empty())
+            diag_.warning(loc, "Option \"strokes\" \"cache\": '" + cache + "' " + why +
+                                   ", so the default cache folder is used; " + kRootsAdvice);
+        else
+            so.cacheDir = cache;
         return;
     }
     if (name == "trace") {
@@ -444,6 +491,8 @@ void SceneBuilder::worldEnd(const Loc& loc) {
     ++framesEmitted_;
     SceneDesc frame = scene_;
     frame.inputFiles.assign(inputFiles_.begin(), inputFiles_.end());
+    frame.options.readRoots = roots_;
+    frame.options.writeRoots = writeRoots_;
     resetFrameState();
     gs().ctm = frame.camera.worldToCamera;
     sink_(std::move(frame));
@@ -1367,13 +1416,11 @@ std::string SceneBuilder::resolve(const Loc& loc, const std::string& request, co
     }
     for (const std::string& c : candidates) {
         std::error_code ec;
-        if (!fs::exists(c, ec)) continue;
+        if (!fs::exists(c, ec)) continue;  // (a name only: nothing is opened)
         std::string canon = canonical(c);
-        bool allowed = false;
-        for (const std::string& r : roots_) allowed |= isUnder(canon, r);
-        if (!allowed)
-            sceneError(loc, request + ": '" + name + "' resolves outside the search roots; add its folder to "
-                                "Option \"searchpath\" \"" + pathKind + "\" or pass --allow-path");
+        if (!readable(canon))
+            sceneError(loc, request + ": '" + name + "' is outside the folders this scene may read (its own folder, "
+                                "the shader library and --allow-path folders); " + kRootsAdvice);
         return canon;
     }
     throw InkrayError(kExitIO, loc, request + ": cannot find '" + name + "'");
@@ -1402,7 +1449,15 @@ void SceneBuilder::includeFile(const Loc& loc, const std::string& path) {
     parser.parseFile(path);
 }
 
+// Archives are read as RIB, and their lines may be quoted in messages: only files
+// named as RIB are (a scene could otherwise show any file of its folder).
+static void requireRibName(const Loc& loc, const std::string& request, const std::string& name) {
+    if (!isRibFileName(name))
+        sceneError(loc, request + ": '" + name + "' is not named as a RIB file (.rib, .rib.gz, .ribz)");
+}
+
 void SceneBuilder::readArchive(const Loc& loc, const std::string& name) {
+    requireRibName(loc, "ReadArchive", name);
     includeFile(loc, resolve(loc, "ReadArchive", name, "archive"));
 }
 
@@ -1410,6 +1465,7 @@ void SceneBuilder::procedural(const Loc& loc, const std::string& type, const std
                               const std::array<float, 6>&) {
     if (type == "DelayedReadArchive") {
         if (args.empty()) sceneError(loc, "Procedural \"DelayedReadArchive\": needs a file name");
+        requireRibName(loc, "Procedural \"DelayedReadArchive\"", args[0]);
         // Read at once: the ray tracer needs the whole scene before the first ray.
         includeFile(loc, resolve(loc, "Procedural \"DelayedReadArchive\"", args[0], "archive"));
         return;

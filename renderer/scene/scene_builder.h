@@ -17,7 +17,7 @@ namespace inkray::scene {
 
 struct BuilderOptions {
     bool allowRunProgram = false;  // Procedural "RunProgram" runs a program: off unless asked
-    std::vector<std::string> extraRoots;  // more directories archives and meshes may come from
+    std::vector<std::string> extraRoots;  // --allow-path: more folders the scene may read and write
     rib::FrameControl* frames = nullptr;  // batches: frame selection and per-frame failures
     MeshFileCache* meshes = nullptr;      // mesh files kept across frames (a Session's); null: read each time
     Diagnostics* diagnostics = nullptr;   // where warnings go; null: a reporter of the builder's own (stderr)
@@ -200,7 +200,10 @@ private:
     std::vector<size_t> frameStackDepth_;  // graphics-state depth at each open FrameBegin  // "shader"/"archive"/"texture"/"procedural"
     std::set<std::string> inputFiles_;               // every file read so far
     std::vector<std::string> includeStack_;           // canonical paths being read, for cycles
-    std::vector<std::string> roots_;                  // directories inputs may come from
+    std::vector<std::string> roots_;                  // folders inputs may come from (canonical)
+    std::vector<std::string> writeRoots_;             // folders outputs may go to (canonical)
+    void addRoot(std::vector<std::string>& list, const std::string& dir);
+    bool readable(const std::string& canon) const;
     std::string topDir_;
     std::set<std::string> warnedShaders_;
     uint64_t versionCounter_ = 0, storedVersion_ = 0;

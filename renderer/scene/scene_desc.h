@@ -290,6 +290,9 @@ struct Options {
     std::string sceneFile;
     // Option "searchpath": folders for shaders and textures.
     std::vector<std::string> shaderPath, texturePath;
+    // What the scene may read and write (util/confinement.h): canonical folders.
+    // Empty read roots: no confinement (scenes built in code, tests).
+    std::vector<std::string> readRoots, writeRoots;
     int shaderOptimize = 2;
     int traceMaxDepth = 2;
     // Hider "hidden" "int jitter": -1 (default) jitters the samples unless there is

@@ -9,6 +9,7 @@
 
 #include "inkray/slc/compiler.h"
 #include "output/oiio_backend.h"
+#include "util/confinement.h"
 #include "util/diagnostics.h"
 #include "util/hash.h"
 #include "util/files.h"
@@ -27,10 +28,12 @@ uint64_t fnv1a(const std::string& s) {
 
 // Compiles once per content (the preprocessed text), through the session's memory.
 std::shared_ptr<const vm::Program> compileSource(ShaderMemory& memory, const std::string& path,
-                                                 const std::vector<std::string>& includeDirs, int optimize,
+                                                 const std::vector<std::string>& includeDirs,
+                                                 const std::vector<std::string>& includeRoots, int optimize,
                                                  std::string& why, std::vector<std::string>* filesRead) {
     slc::Options options;
     options.includeDirs = includeDirs;
+    options.includeRoots = includeRoots;
     options.optimize = optimize;
     const slc::Preprocessed source = slc::preprocessFile(path, options);
     if (filesRead) *filesRead = source.files();
@@ -110,8 +113,8 @@ std::vector<std::string> ShaderMemory::texturesUsed() const {
 }
 
 ShaderLibrary::ShaderLibrary(std::vector<std::string> searchPath, ShaderMemory& memory, Diagnostics& diagnostics,
-                             int optimize)
-    : path_(std::move(searchPath)), memory_(memory), diag_(diagnostics), optimize_(optimize) {}
+                             int optimize, std::vector<std::string> roots)
+    : path_(std::move(searchPath)), roots_(std::move(roots)), memory_(memory), diag_(diagnostics), optimize_(optimize) {}
 
 std::vector<std::string> ShaderLibrary::filesRead() const {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -142,6 +145,16 @@ std::shared_ptr<const vm::Program> ShaderLibrary::find(const std::string& name, 
     for (size_t i = 0; i < candidates.size() && !prog && why.empty(); ++i) {
         const std::string& c = candidates[i];
         std::error_code ec;
+        if (!roots_.empty()) {
+            PathRoots roots;
+            roots.dirs = roots_;
+            if (!roots.contains(c)) {
+                if (fs::exists(c, ec))
+                    why = "outside the folders this scene may read (its own folder, the shader library and "
+                          "--allow-path folders); " + std::string(kRootsAdvice);
+                continue;
+            }
+        }
         if (!fs::is_regular_file(c, ec)) continue;
         if (fs::path(c).extension() == ".slo") {
             const std::string src = fs::path(c).replace_extension(".sl").string();
@@ -155,7 +168,9 @@ std::shared_ptr<const vm::Program> ShaderLibrary::find(const std::string& name, 
                 if (fs::is_directory(fs::path(d) / "include", ec)) inc.push_back((fs::path(d) / "include").string());
             }
             std::vector<std::string> read;
-            prog = compileSource(memory_, c, inc, optimize_, why, &read);
+            std::vector<std::string> incRoots = roots_;
+            if (!incRoots.empty()) incRoots.insert(incRoots.end(), inc.begin(), inc.end());
+            prog = compileSource(memory_, c, inc, incRoots, optimize_, why, &read);
             files_.insert(read.begin(), read.end());
             if (prog) {
                 memory_.rememberGood(c, prog);
@@ -263,7 +278,8 @@ std::shared_ptr<vm::ShaderInstance> bindShader(std::shared_ptr<const vm::Program
 // The shared scene state
 
 namespace {
-std::string resolveTexture(ShaderMemory& memory, const vm::Services& sv, const std::string& name) {
+std::string resolveTexture(ShaderMemory& memory, const vm::Services& sv, const std::string& name,
+                           const std::function<void(const std::string&)>& refuse) {
     std::string found = name;
     if (!name.empty() && !fs::path(name).is_absolute())
         for (const std::string& d : sv.texturePath) {
@@ -274,6 +290,15 @@ std::string resolveTexture(ShaderMemory& memory, const vm::Services& sv, const s
                 break;
             }
         }
+    // A texture outside what the scene may read is never opened (docs/cli.md).
+    if (!found.empty() && sv.scene && !sv.scene->options.readRoots.empty()) {
+        PathRoots roots;
+        roots.dirs = sv.scene->options.readRoots;
+        if (!roots.contains(found)) {
+            refuse(name);
+            return "";
+        }
+    }
     if (!found.empty()) {
         memory.textureUsed(found);
     }
@@ -353,7 +378,14 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera, ShaderMem
 #endif
     for (auto& d : path)
         if (d.empty()) d = ".";
-    library = std::make_unique<ShaderLibrary>(path, memory, diagnostics, s.options.shaderOptimize);
+    // The library reads inside the scene's read roots and the folders of its own
+    // search path (the user's $INKRAY_SHADERPATH and the shipped library among them).
+    std::vector<std::string> roots;
+    if (!s.options.readRoots.empty()) {
+        roots = s.options.readRoots;
+        for (const std::string& d : path) roots.push_back(canonicalPath(d));
+    }
+    library = std::make_unique<ShaderLibrary>(path, memory, diagnostics, s.options.shaderOptimize, std::move(roots));
 
     services.scene = &s;
     services.printLog = std::make_shared<vm::PrintLog>();  // this render's printf budget
@@ -368,8 +400,13 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera, ShaderMem
     services.farClip = s.camera.farClip;
     services.texturePath = s.options.texturePath;
     if (!s.options.sceneFile.empty()) services.texturePath.push_back(fs::path(s.options.sceneFile).parent_path().string());
-    services.resolveTexture = [&mem](const vm::Services& sv, const std::string& name) {
-        return resolveTexture(mem, sv, name);
+    services.resolveTexture = [this, &mem](const vm::Services& sv, const std::string& name) {
+        return resolveTexture(mem, sv, name, [this](const std::string& n) {
+            reportOnce("outside:" + n,
+                       "texture '" + n + "' is outside the folders this scene may read (its own folder, the shader "
+                       "library and --allow-path folders), not read; " + std::string(kRootsAdvice),
+                       false, nullptr);
+        });
     };
     // Screen and raster spaces (RISpec 3.2 section 4.1.1).
     {

@@ -50,8 +50,9 @@ private:
 // (thread-safe). Compiled programs come from and go to `memory`.
 class ShaderLibrary {
 public:
+    // `roots`: the folders shaders and their includes may be read from (empty: any).
     ShaderLibrary(std::vector<std::string> searchPath, ShaderMemory& memory, Diagnostics& diagnostics,
-                  int optimize = 2);
+                  int optimize = 2, std::vector<std::string> roots = {});
     // The program for `name`, or null (with a message in `why`). Compiling a .sl
     // prints its diagnostics; a compile error counts as a render error.
     std::shared_ptr<const vm::Program> find(const std::string& name, std::string& why);
@@ -61,6 +62,7 @@ public:
 
 private:
     std::vector<std::string> path_;
+    std::vector<std::string> roots_;
     ShaderMemory& memory_;
     Diagnostics& diag_;
     int optimize_;

@@ -1,4 +1,5 @@
 #include "diagnostics.h"
+#include "preprocessor.h"
 
 #include "inkray/slc/compiler.h"
 
@@ -42,6 +43,10 @@ void Diagnostics::print(std::ostream& out) const {
     for (size_t i = 0; i < list_.size(); ++i) {
         out << heads[i] << "\n";
         if (!sources_) continue;
+        // A file that is not a shader source (one given to slc by mistake) is
+        // named, never shown.
+        const std::string file = list_[i].loc.fileName();
+        if (!file.empty() && file[0] != '<' && !isShaderSourceName(file)) continue;
         std::string src = sources_->line(list_[i].loc);
         if (src.empty()) continue;
         const auto [shown, caret] = slc::quoteSourceLine(src, list_[i].loc.column);

@@ -137,6 +137,28 @@ Preprocessor::Preprocessor(SourceFiles& sources, Diagnostics& diags, PreprocessO
     }
 }
 
+bool isShaderSourceName(const std::string& name) {
+    std::string lower;
+    for (char ch : name) lower += char(std::tolower(static_cast<unsigned char>(ch)));
+    for (const char* e : {".sl", ".h", ".slh", ".sli"}) {
+        const std::string ext = e;
+        if (lower.size() >= ext.size() && lower.compare(lower.size() - ext.size(), ext.size(), ext) == 0) return true;
+    }
+    return false;
+}
+
+bool Preprocessor::insideRoots(const std::string& path) const {
+    std::error_code ec;
+    const std::string c = fs::weakly_canonical(fs::absolute(path, ec), ec).string();
+    for (const std::string& root : options_.includeRoots) {
+        std::string r = fs::weakly_canonical(fs::absolute(root, ec), ec).string();
+        if (c == r) return true;
+        if (!r.empty() && r.back() != '/') r += '/';
+        if (c.compare(0, r.size(), r) == 0) return true;
+    }
+    return false;
+}
+
 bool Preprocessor::readFile(const std::string& path, std::string& text, std::string& why) {
     why.clear();
     std::error_code ec;
@@ -314,10 +336,23 @@ void Preprocessor::directive(const std::vector<Token>& line, const std::string& 
             diags_.error(at, "#include nested deeper than " + std::to_string(kMaxIncludeDepth) + " files");
             return;
         }
+        // Only shader sources: an include's text may be quoted in a message.
+        if (!isShaderSourceName(target)) {
+            diags_.error(line[2].loc, "#include '" + target + "' is not a shader source (.h, .sl, .slh)");
+            return;
+        }
         std::vector<std::string> candidates;
         if (!angled) candidates.push_back((fs::path(fileName).parent_path() / target).string());
         for (const std::string& dir : options_.includeDirs) candidates.push_back((fs::path(dir) / target).string());
         for (const std::string& c : candidates) {
+            if (!options_.includeRoots.empty() && !insideRoots(c)) {
+                std::error_code ec;
+                if (!fs::exists(c, ec)) continue;
+                diags_.error(line[2].loc, "#include '" + target +
+                                              "' is outside the folders this shader may include from (its own folder and the "
+                                              "include folders)");
+                return;
+            }
             std::string text, why;
             if (!readFile(c, text, why)) {
                 if (why.empty()) continue;  // not there: the next folder

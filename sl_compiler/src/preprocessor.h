@@ -17,8 +17,15 @@ namespace inkray::sl {
 
 struct PreprocessOptions {
     std::vector<std::string> includeDirs;                       // -I
+    // When set, #include reads only files inside these folders (canonical paths
+    // compared), so a shader cannot include, and show in an error, any file.
+    std::vector<std::string> includeRoots;
     std::vector<std::pair<std::string, std::string>> defines;  // -D NAME=VALUE ("1" without a value)
 };
+
+// Whether a file name is a shader source's or header's (.sl, .h, .slh, .sli): only
+// those are included, and only their lines are quoted in messages.
+bool isShaderSourceName(const std::string& name);
 
 class Preprocessor {
 public:
@@ -57,6 +64,7 @@ private:
     // Reads a source file: regular files only, at most kMaxSourceBytes; false with
     // `why` ("" when there is no such file) otherwise.
     bool readFile(const std::string& path, std::string& text, std::string& why);
+    bool insideRoots(const std::string& path) const;
 
     SourceFiles& sources_;
     Diagnostics& diags_;

@@ -12,6 +12,7 @@ namespace {
 sl::CompileOptions internalOptions(const Options& o) {
     sl::CompileOptions c;
     c.preprocess.includeDirs = o.includeDirs;
+    c.preprocess.includeRoots = o.includeRoots;
     c.preprocess.defines = o.defines;
     c.optimize = o.optimize;
     c.caretIsPower = o.caretIsPower;

@@ -96,6 +96,9 @@ int main(int argc, char** argv) try {
     sl::CompileOptions options;
     options.optimize = optLevel;
     options.preprocess.includeDirs = includes;
+    // What a shader may include: its own folder and the -I folders (docs/cli.md).
+    options.preprocess.includeRoots = includes;
+    options.preprocess.includeRoots.push_back(fs::absolute(fs::path(input)).parent_path().string());
     for (const std::string& d : defines) {
         const size_t eq = d.find('=');
         if (eq == std::string::npos) options.preprocess.defines.push_back({d, "1"});

@@ -227,13 +227,18 @@ TEST(HostileInput, DevicesFifosAndHugeImageHeaders) {
     const unsigned char png[] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n', 0, 0, 0, 13, 'I', 'H', 'D', 'R', 0, 0, 0xff,
                                  0xff, 0, 0, 0xff, 0xff, 8, 0, 0, 0, 0, 0x5c, 0x6d, 0x4c, 0x8a};
     std::ofstream(dir + "/huge.png", std::ios::binary).write(reinterpret_cast<const char*>(png), sizeof png);
-    for (const std::string& tex : {std::string("/dev/zero"), dir + "/huge.png"}) {
+    ASSERT_EQ(mkfifo((dir + "/pipe.png").c_str(), 0600), 0);
+    for (const std::string& tex : {std::string("/dev/zero"), dir + "/pipe.png", dir + "/huge.png"}) {
         ::testing::internal::CaptureStderr();
         auto img = renderRib("Format 16 12 1\nWorldBegin\nSurface \"paintedplastic\" \"string texturename\" [\"" + tex +
                              "\"]\nSphere 1 -1 1 360\nWorldEnd\n");
         const std::string err = ::testing::internal::GetCapturedStderr();
         EXPECT_EQ(img.size(), 1u);
-        EXPECT_NE(err.find("cannot read texture \"" + tex + "\""), std::string::npos) << err;
+        // /dev/zero is outside what a scene may read: never opened.
+        EXPECT_NE(err.find(tex == "/dev/zero" ? "texture '/dev/zero' is outside the folders this scene may read"
+                                              : "cannot read texture \"" + tex + "\""),
+                  std::string::npos)
+            << err;
     }
 }
 

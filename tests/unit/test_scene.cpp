@@ -11,6 +11,7 @@
 
 #include "scene/mesh_io.h"
 #include "scene/tessellate.h"
+#include "util/confinement.h"
 #include "test_util.h"
 
 using namespace inkray;
@@ -437,7 +438,7 @@ TEST(Archives, SearchPathCyclesAndRoots) {
         });
     };
     EXPECT_EQ(err("self.rib"), dir + "/self.rib:2:1: error: ReadArchive: 'self.rib' includes itself (self.rib -> self.rib)");
-    EXPECT_NE(err("escape.rib").find("error: ReadArchive: '../outside.rib' resolves outside the search roots"),
+    EXPECT_NE(err("escape.rib").find("error: ReadArchive: '../outside.rib' is outside the folders this scene may read"),
               std::string::npos);
     EXPECT_EQ(err("run.rib"), dir + "/run.rib:2:1: error: Procedural \"RunProgram\" is refused; run with "
                                     "--allow-procedurals to allow programs");
@@ -568,4 +569,49 @@ TEST(SceneBuilder, ReyesNamesAndTheBackgroundImager) {
     ASSERT_EQ(frames.size(), 1u);
     EXPECT_EQ(frames[0].options.background, V3f(0.2f, 0.4f, 0.6f));
     EXPECT_EQ(frames[0].options.jitter, 0);
+}
+
+// What a scene can touch (issue 18 item 5, docs/cli.md): reads only under the
+// scene's folder, the shader library and --allow-path folders, whatever "..",
+// symbolic links or its own search paths say; writes only below the current
+// folder or into allowed folders.
+TEST(Confinement, ReadsAndWritesStayInsideTheRoots) {
+    const std::string dir = tempDir("confine");
+    fs::create_directories(dir + "/scene");
+    const std::string outside = fs::path(dir).string() + "/secret";
+    fs::create_directories(outside);
+    writeFile(outside + "/part.rib", "Sphere 1 -1 1 360\n");
+    fs::remove(dir + "/scene/link");
+    fs::create_directory_symlink(outside, dir + "/scene/link");
+    writeFile(dir + "/scene/link.rib", "WorldBegin\nReadArchive \"link/part.rib\"\nWorldEnd\n");
+    writeFile(dir + "/scene/path.rib", "Option \"searchpath\" \"string archive\" [\"" + outside +
+                                           ":&\"]\nWorldBegin\nReadArchive \"part.rib\"\nWorldEnd\n");
+    auto run = [&](const std::string& file, const std::vector<std::string>& allow) {
+        BuilderOptions o;
+        o.extraRoots = allow;
+        std::vector<SceneDesc> frames;
+        return errorOf([&] {
+            SceneBuilder sb([&](SceneDesc&& f) { frames.push_back(std::move(f)); }, o);
+            sb.parseFile(dir + "/scene/" + file);
+        });
+    };
+    // A symbolic link inside the scene's folder does not lead out of it.
+    EXPECT_EQ(run("link.rib", {}), dir + "/scene/link.rib:2:1: error: ReadArchive: 'link/part.rib' is outside the "
+                                         "folders this scene may read (its own folder, the shader library and "
+                                         "--allow-path folders); pass --allow-path with its folder to allow it");
+    // The scene's own search path is ignored (a warning), so the archive is not found.
+    EXPECT_EQ(run("path.rib", {}), dir + "/scene/path.rib:3:1: error: ReadArchive: cannot find 'part.rib'");
+    // Allowed on the command line, both read.
+    EXPECT_EQ(run("link.rib", {outside}), "<no error>");
+    EXPECT_EQ(run("path.rib", {outside}), "<no error>");
+
+    PathRoots allowed;
+    allowed.add(fs::current_path().string());
+    EXPECT_EQ(whyWriteRefused("out/frame.exr", allowed), "");
+    EXPECT_EQ(whyWriteRefused("out/../frame.exr", allowed), "");
+    EXPECT_EQ(whyWriteRefused("../frame.exr", allowed), "leads out of the current folder");
+    EXPECT_NE(whyWriteRefused(outside + "/frame.exr", allowed), "");
+    allowed.add(outside);
+    EXPECT_EQ(whyWriteRefused(outside + "/frame.exr", allowed), "");
+    EXPECT_EQ(whyWriteRefused(fs::current_path().string() + "/frame.exr", allowed), "");
 }

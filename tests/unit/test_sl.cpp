@@ -3,6 +3,7 @@
 // files), and the VM through testshade (batched vs one point at a time, -O0 vs
 // -O2, defined values, the step budget) and in renders (the analytic matte test).
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include "inkray/slc/compiler.h"
 
@@ -244,7 +245,15 @@ TEST(SlErrors, BombsAreCapped) {
     bomb += "surface t() { float y = A39(1 +) 0; Ci = y; }\n";
     EXPECT_EQ(firstError(bomb), "t.sl:41:25: error: macro expansion of 'A1' is too large (over 4194304 tokens)");
     EXPECT_EQ(firstError("#include \"/dev/zero\"\nsurface t() { Ci = 1; }\n"),
-              "t.sl:1:10: error: #include '/dev/zero' is not a regular file");
+              "t.sl:1:10: error: #include '/dev/zero' is not a shader source (.h, .sl, .slh)");
+    {  // a FIFO named as a header would block a reader forever
+        const std::string dir = ::testing::TempDir() + "/inkray_include_fifo";
+        std::filesystem::create_directories(dir);
+        std::filesystem::remove(dir + "/pipe.h");
+        ASSERT_EQ(mkfifo((dir + "/pipe.h").c_str(), 0600), 0);
+        EXPECT_EQ(firstError("#include \"" + dir + "/pipe.h\"\nsurface t() { Ci = 1; }\n"),
+                  "t.sl:1:10: error: #include '" + dir + "/pipe.h' is not a regular file");
+    }
     std::string calls = "float f0(float x) { return x * 2; }\n";
     for (int i = 1; i < 40; ++i)
         calls += "float f" + std::to_string(i) + "(float x) { return f" + std::to_string(i - 1) + "(x) + f" + std::to_string(i - 1) + "(x + 1); }\n";

@@ -3,6 +3,7 @@
 #pragma once
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -14,9 +15,20 @@
 
 namespace inkray::testing {
 
+// Scenes built in tests may read their temporary folders, the project's scenes and
+// the shared models (as with --allow-path).
+inline scene::BuilderOptions testBuilderOptions() {
+    scene::BuilderOptions o;
+    std::error_code ec;
+    o.extraRoots.push_back(std::filesystem::temp_directory_path(ec).string());
+    for (const char* d : {INKRAY_SOURCE_DIR "/scenes", INKRAY_SOURCE_DIR "/bench", INKRAY_SHARED_DIR "/models"})
+        o.extraRoots.push_back(d);
+    return o;
+}
+
 inline std::vector<scene::SceneDesc> buildScenes(const std::string& rib, const std::string& name = "test.rib") {
     std::vector<scene::SceneDesc> frames;
-    scene::SceneBuilder b([&](scene::SceneDesc&& f) { frames.push_back(std::move(f)); });
+    scene::SceneBuilder b([&](scene::SceneDesc&& f) { frames.push_back(std::move(f)); }, testBuilderOptions());
     b.parseString(rib, name);
     return frames;
 }

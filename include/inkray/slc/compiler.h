@@ -15,6 +15,7 @@ namespace inkray::slc {
 
 struct Options {
     std::vector<std::string> includeDirs;                       // #include folders (-I)
+    std::vector<std::string> includeRoots;  // when set, #include reads only inside these folders
     std::vector<std::pair<std::string, std::string>> defines;  // -D NAME=VALUE
     int optimize = 2;           // 0: no folding or dead-code removal; 2: both
     bool caretIsPower = false;  // stroke formulas: `^` is a power of high rank

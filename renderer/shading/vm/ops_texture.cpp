@@ -52,7 +52,9 @@ void Exec::texture(Op op, const Instr& in, uint32_t, const Mask& mk) {
         failed |= !ok;
         for (uint32_t c = 0; c < dc; ++c) D(c, i) = res[c];
     });
-    if (failed && sv.warn) sv.warn("shader \"" + m.name + "\": cannot read texture \"" + str(a[1]) + "\"");
+    // (A name the scene may not read has been reported by resolveTexture.)
+    const bool refused = file.empty() && !str(a[1]).empty() && sv.resolveTexture;
+    if (failed && !refused && sv.warn) sv.warn("shader \"" + m.name + "\": cannot read texture \"" + str(a[1]) + "\"");
     flatPlanes(d, mk);
 }
 
