@@ -185,7 +185,9 @@ inline Ground measureGround(const output::Image& img) {
 
 // The mean |Gaussian-blurred difference| of two renders' ink over the ground
 // (sigma in pixels): low-frequency error such as moire, not per-pixel sampling.
-inline double blurredResidual(const output::Image& a, const output::Image& b, float sigma) {
+// Only the first `rows` rows count; the rows below give the blur its context (at
+// a crop's edge it would see half its window and leave unmatched line edges).
+inline double blurredResidual(const output::Image& a, const output::Image& b, float sigma, int rows = 1 << 30) {
     const int W = a.width, H = a.height;
     const std::vector<float> ia = plane(a, "ink"), ib = plane(b, "ink"), al = plane(a, "A"), bl = plane(b, "A");
     std::vector<float> d(ia.size()), m(ia.size());
@@ -193,7 +195,7 @@ inline double blurredResidual(const output::Image& a, const output::Image& b, fl
     const std::vector<float> bd = maskedBlur(d, m, W, H, sigma);
     double s = 0;
     int n = 0;
-    for (size_t i = 0; i < bd.size(); ++i)
+    for (size_t i = 0; i < std::min(bd.size(), size_t(W) * size_t(std::min(rows, H))); ++i)
         if (m[i] > 0) s += std::fabs(bd[i]), ++n;
     return n ? s / n : 0;
 }

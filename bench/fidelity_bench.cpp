@@ -70,14 +70,18 @@ int main(int argc, char** argv) try {
     std::printf("ground_grey_max=%.3f\nground_run_max_px=%d (at %d,%d; horizon row %d)\n", g.greyMax, g.runMaxPx, g.runX,
                 g.runY, g.horizon);
 
-    // The band under the horizon, 48 rows, as a crop of the same frame.
-    const float y0 = float(g.horizon + 2) / float(ground.height), y1 = float(g.horizon + 50) / float(ground.height);
+    // The band under the horizon, 48 rows, as a crop of the same frame, and 12 rows
+    // more below it for the blur's context.
+    const int bandRows = 48, contextRows = 12;
+    const float y0 = float(g.horizon + 2) / float(ground.height),
+                y1 = float(g.horizon + 2 + bandRows + contextRows) / float(ground.height);
     char crop[96];
     std::snprintf(crop, sizeof crop, "CropWindow 0 1 %.5f %.5f\n", double(y0), double(y1));
     const output::Image b1 = fidelity::renderScene(groundName, prefix + crop, 1);
     const output::Image ref = fidelity::renderScene(groundName, prefix + crop, 64);
     const output::Image ref2 = fidelity::renderScene(groundName, prefix + crop + "Option \"inkray\" \"int seed\" [7]\n", 64);
-    const double r1 = fidelity::blurredResidual(b1, ref, 3), r0 = fidelity::blurredResidual(ref2, ref, 3);
+    const double r1 = fidelity::blurredResidual(b1, ref, 3, bandRows),
+                 r0 = fidelity::blurredResidual(ref2, ref, 3, bandRows);
     std::printf("horizon_residual_1spp=%.5f\nhorizon_residual_8x8=%.5f\nhorizon_moire_ratio=%.2f\n", r1, r0,
                 r0 > 0 ? r1 / r0 : 0.0);
 
