@@ -273,6 +273,11 @@ void CatribTarget::points(const Loc&, int, const ParamList& p) {
     line() << "Points";
     params(p);
 }
+void CatribTarget::blobby(const Loc&, int nleaf, const std::vector<int>& code, const std::vector<float>& floats,
+                          const std::vector<std::string>& strings, const ParamList& p) {
+    line() << "Blobby " << nleaf << ' ' << array(code) << ' ' << array(floats) << ' ' << array(strings);
+    params(p);
+}
 void CatribTarget::basis(const Loc&, const Basis& u, int us, const Basis& v, int vs) {
     line() << "Basis " << basisText(u) << ' ' << us << ' ' << basisText(v) << ' ' << vs << '\n';
 }

@@ -79,6 +79,8 @@ public:
     void curves(const Loc&, const std::string& type, const std::vector<int>& n, const std::string& wrap,
                 const ParamList& p) override;
     void points(const Loc&, int npoints, const ParamList& p) override;
+    void blobby(const Loc&, int nleaf, const std::vector<int>& code, const std::vector<float>& floats,
+                const std::vector<std::string>& strings, const ParamList& p) override;
     void pointsPolygons(const Loc&, const std::vector<int>& n, const std::vector<int>& v,
                         const ParamList& p) override;
     void pointsGeneralPolygons(const Loc&, const std::vector<int>& l, const std::vector<int>& n,

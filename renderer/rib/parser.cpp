@@ -531,6 +531,15 @@ void Parser::dispatch(Request& r) {
              ParamList pl = P.readParams(r);
              P.target_.points(r.loc, pointCount(r, pl), pl);
          }},
+        {"Blobby",
+         [](Parser& P, Request& r) {
+             const int nleaf = r.integer("the number of leaves");
+             if (nleaf < 0) r.fail(r.args[0].loc, "the number of leaves must not be negative");
+             auto code = r.intArray("an array of code");
+             auto floats = r.floatArray("an array of floats");
+             auto strings = r.stringArray("an array of strings");
+             P.target_.blobby(r.loc, nleaf, code, floats, strings, P.readParams(r));
+         }},
         {"Basis",
          [](Parser& P, Request& r) {
              Basis u = r.basis("a basis name or 16 numbers");

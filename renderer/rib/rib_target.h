@@ -129,6 +129,8 @@ public:
     virtual void curves(const Loc&, const std::string& type, const std::vector<int>& nvertices,
                         const std::string& wrap, const ParamList& params) = 0;
     virtual void points(const Loc&, int npoints, const ParamList& params) = 0;
+    virtual void blobby(const Loc&, int nleaf, const std::vector<int>& code, const std::vector<float>& floats,
+                        const std::vector<std::string>& strings, const ParamList& params) = 0;
     virtual void basis(const Loc&, const Basis& ubasis, int ustep, const Basis& vbasis,
                        int vstep) = 0;
     virtual void patch(const Loc&, const std::string& type, const ParamList& params) = 0;

@@ -14,6 +14,7 @@
 #include <cstring>
 #include <filesystem>
 
+#include "scene/blobby.h"
 #include "scene/mesh_io.h"
 #include "scene/subdiv.h"
 #include "scene/tessellate.h"
@@ -1301,6 +1302,27 @@ void SceneBuilder::points(const Loc& loc, int, const ParamList& p) {
         return std::isfinite(rpx) && rpx > 0 ? std::clamp(int(std::ceil(M_PI * std::sqrt(rpx * 2))), 6, 48) : 12;
     };
     addMesh(tessellatePoints(loc, viewInObject(), sidesFor, p));
+}
+
+void SceneBuilder::blobby(const Loc& loc, int nleaf, const std::vector<int>& code, const std::vector<float>& floats,
+                          const std::vector<std::string>& strings, const ParamList& p) {
+    requireWorld(loc, "Blobby");
+    if (skipMotionSample(loc)) return;
+    std::vector<std::string> warnings;
+    const BlobbyProgram prog = BlobbyProgram::decode(loc, nleaf, code, floats, strings, warnings);
+    for (const std::string& w : warnings) diag_.warning(loc, w);
+    // Grid cells about four pixels wide on screen (8 to 160 along the longest side:
+    // at most 4M field values), the normals from the field, so shading stays smooth.
+    V3f lo(INFINITY), hi(-INFINITY);
+    for (const auto& in : prog.code)
+        if (in.kind == BlobbyProgram::Kind::Ellipsoid || in.kind == BlobbyProgram::Kind::Segment)
+            for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], in.lo[k]), hi[k] = std::max(hi[k], in.hi[k]);
+    int cells = 32;
+    if (lo.x <= hi.x) {
+        const double rpx = radiusInPixels((lo + hi) * 0.5f, (hi - lo).length() * 0.5f);
+        if (std::isfinite(rpx) && rpx > 0) cells = std::clamp(int(std::ceil(rpx / 2)), 8, 160);
+    }
+    addMesh(polygonizeBlobby(loc, prog, cells, p));
 }
 
 void SceneBuilder::pointsPolygons(const Loc& loc, const std::vector<int>& n, const std::vector<int>& v,

@@ -106,6 +106,8 @@ public:
     void curves(const Loc& loc, const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
                 const rib::ParamList& params) override;
     void points(const Loc& loc, int npoints, const rib::ParamList& params) override;
+    void blobby(const Loc& loc, int nleaf, const std::vector<int>& code, const std::vector<float>& floats,
+                const std::vector<std::string>& strings, const rib::ParamList& params) override;
     void pointsPolygons(const Loc&, const std::vector<int>& n, const std::vector<int>& v,
                         const rib::ParamList& p) override;
     void pointsGeneralPolygons(const Loc&, const std::vector<int>& l, const std::vector<int>& n,

@@ -615,3 +615,78 @@ TEST(Confinement, ReadsAndWritesStayInsideTheRoots) {
     EXPECT_EQ(whyWriteRefused(outside + "/frame.exr", allowed), "");
     EXPECT_EQ(whyWriteRefused(fs::current_path().string() + "/frame.exr", allowed), "");
 }
+
+// Blobby (issue 17 item 3): a lone ellipsoid blob is a sphere of half its matrix's
+// radius; two blend into one surface; leaf primitive variables blend by field;
+// malformed programs are errors at the request.
+TEST(Blobby, SphereBlendAndErrors) {
+    auto world = [](const std::string& body) {
+        return "Format 200 200 1\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 10\nWorldBegin\n" + body +
+               "\nWorldEnd\n";
+    };
+    const std::string one = "Blobby 1 [1001 0] [3 0 0 0 0 3 0 0 0 0 3 0 0.5 0.25 0 1] [\"\"]";
+    const SceneDesc s = buildScene(world(one));
+    ASSERT_EQ(s.meshes.size(), 1u);
+    const Mesh& m = s.meshes[0];
+    ASSERT_GT(m.triangleCount(), 500u);
+    ASSERT_EQ(m.N.size(), m.P.size());
+    float rmin = 1e9f, rmax = 0;
+    for (size_t i = 0; i < m.P.size(); ++i) {
+        const V3f d = m.P[i] - V3f(0.5f, 0.25f, 0);
+        rmin = std::min(rmin, d.length()), rmax = std::max(rmax, d.length());
+        // Normals point out of the blob.
+        EXPECT_GT(m.N[i].dot(d.normalized()), 0.99f);
+    }
+    EXPECT_NEAR(rmin, 1.5f, 0.02f);
+    EXPECT_NEAR(rmax, 1.5f, 0.02f);
+    // Every triangle faces out (its winding agrees with N).
+    for (size_t t = 0; t < m.triangleCount(); ++t) {
+        const V3f a = m.P[m.indices[3 * t]], b = m.P[m.indices[3 * t + 1]], c = m.P[m.indices[3 * t + 2]];
+        EXPECT_GT((b - a).cross(c - a).dot((a + b + c) / 3 - V3f(0.5f, 0.25f, 0)), 0.f);
+    }
+
+    // Two blobs 2.6 apart: added, one surface over the gap (its waist on the
+    // midplane); multiplied, only the lens where both fields are strong.
+    const std::string floats = "[3 0 0 0 0 3 0 0 0 0 3 0 -1.3 0 0 1  3 0 0 0 0 3 0 0 0 0 3 0 1.3 0 0 1] [\"\"]";
+    auto waist = [&](const std::string& op) {
+        const SceneDesc b = buildScene(world("Blobby 2 [1001 0 1001 16 " + op + " 2 0 1] " + floats +
+                                             " \"vertex color Cs\" [1 0 0 0 0 1]"));
+        if (b.meshes.empty()) return 0.f;
+        float w = 0;
+        for (const V3f& p : b.meshes[0].P)
+            if (std::fabs(p.x) < 0.05f) w = std::max(w, std::hypot(p.y, p.z));
+        return w;
+    };
+    // max: two spheres of 1.5 (their union) cut x = 0 in a circle of sqrt(1.5^2 - 1.3^2);
+    // add: the fields sum, so a fillet fills the crease.
+    EXPECT_NEAR(waist("2"), std::sqrt(1.5f * 1.5f - 1.3f * 1.3f), 0.1f);  // (the crease within half a cell)
+    EXPECT_GT(waist("0"), waist("2") + 0.15f);
+    const SceneDesc added = buildScene(world("Blobby 2 [1001 0 1001 16 0 2 0 1] " + floats +
+                                             " \"vertex color Cs\" [1 0 0 0 0 1]"));
+    const Primvar* cs = added.meshes.at(0).findPrimvar("Cs");
+    ASSERT_NE(cs, nullptr);
+    // The leftmost vertex is red, the rightmost blue, the waist a blend.
+    size_t left = 0, right = 0;
+    const auto& P = added.meshes[0].P;
+    for (size_t i = 0; i < P.size(); ++i) {
+        if (P[i].x < P[left].x) left = i;
+        if (P[i].x > P[right].x) right = i;
+    }
+    EXPECT_GT(cs->data[3 * left], 0.99f);
+    EXPECT_GT(cs->data[3 * right + 2], 0.99f);
+
+    auto err = [&](const std::string& blob) { return errorOf([&] { buildScene(world(blob)); }); };
+    EXPECT_EQ(err("Blobby 1 [1001 0 0 2 0 3] [1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1] [\"\"]"),
+              "test.rib:5:1: error: Blobby: instruction 1 uses the value of instruction 3; an operator may only "
+              "combine earlier instructions");
+    EXPECT_EQ(err("Blobby 1 [1001 4] [1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1] [\"\"]"),
+              "test.rib:5:1: error: Blobby: an ellipsoid's matrix reads floats 4..19, but there are 16");
+    EXPECT_EQ(err("Blobby 2 [1001 0] [1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1] [\"\"]"),
+              "test.rib:5:1: error: Blobby: nleaf is 2, but the code has 1 leaves");
+    EXPECT_EQ(err("Blobby 1 [1001 0 77 1] [1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1] [\"\"]"),
+              "test.rib:5:1: error: Blobby: unknown opcode 77 at entry 2 (leaves 1000-1003, operators 0-7)");
+    EXPECT_EQ(err("Blobby 1 [1001 0 0 9 0] [1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1] [\"\"]"),
+              "test.rib:5:1: error: Blobby: an operator at entry 2 combines 9 values, more than the code array holds");
+    EXPECT_EQ(err("Blobby 1 [1001 0] [1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1] [\"\"] \"vertex color Cs\" [1 0 0 1 0 0]"),
+              "test.rib:5:58: error: Blobby: \"Cs\" needs 3 values (one per leaf), got 6");
+}
