@@ -26,7 +26,8 @@ for t in "${targets[@]}"; do
   echo "== $t: $minutes min"
   # A finding ends that target's run, not the others' (it is listed at the end).
   (cd "$findings" && "$build/bin/$t" -max_total_time=$((minutes * 60)) -max_len=16384 -timeout=10 \
-    -rss_limit_mb=2048 -artifact_prefix="$findings/$t-" -print_final_stats=1 "$work" 2>&1 | tail -n 12) \
+    -rss_limit_mb=2048 -artifact_prefix="$findings/$t-" -print_final_stats=1 "$work" 2>&1 |
+    grep -avE 'Uses: [0-9]+$|^#[0-9]+[[:space:]]+(NEW|REDUCE|pulse|RELOAD)' | tail -n 14) \
     || echo "$t: stopped at a finding (build-fuzz/fuzz-findings/$t-*)"
   before=$(ls "$kept" | wc -l)
   "$build/bin/$t" -merge=1 -max_len=16384 "$kept" "$work" >/dev/null 2>&1 || true

@@ -274,8 +274,11 @@ Mesh parsePly(const std::string& data, const std::string& shown) {
     std::vector<int> faceSizes, corners;
     for (const PlyElement& e : elems) {
         bool isVertex = e.name == "vertex", isFace = e.name == "face";
-        // Data must be at least as large as the element needs before reserving.
-        if (fmt != PlyFormat::Ascii && e.count > data.size()) rd.fail("element count larger than the file");
+        // An element without properties takes no bytes: nothing to read, however
+        // many it claims (mesh_fuzz: 66666666 of them took seconds). One with
+        // properties takes at least a byte each, in any format.
+        if (e.props.empty()) continue;
+        if (e.count > data.size()) rd.fail("element count larger than the file");
         int ix = -1, iy = -1, iz = -1, inx = -1, iny = -1, inz = -1, iu = -1, iv = -1;
         for (size_t k = 0; k < e.props.size(); ++k) {
             const std::string& n = e.props[k].name;

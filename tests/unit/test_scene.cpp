@@ -489,6 +489,19 @@ TEST(MeshFiles, ObjAndPly) {
               dir + "/bad.obj:2:1: error: face refers to vertex 2, but only 1 are defined");
     EXPECT_EQ(errorOf([&] { loadMeshFile(dir + "/none.obj"); }),
               "error: cannot open mesh '" + dir + "/none.obj': No such file or directory");
+    // Counts the data cannot hold (mesh_fuzz): an element of no properties claiming
+    // 66666666 items costs nothing; one with properties that claims more items than
+    // the file has bytes is refused, in ASCII as in binary.
+    const std::string head = "ply\nformat ascii 1.0\n";
+    const std::string tri = "element vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                            "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                            "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+    EXPECT_EQ(parseMeshText(head + "element nothing 66666666\n" + tri, MeshFormat::Ply, "x.ply").triangleCount(), 1u);
+    EXPECT_EQ(errorOf([&] {
+                  parseMeshText(head + "element vertex 66666666\nproperty float x\nend_header\n1\n", MeshFormat::Ply,
+                                "x.ply");
+              }),
+              "x.ply: error: PLY data: element count larger than the file");
 }
 
 TEST(MeshFiles, SharedModels) {
