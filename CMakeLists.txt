@@ -24,8 +24,9 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG -fno-trapping-math -fno-math-errno")
 set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g -DNDEBUG -fno-trapping-math -fno-math-errno")
 add_compile_options(-Wall -Wextra)
 if(INKRAY_FUZZ)
-  # Everything the fuzzer links is instrumented for coverage and checked by ASan/UBSan.
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  # Everything the fuzzer links is instrumented for coverage and checked by ASan/UBSan
+  # (undefined behaviour stops the run: a finding, not a line in the log).
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 if(INKRAY_SANITIZE)

@@ -301,12 +301,13 @@ Mesh parsePly(const std::string& data, const std::string& shown) {
                     continue;
                 }
                 double cnt = rd.read(p.countType);
-                if (cnt < 0 || cnt > 1e6) rd.fail("bad list length");
+                if (!(cnt >= 0 && cnt <= 1e6)) rd.fail("bad list length");  // (NaN too)
                 int n = int(cnt);
                 bool indices = isFace && (p.name == "vertex_indices" || p.name == "vertex_index");
                 for (int j = 0; j < n; ++j) {
                     double x = rd.read(p.type);
-                    if (indices) corners.push_back(int(x));
+                    // An index that is no integer an int holds (NaN, 1e300) is out of range.
+                    if (indices) corners.push_back(x >= 0 && x < 2147483647.0 ? int(x) : -1);
                 }
                 if (indices) faceSizes.push_back(n);
             }

@@ -502,6 +502,14 @@ TEST(MeshFiles, ObjAndPly) {
                                 "x.ply");
               }),
               "x.ply: error: PLY data: element count larger than the file");
+    // A list length or an index that is NaN or beyond an int (UBSan, mesh_fuzz).
+    const std::string verts = "element vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                              "element face 1\nproperty list float float vertex_indices\nend_header\n"
+                              "0 0 0\n1 0 0\n0 1 0\n";
+    EXPECT_EQ(errorOf([&] { parseMeshText(head + verts + "nan 0 1 2\n", MeshFormat::Ply, "x.ply"); }),
+              "x.ply: error: PLY data: bad list length");
+    EXPECT_EQ(errorOf([&] { parseMeshText(head + verts + "3 0 1 1e300\n", MeshFormat::Ply, "x.ply"); }),
+              "x.ply: error: PLY data: face vertex index -1 out of range");
 }
 
 TEST(MeshFiles, SharedModels) {
