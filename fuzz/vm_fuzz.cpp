@@ -3,6 +3,7 @@
 // mutations reach the verifier instead of stopping at the checksum. Whatever the
 // verifier accepts runs over 16 synthetic points with a small step budget: it may
 // be stopped, never crash.
+#include <memory>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -79,6 +80,13 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     }
     vm::Services sv;
     sv.scene = &world.scene;
+    // printf() formats its text but prints none (it would bury the fuzzer's stats).
+    static const std::shared_ptr<vm::PrintLog> silent = [] {
+        auto l = std::make_shared<vm::PrintLog>();
+        l->budget = 0;
+        return l;
+    }();
+    sv.printLog = silent;
     sv.stepBudget = 20000;
     vm::LightInstance li;
     li.desc = &world.scene.lights[0];
