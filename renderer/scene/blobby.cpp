@@ -234,6 +234,15 @@ BlobbyProgram BlobbyProgram::decode(const SourceLoc& loc, int nleaf, const std::
     return prog;
 }
 
+bool BlobbyProgram::bound(V3f& lo, V3f& hi) const {
+    // Every ellipsoid's and segment's support (constants alone bound nothing).
+    lo = V3f(INFINITY), hi = V3f(-INFINITY);
+    for (const auto& in : code)
+        if (in.kind == Kind::Ellipsoid || in.kind == Kind::Segment)
+            for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], in.lo[k]), hi[k] = std::max(hi[k], in.hi[k]);
+    return lo.x <= hi.x;
+}
+
 float BlobbyProgram::field(const V3f& p) const {
     std::vector<float> v(code.size(), 0.f);
     for (size_t i = 0; i < code.size(); ++i) v[i] = isLeaf(code[i].kind) ? leafValue(code[i], p) : combine(code[i], v);
@@ -336,15 +345,11 @@ private:
 }  // namespace
 
 Mesh polygonizeBlobby(const SourceLoc& loc, const BlobbyProgram& prog, int cells, const rib::ParamList& params) {
-    // The bound: every ellipsoid's and segment's support (constants alone bound nothing).
-    V3f lo(INFINITY), hi(-INFINITY);
-    for (const auto& in : prog.code)
-        if (in.kind == Kind::Ellipsoid || in.kind == Kind::Segment)
-            for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], in.lo[k]), hi[k] = std::max(hi[k], in.hi[k]);
+    V3f lo, hi;
     Mesh empty;
     empty.kind = "Blobby";
     empty.loc = loc;
-    if (!(lo.x <= hi.x)) return empty;
+    if (!prog.bound(lo, hi)) return empty;
     const V3f size = hi - lo;
     const float longest = std::max({size.x, size.y, size.z});
     if (!(longest > 0) || !std::isfinite(longest)) return empty;

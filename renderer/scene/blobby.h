@@ -37,6 +37,8 @@ struct BlobbyProgram {
     static BlobbyProgram decode(const SourceLoc& loc, int nleaf, const std::vector<int>& code,
                                 const std::vector<float>& floats, const std::vector<std::string>& strings,
                                 std::vector<std::string>& warnings);
+    // The box where ellipsoids and segments have a field; false if there are none.
+    bool bound(V3f& lo, V3f& hi) const;
     // The field at a point (every leaf evaluated: for tests and small programs).
     float field(const V3f& p) const;
 };

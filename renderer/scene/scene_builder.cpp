@@ -55,27 +55,13 @@ SceneBuilder::SceneBuilder(FrameSink sink, BuilderOptions options)
     // into an allowed one.
     for (auto& r : options_.extraRoots) addRoot(roots_, r), addRoot(writeRoots_, r);
     // $INKRAY_ALLOW_PATH: the same as --allow-path for every folder it lists.
-    if (const char* env = std::getenv("INKRAY_ALLOW_PATH")) {
-        std::string e = env;
-        for (size_t start = 0; start <= e.size();) {
-            size_t c = e.find(':', start);
-            if (c == std::string::npos) c = e.size();
-            if (c > start) addRoot(roots_, e.substr(start, c - start)), addRoot(writeRoots_, e.substr(start, c - start));
-            start = c + 1;
-        }
-    }
+    if (const char* env = std::getenv("INKRAY_ALLOW_PATH"))
+        for (const std::string& d : splitPathList(env)) addRoot(roots_, d), addRoot(writeRoots_, d);
 #ifdef INKRAY_SHADER_DIR
     addRoot(roots_, INKRAY_SHADER_DIR);
 #endif
-    if (const char* env = std::getenv("INKRAY_SHADERPATH")) {
-        std::string e = env;
-        for (size_t start = 0; start <= e.size();) {
-            size_t c = e.find(':', start);
-            if (c == std::string::npos) c = e.size();
-            if (c > start) addRoot(roots_, e.substr(start, c - start));
-            start = c + 1;
-        }
-    }
+    if (const char* env = std::getenv("INKRAY_SHADERPATH"))
+        for (const std::string& d : splitPathList(env)) addRoot(roots_, d);
     std::error_code ec;
     addRoot(writeRoots_, fs::current_path(ec).string());
 }
@@ -123,18 +109,8 @@ void SceneBuilder::requireWorld(const Loc& loc, const char* request) {
 // ---------------------------------------------------------------- options
 
 std::vector<std::string> SceneBuilder::searchPath(const std::string& kind) const {
-    std::vector<std::string> out;
     auto it = searchPaths_.find(kind);
-    if (it == searchPaths_.end()) return out;
-    std::string s = it->second;
-    size_t start = 0;
-    while (start <= s.size()) {
-        size_t e = s.find(':', start);
-        if (e == std::string::npos) e = s.size();
-        if (e > start) out.push_back(s.substr(start, e - start));
-        start = e + 1;
-    }
-    return out;
+    return it == searchPaths_.end() ? std::vector<std::string>() : splitPathList(it->second);
 }
 
 void SceneBuilder::option(const Loc& loc, const std::string& name, const ParamList& p) {
@@ -1313,12 +1289,9 @@ void SceneBuilder::blobby(const Loc& loc, int nleaf, const std::vector<int>& cod
     for (const std::string& w : warnings) diag_.warning(loc, w);
     // Grid cells about four pixels wide on screen (8 to 160 along the longest side:
     // at most 4M field values), the normals from the field, so shading stays smooth.
-    V3f lo(INFINITY), hi(-INFINITY);
-    for (const auto& in : prog.code)
-        if (in.kind == BlobbyProgram::Kind::Ellipsoid || in.kind == BlobbyProgram::Kind::Segment)
-            for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], in.lo[k]), hi[k] = std::max(hi[k], in.hi[k]);
+    V3f lo, hi;
     int cells = 32;
-    if (lo.x <= hi.x) {
+    if (prog.bound(lo, hi)) {
         const double rpx = radiusInPixels((lo + hi) * 0.5f, (hi - lo).length() * 0.5f);
         if (std::isfinite(rpx) && rpx > 0) cells = std::clamp(int(std::ceil(rpx / 2)), 8, 160);
     }

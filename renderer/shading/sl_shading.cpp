@@ -363,16 +363,8 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera, ShaderMem
     : scene(s), memory(mem), diagnostics(diag) {
     std::vector<std::string> path = s.options.shaderPath;
     if (path.empty() && !s.options.sceneFile.empty()) path.push_back(fs::path(s.options.sceneFile).parent_path().string());
-    if (const char* env = std::getenv("INKRAY_SHADERPATH")) {
-        std::string e = env;
-        size_t start = 0;
-        while (start <= e.size()) {
-            size_t c = e.find(':', start);
-            if (c == std::string::npos) c = e.size();
-            if (c > start) path.push_back(e.substr(start, c - start));
-            start = c + 1;
-        }
-    }
+    if (const char* env = std::getenv("INKRAY_SHADERPATH"))
+        for (const std::string& d : splitPathList(env)) path.push_back(d);
 #ifdef INKRAY_SHADER_DIR
     path.push_back(INKRAY_SHADER_DIR);
 #endif
@@ -400,13 +392,21 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera, ShaderMem
     services.farClip = s.camera.farClip;
     services.texturePath = s.options.texturePath;
     if (!s.options.sceneFile.empty()) services.texturePath.push_back(fs::path(s.options.sceneFile).parent_path().string());
+    // Each name is looked up (folders searched, the path checked against the roots)
+    // once per render: texture() calls this for every run of points.
     services.resolveTexture = [this, &mem](const vm::Services& sv, const std::string& name) {
-        return resolveTexture(mem, sv, name, [this](const std::string& n) {
+        {
+            std::lock_guard<std::mutex> lock(textureMutex);
+            if (auto it = textureFiles.find(name); it != textureFiles.end()) return it->second;
+        }
+        const std::string found = resolveTexture(mem, sv, name, [this](const std::string& n) {
             reportOnce("outside:" + n,
                        "texture '" + n + "' is outside the folders this scene may read (its own folder, the shader "
                        "library and --allow-path folders), not read; " + std::string(kRootsAdvice),
                        false, nullptr);
         });
+        std::lock_guard<std::mutex> lock(textureMutex);
+        return textureFiles.emplace(name, found).first->second;
     };
     // Screen and raster spaces (RISpec 3.2 section 4.1.1).
     {

@@ -88,6 +88,9 @@ struct SlScene {
     uint32_t globalsUsed = 0;
     bool anyShader = false;
     std::set<std::string> primvarNames;  // every primitive variable in the scene
+    // Texture names as resolved (the file, or "" when refused), once per render.
+    std::mutex textureMutex;
+    std::map<std::string, std::string> textureFiles;
     // Problems reported once per shader.
     std::mutex reportMutex;
     std::map<std::string, bool> reported;

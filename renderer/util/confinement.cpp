@@ -10,6 +10,17 @@ namespace inkray {
 
 const char* const kRootsAdvice = "pass --allow-path with its folder to allow it";
 
+std::vector<std::string> splitPathList(const std::string& list) {
+    std::vector<std::string> out;
+    for (size_t start = 0; start <= list.size();) {
+        size_t c = list.find(':', start);
+        if (c == std::string::npos) c = list.size();
+        if (c > start) out.push_back(list.substr(start, c - start));
+        start = c + 1;
+    }
+    return out;
+}
+
 std::string canonicalPath(const std::string& p) {
     std::error_code ec;
     fs::path a = fs::absolute(fs::path(p), ec);

@@ -10,6 +10,10 @@
 
 namespace inkray {
 
+// The entries of a colon-separated folder list ($INKRAY_ALLOW_PATH, a search
+// path), empty ones skipped.
+std::vector<std::string> splitPathList(const std::string& list);
+
 // `p` made absolute, with "..", "." and symbolic links resolved as far as the
 // path exists (std::filesystem::weakly_canonical).
 std::string canonicalPath(const std::string& p);
