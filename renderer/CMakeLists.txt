@@ -20,7 +20,7 @@ target_link_libraries(inkray_rib PUBLIC inkray_common Imath::Imath ZLIB::ZLIB)
 
 # The scene description and its builder: RIB to plain data (no Embree, no OIIO).
 add_library(inkray_scene STATIC
-  scene/tessellate.cpp scene/curves.cpp scene/blobby.cpp scene/mesh_io.cpp scene/subdiv.cpp scene/scene_builder.cpp)
+  scene/tessellate.cpp scene/curves.cpp scene/blobby.cpp scene/nurbs.cpp scene/trim.cpp scene/mesh_io.cpp scene/subdiv.cpp scene/scene_builder.cpp)
 target_link_libraries(inkray_scene PUBLIC inkray_rib inkray_osd TBB::tbb)
 target_compile_definitions(inkray_scene PRIVATE INKRAY_SHADER_DIR="${PROJECT_SOURCE_DIR}/shaders")
 

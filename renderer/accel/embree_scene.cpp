@@ -34,24 +34,53 @@ void checkDevice() {
     throw InkrayError(kExitRenderedWithErrors, e);
 }
 
-// Sides 1: hits on the back of a one-sided surface are ignored by camera rays.
-struct OneSided {
-    bool flip;
+}  // namespace
+
+// What a mesh's hit filter needs: Sides 1 (hits on the back of a one-sided surface
+// are ignored by camera rays) and trim curves (hits on trimmed-away parts of a
+// NuPatch are ignored by every ray).
+struct HitFilter {
+    bool oneSided = false, flip = false;
+    const scene::Mesh* trimmed = nullptr;
 };
 
-void oneSidedFilter(const RTCFilterFunctionNArguments* args) {
-    const OneSided* data = static_cast<const OneSided*>(args->geometryUserPtr);
+namespace {
+
+// Whether hit i (of the N in the arguments) lies on a kept part of a trimmed patch.
+bool keptByTrim(const scene::Mesh& m, const RTCFilterFunctionNArguments* args, unsigned i) {
+    const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
+    if (!m.trimTested[prim]) return true;
+    const float b1 = RTCHitN_u(args->hit, args->N, i), b2 = RTCHitN_v(args->hit, args->N, i);
+    const uint32_t* t = &m.indices[3 * size_t(prim)];
+    const V2f uv = m.uv[t[0]] * (1 - b1 - b2) + m.uv[t[1]] * b1 + m.uv[t[2]] * b2;
+    return m.trim->kept(uv.x, uv.y);
+}
+
+void intersectFilter(const RTCFilterFunctionNArguments* args) {
+    const HitFilter* f = static_cast<const HitFilter*>(args->geometryUserPtr);
     for (unsigned i = 0; i < args->N; ++i) {
         if (args->valid[i] != -1) continue;
-        float ngx = RTCHitN_Ng_x(args->hit, args->N, i), ngy = RTCHitN_Ng_y(args->hit, args->N, i),
-              ngz = RTCHitN_Ng_z(args->hit, args->N, i);
-        float dx = RTCRayN_dir_x(args->ray, args->N, i), dy = RTCRayN_dir_y(args->ray, args->N, i),
-              dz = RTCRayN_dir_z(args->ray, args->N, i);
-        // Embree's Ng is (p1-p0)x(p2-p0), as RenderMan's; front faces face the ray.
-        float facing = -(ngx * dx + ngy * dy + ngz * dz);
-        if (data->flip) facing = -facing;
-        if (facing < 0) args->valid[i] = 0;
+        if (f->oneSided) {
+            float ngx = RTCHitN_Ng_x(args->hit, args->N, i), ngy = RTCHitN_Ng_y(args->hit, args->N, i),
+                  ngz = RTCHitN_Ng_z(args->hit, args->N, i);
+            float dx = RTCRayN_dir_x(args->ray, args->N, i), dy = RTCRayN_dir_y(args->ray, args->N, i),
+                  dz = RTCRayN_dir_z(args->ray, args->N, i);
+            // Embree's Ng is (p1-p0)x(p2-p0), as RenderMan's; front faces face the ray.
+            float facing = -(ngx * dx + ngy * dy + ngz * dz);
+            if (f->flip) facing = -facing;
+            if (facing < 0) {
+                args->valid[i] = 0;
+                continue;
+            }
+        }
+        if (f->trimmed && !keptByTrim(*f->trimmed, args, i)) args->valid[i] = 0;
     }
+}
+
+void occludedFilter(const RTCFilterFunctionNArguments* args) {
+    const HitFilter* f = static_cast<const HitFilter*>(args->geometryUserPtr);
+    for (unsigned i = 0; i < args->N; ++i)
+        if (args->valid[i] == -1 && !keptByTrim(*f->trimmed, args, i)) args->valid[i] = 0;
 }
 
 int deviceThreads = 0;  // set before the device is made
@@ -81,10 +110,15 @@ unsigned EmbreeScene::attachMesh(RTCScene target, const scene::Mesh& m) {
     unsigned* idx = static_cast<unsigned*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
                                                                    3 * sizeof(unsigned), m.triangleCount()));
     std::memcpy(idx, m.indices.data(), m.indices.size() * sizeof(uint32_t));
-    static const OneSided kOneSided[2] = {{false}, {true}};
-    if (attributesSides_ && (*attributesSides_)[m.attributes] == 1) {
-        rtcSetGeometryUserData(g, const_cast<OneSided*>(&kOneSided[m.flipNormals ? 1 : 0]));
-        rtcSetGeometryIntersectFilterFunction(g, oneSidedFilter);
+    const bool oneSided = attributesSides_ && (*attributesSides_)[m.attributes] == 1;
+    const bool trimmed = m.trim && m.trimTested.size() == m.triangleCount();
+    if (oneSided || trimmed) {
+        filters_.push_back(std::make_unique<HitFilter>());
+        HitFilter& f = *filters_.back();
+        f.oneSided = oneSided, f.flip = m.flipNormals, f.trimmed = trimmed ? &m : nullptr;
+        rtcSetGeometryUserData(g, &f);
+        rtcSetGeometryIntersectFilterFunction(g, intersectFilter);
+        if (trimmed) rtcSetGeometryOccludedFilterFunction(g, occludedFilter);
     }
     rtcSetGeometryMask(g, (m.cameraVisible ? kCameraRays : 0u) | (m.castsShadows ? kShadowRays : 0u));
     rtcCommitGeometry(g);
@@ -181,7 +215,8 @@ EmbreeScene::EmbreeScene(const scene::SceneDesc& scene, GeometryCache* cache) {
         RTCScene ms = nullptr;
         // Small meshes rebuild in no time: not worth an instance (which also turns
         // off coherent traversal for the frame, see contextFlags).
-        if (cache && m.triangleCount() >= kCachedMeshMinTriangles) {
+        // Trimmed meshes are not kept: their hit filter points into this frame's mesh.
+        if (cache && m.triangleCount() >= kCachedMeshMinTriangles && !m.trim) {
             key = meshKey(m, sides[m.attributes] == 1);
             frameKeys.push_back(key);
             ms = cache->find(key);

@@ -55,6 +55,8 @@ private:
     size_t hits_ = 0, misses_ = 0;
 };
 
+struct HitFilter;
+
 class EmbreeScene {
 public:
     // With `cache`, world-space meshes are instanced from cached per-mesh BVHs.
@@ -128,6 +130,7 @@ private:
     std::vector<Inst> instances_;
     size_t triangles_ = 0;
     const std::vector<int>* attributesSides_ = nullptr;  // during construction only
+    std::vector<std::unique_ptr<HitFilter>> filters_;     // the meshes' filter data (user pointers)
 };
 
 }  // namespace inkray::accel

@@ -299,6 +299,17 @@ void CatribTarget::subdivisionMesh(const Loc&, const std::string& s, const std::
         out_ << ' ' << array(tags) << ' ' << array(nargs) << ' ' << array(intargs) << ' ' << array(floatargs);
     params(p);
 }
+void CatribTarget::nuPatch(const Loc&, const NuPatchArgs& a, const ParamList& p) {
+    line() << "NuPatch " << a.nu << ' ' << a.uorder << ' ' << array(a.uknot) << ' ' << num(a.umin) << ' '
+           << num(a.umax) << ' ' << a.nv << ' ' << a.vorder << ' ' << array(a.vknot) << ' ' << num(a.vmin) << ' '
+           << num(a.vmax);
+    params(p);
+}
+void CatribTarget::trimCurve(const Loc&, const TrimCurveArgs& a) {
+    line() << "TrimCurve " << array(a.ncurves) << ' ' << array(a.order) << ' ' << array(a.knot) << ' '
+           << array(a.min) << ' ' << array(a.max) << ' ' << array(a.n) << ' ' << array(a.u) << ' ' << array(a.v)
+           << ' ' << array(a.w) << '\n';
+}
 void CatribTarget::geometry(const Loc&, const std::string& t, const ParamList& p) {
     line() << "Geometry " << quote(t);
     params(p);

@@ -89,6 +89,8 @@ public:
     void patch(const Loc&, const std::string& type, const ParamList& p) override;
     void patchMesh(const Loc&, const std::string& type, int nu, const std::string& uw, int nv,
                    const std::string& vw, const ParamList& p) override;
+    void nuPatch(const Loc&, const NuPatchArgs& a, const ParamList& p) override;
+    void trimCurve(const Loc&, const TrimCurveArgs& a) override;
     void subdivisionMesh(const Loc&, const std::string& scheme, const std::vector<int>& nv,
                          const std::vector<int>& v, const std::vector<std::string>& tags,
                          const std::vector<int>& nargs, const std::vector<int>& intargs,

@@ -221,6 +221,7 @@ DeclarationTable::DeclarationTable() {
     d("depthfilter", "uniform string");
     d("endofframe", "uniform integer");
     d("sphere", "uniform float");
+    d("sense", "uniform string");  // Attribute "trimcurve"
     d("coordinatesystem", "uniform string");
     d("color", "uniform color");
 }

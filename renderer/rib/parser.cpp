@@ -558,6 +558,35 @@ void Parser::dispatch(Request& r) {
              auto vw = r.string("\"periodic\" or \"nonperiodic\"");
              P.target_.patchMesh(r.loc, t, nu, uw, nv, vw, P.readParams(r));
          }},
+        {"NuPatch",
+         [](Parser& P, Request& r) {
+             NuPatchArgs a;
+             a.nu = r.integer("nu");
+             a.uorder = r.integer("the u order");
+             a.uknot = r.floatArray("an array of u knots");
+             a.umin = r.number("umin");
+             a.umax = r.number("umax");
+             a.nv = r.integer("nv");
+             a.vorder = r.integer("the v order");
+             a.vknot = r.floatArray("an array of v knots");
+             a.vmin = r.number("vmin");
+             a.vmax = r.number("vmax");
+             P.target_.nuPatch(r.loc, a, P.readParams(r));
+         }},
+        {"TrimCurve",
+         [](Parser& P, Request& r) {
+             TrimCurveArgs a;
+             a.ncurves = r.intArray("an array of curve counts (one per loop)");
+             a.order = r.intArray("an array of orders");
+             a.knot = r.floatArray("an array of knots");
+             a.min = r.floatArray("an array of min values");
+             a.max = r.floatArray("an array of max values");
+             a.n = r.intArray("an array of control point counts");
+             a.u = r.floatArray("an array of u values");
+             a.v = r.floatArray("an array of v values");
+             a.w = r.floatArray("an array of w values");
+             P.target_.trimCurve(r.loc, a);
+         }},
         {"SubdivisionMesh",
          [](Parser& P, Request& r) {
              auto scheme = r.string("a scheme name");

@@ -30,6 +30,26 @@ struct Basis {
     Matrix16 matrix{};
 };
 
+// NuPatch's positional arguments (the control points come in the parameter list).
+struct NuPatchArgs {
+    int nu = 0, uorder = 0;
+    std::vector<float> uknot;
+    float umin = 0, umax = 1;
+    int nv = 0, vorder = 0;
+    std::vector<float> vknot;
+    float vmin = 0, vmax = 1;
+};
+
+// TrimCurve's arguments: loops of rational B-spline curves in (u, v) parameter space.
+struct TrimCurveArgs {
+    std::vector<int> ncurves;     // curves per loop
+    std::vector<int> order;       // per curve
+    std::vector<float> knot;      // n + order per curve
+    std::vector<float> min, max;  // parameter range per curve
+    std::vector<int> n;           // control points per curve
+    std::vector<float> u, v, w;   // homogeneous control points (u*w, v*w, w)
+};
+
 class RibTarget {
 public:
     virtual ~RibTarget() = default;
@@ -136,6 +156,8 @@ public:
     virtual void patch(const Loc&, const std::string& type, const ParamList& params) = 0;
     virtual void patchMesh(const Loc&, const std::string& type, int nu, const std::string& uwrap,
                            int nv, const std::string& vwrap, const ParamList& params) = 0;
+    virtual void nuPatch(const Loc&, const NuPatchArgs& args, const ParamList& params) = 0;
+    virtual void trimCurve(const Loc&, const TrimCurveArgs& args) = 0;
     virtual void subdivisionMesh(const Loc&, const std::string& scheme,
                                  const std::vector<int>& nvertices, const std::vector<int>& vertices,
                                  const std::vector<std::string>& tags,

@@ -16,6 +16,7 @@
 
 #include "scene/blobby.h"
 #include "scene/mesh_io.h"
+#include "scene/nurbs.h"
 #include "scene/subdiv.h"
 #include "scene/tessellate.h"
 #include "util/confinement.h"
@@ -852,7 +853,7 @@ void SceneBuilder::attribute(const Loc& loc, const std::string& name, const Para
         }
     }
     static const char* known[] = {"identifier", "user", "light", "visibility", "displacementbound", "trace",
-                                  "dice", "shade", "stitch", "sides", "grouping", "strokes", "inkray", "render"};
+                                  "dice", "shade", "stitch", "sides", "grouping", "strokes", "inkray", "render", "trimcurve"};
     bool ok = false;
     for (const char* k : known) ok |= name == k;
     if (!ok) diag_.warning(loc, "Attribute \"" + name + "\" is not known; stored for shaders only");
@@ -1188,8 +1189,14 @@ void SceneBuilder::quadric(const Loc& loc, const char* request, const QuadricArg
 // The bounding sphere of a patch mesh's control points.
 static void controlBound(const ParamList& p, V3f& center, float& radius) {
     Box3f box;
-    if (const Param* P = p.find("P"))
+    if (const Param* Pw = p.find("Pw"); Pw && Pw->decl.valuesPerItem() == 4) {
+        // Homogeneous: the points are (x, y, z) / w.
+        for (size_t i = 0; i + 3 < Pw->floats.size(); i += 4)
+            if (Pw->floats[i + 3] > 0)
+                box.extendBy(V3f(Pw->floats[i], Pw->floats[i + 1], Pw->floats[i + 2]) / Pw->floats[i + 3]);
+    } else if (const Param* P = p.find("P")) {
         for (size_t i = 0; i + 2 < P->floats.size(); i += 3) box.extendBy(V3f(P->floats[i], P->floats[i + 1], P->floats[i + 2]));
+    }
     center = box.isEmpty() ? V3f(0, 0, 0) : box.center();
     radius = box.isEmpty() ? 0.f : 0.5f * box.size().length();
 }
@@ -1341,6 +1348,28 @@ void SceneBuilder::patchMesh(const Loc& loc, const std::string& type, int nu, co
     int perPatch = std::max(8, segmentsFor(center, radius) / std::max(1, std::max(nu, nv) / 3) * 4);
     addMesh(tessellatePatchMesh(loc, "PatchMesh", type, nu, up, nv, vp, basisFromRib(gs().ubasis, gs().ustep),
                                 basisFromRib(gs().vbasis, gs().vstep), perPatch, p));
+}
+void SceneBuilder::nuPatch(const Loc& loc, const rib::NuPatchArgs& a, const ParamList& p) {
+    requireWorld(loc, "NuPatch");
+    if (skipMotionSample(loc)) return;
+    V3f center;
+    float radius;
+    controlBound(p, center, radius);
+    // Attribute "trimcurve" "string sense": "inside" (the default) keeps what the
+    // loops enclose, "outside" what they cut out.
+    std::shared_ptr<const TrimRegion> trim = gs().trim;
+    if (trim) {
+        auto it = gs().attrs.extra.find("trimcurve:sense");
+        const bool keepInside =
+            it == gs().attrs.extra.end() || it->second.strings.empty() || it->second.strings[0] != "outside";
+        if (keepInside != trim->keepInside()) trim = std::make_shared<const TrimRegion>(trim->loops(), keepInside);
+    }
+    // A patch spans about half a turn of its bounding sphere.
+    addMesh(tessellateNuPatch(loc, a, std::max(8, segmentsFor(center, radius) / 2), trim, p));
+}
+void SceneBuilder::trimCurve(const Loc& loc, const rib::TrimCurveArgs& a) {
+    // An attribute: replaces the loops of the current attribute block.
+    gs().trim = a.ncurves.empty() ? nullptr : buildTrimRegion(loc, a, true);
 }
 void SceneBuilder::subdivisionMesh(const Loc& loc, const std::string& scheme, const std::vector<int>& nv,
                                    const std::vector<int>& v, const std::vector<std::string>& tags,

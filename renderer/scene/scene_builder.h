@@ -116,6 +116,8 @@ public:
     void patch(const Loc&, const std::string& type, const rib::ParamList& p) override;
     void patchMesh(const Loc&, const std::string& type, int nu, const std::string& uw, int nv,
                    const std::string& vw, const rib::ParamList& p) override;
+    void nuPatch(const Loc&, const rib::NuPatchArgs& a, const rib::ParamList& p) override;
+    void trimCurve(const Loc&, const rib::TrimCurveArgs& a) override;
     void subdivisionMesh(const Loc&, const std::string& scheme, const std::vector<int>& nv,
                          const std::vector<int>& v, const std::vector<std::string>& tags,
                          const std::vector<int>& nargs, const std::vector<int>& intargs,
@@ -146,6 +148,7 @@ private:
         Orient orient = Orient::Outside;
         rib::Basis ubasis, vbasis;
         int ustep = 3, vstep = 3;
+        std::shared_ptr<const TrimRegion> trim;  // TrimCurve: cuts the NuPatches that follow
     };
     GState& gs() { return stack_.back(); }
     const GState& gs() const { return stack_.back(); }

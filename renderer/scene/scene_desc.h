@@ -4,10 +4,12 @@
 #include <cstdint>
 #include <limits>
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "rib/params.h"
+#include "scene/trim.h"
 #include "util/diagnostics.h"
 #include "util/math.h"
 #include "inkray/source_loc.h"
@@ -173,6 +175,10 @@ struct Mesh {
     int master = -1;           // >= 0: part of object master `master`, in its space
     M44d objectToWorld;        // "object" space of the request (master space for masters)
     std::vector<V3f> objectP, objectN;  // P and N before the transform (meshes with stroke layers only)
+    // NuPatch trim curves (null: untrimmed): hits on the triangles flagged in
+    // trimTested (one byte per triangle) are kept or dropped by their uv.
+    std::shared_ptr<const TrimRegion> trim;
+    std::vector<uint8_t> trimTested;
 
     size_t triangleCount() const { return indices.size() / 3; }
     const Primvar* findPrimvar(const std::string& name) const {

@@ -500,12 +500,6 @@ Mesh buildPolygonMesh(const SourceLoc& loc, const std::string& request, const st
 
 // ---------------------------------------------------------------- parametric grids
 
-namespace {
-
-using SurfaceFn = std::function<V3d(double u, double v)>;
-
-// Adds the RenderMan primvars of a parametric primitive: varying values at the four
-// corners interpolate bilinearly; `vertexFn` supplies vertex-class interpolation.
 void addParametricPrimvars(Mesh& mesh, const SourceLoc& loc, const std::string& request,
                            const ParamList& params, size_t uniformItems, size_t varyingItems, size_t vertexItems,
                            const std::function<void(const Param&, const std::vector<float>&, size_t vertex,
@@ -548,6 +542,10 @@ void addParametricPrimvars(Mesh& mesh, const SourceLoc& loc, const std::string& 
         mesh.primvars.push_back(std::move(pv));
     }
 }
+
+namespace {
+
+using SurfaceFn = std::function<V3d(double u, double v)>;
 
 // Builds a (nu+1) x (nv+1) grid over [0,1]^2 of a surface given by position; the
 // derivatives come from central differences, normals from dPdu x dPdv.

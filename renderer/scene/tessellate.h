@@ -79,9 +79,17 @@ Mesh tessellatePatchMesh(const SourceLoc& loc, const std::string& request, const
                          int nu, bool uperiodic, int nv, bool vperiodic, const PatchBasis& ubasis,
                          const PatchBasis& vbasis, int segments, const rib::ParamList& params);
 
-// Adds the primvars of `params` (other than P and N) to a mesh whose items are
-// computed by `interp`: given a primvar's raw values and components it returns
-// the per-vertex values. Used by parametric surfaces.
+// Adds the primvars of `params` (other than P, Pw and N) of a parametric primitive
+// to a mesh, checking RenderMan's counts (1 constant, `uniformItems`, `varyingItems`
+// or `vertexItems` values); `interpolate` writes a primvar's value at a mesh vertex
+// from its raw values.
+void addParametricPrimvars(Mesh& mesh, const SourceLoc& loc, const std::string& request,
+                           const rib::ParamList& params, size_t uniformItems, size_t varyingItems,
+                           size_t vertexItems,
+                           const std::function<void(const rib::Param&, const std::vector<float>&, size_t vertex,
+                                                    float* out)>& interpolate);
+
+// Checks that a primvar has `expectedItems` items (sceneError otherwise).
 void checkPrimvarCount(const SourceLoc& loc, const std::string& request, const rib::Param& p,
                        size_t expectedItems);
 

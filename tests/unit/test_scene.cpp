@@ -10,6 +10,7 @@
 #include <fstream>
 
 #include "scene/mesh_io.h"
+#include "scene/nurbs.h"
 #include "scene/tessellate.h"
 #include "util/confinement.h"
 #include "test_util.h"
@@ -710,4 +711,167 @@ TEST(Blobby, SphereBlendAndErrors) {
               "test.rib:5:1: error: Blobby: an operator at entry 2 combines 9 values, more than the code array holds");
     EXPECT_EQ(err("Blobby 1 [1001 0] [1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1] [\"\"] \"vertex color Cs\" [1 0 0 1 0 0]"),
               "test.rib:5:58: error: Blobby: \"Cs\" needs 3 values (one per leaf), got 6");
+}
+
+namespace {
+
+// RIB arrays of the rational quadratic unit circle (nine points, weights 1 and sqrt(1/2)).
+struct RationalCircle {
+    std::vector<double> x, y, w;
+    RationalCircle() {
+        const double r = std::sqrt(0.5);
+        const double px[9] = {1, 1, 0, -1, -1, -1, 0, 1, 1}, py[9] = {0, 1, 1, 1, 0, -1, -1, -1, 0};
+        for (int i = 0; i < 9; ++i) x.push_back(px[i]), y.push_back(py[i]), w.push_back(i % 2 ? r : 1);
+    }
+    static std::string knots() { return "[0 0 0 0.25 0.25 0.5 0.5 0.75 0.75 1 1 1]"; }
+};
+
+std::string ribArray(const std::vector<double>& v) {
+    std::string s = "[";
+    for (size_t i = 0; i < v.size(); ++i) {
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%s%.9g", i ? " " : "", v[i]);
+        s += buf;
+    }
+    return s + "]";
+}
+
+// A TrimCurve of one circle loop about (cu, cv) of radius r in parameter space.
+std::string circleTrim(double cu, double cv, double r) {
+    RationalCircle c;
+    std::vector<double> u, v;
+    for (size_t i = 0; i < 9; ++i) u.push_back((cu + r * c.x[i]) * c.w[i]), v.push_back((cv + r * c.y[i]) * c.w[i]);
+    return "TrimCurve [1] [3] " + RationalCircle::knots() + " [0] [1] [9] " + ribArray(u) + " " + ribArray(v) + " " +
+           ribArray(c.w) + "\n";
+}
+
+}  // namespace
+
+// The basis functions of a non-uniform knot vector sum to one, their derivatives to
+// zero, and the derivatives match finite differences.
+TEST(NuPatch, BasisFunctions) {
+    const std::vector<double> k = {0, 0, 0, 0, 0.3, 0.3, 0.7, 1, 1, 1, 1};  // 7 points, order 4
+    for (double t = 0; t <= 1.0; t += 0.013) {
+        const int span = findKnotSpan(7, 4, t, k);
+        ASSERT_GE(span, 3);
+        ASSERT_LE(span, 6);
+        ASSERT_LE(k[size_t(span)], t);
+        double N[4], dN[4], sum = 0, dsum = 0;
+        bsplineBasis(span, t, 4, k, N, dN);
+        for (int i = 0; i < 4; ++i) {
+            sum += N[i], dsum += dN[i];
+            EXPECT_GE(N[i], -1e-12);
+        }
+        EXPECT_NEAR(sum, 1, 1e-12);
+        EXPECT_NEAR(dsum, 0, 1e-9);
+        const double h = 1e-6;
+        if (t > 0.01 && t < 0.99 && std::fabs(t - 0.3) > 0.01 && std::fabs(t - 0.7) > 0.01) {
+            double a[4], b[4];
+            bsplineBasis(span, t - h, 4, k, a, nullptr);
+            bsplineBasis(span, t + h, 4, k, b, nullptr);
+            for (int i = 0; i < 4; ++i) EXPECT_NEAR(dN[i], (b[i] - a[i]) / (2 * h), 1e-4) << t;
+        }
+    }
+    EXPECT_EQ(findKnotSpan(7, 4, 1.0, k), 6);  // the end belongs to the last nonempty span
+}
+
+// A rational NuPatch sphere (a quadratic circle swept by a quadratic half circle)
+// lies on the unit sphere exactly, with outward normals and knot-valued u, v.
+TEST(NuPatch, RationalSphereIsExact) {
+    RationalCircle c;
+    const double r = std::sqrt(0.5);
+    const double hr[5] = {0, 1, 1, 1, 0}, hz[5] = {-1, -1, 0, 1, 1}, hw[5] = {1, r, 1, r, 1};
+    std::vector<double> pw;
+    for (int j = 0; j < 5; ++j)
+        for (int i = 0; i < 9; ++i) {
+            const double w = c.w[size_t(i)] * hw[j];
+            pw.insert(pw.end(), {c.x[size_t(i)] * hr[j] * w, c.y[size_t(i)] * hr[j] * w, hz[j] * w, w});
+        }
+    const std::string patch = "NuPatch 9 3 " + RationalCircle::knots() + " 0 1 5 3 [0 0 0 0.5 0.5 1 1 1] 0 1 \"Pw\" " +
+                              ribArray(pw);
+    const SceneDesc s = buildScene(world(patch));
+    ASSERT_EQ(s.meshes.size(), 1u);
+    const Mesh& m = s.meshes[0];
+    ASSERT_GT(m.triangleCount(), 200u);
+    EXPECT_TRUE(m.trim == nullptr);
+    for (size_t i = 0; i < m.P.size(); ++i) {
+        ASSERT_NEAR(m.P[i].length(), 1.f, 2e-6f);
+        if (std::fabs(m.P[i].z) < 0.999f) ASSERT_GT(m.N[i].dot(m.P[i]), 0.9999f) << i;
+        ASSERT_GE(m.uv[i].x, 0.f);
+        ASSERT_LE(m.uv[i].y, 1.f);
+    }
+    // The area of the triangles approaches 4 pi from below.
+    EXPECT_NEAR(meshArea(m), 4 * M_PI, 0.01 * 4 * M_PI);
+    EXPECT_LT(meshArea(m), 4 * M_PI);
+
+    // Primitive variables in RenderMan's counts: 9 x 5 vertex, (7 + 1) x (3 + 1) varying.
+    const SceneDesc v = buildScene(world(patch + " \"vertex float height\" " + ribArray(std::vector<double>(45, 2.5)) +
+                                         " \"uniform float seg\" " + ribArray(std::vector<double>(21, 1)) +
+                                         " \"varying float ramp\" " + ribArray(std::vector<double>(32, 0.5))));
+    const Primvar* h = v.meshes.at(0).findPrimvar("height");
+    ASSERT_NE(h, nullptr);
+    for (float x : h->data) ASSERT_NEAR(x, 2.5f, 1e-5f);
+    EXPECT_EQ(errorOf([&] { buildScene(world(patch + " \"varying float ramp\" [1 2 3]")); }),
+              "test.rib:2:" + std::to_string(patch.size() + 2) +
+                  ": error: NuPatch: \"ramp\" (varying) needs 32 values of 1 floats, got 3");
+}
+
+// A trim loop cuts a patch exactly at the ray hits: a circle of radius 0.4 in
+// parameter space keeps pi 0.4^2 of a frame-filling square, "outside" the rest,
+// and a square loop with a square hole 0.8^2 - 0.2^2.
+TEST(NuPatch, TrimCurvesCutThePatchAtTheHits) {
+    auto coverage = [](const std::string& trim) {
+        const std::string rib = "Format 200 200 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\n"
+                                "Projection \"orthographic\"\nScreenWindow -2 2 -2 2\nTranslate 0 0 5\nWorldBegin\n" +
+                                trim +
+                                "NuPatch 2 2 [0 0 1 1] 0 1 2 2 [0 0 1 1] 0 1 \"P\" [-2 -2 0  2 -2 0  -2 2 0  2 2 0]\n"
+                                "WorldEnd\n";
+        auto img = inkray::testing::renderRib(rib);
+        double a = 0;
+        for (int y = 0; y < 200; ++y)
+            for (int x = 0; x < 200; ++x) a += inkray::testing::channel(img[0], x, y, "A");
+        return a / (200.0 * 200.0);
+    };
+    EXPECT_NEAR(coverage(""), 1.0, 1e-6);
+    EXPECT_NEAR(coverage(circleTrim(0.5, 0.5, 0.4)), M_PI * 0.16, 0.002);
+    EXPECT_NEAR(coverage("Attribute \"trimcurve\" \"sense\" \"outside\"\n" + circleTrim(0.5, 0.5, 0.4)),
+                1 - M_PI * 0.16, 0.002);
+    EXPECT_NEAR(coverage("TrimCurve [1 1] [2 2] [0 0 1 2 3 4 4  0 0 1 2 3 4 4] [0 0] [4 4] [5 5] "
+                         "[0.1 0.9 0.9 0.1 0.1  0.4 0.4 0.6 0.6 0.4] [0.1 0.1 0.9 0.9 0.1  0.4 0.6 0.6 0.4 0.4] "
+                         "[1 1 1 1 1 1 1 1 1 1]\n"),
+                0.64 - 0.04, 0.002);
+    // A trim loop belongs to its attribute block.
+    EXPECT_NEAR(coverage("AttributeBegin\n" + circleTrim(0.5, 0.5, 0.4) + "AttributeEnd\n"), 1.0, 1e-6);
+
+    // Triangles wholly outside the loop are left out; only those near it are tested.
+    const SceneDesc s = buildScene("Format 200 200 1\nProjection \"orthographic\"\nScreenWindow -2 2 -2 2\n"
+                                   "Translate 0 0 5\n" +
+                                   world(circleTrim(0.5, 0.5, 0.2) +
+                                         "NuPatch 2 2 [0 0 1 1] 0 1 2 2 [0 0 1 1] 0 1 \"P\" [-2 -2 0  2 -2 0  -2 2 0  2 2 0]"));
+    ASSERT_EQ(s.meshes.size(), 1u);
+    ASSERT_TRUE(s.meshes[0].trim != nullptr);
+    EXPECT_EQ(s.meshes[0].trimTested.size(), s.meshes[0].triangleCount());
+}
+
+TEST(NuPatch, BadInputIsAnError) {
+    auto err = [&](const std::string& body) { return errorOf([&] { buildScene(world(body)); }); };
+    const std::string P = " \"P\" [0 0 0 1 0 0 0 1 0 1 1 0]";
+    EXPECT_EQ(err("NuPatch 2 2 [0 0 1] 0 1 2 2 [0 0 1 1] 0 1" + P),
+              "test.rib:2:1: error: NuPatch (u): needs 4 knots (control points + order), got 3");
+    EXPECT_EQ(err("NuPatch 2 2 [0 0 1 1] 0 1 2 2 [0 1 0 1] 0 1" + P),
+              "test.rib:2:1: error: NuPatch (v): knots must not decrease (knot 2 is 0 after 1)");
+    EXPECT_EQ(err("NuPatch 2 3 [0 0 0 1 1] 0 1 2 2 [0 0 1 1] 0 1" + P),
+              "test.rib:2:1: error: NuPatch (u): 2 control points are too few for order 3");
+    EXPECT_EQ(err("NuPatch 2 2 [0 0 1 1] 2 3 2 2 [0 0 1 1] 0 1" + P),
+              "test.rib:2:1: error: NuPatch: [2, 3] lies outside the u knots' range [0, 1]");
+    EXPECT_EQ(err("NuPatch 2 2 [0 0 1 1] 0 1 2 2 [0 0 1 1] 0 1 \"Pw\" [0 0 0 1  1 0 0 1  0 1 0 0  1 1 0 1]"),
+              "test.rib:2:1: error: NuPatch: control point 2 has weight 0 (weights must be positive)");
+    EXPECT_EQ(err("NuPatch 2 2 [0 0 1 1] 0 1 2 2 [0 0 1 1] 0 1"),
+              "test.rib:2:1: error: NuPatch: requires a \"P\" or \"Pw\" parameter");
+    EXPECT_EQ(err("TrimCurve [1] [2] [0 0 1 1] [0] [1] [2] [0 1] [0 1] [1]"),
+              "test.rib:2:1: error: TrimCurve: needs 2 w values (one per control point), got 1");
+    EXPECT_EQ(err("TrimCurve [1] [1] [0 0 1] [0] [1] [2] [0 1] [0 1] [1 1]"),
+              "test.rib:2:1: error: TrimCurve: curve 0: order 1 is out of range (2 to 16)");
+    EXPECT_EQ(err("TrimCurve [2] [2] [0 0 1 1] [0] [1] [2] [0 1] [0 1] [1 1]"),
+              "test.rib:2:1: error: TrimCurve: needs 2 orders (one per curve), got 1");
 }
