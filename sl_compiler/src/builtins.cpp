@@ -441,9 +441,10 @@ bool Gen::builtin(const Expr& e, const std::string& name, std::vector<Val>& args
         result = op(Op::Trace, Type::Color, {args[0], args[1]}, loc);
         return true;
     }
-    if (name == "transmission") {
+    // Pixie's visibility(p1, p2) is the light that gets from p1 to p2: transmission.
+    if (name == "transmission" || name == "visibility") {
         if (n < 2 || !isTriple(args[0].type) || !isTriple(args[1].type)) return badArgs();
-        if (n > 2) diags_.warning(argLoc(2), "transmission(): optional parameters are ignored");
+        if (n > 2) diags_.warning(argLoc(2), name + "(): optional parameters are ignored");
         result = op(Op::Transmission, Type::Color, {args[0], args[1]}, loc);
         return true;
     }
@@ -606,7 +607,7 @@ bool Gen::builtin(const Expr& e, const std::string& name, std::vector<Val>& args
     }
     static const std::set<std::string> unsupported = {"displacement", "atmosphere", "incident", "opposite", "bake",
                                                        "gather", "photonmap", "textureinfo",
-                                                       "visibility", "rayinfo", "caustic", "subsurface"};
+                                                       "rayinfo", "caustic", "subsurface"};
     if (unsupported.count(name)) return fail("not supported by inkray");
     return false;
 }

@@ -296,6 +296,54 @@ TEST(Render, ShadowsThroughPartlyTransparentSurfaces) {
     EXPECT_NEAR(shadowUnder(card(1, "Surface \"solid\"") + card(2, "Opacity [0.5 0.5 0.5]")).first, 0.0f, 1e-6f);
 }
 
+// Pixie's visibility(p1, p2) in a light shader (its raypoint.sl) is the light that
+// passes between the points, as transmission(): half under a card of Opacity 0.5.
+TEST(Render, PixieVisibilityIsTransmission) {
+    const std::string dir = inkray::testing::tempDir("pixie_visibility");
+    std::ofstream(dir + "/raypoint.sl") << "light raypoint(point from = point \"shader\" (0, 10, 0)) {\n"
+                                           "  illuminate (from) { Cl = visibility(Ps, from); } }\n";
+    const std::string rib =
+        "Option \"searchpath\" \"shader\" [\"" + dir + ":&\"]\nFormat 64 64 1\nPixelSamples 1 1\n"
+        "Projection \"orthographic\"\nScreenWindow -2 2 -2 2\nRotate -90 1 0 0\nTranslate 0 -10 0\nWorldBegin\n"
+        "LightSource \"raypoint\" 1\nAttributeBegin\nAttribute \"visibility\" \"int camera\" [0]\n"
+        "Opacity [0.5 0.5 0.5]\nTranslate 0 1 0\nPolygon \"P\" [-1 0 -1  1 0 -1  1 0 1  -1 0 1]\nAttributeEnd\n"
+        "Surface \"matte\"\nPolygon \"P\" [-4 0 -4  4 0 -4  4 0 4  -4 0 4]\nWorldEnd\n";
+    auto img = renderRib(rib);
+    const float under = channel(img[0], 32, 32, "R"), open = channel(img[0], 2, 2, "R");
+    EXPECT_GT(open, 0.f);
+    EXPECT_NEAR(under / open, 0.5f, 0.02f);
+}
+
+// environment("raytrace", R) traces the ray, as trace(P, R) does (Pixie's mirror.sl,
+// PRMan's convention); a float result is the first channel, as for any lookup.
+TEST(Render, EnvironmentRaytraceTraces) {
+    const std::string dir = inkray::testing::tempDir("environment_raytrace");
+    std::ofstream(dir + "/viaTrace.sl") << "surface viaTrace() { Ci = trace(P, reflect(I, normalize(N))); }\n";
+    std::ofstream(dir + "/viaEnv.sl") << "surface viaEnv(string map = \"raytrace\") {\n"
+                                         "  Ci = environment(map, reflect(I, normalize(N))); }\n";
+    std::ofstream(dir + "/viaTraceRed.sl") << "surface viaTraceRed() {\n"
+                                              "  color c = trace(P, reflect(I, normalize(N))); Ci = comp(c, 0); }\n";
+    std::ofstream(dir + "/viaEnvFloat.sl") << "surface viaEnvFloat() {\n"
+                                              "  float f = environment(\"raytrace\", reflect(I, normalize(N))); Ci = f; }\n";
+    auto frame = [&](const std::string& shader) {
+        return renderRib("Option \"searchpath\" \"shader\" [\"" + dir + ":&\"]\nFormat 48 48 1\nPixelSamples 1 1\n"
+                         "Projection \"perspective\" \"fov\" [40]\nTranslate 0 0 4\nWorldBegin\n"
+                         "LightSource \"ambientlight\" 1 \"intensity\" [1]\n"
+                         "AttributeBegin\nSurface \"" + shader + "\"\nSphere 1 -1 1 360\nAttributeEnd\n"
+                         "Color [0.2 0.6 0.9]\nSurface \"constant\"\nPolygon \"P\" [-9 -9 -3  9 -9 -3  9 9 -3  -9 9 -3]\n"
+                         "Translate 0 0 3\nPolygon \"P\" [-9 -9 0  -9 9 0  9 9 0  9 -9 0]\nWorldEnd\n")[0];
+    };
+    const output::Image t = frame("viaTrace"), e = frame("viaEnv"), f = frame("viaEnvFloat"), r = frame("viaTraceRed");
+    double seen = 0;
+    for (int y = 0; y < 48; ++y)
+        for (int x = 0; x < 48; ++x) {
+            ASSERT_EQ(channel(t, x, y, "G"), channel(e, x, y, "G")) << x << "," << y;
+            ASSERT_EQ(channel(f, x, y, "G"), channel(r, x, y, "G")) << x << "," << y;
+            seen += channel(t, x, y, "B");
+        }
+    EXPECT_GT(seen, 100);  // the sphere reflects the coloured walls
+}
+
 // RSL forms public shader libraries use: Ns in a light shader (the lit point's
 // normal), a float promoted where specular() takes a direction, and a texture
 // channel chosen by subscripting a string parameter.

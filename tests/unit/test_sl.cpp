@@ -639,7 +639,7 @@ TEST(SlVm, MatchRegularExpressions) {
     const std::string err = ::testing::internal::GetCapturedStderr();
     EXPECT_NE(err.find("match(): bad regular expression \"(x\""), std::string::npos) << err;
     EXPECT_EQ(firstError("surface t() { Ci = match(1, \"a\"); }"), "t.sl:1:20: error: match(): no version takes (float, string)");
-    EXPECT_EQ(firstError("surface t() { Ci = visibility(P, P + N); }"), "t.sl:1:20: error: visibility(): not supported by inkray");
+    EXPECT_EQ(firstError("surface t() { Ci = rayinfo(\"depth\", 0); }"), "t.sl:1:20: error: rayinfo(): not supported by inkray");
 }
 
 TEST(SlVm, StepBudgetStopsEndlessLoops) {

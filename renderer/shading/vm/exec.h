@@ -321,6 +321,7 @@ struct Exec {
     void lighting(Op op, const Instr& in, uint32_t pc, const Mask& mk);
     void specularBrdf(Op, const Instr& in, uint32_t pc, const Mask& mk);
     void rays(Op op, const Instr& in, uint32_t pc, const Mask& mk);
+    void traceColours(const Instr& in, const In& P, const In& R, Out D, const Mask& mk);
     void illuminance(Op, const Instr& in, uint32_t pc, const Mask& mk);
     void lightBody(Op, const Instr& in, uint32_t pc, const Mask& mk);
     LightResult& light(uint32_t li, const In& P, const Mask& mk);

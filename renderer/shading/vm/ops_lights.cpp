@@ -379,6 +379,36 @@ void Exec::lighting(Op op, const Instr& in, uint32_t, const Mask& mk) {
     flatPlanes(d, mk);
 }
 
+// The colour along P + t R for the lanes of `mk`, into D's three components: the
+// renderer shades the hits (recursively, up to Option "trace" "maxdepth"); black
+// beyond the depth, like other renderers. trace(), and environment("raytrace", R).
+void Exec::traceColours(const Instr& in, const In& P, const In& R, Out D, const Mask& mk) {
+    each(mk, [&](int i) { D(0, i) = D(1, i) = D(2, i) = 0; });
+    if (!sv.tracer || sv.rayDepth >= sv.maxRayDepth || !mk.count) return;
+    const shading::ShadingBatch& b = *g.batch;
+    std::vector<float> buf(size_t(mk.count) * 9);
+    float *Ox = buf.data(), *Oy = Ox + mk.count, *Oz = Oy + mk.count, *Dx = Oz + mk.count, *Dy = Dx + mk.count,
+          *Dz = Dy + mk.count, *rgb = Dz + mk.count;
+    int k = 0;
+    each(mk, [&](int i) {
+        V3f o(P(0, i), P(1, i), P(2, i));
+        V3f dir(R(0, i), R(1, i), R(2, i));
+        dir = dir.length() > 0 ? dir.normalized() : V3f(0, 0, 1);
+        const V3f ng = b.Ng.get(point(i));
+        const float scale = 1e-4f * (1 + std::max({std::fabs(o.x), std::fabs(o.y), std::fabs(o.z)}));
+        o += (ng.dot(dir) >= 0 ? ng : -ng) * scale;
+        Ox[k] = o.x, Oy[k] = o.y, Oz[k] = o.z, Dx[k] = dir.x, Dy[k] = dir.y, Dz[k] = dir.z;
+        ++k;
+    });
+    charge(in, 8 * uint64_t(mk.count));  // a ray and the shading of its hit
+    sv.tracer->trace(size_t(mk.count), Ox, Oy, Oz, Dx, Dy, Dz, nullptr, sv.rayDepth + 1, rgb, nullptr);
+    k = 0;
+    each(mk, [&](int i) {
+        for (uint32_t c = 0; c < 3; ++c) D(c, i) = rgb[size_t(k) * 3 + c];
+        ++k;
+    });
+}
+
 void Exec::rays(Op op, const Instr& in, uint32_t, const Mask& mk) {
     const uint32_t* a = m.operands(in);
     const uint32_t d = a[0];
@@ -387,33 +417,7 @@ void Exec::rays(Op op, const Instr& in, uint32_t, const Mask& mk) {
     bool inf[kWidth];
     const bool isLight = m.kind == slo::ShaderKind::Light;
     if (op == Op::Trace) {
-        // The colour along P + t R: the renderer shades the hits (recursively, up to
-        // Option "trace" "maxdepth"); black beyond the depth, like other renderers.
-        each(mk, [&](int i) { D(0, i) = D(1, i) = D(2, i) = 0; });
-        if (!sv.tracer || sv.rayDepth >= sv.maxRayDepth || !mk.count) return flatPlanes(d, mk);
-        const In P = this->in(a[1]), R = this->in(a[2]);
-        const shading::ShadingBatch& b = *g.batch;
-        std::vector<float> buf(size_t(mk.count) * 9);
-        float *Ox = buf.data(), *Oy = Ox + mk.count, *Oz = Oy + mk.count, *Dx = Oz + mk.count, *Dy = Dx + mk.count,
-              *Dz = Dy + mk.count, *rgb = Dz + mk.count;
-        int k = 0;
-        each(mk, [&](int i) {
-            V3f o(P(0, i), P(1, i), P(2, i));
-            V3f dir(R(0, i), R(1, i), R(2, i));
-            dir = dir.length() > 0 ? dir.normalized() : V3f(0, 0, 1);
-            const V3f ng = b.Ng.get(point(i));
-            const float scale = 1e-4f * (1 + std::max({std::fabs(o.x), std::fabs(o.y), std::fabs(o.z)}));
-            o += (ng.dot(dir) >= 0 ? ng : -ng) * scale;
-            Ox[k] = o.x, Oy[k] = o.y, Oz[k] = o.z, Dx[k] = dir.x, Dy[k] = dir.y, Dz[k] = dir.z;
-            ++k;
-        });
-        charge(in, 8 * uint64_t(mk.count));  // a ray and the shading of its hit
-        sv.tracer->trace(size_t(mk.count), Ox, Oy, Oz, Dx, Dy, Dz, nullptr, sv.rayDepth + 1, rgb, nullptr);
-        k = 0;
-        each(mk, [&](int i) {
-            for (uint32_t c = 0; c < 3; ++c) D(c, i) = rgb[size_t(k) * 3 + c];
-            ++k;
-        });
+        traceColours(in, this->in(a[1]), this->in(a[2]), D, mk);
         return flatPlanes(d, mk);
     }
     if (op == Op::Transmission) {

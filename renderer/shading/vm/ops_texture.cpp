@@ -11,6 +11,17 @@ void Exec::texture(Op op, const Instr& in, uint32_t, const Mask& mk) {
     const uint32_t d = a[0];
     Out D = out(d);
     const uint32_t dc = slot(d).comps;
+    // environment("raytrace", R), PRMan's and Pixie's convention: a traced ray.
+    if (op == Op::Environment && str(a[1]) == "raytrace") {
+        if (dc == 3) {
+            traceColours(in, surfaceP(), this->in(a[2]), D, mk);
+        } else {
+            float rgb[3][kWidth];
+            traceColours(in, surfaceP(), this->in(a[2]), Out{rgb[0], uint32_t(kWidth)}, mk);
+            each(mk, [&](int i) { D(0, i) = rgb[0][i]; });  // a float lookup is the first channel
+        }
+        return flatPlanes(d, mk);
+    }
     output::OiioBackend* ts = sv.textures ? sv.textures() : nullptr;
     const std::string file = sv.resolveTexture ? sv.resolveTexture(sv, str(a[1])) : str(a[1]);
     output::TextureQuery opt;
