@@ -112,13 +112,19 @@ unsigned EmbreeScene::attachMesh(RTCScene target, const scene::Mesh& m) {
     std::memcpy(idx, m.indices.data(), m.indices.size() * sizeof(uint32_t));
     const bool oneSided = attributesSides_ && (*attributesSides_)[m.attributes] == 1;
     const bool trimmed = m.trim && m.trimTested.size() == m.triangleCount();
-    if (oneSided || trimmed) {
+    if (trimmed) {
+        // Points into this frame's mesh: trimmed meshes are never kept in the cache.
         filters_.push_back(std::make_unique<HitFilter>());
         HitFilter& f = *filters_.back();
-        f.oneSided = oneSided, f.flip = m.flipNormals, f.trimmed = trimmed ? &m : nullptr;
+        f.oneSided = oneSided, f.flip = m.flipNormals, f.trimmed = &m;
         rtcSetGeometryUserData(g, &f);
         rtcSetGeometryIntersectFilterFunction(g, intersectFilter);
-        if (trimmed) rtcSetGeometryOccludedFilterFunction(g, occludedFilter);
+        rtcSetGeometryOccludedFilterFunction(g, occludedFilter);
+    } else if (oneSided) {
+        // Static: a cached BVH outlives the scene that made it.
+        static const HitFilter kOneSided[2] = {{true, false, nullptr}, {true, true, nullptr}};
+        rtcSetGeometryUserData(g, const_cast<HitFilter*>(&kOneSided[m.flipNormals ? 1 : 0]));
+        rtcSetGeometryIntersectFilterFunction(g, intersectFilter);
     }
     rtcSetGeometryMask(g, (m.cameraVisible ? kCameraRays : 0u) | (m.castsShadows ? kShadowRays : 0u));
     rtcCommitGeometry(g);

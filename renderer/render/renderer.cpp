@@ -93,6 +93,21 @@ struct EmbreeTracer : shading::Tracer {
                const float* dz, const float* tfar, int depth, float* rgb, float* alpha) const override {
         traceLayers(n, ox, oy, oz, dx, dy, dz, depth, 0, rgb, alpha, tfar);
     }
+    void firstHits(size_t n, const float* ox, const float* oy, const float* oz, const float* dx, const float* dy,
+                   const float* dz, const float* tfar, float* t, float* ng) const override {
+        rays += n;
+        std::vector<RTCHit> hits(n);
+        std::vector<float> tHit(n);
+        scene->intersect(n, ox, oy, oz, dx, dy, dz, 0, INFINITY, hits.data(), tHit.data(), accel::kCameraRays, false,
+                         tfar);
+        for (size_t i = 0; i < n; ++i) {
+            const bool hit = hits[i].geomID != RTC_INVALID_GEOMETRY_ID;
+            t[i] = hit ? tHit[i] : INFINITY;
+            if (!ng) continue;
+            const V3f g = hit ? normalizedOr(scene->frontNormal(hits[i]), V3f(0, 0, 0)) : V3f(0, 0, 0);
+            ng[3 * i] = g.x, ng[3 * i + 1] = g.y, ng[3 * i + 2] = g.z;
+        }
+    }
     // Shades the first hits of the rays, and behind partly transparent ones (Oi < 1)
     // the next surfaces, up to kMaxLayers deep, composited front to back. `alpha`
     // (optional) receives the accumulated opacity.

@@ -102,6 +102,15 @@ public:
         std::fill(rgb, rgb + 3 * n, 0.f);
         if (alpha) std::fill(alpha, alpha + n, 0.f);
     }
+    // The first surface each ray meets within tfar[i] (anywhere when null), unshaded:
+    // its distance in t[i] (infinite where the ray escapes) and, when ng is given, its
+    // unit geometric normal facing RenderMan's front (3 floats per ray). gather() uses it.
+    virtual void firstHits(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
+                           const float* dy, const float* dz, const float* tfar, float* t, float* ng) const {
+        (void)ox, (void)oy, (void)oz, (void)dx, (void)dy, (void)dz, (void)tfar;
+        std::fill(t, t + n, INFINITY);
+        if (ng) std::fill(ng, ng + 3 * n, 0.f);
+    }
 };
 
 struct ShadingContext {

@@ -474,6 +474,15 @@ struct Verifier {
                      "result, point, normal, samples");
                 need(pairs(4), "name, value pairs");
                 return;
+            case Op::Gather:
+                need(isFloat(S(pc, 0)) && isStr(S(pc, 1)) && isTrip(S(pc, 2)) && isTrip(S(pc, 3)) && isFloat(S(pc, 4)) &&
+                         isFloat(S(pc, 5)) && isFloat(S(pc, 6)),
+                     "gather(hit, category, P, dir, angle, sample, flags)");
+                need(pairs(7), "name, value pairs");
+                return;
+            case Op::GatherOutput:
+                need(isStr(S(pc, 0)) && floatOrTrip(S(pc, 1)), "gather output (name, value)");
+                return;
             case Op::Texture:
                 need(floatOrTrip(S(pc, 0)) && isFloat(S(pc, 2)) && isFloat(S(pc, 3)), "texture(name, s, t)");
                 need(pairs(4), "name, value pairs");

@@ -158,6 +158,8 @@ enum class SplineBasis : uint8_t { CatmullRom, Bezier, BSpline, Hermite, Power, 
     X(Shadow, "wsr*", Custom, kNeedsPoints, rays, "d = 1 - transmission from b to the current light; then name, value pairs") \
     X(Occlusion, "wrrr*", Custom, kNeedsPoints, hemisphere, "d = fraction of the cone about normal b seen from a that is blocked; c rays; then name, value pairs") \
     X(IndirectDiffuse, "wrrr*", Custom, kNeedsPoints, hemisphere, "d = mean colour seen over the cone about normal b from a; c rays; then name, value pairs") \
+    X(Gather, "wsrrrrr*", Custom, kNeedsPoints, gather, "d = 1 where ray e (0, 1, ...) of the cone of half-angle d about direction c from point b hits; f = 1: shade the hits; category a; then name, value pairs") \
+    X(GatherOutput, "sm", Custom, kNeedsPoints, gather, "m = the value named a (surface:Ci, ray:length, ...) of the last Gather's ray where it hit; unchanged elsewhere") \
     X(Texture, "wsrr*", Custom, kNeedsPoints, texture, "d = texture file a at (b, c), channels by d's size; then name, value pairs") \
     X(Environment, "wsr*", Custom, kNeedsPoints, texture, "d = environment map a in direction b; then name, value pairs") \
     X(Concat, "ws*", Custom, kPure | kUniformResult, strings, "d = strings joined")                                    \

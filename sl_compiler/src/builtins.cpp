@@ -605,8 +605,83 @@ bool Gen::builtin(const Expr& e, const std::string& name, std::vector<Val>& args
         result = constFloat(float(args[0].arr));
         return true;
     }
+    if (name == "gather") {
+        // Only the gather statement calls it (parser.cpp): (category, P, dir, angle,
+        // sample number, name/value pairs...).
+        if (e.space != "gather-statement") return fail("a loop statement, not a function: gather (category, P, dir, angle, samples, ...) statement [else statement]");
+        if (n < 5 || args[0].type != Type::String || !isTriple(args[1].type) || !isTriple(args[2].type)) return badArgs();
+        if (!isConst(args[0]) || (constStringOf(args[0]) != "illuminance" && constStringOf(args[0]) != "samplepattern")) {
+            diags_.error(argLoc(0), "gather(): the category must be \"illuminance\" or \"samplepattern\"");
+            return result = poison(), true;
+        }
+        const bool traced = constStringOf(args[0]) == "illuminance";
+        // Outputs (the hit's values, written where the ray hit) and options.
+        static const std::map<std::string, bool> outputs = {  // name -> is a triple
+            {"surface:Ci", true}, {"surface:Oi", true}, {"ray:length", false}, {"ray:direction", true},
+            {"ray:origin", true}, {"primitive:P", true}, {"primitive:N", true}, {"primitive:Ng", true}};
+        static const std::set<std::string> options = {"maxdist", "bias", "distribution", "samplebase", "label", "subset"};
+        std::vector<Val> ops{args[0], T(1, Type::Point), T(2, Type::Vector), F(3), F(4), constFloat(0)};
+        std::vector<std::pair<std::string, size_t>> wanted;  // output name, argument index
+        bool shade = false;
+        for (size_t i = 5; i < n; i += 2) {
+            if (args[i].type != Type::String || !isConst(args[i])) {
+                diags_.error(argLoc(i), "gather(): expected a parameter name string, got " + typeText(args[i]));
+                return result = poison(), true;
+            }
+            const std::string key = constStringOf(args[i]);
+            if (i + 1 >= n) {
+                diags_.error(argLoc(i), "gather(): parameter \"" + key + "\" has no value");
+                return result = poison(), true;
+            }
+            if (outputs.count(key)) {
+                if (!traced && key != "ray:direction" && key != "ray:origin") {
+                    diags_.error(argLoc(i), "gather(): \"samplepattern\" traces no rays, so \"" + key + "\" has no value; only ray:direction and ray:origin");
+                    return result = poison(), true;
+                }
+                wanted.push_back({key, i + 1});
+                shade |= key == "surface:Ci" || key == "surface:Oi";
+                continue;
+            }
+            if (!options.count(key)) {
+                diags_.error(argLoc(i), "gather(): unknown parameter \"" + key +
+                                            "\" (outputs: surface:Ci, surface:Oi, ray:length, ray:direction, ray:origin, "
+                                            "primitive:P, primitive:N, primitive:Ng; options: maxdist, bias, distribution)");
+                return result = poison(), true;
+            }
+            if (key == "samplebase" || key == "label" || key == "subset") {
+                diags_.warning(argLoc(i), "gather(): parameter \"" + key + "\" is ignored");
+                continue;
+            }
+            if (key == "distribution" && args[i + 1].type != Type::String) {
+                diags_.error(argLoc(i + 1), "gather(): \"distribution\" is a string (\"cosine\" or \"uniform\")");
+                return result = poison(), true;
+            }
+            ops.push_back(args[i]);
+            ops.push_back(args[i + 1].type == Type::String ? args[i + 1] : F(i + 1));
+        }
+        ops[5] = constFloat(shade ? 1 : 0);
+        Val hit = temp(Type::Float, 0, true);
+        std::vector<uint32_t> words{uint32_t(hit.sym)};
+        for (const Val& v : ops) words.push_back(uint32_t(v.sym));
+        emit(Op::Gather, words, loc);
+        for (const auto& [key, at] : wanted) {
+            Var scratch;
+            Var* v = outputVar(*e.args[at], name, int(at + 1), scratch);
+            if (!v) return result = poison(), true;
+            const slo::Symbol& sym = m_.symbols[size_t(v->sym)];
+            if (sym.arrayLen || (outputs.at(key) ? !isTriple(sym.type) : sym.type != Type::Float)) {
+                diags_.error(argLoc(at), "gather(): \"" + key + "\" is " + (outputs.at(key) ? "a triple" : "a float") +
+                                             ", not " + typeText(Val{v->sym, sym.type, int(sym.arrayLen)}));
+                return result = poison(), true;
+            }
+            if (!checkWrite(*v, true, argLoc(at))) return result = poison(), true;
+            emit(Op::GatherOutput, {uint32_t(constString(key).sym), uint32_t(v->sym)}, loc);
+        }
+        result = hit;
+        return true;
+    }
     static const std::set<std::string> unsupported = {"displacement", "atmosphere", "incident", "opposite", "bake",
-                                                       "gather", "photonmap", "textureinfo",
+                                                       "photonmap", "textureinfo",
                                                        "rayinfo", "caustic", "subsurface"};
     if (unsupported.count(name)) return fail("not supported by inkray");
     return false;

@@ -275,6 +275,79 @@ private:
         return s;
     }
 
+    // gather(category, P, dir, angle, samples, ...) statement [else statement], as
+    // PRMan and Pixie have it, becomes a loop over the samples whose body asks the
+    // builtin gather() (one ray per point and sample) whether the ray hit:
+    //   { float __gatherK; for (__gatherK = 0; __gatherK < samples; __gatherK += 1)
+    //       if (gather(category, P, dir, angle, __gatherK, ...) != 0) statement else statement }
+    // The builtin, called so only from here, writes the output variables where it hit.
+    StmtPtr gather() {
+        const Loc loc = next().loc;
+        expect("(", "after 'gather'");
+        std::vector<ExprPtr> args;
+        while (!peek().is(")")) {
+            args.push_back(expression());
+            if (!accept(",")) break;
+        }
+        expect(")", "after the gather arguments");
+        if (args.size() < 5) fail(peek(), "gather takes (category, P, dir, angle, samples, ...)");
+        StmtPtr hitBody = statement();
+        StmtPtr missBody = acceptIdent("else") ? statement() : nullptr;
+
+        const std::string counter = "__gather" + std::to_string(++gathers_);
+        auto ident = [&](const Loc& at) {
+            auto e = std::make_unique<Expr>();
+            e->kind = Expr::Ident, e->loc = at, e->text = counter;
+            return e;
+        };
+        auto number = [&](double v, const Loc& at) {
+            auto e = std::make_unique<Expr>();
+            e->kind = Expr::Number, e->loc = at, e->number = v;
+            return e;
+        };
+        auto binary = [&](Expr::Kind kind, const char* op, ExprPtr a, ExprPtr b, const Loc& at) {
+            auto e = std::make_unique<Expr>();
+            e->kind = kind, e->loc = at, e->text = op;
+            e->depth = 1 + std::max(a->depth, b->depth);
+            e->args.push_back(std::move(a));
+            e->args.push_back(std::move(b));
+            return e;
+        };
+        ExprPtr samples = std::move(args[4]);
+        const Loc samplesLoc = samples->loc;
+        auto call = std::make_unique<Expr>();
+        call->kind = Expr::Call, call->loc = loc, call->text = "gather", call->space = "gather-statement";
+        for (size_t i = 0; i < args.size(); ++i) {
+            if (i == 4) {
+                call->args.push_back(ident(samplesLoc));
+                continue;
+            }
+            call->depth = std::max(call->depth, 1 + args[i]->depth);
+            call->args.push_back(std::move(args[i]));
+        }
+        auto test = std::make_unique<Stmt>();
+        test->kind = Stmt::If, test->loc = loc;
+        test->exprs.push_back(binary(Expr::Binary, "!=", std::move(call), number(0, loc), loc));
+        test->body.push_back(std::move(hitBody));
+        if (missBody) test->body.push_back(std::move(missBody));
+        auto loop = std::make_unique<Stmt>();
+        loop->kind = Stmt::For, loop->loc = loc;
+        loop->exprs.push_back(binary(Expr::Assign, "=", ident(loc), number(0, loc), loc));
+        loop->exprs.push_back(binary(Expr::Binary, "<", ident(loc), std::move(samples), samplesLoc));
+        loop->exprs.push_back(binary(Expr::Assign, "+=", ident(loc), number(1, loc), loc));
+        loop->body.push_back(std::move(test));
+        auto decl = std::make_unique<Stmt>();
+        decl->kind = Stmt::Decl, decl->loc = loc;
+        VarDecl v;
+        v.name = counter, v.loc = loc;
+        decl->decls.push_back(std::move(v));
+        auto block = std::make_unique<Stmt>();
+        block->kind = Stmt::Block, block->loc = loc;
+        block->body.push_back(std::move(decl));
+        block->body.push_back(std::move(loop));
+        return block;
+    }
+
     StmtPtr statement() {
         Nest nest(*this, "statements");
         auto s = std::make_unique<Stmt>();
@@ -290,6 +363,7 @@ private:
             if (acceptIdent("else")) s->body.push_back(statement());
             return s;
         }
+        if (peek().isIdent("gather") && peek(1).is("(")) return gather();
         if (acceptIdent("while")) {
             s->kind = Stmt::While;
             expect("(", "after 'while'");
@@ -562,6 +636,7 @@ private:
     const std::vector<Token>& t_;
     Diagnostics& d_;
     size_t pos_ = 0;
+    int gathers_ = 0;  // gather statements so far: each loop's counter is named by its number
     Token end_;
 };
 

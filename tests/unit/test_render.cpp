@@ -344,6 +344,77 @@ TEST(Render, EnvironmentRaytraceTraces) {
     EXPECT_GT(seen, 100);  // the sphere reflects the coloured walls
 }
 
+// gather loops (PRMan, Pixie): one ray per sample, the body where it hit, else the
+// else branch. Counted hits give occlusion() within sampling noise; every sample
+// goes one way or the other; ray:length and primitive:N are the hit's; surface:Ci
+// is the hit's shaded colour (colour bleeding from a red floor).
+TEST(Render, GatherLoops) {
+    const std::string dir = inkray::testing::tempDir("gather");
+    std::ofstream(dir + "/gathered.sl") << R"(surface gathered(float samples = 256; float mode = 0) {
+    normal Nf = faceforward(normalize(N), I);
+    float hits = 0, misses = 0;
+    gather("illuminance", P, Nf, PI / 2, samples) {
+        hits += 1;
+    } else {
+        misses += 1;
+    }
+    if (mode == 0) Ci = 1 - hits / samples;
+    else if (mode == 1) Ci = 1 - occlusion(P, Nf, samples, "adaptive", 0);
+    else Ci = (hits + misses) / samples;
+}
+)";
+    std::ofstream(dir + "/bleed.sl") << R"(surface bleed() {
+    normal Nf = faceforward(normalize(N), I);
+    color c = 0, hitc = 0;
+    gather("illuminance", P, Nf, PI / 2, 32, "surface:Ci", hitc) c += hitc;
+    Ci = c / 32;
+}
+)";
+    std::ofstream(dir + "/reach.sl") << R"(surface reach() {
+    normal Nf = faceforward(normalize(N), I);
+    float len = -1;
+    normal hn = 0;
+    gather("illuminance", P, Nf, 0, 1, "ray:length", len, "primitive:N", hn) Ci = color(len, ycomp(hn), 0);
+    else Ci = color(-1, 0, 0);
+}
+)";
+    auto frame = [&](float mode) {
+        return renderRib("Option \"searchpath\" \"shader\" [\"" + dir + ":&\"]\nFormat 64 48 1\nPixelSamples 1 1\n"
+                         "Projection \"perspective\" \"fov\" [40]\nTranslate 0 0 5\nRotate -20 1 0 0\nWorldBegin\n"
+                         "AttributeBegin\nColor [1 0.2 0.1]\nSurface \"" + std::string(mode == 3 ? "constant" : "gathered") +
+                         "\" \"float mode\" [" + std::to_string(mode) + "]\n"
+                         "Polygon \"P\" [-5 -1 -5  5 -1 -5  5 -1 5  -5 -1 5]\nAttributeEnd\n"
+                         "Surface \"" + std::string(mode == 3 ? "bleed" : "gathered") + "\" \"float mode\" [" +
+                         std::to_string(mode) + "]\nSphere 1 -1 1 360\nWorldEnd\n")[0];
+    };
+    const output::Image counted = frame(0), traced = frame(1), both = frame(2), bled = frame(3);
+    double diff = 0, occluded = 0;
+    int covered = 0;
+    for (int y = 0; y < 48; ++y)
+        for (int x = 0; x < 64; ++x) {
+            if (channel(both, x, y, "A") < 1) continue;
+            ++covered;
+            ASSERT_EQ(channel(both, x, y, "R"), 1.f) << x << "," << y;
+            diff += std::fabs(channel(counted, x, y, "R") - channel(traced, x, y, "R"));
+            occluded += 1 - channel(traced, x, y, "R");
+        }
+    ASSERT_GT(covered, 1000);
+    EXPECT_GT(occluded / covered, 0.05);          // the floor under the ball is dark
+    EXPECT_LT(diff / covered, 0.01);               // the same estimate, other samples
+    // The ball's underside sees the red floor: red, not green.
+    EXPECT_GT(channel(bled, 32, 30, "R"), 0.1f);
+    EXPECT_GT(channel(bled, 32, 30, "R"), 4 * channel(bled, 32, 30, "G"));
+
+    // Straight up from the top of a ball of radius 1 to a ceiling at y = 3, seen
+    // through its back (Sides 1): length 2, the ceiling's normal facing down.
+    auto up = renderRib("Option \"searchpath\" \"shader\" [\"" + dir + ":&\"]\nFormat 64 64 1\nPixelSamples 1 1\n"
+                        "Projection \"orthographic\"\nScreenWindow -2 2 -2 2\nRotate -90 1 0 0\nTranslate 0 -10 0\nWorldBegin\n"
+                        "AttributeBegin\nSides 1\nPolygon \"P\" [-5 3 -5  5 3 -5  5 3 5  -5 3 5]\nAttributeEnd\n"
+                        "Surface \"reach\"\nSphere 1 -1 1 360\nWorldEnd\n");
+    EXPECT_NEAR(channel(up[0], 32, 32, "R"), 2.f, 0.01f);
+    EXPECT_NEAR(std::fabs(channel(up[0], 32, 32, "G")), 1.f, 1e-4f);
+}
+
 // RSL forms public shader libraries use: Ns in a light shader (the lit point's
 // normal), a float promoted where specular() takes a direction, and a texture
 // channel chosen by subscripting a string parameter.

@@ -444,6 +444,9 @@ TEST(SlVm, BatchedEqualsOneAtATimeAndO0EqualsO2) {
         "float f = 0, g = 0; uniform float ok = attribute(\"Sides\", f); Ci = color(ok * f, option(\"Frame\", g), g);",
         "float s = 0; illuminance(P) { s += shadow(\"raytrace\", P); } Ci = color(s) + trace(P, N) + color(calculatenormal(P));",
         "Ci = color(occlusion(P, N, 8, \"maxdist\", 2)) + indirectdiffuse(P, N, 8, \"coneangle\", 0.5);",
+        "float h = 0; vector d = 0; gather(\"samplepattern\", P, N, 0.5, 4, \"ray:direction\", d) h += comp(d, 0);"
+        " color c = 0; gather(\"illuminance\", P, N, 0.5, 2, \"surface:Ci\", c, \"maxdist\", 3) h += 1; else h -= 1;"
+        " Ci = color(h, comp(d, 1), comp(c, 0));",
     };
     std::vector<std::string> sources;
     for (const char* e : exprs) sources.push_back(std::string("surface t() { Ci = ") + e + "; }\n");
@@ -640,6 +643,22 @@ TEST(SlVm, MatchRegularExpressions) {
     EXPECT_NE(err.find("match(): bad regular expression \"(x\""), std::string::npos) << err;
     EXPECT_EQ(firstError("surface t() { Ci = match(1, \"a\"); }"), "t.sl:1:20: error: match(): no version takes (float, string)");
     EXPECT_EQ(firstError("surface t() { Ci = rayinfo(\"depth\", 0); }"), "t.sl:1:20: error: rayinfo(): not supported by inkray");
+    // gather is a loop statement with outputs of fixed types.
+    EXPECT_EQ(firstError("surface t() { float x = gather(\"illuminance\", P, N, 1, 4); Ci = x; }"),
+              "t.sl:1:25: error: gather(): a loop statement, not a function: gather (category, P, dir, angle, samples, "
+              "...) statement [else statement]");
+    EXPECT_EQ(firstError("surface t() { gather(\"photon\", P, N, 1, 4) Ci = 1; }"),
+              "t.sl:1:22: error: gather(): the category must be \"illuminance\" or \"samplepattern\"");
+    EXPECT_EQ(firstError("surface t() { float l; gather(\"illuminance\", P, N, 1, 4, \"ray:speed\", l) Ci = 1; }"),
+              "t.sl:1:58: error: gather(): unknown parameter \"ray:speed\" (outputs: surface:Ci, surface:Oi, ray:length, "
+              "ray:direction, ray:origin, primitive:P, primitive:N, primitive:Ng; options: maxdist, bias, distribution)");
+    EXPECT_EQ(firstError("surface t() { float c; gather(\"illuminance\", P, N, 1, 4, \"surface:Ci\", c) Ci = c; }"),
+              "t.sl:1:72: error: gather(): \"surface:Ci\" is a triple, not float");
+    EXPECT_EQ(firstError("surface t() { color c; gather(\"samplepattern\", P, N, 1, 4, \"surface:Ci\", c) Ci = c; }"),
+              "t.sl:1:60: error: gather(): \"samplepattern\" traces no rays, so \"surface:Ci\" has no value; only "
+              "ray:direction and ray:origin");
+    EXPECT_EQ(firstError("surface t() { gather(\"illuminance\", P, N, 1) Ci = 1; }"),
+              "t.sl:1:46: error: gather takes (category, P, dir, angle, samples, ...)");
 }
 
 TEST(SlVm, StepBudgetStopsEndlessLoops) {

@@ -4,6 +4,7 @@
 // family's handlers are in ops_<family>.cpp, as opcodes.h names them. Internal to
 // renderer/shading/vm.
 #pragma once
+#include <memory>
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -329,6 +330,14 @@ struct Exec {
     void nativeLight(const scene::Light& L, LightResult& r, const Mask& mk);
     // occlusion() and indirectdiffuse() (ops_occlusion.cpp)
     void hemisphere(Op op, const Instr& in, uint32_t pc, const Mask& mk);
+    // gather loops: each Gather traces one ray per lane, GatherOutput reads its values.
+    void gather(Op op, const Instr& in, uint32_t pc, const Mask& mk);
+    struct GatherRays {
+        uint8_t hit[kWidth];
+        float length[kWidth];
+        float origin[3][kWidth], dir[3][kWidth], P[3][kWidth], Ng[3][kWidth], Ci[3][kWidth], Oi[3][kWidth];
+    };
+    std::unique_ptr<GatherRays> gatherRays;  // the last Gather's rays (made on first use)
     void occlusion(const Mask& mk, const float* const ox[3], const float* const target[3], const bool* toInfinity,
                    bool fromSurface, float* visible);
 };

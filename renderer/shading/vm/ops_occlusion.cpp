@@ -251,4 +251,119 @@ void Exec::hemisphere(Op op, const Instr& in, uint32_t pc, const Mask& mk) {
     flatPlanes(d, mk);
 }
 
+// gather(category, P, dir, angle, samples, ...): the parser makes it a loop over the
+// sample numbers; each Gather traces lane i's ray number e, the (0,2)-sequence
+// point e of the lane's scrambled sequence mapped into the cone (cosine-weighted
+// by default, as PRMan's), so the rays of one point are stratified over the loop.
+void Exec::gather(Op op, const Instr& in, uint32_t pc, const Mask& mk) {
+    const uint32_t* a = m.operands(in);
+    if (!gatherRays) gatherRays = std::make_unique<GatherRays>();
+    GatherRays& G = *gatherRays;
+    if (op == Op::GatherOutput) {
+        const std::string& name = str(a[0]);
+        const uint32_t d = a[1];
+        const Out D = out(d);
+        const uint32_t dc = slot(d).comps;
+        const float(*src)[kWidth] = name == "surface:Ci"      ? G.Ci
+                                    : name == "surface:Oi"    ? G.Oi
+                                    : name == "ray:direction" ? G.dir
+                                    : name == "ray:origin"    ? G.origin
+                                    : name == "primitive:P"   ? G.P
+                                                              : G.Ng;  // primitive:N, primitive:Ng
+        each(mk, [&](int i) {
+            if (!G.hit[i]) return;
+            if (name == "ray:length") {
+                D(0, i) = G.length[i];
+                return;
+            }
+            for (uint32_t c = 0; c < dc; ++c) D(c, i) = src[dc == 1 ? 0 : c][i];
+        });
+        return flatPlanes(d, mk);
+    }
+    const uint32_t d = a[0];
+    const Out D = out(d);
+    const bool traced = str(a[1]) == "illuminance";
+    const In P = this->in(a[2]), axis = this->in(a[3]), angle = this->in(a[4]), index = this->in(a[5]);
+    const bool shade = *ptr(a[6]) != 0;
+    float maxDist = INFINITY, bias = 0;
+    bool uniform = false;
+    for (int k = 7; k + 1 < in.nargs; k += 2) {
+        const std::string& name = str(a[k]);
+        if (m.symbols[a[k + 1]].type == Type::String) {
+            const std::string& v = str(a[k + 1]);
+            if (name == "distribution") {
+                if (v == "cosine") uniform = false;
+                else if (v == "uniform") uniform = true;
+                else stop(in, "gather(): \"distribution\" is \"cosine\" or \"uniform\", not \"" + v + "\"");
+            }
+            continue;
+        }
+        const float v = *ptr(a[k + 1]);
+        if (name == "maxdist" && v > 0) maxDist = v;
+        else if (name == "bias" && std::isfinite(v)) bias = std::max(0.f, v);
+    }
+    const shading::ShadingBatch& b = *g.batch;
+    const size_t n = size_t(mk.count);
+    std::vector<float> soa(n * 6), tfar(n, maxDist), t(n, INFINITY), ng(3 * n, 0.f), rgb, alpha;
+    float *Ox = soa.data(), *Oy = Ox + n, *Oz = Oy + n, *Dx = Oz + n, *Dy = Dx + n, *Dz = Dy + n;
+    int r = 0;
+    each(mk, [&](int i) {
+        V3f o(P(0, i), P(1, i), P(2, i));
+        V3f n0(axis(0, i), axis(1, i), axis(2, i));
+        n0 = n0.length() > 0 ? n0.normalized() : V3f(0, 0, 1);
+        V3f tx, ty;
+        basisAbout(n0, tx, ty);
+        const uint32_t bi = point(i);
+        const uint32_t key = g.sampleKeys ? g.sampleKeys[bi] : bi;
+        const uint32_t j = uint32_t(std::clamp(toInt(index(0, i)), 0, 1 << 24));
+        const float u1 = unitFloat(reverseBits(j) ^ noise::hash(key, pc, 0, uint32_t(sv.frame), uint32_t(sv.seed) ^ 0x3c6ef372u));
+        const float u2 = unitFloat(sobolSecond(j) ^ noise::hash(key, pc, 1, uint32_t(sv.frame), uint32_t(sv.seed) ^ 0x3c6ef372u));
+        const float half = std::clamp(angle(0, i), 0.f, float(M_PI / 2));
+        const float sinMax = std::sin(half), cosMax = std::cos(half);
+        float sinT, cosT;
+        if (uniform) {
+            cosT = 1 - u1 * (1 - cosMax);
+            sinT = std::sqrt(std::max(0.f, 1 - cosT * cosT));
+        } else {
+            sinT = std::sqrt(u1) * sinMax;
+            cosT = std::sqrt(std::max(0.f, 1 - sinT * sinT));
+        }
+        const float phi = float(2 * M_PI) * u2;
+        const V3f dir = (tx * (sinT * std::cos(phi)) + ty * (sinT * std::sin(phi)) + n0 * cosT).normalized();
+        // Off the surface, to the side the ray leaves by, then the bias along it.
+        const V3f gn = b.Ng.get(bi);
+        const float eps = 1e-4f * (1 + std::max({std::fabs(o.x), std::fabs(o.y), std::fabs(o.z)}));
+        o += (gn.dot(dir) >= 0 ? gn : -gn) * eps + dir * bias;
+        Ox[r] = o.x, Oy[r] = o.y, Oz[r] = o.z, Dx[r] = dir.x, Dy[r] = dir.y, Dz[r] = dir.z;
+        ++r;
+    });
+    if (traced && sv.tracer && n) {
+        charge(in, uint64_t(n));
+        sv.tracer->firstHits(n, Ox, Oy, Oz, Dx, Dy, Dz, tfar.data(), t.data(), ng.data());
+        if (shade && sv.rayDepth < sv.maxRayDepth) {
+            charge(in, 8 * uint64_t(n));
+            rgb.assign(3 * n, 0.f);
+            alpha.assign(n, 0.f);
+            sv.tracer->trace(n, Ox, Oy, Oz, Dx, Dy, Dz, tfar.data(), sv.rayDepth + 1, rgb.data(), alpha.data());
+        }
+    }
+    r = 0;
+    each(mk, [&](int i) {
+        const size_t k = size_t(r++);
+        const bool hit = traced ? std::isfinite(t[k]) : true;
+        G.hit[i] = hit;
+        D(0, i) = hit ? 1.f : 0.f;
+        G.length[i] = t[k];
+        const float o[3] = {Ox[k], Oy[k], Oz[k]}, dv[3] = {Dx[k], Dy[k], Dz[k]};
+        for (int c = 0; c < 3; ++c) {
+            G.origin[c][i] = o[c], G.dir[c][i] = dv[c];
+            G.P[c][i] = hit && traced ? o[c] + dv[c] * t[k] : 0.f;
+            G.Ng[c][i] = ng[3 * k + size_t(c)];
+            G.Ci[c][i] = rgb.empty() ? 0.f : rgb[3 * k + size_t(c)];
+            G.Oi[c][i] = alpha.empty() ? 0.f : alpha[k];
+        }
+    });
+    flatPlanes(d, mk);
+}
+
 }  // namespace inkray::vm
