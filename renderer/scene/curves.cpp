@@ -159,6 +159,8 @@ Mesh tessellateCurves(const SourceLoc& loc, const std::string& type, const std::
         const CurveLayout& L = curves[c];
         const int points = L.segments * perSegment + (periodic ? 0 : 1);
         const uint32_t base = uint32_t(m.P.size());
+        Mesh::CurveLine centre;
+        const int quadsOfCurve = periodic ? points : points - 1;
         for (int k = 0; k < points; ++k) {
             const int seg = std::min(k / perSegment, L.segments - 1);
             const double t = double(k - seg * perSegment) / perSegment;
@@ -185,6 +187,10 @@ Mesh tessellateCurves(const SourceLoc& loc, const std::string& type, const std::
             across.normalize();
             const V3f normal = across.cross(T).normalized();
             const float v = float((seg + t) / L.segments);
+            centre.points.push_back(C);
+            centre.widths.push_back(w);
+            // The first triangle of the quad that starts here (the last quad's at the end).
+            centre.triangles.push_back(uint32_t(m.indices.size() / 3) + 2 * uint32_t(std::min(k, quadsOfCurve - 1)));
             for (int side = 0; side < 2; ++side) {
                 m.P.push_back(C + across * (w * (side ? 0.5f : -0.5f)));
                 m.N.push_back(normal);
@@ -200,11 +206,17 @@ Mesh tessellateCurves(const SourceLoc& loc, const std::string& type, const std::
                     carriedData[q].insert(carriedData[q].end(), tmp, tmp + std::min(cv.comps, 16));
             }
         }
-        const int quads = periodic ? points : points - 1;
-        for (int k = 0; k < quads; ++k) {
+        for (int k = 0; k < quadsOfCurve; ++k) {
             const uint32_t a = base + 2 * uint32_t(k), b = base + 2 * uint32_t((k + 1) % points);
             m.indices.insert(m.indices.end(), {a, a + 1, b + 1, a, b + 1, b});
         }
+        // A periodic curve's line closes on its first point.
+        if (periodic && !centre.points.empty()) {
+            centre.points.push_back(centre.points.front());
+            centre.widths.push_back(centre.widths.front());
+            centre.triangles.push_back(centre.triangles.front());
+        }
+        m.curveLines.push_back(std::move(centre));
     }
     for (size_t q = 0; q < carried.size(); ++q) {
         Primvar pv;

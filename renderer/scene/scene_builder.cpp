@@ -588,7 +588,8 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
                 else if (kind == "contours") L.lines = StrokeLines::Contours;
                 else if (kind == "sections") L.lines = StrokeLines::Sections;
                 else if (kind == "contouring") L.lines = StrokeLines::Contouring;
-                else sceneError(q.loc, where + "lines\": unknown kind '" + kind + "' (known: streamlines contours sections contouring)");
+                else if (kind == "curves") L.lines = StrokeLines::Curves;
+                else sceneError(q.loc, where + "lines\": unknown kind '" + kind + "' (known: streamlines contours sections contouring curves)");
             } else if (nm == "planes") {
                 const std::string& kind = text(i);
                 if (kind == "parallel") L.planes = SectionPlanes::Parallel;
@@ -819,6 +820,16 @@ void strokeAttribute(const SourceLoc& loc, const ParamList& p, std::vector<Strok
         if (L.lines == StrokeLines::Sections && L.widthLoc.line == 0 && L.shader.empty()) {
             if (L.width == StrokeLayer::kToneWidth) L.width = StrokeLayer::kSectionWidth;
             if (L.density == StrokeLayer::kToneDensity) L.density = StrokeLayer::kSectionDensity;
+        }
+    // Curves drawn as ink keep their own width (the "rule" symbol: the curve's width
+    // in pixels), blunt, untapered, not faded at silhouettes.
+    for (StrokeLayer& L : layers)
+        if (L.lines == StrokeLines::Curves) {
+            if (L.widthLoc.line == 0 && L.shader.empty() && L.width == StrokeLayer::kToneWidth)
+                L.width = StrokeLayer::kContouringWidth, L.density = "1";
+            if (!p.find("tiplength")) L.tipLength = 0;
+            if (!p.find("taper")) L.taper = 0;
+            if (!p.find("silhouettefade")) L.silhouetteFade = 0;
         }
     // An outline reads heavier than the hatching under it: contour layers default to
     // a 1.5-pixel pen, without tapered tips.
@@ -1110,6 +1121,14 @@ void SceneBuilder::addMesh(Mesh&& mesh) {
         return def;
     };
     mesh.cameraVisible = flag("visibility:camera", true);
+    // Curves drawn by a "curves" stroke layer are ink on the page, not ribbons in the
+    // frame (they still cast shadows).
+    if (!mesh.curveLines.empty()) {
+        bool inked = false;
+        for (const StrokeLayer& L : g.attrs.strokes) inked |= L.lines == StrokeLines::Curves;
+        if (inked) mesh.cameraVisible = false;
+        else mesh.curveLines.clear();
+    }
     mesh.castsShadows = flag("visibility:transmission", true);
     if (flip && mesh.derivedNormals)
         for (V3f& n : mesh.N) n = -n;

@@ -44,7 +44,7 @@ struct ShaderRef {
 // One layer of object-space streamline hatching: Attribute "strokes" (docs/strokes.md).
 // What a stroke layer draws: evenly spaced streamlines of a direction field, or
 // the mesh's feature lines (silhouettes, creases, borders).
-enum class StrokeLines { Streamlines, Contours, Sections, Contouring };
+enum class StrokeLines { Streamlines, Contours, Sections, Contouring, Curves };
 // How a section layer's planes are placed (docs/sections.md).
 enum class SectionPlanes { Parallel, Axis, Spline, Skeleton };
 
@@ -175,6 +175,15 @@ struct Mesh {
     int master = -1;           // >= 0: part of object master `master`, in its space
     M44d objectToWorld;        // "object" space of the request (master space for masters)
     std::vector<V3f> objectP, objectN;  // P and N before the transform (meshes with stroke layers only)
+    // Curves primitives: each curve's centre line as sampled for its ribbon (object
+    // space), with the ribbon triangle at each sample and the width there (object
+    // units), for stroke layers of kind "curves" (explicit ink lines).
+    struct CurveLine {
+        std::vector<V3f> points;
+        std::vector<uint32_t> triangles;
+        std::vector<float> widths;
+    };
+    std::vector<CurveLine> curveLines;
     // NuPatch trim curves (null: untrimmed): hits on the triangles flagged in
     // trimTested (one byte per triangle) are kept or dropped by their uv.
     std::shared_ptr<const TrimRegion> trim;

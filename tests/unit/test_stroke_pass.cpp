@@ -665,3 +665,59 @@ WorldEnd
     EXPECT_EQ(below[0], count[0]) << "the flow's lines stop at theta1";
     EXPECT_EQ(below[1], count[1]) << "the cross field's lines stop at theta2";
 }
+
+// Curves drawn as ink (explicit lines from a DCC): each curve is one stroke along its
+// centre line, as wide in pixels as its own width, hidden where something is in
+// front of it, and not drawn as a ribbon in the frame.
+TEST_F(StrokePass, CurvesDrawnAsInkKeepTheirWidthAndAreHidden) {
+    auto scene = [](const std::string& front) {
+        return R"(
+Format 200 200 1
+PixelSamples 1 1
+PixelFilter "box" 1 1
+Projection "orthographic"
+ScreenWindow -1 1 -1 1
+Translate 0 0 5
+WorldBegin
+)" + front + R"(
+  AttributeBegin
+    Attribute "strokes" "string lines" ["curves"]
+    Curves "linear" [2 2 2] "nonperiodic" "P" [-0.8 -0.5 0  0.8 -0.5 0  -0.8 0 0  0.8 0 0  -0.8 0.5 0  0.8 0.5 0]
+      "width" [0.02 0.02  0.03 0.03  0.04 0.04]
+  AttributeEnd
+WorldEnd
+)";
+    };
+    Rendered r = renderStrokes(scene(""));
+    ASSERT_EQ(r.strokes.pieces.size(), 3u);
+    EXPECT_EQ(r.strokes.stats.samples, r.strokes.stats.visibleSamples);
+    // 100 pixels per unit: 2, 3 and 4 pixels wide; 160 pixels long.
+    std::vector<float> widths;
+    for (const auto& p : r.strokes.pieces) {
+        EXPECT_NEAR(pieceLength(p), 160, 1);
+        for (float w : p.widths) EXPECT_NEAR(w, p.widths.front(), 1e-4f);
+        widths.push_back(p.widths.front());
+    }
+    std::sort(widths.begin(), widths.end());
+    EXPECT_NEAR(widths[0], 2.f, 1e-3f);
+    EXPECT_NEAR(widths[1], 3.f, 1e-3f);
+    EXPECT_NEAR(widths[2], 4.f, 1e-3f);
+    // The ribbons are not in the frame: its alpha is the ink's alone.
+    for (int y = 0; y < 200; ++y)
+        for (int x = 0; x < 200; ++x)
+            ASSERT_NEAR(inkray::testing::channel(r.images[0], x, y, "A"),
+                        inkray::testing::channel(r.images[0], x, y, "strokes.A"), 1e-5f);
+    // A card in front of the right half hides the right half of every line.
+    Rendered hidden = renderStrokes(scene("Polygon \"P\" [0 -1 -1  1 -1 -1  1 1 -1  0 1 -1]\n"));
+    ASSERT_EQ(hidden.strokes.pieces.size(), 3u);
+    for (const auto& p : hidden.strokes.pieces) EXPECT_NEAR(pieceLength(p), 80, 6);  // (the visibility's 6-pixel tolerance)
+    // Only Curves have curves: the layer is an error, left out.
+    ::testing::internal::CaptureStderr();
+    Rendered sphere = renderStrokes("WorldBegin\nAttribute \"strokes\" \"string lines\" [\"curves\"]\nSphere 1 -1 1 360\nWorldEnd\n");
+    const std::string err = ::testing::internal::GetCapturedStderr();
+    EXPECT_TRUE(sphere.strokes.pieces.empty());
+    EXPECT_NE(err.find("test.rib:2:1: error: Attribute \"strokes\" \"lines\" [\"curves\"] draws the curves of Curves "
+                       "primitives; this is Sphere (test.rib:3:1)"),
+              std::string::npos)
+        << err;
+}

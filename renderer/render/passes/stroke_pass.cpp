@@ -256,7 +256,8 @@ class Evaluator {
         const float spacingWorld = job.spacingObject * job.scale;
         std::vector<Vertex> vx(n);
         std::vector<uint8_t> front(n, 0);
-        const bool contour = L.lines == scene::StrokeLines::Contours || l.feature;
+        // Curves drawn as ink are seen as contours are: no culling, no crowding.
+        const bool contour = L.lines == scene::StrokeLines::Contours || L.lines == scene::StrokeLines::Curves || l.feature;
         for (size_t k = 0; k < n; ++k)
             vx[k].world = identity ? l.points[k] : xformPoint(m.objectToWorld, l.points[k]);
         for (size_t k = 0; k < n; ++k) {
@@ -781,6 +782,31 @@ std::shared_ptr<const strokes::LineSet> contourLines(const scene::Mesh& m, const
 
 }  // namespace
 
+// A Curves primitive's own curves as one level of lines: its centre lines, each
+// point's width in pixels as the "rule" symbol (the default width formula draws it).
+std::shared_ptr<const strokes::LineSet> curveInk(const scene::Mesh& m, const CameraModel& camera, float scale,
+                                                 std::string& problem) {
+    if (m.curveLines.empty()) {
+        problem = "Attribute \"strokes\" \"lines\" [\"curves\"] draws the curves of Curves primitives; this is " +
+                  m.kind + " (" + m.loc.str() + ")";
+        return nullptr;
+    }
+    auto set = std::make_shared<strokes::LineSet>();
+    for (const scene::Mesh::CurveLine& c : m.curveLines) {
+        if (c.points.size() < 2) continue;
+        strokes::Streamline s;
+        s.points = c.points, s.triangles = c.triangles;
+        s.rule.resize(c.points.size());
+        for (size_t k = 0; k < c.points.size(); ++k) {
+            const float depth = std::max(camera.depth(xformPoint(m.objectToWorld, c.points[k])), camera.nearClip());
+            s.rule[k] = c.widths[k] * scale / std::max(camera.pixelSizeAt(depth), 1e-20f);
+        }
+        set->lines.push_back(std::move(s));
+    }
+    set->baseSpacing = 1;
+    return set;
+}
+
 const std::vector<std::string>& strokeSymbols() {
     return kSymbols;
 }
@@ -914,7 +940,7 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             continue;
         }
         j.spacingObject = std::clamp(L.pixelSpacing * pixCentre / j.scale, diag / 2000, diag / 4);
-        if (L.lines == scene::StrokeLines::Contours) continue;
+        if (L.lines == scene::StrokeLines::Contours || L.lines == scene::StrokeLines::Curves) continue;
         if ((L.lines == scene::StrokeLines::Sections && L.planes == scene::SectionPlanes::Spline) ||
             L.lines == scene::StrokeLines::Contouring) {
             j.baseObject = j.spacingObject;  // placed by count or by the emphasis rules: one level
@@ -943,6 +969,10 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
             const auto& N = objectSpace[j.meshIndex].N;
             if (L.lines == scene::StrokeLines::Contours) {
                 j.lines = contourLines(*j.mesh, P, N, L, camera, L.step * j.spacingObject);
+                return;
+            }
+            if (L.lines == scene::StrokeLines::Curves) {
+                j.lines = curveInk(*j.mesh, camera, j.scale, j.problem);
                 return;
             }
             if (L.lines == scene::StrokeLines::Contouring) {
@@ -990,7 +1020,8 @@ StrokeSet strokePass(const scene::SceneDesc& scene, const accel::EmbreeScene& em
         // two-sided sheet shows its lines from both sides.
         // Contours are drawn where the rays see them: a silhouette lies between front
         // and back faces, and a crease may join a front face to a back one.
-        j.cullBack = j.layer->lines != scene::StrokeLines::Contours && !j.layer->twoSided &&
+        j.cullBack = j.layer->lines != scene::StrokeLines::Contours && j.layer->lines != scene::StrokeLines::Curves &&
+                     !j.layer->twoSided &&
                      (j.lines->closed || scene.attributes[j.mesh->attributes].sides == 1);
         if (j.layer->lines == scene::StrokeLines::Streamlines) (j.traced ? st.tracedLayers : st.cachedLayers)++;
         if (j.traced) st.fieldMs += j.lines->fieldMs, st.streamlinesMs += j.lines->streamlinesMs;
