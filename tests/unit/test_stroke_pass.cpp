@@ -514,7 +514,7 @@ TEST(StrokeAttributes, BadValuesGiveClearErrors) {
               "test.rib:2:46: error: Attribute \"strokes\" \"sphh\": the smoothing length must be > 0");
     EXPECT_EQ(err(R"("string lines" ["outlines"])"),
               "test.rib:2:21: error: Attribute \"strokes\" \"lines\": unknown kind 'outlines' "
-              "(known: streamlines contours sections contouring)");
+              "(known: streamlines contours sections contouring curves)");
     EXPECT_EQ(err(R"("string lines" ["contours"] "float creaseangle" [200])"),
               "test.rib:2:49: error: Attribute \"strokes\" \"creaseangle\": 200 is out of range [0, 180]");
     EXPECT_EQ(err(R"("float taper" [2])"),
