@@ -6,6 +6,7 @@
 //   horizon_moire_ratio  the blurred residual of the 1-spp render against an 8x8-spp
 //                        one, over the same for a second 8x8-spp render with another
 //                        seed (the sampling noise floor), in the band under the horizon
+//                        (_no_footprint: without footprint samples, one per pixel)
 //   pole_bin_err_max     on a sphere, the worst 10-degree bin of the angle to any
 //                        family's plane normal: |mean ink - mean target tone|
 //   sphere_solid_max_px  the widest solid-ink region where the target is below 0.7
@@ -70,20 +71,14 @@ int main(int argc, char** argv) try {
     std::printf("ground_grey_max=%.3f\nground_run_max_px=%d (at %d,%d; horizon row %d)\n", g.greyMax, g.runMaxPx, g.runX,
                 g.runY, g.horizon);
 
-    // The band under the horizon, 48 rows, as a crop of the same frame, and 12 rows
-    // more below it for the blur's context.
-    const int bandRows = 48, contextRows = 12;
-    const float y0 = float(g.horizon + 2) / float(ground.height),
-                y1 = float(g.horizon + 2 + bandRows + contextRows) / float(ground.height);
-    char crop[96];
-    std::snprintf(crop, sizeof crop, "CropWindow 0 1 %.5f %.5f\n", double(y0), double(y1));
-    const output::Image b1 = fidelity::renderScene(groundName, prefix + crop, 1);
-    const output::Image ref = fidelity::renderScene(groundName, prefix + crop, 64);
-    const output::Image ref2 = fidelity::renderScene(groundName, prefix + crop + "Option \"inkray\" \"int seed\" [7]\n", 64);
-    const double r1 = fidelity::blurredResidual(b1, ref, 3, bandRows),
-                 r0 = fidelity::blurredResidual(ref2, ref, 3, bandRows);
-    std::printf("horizon_residual_1spp=%.5f\nhorizon_residual_8x8=%.5f\nhorizon_moire_ratio=%.2f\n", r1, r0,
-                r0 > 0 ? r1 / r0 : 0.0);
+    // Moire in the band under the horizon; with --no-footprint, the pixels there keep
+    // their one sample (Hider "hidden" "int footprintsamples" [0]).
+    const fidelity::Horizon h = fidelity::measureHorizon(groundName, prefix, g.horizon, ground.height);
+    std::printf("horizon_residual_1spp=%.5f\nhorizon_residual_8x8=%.5f\nhorizon_moire_ratio=%.2f\n", h.residual1,
+                h.residual8x8, h.ratio());
+    const fidelity::Horizon single = fidelity::measureHorizon(
+        groundName, prefix + "Hider \"hidden\" \"int footprintsamples\" [0]\n", g.horizon, ground.height);
+    std::printf("horizon_moire_ratio_no_footprint=%.2f\n", single.ratio());
 
     const output::Image sphere = fidelity::renderScene("sphere", prefix);
     const fidelity::Sphere s = fidelity::measureSphere(sphere, cap);
@@ -142,6 +137,7 @@ int main(int argc, char** argv) try {
     std::printf("stroke_crease_coverage=%.3f\n", fidelity::measureCreases(cubeStrokes, "strokes.A"));
 
     if (!images.empty()) {
+        const output::Image &b1 = h.band1, &ref = h.band8x8;
         writeInk(images + "/ground.png", ground, "ink");
         writeInk(images + "/horizon_1spp.png", b1, "ink");
         writeInk(images + "/horizon_8x8.png", ref, "ink");

@@ -168,6 +168,11 @@ struct Renderer::Impl {
     bool adaptive = false;
     int minSamples = 4;
     std::vector<uint16_t> progressive;  // the strata in the order a pixel takes them
+    // Footprint refinement (one sample per pixel, docs/rib.md "Hider"): the strata
+    // per side a strongly non-linear pixel adds (0: off), and the relative depth
+    // change to a neighbour that marks it.
+    int footprintStrata = 0;
+    float footprintDepth = 0.02f;
     std::vector<int> varianceFloats;    // the sample floats whose variance decides (Ci, alpha)
     std::vector<std::pair<int, int>> filterMap;  // (sample offset, accumulator offset) per filtered float
     std::vector<int> minAovs, nearestAovs;      // AOV indices combined without the filter
@@ -182,6 +187,8 @@ struct Renderer::Impl {
         const int byDefault = std::max(4, int(std::lround(std::sqrt(double(spp)))));
         minSamples = std::clamp(o.minSamples > 0 ? o.minSamples : byDefault, 2, spp);
         adaptive = o.pixelVariance > 0 && spp > minSamples;
+        footprintStrata = spp == 1 && o.footprintSamples >= 2 ? o.footprintSamples : 0;
+        footprintDepth = o.footprintDepth;
         if (!adaptive) return;
         // Farthest-point order of the strata's centres, from the one nearest the
         // pixel's centre: every prefix covers the pixel evenly.
@@ -716,6 +723,7 @@ struct TileRect {
     int px0 = 0, py0 = 0, px1 = 0, py1 = 0;  // the pixels it samples
     size_t ns = 0;                         // its samples
     bool direct = false;                   // 1 spp, box filter: samples are pixels
+    bool refined = false;                  // some pixels took footprint samples (S.taken)
 };
 
 
@@ -730,6 +738,7 @@ struct Renderer::Impl::Frame {
     void tileRect(TileRect& T);
     void placeSamples(TileScratch& S, TileRect& T);
     void sampleAdaptively(TileScratch& S, TileRect& T);
+    void refineFootprints(TileScratch& S, TileRect& T);
     void splatOrder(TileScratch& S, const TileRect& T) const;
     void traceCameraRays(TileScratch& S, const TileRect& T);
     void shadeSamples(TileScratch& S, TileRect& T);
@@ -751,7 +760,7 @@ struct Renderer::Impl::Frame {
     EmbreeTracer& tracer;
     shading::ShadingContext ctx;
     std::function<std::unique_ptr<shading::ShadingStage>()> makeStage;
-    std::atomic<uint64_t> primary{0}, hitCount{0};
+    std::atomic<uint64_t> primary{0}, hitCount{0}, refinedPixels{0};
     std::atomic<int> fewestSamples{1 << 30}, mostSamples{0};
     std::atomic<int> tilesDone{0};
     std::mutex progressMutex;
@@ -776,6 +785,7 @@ void Renderer::Impl::Frame::sampleTile(TileScratch& S, int ti) {
         placeSamples(S, T);
         traceCameraRays(S, T);
         shadeSamples(S, T);
+        if (I.footprintStrata) refineFootprints(S, T);
     }
     reconstruct(S, T);
     ownSampleAovs(S, T);
@@ -936,12 +946,84 @@ void Renderer::Impl::Frame::sampleAdaptively(TileScratch& S, TileRect& T) {
     }
 }
 
+// Footprint refinement: after the tile's one sample per pixel, a pixel whose
+// surface's camera depth differs from a neighbour's on the same object by more than
+// footprintDepth of its own (the footprint is far from the plane its derivatives
+// describe) takes K x K more samples, jittered in strata over the pixel (sample
+// numbers 1 ..), all weighing alike. Other pixels keep their one sample, bit for
+// bit. Which pixels refine depends only on the tile's first samples: the same for
+// any thread count.
+void Renderer::Impl::Frame::refineFootprints(TileScratch& S, TileRect& T) {
+    const int px0 = T.px0, py0 = T.py0, px1 = T.px1, py1 = T.py1, tw = px1 - px0, th = py1 - py0;
+    const size_t np = size_t(tw) * size_t(th), n0 = T.ns;
+    const int K = I.footprintStrata;
+    std::vector<float> depth(np, INFINITY);
+    std::vector<uint64_t> object(np, ~0ull);
+    for (size_t i = 0; i < n0; ++i) {
+        const RTCHit& h = S.hits[i];
+        if (h.geomID == RTC_INVALID_GEOMETRY_ID) continue;
+        const size_t p = size_t(int(S.ry[i]) - py0) * size_t(tw) + size_t(int(S.rx[i]) - px0);
+        const V3f at = V3f(S.ox[i], S.oy[i], S.oz[i]) + V3f(S.dx[i], S.dy[i], S.dz[i]) * S.tHit[i];
+        depth[p] = I.camera.depth(at);
+        object[p] = (uint64_t(h.instID[0]) << 32) | h.geomID;
+    }
+    std::vector<uint8_t> refine(np, 0);
+    bool any = false;
+    for (int y = 0; y < th; ++y)
+        for (int x = 0; x < tw; ++x) {
+            const size_t p = size_t(y) * size_t(tw) + size_t(x);
+            if (!std::isfinite(depth[p]) || !(depth[p] > 0)) continue;
+            static const int nx[4] = {1, -1, 0, 0}, ny[4] = {0, 0, 1, -1};
+            for (int k = 0; k < 4 && !refine[p]; ++k) {
+                const int qx = x + nx[k], qy = y + ny[k];
+                if (qx < 0 || qy < 0 || qx >= tw || qy >= th) continue;
+                const size_t q = size_t(qy) * size_t(tw) + size_t(qx);
+                if (object[q] != object[p] || !std::isfinite(depth[q])) continue;
+                refine[p] = std::fabs(depth[q] - depth[p]) > I.footprintDepth * depth[p];
+            }
+            any |= refine[p] != 0;
+        }
+    if (!any) return;
+    S.taken.assign(np, 1);
+    S.allRx.swap(S.rx), S.allRy.swap(S.ry), S.allSampleIndex.swap(S.sampleIndex);
+    S.allValues.assign(S.values.begin(), S.values.begin() + std::ptrdiff_t(n0 * size_t(C)));
+    S.rx.clear(), S.ry.clear(), S.sampleIndex.clear();
+    const float inv = 1.f / float(K);
+    // In 4x4-pixel blocks, stratum outside pixel (coherent packets).
+    for (int by = py0; by < py1; by += 4)
+        for (int bx = px0; bx < px1; bx += 4) {
+            const int bw = std::min(4, px1 - bx), bh = std::min(4, py1 - by);
+            for (int st = 0; st < K * K; ++st)
+                for (int y = by; y < by + bh; ++y)
+                    for (int x = bx; x < bx + bw; ++x) {
+                        if (!refine[size_t(y - py0) * size_t(tw) + size_t(x - px0)]) continue;
+                        const uint32_t h = SampleKey::sampleHash(SampleKey::pixelKey(frameHash, x, y), uint32_t(1 + st));
+                        S.rx.push_back(stratumPosition(x, float(st % K), inv, uniformHigh(h)));
+                        S.ry.push_back(stratumPosition(y, float(st / K), inv, uniformLow(h)));
+                        S.sampleIndex.push_back(uint16_t(1 + st));
+                    }
+        }
+    for (size_t p = 0; p < np; ++p)
+        if (refine[p]) S.taken[p] = uint16_t(1 + K * K);
+    T.ns = S.rx.size();
+    traceCameraRays(S, T);
+    shadeSamples(S, T);
+    S.allRx.insert(S.allRx.end(), S.rx.begin(), S.rx.end());
+    S.allRy.insert(S.allRy.end(), S.ry.begin(), S.ry.end());
+    S.allSampleIndex.insert(S.allSampleIndex.end(), S.sampleIndex.begin(), S.sampleIndex.end());
+    S.allValues.insert(S.allValues.end(), S.values.begin(), S.values.begin() + std::ptrdiff_t(T.ns * size_t(C)));
+    S.rx.swap(S.allRx), S.ry.swap(S.allRy), S.sampleIndex.swap(S.allSampleIndex), S.values.swap(S.allValues);
+    T.ns = S.rx.size();
+    T.refined = true;
+    refinedPixels += std::count(refine.begin(), refine.end(), uint8_t(1));
+}
+
 // The tile's samples in (y, x, stratum) order, whatever order they were taken in.
 void Renderer::Impl::Frame::splatOrder(TileScratch& S, const TileRect& T) const {
     const int tw = T.px1 - T.px0;
     const size_t ns = T.ns;
     S.order.resize(ns);
-    if (!I.adaptive) {  // every pixel has every stratum: place them directly
+    if (!I.adaptive && !T.refined) {  // every pixel has every stratum: place them directly
         for (size_t i = 0; i < ns; ++i) {
             const int x = int(S.rx[i]), y = int(S.ry[i]);
             S.order[(size_t(y - T.py0) * size_t(tw) + size_t(x - T.px0)) * size_t(spp) + size_t(S.sampleIndex[i])] = uint32_t(i);
@@ -949,10 +1031,11 @@ void Renderer::Impl::Frame::splatOrder(TileScratch& S, const TileRect& T) const 
         return;
     }
     // A slot per (pixel, stratum), filled, then read in order.
-    S.slots.assign(size_t(tw) * size_t(T.py1 - T.py0) * size_t(spp), ~0u);
+    const size_t slots = T.refined ? 1 + size_t(I.footprintStrata) * size_t(I.footprintStrata) : size_t(spp);
+    S.slots.assign(size_t(tw) * size_t(T.py1 - T.py0) * slots, ~0u);
     for (size_t i = 0; i < ns; ++i) {
         const size_t p = size_t(int(S.ry[i]) - T.py0) * size_t(tw) + size_t(int(S.rx[i]) - T.px0);
-        S.slots[p * size_t(spp) + S.sampleIndex[i]] = uint32_t(i);
+        S.slots[p * slots + S.sampleIndex[i]] = uint32_t(i);
     }
     size_t j = 0;
     for (uint32_t i : S.slots)
@@ -1020,7 +1103,7 @@ void Renderer::Impl::Frame::shadeSamples(TileScratch& S, TileRect& T) {
             S.pvComps[ai] = batch.primvar(I.aovs_.aovs[ai].name, S.pvData[ai]);
     // One sample per pixel with a box filter: the samples are the pixels, so their
     // values go straight into the image. Otherwise into the tile's sample buffer.
-    T.direct = I.boxFastPath && spp == 1;
+    T.direct = I.boxFastPath && spp == 1 && !I.footprintStrata;
     const bool direct = T.direct;
     S.dst.resize(ns);
     if (direct) {
@@ -1052,11 +1135,12 @@ void Renderer::Impl::Frame::reconstruct(TileScratch& S, const TileRect& T) {
         // (adaptive: over the pixel's own count, in stratum order).
         float inv = 1.f / float(spp);
         const bool allFiltered = I.filterMap.size() == size_t(C);  // then the map is 0..C-1
-        if (I.adaptive) splatOrder(S, T);
+        const bool counted = I.adaptive || T.refined;  // pixels took different counts
+        if (counted) splatOrder(S, T);
         for (size_t j = 0; j < ns; ++j) {
-            const size_t i = I.adaptive ? S.order[j] : j;
+            const size_t i = counted ? S.order[j] : j;
             const int opx = int(S.rx[i]), opy = int(S.ry[i]);
-            if (I.adaptive) inv = 1.f / float(S.taken[size_t(opy - py0) * size_t(px1 - px0) + size_t(opx - px0)]);
+            if (counted) inv = 1.f / float(S.taken[size_t(opy - py0) * size_t(px1 - px0) + size_t(opx - px0)]);
             float* img = &image[(size_t(opy - crop.y0) * size_t(W) + size_t(opx - crop.x0)) * size_t(C)];
             const float* val = &S.values[i * size_t(C)];
             if (allFiltered)
@@ -1081,8 +1165,9 @@ void Renderer::Impl::Frame::reconstruct(TileScratch& S, const TileRect& T) {
             // Adaptive: a sample stands for its pixel's area over the pixel's count,
             // so a pixel that took few samples weighs as much as one that took many.
             const float share =
-                I.adaptive ? float(spp) / float(S.taken[size_t(int(sy) - py0) * size_t(px1 - px0) + size_t(int(sx) - px0)])
-                           : 1.f;
+                I.adaptive || T.refined
+                    ? float(spp) / float(S.taken[size_t(int(sy) - py0) * size_t(px1 - px0) + size_t(int(sx) - px0)])
+                    : 1.f;
             // Separable filters: the row and column factors once, from the tables.
             float wx[64], wy[64];
             const bool separable = I.filter.separable() && ix1 - ix0 < 64 && iy1 - iy0 < 64;
@@ -1280,7 +1365,10 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     const double sampled = double(crop.width()) * double(crop.height());
     stats.samplesPerPixel = sampled > 0 ? double(F.primary) / sampled : 0;
     stats.minPixelSamples = I.adaptive ? F.fewestSamples.load() : F.spp;
-    stats.maxPixelSamples = I.adaptive ? F.mostSamples.load() : F.spp;
+    stats.maxPixelSamples = I.adaptive                            ? F.mostSamples.load()
+                            : F.refinedPixels > 0               ? 1 + I.footprintStrata * I.footprintStrata
+                                                                : F.spp;
+    stats.footprintPixels = F.refinedPixels;
     stats.shadowRays = tracer.rays;
     stats.hits = F.hitCount;
 

@@ -46,6 +46,8 @@ struct RenderStats {
     // than xsamples x ysamples where the pixel converged).
     double samplesPerPixel = 0;
     int minPixelSamples = 0, maxPixelSamples = 0;
+    // Pixels that took footprint samples (one sample per pixel elsewhere).
+    uint64_t footprintPixels = 0;
     strokes::StrokeStats strokes;
 };
 

@@ -218,6 +218,8 @@ DeclarationTable::DeclarationTable() {
     d("othreshold", "uniform color");
     d("zthreshold", "uniform color");
     d("jitter", "uniform integer");
+    d("footprintsamples", "uniform integer");
+    d("footprintdepth", "uniform float");
     d("depthfilter", "uniform string");
     d("endofframe", "uniform integer");
     d("sphere", "uniform float");

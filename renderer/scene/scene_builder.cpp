@@ -415,6 +415,15 @@ void SceneBuilder::hider(const Loc& loc, const std::string& type, const ParamLis
             sceneError(loc, "Hider: \"minsamples\" must be a whole number from 1 to 4096");
         scene_.options.minSamples = int(m);
     }
+    if (const float k = p.getFloat("footprintsamples", NAN); !std::isnan(k)) {
+        if (!(k >= 0 && k <= 16 && k == std::floor(k)))
+            sceneError(loc, "Hider: \"footprintsamples\" must be a whole number from 0 to 16");
+        scene_.options.footprintSamples = int(k);
+    }
+    if (const float t = p.getFloat("footprintdepth", NAN); !std::isnan(t)) {
+        if (!(t > 0 && std::isfinite(t))) sceneError(loc, "Hider: \"footprintdepth\" must be a positive number");
+        scene_.options.footprintDepth = t;
+    }
 }
 void SceneBuilder::shadingRate(const Loc&, float rate) { mutAttrs().shadingRate = rate; }
 void SceneBuilder::depthOfField(const Loc& loc, float fstop, float, float) {

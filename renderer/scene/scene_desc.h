@@ -320,6 +320,14 @@ struct Options {
     // PixelSamples x PixelSamples. 0 (the default): every pixel takes them all.
     float pixelVariance = 0;
     int minSamples = 0;
+    // One sample per pixel: a pixel whose surface's depth changes by more than
+    // footprintDepth of itself to a neighbouring pixel's (a plane towards the horizon,
+    // a grazing view) takes footprintSamples x footprintSamples more, jittered over
+    // the pixel (Hider "hidden" "int footprintsamples" [6] "float footprintdepth"
+    // [0.02]; 0 or 1 samples: off). The filter built from a sample's derivatives
+    // cannot be the pixel's average where the footprint is that far from linear.
+    int footprintSamples = 6;
+    float footprintDepth = 0.02f;
     PeninkOptions penink;
     StrokeOptions strokes;
 };

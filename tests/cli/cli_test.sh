@@ -132,7 +132,8 @@ check "batch: --skip-existing skips finished frames" bash -c "'$RENDER' batch.ri
 check "batch: --recover is the same flag" bash -c "'$RENDER' batch.rib --frames 1-3 --recover | grep -q 'batch: 3 frames: 0 rendered, 3 skipped'"
 check "batch: -o with #### and a stats line per frame" bash -c "'$RENDER' batch.rib --frames 5,6 -o o.%03d.exr | grep -q '^frame 6: .* -> o.006.exr' && ls o.005.exr"
 check "batch: bad --frames is a usage error" bash -c "'$RENDER' batch.rib --frames 5-2 2>&1 | grep -q \"error: --frames '5-2': range '5-2' ends before it starts\"; [ \${PIPESTATUS[0]} = 2 ]"
-check "batch: frames render as in a single-frame file" bash -c "'$RENDER' batch.rib --frames 2 && sed -n '1,3p;12,19p' batch.rib | sed 's/FrameBegin 2//;s/FrameEnd//' > one.rib && '$RENDER' one.rib -o one.exr && '$RENDER' diff one.exr b.0002.exr"
+# (The file keeps the frame's number: jittered samples come from (seed, frame, pixel, sample).)
+check "batch: frames render as in a single-frame file" bash -c "'$RENDER' batch.rib --frames 2 && sed -n '1,3p;12,19p' batch.rib > one.rib && '$RENDER' one.rib -o one.exr && '$RENDER' diff one.exr b.0002.exr"
 cd ..
 check "watch: a missing scene exits 4 at once" bash -c "timeout 10 '$RENDER' --watch nothere.rib 2>err.txt; [ \$? = 4 ] && grep -qx \"error: cannot open 'nothere.rib': No such file or directory\" err.txt"
 check "submit: -o without a frame pattern exits 2" bash -c "'$RENDER' submit --slurm scene.rib --frames 1-3 -o out.exr --dry-run 2>err.txt; [ \$? = 2 ] && grep -qx 'error: submit: -o needs a frame pattern such as out.####.exr (one file per frame)' err.txt"

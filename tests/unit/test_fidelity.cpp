@@ -39,6 +39,19 @@ TEST(Fidelity, GroundPlaneKeepsLinesToTheHorizon) {
     EXPECT_GT(old.runMaxPx, 9);
 }
 
+// No moire under the horizon: where one pixel spans depths that differ by more
+// than 2%, footprint samples average it (a pixel-centre sample filtered from its
+// derivatives cannot be the pixel's average there: 7.7 times the noise floor).
+TEST(Fidelity, NoMoireUnderTheHorizon) {
+    const output::Image ground = fidelity::renderScene("ground");
+    const int horizon = fidelity::measureGround(ground).horizon;
+    EXPECT_LE(fidelity::measureHorizon("ground", "", horizon, ground.height).ratio(), 2.0);
+    EXPECT_GT(fidelity::measureHorizon("ground", "Hider \"hidden\" \"int footprintsamples\" [0]\n", horizon,
+                                       ground.height)
+                  .ratio(),
+              4.0);
+}
+
 // No pole blobs: the tone holds in every bin of angle to each family's planes.
 TEST(Fidelity, SphereHasNoPoleBlobs) {
     const fidelity::Sphere s = fidelity::measureSphere(fidelity::renderScene("sphere"));

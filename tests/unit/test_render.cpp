@@ -145,6 +145,53 @@ TEST(Render, DepthOfAPlane) {
         for (int x = 0; x < 200; x += 13) ASSERT_NEAR(channel(img[0], x, y, "Z"), 3.f, 1e-5f);
 }
 
+// Footprint samples (one sample per pixel): on a ground plane running to the
+// horizon, only the pixels whose depth differs from a neighbour's by more than 2%
+// take 6 x 6 more; every other pixel keeps its one sample bit for bit, and the
+// result is the same for 1 and 2 threads. The refined rows come nearer a 16 x 16
+// render than the single samples were.
+TEST(Render, FootprintSamplesWhereDepthIsFarFromLinear) {
+    const std::string dir = inkray::testing::tempDir("footprint");
+    std::ofstream(dir + "/stripes.sl") << "surface stripes() {\n"
+                                          "  float x = xcomp(transform(\"world\", P)) * 4;\n"
+                                          "  float w = filterwidth(x);\n"
+                                          "  Ci = filterstep(0.5, mod(x, 1), mod(x, 1) + w); }\n";
+    auto frame = [&](const std::string& hider, int threads, render::RenderStats* st = nullptr) {
+        return renderRib("Option \"searchpath\" \"shader\" [\"" + dir + ":&\"]\nFormat 96 64 1\n" + hider +
+                             "PixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" [60]\nRotate 3 1 0 0\n"
+                             "WorldBegin\nSurface \"stripes\"\nRotate -60 0 1 0\n"
+                             "Polygon \"P\" [-500 -1 -500  500 -1 -500  500 -1 500  -500 -1 500]\nWorldEnd\n",
+                         threads, st)[0];
+    };
+    render::RenderStats stats;
+    const output::Image refined = frame("PixelSamples 1 1\n", 2, &stats), single = frame(
+        "PixelSamples 1 1\nHider \"hidden\" \"int footprintsamples\" [0]\n", 2),
+                        fine = frame("PixelSamples 16 16\n", 2), oneThread = frame("PixelSamples 1 1\n", 1);
+    EXPECT_GT(stats.footprintPixels, 100u);
+    EXPECT_LT(stats.footprintPixels, 96u * 64u / 2);
+    EXPECT_EQ(stats.maxPixelSamples, 37);
+    int same = 0;
+    double errRefined = 0, errSingle = 0;
+    for (int y = 0; y < 64; ++y)
+        for (int x = 0; x < 96; ++x) {
+            const float r = channel(refined, x, y, "R"), s1 = channel(single, x, y, "R"), f = channel(fine, x, y, "R");
+            ASSERT_EQ(r, channel(oneThread, x, y, "R")) << x << "," << y;
+            if (r == s1) {
+                ++same;
+                continue;
+            }
+            errRefined += std::fabs(r - f), errSingle += std::fabs(s1 - f);
+        }
+    EXPECT_GE(uint64_t(96 * 64 - same), stats.footprintPixels / 2);  // (a refined pixel may keep its value)
+    EXPECT_LE(uint64_t(96 * 64 - same), stats.footprintPixels);
+    EXPECT_LT(errRefined, 0.5 * errSingle);
+
+    EXPECT_EQ(inkray::testing::errorOf([&] { frame("Hider \"hidden\" \"int footprintsamples\" [17]\n", 1); }),
+              "test.rib:3:1: error: Hider: \"footprintsamples\" must be a whole number from 0 to 16");
+    EXPECT_EQ(inkray::testing::errorOf([&] { frame("Hider \"hidden\" \"float footprintdepth\" [0]\n", 1); }),
+              "test.rib:3:1: error: Hider: \"footprintdepth\" must be a positive number");
+}
+
 // Derivatives on a ground plane running to the horizon, where depth is far from
 // linear in the raster row: filterwidth(depth) is the central difference of the
 // rows on either side, and just under the horizon (where the row above sees the
@@ -155,9 +202,11 @@ TEST(Render, DerivativesAreCentralDifferences) {
         << "surface depthwidth(output varying float fw = 0) {\n"
            "    fw = filterwidth(zcomp(transform(\"camera\", P)));\n    Ci = 1;\n}\n";
     // 64 x 64, fov 90: the ray through row centre r (pixels below the middle) has
-    // y = -r / 32, so it meets the plane y = -1 at depth 32 / r.
+    // y = -r / 32, so it meets the plane y = -1 at depth 32 / r. (The pixel-centre
+    // samples alone: footprint samples would average the derivatives over the pixel.)
     auto img = renderRib("Option \"searchpath\" \"shader\" [\"" + dir +
                          ":&\"]\nFormat 64 64 1\nPixelSamples 1 1\nPixelFilter \"box\" 1 1\n"
+                         "Hider \"hidden\" \"int footprintsamples\" [0]\n"
                          "DisplayChannel \"float fw\"\nDisplay \"x.exr\" \"exr\" \"rgba\"\n"
                          "Display \"+x.exr\" \"exr\" \"fw\"\nProjection \"perspective\" \"fov\" [90]\n"
                          "WorldBegin\nSurface \"depthwidth\"\n"
