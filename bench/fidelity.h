@@ -203,24 +203,29 @@ inline double blurredResidual(const output::Image& a, const output::Image& b, fl
 // Moire under the horizon of the ground scene: the band of 48 rows under the
 // horizon (a crop of the same frame, with 12 rows more below for the blur's
 // context), its 1-spp render's blurred residual against an 8x8-spp render, and the
-// same for a second 8x8 render of another seed (the sampling noise floor).
+// same for a second 8x8 render of another seed (the sampling noise floor). With
+// `otherPrefix`, a second 1-spp render with it added is measured against the same
+// references (residualOther).
 struct Horizon {
-    double residual1 = 0, residual8x8 = 0;
+    double residual1 = 0, residual8x8 = 0, residualOther = 0;
     output::Image band1, band8x8;  // the 1-spp and 8x8-spp renders of the band
     double ratio() const { return residual8x8 > 0 ? residual1 / residual8x8 : 0.0; }
+    double ratioOther() const { return residual8x8 > 0 ? residualOther / residual8x8 : 0.0; }
 };
-inline Horizon measureHorizon(const std::string& name, const std::string& prefix, int horizonRow, int height) {
+inline Horizon measureHorizon(const std::string& name, const std::string& prefix, int horizonRow, int height,
+                              const std::string& otherPrefix = "") {
     const int bandRows = 48, contextRows = 12;
     const float y0 = float(horizonRow + 2) / float(height), y1 = float(horizonRow + 2 + bandRows + contextRows) / float(height);
     char crop[96];
     std::snprintf(crop, sizeof crop, "CropWindow 0 1 %.5f %.5f\n", double(y0), double(y1));
-    const output::Image b1 = renderScene(name, prefix + crop, 1);
-    const output::Image ref = renderScene(name, prefix + crop, 64);
-    const output::Image ref2 = renderScene(name, prefix + crop + "Option \"inkray\" \"int seed\" [7]\n", 64);
     Horizon h;
-    h.residual1 = blurredResidual(b1, ref, 3, bandRows);
-    h.residual8x8 = blurredResidual(ref2, ref, 3, bandRows);
-    h.band1 = b1, h.band8x8 = ref;
+    h.band1 = renderScene(name, prefix + crop, 1);
+    h.band8x8 = renderScene(name, prefix + crop, 64);
+    const output::Image ref2 = renderScene(name, prefix + crop + "Option \"inkray\" \"int seed\" [7]\n", 64);
+    h.residual1 = blurredResidual(h.band1, h.band8x8, 3, bandRows);
+    h.residual8x8 = blurredResidual(ref2, h.band8x8, 3, bandRows);
+    if (!otherPrefix.empty())
+        h.residualOther = blurredResidual(renderScene(name, prefix + otherPrefix + crop, 1), h.band8x8, 3, bandRows);
     return h;
 }
 

@@ -73,12 +73,11 @@ int main(int argc, char** argv) try {
 
     // Moire in the band under the horizon; with --no-footprint, the pixels there keep
     // their one sample (Hider "hidden" "int footprintsamples" [0]).
-    const fidelity::Horizon h = fidelity::measureHorizon(groundName, prefix, g.horizon, ground.height);
+    const fidelity::Horizon h = fidelity::measureHorizon(groundName, prefix, g.horizon, ground.height,
+                                                         "Hider \"hidden\" \"int footprintsamples\" [0]\n");
     std::printf("horizon_residual_1spp=%.5f\nhorizon_residual_8x8=%.5f\nhorizon_moire_ratio=%.2f\n", h.residual1,
                 h.residual8x8, h.ratio());
-    const fidelity::Horizon single = fidelity::measureHorizon(
-        groundName, prefix + "Hider \"hidden\" \"int footprintsamples\" [0]\n", g.horizon, ground.height);
-    std::printf("horizon_moire_ratio_no_footprint=%.2f\n", single.ratio());
+    std::printf("horizon_moire_ratio_no_footprint=%.2f\n", h.ratioOther());
 
     const output::Image sphere = fidelity::renderScene("sphere", prefix);
     const fidelity::Sphere s = fidelity::measureSphere(sphere, cap);

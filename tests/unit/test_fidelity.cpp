@@ -45,11 +45,10 @@ TEST(Fidelity, GroundPlaneKeepsLinesToTheHorizon) {
 TEST(Fidelity, NoMoireUnderTheHorizon) {
     const output::Image ground = fidelity::renderScene("ground");
     const int horizon = fidelity::measureGround(ground).horizon;
-    EXPECT_LE(fidelity::measureHorizon("ground", "", horizon, ground.height).ratio(), 2.0);
-    EXPECT_GT(fidelity::measureHorizon("ground", "Hider \"hidden\" \"int footprintsamples\" [0]\n", horizon,
-                                       ground.height)
-                  .ratio(),
-              4.0);
+    const fidelity::Horizon h =
+        fidelity::measureHorizon("ground", "", horizon, ground.height, "Hider \"hidden\" \"int footprintsamples\" [0]\n");
+    EXPECT_LE(h.ratio(), 2.0);
+    EXPECT_GT(h.ratioOther(), 4.0);
 }
 
 // No pole blobs: the tone holds in every bin of angle to each family's planes.
