@@ -46,6 +46,25 @@ void basisAbout(const V3f& n, V3f& t, V3f& b) {
     b = V3f(c, sign + n.y * n.y * a, -n.y);
 }
 
+// Point j of a point's scrambled (0,2)-sequence in the cone about n (with t, b its
+// basis) whose half-angle has this sine and cosine: uniform in solid angle, or
+// cosine-weighted. Not normalized (unit up to rounding).
+V3f coneDirection(uint32_t j, const uint32_t scramble[2], float sinMax, float cosMax, bool uniform, const V3f& t,
+                  const V3f& b, const V3f& n) {
+    const float u1 = unitFloat(reverseBits(j) ^ scramble[0]);
+    const float u2 = unitFloat(sobolSecond(j) ^ scramble[1]);
+    float sinT, cosT;
+    if (uniform) {
+        cosT = 1 - u1 * (1 - cosMax);
+        sinT = std::sqrt(std::max(0.f, 1 - cosT * cosT));
+    } else {
+        sinT = std::sqrt(u1) * sinMax;
+        cosT = std::sqrt(std::max(0.f, 1 - sinT * sinT));
+    }
+    const float phi = float(2 * M_PI) * u2;
+    return t * (sinT * std::cos(phi)) + b * (sinT * std::sin(phi)) + n * cosT;
+}
+
 struct HemisphereParams {
     float maxDist = INFINITY;
     float coneAngle = float(M_PI / 2);
@@ -175,18 +194,7 @@ void Exec::hemisphere(Op op, const Instr& in, uint32_t pc, const Mask& mk) {
             const Lane& L = lanes[l];
             const int from = round == 0 ? 0 : first[l], to = round == 0 ? first[l] : (agreed[l] ? first[l] : L.samples);
             for (int j = from; j < to; ++j, ++r) {
-                const float u1 = unitFloat(reverseBits(uint32_t(j)) ^ L.scramble[0]);
-                const float u2 = unitFloat(sobolSecond(uint32_t(j)) ^ L.scramble[1]);
-                float sinT, cosT;
-                if (hp.uniform) {
-                    cosT = 1 - u1 * (1 - cosMax);
-                    sinT = std::sqrt(std::max(0.f, 1 - cosT * cosT));
-                } else {
-                    sinT = std::sqrt(u1) * sinMax;
-                    cosT = std::sqrt(std::max(0.f, 1 - sinT * sinT));
-                }
-                const float phi = float(2 * M_PI) * u2;
-                const V3f dir = L.t * (sinT * std::cos(phi)) + L.bt * (sinT * std::sin(phi)) + L.n * cosT;
+                const V3f dir = coneDirection(uint32_t(j), L.scramble, sinMax, cosMax, hp.uniform, L.t, L.bt, L.n);
                 Ox[r] = L.o.x, Oy[r] = L.o.y, Oz[r] = L.o.z, Dx[r] = dir.x, Dy[r] = dir.y, Dz[r] = dir.z;
                 owner[r] = uint32_t(l);
             }
@@ -316,20 +324,10 @@ void Exec::gather(Op op, const Instr& in, uint32_t pc, const Mask& mk) {
         const uint32_t bi = point(i);
         const uint32_t key = g.sampleKeys ? g.sampleKeys[bi] : bi;
         const uint32_t j = uint32_t(std::clamp(toInt(index(0, i)), 0, 1 << 24));
-        const float u1 = unitFloat(reverseBits(j) ^ noise::hash(key, pc, 0, uint32_t(sv.frame), uint32_t(sv.seed) ^ 0x3c6ef372u));
-        const float u2 = unitFloat(sobolSecond(j) ^ noise::hash(key, pc, 1, uint32_t(sv.frame), uint32_t(sv.seed) ^ 0x3c6ef372u));
+        const uint32_t scramble[2] = {noise::hash(key, pc, 0, uint32_t(sv.frame), uint32_t(sv.seed) ^ 0x3c6ef372u),
+                                      noise::hash(key, pc, 1, uint32_t(sv.frame), uint32_t(sv.seed) ^ 0x3c6ef372u)};
         const float half = std::clamp(angle(0, i), 0.f, float(M_PI / 2));
-        const float sinMax = std::sin(half), cosMax = std::cos(half);
-        float sinT, cosT;
-        if (uniform) {
-            cosT = 1 - u1 * (1 - cosMax);
-            sinT = std::sqrt(std::max(0.f, 1 - cosT * cosT));
-        } else {
-            sinT = std::sqrt(u1) * sinMax;
-            cosT = std::sqrt(std::max(0.f, 1 - sinT * sinT));
-        }
-        const float phi = float(2 * M_PI) * u2;
-        const V3f dir = (tx * (sinT * std::cos(phi)) + ty * (sinT * std::sin(phi)) + n0 * cosT).normalized();
+        const V3f dir = coneDirection(j, scramble, std::sin(half), std::cos(half), uniform, tx, ty, n0).normalized();
         // Off the surface, to the side the ray leaves by, then the bias along it.
         const V3f gn = b.Ng.get(bi);
         const float eps = 1e-4f * (1 + std::max({std::fabs(o.x), std::fabs(o.y), std::fabs(o.z)}));
