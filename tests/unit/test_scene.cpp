@@ -796,7 +796,9 @@ TEST(NuPatch, RationalSphereIsExact) {
     EXPECT_TRUE(m.trim == nullptr);
     for (size_t i = 0; i < m.P.size(); ++i) {
         ASSERT_NEAR(m.P[i].length(), 1.f, 2e-6f);
-        if (std::fabs(m.P[i].z) < 0.999f) ASSERT_GT(m.N[i].dot(m.P[i]), 0.9999f) << i;
+        if (std::fabs(m.P[i].z) < 0.999f) {
+            ASSERT_GT(m.N[i].dot(m.P[i]), 0.9999f) << i;
+        }
         ASSERT_GE(m.uv[i].x, 0.f);
         ASSERT_LE(m.uv[i].y, 1.f);
     }
