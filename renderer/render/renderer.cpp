@@ -697,6 +697,7 @@ struct TileScratch {
     // sums of the deciding floats; every round's samples gathered.
     std::vector<uint16_t> taken, wanted;
     std::vector<uint8_t> unsettled;
+    std::vector<uint8_t> refine;  // footprint samples: the tile's pixels that take them
     std::vector<double> sum, sumSq;
     std::vector<float> allRx, allRy, allValues;
     std::vector<uint16_t> allSampleIndex;
@@ -723,7 +724,8 @@ struct TileRect {
     int px0 = 0, py0 = 0, px1 = 0, py1 = 0;  // the pixels it samples
     size_t ns = 0;                         // its samples
     bool direct = false;                   // 1 spp, box filter: samples are pixels
-    bool refined = false;                  // some pixels took footprint samples (S.taken)
+    bool refining = false;                 // some pixels will take footprint samples (S.refine)
+    bool refined = false;                  // they took them (S.taken)
 };
 
 
@@ -738,6 +740,7 @@ struct Renderer::Impl::Frame {
     void tileRect(TileRect& T);
     void placeSamples(TileScratch& S, TileRect& T);
     void sampleAdaptively(TileScratch& S, TileRect& T);
+    void markFootprints(TileScratch& S, TileRect& T);
     void refineFootprints(TileScratch& S, TileRect& T);
     void splatOrder(TileScratch& S, const TileRect& T) const;
     void traceCameraRays(TileScratch& S, const TileRect& T);
@@ -784,8 +787,9 @@ void Renderer::Impl::Frame::sampleTile(TileScratch& S, int ti) {
     } else {
         placeSamples(S, T);
         traceCameraRays(S, T);
+        if (I.footprintStrata) markFootprints(S, T);
         shadeSamples(S, T);
-        if (I.footprintStrata) refineFootprints(S, T);
+        if (T.refining) refineFootprints(S, T);
     }
     reconstruct(S, T);
     ownSampleAovs(S, T);
@@ -953,10 +957,11 @@ void Renderer::Impl::Frame::sampleAdaptively(TileScratch& S, TileRect& T) {
 // numbers 1 ..), all weighing alike. Other pixels keep their one sample, bit for
 // bit. Which pixels refine depends only on the tile's first samples: the same for
 // any thread count.
-void Renderer::Impl::Frame::refineFootprints(TileScratch& S, TileRect& T) {
+// Which pixels refine, from the camera rays' hits (before shading, so a tile
+// with none keeps the direct path).
+void Renderer::Impl::Frame::markFootprints(TileScratch& S, TileRect& T) {
     const int px0 = T.px0, py0 = T.py0, px1 = T.px1, py1 = T.py1, tw = px1 - px0, th = py1 - py0;
     const size_t np = size_t(tw) * size_t(th), n0 = T.ns;
-    const int K = I.footprintStrata;
     std::vector<float> depth(np, INFINITY);
     std::vector<uint64_t> object(np, ~0ull);
     for (size_t i = 0; i < n0; ++i) {
@@ -967,7 +972,8 @@ void Renderer::Impl::Frame::refineFootprints(TileScratch& S, TileRect& T) {
         depth[p] = I.camera.depth(at);
         object[p] = (uint64_t(h.instID[0]) << 32) | h.geomID;
     }
-    std::vector<uint8_t> refine(np, 0);
+    std::vector<uint8_t>& refine = S.refine;
+    refine.assign(np, 0);
     bool any = false;
     for (int y = 0; y < th; ++y)
         for (int x = 0; x < tw; ++x) {
@@ -983,7 +989,14 @@ void Renderer::Impl::Frame::refineFootprints(TileScratch& S, TileRect& T) {
             }
             any |= refine[p] != 0;
         }
-    if (!any) return;
+    T.refining = any;
+}
+
+void Renderer::Impl::Frame::refineFootprints(TileScratch& S, TileRect& T) {
+    const int px0 = T.px0, py0 = T.py0, px1 = T.px1, py1 = T.py1, tw = px1 - px0;
+    const size_t np = size_t(tw) * size_t(py1 - py0), n0 = T.ns;
+    const int K = I.footprintStrata;
+    const std::vector<uint8_t>& refine = S.refine;
     S.taken.assign(np, 1);
     S.allRx.swap(S.rx), S.allRy.swap(S.ry), S.allSampleIndex.swap(S.sampleIndex);
     S.allValues.assign(S.values.begin(), S.values.begin() + std::ptrdiff_t(n0 * size_t(C)));
@@ -1103,7 +1116,7 @@ void Renderer::Impl::Frame::shadeSamples(TileScratch& S, TileRect& T) {
             S.pvComps[ai] = batch.primvar(I.aovs_.aovs[ai].name, S.pvData[ai]);
     // One sample per pixel with a box filter: the samples are the pixels, so their
     // values go straight into the image. Otherwise into the tile's sample buffer.
-    T.direct = I.boxFastPath && spp == 1 && !I.footprintStrata;
+    T.direct = I.boxFastPath && spp == 1 && !T.refining;
     const bool direct = T.direct;
     S.dst.resize(ns);
     if (direct) {
