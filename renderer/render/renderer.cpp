@@ -698,6 +698,8 @@ struct TileScratch {
     std::vector<uint16_t> taken, wanted;
     std::vector<uint8_t> unsettled;
     std::vector<uint8_t> refine;  // footprint samples: the tile's pixels that take them
+    std::vector<float> footprintDepth;     // and, per pixel, its first hit's camera depth
+    std::vector<uint64_t> footprintObject;  // and what it hit
     std::vector<double> sum, sumSq;
     std::vector<float> allRx, allRy, allValues;
     std::vector<uint16_t> allSampleIndex;
@@ -962,11 +964,13 @@ void Renderer::Impl::Frame::sampleAdaptively(TileScratch& S, TileRect& T) {
 void Renderer::Impl::Frame::markFootprints(TileScratch& S, TileRect& T) {
     const int px0 = T.px0, py0 = T.py0, px1 = T.px1, py1 = T.py1, tw = px1 - px0, th = py1 - py0;
     const size_t np = size_t(tw) * size_t(th), n0 = T.ns;
-    std::vector<float> depth(np, INFINITY);
-    std::vector<uint64_t> object(np, ~0ull);
-    for (size_t i = 0; i < n0; ++i) {
+    std::vector<float>& depth = S.footprintDepth;
+    std::vector<uint64_t>& object = S.footprintObject;
+    depth.assign(np, INFINITY);
+    object.resize(np);
+    for (uint32_t i : S.hitSample) {
+        if (i >= n0) break;
         const RTCHit& h = S.hits[i];
-        if (h.geomID == RTC_INVALID_GEOMETRY_ID) continue;
         const size_t p = size_t(int(S.ry[i]) - py0) * size_t(tw) + size_t(int(S.rx[i]) - px0);
         const V3f at = V3f(S.ox[i], S.oy[i], S.oz[i]) + V3f(S.dx[i], S.dy[i], S.dz[i]) * S.tHit[i];
         depth[p] = I.camera.depth(at);
@@ -974,20 +978,22 @@ void Renderer::Impl::Frame::markFootprints(TileScratch& S, TileRect& T) {
     }
     std::vector<uint8_t>& refine = S.refine;
     refine.assign(np, 0);
+    // Each pair of neighbours once (right, below): either side refines when the
+    // other's depth is more than footprintDepth of its own away.
+    const float k = I.footprintDepth;
     bool any = false;
+    auto pair = [&](size_t p, size_t q) {
+        const float zp = depth[p], zq = depth[q];
+        if (!(zp > 0) || !(zq > 0) || !std::isfinite(zp) || !std::isfinite(zq) || object[p] != object[q]) return;
+        const float d = std::fabs(zq - zp);
+        if (d > k * zp) refine[p] = 1, any = true;
+        if (d > k * zq) refine[q] = 1, any = true;
+    };
     for (int y = 0; y < th; ++y)
         for (int x = 0; x < tw; ++x) {
             const size_t p = size_t(y) * size_t(tw) + size_t(x);
-            if (!std::isfinite(depth[p]) || !(depth[p] > 0)) continue;
-            static const int nx[4] = {1, -1, 0, 0}, ny[4] = {0, 0, 1, -1};
-            for (int k = 0; k < 4 && !refine[p]; ++k) {
-                const int qx = x + nx[k], qy = y + ny[k];
-                if (qx < 0 || qy < 0 || qx >= tw || qy >= th) continue;
-                const size_t q = size_t(qy) * size_t(tw) + size_t(qx);
-                if (object[q] != object[p] || !std::isfinite(depth[q])) continue;
-                refine[p] = std::fabs(depth[q] - depth[p]) > I.footprintDepth * depth[p];
-            }
-            any |= refine[p] != 0;
+            if (x + 1 < tw) pair(p, p + 1);
+            if (y + 1 < th) pair(p, p + size_t(tw));
         }
     T.refining = any;
 }
