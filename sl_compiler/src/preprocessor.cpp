@@ -2,6 +2,7 @@
 
 #include <filesystem>
 #include <cstdint>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 
@@ -83,21 +84,29 @@ private:
             else if (op == ">") lhs = lhs > rhs;
             else if (op == "<=") lhs = lhs <= rhs;
             else if (op == ">=") lhs = lhs >= rhs;
-            else if (op == "<<") lhs = rhs >= 0 && rhs < 63 ? lhs << rhs : 0;
+            // Arithmetic wraps in two's complement (unsigned), so no operand is undefined behaviour.
+            else if (op == "<<") lhs = rhs >= 0 && rhs < 63 ? wrap(u(lhs) << rhs) : 0;
             else if (op == ">>") lhs = rhs >= 0 && rhs < 63 ? lhs >> rhs : 0;
-            else if (op == "+") lhs += rhs;
-            else if (op == "-") lhs -= rhs;
-            else if (op == "*") lhs *= rhs;
+            else if (op == "+") lhs = wrap(u(lhs) + u(rhs));
+            else if (op == "-") lhs = wrap(u(lhs) - u(rhs));
+            else if (op == "*") lhs = wrap(u(lhs) * u(rhs));
             else if (rhs == 0) {
                 fail("division by zero in #if expression", &opLoc);
                 lhs = 0;
-            } else if (op == "/") lhs /= rhs;
+            } else if (rhs == -1) lhs = op == "/" ? wrap(0 - u(lhs)) : 0;  // LLONG_MIN / -1 overflows
+            else if (op == "/") lhs /= rhs;
             else lhs %= rhs;
         }
     }
+    static unsigned long long u(long long v) { return static_cast<unsigned long long>(v); }
+    static long long wrap(unsigned long long v) {
+        long long r;
+        std::memcpy(&r, &v, sizeof r);
+        return r;
+    }
     long long unary() {
         if (accept("!")) return !unary();
-        if (accept("-")) return -unary();
+        if (accept("-")) return wrap(0 - u(unary()));
         if (accept("+")) return unary();
         if (accept("~")) return ~unary();
         if (accept("(")) {
@@ -111,7 +120,13 @@ private:
             return 0;
         }
         ++pos_;
-        if (t->kind == Tok::Number) return (long long)t->number;
+        if (t->kind == Tok::Number) {
+            if (!(t->number >= 0 && t->number < 9223372036854775808.0)) {  // 2^63; also NaN: the cast would be undefined
+                fail("integer constant '" + t->text + "' is too large for an #if expression", &t->loc);
+                return 0;
+            }
+            return (long long)t->number;
+        }
         if (t->kind == Tok::Identifier) return 0;  // undefined names are 0, as in C
         fail("unexpected '" + t->text + "' in #if expression");
         return 0;

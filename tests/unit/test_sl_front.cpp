@@ -148,6 +148,17 @@ TEST(SlPreprocessor, Includes) {
     EXPECT_EQ(d3.headlines(), std::vector<std::string>{dir + "/angled.sl:1:10: error: cannot find include file 'local.h'"});
 }
 
+TEST(SlPreprocessor, IfArithmeticWrapsAndHugeConstantsAreErrors) {
+    // Overflow wraps as two's complement instead of being undefined (found by sl_fuzz).
+    auto r = pp("#if 9000000000000000000 + 9000000000000000000 < 0 && (1 << 62) * 2 < 0\nwrapped\n#endif\n"
+                "#if ((1 << 62) * 2) / -1 < 0 && -((1 << 62) * 2) < 0 && ((1 << 62) * 2) % -1 == 0\nneg\n#endif\n");
+    EXPECT_EQ(r->errors(), std::vector<std::string>{});
+    EXPECT_EQ(r->text(), "wrapped neg");
+    auto big = pp("#if 88888888888888888888888888(p)\n#endif\n");
+    EXPECT_EQ(big->errors(), std::vector<std::string>{
+                                 "t.sl:1:5: error: integer constant '88888888888888888888888888' is too large for an #if expression"});
+}
+
 TEST(SlPreprocessor, Errors) {
     auto r = pp("#if 1\nx\n#endif\n#endif\n#else\n#if\n#endif\n#define F(a, b) a\nF(1)\n#foo\n#error stop here\n"
                 "#if 1\n#else\n#else\n#endif\n#if 1 / 0\n#endif\nF(2, 3\n");
