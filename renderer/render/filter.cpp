@@ -37,6 +37,14 @@ PixelFilter::PixelFilter(const std::string& name, float xwidth, float ywidth)
             tableX_[size_t(i)] = eval1(rx_ * float(i) / float(kTable), xw_, rx_);
             tableY_[size_t(i)] = eval1(ry_ * float(i) / float(kTable), yw_, ry_);
         }
+        // Running integrals by the trapezoid rule over the same entries.
+        cumX_.assign(kTable + 1, 0.f), cumY_.assign(kTable + 1, 0.f);
+        double ax = 0, ay = 0;
+        for (int i = 1; i <= kTable; ++i) {
+            ax += 0.5 * double(tableX_[size_t(i - 1)] + tableX_[size_t(i)]) * double(rx_) / kTable;
+            ay += 0.5 * double(tableY_[size_t(i - 1)] + tableY_[size_t(i)]) * double(ry_) / kTable;
+            cumX_[size_t(i)] = float(ax), cumY_[size_t(i)] = float(ay);
+        }
     }
 }
 

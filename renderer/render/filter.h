@@ -1,6 +1,7 @@
 // Pixel reconstruction filters with RenderMan's definitions and widths (the full
 // width of the support, so "gaussian" 2 2 reaches one pixel either side).
 #pragma once
+#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,10 @@ public:
     bool separable() const { return kind_ != CatmullRom; }
     float weightX(float dx) const { return lookup(tableX_, rx_, dx); }
     float weightY(float dy) const { return lookup(tableY_, ry_, dy); }
+    // Separable filters: the integral of the x (y) factor from a to b, from a table of
+    // its running integral (shading cells splatted by their area, renderer.cpp).
+    float areaX(float a, float b) const { return odd(cumX_, rx_, b) - odd(cumX_, rx_, a); }
+    float areaY(float a, float b) const { return odd(cumY_, ry_, b) - odd(cumY_, ry_, a); }
     float radiusX() const { return rx_; }
     float radiusY() const { return ry_; }
     const std::string& name() const { return name_; }
@@ -34,6 +39,16 @@ private:
         const float t = f - float(i);
         return table[size_t(i)] * (1 - t) + table[size_t(i) + 1] * t;
     }
+    // The integral from 0 to d (an odd function of d; constant past the radius).
+    static float odd(const std::vector<float>& cum, float radius, float d) {
+        const float a = std::min(d < 0 ? -d : d, radius);
+        const float f = a / radius * float(kTable);
+        const int i = std::min(int(f), kTable - 1);
+        const float t = f - float(i);
+        const float v = cum[size_t(i)] * (1 - t) + cum[size_t(i) + 1] * t;
+        return d < 0 ? -v : v;
+    }
+    std::vector<float> cumX_, cumY_;
     enum Kind { Box, Triangle, Gaussian, CatmullRom, Mitchell, Sinc } kind_;
     std::vector<float> tableX_, tableY_;
     std::string name_;

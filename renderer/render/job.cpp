@@ -220,6 +220,7 @@ std::string reportJson(const JobReport& r, const std::string& scene) {
           << ", \"threads\": " << f.stats.threads << ", \"triangles\": " << f.stats.triangles
           << ", \"primary_rays\": " << f.stats.primaryRays
           << ", \"shadow_rays\": " << f.stats.shadowRays << ", \"hits\": " << f.stats.hits
+          << ", \"shaded_points\": " << f.stats.shadedPoints
           << ", \"samples_per_pixel\": " << f.stats.samplesPerPixel
           << ", \"pixel_samples_min\": " << f.stats.minPixelSamples
           << ", \"pixel_samples_max\": " << f.stats.maxPixelSamples;

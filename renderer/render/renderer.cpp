@@ -13,6 +13,7 @@
 #include <mutex>
 #include <set>
 #include <thread>
+#include <unordered_map>
 
 #include "accel/embree_scene.h"
 #include "render/camera.h"
@@ -35,7 +36,18 @@ using shading::ShadingOutputs;
 float stratumPosition(int pixel, float stratum, float invStrata, float u) {
     // Rounding pixel + 0.99999 can give pixel + 1: keep the sample in its pixel.
     const float p = float(pixel) + (stratum + u) * invStrata;
-    return std::min(p, std::nextafter(float(pixel + 1), float(pixel)));
+    // The float below pixel + 1 (std::nextafter, without the library call: for a
+    // positive finite float it is the bit pattern one less; 0 goes to 0's neighbour).
+    const float top = float(pixel + 1);
+    if (top > 0) {
+        uint32_t bits;
+        std::memcpy(&bits, &top, 4);
+        --bits;
+        float below;
+        std::memcpy(&below, &bits, 4);
+        return std::min(p, below);
+    }
+    return std::min(p, std::nextafter(top, float(pixel)));
 }
 
 void samplesToStrata(int total, int& xs, int& ys) {
@@ -620,14 +632,20 @@ void EmbreeTracer::traceLayers(size_t n, const float* ox, const float* oy, const
     }
 }
 
+// AOVs that come from the shader (shared between the samples of a shading cell)
+// rather than from the sample's own hit.
+bool isShadingAov(AovSource s) {
+    return s == AovSource::Ci || s == AovSource::Oi || s == AovSource::Alpha || s == AovSource::ShaderAov;
+}
+
 // Writes every AOV of every sample to dst[sample] (C floats each): AOV by AOV over
 // the hits (tight loops), background values for the misses.
 void fillSampleValues(const AovTable& aovs, const ShadingBatch& b, const ShadingOutputs& o,
                       const std::vector<uint32_t>& hitSample, size_t ns, const std::vector<float>& miss,
                       const std::vector<std::vector<float>>& primvarData, const std::vector<int>& primvarComps,
-                      const std::vector<float*>& dst) {
+                      const std::vector<float*>& dst, bool geometryOnly = false) {
     const size_t nh = hitSample.size();
-    for (size_t i = 0, k = 0; i < ns; ++i) {
+    for (size_t i = 0, k = 0; i < ns && !geometryOnly; ++i) {
         if (k < nh && hitSample[k] == i) {
             ++k;
             continue;
@@ -636,6 +654,7 @@ void fillSampleValues(const AovTable& aovs, const ShadingBatch& b, const Shading
     }
     for (size_t ai = 0; ai < aovs.aovs.size(); ++ai) {
         const AovSpec& a = aovs.aovs[ai];
+        if (geometryOnly && isShadingAov(a.source)) continue;
         const size_t off = size_t(a.offset);
         auto put3 = [&](const shading::Vec3Array& v) {
             for (size_t k = 0; k < nh; ++k) {
@@ -717,6 +736,37 @@ struct TileScratch {
     std::unique_ptr<shading::ShadingStage> stage;
     std::vector<uint32_t> layerWhich;  // transparent hits and the rays behind them
     std::vector<float> layerRays, layerRgb, layerAlpha;
+    // Shared shading (an explicit ShadingRate): the tile's shading cells so far, by
+    // (surface, pixel, cell), each its slot in cellValues (C floats), or -1 where the
+    // cell's centre ray met another surface (its samples are shaded one by one).
+    struct CellKey {
+        uint64_t surface;  // instance and geometry ids
+        uint32_t cell;     // pixel in the tile, cell row and column
+        bool operator==(const CellKey& o) const { return surface == o.surface && cell == o.cell; }
+    };
+    struct CellHash {
+        size_t operator()(const CellKey& k) const { return size_t(mix64(k.surface * 0x9e3779b97f4a7c15ull ^ k.cell)); }
+    };
+    std::unordered_map<CellKey, int32_t, CellHash> cellSlot;
+    std::vector<float> cellValues;
+    std::vector<int32_t> hitCell;                  // per hit of the round: slot, -1, or -2 - pending
+    std::vector<CellKey> pendingKey;               // cells first met this round
+    std::vector<float> pendingRx, pendingRy, pendingT, pendingRays, pendingTHit;
+    std::vector<RTCHit> pendingHits;
+    std::vector<int32_t> pendingSlot;
+    std::vector<uint32_t> shadeList, followers;    // identity list of the shaded entries; samples that take cells
+    std::vector<float> shadeRx, shadeRy, shadeT;   // what is shaded: lone samples, then cell centres
+    std::vector<RTCHit> shadeHits;
+    std::vector<float*> shadeDst;
+    ShadingBatch followerBatch;                    // the followers' own geometry, for geometric AOVs
+    // Per sample of the round: what it hit (~0: nothing) and whether its values are
+    // its surface's cell's (or the background's); per pixel of the tile, whether every
+    // sample so far did so on one surface (adaptive sampling, below).
+    std::vector<uint64_t> sampleSurface, pixelSurface;
+    std::vector<uint8_t> sampleShared, pixelUniform, pixelSeen, pixelCells, pixelSplatted, pixelComplete;
+    std::vector<float> pixelDepth;
+    std::vector<std::pair<uint32_t, int32_t>> pixelCode;  // completeCells: (pixel, pending code)
+    std::vector<uint32_t> loneSamples;
 };
 
 
@@ -747,6 +797,25 @@ struct Renderer::Impl::Frame {
     void splatOrder(TileScratch& S, const TileRect& T) const;
     void traceCameraRays(TileScratch& S, const TileRect& T);
     void shadeSamples(TileScratch& S, TileRect& T);
+    void shadeSharedSamples(TileScratch& S, TileRect& T);
+    int32_t cellCode(TileScratch& S, const TileScratch::CellKey& key, int x, int y, int cx, int cy, int n,
+                     float tExpect) const;
+    void resolveCells(TileScratch& S);
+    void shadeCells(TileScratch& S, const std::vector<uint32_t>& lone);
+    void completeCells(TileScratch& S, const TileRect& T);
+    void splatPixelCells(TileScratch& S, const TileRect& T, size_t p, int x, int y, float* acc = nullptr, int ax0 = 0,
+                         int ay0 = 0);
+    static uint64_t surfaceOf(const RTCHit& h) { return (uint64_t(h.instID[0]) << 32) | h.geomID; }
+    static TileScratch::CellKey cellKey(uint64_t surface, int pixel, int cx, int cy) {
+        static_assert(kTile * kTile <= 256, "the pixel's index in the tile has 8 bits of the cell key");
+        return {surface, (uint32_t(pixel) << 8) | uint32_t(cy << 4) | uint32_t(cx)};
+    }
+    static TileScratch::CellKey cellKey(const RTCHit& h, int pixel, int cx, int cy) {
+        return cellKey(surfaceOf(h), pixel, cx, cy);
+    }
+    static constexpr uint64_t kNoSurface = ~uint64_t(0);
+    void shadeBatch(TileScratch& S, const std::vector<uint32_t>& list, const std::vector<float>& rx,
+                    const std::vector<float>& ry, const std::vector<RTCHit>& hits, const std::vector<float>& tHit);
     void reconstruct(TileScratch& S, const TileRect& T);
     void ownSampleAovs(TileScratch& S, const TileRect& T);
     void reportProgress();
@@ -765,7 +834,16 @@ struct Renderer::Impl::Frame {
     EmbreeTracer& tracer;
     shading::ShadingContext ctx;
     std::function<std::unique_ptr<shading::ShadingStage>()> makeStage;
-    std::atomic<uint64_t> primary{0}, hitCount{0}, refinedPixels{0};
+    std::atomic<uint64_t> primary{0}, hitCount{0}, refinedPixels{0}, shadedPoints{0}, cellRays{0};
+    // Shared shading: per attribute set, shading cells per pixel side (0: every
+    // sample shaded); meshes with an "Os" primitive variable are always per sample.
+    std::vector<uint8_t> cellsPerSide;
+    bool sharing = false;
+    // Under adaptive sampling, pixels wholly on one surface's cells are splatted
+    // cell by cell (a separable filter or the box fast path).
+    bool splatCells = false;
+    bool geometricAovs = false;  // some AOV is the sample's own geometry (Z, N, ...)
+    std::set<const scene::Mesh*> seeThroughMeshes;
     std::atomic<int> fewestSamples{1 << 30}, mostSamples{0};
     std::atomic<int> tilesDone{0};
     std::mutex progressMutex;
@@ -781,6 +859,7 @@ void Renderer::Impl::Frame::sampleTile(TileScratch& S, int ti) {
     }
     if (I.settings.cancel && I.settings.cancel->load(std::memory_order_relaxed)) return;
     if (!S.stage) S.stage = makeStage();
+    if (sharing) S.cellSlot.clear(), S.cellValues.clear();
     TileRect T;
     T.ti = ti;
     tileRect(T);
@@ -854,6 +933,10 @@ void Renderer::Impl::Frame::sampleAdaptively(TileScratch& S, TileRect& T) {
     const size_t np = size_t(tw) * size_t(th), nv = I.varianceFloats.size();
     S.taken.assign(np, 0), S.wanted.assign(np, uint16_t(I.minSamples)), S.unsettled.assign(np, 0);
     S.sum.assign(np * nv, 0.0), S.sumSq.assign(np * nv, 0.0);
+    if (sharing) {
+        S.pixelUniform.assign(np, 1), S.pixelSurface.assign(np, kNoSurface), S.pixelSeen.assign(np, 0);
+        S.pixelCells.assign(np, 0), S.pixelDepth.assign(np, 0.f), S.pixelComplete.assign(np, 0);
+    }
     S.allRx.clear(), S.allRy.clear(), S.allValues.clear(), S.allSampleIndex.clear();
     const float invXs = 1.f / float(I.xs), invYs = 1.f / float(I.ys);
     const int jitterOpt = I.scene.options.jitter;
@@ -890,6 +973,14 @@ void Renderer::Impl::Frame::sampleAdaptively(TileScratch& S, TileRect& T) {
                 const double x = double(v[I.varianceFloats[c]]);
                 S.sum[p * nv + c] += x, S.sumSq[p * nv + c] += x * x;
             }
+            if (sharing) {
+                if (!S.pixelSeen[p]) {
+                    S.pixelSeen[p] = 1, S.pixelSurface[p] = S.sampleSurface[i], S.pixelDepth[p] = S.tHit[i];
+                    if (S.sampleSurface[i] != kNoSurface)
+                        S.pixelCells[p] = cellsPerSide[es.mesh(S.hits[i].instID[0], S.hits[i].geomID).attributes];
+                }
+                if (!S.sampleShared[i] || S.pixelSurface[p] != S.sampleSurface[i]) S.pixelUniform[p] = 0;
+            }
         }
         S.allRx.insert(S.allRx.end(), S.rx.begin(), S.rx.end());
         S.allRy.insert(S.allRy.end(), S.ry.begin(), S.ry.end());
@@ -906,6 +997,27 @@ void Renderer::Impl::Frame::sampleAdaptively(TileScratch& S, TileRect& T) {
             }
             S.unsettled[p] = worst > limit;
         }
+        // Shared shading: a pixel whose every sample took its values from the cells of
+        // one surface (or all missed) is settled whatever their spread: it is
+        // splatted cell by cell, each by its area under the filter, so more samples
+        // would not change it. Where its neighbour saw another surface, an edge runs
+        // between them: both go on.
+        if (splatCells) completeCells(S, T);
+        if (splatCells)
+            for (int y = 0; y < th; ++y)
+                for (int x = 0; x < tw; ++x) {
+                    const size_t p = size_t(y) * size_t(tw) + size_t(x);
+                    if (!S.pixelUniform[p]) continue;
+                    bool edge = false;
+                    static const int ex[4] = {1, -1, 0, 0}, ey[4] = {0, 0, 1, -1};
+                    for (int k = 0; k < 4 && !edge; ++k) {
+                        const int qx = x + ex[k], qy = y + ey[k];
+                        if (qx < 0 || qy < 0 || qx >= tw || qy >= th) continue;
+                        const size_t q = size_t(qy) * size_t(tw) + size_t(qx);
+                        edge = S.pixelUniform[q] && S.pixelSurface[q] != S.pixelSurface[p];
+                    }
+                    S.unsettled[p] = edge && S.taken[p] < spp;
+                }
         // A pixel whose samples agree but whose mean stands apart from a
         // neighbour's (a pattern finer than its samples, aliased) is not settled
         // either: the two pixels' samples together would have a variance of about
@@ -913,7 +1025,7 @@ void Renderer::Impl::Frame::sampleAdaptively(TileScratch& S, TileRect& T) {
         for (int y = 0; y < th; ++y)
             for (int x = 0; x < tw; ++x) {
                 const size_t p = size_t(y) * size_t(tw) + size_t(x);
-                if (S.unsettled[p] || S.taken[p] >= spp) continue;
+                if (S.unsettled[p] || S.taken[p] >= spp || (splatCells && S.pixelUniform[p])) continue;
                 const double n = double(S.taken[p]);
                 static const int nx[4] = {1, -1, 0, 0}, ny[4] = {0, 0, 1, -1};
                 for (int k = 0; k < 4 && !S.unsettled[p]; ++k) {
@@ -1083,19 +1195,207 @@ void Renderer::Impl::Frame::traceCameraRays(TileScratch& S, const TileRect& T) {
 // Every hit of the tile shaded as one batch (transparent surfaces composited
 // over what lies behind them), and every sample's AOV values.
 void Renderer::Impl::Frame::shadeSamples(TileScratch& S, TileRect& T) {
+    if (sharing && !T.refining) return shadeSharedSamples(S, T);
     const size_t ns = T.ns;
     // Shade all hits of the tile as one batch.
+    shadeBatch(S, S.hitSample, S.rx, S.ry, S.hits, S.tHit);
+    // One sample per pixel with a box filter: the samples are the pixels, so their
+    // values go straight into the image. Otherwise into the tile's sample buffer.
+    T.direct = I.boxFastPath && spp == 1 && !T.refining;
+    const bool direct = T.direct;
+    S.dst.resize(ns);
+    if (direct) {
+        for (size_t i = 0; i < ns; ++i)
+            S.dst[i] = &image[(size_t(int(S.ry[i]) - crop.y0) * size_t(W) + size_t(int(S.rx[i]) - crop.x0)) * size_t(C)];
+    } else {
+        S.values.resize(ns * size_t(C));
+        for (size_t i = 0; i < ns; ++i) S.dst[i] = &S.values[i * size_t(C)];
+    }
+    fillSampleValues(I.aovs_, S.batch, S.outs, S.hitSample, ns, I.missValues, S.pvData, S.pvComps, S.dst);
+}
+
+// Shared shading (ShadingRate given, more than one sample a pixel, as REYES shades
+// micropolygons): a pixel is cut into n x n cells, n = 1 / sqrt(ShadingRate)
+// rounded (1 to 16); each cell of a surface is shaded once, where the ray through
+// the cell's centre meets it, and every sample of the pixel that hits that surface
+// in that cell takes the shaded values (its own geometry for geometric AOVs). The
+// cells live for the tile, so later rounds of adaptive sampling reuse them. Where
+// the centre ray meets another surface, or lies far from the sample's depth (a
+// silhouette, a fold), the cell's samples are shaded one by one. What a cell
+// shades depends only on (pixel, cell, surface): the same for any sample count
+// and any thread count.
+void Renderer::Impl::Frame::shadeSharedSamples(TileScratch& S, TileRect& T) {
+    const size_t ns = T.ns;
+    const int tw = T.px1 - T.px0;
+    S.hitCell.clear(), S.pendingKey.clear(), S.pendingRx.clear(), S.pendingRy.clear(), S.pendingT.clear();
+    for (uint32_t i : S.hitSample) {
+        const RTCHit& h = S.hits[i];
+        const scene::Mesh& m = es.mesh(h.instID[0], h.geomID);
+        const int n = cellsPerSide[m.attributes];
+        if (n == 0 || (!seeThroughMeshes.empty() && seeThroughMeshes.count(&m))) {
+            S.hitCell.push_back(-1);
+            continue;
+        }
+        const int x = int(S.rx[i]), y = int(S.ry[i]);
+        const int cx = std::min(n - 1, int((S.rx[i] - float(x)) * float(n)));
+        const int cy = std::min(n - 1, int((S.ry[i] - float(y)) * float(n)));
+        S.hitCell.push_back(cellCode(S, cellKey(h, (y - T.py0) * tw + (x - T.px0), cx, cy), x, y, cx, cy, n, S.tHit[i]));
+    }
+    resolveCells(S);
+    // What is shaded on its own: samples without a cell.
+    S.followers.clear();
+    std::vector<uint32_t>& lone = S.loneSamples;
+    lone.clear();
+    for (size_t k = 0; k < S.hitSample.size(); ++k) {
+        int32_t& c = S.hitCell[k];
+        if (c <= -2) c = S.pendingSlot[size_t(-2 - c)];
+        (c >= 0 ? S.followers : lone).push_back(S.hitSample[k]);
+    }
+    S.values.resize(ns * size_t(C));
+    shadeCells(S, lone);
+    // Misses, and the samples that take a cell's values.
+    S.sampleSurface.resize(ns), S.sampleShared.resize(ns);
+    for (size_t i = 0, k = 0; i < ns; ++i) {
+        if (k < S.hitSample.size() && S.hitSample[k] == i) {
+            const int32_t c = S.hitCell[k];
+            if (c >= 0) {
+                const float* from = &S.cellValues[size_t(c) * size_t(C)];
+                std::copy(from, from + C, &S.values[i * size_t(C)]);
+            }
+            S.sampleSurface[i] = surfaceOf(S.hits[i]);
+            S.sampleShared[i] = c >= 0;
+            ++k;
+            continue;
+        }
+        std::copy(I.missValues.begin(), I.missValues.end(), &S.values[i * size_t(C)]);
+        S.sampleSurface[i] = kNoSurface, S.sampleShared[i] = 1;
+    }
+    // The followers' own geometry where an AOV shows it.
+    if (geometricAovs && !S.followers.empty()) {
+        ShadingBatch& fb = S.followerBatch;
+        buildBatch(I.scene, I.primvarNames, I.aovGlobals, es, I.camera, S.followers, CameraRays{I.camera, S.rx, S.ry},
+                   S.hits, S.tHit, fb);
+        for (size_t ai = 0; ai < I.aovs_.aovs.size(); ++ai)
+            if (I.aovs_.aovs[ai].source == AovSource::Primvar)
+                S.pvComps[ai] = fb.primvar(I.aovs_.aovs[ai].name, S.pvData[ai]);
+        S.dst.resize(ns);
+        for (size_t i = 0; i < ns; ++i) S.dst[i] = &S.values[i * size_t(C)];
+        fillSampleValues(I.aovs_, fb, S.outs, S.followers, ns, I.missValues, S.pvData, S.pvComps, S.dst, true);
+    }
+    T.direct = false;
+}
+
+// A cell's slot, -1, or (first met this round) -2 - its index among the pending.
+int32_t Renderer::Impl::Frame::cellCode(TileScratch& S, const TileScratch::CellKey& key, int x, int y, int cx, int cy,
+                                        int n, float tExpect) const {
+    const auto [it, fresh] = S.cellSlot.try_emplace(key, -2 - int32_t(S.pendingKey.size()));
+    if (fresh) {
+        S.pendingKey.push_back(key);
+        S.pendingRx.push_back(float(x) + (float(cx) + 0.5f) / float(n));
+        S.pendingRy.push_back(float(y) + (float(cy) + 0.5f) / float(n));
+        S.pendingT.push_back(tExpect);
+    }
+    return it->second;
+}
+
+// The pending cells' centre rays: a cell gets a slot where its ray meets the
+// surface of its key near the expected depth (-1 otherwise).
+void Renderer::Impl::Frame::resolveCells(TileScratch& S) {
+    const size_t np = S.pendingKey.size();
+    S.pendingSlot.assign(np, -1);
+    if (!np) return;
+    int32_t slots = int32_t(S.cellValues.size() / size_t(C));
+    S.pendingRays.resize(6 * np), S.pendingHits.resize(np), S.pendingTHit.resize(np);
+    float* r = S.pendingRays.data();
+    for (size_t p = 0; p < np; ++p) {
+        V3f o, d;
+        I.camera.ray(S.pendingRx[p], S.pendingRy[p], o, d);
+        r[p] = o.x, r[np + p] = o.y, r[2 * np + p] = o.z, r[3 * np + p] = d.x, r[4 * np + p] = d.y, r[5 * np + p] = d.z;
+    }
+    es.intersect(np, r, r + np, r + 2 * np, r + 3 * np, r + 4 * np, r + 5 * np, tnear, tfar, S.pendingHits.data(),
+                 S.pendingTHit.data());
+    cellRays += np;
+    for (size_t p = 0; p < np; ++p) {
+        const RTCHit& h = S.pendingHits[p];
+        const bool same = h.geomID != RTC_INVALID_GEOMETRY_ID && surfaceOf(h) == S.pendingKey[p].surface &&
+                          std::fabs(S.pendingTHit[p] - S.pendingT[p]) <= 0.1f * S.pendingT[p];
+        if (same) S.pendingSlot[p] = slots++;
+        S.cellSlot[S.pendingKey[p]] = S.pendingSlot[p];
+    }
+    S.cellValues.resize(size_t(slots) * size_t(C));
+}
+
+// Shades, as one batch, the given samples on their own (their values into
+// S.values) and the cells resolved this round (into their slots).
+void Renderer::Impl::Frame::shadeCells(TileScratch& S, const std::vector<uint32_t>& lone) {
+    S.shadeRx.clear(), S.shadeRy.clear(), S.shadeT.clear(), S.shadeHits.clear(), S.shadeDst.clear();
+    for (uint32_t i : lone) {
+        S.shadeRx.push_back(S.rx[i]), S.shadeRy.push_back(S.ry[i]), S.shadeT.push_back(S.tHit[i]);
+        S.shadeHits.push_back(S.hits[i]);
+        S.shadeDst.push_back(&S.values[size_t(i) * size_t(C)]);
+    }
+    for (size_t p = 0; p < S.pendingKey.size(); ++p)
+        if (S.pendingSlot[p] >= 0) {
+            S.shadeRx.push_back(S.pendingRx[p]), S.shadeRy.push_back(S.pendingRy[p]);
+            S.shadeT.push_back(S.pendingTHit[p]), S.shadeHits.push_back(S.pendingHits[p]);
+            S.shadeDst.push_back(&S.cellValues[size_t(S.pendingSlot[p]) * size_t(C)]);
+        }
+    const size_t na = S.shadeRx.size();
+    if (!na) return;
+    S.shadeList.resize(na);
+    for (size_t k = 0; k < na; ++k) S.shadeList[k] = uint32_t(k);
+    shadeBatch(S, S.shadeList, S.shadeRx, S.shadeRy, S.shadeHits, S.shadeT);
+    shadedPoints += na;
+    fillSampleValues(I.aovs_, S.batch, S.outs, S.shadeList, na, I.missValues, S.pvData, S.pvComps, S.shadeDst);
+}
+
+// Adaptive sampling with shared shading: every cell of each pixel whose samples
+// all took cells of one surface, so the pixel can be splatted cell by cell (its
+// value then does not depend on where its samples fell). A pixel with a cell
+// whose centre meets another surface is no longer uniform.
+void Renderer::Impl::Frame::completeCells(TileScratch& S, const TileRect& T) {
+    const int tw = T.px1 - T.px0, th = T.py1 - T.py0;
+    S.pendingKey.clear(), S.pendingRx.clear(), S.pendingRy.clear(), S.pendingT.clear();
+    S.pixelCode.clear();
+    for (int y = 0; y < th; ++y)
+        for (int x = 0; x < tw; ++x) {
+            const size_t p = size_t(y) * size_t(tw) + size_t(x);
+            if (!S.pixelUniform[p] || S.pixelComplete[p] || S.pixelSurface[p] == kNoSurface) continue;
+            S.pixelComplete[p] = 1;  // (undone below if a cell fails)
+            const int n = S.pixelCells[p];
+            const TileScratch::CellKey base = cellKey(S.pixelSurface[p], int(p), 0, 0);
+            for (int cy = 0; cy < n; ++cy)
+                for (int cx = 0; cx < n; ++cx) {
+                    TileScratch::CellKey key = base;
+                    key.cell |= uint32_t(cy << 4) | uint32_t(cx);
+                    const int32_t c = cellCode(S, key, T.px0 + x, T.py0 + y, cx, cy, n, S.pixelDepth[p]);
+                    if (c == -1) S.pixelUniform[p] = 0;
+                    if (c <= -2) S.pixelCode.push_back({uint32_t(p), c});
+                }
+        }
+    resolveCells(S);
+    for (const auto& [p, c] : S.pixelCode)
+        if (S.pendingSlot[size_t(-2 - c)] < 0) S.pixelUniform[p] = 0;
+    shadeCells(S, {});
+}
+
+// Builds and shades one batch: the hits list[k] of the given raster positions;
+// leaves S.batch, S.outs (transparent surfaces composited over what lies behind
+// them) and the primitive-variable AOVs' data.
+void Renderer::Impl::Frame::shadeBatch(TileScratch& S, const std::vector<uint32_t>& list, const std::vector<float>& rx,
+                                       const std::vector<float>& ry, const std::vector<RTCHit>& hits,
+                                       const std::vector<float>& tHit) {
     ShadingBatch& batch = S.batch;
     ShadingOutputs& outs = S.outs;
     outs.aovs.clear();
-    buildBatch(I.scene, I.primvarNames, S.stage->globalsUsed() | I.aovGlobals, es, I.camera, S.hitSample,
-               CameraRays{I.camera, S.rx, S.ry}, S.hits, S.tHit, batch);
+    buildBatch(I.scene, I.primvarNames, S.stage->globalsUsed() | I.aovGlobals, es, I.camera, list,
+               CameraRays{I.camera, rx, ry}, hits, tHit, batch);
     for (size_t k = 0; k < batch.count; ++k) {
         // random(): from the sample's raster position, itself a function of
         // (seed, frame, pixel, sample).
         uint32_t bx, by;
-        std::memcpy(&bx, &S.rx[S.hitSample[k]], 4);
-        std::memcpy(&by, &S.ry[S.hitSample[k]], 4);
+        std::memcpy(&bx, &rx[list[k]], 4);
+        std::memcpy(&by, &ry[list[k]], 4);
         batch.sampleKey[k] = SampleKey::sampleHash(bx * 0x9e3779b1u ^ by, uint32_t(frameHash));
     }
     if (batch.count) S.stage->shade(ctx, batch, outs);
@@ -1120,19 +1420,6 @@ void Renderer::Impl::Frame::shadeSamples(TileScratch& S, TileRect& T) {
     for (size_t ai = 0; ai < I.aovs_.aovs.size(); ++ai)
         if (I.aovs_.aovs[ai].source == AovSource::Primvar)
             S.pvComps[ai] = batch.primvar(I.aovs_.aovs[ai].name, S.pvData[ai]);
-    // One sample per pixel with a box filter: the samples are the pixels, so their
-    // values go straight into the image. Otherwise into the tile's sample buffer.
-    T.direct = I.boxFastPath && spp == 1 && !T.refining;
-    const bool direct = T.direct;
-    S.dst.resize(ns);
-    if (direct) {
-        for (size_t i = 0; i < ns; ++i)
-            S.dst[i] = &image[(size_t(int(S.ry[i]) - crop.y0) * size_t(W) + size_t(int(S.rx[i]) - crop.x0)) * size_t(C)];
-    } else {
-        S.values.resize(ns * size_t(C));
-        for (size_t i = 0; i < ns; ++i) S.dst[i] = &S.values[i * size_t(C)];
-    }
-    fillSampleValues(I.aovs_, batch, outs, S.hitSample, ns, I.missValues, S.pvData, S.pvComps, S.dst);
 }
 
 // The samples' filtered AOVs into the image (box fast path) or splatted with the
@@ -1156,9 +1443,17 @@ void Renderer::Impl::Frame::reconstruct(TileScratch& S, const TileRect& T) {
         const bool allFiltered = I.filterMap.size() == size_t(C);  // then the map is 0..C-1
         const bool counted = I.adaptive || T.refined;  // pixels took different counts
         if (counted) splatOrder(S, T);
+        if (splatCells) S.pixelSplatted.assign(S.pixelUniform.size(), 0);
         for (size_t j = 0; j < ns; ++j) {
             const size_t i = counted ? S.order[j] : j;
             const int opx = int(S.rx[i]), opy = int(S.ry[i]);
+            if (splatCells) {
+                const size_t p = size_t(opy - py0) * size_t(px1 - px0) + size_t(opx - px0);
+                if (S.pixelUniform[p]) {
+                    if (!S.pixelSplatted[p]) splatPixelCells(S, T, p, opx, opy);
+                    continue;
+                }
+            }
             if (counted) inv = 1.f / float(S.taken[size_t(opy - py0) * size_t(px1 - px0) + size_t(opx - px0)]);
             float* img = &image[(size_t(opy - crop.y0) * size_t(W) + size_t(opx - crop.x0)) * size_t(C)];
             const float* val = &S.values[i * size_t(C)];
@@ -1173,9 +1468,17 @@ void Renderer::Impl::Frame::reconstruct(TileScratch& S, const TileRect& T) {
         std::fill(acc, acc + size_t(padded) * size_t(padded) * size_t(stride), 0.f);
         // Splat in (y, x, sample) order, whatever order the packets took.
         splatOrder(S, T);
+        if (splatCells) S.pixelSplatted.assign(S.pixelUniform.size(), 0);
         for (size_t j = 0; j < ns; ++j) {
             const size_t i = S.order[j];
             const float sx = S.rx[i], sy = S.ry[i];
+            if (splatCells) {
+                const size_t p = size_t(int(sy) - py0) * size_t(px1 - px0) + size_t(int(sx) - px0);
+                if (S.pixelUniform[p]) {
+                    if (!S.pixelSplatted[p]) splatPixelCells(S, T, p, int(sx), int(sy), acc, ax0, ay0);
+                    continue;
+                }
+            }
             const float* val = &S.values[i * size_t(C)];
             int ix0 = std::max(int(std::ceil(sx - 0.5f - frx)), ax0);
             int ix1 = std::min(int(std::floor(sx - 0.5f + frx)), ax0 + padded - 1);
@@ -1205,6 +1508,59 @@ void Renderer::Impl::Frame::reconstruct(TileScratch& S, const TileRect& T) {
                 }
         }
     }
+}
+
+// A pixel wholly on one surface's shading cells (adaptive sampling with shared
+// shading), in place of its samples: each cell weighs its area under the filter
+// (times the strata, as a full pixel's samples weigh), so the pixel's value does not
+// depend on where its samples fell. On the box fast path, the mean of its cells;
+// else into the accumulator `acc` whose corner is pixel (ax0, ay0). Its background
+// (every sample missed) is one constant over the pixel.
+void Renderer::Impl::Frame::splatPixelCells(TileScratch& S, const TileRect& T, size_t p, int x, int y, float* acc,
+                                            int ax0, int ay0) {
+    S.pixelSplatted[p] = 1;
+    const bool background = S.pixelSurface[p] == kNoSurface;
+    const int n = background ? 1 : S.pixelCells[p];
+    const float inv = 1.f / float(n);
+    for (int cy = 0; cy < n; ++cy)
+        for (int cx = 0; cx < n; ++cx) {
+            const float* val = I.missValues.data();
+            if (!background) {
+                const TileScratch::CellKey key = cellKey(S.pixelSurface[p], int(p), cx, cy);
+                val = &S.cellValues[size_t(S.cellSlot.at(key)) * size_t(C)];
+            }
+            if (!acc) {  // box fast path
+                float* img = &image[(size_t(y - crop.y0) * size_t(W) + size_t(x - crop.x0)) * size_t(C)];
+                const float w = inv * inv;
+                for (const auto& fm : I.filterMap) img[fm.first] += val[fm.first] * w;
+                continue;
+            }
+            const float x0 = float(x) + float(cx) * inv, x1 = x0 + inv;
+            const float y0 = float(y) + float(cy) * inv, y1 = y0 + inv;
+            const int ix0 = std::max(int(std::ceil(x0 - 0.5f - frx)), ax0);
+            const int ix1 = std::min(int(std::floor(x1 - 0.5f + frx)), ax0 + padded - 1);
+            const int iy0 = std::max(int(std::ceil(y0 - 0.5f - fry)), ay0);
+            const int iy1 = std::min(int(std::floor(y1 - 0.5f + fry)), ay0 + padded - 1);
+            float wx[64];
+            if (ix1 - ix0 >= 64) continue;  // (never: cells are splatted for filters narrower than 60 pixels)
+            for (int px = ix0; px <= ix1; ++px) {
+                const float cxp = float(px) + 0.5f;
+                wx[px - ix0] = I.filter.areaX(x0 - cxp, x1 - cxp);
+            }
+            for (int py = iy0; py <= iy1; ++py) {
+                const float c = float(py) + 0.5f;
+                const float wy = float(spp) * I.filter.areaY(y0 - c, y1 - c);
+                if (wy == 0) continue;
+                for (int px = ix0; px <= ix1; ++px) {
+                    const float w = wy * wx[px - ix0];
+                    if (w == 0) continue;
+                    float* a = &acc[(size_t(py - ay0) * size_t(padded) + size_t(px - ax0)) * size_t(stride)];
+                    for (const auto& [src, dst] : I.filterMap) a[dst] += w * val[src];
+                    a[CF] += w;
+                }
+            }
+        }
+    (void)T;
 }
 
 // Min and Nearest AOVs (depth, ids) from the pixel's own samples.
@@ -1347,6 +1703,22 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
         for (const scene::Mesh& m : I.scene.meshes)
             tracer.anySeeThrough = tracer.anySeeThrough || tracer.letsLightThrough(m);
         tracer.maxDepth = I.scene.options.traceMaxDepth;
+        // Shared shading where ShadingRate was given (opaque surfaces, more than
+        // one sample a pixel): cells of about ShadingRate pixels, at most 16 x 16.
+        F.cellsPerSide.assign(I.scene.attributes.size(), 0);
+        if (F.spp > 1 && !I.scene.options.everySampleShaded)
+            for (size_t a = 0; a < I.scene.attributes.size(); ++a) {
+                const scene::Attributes& at = I.scene.attributes[a];
+                if (!at.shadingRateGiven || tracer.seeThrough[a]) continue;
+                const double rate = std::isfinite(at.shadingRate) ? std::max(1.0 / 256, double(at.shadingRate)) : 1.0;
+                F.cellsPerSide[a] = uint8_t(std::clamp(std::lround(1 / std::sqrt(rate)), 1L, 16L));
+                F.sharing = true;
+            }
+        for (const scene::Mesh& m : I.scene.meshes)
+            if (m.findPrimvar("Os")) F.seeThroughMeshes.insert(&m);
+        for (const AovSpec& a : aovs_.aovs) F.geometricAovs = F.geometricAovs || !isShadingAov(a.source);
+        F.splatCells = F.sharing && I.adaptive &&
+                       (I.boxFastPath || (I.filter.separable() && I.filter.radiusX() < 30 && I.filter.radiusY() < 30));
     }
     // Option "limits" "float frameseconds": past it, shader runs stop and no more
     // tiles start; the frame fails.
@@ -1380,7 +1752,8 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     if (slScene) shaderFiles_ = slScene->library->filesRead();
     if (I.settings.cancel && I.settings.cancel->load()) return {};
     stats.renderMs = std::chrono::duration<double, std::milli>(t2 - t1).count();
-    stats.primaryRays = F.primary;
+    stats.primaryRays = F.primary + F.cellRays;
+    stats.shadedPoints = F.sharing ? F.shadedPoints.load() : F.hitCount.load();
     const double sampled = double(crop.width()) * double(crop.height());
     stats.samplesPerPixel = sampled > 0 ? double(F.primary) / sampled : 0;
     stats.minPixelSamples = I.adaptive ? F.fewestSamples.load() : F.spp;

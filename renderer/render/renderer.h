@@ -48,6 +48,9 @@ struct RenderStats {
     int minPixelSamples = 0, maxPixelSamples = 0;
     // Pixels that took footprint samples (one sample per pixel elsewhere).
     uint64_t footprintPixels = 0;
+    // Points shaded for the camera: the hits, or fewer where samples share shading
+    // (ShadingRate given; centre rays of the shading cells count as primary rays).
+    uint64_t shadedPoints = 0;
     strokes::StrokeStats strokes;
 };
 

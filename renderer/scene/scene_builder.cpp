@@ -424,8 +424,15 @@ void SceneBuilder::hider(const Loc& loc, const std::string& type, const ParamLis
         if (!(t > 0 && std::isfinite(t))) sceneError(loc, "Hider: \"footprintdepth\" must be a positive number");
         scene_.options.footprintDepth = t;
     }
+    if (const float e = p.getFloat("samplesshade", NAN); !std::isnan(e)) {
+        if (e != 0 && e != 1) sceneError(loc, "Hider: \"samplesshade\" must be 0 or 1");
+        scene_.options.everySampleShaded = e == 1;
+    }
 }
-void SceneBuilder::shadingRate(const Loc&, float rate) { mutAttrs().shadingRate = rate; }
+void SceneBuilder::shadingRate(const Loc&, float rate) {
+    mutAttrs().shadingRate = rate;
+    mutAttrs().shadingRateGiven = true;
+}
 void SceneBuilder::depthOfField(const Loc& loc, float fstop, float, float) {
     if (std::isfinite(fstop)) diag_.warning(loc, "DepthOfField: depth of field is not rendered; pinhole camera used");
 }

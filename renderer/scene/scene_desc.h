@@ -147,6 +147,10 @@ struct Attributes {
     std::vector<uint32_t> lights;  // indices into SceneDesc::lights that illuminate
     std::string identifier;        // Attribute "identifier" "name"
     float shadingRate = 1;
+    // ShadingRate was given: with more than one sample per pixel, samples of a pixel
+    // on this surface share shading in cells of about ShadingRate pixels (REYES's
+    // micropolygons; docs/rib.md "ShadingRate"). Otherwise every sample is shaded.
+    bool shadingRateGiven = false;
     // Every other Attribute "group" "name" value, by "group:name" (user, visibility, ...).
     std::map<std::string, rib::Param> extra;
     std::vector<StrokeLayer> strokes;  // Attribute "strokes": empty = no streamlines
@@ -328,6 +332,9 @@ struct Options {
     // cannot be the pixel's average where the footprint is that far from linear.
     int footprintSamples = 6;
     float footprintDepth = 0.02f;
+    // Hider "hidden" "int samplesshade" [1]: every sample shaded, whatever ShadingRate
+    // says (0, the default: an explicit ShadingRate shares shading within a pixel).
+    bool everySampleShaded = false;
     PeninkOptions penink;
     StrokeOptions strokes;
 };

@@ -101,6 +101,27 @@ TEST(Filters, TablesMatchTheFilter) {
     EXPECT_FALSE(render::PixelFilter("catmull-rom", 4, 4).separable());
 }
 
+// The running-integral tables (shading cells splatted by area): analytic for box
+// and triangle, and the midpoint rule of the weights for the others.
+TEST(Filters, AreasAreIntegralsOfTheWeights) {
+    const render::PixelFilter box("box", 1, 1), tri("triangle", 2, 2);
+    EXPECT_NEAR(box.areaX(-0.5f, 0.5f), 1, 1e-5);
+    EXPECT_NEAR(box.areaX(-3, 0.25f), 0.75, 1e-4);
+    EXPECT_NEAR(tri.areaX(-1, 1), 1, 1e-5);
+    EXPECT_NEAR(tri.areaY(0, 1), 0.5, 1e-5);
+    EXPECT_NEAR(tri.areaX(0.5f, 2), 0.125, 1e-5);
+    for (const char* name : {"gaussian", "mitchell", "sinc"}) {
+        const render::PixelFilter f(name, 3, 2.5f);
+        for (float a = -1.7f; a < 1.6f; a += 0.29f) {
+            const float b = a + 0.37f;
+            double sum = 0;
+            for (int k = 0; k < 1000; ++k) sum += f.weightX(a + (b - a) * (float(k) + 0.5f) / 1000) * (b - a) / 1000;
+            EXPECT_NEAR(f.areaX(a, b), sum, 1e-4) << name << " " << a;
+            EXPECT_NEAR(f.areaY(a, b), -f.areaY(b, a), 1e-7);
+        }
+    }
+}
+
 // A constant colour stays constant through every filter: the weights are normalized.
 TEST(Filters, ConstantImageStaysConstant) {
     for (const char* name : {"box", "triangle", "gaussian", "catmull-rom", "mitchell", "sinc"}) {
@@ -810,6 +831,63 @@ TEST(AdaptiveSampling, FlatFramesTakeTheMinimum) {
     EXPECT_EQ(st.maxPixelSamples, 5);
     const auto full = renderRib("PixelSamples 8 8\n" + body);
     for (size_t i = 0; i < full[0].pixels.size(); ++i) ASSERT_NEAR(fewer[0].pixels[i], full[0].pixels[i], 1e-6) << i;
+}
+
+// ShadingRate given: the samples of a pixel share shading in cells of about
+// ShadingRate pixels (REYES's micropolygons), each shaded at its centre.
+TEST(SharedShading, CellsShadeOncePerSurfaceAndSamplesKeepTheirGeometry) {
+    const std::string aov = "Display \"x.exr\" \"exr\" \"rgba\"\nDisplay \"+z.exr\" \"exr\" \"z\"\n";
+    render::RenderStats shared, every;
+    const auto a = renderRib(hatchedFrame("PixelSamples 4 4\nShadingRate 0.25\n" + aov), 2, &shared);
+    const auto b = renderRib(hatchedFrame("PixelSamples 4 4\nShadingRate 0.25\nHider \"hidden\" \"int samplesshade\" [1]\n" + aov),
+                             2, &every);
+    EXPECT_EQ(every.shadedPoints, every.hits);
+    EXPECT_EQ(shared.hits, every.hits);
+    // 2 x 2 cells a pixel against 16 samples: about a quarter of the points, plus
+    // the samples shaded on their own along silhouettes.
+    EXPECT_LT(double(shared.shadedPoints), 0.3 * double(every.shadedPoints)) << shared.shadedPoints;
+    // The centre rays of the cells count as primary rays.
+    EXPECT_GT(shared.primaryRays, every.primaryRays);
+    EXPECT_DOUBLE_EQ(shared.samplesPerPixel, 16);
+    // The picture is the same but for where a hard line crosses a cell.
+    EXPECT_LT(output::meanAbsRgbDifference(a[0], b[0]), 0.03);
+    // Depth is each sample's own: the same bits as with every sample shaded.
+    ASSERT_EQ(a.size(), 2u);
+    EXPECT_TRUE(a[1].pixels == b[1].pixels);
+    // A constant-coloured surface: shading once a cell changes nothing.
+    const std::string flat = "Format 48 32 1\nPixelSamples 4 4\nPixelFilter \"gaussian\" 2 2\nProjection \"perspective\" \"fov\" [30]\n"
+                             "Translate 0 0 4\nWorldBegin\nSurface \"constant\"\nColor [0.3 0.5 0.7]\nShadingRate 1\n"
+                             "Sphere 1 -1 1 360\nWorldEnd\n";
+    render::RenderStats fs;
+    const auto c = renderRib(flat, 2, &fs), d = renderRib("Hider \"hidden\" \"int samplesshade\" [1]\n" + flat);
+    EXPECT_LT(double(fs.shadedPoints), 0.1 * double(fs.hits));
+    for (size_t i = 0; i < c[0].pixels.size(); ++i) ASSERT_NEAR(c[0].pixels[i], d[0].pixels[i], 1e-6) << i;
+}
+
+TEST(SharedShading, SameBitsForAnyThreadCountAndAdaptiveMatchesTheReference) {
+    const std::string rib = hatchedFrame("PixelSamples 8 8\nPixelVariance 0.0005\nShadingRate 0.25\n");
+    render::RenderStats st;
+    const auto a = renderRib(rib, 1, &st), b = renderRib(rib, 2);
+    EXPECT_TRUE(a[0].pixels == b[0].pixels);
+    const std::string full = hatchedFrame("PixelSamples 8 8\nShadingRate 0.25\n");
+    const auto c = renderRib(full, 1), d = renderRib(full, 2);
+    EXPECT_TRUE(c[0].pixels == d[0].pixels);
+    // Pixels wholly on one surface's cells are splatted cell by cell, by area under
+    // the filter: at a fraction of the samples, the error against a 16x16 render
+    // (cells shared alike) is below that of every 8x8 sample.
+    const auto reference = renderRib(hatchedFrame("PixelSamples 16 16\nShadingRate 0.25\n"));
+    const double eAdaptive = output::meanAbsRgbDifference(a[0], reference[0]);
+    const double eFull = output::meanAbsRgbDifference(c[0], reference[0]);
+    EXPECT_LT(st.samplesPerPixel, 20);
+    EXPECT_LT(eAdaptive, eFull) << eAdaptive << " against " << eFull;
+    EXPECT_LT(eAdaptive, 0.0005);
+}
+
+TEST(SharedShading, BadHiderValue) {
+    using inkray::testing::buildScene;
+    using inkray::testing::errorOf;
+    EXPECT_EQ(errorOf([] { buildScene("Hider \"hidden\" \"int samplesshade\" [2]\nWorldBegin\nWorldEnd\n"); }),
+              "test.rib:1:1: error: Hider: \"samplesshade\" must be 0 or 1");
 }
 
 TEST(AdaptiveSampling, BadValuesAreErrors) {
