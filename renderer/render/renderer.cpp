@@ -790,6 +790,7 @@ struct Renderer::Impl::Frame {
     // reconstruction, own-sample AOVs); then the tiles are merged.
     void sampleTile(TileScratch& S, int ti);
     void tileRect(TileRect& T);
+    void clearTileImage(const TileRect& T);
     void placeSamples(TileScratch& S, TileRect& T);
     void sampleAdaptively(TileScratch& S, TileRect& T);
     void markFootprints(TileScratch& S, TileRect& T);
@@ -872,17 +873,22 @@ void Renderer::Impl::Frame::sampleTile(TileScratch& S, int ti) {
         shadeSamples(S, T);
         if (T.refining) refineFootprints(S, T);
     }
+    if (!T.direct) clearTileImage(T);
     reconstruct(S, T);
     ownSampleAovs(S, T);
     reportProgress();
 }
 
-// The tile's pixels, cleared.
+// The tile's pixels.
 void Renderer::Impl::Frame::tileRect(TileRect& T) {
     const int tx = T.ti % tilesX, ty = T.ti / tilesX;
     T.gx0 = (tileX0 + tx) * kTile, T.gy0 = (tileY0 + ty) * kTile;  // grid cell origin
     T.px0 = std::max(T.gx0, crop.x0), T.py0 = std::max(T.gy0, crop.y0);
     T.px1 = std::min(T.gx0 + kTile, crop.x1), T.py1 = std::min(T.gy0 + kTile, crop.y1);
+}
+
+// The tile's pixels of the image, zeroed (a direct tile writes every one instead).
+void Renderer::Impl::Frame::clearTileImage(const TileRect& T) {
     for (int y = T.py0; y < T.py1; ++y) {
         float* row = &image[(size_t(y - crop.y0) * size_t(W) + size_t(T.px0 - crop.x0)) * size_t(C)];
         std::fill(row, row + size_t(T.px1 - T.px0) * size_t(C), 0.f);
