@@ -843,6 +843,8 @@ struct Renderer::Impl::Frame {
     // Under adaptive sampling, pixels wholly on one surface's cells are splatted
     // cell by cell (a separable filter or the box fast path).
     bool splatCells = false;
+    int cellReach = 0;                                    // pixels a cell's splat reaches either way
+    std::vector<std::vector<float>> cellWeightX, cellWeightY;  // by cells per side (splatPixelCells)
     bool geometricAovs = false;  // some AOV is the sample's own geometry (Z, N, ...)
     std::set<const scene::Mesh*> seeThroughMeshes;
     std::atomic<int> fewestSamples{1 << 30}, mostSamples{0};
@@ -1541,24 +1543,18 @@ void Renderer::Impl::Frame::splatPixelCells(TileScratch& S, const TileRect& T, s
                 for (const auto& fm : I.filterMap) img[fm.first] += val[fm.first] * w;
                 continue;
             }
-            const float x0 = float(x) + float(cx) * inv, x1 = x0 + inv;
-            const float y0 = float(y) + float(cy) * inv, y1 = y0 + inv;
-            const int ix0 = std::max(int(std::ceil(x0 - 0.5f - frx)), ax0);
-            const int ix1 = std::min(int(std::floor(x1 - 0.5f + frx)), ax0 + padded - 1);
-            const int iy0 = std::max(int(std::ceil(y0 - 0.5f - fry)), ay0);
-            const int iy1 = std::min(int(std::floor(y1 - 0.5f + fry)), ay0 + padded - 1);
-            float wx[64];
-            if (ix1 - ix0 >= 64) continue;  // (never: cells are splatted for filters narrower than 60 pixels)
-            for (int px = ix0; px <= ix1; ++px) {
-                const float cxp = float(px) + 0.5f;
-                wx[px - ix0] = I.filter.areaX(x0 - cxp, x1 - cxp);
-            }
+            // Weights from the frame's tables: a cell's area under the filter of each
+            // pixel within reach depends only on the pixel's offset.
+            const int D = cellReach;
+            const float* wx = &cellWeightX[size_t(n)][size_t(cx) * size_t(2 * D + 1)];
+            const float* wy = &cellWeightY[size_t(n)][size_t(cy) * size_t(2 * D + 1)];
+            const int ix0 = std::max(x - D, ax0), ix1 = std::min(x + D, ax0 + padded - 1);
+            const int iy0 = std::max(y - D, ay0), iy1 = std::min(y + D, ay0 + padded - 1);
             for (int py = iy0; py <= iy1; ++py) {
-                const float c = float(py) + 0.5f;
-                const float wy = float(spp) * I.filter.areaY(y0 - c, y1 - c);
-                if (wy == 0) continue;
+                const float wyp = wy[py - y + D];
+                if (wyp == 0) continue;
                 for (int px = ix0; px <= ix1; ++px) {
-                    const float w = wy * wx[px - ix0];
+                    const float w = wyp * wx[px - x + D];
                     if (w == 0) continue;
                     float* a = &acc[(size_t(py - ay0) * size_t(padded) + size_t(px - ax0)) * size_t(stride)];
                     for (const auto& [src, dst] : I.filterMap) a[dst] += w * val[src];
@@ -1725,6 +1721,24 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
         for (const AovSpec& a : aovs_.aovs) F.geometricAovs = F.geometricAovs || !isShadingAov(a.source);
         F.splatCells = F.sharing && I.adaptive &&
                        (I.boxFastPath || (I.filter.separable() && I.filter.radiusX() < 30 && I.filter.radiusY() < 30));
+        if (F.splatCells && !I.boxFastPath) {
+            // Per cells-per-side n, cell c and pixel offset d (-reach..reach): the
+            // cell's area under the filter of the pixel d away (y times the strata,
+            // as a pixel's samples weigh).
+            const int D = F.cellReach = int(std::ceil(std::max(I.filter.radiusX(), I.filter.radiusY()))) + 1;
+            F.cellWeightX.assign(17, {}), F.cellWeightY.assign(17, {});
+            for (int n = 1; n <= 16; ++n) {
+                F.cellWeightX[size_t(n)].resize(size_t(n) * size_t(2 * D + 1));
+                F.cellWeightY[size_t(n)].resize(size_t(n) * size_t(2 * D + 1));
+                for (int c = 0; c < n; ++c)
+                    for (int d = -D; d <= D; ++d) {
+                        const float a = float(c) / float(n) - float(d) - 0.5f, b = float(c + 1) / float(n) - float(d) - 0.5f;
+                        const size_t at = size_t(c) * size_t(2 * D + 1) + size_t(d + D);
+                        F.cellWeightX[size_t(n)][at] = I.filter.areaX(a, b);
+                        F.cellWeightY[size_t(n)][at] = float(F.spp) * I.filter.areaY(a, b);
+                    }
+            }
+        }
     }
     // Option "limits" "float frameseconds": past it, shader runs stop and no more
     // tiles start; the frame fails.
