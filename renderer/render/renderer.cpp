@@ -919,7 +919,7 @@ void Renderer::Impl::Frame::placeSamples(TileScratch& S, TileRect& T) {
                     for (int y = by; y < by + bh; ++y)
                         for (int x = bx; x < bx + bw; ++x, ++i) {
                             const uint32_t h =
-                                SampleKey::sampleHash(SampleKey::pixelKey(frameHash, x, y), uint32_t(s));
+                                jitter ? SampleKey::sampleHash(SampleKey::pixelKey(frameHash, x, y), uint32_t(s)) : 0;
                             S.rx[i] = stratumPosition(x, sx, invXs, jitter ? uniformHigh(h) : 0.5f);
                             S.ry[i] = stratumPosition(y, sy, invYs, jitter ? uniformLow(h) : 0.5f);
                             S.sampleIndex[i] = uint16_t(s);
