@@ -5,6 +5,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <climits>
 #include <cstring>
 #include <atomic>
 #include <chrono>
@@ -13,7 +14,6 @@
 #include <mutex>
 #include <set>
 #include <thread>
-#include <unordered_map>
 
 #include "accel/embree_scene.h"
 #include "render/camera.h"
@@ -736,21 +736,40 @@ struct TileScratch {
     std::unique_ptr<shading::ShadingStage> stage;
     std::vector<uint32_t> layerWhich;  // transparent hits and the rays behind them
     std::vector<float> layerRays, layerRgb, layerAlpha;
-    // Shared shading (an explicit ShadingRate): the tile's shading cells so far, by
-    // (surface, pixel, cell), each its slot in cellValues (C floats), or -1 where the
-    // cell's centre ray met another surface (its samples are shaded one by one).
-    struct CellKey {
-        uint64_t surface;  // instance and geometry ids
-        uint32_t cell;     // pixel in the tile, cell row and column
-        bool operator==(const CellKey& o) const { return surface == o.surface && cell == o.cell; }
-    };
-    struct CellHash {
-        size_t operator()(const CellKey& k) const { return size_t(mix64(k.surface * 0x9e3779b97f4a7c15ull ^ k.cell)); }
-    };
-    std::unordered_map<CellKey, int32_t, CellHash> cellSlot;
+    // Shared shading (an explicit ShadingRate): the tile's shading cells so far. Per
+    // pixel of the tile, a short list of the surfaces met there, each with a block of
+    // n x n codes: the cell's slot in cellValues (C floats), -1 where its centre ray
+    // met another surface (its samples are shaded one by one), -2 - k while pending
+    // (k-th cell first met this round), kUnseen before.
+    struct CellTable {
+        static constexpr int32_t kUnseen = INT32_MIN;
+        struct Block {
+            uint64_t surface;  // instance and geometry ids
+            uint32_t next;     // the pixel's next block, or ~0u
+            uint32_t offset;   // of its codes
+        };
+        std::vector<uint32_t> head;  // per pixel: its first block, or ~0u
+        std::vector<Block> blocks;
+        std::vector<int32_t> codes;
+        void reset(size_t pixels) { head.assign(pixels, ~0u), blocks.clear(), codes.clear(); }
+        // The index in codes of cell (cx, cy) of `surface` in pixel p (a surface has
+        // the same n cells per side wherever it is met); a new block is unseen.
+        uint32_t at(uint64_t surface, size_t p, int n, int cx, int cy) {
+            uint32_t b = head[p];
+            while (b != ~0u && blocks[b].surface != surface) b = blocks[b].next;
+            if (b == ~0u) {
+                b = uint32_t(blocks.size());
+                blocks.push_back({surface, head[p], uint32_t(codes.size())});
+                head[p] = b;
+                codes.resize(codes.size() + size_t(n) * size_t(n), kUnseen);
+            }
+            return blocks[b].offset + uint32_t(cy * n + cx);
+        }
+    } cells;
     std::vector<float> cellValues;
     std::vector<int32_t> hitCell;                  // per hit of the round: slot, -1, or -2 - pending
-    std::vector<CellKey> pendingKey;               // cells first met this round
+    std::vector<uint32_t> pendingCode;             // cells first met this round: their codes' indices
+    std::vector<uint64_t> pendingSurface;          // and surfaces
     std::vector<float> pendingRx, pendingRy, pendingT, pendingRays, pendingTHit;
     std::vector<RTCHit> pendingHits;
     std::vector<int32_t> pendingSlot;
@@ -799,7 +818,7 @@ struct Renderer::Impl::Frame {
     void traceCameraRays(TileScratch& S, const TileRect& T);
     void shadeSamples(TileScratch& S, TileRect& T);
     void shadeSharedSamples(TileScratch& S, TileRect& T);
-    int32_t cellCode(TileScratch& S, const TileScratch::CellKey& key, int x, int y, int cx, int cy, int n,
+    int32_t cellCode(TileScratch& S, uint64_t surface, size_t p, int x, int y, int cx, int cy, int n,
                      float tExpect) const;
     void resolveCells(TileScratch& S);
     void shadeCells(TileScratch& S, const std::vector<uint32_t>& lone);
@@ -807,13 +826,6 @@ struct Renderer::Impl::Frame {
     void splatPixelCells(TileScratch& S, const TileRect& T, size_t p, int x, int y, float* acc = nullptr, int ax0 = 0,
                          int ay0 = 0);
     static uint64_t surfaceOf(const RTCHit& h) { return (uint64_t(h.instID[0]) << 32) | h.geomID; }
-    static TileScratch::CellKey cellKey(uint64_t surface, int pixel, int cx, int cy) {
-        static_assert(kTile * kTile <= 256, "the pixel's index in the tile has 8 bits of the cell key");
-        return {surface, (uint32_t(pixel) << 8) | uint32_t(cy << 4) | uint32_t(cx)};
-    }
-    static TileScratch::CellKey cellKey(const RTCHit& h, int pixel, int cx, int cy) {
-        return cellKey(surfaceOf(h), pixel, cx, cy);
-    }
     static constexpr uint64_t kNoSurface = ~uint64_t(0);
     void shadeBatch(TileScratch& S, const std::vector<uint32_t>& list, const std::vector<float>& rx,
                     const std::vector<float>& ry, const std::vector<RTCHit>& hits, const std::vector<float>& tHit);
@@ -862,7 +874,7 @@ void Renderer::Impl::Frame::sampleTile(TileScratch& S, int ti) {
     }
     if (I.settings.cancel && I.settings.cancel->load(std::memory_order_relaxed)) return;
     if (!S.stage) S.stage = makeStage();
-    if (sharing) S.cellSlot.clear(), S.cellValues.clear();
+    if (sharing) S.cells.reset(size_t(kTile) * size_t(kTile)), S.cellValues.clear();
     TileRect T;
     T.ti = ti;
     tileRect(T);
@@ -1235,7 +1247,8 @@ void Renderer::Impl::Frame::shadeSamples(TileScratch& S, TileRect& T) {
 void Renderer::Impl::Frame::shadeSharedSamples(TileScratch& S, TileRect& T) {
     const size_t ns = T.ns;
     const int tw = T.px1 - T.px0;
-    S.hitCell.clear(), S.pendingKey.clear(), S.pendingRx.clear(), S.pendingRy.clear(), S.pendingT.clear();
+    S.hitCell.clear(), S.pendingCode.clear(), S.pendingSurface.clear(), S.pendingRx.clear(), S.pendingRy.clear();
+    S.pendingT.clear();
     for (uint32_t i : S.hitSample) {
         const RTCHit& h = S.hits[i];
         const scene::Mesh& m = es.mesh(h.instID[0], h.geomID);
@@ -1247,7 +1260,8 @@ void Renderer::Impl::Frame::shadeSharedSamples(TileScratch& S, TileRect& T) {
         const int x = int(S.rx[i]), y = int(S.ry[i]);
         const int cx = std::min(n - 1, int((S.rx[i] - float(x)) * float(n)));
         const int cy = std::min(n - 1, int((S.ry[i] - float(y)) * float(n)));
-        S.hitCell.push_back(cellCode(S, cellKey(h, (y - T.py0) * tw + (x - T.px0), cx, cy), x, y, cx, cy, n, S.tHit[i]));
+        S.hitCell.push_back(
+            cellCode(S, surfaceOf(h), size_t((y - T.py0) * tw + (x - T.px0)), x, y, cx, cy, n, S.tHit[i]));
     }
     resolveCells(S);
     // What is shaded on its own: samples without a cell.
@@ -1294,22 +1308,24 @@ void Renderer::Impl::Frame::shadeSharedSamples(TileScratch& S, TileRect& T) {
 }
 
 // A cell's slot, -1, or (first met this round) -2 - its index among the pending.
-int32_t Renderer::Impl::Frame::cellCode(TileScratch& S, const TileScratch::CellKey& key, int x, int y, int cx, int cy,
+int32_t Renderer::Impl::Frame::cellCode(TileScratch& S, uint64_t surface, size_t p, int x, int y, int cx, int cy,
                                         int n, float tExpect) const {
-    const auto [it, fresh] = S.cellSlot.try_emplace(key, -2 - int32_t(S.pendingKey.size()));
-    if (fresh) {
-        S.pendingKey.push_back(key);
+    const uint32_t at = S.cells.at(surface, p, n, cx, cy);
+    int32_t& code = S.cells.codes[at];
+    if (code == TileScratch::CellTable::kUnseen) {
+        code = -2 - int32_t(S.pendingCode.size());
+        S.pendingCode.push_back(at), S.pendingSurface.push_back(surface);
         S.pendingRx.push_back(float(x) + (float(cx) + 0.5f) / float(n));
         S.pendingRy.push_back(float(y) + (float(cy) + 0.5f) / float(n));
         S.pendingT.push_back(tExpect);
     }
-    return it->second;
+    return code;
 }
 
 // The pending cells' centre rays: a cell gets a slot where its ray meets the
 // surface of its key near the expected depth (-1 otherwise).
 void Renderer::Impl::Frame::resolveCells(TileScratch& S) {
-    const size_t np = S.pendingKey.size();
+    const size_t np = S.pendingCode.size();
     S.pendingSlot.assign(np, -1);
     if (!np) return;
     int32_t slots = int32_t(S.cellValues.size() / size_t(C));
@@ -1325,10 +1341,10 @@ void Renderer::Impl::Frame::resolveCells(TileScratch& S) {
     cellRays += np;
     for (size_t p = 0; p < np; ++p) {
         const RTCHit& h = S.pendingHits[p];
-        const bool same = h.geomID != RTC_INVALID_GEOMETRY_ID && surfaceOf(h) == S.pendingKey[p].surface &&
+        const bool same = h.geomID != RTC_INVALID_GEOMETRY_ID && surfaceOf(h) == S.pendingSurface[p] &&
                           std::fabs(S.pendingTHit[p] - S.pendingT[p]) <= 0.1f * S.pendingT[p];
         if (same) S.pendingSlot[p] = slots++;
-        S.cellSlot[S.pendingKey[p]] = S.pendingSlot[p];
+        S.cells.codes[S.pendingCode[p]] = S.pendingSlot[p];
     }
     S.cellValues.resize(size_t(slots) * size_t(C));
 }
@@ -1342,7 +1358,7 @@ void Renderer::Impl::Frame::shadeCells(TileScratch& S, const std::vector<uint32_
         S.shadeHits.push_back(S.hits[i]);
         S.shadeDst.push_back(&S.values[size_t(i) * size_t(C)]);
     }
-    for (size_t p = 0; p < S.pendingKey.size(); ++p)
+    for (size_t p = 0; p < S.pendingCode.size(); ++p)
         if (S.pendingSlot[p] >= 0) {
             S.shadeRx.push_back(S.pendingRx[p]), S.shadeRy.push_back(S.pendingRy[p]);
             S.shadeT.push_back(S.pendingTHit[p]), S.shadeHits.push_back(S.pendingHits[p]);
@@ -1363,7 +1379,7 @@ void Renderer::Impl::Frame::shadeCells(TileScratch& S, const std::vector<uint32_
 // whose centre meets another surface is no longer uniform.
 void Renderer::Impl::Frame::completeCells(TileScratch& S, const TileRect& T) {
     const int tw = T.px1 - T.px0, th = T.py1 - T.py0;
-    S.pendingKey.clear(), S.pendingRx.clear(), S.pendingRy.clear(), S.pendingT.clear();
+    S.pendingCode.clear(), S.pendingSurface.clear(), S.pendingRx.clear(), S.pendingRy.clear(), S.pendingT.clear();
     S.pixelCode.clear();
     for (int y = 0; y < th; ++y)
         for (int x = 0; x < tw; ++x) {
@@ -1371,12 +1387,9 @@ void Renderer::Impl::Frame::completeCells(TileScratch& S, const TileRect& T) {
             if (!S.pixelUniform[p] || S.pixelComplete[p] || S.pixelSurface[p] == kNoSurface) continue;
             S.pixelComplete[p] = 1;  // (undone below if a cell fails)
             const int n = S.pixelCells[p];
-            const TileScratch::CellKey base = cellKey(S.pixelSurface[p], int(p), 0, 0);
             for (int cy = 0; cy < n; ++cy)
                 for (int cx = 0; cx < n; ++cx) {
-                    TileScratch::CellKey key = base;
-                    key.cell |= uint32_t(cy << 4) | uint32_t(cx);
-                    const int32_t c = cellCode(S, key, T.px0 + x, T.py0 + y, cx, cy, n, S.pixelDepth[p]);
+                    const int32_t c = cellCode(S, S.pixelSurface[p], p, T.px0 + x, T.py0 + y, cx, cy, n, S.pixelDepth[p]);
                     if (c == -1) S.pixelUniform[p] = 0;
                     if (c <= -2) S.pixelCode.push_back({uint32_t(p), c});
                 }
@@ -1534,8 +1547,7 @@ void Renderer::Impl::Frame::splatPixelCells(TileScratch& S, const TileRect& T, s
         for (int cx = 0; cx < n; ++cx) {
             const float* val = I.missValues.data();
             if (!background) {
-                const TileScratch::CellKey key = cellKey(S.pixelSurface[p], int(p), cx, cy);
-                val = &S.cellValues[size_t(S.cellSlot.at(key)) * size_t(C)];
+                val = &S.cellValues[size_t(S.cells.codes[S.cells.at(S.pixelSurface[p], p, n, cx, cy)]) * size_t(C)];
             }
             if (!acc) {  // box fast path
                 float* img = &image[(size_t(y - crop.y0) * size_t(W) + size_t(x - crop.x0)) * size_t(C)];
@@ -1713,7 +1725,11 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
                 const scene::Attributes& at = I.scene.attributes[a];
                 if (!at.shadingRateGiven || tracer.seeThrough[a]) continue;
                 const double rate = std::isfinite(at.shadingRate) ? std::max(1.0 / 256, double(at.shadingRate)) : 1.0;
-                F.cellsPerSide[a] = uint8_t(std::clamp(std::lround(1 / std::sqrt(rate)), 1L, 16L));
+                const long n = std::clamp(std::lround(1 / std::sqrt(rate)), 1L, 16L);
+                // Fewer than two samples a cell share nothing: shading them one by one
+                // costs less than the cells' centre rays.
+                if (F.spp < 2 * n * n) continue;
+                F.cellsPerSide[a] = uint8_t(n);
                 F.sharing = true;
             }
         for (const scene::Mesh& m : I.scene.meshes)

@@ -862,6 +862,10 @@ TEST(SharedShading, CellsShadeOncePerSurfaceAndSamplesKeepTheirGeometry) {
     const auto c = renderRib(flat, 2, &fs), d = renderRib("Hider \"hidden\" \"int samplesshade\" [1]\n" + flat);
     EXPECT_LT(double(fs.shadedPoints), 0.1 * double(fs.hits));
     for (size_t i = 0; i < c[0].pixels.size(); ++i) ASSERT_NEAR(c[0].pixels[i], d[0].pixels[i], 1e-6) << i;
+    // A cell a sample (2 x 2 samples, 2 x 2 cells) shares nothing: every sample is shaded.
+    render::RenderStats few;
+    renderRib(hatchedFrame("PixelSamples 2 2\nShadingRate 0.25\n"), 2, &few);
+    EXPECT_EQ(few.shadedPoints, few.hits);
 }
 
 TEST(SharedShading, SameBitsForAnyThreadCountAndAdaptiveMatchesTheReference) {
