@@ -2,6 +2,8 @@
 
 #include <tbb/parallel_for.h>
 
+#include "util/spin_team.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -34,9 +36,10 @@ struct Ring {
 };
 
 // A sum over [0, n) in fixed chunks added in order: the same bits for any thread count.
+constexpr size_t kSumChunk = 4096;
 template <class F>
 double deterministicSum(size_t n, F term) {
-    constexpr size_t kChunk = 4096;
+    constexpr size_t kChunk = kSumChunk;
     const size_t chunks = (n + kChunk - 1) / kChunk;
     std::vector<double> part(chunks, 0.0);
     tbb::parallel_for(size_t(0), chunks, [&](size_t k) {
@@ -208,20 +211,73 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
         double rNorm2 = deterministicSum(n2, [&](size_t k) { return r[k] * r[k]; });
         for (size_t k = 0; k < n2; ++k) p[k] = r[k] / diag[k / 2];
         double rq = deterministicSum(n2, [&](size_t k) { return r[k] * p[k]; });
-        for (int it = 0; it < o.iterations && rNorm2 >= threshold; ++it) {
-            apply(p, t);
-            const double pt = deterministicSum(n2, [&](size_t k) { return p[k] * t[k]; });
-            if (!(std::fabs(pt) > 0)) break;
-            const double alpha = rq / pt;
-            tbb::parallel_for(size_t(0), n2, [&](size_t k) { z[k] += alpha * p[k], r[k] -= alpha * t[k]; });
-            rNorm2 = deterministicSum(n2, [&](size_t k) { return r[k] * r[k]; });
-            if (rNorm2 < threshold) break;
-            for (size_t k = 0; k < n2; ++k) q[k] = r[k] / diag[k / 2];
-            const double rqNew = deterministicSum(n2, [&](size_t k) { return r[k] * q[k]; });
-            const double beta = rqNew / rq;
-            rq = rqNew;
-            tbb::parallel_for(size_t(0), n2, [&](size_t k) { p[k] = q[k] + beta * p[k]; });
-        }
+        // Each iteration is three passes over fixed chunks of vertices, by a team of
+        // threads meeting at spin barriers (hundreds of short passes). Partial sums
+        // are per chunk, each pass its own, and every member adds them in chunk order
+        // (the chunks and orders of deterministicSum): the same bits for any team
+        // size, and every member takes the same branches.
+        constexpr size_t kChunkV = kSumChunk / 2;
+        const size_t chunks = (nv + kChunkV - 1) / kChunkV;
+        std::vector<double> partPT(chunks), partRR(chunks), partRQ(chunks);
+        auto total = [](const std::vector<double>& part) {
+            double sum = 0;
+            for (double v : part) sum += v;
+            return sum;
+        };
+        util::SpinTeam team(util::SpinTeam::size(chunks, 2));
+        const double rNorm2Start = rNorm2, rqStart = rq;
+        team.run([&](int member) {
+            int sense = 0;
+            const auto [c0, c1] = team.share(chunks, member);
+            auto each = [&](auto&& body) {
+                for (size_t c = c0; c < c1; ++c) body(c, 2 * c * kChunkV, 2 * std::min(nv, (c + 1) * kChunkV));
+            };
+            double rNorm2Now = rNorm2Start, rqNow = rqStart;
+            for (int it = 0; it < o.iterations && rNorm2Now >= threshold; ++it) {
+                // t = A p, and p . t.
+                each([&](size_t c, size_t k0, size_t k1) {
+                    double acc = 0;
+                    for (size_t k = k0; k < k1; k += 2) {
+                        const size_t i = k / 2;
+                        double ax = diag[i] * p[k], ay = diag[i] * p[k + 1];
+                        for (uint32_t e = ring.start[i]; e < ring.start[i + 1]; ++e) {
+                            const uint32_t j = ring.other[e];
+                            const double cc = ring.c[e], sn = ring.s[e];
+                            ax -= cc * p[2 * j] - sn * p[2 * j + 1], ay -= sn * p[2 * j] + cc * p[2 * j + 1];
+                        }
+                        t[k] = ax, t[k + 1] = ay;
+                        acc += p[k] * t[k];
+                        acc += p[k + 1] * t[k + 1];
+                    }
+                    partPT[c] = acc;
+                });
+                team.barrier(sense);
+                const double pt = total(partPT);
+                if (!(std::fabs(pt) > 0)) break;
+                const double alpha = rqNow / pt;
+                // The step; r . r; the preconditioned residual q and r . q.
+                each([&](size_t c, size_t k0, size_t k1) {
+                    double accR = 0, accQ = 0;
+                    for (size_t k = k0; k < k1; ++k) {
+                        z[k] += alpha * p[k], r[k] -= alpha * t[k];
+                        accR += r[k] * r[k];
+                        q[k] = r[k] / diag[k / 2];
+                        accQ += r[k] * q[k];
+                    }
+                    partRR[c] = accR, partRQ[c] = accQ;
+                });
+                team.barrier(sense);
+                rNorm2Now = total(partRR);
+                if (rNorm2Now < threshold) break;
+                const double rqNew = total(partRQ);
+                const double beta = rqNew / rqNow;
+                rqNow = rqNew;
+                each([&](size_t, size_t k0, size_t k1) {
+                    for (size_t k = k0; k < k1; ++k) p[k] = q[k] + beta * p[k];
+                });
+                team.barrier(sense);  // p whole before the next product reads its neighbours
+            }
+        });
     }
     out.direction.resize(nv);
     out.normal.resize(nv);
