@@ -2,6 +2,8 @@
 // known (sphere, cylinder, torus).
 #include <gtest/gtest.h>
 
+#include "util/spin_team.h"
+
 #include <tbb/global_control.h>
 
 #include <algorithm>
@@ -456,6 +458,31 @@ TEST(StreamlineHierarchy, MemoryCacheEvictsTheLeastRecentlyUsed) {
     EXPECT_GT(memory.points(), 0u);
     memory.lines(m.P, m.indices, m.N, {}, a, 2, "", &traced);
     EXPECT_FALSE(traced);
+}
+
+// The spin-barrier team: every member sees the others' writes after a barrier,
+// whatever its size; one member where the pool is limited to one thread.
+TEST(SpinTeam, BarriersOrderThePassesAndTheTeamFitsThePool) {
+    std::vector<double> a(1000), b(1000, 0.0);
+    for (size_t i = 0; i < a.size(); ++i) a[i] = double(i);
+    util::SpinTeam team(2);
+    team.run([&](int m) {
+        int sense = 0;
+        const auto [lo, hi] = team.share(a.size(), m);
+        for (int pass = 0; pass < 50; ++pass) {
+            for (size_t i = lo; i < hi; ++i) b[i] = a[(i + 1) % a.size()];  // reads the other member's part
+            team.barrier(sense);
+            for (size_t i = lo; i < hi; ++i) a[i] = b[i];
+            team.barrier(sense);
+        }
+    });
+    for (size_t i = 0; i < a.size(); ++i) ASSERT_EQ(a[i], double((i + 50) % a.size())) << i;
+    EXPECT_GE(team.members(), 1);
+    {
+        tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+        EXPECT_EQ(util::SpinTeam::size(100, 2), 1);
+    }
+    EXPECT_EQ(util::SpinTeam::size(1, 2), 1);
 }
 
 // The field's smoothing and solve run in parallel with every sum in a fixed
