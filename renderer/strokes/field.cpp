@@ -228,7 +228,8 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
         const double rNorm2Start = rNorm2, rqStart = rq;
         team.run([&](int member) {
             int sense = 0;
-            const auto [c0, c1] = team.share(chunks, member);
+            const std::pair<size_t, size_t> mine = team.share(chunks, member);
+            const size_t c0 = mine.first, c1 = mine.second;  // (a lambda may not capture a structured binding in C++17)
             auto each = [&](auto&& body) {
                 for (size_t c = c0; c < c1; ++c) body(c, 2 * c * kChunkV, 2 * std::min(nv, (c + 1) * kChunkV));
             };
