@@ -18,6 +18,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include "compiler.h"
+#include "regex_match.h"
 #include "scalar_ops.h"
 #include "shading/sl_shading.h"
 #include "shading/testshade.h"
@@ -642,6 +643,18 @@ TEST(SlVm, MatchRegularExpressions) {
     const std::string err = ::testing::internal::GetCapturedStderr();
     EXPECT_NE(err.find("match(): bad regular expression \"(x\""), std::string::npos) << err;
     EXPECT_EQ(firstError("surface t() { Ci = match(1, \"a\"); }"), "t.sl:1:20: error: match(): no version takes (float, string)");
+    // Repetitions that expand past the automaton's cap are refused, at compile time
+    // and at run time (a shader must not be able to take the memory or the time).
+    EXPECT_EQ(firstError("surface t() { Ci = match(\"(a{99}){99}\", \"a\"); }"),
+              "t.sl:1:20: error: match(): the regular expression \"(a{99}){99}\" is too complex (its repetitions "
+              "expand to more than 4096 states)");
+    EXPECT_LT(slo::regexStatesEstimate("light_[0-9]+$"), 20u);
+    EXPECT_GT(slo::regexStatesEstimate("(a{99}){99}"), 9000u);
+    EXPECT_GT(slo::regexStatesEstimate("[[:alpha:]]{3000}"), 4096u);
+    ::testing::internal::CaptureStderr();
+    shadeSource("surface t(string p = \"(x{70}\") { Ci = match(concat(p, \"){70}\"), \"x\"); }\n", 0, 2, 2);
+    const std::string complex = ::testing::internal::GetCapturedStderr();
+    EXPECT_NE(complex.find("is too complex"), std::string::npos) << complex;
     EXPECT_EQ(firstError("surface t() { Ci = rayinfo(\"depth\", 0); }"), "t.sl:1:20: error: rayinfo(): not supported by inkray");
     // gather is a loop statement with outputs of fixed types.
     EXPECT_EQ(firstError("surface t() { float x = gather(\"illuminance\", P, N, 1, 4); Ci = x; }"),

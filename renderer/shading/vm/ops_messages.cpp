@@ -36,7 +36,8 @@ void Exec::strings(Op op, const Instr& in, uint32_t, const Mask& mk) {
     if (op == Op::Match) {
         bool found = false;
         std::string why;
-        if (!slo::regexMatch(str(a[1]), str(a[2]), found, why)) stop(in, "match(): " + why);
+        if (!slo::regexMatch(str(a[1]), str(a[2]), found, why, [&](uint64_t cost) { charge(in, cost); }))
+            stop(in, "match(): " + why);
         const Out D = out(a[0]);
         each(maskFor(a[0], mk), [&](int i) { D(0, i) = found ? 1.f : 0.f; });
         flatPlanes(a[0], maskFor(a[0], mk));
@@ -61,8 +62,11 @@ void Exec::print(Op, const Instr& in, uint32_t, const Mask& mk) {
         std::string s = format(in, 0, lane);
         PrintLog& log = sv.printLog ? *sv.printLog : processPrintLog();
         std::lock_guard<std::mutex> lock(log.mutex);
-        if (log.printed.size() < 4096 && !log.printed.insert(s).second) return;
         if (log.budget <= 0) return;
+        // Lines are remembered by hash: a shader printing long distinct lines
+        // (up to kMaxString each) must not keep them all.
+        const uint64_t h = std::hash<std::string>{}(s);
+        if (log.printed.size() < 4096 && !log.printed.insert(h).second) return;
         std::fputs(s.c_str(), stdout);
         if (--log.budget == 0) std::fputs("[printf: further shader output suppressed]\n", stdout);
     };

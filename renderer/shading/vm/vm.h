@@ -12,6 +12,7 @@
 #include <memory>
 #include <mutex>
 #include <set>
+#include <unordered_set>
 #include <string>
 #include <vector>
 
@@ -90,7 +91,7 @@ struct LightInstance {
 struct PrintLog {
     std::mutex mutex;
     int budget = 256;
-    std::set<std::string> printed;  // up to 4096 remembered
+    std::unordered_set<uint64_t> printed;  // hashes of up to 4096 lines printed
 };
 
 struct Services {
