@@ -47,7 +47,7 @@ endif()
 add_library(inkray_core STATIC
   accel/embree_scene.cpp
   shading/default_surface.cpp shading/sl_shading.cpp shading/testshade.cpp
-  render/camera.cpp render/filter.cpp render/aov.cpp render/renderer.cpp render/passes/penink_pass.cpp render/passes/stroke_pass.cpp render/passes/section_layer.cpp render/passes/contouring.cpp render/passes/post_passes.cpp render/frames.cpp render/farm.cpp render/job.cpp output/stroke_draw.cpp live/live.cpp live/sketch.cpp
+  render/batch_kernels.cpp render/camera.cpp render/filter.cpp render/aov.cpp render/renderer.cpp render/passes/penink_pass.cpp render/passes/stroke_pass.cpp render/passes/section_layer.cpp render/passes/contouring.cpp render/passes/post_passes.cpp render/frames.cpp render/farm.cpp render/job.cpp output/stroke_draw.cpp live/live.cpp live/sketch.cpp
   output/color.cpp output/image_io.cpp output/image_diff.cpp output/oiio_loader.cpp)
 target_link_libraries(inkray_core PUBLIC inkray_scene inkray_vm inkray_strokes inkray_slc_front embree TBB::tbb PkgConfig::OPENEXR PkgConfig::OCIO PkgConfig::CAIRO ${CMAKE_DL_LIBS})
 # OpenImageIO only in a module the renderer opens on first use (output/oiio_backend.h):
@@ -57,6 +57,8 @@ target_include_directories(inkray_oiio PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(inkray_oiio PRIVATE PkgConfig::OIIO)
 set_target_properties(inkray_oiio PROPERTIES PREFIX "lib" OUTPUT_NAME inkray_oiio LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 add_dependencies(inkray_core inkray_oiio)
+# The batch kernels are cloned per ISA; no contraction keeps their results the same.
+set_source_files_properties(render/batch_kernels.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 # The shipped shader library is the last folder on the default shader search path.
 target_compile_definitions(inkray_core PRIVATE INKRAY_SHADER_DIR="${PROJECT_SOURCE_DIR}/shaders")
 

@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "accel/embree_scene.h"
+#include "render/batch_kernels.h"
 #include "render/camera.h"
 #include "render/filter.h"
 #include "output/stroke_draw.h"
@@ -345,12 +346,31 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
     const size_t n = hitSample.size();
     b.resize(n);
     const bool needN = use & (kUseN | kUseDPdxy), needDP = use & kUseDPduv, needUV = use & (kUseUV | kUseST);
+    const bool needSteps = (use & kUseDPdxy) && hasDifferentials;
+    // Ray origins and directions (for the pixel steps) and whether N comes from the
+    // vertices, per point; the vector passes below finish N, Ng and the steps.
+    thread_local std::vector<float> rayO, rayD;
+    thread_local std::vector<uint8_t> fromVertex;
+    if (needSteps) rayO.resize(3 * n), rayD.resize(3 * n);
+    fromVertex.resize(n);
+    // One surface's points come in runs: the mesh lookup is repeated only when the
+    // (instance, geometry) changes.
+    unsigned lastInst = ~0u, lastGeom = ~0u;
+    const scene::Mesh* mp = nullptr;
+    const M44d *toWorld = nullptr, *toInst = nullptr;
+    const scene::Attributes* at = nullptr;
     for (size_t k = 0; k < n; ++k) {
         const uint32_t s = hitSample[k];
         const RTCHit& h = hits[s];
         const unsigned inst = h.instID[0];
-        const scene::Mesh& m = es.mesh(inst, h.geomID);
-        const M44d* toWorld = es.instanceTransform(inst);
+        if (inst != lastInst || h.geomID != lastGeom) {
+            lastInst = inst, lastGeom = h.geomID;
+            mp = &es.mesh(inst, h.geomID);
+            toWorld = es.instanceTransform(inst);
+            toInst = toWorld ? es.instanceInverse(inst) : nullptr;
+            at = &scene.attributes[mp->attributes];
+        }
+        const scene::Mesh& m = *mp;
         const uint32_t tri = h.primID;
         const uint32_t* idx = &m.indices[3 * size_t(tri)];
         const float b1 = h.u, b2 = h.v, b0 = 1 - b1 - b2;
@@ -358,19 +378,22 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
         rays.ray(s, O, D);
         const float t = tHit[s];
         const V3f P = O + D * t;
-        const M44d* toInst = toWorld ? es.instanceInverse(inst) : nullptr;
-        const V3f ng = normalizedOr(es.frontNormal(h), V3f(0, 0, 1));
+        if (needSteps) {
+            rayO[k] = O.x, rayO[n + k] = O.y, rayO[2 * n + k] = O.z;
+            rayD[k] = D.x, rayD[n + k] = D.y, rayD[2 * n + k] = D.z;
+        }
         b.P.set(k, P);
-        b.Ng.set(k, ng);
+        // Embree's Ng for world-space meshes (normalized below), the vertices' for instances.
+        b.Ng.set(k, toWorld ? es.frontNormal(h) : (m.flipNormals ? -V3f(h.Ng_x, h.Ng_y, h.Ng_z)
+                                                                  : V3f(h.Ng_x, h.Ng_y, h.Ng_z)));
         b.I.set(k, D * t);
         // The smooth (interpolated vertex) normal, for N and for the ray differentials.
-        V3f smooth = ng;
-        if (!m.N.empty() && (needN || (use & kUseDPdxy))) {
+        fromVertex[k] = !m.N.empty() && needN;
+        if (fromVertex[k]) {
             V3f ni = m.N[idx[0]] * b0 + m.N[idx[1]] * b1 + m.N[idx[2]] * b2;
             if (toInst) ni = xformNormal(*toInst, ni);
-            smooth = normalizedOr(ni, ng);
+            b.N.set(k, ni);
         }
-        if (needN) b.N.set(k, smooth);
         if (needUV) {
             float u = b1, v = b2;
             if (!m.uv.empty()) {
@@ -391,50 +414,52 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
             b.dPdu.set(k, dpdu);
             b.dPdv.set(k, dpdv);
         }
-        if ((use & kUseDPdxy) && !hasDifferentials) {
-            b.dPdx.set(k, V3f(0, 0, 0));
-            b.dPdy.set(k, V3f(0, 0, 0));
-        } else if (use & kUseDPdxy) {
-            // Where the neighbouring pixels' rays meet the tangent plane: the smooth
-            // surface's (the interpolated vertex normals') where the mesh has them, so
-            // that derivatives, and the level of detail of the shaders that read them,
-            // do not jump from facet to facet of a tessellated curved surface.
-            // (At grazing angles the facet's own plane is the safer one.)
-            const V3f plane = std::fabs(D.dot(smooth)) > 0.05f * D.length() ? smooth : ng;
-            // The step to a neighbour is the central difference of the pixels on
-            // either side: on a plane running to the horizon one pixel's far side
-            // is much farther than its near side, and a one-sided step would centre
-            // the footprint off the pixel. Where one side's ray misses the plane (it
-            // passes above the horizon) the other side alone gives the step.
-            auto transfer = [&](const V3f& dO, const V3f& dD, V3f& step) {
-                const V3f o2 = O + dO, d2 = D + dD;
-                const float den = d2.dot(plane);
-                if (std::fabs(den) < 1e-12f) return false;
-                const float t2 = (P - o2).dot(plane) / den;
-                if (!(t2 > 0)) return false;
-                step = o2 + d2 * t2 - P;
-                return true;
-            };
-            auto central = [&](const V3f& dO, const V3f& dD) {
-                V3f ahead, behind;
-                const bool a = transfer(dO, dD, ahead), c = transfer(-dO, -dD, behind);
-                if (a && c) return (ahead - behind) * 0.5f;
-                if (a) return ahead;
-                if (c) return -behind;
-                return V3f(0, 0, 0);
-            };
-            b.dPdx.set(k, central(dOdx, dDdx));
-            b.dPdy.set(k, central(dOdy, dDdy));
-        }
         if (use & kUseDepth) b.depth[k] = cam.depth(P);
         b.objectId[k] = m.objectId;
         b.attributes[k] = m.attributes;
-        b.where[k] = shading::SurfaceRef{&m, tri, b1, b2, toWorld, toWorld ? es.instanceInverse(inst) : nullptr};
+        b.where[k] = shading::SurfaceRef{&m, tri, b1, b2, toWorld, toInst};
         if (use & (kUseCs | kUseOs)) {
-            const scene::Attributes& at = scene.attributes[m.attributes];
-            b.Cs.set(k, at.color);
-            b.Os.set(k, at.opacity);
+            b.Cs.set(k, at->color);
+            b.Os.set(k, at->opacity);
         }
+    }
+    // Unit normals: the facet's (or +z where it has no length), then the smooth one
+    // (or the facet's).
+    {
+        thread_local std::vector<float> up;
+        up.assign(3 * n, 0.f);
+        std::fill(up.begin() + 2 * long(n), up.end(), 1.f);
+        kernels::normalizeOr(n, b.Ng.x.data(), b.Ng.y.data(), b.Ng.z.data(), up.data(), up.data() + n,
+                             up.data() + 2 * n);
+    }
+    if (needN)
+        kernels::smoothNormals(n, fromVertex.data(), b.N.x.data(), b.N.y.data(), b.N.z.data(), b.Ng.x.data(),
+                               b.Ng.y.data(), b.Ng.z.data());
+    if ((use & kUseDPdxy) && !hasDifferentials) {
+        std::fill(b.dPdx.x.begin(), b.dPdx.x.end(), 0.f), std::fill(b.dPdx.y.begin(), b.dPdx.y.end(), 0.f);
+        std::fill(b.dPdx.z.begin(), b.dPdx.z.end(), 0.f), std::fill(b.dPdy.x.begin(), b.dPdy.x.end(), 0.f);
+        std::fill(b.dPdy.y.begin(), b.dPdy.y.end(), 0.f), std::fill(b.dPdy.z.begin(), b.dPdy.z.end(), 0.f);
+    } else if (needSteps) {
+        // Where the neighbouring pixels' rays meet the tangent plane: the smooth
+        // surface's (the interpolated vertex normals') where the mesh has them, so
+        // that derivatives, and the level of detail of the shaders that read them,
+        // do not jump from facet to facet of a tessellated curved surface (at
+        // grazing angles the facet's own plane is the safer one). The step is the
+        // central difference of the pixels on either side: on a plane running to
+        // the horizon one pixel's far side is much farther than its near side, and
+        // a one-sided step would centre the footprint off the pixel. Where one
+        // side's ray misses the plane (it passes above the horizon) the other side
+        // alone gives the step.
+        kernels::PixelStepInputs in{rayO.data(), rayO.data() + n, rayO.data() + 2 * n,
+                                    rayD.data(), rayD.data() + n, rayD.data() + 2 * n,
+                                    b.P.x.data(), b.P.y.data(), b.P.z.data(),
+                                    b.N.x.data(), b.N.y.data(), b.N.z.data(),
+                                    b.Ng.x.data(), b.Ng.y.data(), b.Ng.z.data(),
+                                    {dOdx.x, dOdx.y, dOdx.z}, {dDdx.x, dDdx.y, dDdx.z}};
+        kernels::pixelSteps(n, in, b.dPdx.x.data(), b.dPdx.y.data(), b.dPdx.z.data());
+        in.dO[0] = dOdy.x, in.dO[1] = dOdy.y, in.dO[2] = dOdy.z;
+        in.dD[0] = dDdy.x, in.dD[1] = dDdy.y, in.dD[2] = dDdy.z;
+        kernels::pixelSteps(n, in, b.dPdy.x.data(), b.dPdy.y.data(), b.dPdy.z.data());
     }
     // Primitive variables that override globals (only looked up if some mesh has them).
     std::vector<float> tmp;
