@@ -269,6 +269,10 @@ struct Exec {
                 A.cs[k] = slot(a[k]).comps == 1 ? 0u : uint32_t(kWidth);
             }
             const DenseOut D{ptr(a[0], 0, pl)};
+            // Lanes are independent and every kernel reads its lane's operands before
+            // it writes: a destination that is also an operand (N = normalize(N)) is
+            // the same row, never a shifted one, so the loop may be vectorized as is.
+#pragma GCC ivdep
             for (int i = 0; i < mm.n; ++i) kernel(A, D, i);
             return;
         }

@@ -253,28 +253,44 @@ void Machine::runSurface(const Services& sv, const ShaderInstance& shader, const
     Mask all;
     all.setAll(g.n);
     const shading::ShadingBatch& b = *g.batch;
+    // The run's points are usually a contiguous range of the batch: then the
+    // globals are copied row to row (loops that vectorize), else gathered.
+    bool contiguous = g.n > 0;
+    for (int i = 1; i < g.n && contiguous; ++i) contiguous = g.points[i] == g.points[0] + uint32_t(i);
+    const uint32_t base = g.n > 0 ? g.points[0] : 0;
+    auto forPoints = [&](auto&& body) {
+        if (contiguous) {
+            for (int i = 0; i < g.n; ++i) body(i, base + uint32_t(i));
+        } else {
+            for (int i = 0; i < g.n; ++i) body(i, g.points[i]);
+        }
+    };
     // Globals, with neighbour planes where the shader takes derivatives.
     auto setV3 = [&](Global gl, const shading::Vec3Array& src, const shading::Vec3Array* delta) {
         const int s = p.global[size_t(gl)];
         if (s < 0) return;
         const Program::Slot& sl = p.slots[size_t(s)];
         for (int pl = 0; pl < sl.planes; ++pl) {
-            Out o = x.out(uint32_t(s), pl);
-            const float sign = pl == 0 ? 0.f : 1.f;
-            const shading::Vec3Array* dd = pl == 1 ? &b.dPdx : &b.dPdy;
-            for (int i = 0; i < g.n; ++i) {
-                const uint32_t bi = g.points[i];
-                o(0, i) = src.x[bi] + (delta ? sign * dd->x[bi] : 0.f);
-                o(1, i) = src.y[bi] + (delta ? sign * dd->y[bi] : 0.f);
-                o(2, i) = src.z[bi] + (delta ? sign * dd->z[bi] : 0.f);
+            float* __restrict ox = x.ptr(uint32_t(s), 0, pl);
+            float* __restrict oy = x.ptr(uint32_t(s), 1, pl);
+            float* __restrict oz = x.ptr(uint32_t(s), 2, pl);
+            const float *sx = src.x.data(), *sy = src.y.data(), *sz = src.z.data();
+            if (pl == 0 || !delta) {
+                // + 0 as before: a -0 component reads as +0 (atan2 and the like tell them apart).
+                forPoints([&](int i, uint32_t bi) { ox[i] = sx[bi] + 0.f, oy[i] = sy[bi] + 0.f, oz[i] = sz[bi] + 0.f; });
+            } else {
+                const shading::Vec3Array& dd = pl == 1 ? b.dPdx : b.dPdy;
+                const float *dx = dd.x.data(), *dy = dd.y.data(), *dz = dd.z.data();
+                forPoints([&](int i, uint32_t bi) {
+                    ox[i] = sx[bi] + 1.f * dx[bi], oy[i] = sy[bi] + 1.f * dy[bi], oz[i] = sz[bi] + 1.f * dz[bi];
+                });
             }
         }
     };
     setV3(Global::P, b.P, &b.dPdx);
-    for (int i = 0; i < g.n; ++i) {
-        const uint32_t bi = g.points[i];
+    forPoints([&](int i, uint32_t bi) {
         f.Psurf[0][i] = b.P.x[bi], f.Psurf[1][i] = b.P.y[bi], f.Psurf[2][i] = b.P.z[bi];
-    }
+    });
     setV3(Global::I, b.I, &b.dPdx);
     setV3(Global::N, b.N, nullptr);
     setV3(Global::Ng, b.Ng, nullptr);
@@ -306,12 +322,13 @@ void Machine::runSurface(const Services& sv, const ShaderInstance& shader, const
         if (s < 0) return;
         const Program::Slot& sl = p.slots[size_t(s)];
         for (int pl = 0; pl < sl.planes; ++pl) {
-            float* o = x.ptr(uint32_t(s), 0, pl);
-            for (int i = 0; i < g.n; ++i) {
-                const uint32_t bi = g.points[i];
-                float v = src[bi];
-                if (pl) v += f.uvx[(which == 0 ? 0 : 2) + (pl - 1)][i];
-                o[i] = v;
+            float* __restrict o = x.ptr(uint32_t(s), 0, pl);
+            const float* sv = src.data();
+            if (pl == 0) {
+                forPoints([&](int i, uint32_t bi) { o[i] = sv[bi]; });
+            } else {
+                const float* d = f.uvx[(which == 0 ? 0 : 2) + (pl - 1)];
+                forPoints([&](int i, uint32_t bi) { o[i] = sv[bi] + d[i]; });
             }
         }
     };
@@ -349,10 +366,7 @@ void Machine::runSurface(const Services& sv, const ShaderInstance& shader, const
     if (p.global[size_t(Global::Oi)] >= 0) {
         // Oi starts as Os (opaque unless the shader says otherwise).
         Out o = x.out(uint32_t(p.global[size_t(Global::Oi)]));
-        for (int i = 0; i < g.n; ++i) {
-            const uint32_t bi = g.points[i];
-            o(0, i) = b.Os.x[bi], o(1, i) = b.Os.y[bi], o(2, i) = b.Os.z[bi];
-        }
+        forPoints([&](int i, uint32_t bi) { o(0, i) = b.Os.x[bi], o(1, i) = b.Os.y[bi], o(2, i) = b.Os.z[bi]; });
     }
     bindParams(x, shader, all);
     x.run(p.module.mainBegin, p.module.mainEnd, all);
