@@ -665,6 +665,16 @@ bool isShadingAov(AovSource s) {
 
 // Writes every AOV of every sample to dst[sample] (C floats each): AOV by AOV over
 // the hits (tight loops), background values for the misses.
+// The values of the AOVs that show a primitive variable, at the batch's points
+// (data[ai], with comps[ai] components; 0 where the AOV is not one or no mesh has it).
+void readPrimvarAovs(const AovTable& aovs, const ShadingBatch& b, std::vector<std::vector<float>>& data,
+                     std::vector<int>& comps) {
+    data.resize(aovs.aovs.size());
+    comps.assign(aovs.aovs.size(), 0);
+    for (size_t ai = 0; ai < aovs.aovs.size(); ++ai)
+        if (aovs.aovs[ai].source == AovSource::Primvar) comps[ai] = b.primvar(aovs.aovs[ai].name, data[ai]);
+}
+
 void fillSampleValues(const AovTable& aovs, const ShadingBatch& b, const ShadingOutputs& o,
                       const std::vector<uint32_t>& hitSample, size_t ns, const std::vector<float>& miss,
                       const std::vector<std::vector<float>>& primvarData, const std::vector<int>& primvarComps,
@@ -1322,9 +1332,7 @@ void Renderer::Impl::Frame::shadeSharedSamples(TileScratch& S, TileRect& T) {
         ShadingBatch& fb = S.followerBatch;
         buildBatch(I.scene, I.primvarNames, I.aovGlobals, es, I.camera, S.followers, CameraRays{I.camera, S.rx, S.ry},
                    S.hits, S.tHit, fb);
-        for (size_t ai = 0; ai < I.aovs_.aovs.size(); ++ai)
-            if (I.aovs_.aovs[ai].source == AovSource::Primvar)
-                S.pvComps[ai] = fb.primvar(I.aovs_.aovs[ai].name, S.pvData[ai]);
+        readPrimvarAovs(I.aovs_, fb, S.pvData, S.pvComps);
         S.dst.resize(ns);
         for (size_t i = 0; i < ns; ++i) S.dst[i] = &S.values[i * size_t(C)];
         fillSampleValues(I.aovs_, fb, S.outs, S.followers, ns, I.missValues, S.pvData, S.pvComps, S.dst, true);
@@ -1461,11 +1469,7 @@ void Renderer::Impl::Frame::shadeBatch(TileScratch& S, const std::vector<uint32_
             outs.Oi.set(k, oi);
         }
     }
-    S.pvData.resize(I.aovs_.aovs.size());
-    S.pvComps.assign(I.aovs_.aovs.size(), 0);
-    for (size_t ai = 0; ai < I.aovs_.aovs.size(); ++ai)
-        if (I.aovs_.aovs[ai].source == AovSource::Primvar)
-            S.pvComps[ai] = batch.primvar(I.aovs_.aovs[ai].name, S.pvData[ai]);
+    readPrimvarAovs(I.aovs_, batch, S.pvData, S.pvComps);
 }
 
 // The samples' filtered AOVs into the image (box fast path) or splatted with the
