@@ -1,6 +1,7 @@
 #include "strokes/field.h"
 
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include "util/spin_team.h"
 
@@ -74,7 +75,8 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
     // Each vertex's line direction as the angle theta in its frame, doubled into
     // z = e^{2 i theta}, the representation of a line (d ~ -d).
     std::vector<double> theta(nv, 0.0), aniso(nv, 0.0), spread(nv, 0.0);
-    for (size_t i = 0; i < nv; ++i) {
+    // (Loops whose iterations are independent run in parallel; sums stay in order.)
+    tbb::parallel_for(size_t(0), nv, [&](size_t i) {
         const VertexCurvature& c = out.curvature[i];
         frame[i] = frameOf(c);
         // The larger |k| by the sign of the mean curvature: d1 where H >= 0, else d2.
@@ -83,7 +85,7 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
         const double sum = std::fabs(c.k1) + std::fabs(c.k2);
         aniso[i] = sum > 1e-12 ? double(c.k1 - c.k2) / sum : 0.0;
         spread[i] = double(c.k1 - c.k2);
-    }
+    });
     // Edges, once each (sorted vertex pairs).
     std::vector<uint64_t> keys;
     keys.reserve(indices.size());
@@ -94,18 +96,17 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
             if (a > b) std::swap(a, b);
             keys.push_back(uint64_t(a) << 32 | b);
         }
-    std::sort(keys.begin(), keys.end());
+    tbb::parallel_sort(keys.begin(), keys.end());  // plain integers: one sorted order
     keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
     struct Edge {
         uint32_t i, j;
         double phi;  // transport angle of j's frame into i's
     };
-    std::vector<Edge> edges;
-    edges.reserve(keys.size());
-    for (uint64_t k : keys) {
-        const uint32_t a = uint32_t(k >> 32), b = uint32_t(k & 0xffffffffu);
-        edges.push_back({a, b, transportAngle(frame[a], frame[b])});
-    }
+    std::vector<Edge> edges(keys.size());
+    tbb::parallel_for(size_t(0), keys.size(), [&](size_t e) {
+        const uint32_t a = uint32_t(keys[e] >> 32), b = uint32_t(keys[e] & 0xffffffffu);
+        edges[e] = {a, b, transportAngle(frame[a], frame[b])};
+    });
     // The rings: j's doubled angle in i's frame is rotated by 2 phi, i's in j's by -2 phi.
     Ring ring;
     ring.start.assign(nv + 1, 0);
@@ -114,8 +115,13 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
     ring.other.resize(ring.start[nv]), ring.c.resize(ring.start[nv]), ring.s.resize(ring.start[nv]);
     {
         std::vector<uint32_t> fill(ring.start.begin(), ring.start.end() - 1);
-        for (const Edge& e : edges) {
-            const double c = std::cos(2 * e.phi), sn = std::sin(2 * e.phi);
+        std::vector<double> cs(2 * edges.size());
+        tbb::parallel_for(size_t(0), edges.size(), [&](size_t e) {
+            cs[2 * e] = std::cos(2 * edges[e].phi), cs[2 * e + 1] = std::sin(2 * edges[e].phi);
+        });
+        for (size_t ei = 0; ei < edges.size(); ++ei) {
+            const Edge& e = edges[ei];
+            const double c = cs[2 * ei], sn = cs[2 * ei + 1];
             uint32_t k = fill[e.i]++;
             ring.other[k] = e.j, ring.c[k] = c, ring.s[k] = sn;
             k = fill[e.j]++;
@@ -124,9 +130,16 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
     }
     // Homogeneity: agreement with the neighbours, as the mean of cos 2(difference).
     std::vector<double> agree(nv, 0.0), count(nv, 0.0);
-    for (const Edge& e : edges) {
-        const double c = std::cos(2 * (theta[e.i] - (theta[e.j] + e.phi)));
-        agree[e.i] += c, agree[e.j] += c, count[e.i] += 1, count[e.j] += 1;
+    {
+        std::vector<double> cosDiff(edges.size());
+        tbb::parallel_for(size_t(0), edges.size(), [&](size_t e) {
+            cosDiff[e] = std::cos(2 * (theta[edges[e].i] - (theta[edges[e].j] + edges[e].phi)));
+        });
+        for (size_t ei = 0; ei < edges.size(); ++ei) {
+            const Edge& e = edges[ei];
+            const double c = cosDiff[ei];
+            agree[e.i] += c, agree[e.j] += c, count[e.i] += 1, count[e.j] += 1;
+        }
     }
     for (size_t i = 0; i < nv; ++i) agree[i] = count[i] > 0 ? agree[i] / count[i] : 0;
     if (o.smoothRadius > 0 && !edges.empty()) {
@@ -139,11 +152,11 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
         const double ratio = double(o.smoothRadius) / std::max(meanEdge, 1e-30);
         const int steps = int(std::clamp(ratio * ratio, 0.0, 400.0));
         std::vector<double> zx(nv), zy(nv), mag(nv), nx(nv), ny(nv), nm(nv);
-        for (size_t i = 0; i < nv; ++i) {
+        tbb::parallel_for(size_t(0), nv, [&](size_t i) {
             const VertexCurvature& c = out.curvature[i];
             const double w = double(c.k1 - c.k2);
             zx[i] = w * std::cos(2 * theta[i]), zy[i] = w * std::sin(2 * theta[i]), mag[i] = std::fabs(w);
-        }
+        });
         for (int it = 0; it < steps; ++it) {
             // Each vertex gathers its ring (in parallel; every sum in ring order).
             tbb::parallel_for(size_t(0), nv, [&](size_t i) {
@@ -158,11 +171,11 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
             });
             zx.swap(nx), zy.swap(ny), mag.swap(nm);
         }
-        for (size_t i = 0; i < nv; ++i) {
+        tbb::parallel_for(size_t(0), nv, [&](size_t i) {
             if (zx[i] * zx[i] + zy[i] * zy[i] > 0) theta[i] = 0.5 * std::atan2(zy[i], zx[i]);
             agree[i] = mag[i] > 0 ? std::sqrt(zx[i] * zx[i] + zy[i] * zy[i]) / mag[i] : 0;
             spread[i] = std::sqrt(zx[i] * zx[i] + zy[i] * zy[i]);
-        }
+        });
     }
     out.kept.assign(nv, 0);
     size_t keptCount = 0, best = 0;
@@ -182,14 +195,14 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
     // in ring order), and solved by conjugate gradients with the diagonal as the
     // preconditioner, from the raw field.
     std::vector<double> diag(nv), rhs(2 * nv), z(2 * nv);
-    for (size_t i = 0; i < nv; ++i) {
+    tbb::parallel_for(size_t(0), nv, [&](size_t i) {
         // A little of every vertex's own direction keeps the system well posed
         // where parts of the mesh have no kept vertex.
         const double w = out.kept[i] ? double(o.fitWeight) : 1e-6;
         diag[i] = double(ring.degree(i)) + w;
         rhs[2 * i] = w * std::cos(2 * theta[i]), rhs[2 * i + 1] = w * std::sin(2 * theta[i]);
         z[2 * i] = std::cos(2 * theta[i]), z[2 * i + 1] = std::sin(2 * theta[i]);
-    }
+    });
     auto apply = [&](const std::vector<double>& x, std::vector<double>& y) {
         tbb::parallel_for(size_t(0), nv, [&](size_t i) {
             double ax = diag[i] * x[2 * i], ay = diag[i] * x[2 * i + 1];
@@ -282,13 +295,13 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
     }
     out.direction.resize(nv);
     out.normal.resize(nv);
-    for (size_t i = 0; i < nv; ++i) {
+    tbb::parallel_for(size_t(0), nv, [&](size_t i) {
         double x = z[2 * i], y = z[2 * i + 1];
         if (!(x * x + y * y > 1e-30) || !std::isfinite(x) || !std::isfinite(y)) x = std::cos(2 * theta[i]), y = std::sin(2 * theta[i]);
         const double th = 0.5 * std::atan2(y, x);
         out.direction[i] = normalizedOr(frame[i].u * float(std::cos(th)) + frame[i].v * float(std::sin(th)), frame[i].u);
         out.normal[i] = frame[i].n;
-    }
+    });
     return out;
 }
 
