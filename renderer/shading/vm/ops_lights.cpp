@@ -104,35 +104,93 @@ void Exec::occlusion(const Mask& mk, const float* const ox[3], const float* cons
     if (!mk.count) return;
     charge(uint64_t(mk.count));  // a shadow ray: about an instruction over a run
     const shading::ShadingBatch& b = *g.batch;
-    std::vector<float> buf(size_t(mk.count) * 9);
-    float *Ox = buf.data(), *Oy = Ox + mk.count, *Oz = Oy + mk.count, *Dx = Oz + mk.count, *Dy = Dx + mk.count,
-          *Dz = Dy + mk.count, *tn = Dz + mk.count, *tf = tn + mk.count, *vis = tf + mk.count;
-    int k = 0;
-    each(mk, [&](int i) {
-        V3f o(ox[0][i], ox[1][i], ox[2][i]);
-        const V3f t(target[0][i], target[1][i], target[2][i]);
-        V3f dir = toInfinity[i] ? t : t - o;
-        if (fromSurface) {
+    // In passes over the rays' columns: gathered per lane, the arithmetic in loops
+    // that vectorize, the surface's shadow origin (a mesh lookup) only for the rays
+    // that leave from the surface.
+    const size_t n = size_t(mk.count);
+    // (Local buffers: a shadow ray through a see-through surface may shade it, and
+    // its shader may cast shadow rays of its own.)
+    std::vector<float> buf(n * 9), more(n * 9);
+    std::vector<uint8_t> flags(n * 2);
+    float *Ox = buf.data(), *Oy = Ox + n, *Oz = Oy + n, *Dx = Oz + n, *Dy = Dx + n, *Dz = Dy + n, *tn = Dz + n,
+          *tf = tn + n, *vis = tf + n;
+    float *Tx = more.data(), *Ty = Tx + n, *Tz = Ty + n, *Gx = Tz + n, *Gy = Gx + n, *Gz = Gy + n, *Px = Gz + n,
+          *Py = Px + n, *Pz = Py + n;
+    uint8_t *inf = flags.data(), *atSurface = inf + n;
+    {
+        size_t k = 0;
+        each(mk, [&](int i) {
             const uint32_t bi = point(i);
-            const V3f P = b.P.get(bi);
-            if ((o - P).length() <= 1e-4f * (1 + P.length())) {
-                o = b.shadowOrigin(bi, dir);
-                if (!toInfinity[i]) dir = t - o;
+            Ox[k] = ox[0][i], Oy[k] = ox[1][i], Oz[k] = ox[2][i];
+            Tx[k] = target[0][i], Ty[k] = target[1][i], Tz[k] = target[2][i];
+            inf[k] = toInfinity[i];
+            Gx[k] = b.Ng.x[bi], Gy[k] = b.Ng.y[bi], Gz[k] = b.Ng.z[bi];
+            Px[k] = b.P.x[bi], Py[k] = b.P.y[bi], Pz[k] = b.P.z[bi];
+            ++k;
+        });
+    }
+    for (size_t k = 0; k < n; ++k) {
+        Dx[k] = inf[k] ? Tx[k] : Tx[k] - Ox[k];
+        Dy[k] = inf[k] ? Ty[k] : Ty[k] - Oy[k];
+        Dz[k] = inf[k] ? Tz[k] : Tz[k] - Oz[k];
+        const float ex = Ox[k] - Px[k], ey = Oy[k] - Py[k], ez = Oz[k] - Pz[k];
+        const float pl = std::sqrt(Px[k] * Px[k] + Py[k] * Py[k] + Pz[k] * Pz[k]);
+        atSurface[k] = fromSurface && std::sqrt(ex * ex + ey * ey + ez * ez) <= 1e-4f * (1 + pl);
+    }
+    if (fromSurface) {
+        size_t k = 0;
+        each(mk, [&](int i) {
+            if (atSurface[k]) {
+                const V3f o = b.shadowOrigin(point(i), V3f(Dx[k], Dy[k], Dz[k]));
+                Ox[k] = o.x, Oy[k] = o.y, Oz[k] = o.z;
+                if (!inf[k]) Dx[k] = Tx[k] - o.x, Dy[k] = Ty[k] - o.y, Dz[k] = Tz[k] - o.z;
             }
-        }
+            ++k;
+        });
+    }
+    // Imath measures a tiny vector more carefully than the square root of its
+    // squared length: such rays (none in practice) are finished the scalar way.
+    struct Tiny {
+        size_t k;
+        V3f o, d;
+        float tf;
+    };
+    std::vector<Tiny> tiny;
+    for (size_t k = 0; k < n; ++k) {
+        const float l2 = Dx[k] * Dx[k] + Dy[k] * Dy[k] + Dz[k] * Dz[k];
+        if (!(l2 > 0 && l2 < 2 * std::numeric_limits<float>::min())) continue;
+        V3f o(Ox[k], Oy[k], Oz[k]);
+        const V3f dir(Dx[k], Dy[k], Dz[k]), ng(Gx[k], Gy[k], Gz[k]);
         const float len = dir.length();
         const V3f dn = len > 0 ? dir / len : V3f(0, 0, 1);
-        const V3f ng = b.Ng.get(point(i));
         const float scale = 1e-4f * (1 + std::max({std::fabs(o.x), std::fabs(o.y), std::fabs(o.z)}));
         o += (ng.dot(dn) >= 0 ? ng : -ng) * scale;
-        Ox[k] = o.x, Oy[k] = o.y, Oz[k] = o.z, Dx[k] = dn.x, Dy[k] = dn.y, Dz[k] = dn.z;
+        tiny.push_back({k, o, dn, inf[k] ? INFINITY : len * (1 - 1e-4f)});
+    }
+    for (size_t k = 0; k < n; ++k) {
+        const float len = std::sqrt(Dx[k] * Dx[k] + Dy[k] * Dy[k] + Dz[k] * Dz[k]);
+        const bool some = len > 0;
+        const float by = some ? len : 1.f;
+        const float dx = some ? Dx[k] / by : 0.f, dy = some ? Dy[k] / by : 0.f, dz = some ? Dz[k] / by : 1.f;
+        float big = std::fabs(Ox[k]);
+        if (big < std::fabs(Oy[k])) big = std::fabs(Oy[k]);
+        if (big < std::fabs(Oz[k])) big = std::fabs(Oz[k]);
+        const float scale = 1e-4f * (1 + big);
+        const bool front = Gx[k] * dx + Gy[k] * dy + Gz[k] * dz >= 0;
+        const float gx = front ? Gx[k] : -Gx[k], gy = front ? Gy[k] : -Gy[k], gz = front ? Gz[k] : -Gz[k];
+        Ox[k] = Ox[k] + gx * scale, Oy[k] = Oy[k] + gy * scale, Oz[k] = Oz[k] + gz * scale;
         tn[k] = 0;
-        tf[k] = toInfinity[i] ? INFINITY : len * (1 - 1e-4f);
-        ++k;
-    });
-    if (sv.tracer) sv.tracer->occluded(size_t(mk.count), Ox, Oy, Oz, Dx, Dy, Dz, tn, tf, vis, sv.rayDepth);
-    else std::fill_n(vis, mk.count, 1.f);
-    k = 0;
+        tf[k] = inf[k] ? INFINITY : len * (1 - 1e-4f);
+        Dx[k] = dx, Dy[k] = dy, Dz[k] = dz;
+    }
+    for (const Tiny& t : tiny) {
+        Ox[t.k] = t.o.x, Oy[t.k] = t.o.y, Oz[t.k] = t.o.z;
+        Dx[t.k] = t.d.x, Dy[t.k] = t.d.y, Dz[t.k] = t.d.z;
+        tf[t.k] = t.tf;
+    }
+    if (sv.tracer) sv.tracer->occluded(n, Ox, Oy, Oz, Dx, Dy, Dz, tn, tf, vis, sv.rayDepth);
+    else std::fill_n(vis, n, 1.f);
+    size_t k = 0;
     each(mk, [&](int i) { visible[i] = vis[k++]; });
 }
 
