@@ -1,5 +1,7 @@
 #include "strokes/streamlines.h"
 
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cmath>
 #include <deque>
@@ -116,8 +118,10 @@ public:
             spawnSeeds(line, seeds);
             lines.push_back(std::move(line));
         }
-        // Each point's curvature, interpolated from the corners (for stroke shading).
-        for (Streamline& line : lines) {
+        // Each point's curvature, interpolated from the corners (for stroke shading);
+        // the lines are independent here.
+        tbb::parallel_for(size_t(0), lines.size(), [&](size_t li) {
+            Streamline& line = lines[li];
             line.curvature.resize(line.points.size(), 0.f);
             for (size_t k = 0; k < line.points.size(); ++k) {
                 Location l;
@@ -131,7 +135,7 @@ public:
                 }
                 line.curvature[k] = c;
             }
-        }
+        });
         return lines;
     }
 
