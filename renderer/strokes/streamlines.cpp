@@ -336,12 +336,19 @@ private:
             }
             return false;
         };
-        // The point's own cell first: most hits are there.
+        // The point's own cell first: most hits are there. Then the cells the ball
+        // of radius r touches (a segment within r has a point in one of them; the
+        // ball is padded against rounding): at most 8 when r is under a cell.
         if (inCell(cx, cy, cz)) return true;
-        for (int dz = -reach; dz <= reach; ++dz)
-            for (int dy = -reach; dy <= reach; ++dy)
-                for (int dx = -reach; dx <= reach; ++dx)
-                    if ((dx || dy || dz) && inCell(cx + dx, cy + dy, cz + dz)) return true;
+        const float pad = r * 1e-3f + 1e-6f * (cell_ + std::fabs(p.x) + std::fabs(p.y) + std::fabs(p.z));
+        const float rr = r + pad;
+        const int x0 = std::max(cx - reach, cellOf(p.x - rr)), x1 = std::min(cx + reach, cellOf(p.x + rr));
+        const int y0 = std::max(cy - reach, cellOf(p.y - rr)), y1 = std::min(cy + reach, cellOf(p.y + rr));
+        const int z0 = std::max(cz - reach, cellOf(p.z - rr)), z1 = std::min(cz + reach, cellOf(p.z + rr));
+        for (int z = z0; z <= z1; ++z)
+            for (int y = y0; y <= y1; ++y)
+                for (int x = x0; x <= x1; ++x)
+                    if ((x != cx || y != cy || z != cz) && inCell(x, y, z)) return true;
         return false;
     }
 
