@@ -72,6 +72,8 @@ public:
             const V3f n = (P[idx[3 * t + 1]] - P[idx[3 * t]]).cross(P[idx[3 * t + 2]] - P[idx[3 * t]]);
             normals_[t] = n;  // zero for degenerate triangles
         }
+        unitNormals_.resize(normals_.size());
+        for (size_t t = 0; t < normals_.size(); ++t) unitNormals_[t] = normalizedOr(normals_[t], V3f(0, 0, 1));
     }
 
     std::vector<Streamline> run(const std::vector<Streamline>& existing) {
@@ -144,7 +146,7 @@ private:
         const uint32_t* t = &idx_[3 * size_t(l.tri)];
         return P_[t[0]] * l.b[0] + P_[t[1]] * l.b[1] + P_[t[2]] * l.b[2];
     }
-    V3f unitNormal(uint32_t t) const { return normalizedOr(normals_[t], V3f(0, 0, 1)); }
+    const V3f& unitNormal(uint32_t t) const { return unitNormals_[t]; }
 
     // The field's line direction at a location, turned by the layer's rotation and
     // laid into the triangle's plane; zero if there is none.
@@ -357,7 +359,7 @@ private:
     const DirectionField& f_;
     StreamlineOptions o_;
     std::vector<int32_t> nb_;
-    std::vector<V3f> normals_;
+    std::vector<V3f> normals_, unitNormals_;
     float cell_;
     float cosA_ = 1, sinA_ = 0;
     float unit_ = 0;  // of step and minLength
