@@ -26,6 +26,14 @@ void Exec::noise(Op op, const Instr& in, uint32_t, const Mask& mk) {
                 const In py = op == Op::PNoise && inputs > 1 ? A(2 + inputs) : x;
                 const bool periodic = op == Op::PNoise;
                 const uint32_t dc = slot(d).comps;
+                // A dense vector noise of a point: its three components in one pass.
+                if (op == Op::Noise && dc == 3 && xc == 3 && inputs == 1 && mm.all && slot(d).varying &&
+                    slot(a[1]).varying && d != a[1]) {
+                    const uint32_t seeds[3] = {0u, 0x51ed27u, 2u * 0x51ed27u};
+                    noise::batch3x3(mm.n, x.p, x.p + kWidth, x.p + 2 * kWidth, seeds, ptr(d, 0, pl), ptr(d, 1, pl),
+                                    ptr(d, 2, pl));
+                    break;
+                }
                 for (uint32_t c = 0; c < dc; ++c) {
                     const uint32_t seed = c * 0x51ed27u;
                     if (op == Op::CellNoise) {
