@@ -134,7 +134,12 @@ Val Gen::temp(Type t, int arr, bool varying) {
     const int key = int(t) * 2 + (varying ? 1 : 0) + arr * 64;
     auto& list = freeTemps_[key];
     int id;
-    if (!list.empty()) {
+    // Varying temporaries are not reused: the derivative marking (optimize.cpp) is
+    // per register, so a temporary that once held part of a filterwidth()'s
+    // argument would give neighbour planes to every later value it held (in
+    // penink, to nearly every varying value). Unique temporaries keep the marking
+    // to what needs it; the frame stays about as large, with a third of the work.
+    if (!list.empty() && !varying) {
         id = list.back();
         list.pop_back();
     } else {

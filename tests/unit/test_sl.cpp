@@ -117,11 +117,11 @@ TEST(SlCodegen, BreakBecomesRunFlags) {
               "Gt $t9, u, i\n"
               "If $t9, @10, @10\n"
               "Mov $break, 1\n"
-              "Not $t9, $break\n"
-              "If $t9, @13, @13\n"
-              "Add x, x, 1\n"
               "Not $t11, $break\n"
-              "If $t11, @16, @16\n"
+              "If $t11, @13, @13\n"
+              "Add x, x, 1\n"
+              "Not $t13, $break\n"
+              "If $t13, @16, @16\n"
               "Add i, i, 1\n"
               "Mov Ci, x\n");
 }
@@ -154,6 +154,27 @@ TEST(SlCodegen, DerivativesMarkTheirInputs) {
         if (sym.name == "f" || sym.name == "s") { EXPECT_TRUE(sym.derivs) << sym.name; }
         if (sym.name == "Ci") { EXPECT_FALSE(sym.derivs); }
     }
+}
+
+// A value computed after a derivative's argument, in a temporary of the same type,
+// takes no neighbour planes (temporaries are not shared between them); the shipped
+// hatching shaders mark only their line coordinates' chains.
+TEST(SlCodegen, DerivativesStayOnTheirChains) {
+    Compiled c = compile("surface t() { float f = (s * 10) * t; float w = filterwidth(f);\n"
+                         "  float lit = 0; illuminance(P, N, PI / 2) { lit += comp(Cl, 0) * (normalize(L) . N); }\n"
+                         "  Ci = w + (lit * 2) * u; }\n");
+    ASSERT_EQ(c.shaders.size(), 1u);
+    int marked = 0;
+    for (const slo::Symbol& sym : c.shaders[0].symbols) {
+        if (sym.name == "f" || sym.name == "s" || sym.name == "t") {
+            EXPECT_TRUE(sym.derivs) << sym.name;
+        }
+        if (sym.name == "lit" || sym.name == "Cl" || sym.name == "L" || sym.name == "u" || sym.name == "w") {
+            EXPECT_FALSE(sym.derivs) << sym.name;
+        }
+        marked += sym.derivs;
+    }
+    EXPECT_EQ(marked, 4) << "f, s, t and the temporary of s * 10";
 }
 
 TEST(SlCodegen, ShaderLibraryCompilesAtBothLevels) {
