@@ -102,8 +102,13 @@ int main(int argc, char** argv) try {
     bench::Cli cli("vm_bench", "The shading VM against native C++ shading and the trace-only time");
     cli.app().add_option("scene", sceneFile, "the RIB scene (default bench/torus_hatch.rib)");
     cli.app().add_flag("--vm-only", vmOnly, "only the batched VM's shading (for profiling)");
+    std::string penFile = INKRAY_BENCH_DIR "/torus_penink.rib";
+    bool noPen = false;
+    cli.app().add_option("--penink-scene", penFile, "the penink scene (default bench/torus_penink.rib)");
+    cli.app().add_flag("--no-penink", noPen, "skip the penink figures");
     cli.parse(argc, argv);
     const int runs = cli.runs();
+    const bool pen = !noPen;
     const scene::SceneDesc scene = bench::loadScene(sceneFile);
     accel::EmbreeScene es(scene);
     bench::printSceneLine(sceneFile, es, scene, runs);
@@ -177,6 +182,26 @@ int main(int argc, char** argv) try {
     std::printf("vm_one_point_ms=%.1f\nvm_one_point_over_native=%.3f\n", v1, v1 / nm);
     const double nf = bench::median(nativeFlat), vf = bench::median(vmFlat);
     std::printf("native_unshadowed_ms=%.1f\nvm_unshadowed_ms=%.1f\nvm_over_native_unshadowed=%.3f\n", nf, vf, vf / nf);
+    // The shipped pen-and-ink shader on the same frame (the second shader):
+    // its render against the trace-only time of its own scene, in the same runs.
+    if (pen) {
+        const scene::SceneDesc penScene = bench::loadScene(penFile);
+        accel::EmbreeScene penEs(penScene);
+        std::vector<double> penTrace, penRender;
+        for (int r = 0; r < runs; ++r) {
+            uint64_t penHits = 0;
+            penTrace.push_back(bench::traceOnly(penScene, penEs, 2, &penHits));
+            render::RenderSettings rs;
+            rs.session = &session;
+            rs.threads = 2;
+            render::Renderer renderer(penScene, rs);
+            render::RenderStats st;
+            renderer.render(&st);
+            penRender.push_back(st.renderMs);
+        }
+        const double pt = bench::median(penTrace), pr = bench::median(penRender);
+        std::printf("penink_trace_only_ms=%.1f\npenink_render_ms=%.1f\npenink_render_over_trace=%.3f\n", pt, pr, pr / pt);
+    }
     return 0;
 } catch (const std::exception& e) {
     return bench::reportError("vm_bench", e);
