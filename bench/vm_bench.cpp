@@ -94,6 +94,17 @@ private:
     }
 };
 
+// One render of `scene` on two threads, as a user's would run: its render time.
+double renderTwoThreadsMs(const scene::SceneDesc& scene, render::Session& session) {
+    render::RenderSettings rs;
+    rs.session = &session;
+    rs.threads = 2;
+    render::Renderer renderer(scene, rs);
+    render::RenderStats st;
+    renderer.render(&st);
+    return st.renderMs;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) try {
@@ -145,15 +156,7 @@ int main(int argc, char** argv) try {
     }
     for (int r = 0; r < runs; ++r) {
         trace.push_back(bench::traceOnly(scene, es, 2, &hits));
-        {
-            render::RenderSettings rs;
-            rs.session = &session;
-            rs.threads = 2;
-            render::Renderer renderer(scene, rs);
-            render::RenderStats st;
-            renderer.render(&st);
-            renderMs.push_back(st.renderMs);
-        }
+        renderMs.push_back(renderTwoThreadsMs(scene, session));
         auto shadingTime = [&](std::function<std::unique_ptr<shading::ShadingStage>()> make, const scene::SceneDesc* s = nullptr) {
             std::atomic<int64_t> ns{0};
             render::RenderSettings rs;
@@ -191,13 +194,7 @@ int main(int argc, char** argv) try {
         for (int r = 0; r < runs; ++r) {
             uint64_t penHits = 0;
             penTrace.push_back(bench::traceOnly(penScene, penEs, 2, &penHits));
-            render::RenderSettings rs;
-            rs.session = &session;
-            rs.threads = 2;
-            render::Renderer renderer(penScene, rs);
-            render::RenderStats st;
-            renderer.render(&st);
-            penRender.push_back(st.renderMs);
+            penRender.push_back(renderTwoThreadsMs(penScene, session));
         }
         const double pt = bench::median(penTrace), pr = bench::median(penRender);
         std::printf("penink_trace_only_ms=%.1f\npenink_render_ms=%.1f\npenink_render_over_trace=%.3f\n", pt, pr, pr / pt);
