@@ -11,15 +11,15 @@
 
 namespace inkray::render::kernels {
 
-INKRAY_CLONES void normalizeOr(size_t n, float* __restrict x, float* __restrict y, float* __restrict z,
-                               const float* __restrict fx, const float* __restrict fy, const float* __restrict fz) {
+INKRAY_CLONES void normalizeOr(size_t n, float* __restrict x, float* __restrict y, float* __restrict z, float fx,
+                               float fy, float fz) {
     for (size_t i = 0; i < n; ++i) {
         const float l2 = x[i] * x[i] + y[i] * y[i] + z[i] * z[i];
         const bool ok = l2 > 0;
         const float inv = 1.f / std::sqrt(ok ? l2 : 1.f);
-        x[i] = ok ? x[i] * inv : fx[i];
-        y[i] = ok ? y[i] * inv : fy[i];
-        z[i] = ok ? z[i] * inv : fz[i];
+        x[i] = ok ? x[i] * inv : fx;
+        y[i] = ok ? y[i] * inv : fy;
+        z[i] = ok ? z[i] * inv : fz;
     }
 }
 

@@ -8,8 +8,8 @@
 
 namespace inkray::render::kernels {
 
-// (x, y, z)[i] normalized in place; where its length is not positive, (fx, fy, fz)[i].
-void normalizeOr(size_t n, float* x, float* y, float* z, const float* fx, const float* fy, const float* fz);
+// (x, y, z)[i] normalized in place; where its length is not positive, (fx, fy, fz).
+void normalizeOr(size_t n, float* x, float* y, float* z, float fx, float fy, float fz);
 
 // N = fromVertex[i] ? normalize(N) (or Ng where that has no length) : Ng.
 void smoothNormals(size_t n, const uint8_t* fromVertex, float* nx, float* ny, float* nz, const float* gx,

@@ -425,13 +425,7 @@ void buildBatch(const scene::SceneDesc& scene, const std::set<std::string>& prim
     }
     // Unit normals: the facet's (or +z where it has no length), then the smooth one
     // (or the facet's).
-    {
-        thread_local std::vector<float> up;
-        up.assign(3 * n, 0.f);
-        std::fill(up.begin() + 2 * long(n), up.end(), 1.f);
-        kernels::normalizeOr(n, b.Ng.x.data(), b.Ng.y.data(), b.Ng.z.data(), up.data(), up.data() + n,
-                             up.data() + 2 * n);
-    }
+    kernels::normalizeOr(n, b.Ng.x.data(), b.Ng.y.data(), b.Ng.z.data(), 0.f, 0.f, 1.f);
     if (needN)
         kernels::smoothNormals(n, fromVertex.data(), b.N.x.data(), b.N.y.data(), b.N.z.data(), b.Ng.x.data(),
                                b.Ng.y.data(), b.Ng.z.data());

@@ -343,7 +343,7 @@ private:
         // ball is padded against rounding): at most 8 when r is under a cell.
         if (inCell(cx, cy, cz)) return true;
         const float pad = r * 1e-3f + 1e-6f * (cell_ + std::fabs(p.x) + std::fabs(p.y) + std::fabs(p.z));
-        const float rr = r + pad;
+        const float rr = (nearTips ? r * std::max(1.f, o_.tipApproach) : r) + pad;  // the largest radius asked
         const int x0 = std::max(cx - reach, cellOf(p.x - rr)), x1 = std::min(cx + reach, cellOf(p.x + rr));
         const int y0 = std::max(cy - reach, cellOf(p.y - rr)), y1 = std::min(cy + reach, cellOf(p.y + rr));
         const int z0 = std::max(cz - reach, cellOf(p.z - rr)), z1 = std::min(cz + reach, cellOf(p.z + rr));

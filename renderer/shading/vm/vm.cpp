@@ -282,7 +282,7 @@ void Machine::runSurface(const Services& sv, const ShaderInstance& shader, const
                 const shading::Vec3Array& dd = pl == 1 ? b.dPdx : b.dPdy;
                 const float *dx = dd.x.data(), *dy = dd.y.data(), *dz = dd.z.data();
                 forPoints([&](int i, uint32_t bi) {
-                    ox[i] = sx[bi] + 1.f * dx[bi], oy[i] = sy[bi] + 1.f * dy[bi], oz[i] = sz[bi] + 1.f * dz[bi];
+                    ox[i] = sx[bi] + dx[bi], oy[i] = sy[bi] + dy[bi], oz[i] = sz[bi] + dz[bi];
                 });
             }
         }
