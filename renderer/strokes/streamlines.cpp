@@ -58,6 +58,49 @@ struct Location {
     float b[3] = {1, 0, 0};  // barycentric weights of the corners
 };
 
+// Cells -> the samples in them: open addressing on the cell key (a step's stop
+// query looks up about six cells, the tracing's main cost).
+template <class Item>
+class CellTable {
+public:
+    const std::vector<Item>* find(int64_t key) const {
+        if (keys_.empty()) return nullptr;
+        for (size_t h = slot(key);; h = (h + 1) & mask_) {
+            if (bucket_[h] == kEmpty) return nullptr;
+            if (keys_[h] == key) return &items_[bucket_[h]];
+        }
+    }
+    std::vector<Item>& operator[](int64_t key) {
+        if (2 * (items_.size() + 1) > keys_.size()) grow();
+        size_t h = slot(key);
+        for (; bucket_[h] != kEmpty; h = (h + 1) & mask_)
+            if (keys_[h] == key) return items_[bucket_[h]];
+        keys_[h] = key, bucket_[h] = uint32_t(items_.size());
+        return items_.emplace_back();
+    }
+
+private:
+    static constexpr uint32_t kEmpty = ~0u;
+    size_t slot(int64_t key) const { return size_t((uint64_t(key) * 0x9E3779B97F4A7C15ull) >> 17) & mask_; }
+    void grow() {
+        const size_t capacity = std::max<size_t>(64, 2 * keys_.size());
+        std::vector<int64_t> keys(capacity);
+        std::vector<uint32_t> bucket(capacity, kEmpty);
+        mask_ = capacity - 1;
+        for (size_t h = 0; h < keys_.size(); ++h) {
+            if (bucket_[h] == kEmpty) continue;
+            size_t g = slot(keys_[h]);
+            while (bucket[g] != kEmpty) g = (g + 1) & mask_;
+            keys[g] = keys_[h], bucket[g] = bucket_[h];
+        }
+        keys_.swap(keys), bucket_.swap(bucket);
+    }
+    std::vector<int64_t> keys_;
+    std::vector<uint32_t> bucket_;  // index into items_, or kEmpty
+    std::vector<std::vector<Item>> items_;
+    size_t mask_ = 0;
+};
+
 class Tracer {
 public:
     Tracer(const std::vector<V3f>& P, const std::vector<uint32_t>& idx, const DirectionField& f, const StreamlineOptions& o,
@@ -329,9 +372,9 @@ private:
         const int cx = int(std::floor(p.x / cell_)), cy = int(std::floor(p.y / cell_)), cz = int(std::floor(p.z / cell_));
         const int reach = int(std::ceil(r / cell_));
         auto inCell = [&](int x, int y, int z) {
-            auto it = grid_.find(key(x, y, z));
-            if (it == grid_.end()) return false;
-            for (const Sample& s : it->second) {
+            const std::vector<Sample>* cell = grid_.find(key(x, y, z));
+            if (!cell) return false;
+            for (const Sample& s : *cell) {
                 if (s.line == self) continue;
                 const float rr = nearTips && s.tip < o_.spacing ? r * o_.tipApproach : r;
                 if (segmentDistance2(p, s.a, s.b) < rr * rr) return true;
@@ -363,7 +406,7 @@ private:
     float cell_;
     float cosA_ = 1, sinA_ = 0;
     float unit_ = 0;  // of step and minLength
-    std::unordered_map<int64_t, std::vector<Sample>> grid_;
+    CellTable<Sample> grid_;
 };
 
 }  // namespace
@@ -469,11 +512,12 @@ std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lin
         return std::sqrt(best2);
     };
     const float stride = reach * 0.5f;
-    for (size_t i = 0; i < nl; ++i) {
+    // (Each line's gaps on their own: the chords are all placed.)
+    tbb::parallel_for(size_t(0), nl, [&](size_t i) {
         const auto& pts = lines[i].points;
         const size_t n = pts.size();
         gaps[i].assign(n, reach);
-        if (n == 0) continue;
+        if (n == 0) return;
         std::vector<float> arc(n, 0.f);
         for (size_t k = 1; k < n; ++k) arc[k] = arc[k - 1] + (pts[k] - pts[k - 1]).length();
         size_t prev = 0;
@@ -487,7 +531,7 @@ std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lin
             }
             prev = k;
         }
-    }
+    });
     return gaps;
 }
 
