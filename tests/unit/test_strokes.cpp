@@ -503,3 +503,22 @@ TEST(Field, SameBitsForOneAndTwoThreads) {
     EXPECT_EQ(a.direction, b.direction);
     EXPECT_EQ(a.kept, b.kept);
 }
+
+// One layer's lines and their neighbour gaps (filled line by line in parallel)
+// are the same bits on 1 and 2 threads.
+TEST(StreamlineHierarchy, SameLinesAndGapsForOneAndTwoThreads) {
+    auto m = torusMesh(96, 36, 1.2f, 0.45f);
+    strokes::StreamlineOptions o;
+    o.spacing = 0.6f;
+    o.unitCap = 0.15f;
+    std::shared_ptr<const strokes::LineSet> sets[2];
+    for (int threads : {1, 2}) {
+        tbb::global_control c(tbb::global_control::max_allowed_parallelism, size_t(threads));
+        strokes::LineMemory memory;
+        sets[threads - 1] = memory.lines(m.P, m.indices, m.N, {}, o, 3, "");
+    }
+    ASSERT_GT(sets[0]->lines.size(), 20u);
+    ASSERT_EQ(sets[0]->lines.size(), sets[1]->lines.size());
+    EXPECT_TRUE(sameLines(*sets[0], *sets[1], sets[0]->lines.size()));
+    EXPECT_EQ(sets[0]->gaps, sets[1]->gaps);
+}
