@@ -1,8 +1,10 @@
 #include "strokes/streamlines.h"
 
 #include <tbb/parallel_for.h>
+#include <tbb/task_group.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <deque>
 #include <numeric>
@@ -56,6 +58,11 @@ namespace {
 struct Location {
     uint32_t tri = 0;
     float b[3] = {1, 0, 0};  // barycentric weights of the corners
+};
+
+struct Seed {
+    Location at;
+    bool dead = false;  // already near a line: it can only stay so
 };
 
 // Cells -> the samples in them: open addressing on the cell key (a step's stop
@@ -122,7 +129,7 @@ public:
     std::vector<Streamline> run(const std::vector<Streamline>& existing) {
         std::vector<Streamline> lines;
         const size_t nt = idx_.size() / 3;
-        std::deque<Location> seeds;
+        std::deque<Seed> seeds;
         // Coarser lines block the new ones like finished lines do; their ids follow
         // the new lines' range (negative), so no new line mistakes one for itself.
         for (size_t i = 0; i < existing.size(); ++i) {
@@ -139,10 +146,28 @@ public:
         if (stride == 0) stride = 1;
         while (nt > 1 && std::gcd(stride, nt) != 1) ++stride;
         size_t nextFace = 0, facesTried = 0;
+        // Each line depends on every line before it, so they are traced one by one.
+        // While one grows (the lines are not changed then), a helper task queues the
+        // side seeds of the line kept before it and marks queued seeds that a line
+        // is already near: they are still near one at their turn (lines are only
+        // added), so they are dropped unchecked. The same lines for any thread count.
+        tbb::task_group helper;
+        std::atomic<bool> stopMarking{false};
+        std::deque<Seed> beside;       // the helper's side seeds of line `pending`
+        size_t pending = SIZE_MAX;
+        auto queuePending = [&] {
+            if (pending == SIZE_MAX) return;
+            if (beside.empty()) spawnSeeds(lines[pending], beside);  // (not yet made by the helper)
+            for (Seed& b : beside) seeds.push_back(b);
+            beside.clear(), pending = SIZE_MAX;
+        };
         for (;;) {
             Location seed;
+            while (!seeds.empty() && seeds.front().dead) seeds.pop_front();
+            if (seeds.empty()) queuePending();
+            while (!seeds.empty() && seeds.front().dead) seeds.pop_front();
             if (!seeds.empty()) {
-                seed = seeds.front();
+                seed = seeds.front().at;
                 seeds.pop_front();
             } else {
                 if (facesTried >= nt) break;
@@ -155,14 +180,26 @@ public:
             }
             const V3f p = position(seed);
             if (nearOthers(p, o_.spacing * 0.999f, -1, false)) continue;
+            stopMarking.store(false, std::memory_order_relaxed);
+            helper.run([&] {
+                if (pending != SIZE_MAX && beside.empty()) spawnSeeds(lines[pending], beside);
+                for (Seed& q : seeds) {
+                    if (stopMarking.load(std::memory_order_relaxed)) break;
+                    if (!q.dead && nearOthers(position(q.at), o_.spacing * 0.999f, -1, false)) q.dead = true;
+                }
+            });
             Streamline line = traceFrom(seed, int(lines.size()));
+            stopMarking.store(true, std::memory_order_relaxed);
+            helper.wait();
+            queuePending();
             float length = 0;
             for (size_t k = 1; k < line.points.size(); ++k) length += (line.points[k] - line.points[k - 1]).length();
             if (length < o_.minLength * unit_) continue;
             insertLine(line, int(lines.size()));
-            spawnSeeds(line, seeds);
             lines.push_back(std::move(line));
+            pending = lines.size() - 1;
         }
+        queuePending();
         // Each point's curvature, interpolated from the corners (for stroke shading);
         // the lines are independent here.
         tbb::parallel_for(size_t(0), lines.size(), [&](size_t li) {
@@ -292,7 +329,7 @@ private:
     }
 
     // Seed candidates a spacing to either side of the line, about every spacing.
-    void spawnSeeds(const Streamline& line, std::deque<Location>& seeds) const {
+    void spawnSeeds(const Streamline& line, std::deque<Seed>& seeds) const {
         float along = o_.spacing;
         for (size_t k = 1; k < line.points.size(); ++k) {
             along += (line.points[k] - line.points[k - 1]).length();
@@ -305,7 +342,7 @@ private:
             const V3f side = unitNormal(l.tri).cross(d);
             for (float sign : {1.f, -1.f}) {
                 Location s = l;
-                if (walk(s, side * sign, o_.spacing, nullptr)) seeds.push_back(s);
+                if (walk(s, side * sign, o_.spacing, nullptr)) seeds.push_back({s});
             }
         }
     }
