@@ -387,7 +387,9 @@ private:
     struct Sample {
         V3f a, b;
         int line;
-        float tip;  // arc length to the nearer end of its line
+        float tip;     // arc length to the nearer end of its line
+        V3f mid;     // (a + b) / 2
+        float half;  // |b - a| / 2: no point of the segment is farther from mid
     };
     static int64_t key(int x, int y, int z) { return gridCellKey(x, y, z); }
     int cellOf(float v) const { return int(std::floor(v / cell_)); }
@@ -395,7 +397,7 @@ private:
         for (int z = cellOf(std::min(a.z, b.z)); z <= cellOf(std::max(a.z, b.z)); ++z)
             for (int y = cellOf(std::min(a.y, b.y)); y <= cellOf(std::max(a.y, b.y)); ++y)
                 for (int x = cellOf(std::min(a.x, b.x)); x <= cellOf(std::max(a.x, b.x)); ++x)
-                    grid_[key(x, y, z)].push_back({a, b, line, tip});
+                    grid_[key(x, y, z)].push_back({a, b, line, tip, (a + b) * 0.5f, (b - a).length() * 0.5f});
     }
     static float segmentDistance2(const V3f& p, const V3f& a, const V3f& b) {
         const V3f ab = b - a;
@@ -408,12 +410,17 @@ private:
     bool nearOthers(const V3f& p, float r, int self, bool nearTips) const {
         const int cx = int(std::floor(p.x / cell_)), cy = int(std::floor(p.y / cell_)), cz = int(std::floor(p.z / cell_));
         const int reach = int(std::ceil(r / cell_));
+        const float margin = r * 1e-3f + 1e-5f * (cell_ + std::fabs(p.x) + std::fabs(p.y) + std::fabs(p.z));
         auto inCell = [&](int x, int y, int z) {
             const std::vector<Sample>* cell = grid_.find(key(x, y, z));
             if (!cell) return false;
             for (const Sample& s : *cell) {
                 if (s.line == self) continue;
                 const float rr = nearTips && s.tip < o_.spacing ? r * o_.tipApproach : r;
+                // A sample whose ball around its middle is clear of the query's by a
+                // margin (well past the test's rounding) is farther than rr: skipped.
+                const float clear = rr + s.half + margin;
+                if ((p - s.mid).length2() > clear * clear) continue;
                 if (segmentDistance2(p, s.a, s.b) < rr * rr) return true;
             }
             return false;
