@@ -13,6 +13,7 @@ option(INKRAY_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer
 option(INKRAY_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 option(INKRAY_BENCH "Build the benchmarks" ON)
 option(INKRAY_TESTS "Build the tests" ON)
+option(INKRAY_VM_COMPUTED_GOTO "The shading VM threads its code with computed goto (GCC/Clang) instead of a switch" OFF)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)

@@ -32,6 +32,7 @@ set(inkray_vm_sources shading/vm/vm.cpp shading/vm/ops_arith.cpp shading/vm/ops_
   shading/vm/noise_batch.cpp)
 add_library(inkray_vm STATIC shading/shading_points.cpp ${inkray_vm_sources})
 target_link_libraries(inkray_vm PUBLIC inkray_scene inkray_bytecode)
+target_compile_definitions(inkray_vm PRIVATE INKRAY_VM_COMPUTED_GOTO=$<BOOL:${INKRAY_VM_COMPUTED_GOTO}>)
 # Same floating-point results whichever loop (vector or scalar tail) a lane runs in.
 set_source_files_properties(${inkray_vm_sources} PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 

@@ -29,6 +29,8 @@ done
 echo "sanitized renders: ok"
 
 echo "== libFuzzer: RIB parser, scene builder, meshes, HTTP (20 s each), SL compiler, verifier + VM (60 s each)"
+# (The fuzz build runs the VM's computed-goto dispatch; the release and sanitizer
+# builds its switch, the default, so both are exercised.)
 bash "$root/scripts/build.sh" "$root/build-fuzz" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang \
-  -DCMAKE_CXX_COMPILER=clang++ -DINKRAY_FUZZ=ON -DINKRAY_TESTS=OFF -DINKRAY_BENCH=OFF
+  -DCMAKE_CXX_COMPILER=clang++ -DINKRAY_FUZZ=ON -DINKRAY_TESTS=OFF -DINKRAY_BENCH=OFF -DINKRAY_VM_COMPUTED_GOTO=ON
 bash "$root/fuzz/run.sh" "$root/build-fuzz" 60

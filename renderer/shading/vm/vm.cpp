@@ -8,6 +8,11 @@
 
 #include "shading/vm/exec.h"
 
+#if !defined(INKRAY_VM_COMPUTED_GOTO) || !defined(__GNUC__)
+#undef INKRAY_VM_COMPUTED_GOTO
+#define INKRAY_VM_COMPUTED_GOTO 0
+#endif
+
 namespace inkray::vm {
 
 // ---------------------------------------------------------------------------
@@ -129,6 +134,41 @@ void Exec::charge(const Instr& in, uint64_t steps) {
     }
 }
 
+// Straight-line code runs instruction after instruction; a control opcode runs
+// its whole region (recursively), and its last operand is where it ends.
+// INKRAY_VM_COMPUTED_GOTO (GCC and Clang) threads the code: each opcode's body
+// ends in a jump through the label table to the next one's, so every opcode has
+// its own indirect branch to predict. The default is the switch: a batch runs
+// about 240 points per instruction, and the two measure the same.
+#if INKRAY_VM_COMPUTED_GOTO
+void Exec::run(uint32_t begin, uint32_t end, const Mask& mk) {
+    static void* const labels[] = {
+#define INKRAY_VM_LABEL(name, sig, shape, flags, handler, doc) &&op_##name,
+        INKRAY_SLO_OPCODES(INKRAY_VM_LABEL)
+#undef INKRAY_VM_LABEL
+    };
+    uint32_t pc = begin;
+    const Instr* in = nullptr;
+#define INKRAY_VM_NEXT()                                                                             \
+    do {                                                                                             \
+        if (pc >= end) return;                                                                       \
+        in = &m.code[pc];                                                                            \
+        current_ = in;                                                                               \
+        charge(*in, 1);                                                                              \
+        if (size_t(in->op) >= sizeof labels / sizeof labels[0]) return wrongHandler(*in);            \
+        goto* labels[size_t(in->op)];                                                                \
+    } while (0)
+    INKRAY_VM_NEXT();
+#define INKRAY_VM_BODY(name, sig, shape, flags, handler, doc)                                        \
+    op_##name:                                                                                       \
+    handler(OpConst<Op::name>{}, *in, pc, mk);                                                       \
+    pc = slo::hasFlag(Op::name, slo::kControl) ? m.operands(*in)[in->nargs - 1] : pc + 1;            \
+    INKRAY_VM_NEXT();
+    INKRAY_SLO_OPCODES(INKRAY_VM_BODY)
+#undef INKRAY_VM_BODY
+#undef INKRAY_VM_NEXT
+}
+#else
 void Exec::run(uint32_t begin, uint32_t end, const Mask& mk) {
     uint32_t pc = begin;
     while (pc < end) {
@@ -136,10 +176,10 @@ void Exec::run(uint32_t begin, uint32_t end, const Mask& mk) {
         current_ = &in;
         charge(in, 1);
         dispatch(in, pc, mk);
-        // A control opcode ran its whole region; its last operand is where it ends.
         pc = slo::hasFlag(in.op, slo::kControl) ? m.operands(in)[in.nargs - 1] : pc + 1;
     }
 }
+#endif
 
 void Exec::branch(Op, const Instr& in, uint32_t pc, const Mask& mk) {
     const uint32_t* a = m.operands(in);
