@@ -1,7 +1,7 @@
 #include "strokes/streamlines.h"
 
 #include <tbb/parallel_for.h>
-#include <tbb/task_group.h>
+#include <tbb/parallel_invoke.h>
 
 #include <algorithm>
 #include <atomic>
@@ -146,20 +146,28 @@ public:
         if (stride == 0) stride = 1;
         while (nt > 1 && std::gcd(stride, nt) != 1) ++stride;
         size_t nextFace = 0, facesTried = 0;
-        // Each line depends on every line before it, so they are traced one by one.
-        // While one grows (the lines are not changed then), a helper task queues the
-        // side seeds of the line kept before it and marks queued seeds that a line
-        // is already near: they are still near one at their turn (lines are only
-        // added), so they are dropped unchecked. The same lines for any thread count.
-        tbb::task_group helper;
-        std::atomic<bool> stopMarking{false};
-        std::deque<Seed> beside;       // the helper's side seeds of line `pending`
+        // Each line depends on every line before it, so they are traced one by one,
+        // their two halves at once. While one grows (the lines are not changed
+        // then), the thread of its backward half, once done, queues the side seeds
+        // of the line kept before it and, while the forward half still grows on
+        // another thread, marks queued seeds that a line is already near: they are
+        // still near one at their turn (lines are only added), so they are dropped
+        // unchecked. The same lines for any thread count.
+        std::deque<Seed> beside;  // the side seeds of line `pending`
         size_t pending = SIZE_MAX;
+        bool besideMade = false;
         auto queuePending = [&] {
             if (pending == SIZE_MAX) return;
-            if (beside.empty()) spawnSeeds(lines[pending], beside);  // (not yet made by the helper)
+            if (!besideMade) spawnSeeds(lines[pending], beside);
             for (Seed& b : beside) seeds.push_back(b);
-            beside.clear(), pending = SIZE_MAX;
+            beside.clear(), pending = SIZE_MAX, besideMade = false;
+        };
+        auto alongside = [&](const std::atomic<bool>& spare) {
+            if (pending != SIZE_MAX && !besideMade) spawnSeeds(lines[pending], beside), besideMade = true;
+            for (Seed& q : seeds) {
+                if (!spare.load(std::memory_order_relaxed)) break;
+                if (!q.dead && nearOthers(position(q.at), o_.spacing * 0.999f, -1, false)) q.dead = true;
+            }
         };
         for (;;) {
             Location seed;
@@ -180,17 +188,7 @@ public:
             }
             const V3f p = position(seed);
             if (nearOthers(p, o_.spacing * 0.999f, -1, false)) continue;
-            stopMarking.store(false, std::memory_order_relaxed);
-            helper.run([&] {
-                if (pending != SIZE_MAX && beside.empty()) spawnSeeds(lines[pending], beside);
-                for (Seed& q : seeds) {
-                    if (stopMarking.load(std::memory_order_relaxed)) break;
-                    if (!q.dead && nearOthers(position(q.at), o_.spacing * 0.999f, -1, false)) q.dead = true;
-                }
-            });
-            Streamline line = traceFrom(seed, int(lines.size()));
-            stopMarking.store(true, std::memory_order_relaxed);
-            helper.wait();
+            Streamline line = traceFrom(seed, int(lines.size()), alongside);
             queuePending();
             float length = 0;
             for (size_t k = 1; k < line.points.size(); ++k) length += (line.points[k] - line.points[k - 1]).length();
@@ -287,14 +285,18 @@ private:
         return h <= 0;
     }
 
-    // One line through the seed, forward then backward.
-    Streamline traceFrom(const Location& seed, int id) {
+    // One line through the seed, its forward and backward halves at once (the line
+    // is not among the lines while it grows, so they are independent). `alongside`
+    // runs after the backward half, given a flag that is set while the forward half
+    // grows on another thread.
+    template <class Alongside>
+    Streamline traceFrom(const Location& seed, int id, Alongside&& alongside) const {
         Streamline halves[2];
-        for (int side = 0; side < 2; ++side) {
+        auto half = [&](int side) {
             Streamline& s = halves[side];
             Location l = seed;
             V3f prev = fieldDirection(l) * (side ? -1.f : 1.f);
-            if (!(prev.length2() > 0)) break;
+            if (!(prev.length2() > 0)) return;
             s.points.push_back(position(l)), s.triangles.push_back(l.tri);
             const float h = o_.step * unit_;
             while (s.points.size() < o_.maxPoints / 2) {
@@ -319,6 +321,22 @@ private:
                 s.points.push_back(p), s.triangles.push_back(l.tri);
                 prev = d;
             }
+        };
+        // `busy`: the forward half is growing on another thread (none waits on this one).
+        std::atomic<bool> busy{false};
+        if (fieldDirection(seed).length2() > 0) {  // (else neither half starts: no line)
+            tbb::parallel_invoke(
+                [&] {
+                    busy.store(true, std::memory_order_relaxed);
+                    half(0);
+                    busy.store(false, std::memory_order_relaxed);
+                },
+                [&] {
+                    half(1);
+                    alongside(busy);
+                });
+        } else {
+            alongside(busy);
         }
         Streamline line;
         for (size_t k = halves[1].points.size(); k-- > 1;)
