@@ -2,6 +2,7 @@
 
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
+#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <atomic>
@@ -28,7 +29,7 @@ std::vector<int32_t> triangleNeighbors(const std::vector<uint32_t>& indices) {
             if (a > b) std::swap(a, b);
             uses.push_back({uint64_t(a) << 32 | b, uint32_t(3 * t + size_t(k))});
         }
-    std::sort(uses.begin(), uses.end());
+    tbb::parallel_sort(uses.begin(), uses.end());  // (the pairs are distinct: one order)
     for (size_t i = 0; i < uses.size();) {
         size_t j = i;
         while (j < uses.size() && uses[j].first == uses[i].first) ++j;
