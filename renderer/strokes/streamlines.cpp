@@ -173,8 +173,7 @@ public:
         for (;;) {
             Location seed;
             while (!seeds.empty() && seeds.front().dead) seeds.pop_front();
-            if (seeds.empty()) queuePending();
-            while (!seeds.empty() && seeds.front().dead) seeds.pop_front();
+            if (seeds.empty()) queuePending();  // (fresh seeds: none is marked)
             if (!seeds.empty()) {
                 seed = seeds.front().at;
                 seeds.pop_front();
@@ -429,7 +428,8 @@ private:
     bool nearOthers(const V3f& p, float r, int self, bool nearTips) const {
         const int cx = int(std::floor(p.x / cell_)), cy = int(std::floor(p.y / cell_)), cz = int(std::floor(p.z / cell_));
         const int reach = int(std::ceil(r / cell_));
-        const float margin = r * 1e-3f + 1e-5f * (cell_ + std::fabs(p.x) + std::fabs(p.y) + std::fabs(p.z));
+        const float scale = cell_ + std::fabs(p.x) + std::fabs(p.y) + std::fabs(p.z);  // of the rounding
+        const float margin = r * 1e-3f + 1e-5f * scale;
         auto inCell = [&](int x, int y, int z) {
             const std::vector<Sample>* cell = grid_.find(key(x, y, z));
             if (!cell) return false;
@@ -448,7 +448,7 @@ private:
         // of radius r touches (a segment within r has a point in one of them; the
         // ball is padded against rounding): at most 8 when r is under a cell.
         if (inCell(cx, cy, cz)) return true;
-        const float pad = r * 1e-3f + 1e-6f * (cell_ + std::fabs(p.x) + std::fabs(p.y) + std::fabs(p.z));
+        const float pad = r * 1e-3f + 1e-6f * scale;
         const float rr = (nearTips ? r * std::max(1.f, o_.tipApproach) : r) + pad;  // the largest radius asked
         const int x0 = std::max(cx - reach, cellOf(p.x - rr)), x1 = std::min(cx + reach, cellOf(p.x + rr));
         const int y0 = std::max(cy - reach, cellOf(p.y - rr)), y1 = std::min(cy + reach, cellOf(p.y + rr));

@@ -134,12 +134,7 @@ Val Gen::temp(Type t, int arr, bool varying) {
     const int key = int(t) * 2 + (varying ? 1 : 0) + arr * 64;
     auto& list = freeTemps_[key];
     int id;
-    // Varying temporaries are not reused: the derivative marking (optimize.cpp) is
-    // per register, so a temporary that once held part of a filterwidth()'s
-    // argument would give neighbour planes to every later value it held (in
-    // penink, to nearly every varying value). Unique temporaries keep the marking
-    // to what needs it; the frame stays about as large, with a third of the work.
-    if (!list.empty() && !varying) {
+    if (!list.empty()) {
         id = list.back();
         list.pop_back();
     } else {
@@ -160,7 +155,13 @@ void Gen::releaseTemps(size_t mark) {
         const int id = liveTemps_.back();
         liveTemps_.pop_back();
         const Symbol s = m_.symbols[size_t(id)];
-        freeTemps_[int(s.type) * 2 + (s.varying ? 1 : 0) + s.arrayLen * 64].push_back(id);
+        // Varying temporaries are not reused: the derivative marking (optimize.cpp)
+        // is per register, so a temporary that once held part of a filterwidth()'s
+        // argument would give neighbour planes to every later value it held (in
+        // penink, to nearly every varying value). Unique temporaries keep the
+        // marking to what needs it; the frame stays about as large, with a third of
+        // the work.
+        if (!s.varying) freeTemps_[int(s.type) * 2 + s.arrayLen * 64].push_back(id);
     }
 }
 
