@@ -6,12 +6,14 @@
 #include <memory>
 #include <cstddef>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <string>
 
 #include <zlib.h>
 
 #include "bytecode.h"
+#include "shading/vm/specialize.h"
 #include "shading/vm/vm.h"
 
 using namespace inkray;
@@ -91,18 +93,32 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     vm::LightInstance li;
     li.desc = &world.scene.lights[0];
     sv.lights.push_back(li);
-    vm::ShaderInstance inst;
-    inst.program = prog;
-    inst.name = "fuzz";
     vm::Group g;
     g.batch = &world.batch;
     g.points = world.points.data();
     g.n = 16;
     g.lights = &world.scene.attributes[0].lights;
-    vm::Machine machine;
-    try {
-        machine.runSurface(sv, inst, g);
-    } catch (const vm::RunError&) {
-    }
+    // The program as written and specialized for its defaults (specialize.h): a
+    // verified module must specialize to a verified one that gives the same bits.
+    auto run = [&](std::shared_ptr<const vm::Program> p, std::vector<float>& ci) {
+        vm::ShaderInstance inst;
+        inst.program = std::move(p);
+        inst.name = "fuzz";
+        vm::Machine machine;
+        try {
+            machine.runSurface(sv, inst, g);
+        } catch (const vm::RunError&) {
+            return false;
+        }
+        ci.resize(3 * size_t(g.n));
+        machine.readColor(slo::Global::Ci, ci.data());
+        return true;
+    };
+    std::vector<float> general, specialized;
+    const bool ranGeneral = run(prog, general);
+    auto special = vm::specialize(prog, {});
+    if (special != prog && run(special, specialized) && ranGeneral &&
+        std::memcmp(general.data(), specialized.data(), general.size() * sizeof(float)) != 0)
+        std::abort();
     return 0;
 }

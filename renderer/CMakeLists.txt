@@ -29,7 +29,7 @@ target_compile_definitions(inkray_scene PRIVATE INKRAY_SHADER_DIR="${PROJECT_SOU
 set(inkray_vm_sources shading/vm/vm.cpp shading/vm/ops_arith.cpp shading/vm/ops_geometry.cpp
   shading/vm/ops_matrix.cpp shading/vm/ops_colour.cpp shading/vm/ops_noise.cpp shading/vm/ops_texture.cpp
   shading/vm/ops_messages.cpp shading/vm/ops_lights.cpp shading/vm/ops_occlusion.cpp
-  shading/vm/noise_batch.cpp)
+  shading/vm/noise_batch.cpp shading/vm/specialize.cpp)
 add_library(inkray_vm STATIC shading/shading_points.cpp ${inkray_vm_sources})
 target_link_libraries(inkray_vm PUBLIC inkray_scene inkray_bytecode)
 target_compile_definitions(inkray_vm PRIVATE INKRAY_VM_COMPUTED_GOTO=$<BOOL:${INKRAY_VM_COMPUTED_GOTO}>)

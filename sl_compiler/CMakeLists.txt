@@ -1,7 +1,7 @@
 # The shading-language compiler. Its front end and code generator are one library
 # (inkray_slc_front); the bytecode format (inkray_bytecode) is the only part the
 # renderer's VM shares with it.
-add_library(inkray_bytecode STATIC bytecode/bytecode.cpp)
+add_library(inkray_bytecode STATIC bytecode/bytecode.cpp bytecode/transform.cpp)
 target_include_directories(inkray_bytecode PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/bytecode)
 target_link_libraries(inkray_bytecode PUBLIC inkray_common ZLIB::ZLIB)
 

@@ -9,6 +9,7 @@
 
 #include "inkray/slc/compiler.h"
 #include "output/oiio_backend.h"
+#include "shading/vm/specialize.h"
 #include "util/confinement.h"
 #include "util/diagnostics.h"
 #include "util/hash.h"
@@ -271,6 +272,7 @@ std::shared_ptr<vm::ShaderInstance> bindShader(std::shared_ptr<const vm::Program
         b.floats = std::move(v);
         inst->bound.push_back(std::move(b));
     }
+    inst->program = vm::specialize(program, inst->bound);
     return inst;
 }
 
@@ -454,9 +456,10 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera, ShaderMem
                        false, &ref.loc);
             return nullptr;
         }
-        globalsUsed |= usesFor(*prog);
         anyShader = true;
-        return bindShader(prog, ref, diagnostics);
+        auto inst = bindShader(prog, ref, diagnostics);
+        globalsUsed |= usesFor(*inst->program);
+        return inst;
     };
     for (size_t ai = 0; ai < s.attributes.size(); ++ai) {
         surfaces[ai] = resolve(s.attributes[ai].surface, slo::ShaderKind::Surface, "Surface", "using the default surface");
@@ -492,6 +495,7 @@ SlScene::SlScene(const scene::SceneDesc& s, const M44d& worldToCamera, ShaderMem
                     b.param = sn;
                     b.strings = {"raytrace"};
                     bound->bound.push_back(b);
+                    bound->program = vm::specialize(prog, bound->bound);
                 }
             }
             inst.shader = bound;

@@ -22,6 +22,7 @@
 #include "scalar_ops.h"
 #include "shading/sl_shading.h"
 #include "shading/testshade.h"
+#include "shading/vm/specialize.h"
 #include "temp_dir.h"
 #include "test_util.h"
 
@@ -817,6 +818,138 @@ TEST(SlBinding, PointParametersComeFromShaderSpace) {
     EXPECT_EQ(inst->bound[2].floats, (std::vector<float>{0, 0.5f, 0}));  // normals: inverse transpose
     EXPECT_EQ(inst->bound[3].floats, (std::vector<float>{3}));
     EXPECT_EQ(inst->bound[4].floats, (std::vector<float>{4, 5}));
+}
+
+// ---------------------------------------------------------------------------
+// Per-instance specialization (shading/vm/specialize.h)
+
+namespace {
+
+std::shared_ptr<vm::ShaderInstance> bindFloats(const std::shared_ptr<const vm::Program>& prog,
+                                               std::vector<std::pair<std::string, float>> values) {
+    scene::ShaderRef ref;
+    ref.name = prog->module.name;
+    for (auto& [name, v] : values) {
+        rib::Param p;
+        p.name = name, p.decl.type = rib::ParamType::Float, p.floats = {v};
+        ref.params.params.push_back(p);
+    }
+    Diagnostics diag;
+    return shading::bindShader(prog, ref, diag);
+}
+
+std::set<std::string> withDerivs(const vm::Program& p) {
+    std::set<std::string> names;
+    for (const slo::Symbol& s : p.module.symbols)
+        if (s.derivs && s.kind != slo::SymKind::Temp) names.insert(s.name);
+    return names;
+}
+
+// A filtered and an unfiltered look behind a uniform switch, as planehatch's autolod.
+const char* kSwitched =
+    "surface sw(float filtered = 1; float freq = 4;) {\n"
+    "  point PP = transform(\"shader\", P);\n"
+    "  float d = (xcomp(PP) + noise(PP * freq)) * 10;\n"
+    "  float ink = 0;\n"
+    "  if (filtered != 0) { float fw = filterwidth(d); ink = 1 - smoothstep(0.5 - fw, 0.5 + fw, d - floor(d)); }\n"
+    "  else ink = d - floor(d) < 0.5 ? 1 : 0;\n"
+    "  Ci = ink;\n"
+    "}\n";
+
+}  // namespace
+
+// Bound to the unfiltered side, the noise and its chain lose their neighbour planes;
+// the filtered side (bound or by default) keeps them.
+TEST(SlSpecialize, DecidedBranchDropsDerivatives) {
+    Compiled c = compile(kSwitched);
+    ASSERT_EQ(c.shaders.size(), 1u);
+    auto general = vm::Program::create(c.shaders[0], "sw.sl");
+    const std::set<std::string> chain{"P", "PP", "d"};
+    EXPECT_EQ(withDerivs(*general), chain);
+    EXPECT_TRUE(general->hasDerivs);
+
+    auto off = bindFloats(general, {{"filtered", 0}});
+    EXPECT_NE(off->program, general);
+    EXPECT_FALSE(off->program->hasDerivs);
+    EXPECT_TRUE(withDerivs(*off->program).empty());
+    EXPECT_LT(off->program->module.code.size(), general->module.code.size());
+    // The filterwidth went with its side, and with it the derivative-reading globals.
+    for (const slo::Instr& in : off->program->module.code) EXPECT_NE(in.op, slo::Op::FilterWidth);
+
+    auto on = bindFloats(general, {{"filtered", 1}});
+    EXPECT_TRUE(on->program->hasDerivs);
+    EXPECT_EQ(withDerivs(*on->program), chain);
+    auto byDefault = bindFloats(general, {});
+    EXPECT_EQ(withDerivs(*byDefault->program), chain);
+
+    // Instances that decide the same branches share a program; values that decide
+    // nothing (freq) keep it.
+    auto off2 = bindFloats(general, {{"filtered", 0}, {"freq", 9}});
+    EXPECT_EQ(off2->program, off->program);
+    EXPECT_EQ(bindFloats(general, {{"freq", 9}})->program, byDefault->program);
+}
+
+// What the walker may and may not know: values from both sides of an undecided If
+// that agree, not those a loop writes. (A light loop's body is varying: it cannot
+// write a uniform.)
+TEST(SlSpecialize, OnlyWhatFollowsFromTheBindings) {
+    // "filtered" or "plain": the side of the last If kept; "both": no If decided;
+    // "some": another If decided, not the last.
+    auto decided = [](const std::string& body, std::vector<std::pair<std::string, float>> values) {
+        Compiled c = compile("surface k(float a = 0; float b = 2;) {\n  uniform float m = 0; float f = s * 3;\n" + body +
+                             "\n  if (m != 0) Ci = filterwidth(f); else Ci = f;\n}\n", 0);
+        EXPECT_EQ(c.shaders.size(), 1u);
+        if (c.shaders.empty()) return std::string("?");
+        auto prog = vm::Program::create(c.shaders[0], "k.sl");
+        auto inst = bindFloats(prog, values);
+        uint32_t last = 0;
+        for (uint32_t pc = 0; pc < prog->module.code.size(); ++pc)
+            if (prog->module.code[pc].op == slo::Op::If) last = pc;
+        const auto decisions = vm::decideBranches(*prog, inst->bound).decided;
+        for (const auto& [pc, then] : decisions)
+            if (pc == last) {
+                EXPECT_EQ(inst->program->hasDerivs, bool(then));
+                return std::string(then ? "filtered" : "plain");
+            }
+        EXPECT_TRUE(inst->program->hasDerivs);
+        return std::string(decisions.empty() ? "both" : "some");
+    };
+    EXPECT_EQ(decided("m = a + 1;", {}), "filtered");
+    EXPECT_EQ(decided("m = a;", {}), "plain");  // the default
+    EXPECT_EQ(decided("m = a;", {{"a", 3}}), "filtered");
+    EXPECT_EQ(decided("m = clamp(a, 0, 1) * b;", {{"a", -1}}), "plain");
+    // Sides that agree: known after the If.
+    EXPECT_EQ(decided("uniform float q = sin(a); if (q > 0.5) m = 0; else m = 0;", {}), "plain");
+    EXPECT_EQ(decided("if (b > 1) m = 1; else m = 0;", {}), "filtered");
+    // Sides that disagree: unknown.
+    EXPECT_EQ(decided("uniform float q = sin(a); if (q > 0.5) m = 0; else m = 1;", {}), "both");
+    // A loop's writes: unknown after it (m toggles: 0 after two turns, 1 after one)...
+    EXPECT_EQ(decided("uniform float i; for (i = 0; i < b; i += 1) m = 1 - m;", {}), "both");
+    // ...and inside it, where a later turn sees the last one's value.
+    EXPECT_EQ(decided("uniform float i; for (i = 0; i < b; i += 1) { if (m == 0) f += 1; m = 1; }", {}), "both");
+    // A uniform value computed by an op that is not exactly rounded is not guessed.
+    EXPECT_EQ(decided("m = sin(a);", {}), "both");
+}
+
+// The specialized program gives the bits of a shader written without the dropped side.
+TEST(SlSpecialize, SameBitsAsTheShaderWithoutTheSide) {
+    const std::string unfiltered = std::string(kSwitched).replace(std::string(kSwitched).find("if (filtered != 0)"),
+                                                                  std::string("if (filtered != 0)").size(), "if (0)");
+    auto run = [](const std::string& src, float filtered) {
+        const fs::path dir = inkray::testing::tempDir("sl_specialize");
+        std::ofstream(dir / "sw.sl") << src;
+        shading::TestShadeOptions o;
+        o.xres = o.yres = 16;
+        o.searchPath = {dir.string(), shaderDir().string()};
+        rib::Param p;
+        p.name = "filtered", p.decl.type = rib::ParamType::Float, p.floats = {filtered};
+        o.params.params = {p};
+        return shading::testShade("sw", o);
+    };
+    auto a = run(kSwitched, 0), b = run(unfiltered, 0), filtered = run(kSwitched, 1);
+    ASSERT_TRUE(a.ok && b.ok && filtered.ok) << a.messages << b.messages << filtered.messages;
+    EXPECT_EQ(0, std::memcmp(a.Ci.data(), b.Ci.data(), a.Ci.size() * sizeof(float)));
+    EXPECT_NE(a.Ci, filtered.Ci);
 }
 
 // ---------------------------------------------------------------------------

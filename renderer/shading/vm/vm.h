@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <set>
@@ -54,6 +55,13 @@ struct Program {
     bool ambientLight = false;  // a light shader without illuminate or solar
     bool hasDerivs = false;
     bool usesObjectSpace = false;
+    // This program specialized for bindings (specialize.h), by the branches they
+    // decide: instances that decide the same ones share a program.
+    struct Specializations {
+        std::mutex mutex;
+        std::map<std::vector<std::pair<uint32_t, uint8_t>>, std::shared_ptr<const Program>> byDecisions;
+    };
+    std::shared_ptr<Specializations> specializations = std::make_shared<Specializations>();
 
     // Verifies (again) and lays out; throws slo::BytecodeError.
     static std::shared_ptr<const Program> create(slo::Module m, std::string path);
