@@ -108,15 +108,14 @@ void Exec::occlusion(const Mask& mk, const float* const ox[3], const float* cons
     // that vectorize, the surface's shadow origin (a mesh lookup) only for the rays
     // that leave from the surface.
     const size_t n = size_t(mk.count);
-    // (Local buffers: a shadow ray through a see-through surface may shade it, and
-    // its shader may cast shadow rays of its own.)
-    std::vector<float> buf(n * 9), more(n * 9);
-    std::vector<uint8_t> flags(n * 2);
-    float *Ox = buf.data(), *Oy = Ox + n, *Oz = Oy + n, *Dx = Oz + n, *Dy = Dx + n, *Dz = Dy + n, *tn = Dz + n,
-          *tf = tn + n, *vis = tf + n;
-    float *Tx = more.data(), *Ty = Tx + n, *Tz = Ty + n, *Gx = Tz + n, *Gy = Gx + n, *Gz = Gy + n, *Px = Gz + n,
-          *Py = Px + n, *Pz = Py + n;
-    uint8_t *inf = flags.data(), *atSurface = inf + n;
+    // (Buffers on the stack: a shadow ray through a see-through surface may shade it,
+    // and its shader may cast shadow rays of its own. Separate arrays, so the
+    // column loops vectorize.)
+    alignas(64) float Ox[kWidth], Oy[kWidth], Oz[kWidth], Dx[kWidth], Dy[kWidth], Dz[kWidth], tn[kWidth], tf[kWidth],
+        vis[kWidth];
+    alignas(64) float Tx[kWidth], Ty[kWidth], Tz[kWidth], Gx[kWidth], Gy[kWidth], Gz[kWidth], Px[kWidth], Py[kWidth],
+        Pz[kWidth];
+    alignas(64) uint8_t inf[kWidth], atSurface[kWidth];
     {
         size_t k = 0;
         each(mk, [&](int i) {
