@@ -296,13 +296,21 @@ void EmbreeScene::occluded(size_t n, const float* ox, const float* oy, const flo
     alignas(64) int valid[16];
     for (size_t base = 0; base < n; base += 16) {
         size_t m = std::min<size_t>(16, n - base);
-        for (size_t k = 0; k < 16; ++k) {
-            size_t i = base + std::min(k, m - 1);
-            valid[k] = k < m ? -1 : 0;
-            rays.org_x[k] = ox[i], rays.org_y[k] = oy[i], rays.org_z[k] = oz[i];
-            rays.dir_x[k] = dx[i], rays.dir_y[k] = dy[i], rays.dir_z[k] = dz[i];
-            rays.tnear[k] = tnear[i], rays.tfar[k] = tfar[i];
-            rays.time[k] = 0, rays.mask[k] = mask, rays.id[k] = unsigned(k), rays.flags[k] = 0;
+        for (size_t k = 0; k < 16; ++k) rays.time[k] = 0, rays.mask[k] = mask, rays.id[k] = unsigned(k), rays.flags[k] = 0;
+        if (m == 16) {  // a full packet: the columns as they are
+            std::memcpy(rays.org_x, ox + base, sizeof rays.org_x), std::memcpy(rays.org_y, oy + base, sizeof rays.org_y);
+            std::memcpy(rays.org_z, oz + base, sizeof rays.org_z), std::memcpy(rays.dir_x, dx + base, sizeof rays.dir_x);
+            std::memcpy(rays.dir_y, dy + base, sizeof rays.dir_y), std::memcpy(rays.dir_z, dz + base, sizeof rays.dir_z);
+            std::memcpy(rays.tnear, tnear + base, sizeof rays.tnear), std::memcpy(rays.tfar, tfar + base, sizeof rays.tfar);
+            std::fill_n(valid, 16, -1);
+        } else {
+            for (size_t k = 0; k < 16; ++k) {
+                size_t i = base + std::min(k, m - 1);
+                valid[k] = k < m ? -1 : 0;
+                rays.org_x[k] = ox[i], rays.org_y[k] = oy[i], rays.org_z[k] = oz[i];
+                rays.dir_x[k] = dx[i], rays.dir_y[k] = dy[i], rays.dir_z[k] = dz[i];
+                rays.tnear[k] = tnear[i], rays.tfar[k] = tfar[i];
+            }
         }
         rtcOccluded16(valid, scene_, &ctx, &rays);
         for (size_t k = 0; k < m; ++k) visible[base + k] = rays.tfar[k] == -INFINITY ? 0.f : 1.f;
@@ -336,12 +344,24 @@ void EmbreeScene::intersect(size_t n, const float* ox, const float* oy, const fl
     alignas(64) int valid[16];
     for (size_t base = 0; base < n; base += 16) {
         const size_t m = std::min<size_t>(16, n - base);
+        if (m == 16) {  // a full packet: the columns as they are
+            std::memcpy(rh.ray.org_x, ox + base, sizeof rh.ray.org_x), std::memcpy(rh.ray.org_y, oy + base, sizeof rh.ray.org_y);
+            std::memcpy(rh.ray.org_z, oz + base, sizeof rh.ray.org_z), std::memcpy(rh.ray.dir_x, dx + base, sizeof rh.ray.dir_x);
+            std::memcpy(rh.ray.dir_y, dy + base, sizeof rh.ray.dir_y), std::memcpy(rh.ray.dir_z, dz + base, sizeof rh.ray.dir_z);
+            if (tfarEach) std::memcpy(rh.ray.tfar, tfarEach + base, sizeof rh.ray.tfar);
+            else std::fill_n(rh.ray.tfar, 16, tfar);
+            std::fill_n(valid, 16, -1);
+        } else {
+            for (size_t k = 0; k < 16; ++k) {
+                const size_t i = base + std::min(k, m - 1);
+                valid[k] = k < m ? -1 : 0;
+                rh.ray.org_x[k] = ox[i], rh.ray.org_y[k] = oy[i], rh.ray.org_z[k] = oz[i];
+                rh.ray.dir_x[k] = dx[i], rh.ray.dir_y[k] = dy[i], rh.ray.dir_z[k] = dz[i];
+                rh.ray.tfar[k] = tfarEach ? tfarEach[i] : tfar;
+            }
+        }
         for (size_t k = 0; k < 16; ++k) {
-            const size_t i = base + std::min(k, m - 1);
-            valid[k] = k < m ? -1 : 0;
-            rh.ray.org_x[k] = ox[i], rh.ray.org_y[k] = oy[i], rh.ray.org_z[k] = oz[i];
-            rh.ray.dir_x[k] = dx[i], rh.ray.dir_y[k] = dy[i], rh.ray.dir_z[k] = dz[i];
-            rh.ray.tnear[k] = tnear, rh.ray.tfar[k] = tfarEach ? tfarEach[i] : tfar;
+            rh.ray.tnear[k] = tnear;
             rh.ray.time[k] = 0, rh.ray.mask[k] = mask, rh.ray.id[k] = unsigned(k), rh.ray.flags[k] = 0;
             rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
             rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
