@@ -887,6 +887,22 @@ TEST(SlSpecialize, DecidedBranchDropsDerivatives) {
     auto off2 = bindFloats(general, {{"filtered", 0}, {"freq", 9}});
     EXPECT_EQ(off2->program, off->program);
     EXPECT_EQ(bindFloats(general, {{"freq", 9}})->program, byDefault->program);
+    EXPECT_EQ(bindFloats(general, {{"filtered", 0}, {"freq", 9}})->program, off->program);  // by the values
+
+    // The caches keep no program alive that is not in use.
+    std::weak_ptr<const vm::Program> generalAlive = general, offAlive = off->program;
+    general.reset(), off.reset(), off2.reset(), on.reset(), byDefault.reset();
+    EXPECT_TRUE(generalAlive.expired());
+    EXPECT_TRUE(offAlive.expired());
+    // Nor one whose bindings decide nothing (it is its own answer).
+    Compiled plain = compile("surface plain(float k = 1;) { Ci = k * s; }\n");
+    ASSERT_EQ(plain.shaders.size(), 1u);
+    auto plainProgram = vm::Program::create(plain.shaders[0], "plain.sl");
+    EXPECT_EQ(bindFloats(plainProgram, {{"k", 2}})->program, plainProgram);
+    EXPECT_EQ(bindFloats(plainProgram, {{"k", 2}})->program, plainProgram);  // from the cache
+    std::weak_ptr<const vm::Program> plainAlive = plainProgram;
+    plainProgram.reset();
+    EXPECT_TRUE(plainAlive.expired());
 }
 
 // What the walker may and may not know: values from both sides of an undecided If

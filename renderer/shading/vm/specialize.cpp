@@ -1,7 +1,7 @@
 #include "shading/vm/specialize.h"
 
 #include <cstring>
-#include <optional>
+#include <algorithm>
 
 #include "scalar_ops.h"
 #include "transform.h"
@@ -23,12 +23,24 @@ namespace {
 // the way in and out; the two sides of an undecided If keep what both agree on.
 class BranchWalker {
 public:
-    explicit BranchWalker(const slo::Module& m) : m_(m), known_(m.symbols.size()) {}
+    explicit BranchWalker(const slo::Module& m) : m_(m), offset_(m.symbols.size(), kUntracked) {
+        uint32_t floats = 0;
+        for (size_t i = 0; i < m.symbols.size(); ++i)
+            if (trackable(uint32_t(i))) offset_[i] = floats, floats += uint32_t(m.symbols[i].comps());
+        known_.assign(m.symbols.size(), 0);
+        value_.assign(floats, 0.f);
+        // Constants are known throughout (nothing writes them).
+        for (size_t i = 0; i < m.symbols.size(); ++i) {
+            const slo::Symbol& y = m.symbols[i];
+            if (y.kind != SymKind::Const || offset_[i] == kUntracked) continue;
+            std::copy_n(m.constants.begin() + y.data, y.comps(), value_.begin() + offset_[i]);
+            known_[i] = 1;
+        }
+    }
 
     void bind(const std::vector<ShaderInstance::Bound>& bound) {
         for (size_t pi = 0; pi < m_.params.size(); ++pi) {
             const slo::Param& prm = m_.params[pi];
-            const slo::Symbol& s = m_.symbols[prm.symbol];
             const ShaderInstance::Bound* b = nullptr;
             for (const auto& bb : bound)
                 if (bb.param == int(pi)) b = &bb;
@@ -38,8 +50,9 @@ public:
                 walk(prm.initBegin, prm.initEnd);
                 continue;
             }
-            if (trackable(prm.symbol) && b->floats.size() == size_t(s.comps())) known_[prm.symbol] = b->floats;
-            else known_[prm.symbol].reset();
+            const uint32_t s = prm.symbol;
+            known_[s] = offset_[s] != kUntracked && b->floats.size() == size_t(m_.symbols[s].comps());
+            if (known_[s]) std::copy(b->floats.begin(), b->floats.end(), value_.begin() + offset_[s]);
         }
     }
 
@@ -49,19 +62,21 @@ public:
             const uint32_t* a = m_.operands(in);
             if (in.op == Op::If) {
                 const uint32_t elseAt = a[1], endAt = a[2];
-                if (const auto* c = value(a[0])) {
-                    const bool then = (*c)[0] != 0;
+                if (known_[a[0]]) {
+                    const bool then = value_[offset_[a[0]]] != 0;
                     decided.push_back({pc, uint8_t(then)});
                     if (then) walk(pc + 1, elseAt);
                     else walk(elseAt, endAt);
                 } else {
-                    auto entry = known_;
+                    const std::vector<uint8_t> entryKnown = known_;
+                    const std::vector<float> entryValue = value_;
                     walk(pc + 1, elseAt);
-                    auto afterThen = std::move(known_);
-                    known_ = std::move(entry);
+                    std::vector<uint8_t> thenKnown = known_;
+                    std::vector<float> thenValue = value_;
+                    known_ = entryKnown, value_ = entryValue;
                     walk(elseAt, endAt);
                     for (size_t s = 0; s < known_.size(); ++s)
-                        if (known_[s] && !(afterThen[s] && same(*known_[s], *afterThen[s]))) known_[s].reset();
+                        if (known_[s] && !(thenKnown[s] && sameValue(uint32_t(s), thenValue))) known_[s] = 0;
                 }
                 pc = endAt;
                 continue;
@@ -82,63 +97,59 @@ public:
     std::vector<std::pair<uint32_t, uint8_t>> decided;
 
 private:
+    static constexpr uint32_t kUntracked = ~0u;
     const slo::Module& m_;
-    std::vector<std::optional<std::vector<float>>> known_;
-    std::vector<float> scratch_;
+    std::vector<uint32_t> offset_;  // into value_, for uniform floats and triples
+    std::vector<uint8_t> known_;    // per symbol
+    std::vector<float> value_;
 
-    static bool same(const std::vector<float>& x, const std::vector<float>& y) {
-        return x.size() == y.size() && std::memcmp(x.data(), y.data(), x.size() * sizeof(float)) == 0;
-    }
     // Uniform floats and triples that registers hold (not strings, matrices, arrays).
     bool trackable(uint32_t s) const {
         const slo::Symbol& y = m_.symbols[s];
         return !y.varying && !y.arrayLen && (y.type == Type::Float || slo::isTriple(y.type));
     }
-    const std::vector<float>* value(uint32_t s) {
-        const slo::Symbol& y = m_.symbols[s];
-        if (y.kind == SymKind::Const && trackable(s)) {
-            if (!known_[s]) known_[s] = std::vector<float>(m_.constants.begin() + y.data, m_.constants.begin() + y.data + y.comps());
-            return &*known_[s];
-        }
-        return known_[s] ? &*known_[s] : nullptr;
+    bool sameValue(uint32_t s, const std::vector<float>& other) const {
+        return std::memcmp(value_.data() + offset_[s], other.data() + offset_[s],
+                           size_t(m_.symbols[s].comps()) * sizeof(float)) == 0;
     }
     void forgetWrites(uint32_t begin, uint32_t end) {
         for (uint32_t pc = begin; pc < end; ++pc) forgetWritten(m_.code[pc]);
     }
     void forgetWritten(const Instr& in) {
         for (int k = 0; k < in.nargs; ++k)
-            if (slo::writes(slo::operandRole(in.op, k))) known_[m_.args[in.arg + uint32_t(k)]].reset();
+            if (slo::writes(slo::operandRole(in.op, k))) known_[m_.args[in.arg + uint32_t(k)]] = 0;
     }
     void evaluate(const Instr& in) {
         const uint32_t* a = m_.operands(in);
         const bool elementwise = hasFlag(in.op, slo::kExact) && slo::scalar::arity(in.op) > 0;
         const bool equality = in.op == Op::Eq || in.op == Op::Ne;
-        if (!(elementwise || equality) || in.nargs < 2 || !trackable(a[0])) return forgetWritten(in);
-        std::vector<const std::vector<float>*> x;
-        for (int k = 1; k < in.nargs; ++k) {
-            const auto* v = trackable(a[k]) ? value(a[k]) : nullptr;
-            if (!v) return forgetWritten(in);
-            x.push_back(v);
-        }
-        auto comp = [](const std::vector<float>& v, size_t c) { return v.size() == 1 ? v[0] : v[c]; };
-        std::vector<float> r;
+        const int nin = in.nargs - 1;
+        if (!(elementwise || equality) || nin < 1 || nin > 3 || offset_[a[0]] == kUntracked) return forgetWritten(in);
+        for (int k = 1; k <= nin; ++k)
+            if (!known_[a[k]]) return forgetWritten(in);
+        // Operand k's component c (a float serves every component).
+        auto comp = [&](int k, int c) {
+            return value_[offset_[a[k]] + uint32_t(m_.symbols[a[k]].comps() == 1 ? 0 : c)];
+        };
+        float r[3];
+        int n = m_.symbols[a[0]].comps();
         if (equality) {
-            if (x.size() != 2) return forgetWritten(in);
-            const size_t n = std::max(x[0]->size(), x[1]->size());
+            if (nin != 2) return forgetWritten(in);
+            const int w = std::max(m_.symbols[a[1]].comps(), m_.symbols[a[2]].comps());
             bool eq = true;
-            for (size_t c = 0; c < n; ++c) eq &= comp(*x[0], c) == comp(*x[1], c);
-            r.assign(1, eq == (in.op == Op::Eq) ? 1.f : 0.f);
+            for (int c = 0; c < w; ++c) eq &= comp(1, c) == comp(2, c);
+            r[0] = eq == (in.op == Op::Eq) ? 1.f : 0.f;
+            n = 1;
         } else {
-            if (int(x.size()) != slo::scalar::arity(in.op)) return forgetWritten(in);
-            const size_t n = size_t(m_.symbols[a[0]].comps());
-            r.resize(n);
+            if (nin != slo::scalar::arity(in.op)) return forgetWritten(in);
             float args[3];
-            for (size_t c = 0; c < n; ++c) {
-                for (size_t k = 0; k < x.size(); ++k) args[k] = comp(*x[k], c);
+            for (int c = 0; c < n; ++c) {
+                for (int k = 0; k < nin; ++k) args[k] = comp(k + 1, c);
                 slo::scalar::apply(in.op, args, r[c]);
             }
         }
-        known_[a[0]] = std::move(r);
+        std::copy_n(r, n, value_.begin() + offset_[a[0]]);
+        known_[a[0]] = 1;
     }
 };
 
@@ -183,11 +194,32 @@ Specialization decideBranches(const Program& program, const std::vector<ShaderIn
 
 std::shared_ptr<const Program> specialize(const std::shared_ptr<const Program>& program,
                                           const std::vector<ShaderInstance::Bound>& bound) {
+    // What the walk reads of the bindings: each parameter's bound floats (as bits).
+    // Scenes bind the same values to many objects, so the answer is kept by them.
+    std::vector<uint32_t> key;
+    for (size_t pi = 0; pi < program->module.params.size(); ++pi) {
+        const ShaderInstance::Bound* b = nullptr;
+        for (const auto& bb : bound)
+            if (bb.param == int(pi)) b = &bb;
+        if (!b) continue;
+        key.push_back(uint32_t(pi)), key.push_back(uint32_t(b->floats.size()));
+        for (float f : b->floats) {
+            uint32_t bits;
+            std::memcpy(&bits, &f, sizeof bits);
+            key.push_back(bits);
+        }
+    }
+    // (The caches hold no pointer to `program` itself, which owns them: an empty
+    // entry stands for it.)
+    Program::Specializations& cache = *program->specializations;
+    std::lock_guard<std::mutex> lock(cache.mutex);
+    if (auto hit = cache.byBinding.find(key); hit != cache.byBinding.end()) return hit->second ? hit->second : program;
+    auto& known = cache.byBinding[key];
     Specialization s = decideBranches(*program, bound);
     if (s.decided.empty()) return program;
-    std::lock_guard<std::mutex> lock(program->specializations->mutex);
-    auto& slot = program->specializations->byDecisions[s.decided];
-    if (slot) return slot;
+    if (auto hit = cache.byDecisions.find(s.decided); hit != cache.byDecisions.end())
+        return (known = hit->second) ? known : program;
+    auto& slot = cache.byDecisions[s.decided];
     slo::Module m = program->module;
     auto drop = [&](uint32_t b, uint32_t e) {
         for (uint32_t pc = b; pc < e; ++pc) m.code[pc].op = Op::Nop, m.code[pc].nargs = 0;
@@ -206,8 +238,8 @@ std::shared_ptr<const Program> specialize(const std::shared_ptr<const Program>& 
     auto specialized = Program::create(std::move(m), program->path);
     // A light whose only illuminate() or solar() is on a dropped side would turn
     // ambient; it keeps the general program.
-    slot = specialized->ambientLight == program->ambientLight ? specialized : program;
-    return slot;
+    if (specialized->ambientLight != program->ambientLight) return program;
+    return known = slot = specialized;
 }
 
 }  // namespace inkray::vm

@@ -56,10 +56,12 @@ struct Program {
     bool hasDerivs = false;
     bool usesObjectSpace = false;
     // This program specialized for bindings (specialize.h), by the branches they
-    // decide: instances that decide the same ones share a program.
+    // decide (instances that decide the same ones share a program) and by the bound
+    // values that led there; an empty entry: this program.
     struct Specializations {
         std::mutex mutex;
         std::map<std::vector<std::pair<uint32_t, uint8_t>>, std::shared_ptr<const Program>> byDecisions;
+        std::map<std::vector<uint32_t>, std::shared_ptr<const Program>> byBinding;
     };
     std::shared_ptr<Specializations> specializations = std::make_shared<Specializations>();
 
