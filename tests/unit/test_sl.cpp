@@ -905,6 +905,20 @@ TEST(SlSpecialize, DecidedBranchDropsDerivatives) {
     EXPECT_TRUE(plainAlive.expired());
 }
 
+// A light whose only solar() is on the side its values drop would turn ambient
+// (lighting through ambient(), not illuminance): it keeps the general program.
+TEST(SlSpecialize, LightsStayLights) {
+    Compiled c = compile("light sw(float mode = 1;) {\n"
+                         "  if (mode != 0) { solar(vector(0, 0, 1), 0) { Cl = 1; } } else { Cl = 0.5; }\n}\n");
+    ASSERT_EQ(c.shaders.size(), 1u);
+    auto general = vm::Program::create(c.shaders[0], "sw.sl");
+    ASSERT_FALSE(general->ambientLight);
+    auto lit = bindFloats(general, {{"mode", 1}});
+    EXPECT_NE(lit->program, general);
+    EXPECT_FALSE(lit->program->ambientLight);
+    EXPECT_EQ(bindFloats(general, {{"mode", 0}})->program, general);
+}
+
 // What the walker may and may not know: values from both sides of an undecided If
 // that agree, not those a loop writes. (A light loop's body is varying: it cannot
 // write a uniform.)
