@@ -1,7 +1,7 @@
 #include "shading/vm/specialize.h"
 
-#include <cstring>
 #include <algorithm>
+#include <cstring>
 
 #include "scalar_ops.h"
 #include "transform.h"
@@ -10,7 +10,6 @@ namespace inkray::vm {
 
 using slo::Instr;
 using slo::Op;
-using slo::Role;
 using slo::SymKind;
 using slo::Type;
 
@@ -172,8 +171,7 @@ void keepDerivatives(const slo::Module& general, slo::Module& m) {
             if (!writesKept) continue;
             for (int k = 0; k < in.nargs; ++k) {
                 const uint32_t s = m.args[in.arg + uint32_t(k)];
-                if (slo::operandRole(in.op, k) != Role::Jump && slo::reads(slo::operandRole(in.op, k)) && !keep[s] &&
-                    general.symbols[s].derivs)
+                if (slo::reads(slo::operandRole(in.op, k)) && !keep[s] && general.symbols[s].derivs)
                     keep[s] = changed = true;
             }
         }
