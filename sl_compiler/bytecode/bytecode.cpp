@@ -244,6 +244,10 @@ namespace {
 
 struct Verifier {
     const Module& m;
+    // Instructions some range reaches: all of them must be, so that every
+    // instruction of a module is verified (the renderer's passes over the whole code,
+    // such as specialization's, may then read any of them).
+    mutable std::vector<bool> reached = std::vector<bool>(m.code.size(), false);
     [[noreturn]] void fail(size_t pc, const std::string& why) const {
         std::string where = "instruction " + std::to_string(pc);
         if (pc < m.code.size()) {
@@ -549,6 +553,7 @@ struct Verifier {
         if (depth > 256) fail(begin, "control flow nested too deeply");
         size_t pc = begin;
         while (pc < end) {
+            reached[pc] = true;
             operands(pc);
             types(pc);
             rates(pc, varyingControl);
@@ -616,6 +621,8 @@ struct Verifier {
             range(p.initBegin, p.initEnd, false, 0);
         }
         range(m.mainBegin, m.mainEnd, false, 0);
+        for (size_t pc = 0; pc < m.code.size(); ++pc)
+            if (!reached[pc]) fail(pc, "outside the main code and every parameter's default code");
     }
 };
 

@@ -342,6 +342,12 @@ TEST(SlBytecode, RoundTripAndRejections) {
     bad.args[bad.code[bad.mainBegin].arg + 1] = 999;
     EXPECT_EQ(rejection(slo::serialize(bad)), "invalid bytecode: instruction " + std::to_string(bad.mainBegin) +
                                                   " (Mov at t.sl:1): register 999 out of range");
+    // Found by vm_fuzz: an instruction no range reaches was never checked; now it is
+    // refused (the renderer reads the whole code when it specializes a shader).
+    slo::Module stray = c.shaders[0];
+    stray.code.push_back(stray.code[stray.mainBegin]);
+    EXPECT_EQ(rejection(slo::serialize(stray)), "invalid bytecode: instruction " + std::to_string(stray.code.size() - 1) +
+                                                    " (Mov at t.sl:1): outside the main code and every parameter's default code");
     // Found by vm_fuzz: an option name that is not a string (the handlers read names
     // as strings) is refused, for every opcode with name, value pairs.
     Compiled o = compile("surface t() { Ci = occlusion(P, N, 4, \"maxdist\", 2) + float texture(\"x.tx\", s, t, \"blur\", 0.1); }\n");
@@ -888,6 +894,12 @@ TEST(SlSpecialize, DecidedBranchDropsDerivatives) {
     EXPECT_EQ(off2->program, off->program);
     EXPECT_EQ(bindFloats(general, {{"freq", 9}})->program, byDefault->program);
     EXPECT_EQ(bindFloats(general, {{"filtered", 0}, {"freq", 9}})->program, off->program);  // by the values
+    // freq decides no branch, so other values of it are not walked again.
+    const size_t walks = general->specializations->walks;
+    for (float f : {1.f, 2.f, 3.f}) EXPECT_EQ(bindFloats(general, {{"filtered", 0}, {"freq", f}})->program, off->program);
+    EXPECT_EQ(general->specializations->walks, walks);
+    bindFloats(general, {{"filtered", 2}});
+    EXPECT_EQ(general->specializations->walks, walks + 1);
 
     // The caches keep no program alive that is not in use.
     std::weak_ptr<const vm::Program> generalAlive = general, offAlive = off->program;

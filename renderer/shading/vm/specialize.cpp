@@ -179,6 +179,31 @@ void keepDerivatives(const slo::Module& general, slo::Module& m) {
     for (size_t i = 0; i < m.symbols.size(); ++i) m.symbols[i].derivs = keep[i];
 }
 
+// Per parameter, whether its value can reach a uniform If's condition: the
+// registers every condition is computed from, through any instruction that writes
+// them (a superset of what the walk can know), by the code's order or not.
+std::vector<uint8_t> decidingParams(const slo::Module& m) {
+    std::vector<uint8_t> feeds(m.symbols.size(), 0);
+    for (const Instr& in : m.code)
+        if (in.op == Op::If) feeds[m.operands(in)[0]] = 1;
+    for (bool changed = true; changed;) {
+        changed = false;
+        for (const Instr& in : m.code) {
+            bool writesFeed = false;
+            for (int k = 0; k < in.nargs; ++k)
+                if (slo::writes(slo::operandRole(in.op, k)) && feeds[m.args[in.arg + uint32_t(k)]]) writesFeed = true;
+            if (!writesFeed) continue;
+            for (int k = 0; k < in.nargs; ++k) {
+                const uint32_t s = m.args[in.arg + uint32_t(k)];
+                if (slo::reads(slo::operandRole(in.op, k)) && !feeds[s]) feeds[s] = changed = true;
+            }
+        }
+    }
+    std::vector<uint8_t> deciding(m.params.size() + 1, 0);  // one more: never empty once made
+    for (size_t pi = 0; pi < m.params.size(); ++pi) deciding[pi] = feeds[m.params[pi].symbol];
+    return deciding;
+}
+
 }  // namespace
 
 Specialization decideBranches(const Program& program, const std::vector<ShaderInstance::Bound>& bound) {
@@ -192,10 +217,16 @@ Specialization decideBranches(const Program& program, const std::vector<ShaderIn
 
 std::shared_ptr<const Program> specialize(const std::shared_ptr<const Program>& program,
                                           const std::vector<ShaderInstance::Bound>& bound) {
-    // What the walk reads of the bindings: each parameter's bound floats (as bits).
-    // Scenes bind the same values to many objects, so the answer is kept by them.
+    Program::Specializations& cache = *program->specializations;
+    std::lock_guard<std::mutex> lock(cache.mutex);
+    if (cache.deciding.empty()) cache.deciding = decidingParams(program->module);
+    // What the walk reads of the bindings: the bound floats (as bits) of the
+    // parameters that can decide a branch. Scenes bind the same values to many
+    // objects, and values that decide nothing (a colour, a frequency) often differ,
+    // so the answer is kept by these.
     std::vector<uint32_t> key;
     for (size_t pi = 0; pi < program->module.params.size(); ++pi) {
+        if (!cache.deciding[pi]) continue;
         const ShaderInstance::Bound* b = nullptr;
         for (const auto& bb : bound)
             if (bb.param == int(pi)) b = &bb;
@@ -209,10 +240,9 @@ std::shared_ptr<const Program> specialize(const std::shared_ptr<const Program>& 
     }
     // (The caches hold no pointer to `program` itself, which owns them: an empty
     // entry stands for it.)
-    Program::Specializations& cache = *program->specializations;
-    std::lock_guard<std::mutex> lock(cache.mutex);
     if (auto hit = cache.byBinding.find(key); hit != cache.byBinding.end()) return hit->second ? hit->second : program;
     auto& known = cache.byBinding[key];
+    ++cache.walks;
     Specialization s = decideBranches(*program, bound);
     if (s.decided.empty()) return program;
     if (auto hit = cache.byDecisions.find(s.decided); hit != cache.byDecisions.end())
