@@ -286,6 +286,16 @@ EmbreeScene::~EmbreeScene() {
     for (RTCScene s : masterScenes_) rtcReleaseScene(s);
 }
 
+namespace {
+// Origins and directions of a full 16-ray packet, the columns as they are.
+void copyColumns(RTCRay16& r, size_t base, const float* ox, const float* oy, const float* oz, const float* dx,
+                 const float* dy, const float* dz) {
+    std::memcpy(r.org_x, ox + base, sizeof r.org_x), std::memcpy(r.org_y, oy + base, sizeof r.org_y);
+    std::memcpy(r.org_z, oz + base, sizeof r.org_z), std::memcpy(r.dir_x, dx + base, sizeof r.dir_x);
+    std::memcpy(r.dir_y, dy + base, sizeof r.dir_y), std::memcpy(r.dir_z, dz + base, sizeof r.dir_z);
+}
+}  // namespace
+
 void EmbreeScene::occluded(size_t n, const float* ox, const float* oy, const float* oz, const float* dx,
                            const float* dy, const float* dz, const float* tnear, const float* tfar,
                            float* visible, unsigned mask) const {
@@ -298,9 +308,7 @@ void EmbreeScene::occluded(size_t n, const float* ox, const float* oy, const flo
         size_t m = std::min<size_t>(16, n - base);
         for (size_t k = 0; k < 16; ++k) rays.time[k] = 0, rays.mask[k] = mask, rays.id[k] = unsigned(k), rays.flags[k] = 0;
         if (m == 16) {  // a full packet: the columns as they are
-            std::memcpy(rays.org_x, ox + base, sizeof rays.org_x), std::memcpy(rays.org_y, oy + base, sizeof rays.org_y);
-            std::memcpy(rays.org_z, oz + base, sizeof rays.org_z), std::memcpy(rays.dir_x, dx + base, sizeof rays.dir_x);
-            std::memcpy(rays.dir_y, dy + base, sizeof rays.dir_y), std::memcpy(rays.dir_z, dz + base, sizeof rays.dir_z);
+            copyColumns(rays, base, ox, oy, oz, dx, dy, dz);
             std::memcpy(rays.tnear, tnear + base, sizeof rays.tnear), std::memcpy(rays.tfar, tfar + base, sizeof rays.tfar);
             std::fill_n(valid, 16, -1);
         } else {
@@ -345,9 +353,7 @@ void EmbreeScene::intersect(size_t n, const float* ox, const float* oy, const fl
     for (size_t base = 0; base < n; base += 16) {
         const size_t m = std::min<size_t>(16, n - base);
         if (m == 16) {  // a full packet: the columns as they are
-            std::memcpy(rh.ray.org_x, ox + base, sizeof rh.ray.org_x), std::memcpy(rh.ray.org_y, oy + base, sizeof rh.ray.org_y);
-            std::memcpy(rh.ray.org_z, oz + base, sizeof rh.ray.org_z), std::memcpy(rh.ray.dir_x, dx + base, sizeof rh.ray.dir_x);
-            std::memcpy(rh.ray.dir_y, dy + base, sizeof rh.ray.dir_y), std::memcpy(rh.ray.dir_z, dz + base, sizeof rh.ray.dir_z);
+            copyColumns(rh.ray, base, ox, oy, oz, dx, dy, dz);
             if (tfarEach) std::memcpy(rh.ray.tfar, tfarEach + base, sizeof rh.ray.tfar);
             else std::fill_n(rh.ray.tfar, 16, tfar);
             std::fill_n(valid, 16, -1);

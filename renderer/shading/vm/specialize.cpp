@@ -15,6 +15,14 @@ using slo::Type;
 
 namespace {
 
+// The value bound to parameter `pi`: the last one given, as bindParams takes it.
+const ShaderInstance::Bound* boundTo(const std::vector<ShaderInstance::Bound>& bound, size_t pi) {
+    const ShaderInstance::Bound* b = nullptr;
+    for (const auto& bb : bound)
+        if (bb.param == int(pi)) b = &bb;
+    return b;
+}
+
 // Walks the code once in order, knowing the values of uniform float registers that
 // follow from constants and bound parameters alone. Only exactly rounded opcodes are
 // evaluated (slo::scalar's kernels, the VM's own bits), so a decided branch is the
@@ -40,9 +48,7 @@ public:
     void bind(const std::vector<ShaderInstance::Bound>& bound) {
         for (size_t pi = 0; pi < m_.params.size(); ++pi) {
             const slo::Param& prm = m_.params[pi];
-            const ShaderInstance::Bound* b = nullptr;
-            for (const auto& bb : bound)
-                if (bb.param == int(pi)) b = &bb;
+            const ShaderInstance::Bound* b = boundTo(bound, pi);
             // As bindParams runs them: a bound value, else the default's code. Varying
             // parameters may take a primitive variable's values, so are never known.
             if (!b) {
@@ -152,6 +158,26 @@ private:
     }
 };
 
+// Adds to `marked` every register, `eligible` ones only, that an instruction
+// writing a marked register reads, until nothing more is added (in any order of
+// the code: a superset of what flows at run time).
+template <class Eligible>
+void markSources(const slo::Module& m, std::vector<uint8_t>& marked, Eligible eligible) {
+    for (bool changed = true; changed;) {
+        changed = false;
+        for (const Instr& in : m.code) {
+            bool writesMarked = false;
+            for (int k = 0; k < in.nargs; ++k)
+                if (slo::writes(slo::operandRole(in.op, k)) && marked[m.args[in.arg + uint32_t(k)]]) writesMarked = true;
+            if (!writesMarked) continue;
+            for (int k = 0; k < in.nargs; ++k) {
+                const uint32_t s = m.args[in.arg + uint32_t(k)];
+                if (slo::reads(slo::operandRole(in.op, k)) && !marked[s] && eligible(s)) marked[s] = changed = true;
+            }
+        }
+    }
+}
+
 // The registers of the specialized code `m` that carry neighbour planes: those its
 // own derivatives ask for (slo::markDerivatives) and had them in the general code,
 // then everything a kept one is computed from that had them too. Then every
@@ -160,22 +186,9 @@ private:
 // (lights, filterstep) writes a register with planes.
 void keepDerivatives(const slo::Module& general, slo::Module& m) {
     slo::markDerivatives(m);
-    std::vector<bool> keep(m.symbols.size());
+    std::vector<uint8_t> keep(m.symbols.size());
     for (size_t i = 0; i < m.symbols.size(); ++i) keep[i] = m.symbols[i].derivs && general.symbols[i].derivs;
-    for (bool changed = true; changed;) {
-        changed = false;
-        for (const Instr& in : m.code) {
-            bool writesKept = false;
-            for (int k = 0; k < in.nargs; ++k)
-                if (slo::writes(slo::operandRole(in.op, k)) && keep[m.args[in.arg + uint32_t(k)]]) writesKept = true;
-            if (!writesKept) continue;
-            for (int k = 0; k < in.nargs; ++k) {
-                const uint32_t s = m.args[in.arg + uint32_t(k)];
-                if (slo::reads(slo::operandRole(in.op, k)) && !keep[s] && general.symbols[s].derivs)
-                    keep[s] = changed = true;
-            }
-        }
-    }
+    markSources(m, keep, [&](uint32_t s) { return general.symbols[s].derivs; });
     for (size_t i = 0; i < m.symbols.size(); ++i) m.symbols[i].derivs = keep[i];
 }
 
@@ -186,20 +199,8 @@ std::vector<uint8_t> decidingParams(const slo::Module& m) {
     std::vector<uint8_t> feeds(m.symbols.size(), 0);
     for (const Instr& in : m.code)
         if (in.op == Op::If) feeds[m.operands(in)[0]] = 1;
-    for (bool changed = true; changed;) {
-        changed = false;
-        for (const Instr& in : m.code) {
-            bool writesFeed = false;
-            for (int k = 0; k < in.nargs; ++k)
-                if (slo::writes(slo::operandRole(in.op, k)) && feeds[m.args[in.arg + uint32_t(k)]]) writesFeed = true;
-            if (!writesFeed) continue;
-            for (int k = 0; k < in.nargs; ++k) {
-                const uint32_t s = m.args[in.arg + uint32_t(k)];
-                if (slo::reads(slo::operandRole(in.op, k)) && !feeds[s]) feeds[s] = changed = true;
-            }
-        }
-    }
-    std::vector<uint8_t> deciding(m.params.size() + 1, 0);  // one more: never empty once made
+    markSources(m, feeds, [](uint32_t) { return true; });
+    std::vector<uint8_t> deciding(m.params.size(), 0);
     for (size_t pi = 0; pi < m.params.size(); ++pi) deciding[pi] = feeds[m.params[pi].symbol];
     return deciding;
 }
@@ -219,17 +220,14 @@ std::shared_ptr<const Program> specialize(const std::shared_ptr<const Program>& 
                                           const std::vector<ShaderInstance::Bound>& bound) {
     Program::Specializations& cache = *program->specializations;
     std::lock_guard<std::mutex> lock(cache.mutex);
-    if (cache.deciding.empty()) cache.deciding = decidingParams(program->module);
+    if (!cache.deciding) cache.deciding = decidingParams(program->module);
     // What the walk reads of the bindings: the bound floats (as bits) of the
     // parameters that can decide a branch. Scenes bind the same values to many
     // objects, and values that decide nothing (a colour, a frequency) often differ,
     // so the answer is kept by these.
     std::vector<uint32_t> key;
     for (size_t pi = 0; pi < program->module.params.size(); ++pi) {
-        if (!cache.deciding[pi]) continue;
-        const ShaderInstance::Bound* b = nullptr;
-        for (const auto& bb : bound)
-            if (bb.param == int(pi)) b = &bb;
+        const ShaderInstance::Bound* b = (*cache.deciding)[pi] ? boundTo(bound, pi) : nullptr;
         if (!b) continue;
         key.push_back(uint32_t(pi)), key.push_back(uint32_t(b->floats.size()));
         for (float f : b->floats) {

@@ -12,6 +12,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <unordered_set>
 #include <string>
@@ -62,8 +63,8 @@ struct Program {
         std::mutex mutex;
         std::map<std::vector<std::pair<uint32_t, uint8_t>>, std::shared_ptr<const Program>> byDecisions;
         std::map<std::vector<uint32_t>, std::shared_ptr<const Program>> byBinding;
-        std::vector<uint8_t> deciding;  // per parameter: can its value decide a branch
-        size_t walks = 0;               // bindings walked (not found in byBinding)
+        std::optional<std::vector<uint8_t>> deciding;  // per parameter: can its value decide a branch
+        size_t walks = 0;                              // bindings walked (not found in byBinding)
     };
     std::shared_ptr<Specializations> specializations = std::make_shared<Specializations>();
 
