@@ -53,6 +53,40 @@ double deterministicSum(size_t n, F term) {
     return total;
 }
 
+// The vertices in the order of a Morton curve through their bounding box (ties
+// by index). The smoothing passes below are split by index between threads, and
+// a neighbour that the other thread wrote in the pass before is a cache line
+// fetched from its core: in a mesh whose vertices are numbered far from their
+// neighbours (a scanned model), that made two threads slower than one.
+std::vector<uint32_t> spatialOrder(const std::vector<V3f>& P) {
+    V3f lo(INFINITY), hi(-INFINITY);
+    for (const V3f& p : P)
+        for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], p[a]), hi[a] = std::max(hi[a], p[a]);
+    auto spread = [](uint64_t x) {  // 21 bits, two zeros after each
+        x &= 0x1fffff;
+        x = (x | x << 32) & 0x1f00000000ffffull;
+        x = (x | x << 16) & 0x1f0000ff0000ffull;
+        x = (x | x << 8) & 0x100f00f00f00f00full;
+        x = (x | x << 4) & 0x10c30c30c30c30c3ull;
+        x = (x | x << 2) & 0x1249249249249249ull;
+        return x;
+    };
+    std::vector<std::pair<uint64_t, uint32_t>> keyed(P.size());
+    tbb::parallel_for(size_t(0), P.size(), [&](size_t i) {
+        uint64_t code = 0;
+        for (int a = 0; a < 3; ++a) {
+            const float extent = hi[a] - lo[a];
+            const float u = extent > 0 && std::isfinite(P[i][a]) ? (P[i][a] - lo[a]) / extent : 0.f;
+            code |= spread(uint64_t(std::clamp(u, 0.f, 1.f) * 2097151.f)) << a;
+        }
+        keyed[i] = {code, uint32_t(i)};
+    });
+    tbb::parallel_sort(keyed.begin(), keyed.end());  // distinct pairs: one order
+    std::vector<uint32_t> order(P.size());
+    for (size_t i = 0; i < P.size(); ++i) order[i] = keyed[i].second;
+    return order;
+}
+
 double transportAngle(const Frame& fi, const Frame& fj) {
     V3f u = fj.u;
     const float d = fj.n.dot(fi.n);
@@ -108,9 +142,15 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
         edges[e] = {a, b, transportAngle(frame[a], frame[b])};
     });
     // The rings: j's doubled angle in i's frame is rotated by 2 phi, i's in j's by -2 phi.
+    // The smoothing solves below number the vertices in spatial order (`order`:
+    // position -> vertex, `rank` the reverse); every ring keeps its edge order, so
+    // every per-vertex sum is the same.
+    const std::vector<uint32_t> order = spatialOrder(P);
+    std::vector<uint32_t> rank(nv);
+    for (size_t k = 0; k < nv; ++k) rank[order[k]] = uint32_t(k);
     Ring ring;
     ring.start.assign(nv + 1, 0);
-    for (const Edge& e : edges) ++ring.start[e.i + 1], ++ring.start[e.j + 1];
+    for (const Edge& e : edges) ++ring.start[rank[e.i] + 1], ++ring.start[rank[e.j] + 1];
     for (size_t i = 0; i < nv; ++i) ring.start[i + 1] += ring.start[i];
     ring.other.resize(ring.start[nv]), ring.c.resize(ring.start[nv]), ring.s.resize(ring.start[nv]);
     {
@@ -122,10 +162,11 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
         for (size_t ei = 0; ei < edges.size(); ++ei) {
             const Edge& e = edges[ei];
             const double c = cs[2 * ei], sn = cs[2 * ei + 1];
-            uint32_t k = fill[e.i]++;
-            ring.other[k] = e.j, ring.c[k] = c, ring.s[k] = sn;
-            k = fill[e.j]++;
-            ring.other[k] = e.i, ring.c[k] = c, ring.s[k] = -sn;
+            const uint32_t a = rank[e.i], b = rank[e.j];
+            uint32_t k = fill[a]++;
+            ring.other[k] = b, ring.c[k] = c, ring.s[k] = sn;
+            k = fill[b]++;
+            ring.other[k] = a, ring.c[k] = c, ring.s[k] = -sn;
         }
     }
     // Homogeneity: agreement with the neighbours, as the mean of cos 2(difference).
@@ -153,9 +194,10 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
         const int steps = int(std::clamp(ratio * ratio, 0.0, 400.0));
         std::vector<double> zx(nv), zy(nv), mag(nv), nx(nv), ny(nv), nm(nv);
         tbb::parallel_for(size_t(0), nv, [&](size_t i) {
-            const VertexCurvature& c = out.curvature[i];
+            const uint32_t v = order[i];
+            const VertexCurvature& c = out.curvature[v];
             const double w = double(c.k1 - c.k2);
-            zx[i] = w * std::cos(2 * theta[i]), zy[i] = w * std::sin(2 * theta[i]), mag[i] = std::fabs(w);
+            zx[i] = w * std::cos(2 * theta[v]), zy[i] = w * std::sin(2 * theta[v]), mag[i] = std::fabs(w);
         });
         for (int it = 0; it < steps; ++it) {
             // Each vertex gathers its ring (in parallel; every sum in ring order).
@@ -172,9 +214,10 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
             zx.swap(nx), zy.swap(ny), mag.swap(nm);
         }
         tbb::parallel_for(size_t(0), nv, [&](size_t i) {
-            if (zx[i] * zx[i] + zy[i] * zy[i] > 0) theta[i] = 0.5 * std::atan2(zy[i], zx[i]);
-            agree[i] = mag[i] > 0 ? std::sqrt(zx[i] * zx[i] + zy[i] * zy[i]) / mag[i] : 0;
-            spread[i] = std::sqrt(zx[i] * zx[i] + zy[i] * zy[i]);
+            const uint32_t v = order[i];
+            if (zx[i] * zx[i] + zy[i] * zy[i] > 0) theta[v] = 0.5 * std::atan2(zy[i], zx[i]);
+            agree[v] = mag[i] > 0 ? std::sqrt(zx[i] * zx[i] + zy[i] * zy[i]) / mag[i] : 0;
+            spread[v] = std::sqrt(zx[i] * zx[i] + zy[i] * zy[i]);
         });
     }
     out.kept.assign(nv, 0);
@@ -197,11 +240,12 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
     std::vector<double> diag(nv), rhs(2 * nv), z(2 * nv);
     tbb::parallel_for(size_t(0), nv, [&](size_t i) {
         // A little of every vertex's own direction keeps the system well posed
-        // where parts of the mesh have no kept vertex.
-        const double w = out.kept[i] ? double(o.fitWeight) : 1e-6;
+        // where parts of the mesh have no kept vertex. (In spatial order.)
+        const uint32_t v = order[i];
+        const double w = out.kept[v] ? double(o.fitWeight) : 1e-6;
         diag[i] = double(ring.degree(i)) + w;
-        rhs[2 * i] = w * std::cos(2 * theta[i]), rhs[2 * i + 1] = w * std::sin(2 * theta[i]);
-        z[2 * i] = std::cos(2 * theta[i]), z[2 * i + 1] = std::sin(2 * theta[i]);
+        rhs[2 * i] = w * std::cos(2 * theta[v]), rhs[2 * i + 1] = w * std::sin(2 * theta[v]);
+        z[2 * i] = std::cos(2 * theta[v]), z[2 * i + 1] = std::sin(2 * theta[v]);
     });
     auto apply = [&](const std::vector<double>& x, std::vector<double>& y) {
         tbb::parallel_for(size_t(0), nv, [&](size_t i) {
@@ -295,12 +339,13 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
     }
     out.direction.resize(nv);
     out.normal.resize(nv);
-    tbb::parallel_for(size_t(0), nv, [&](size_t i) {
+    tbb::parallel_for(size_t(0), nv, [&](size_t v) {
+        const size_t i = rank[v];
         double x = z[2 * i], y = z[2 * i + 1];
-        if (!(x * x + y * y > 1e-30) || !std::isfinite(x) || !std::isfinite(y)) x = std::cos(2 * theta[i]), y = std::sin(2 * theta[i]);
+        if (!(x * x + y * y > 1e-30) || !std::isfinite(x) || !std::isfinite(y)) x = std::cos(2 * theta[v]), y = std::sin(2 * theta[v]);
         const double th = 0.5 * std::atan2(y, x);
-        out.direction[i] = normalizedOr(frame[i].u * float(std::cos(th)) + frame[i].v * float(std::sin(th)), frame[i].u);
-        out.normal[i] = frame[i].n;
+        out.direction[v] = normalizedOr(frame[v].u * float(std::cos(th)) + frame[v].v * float(std::sin(th)), frame[v].u);
+        out.normal[v] = frame[v].n;
     });
     return out;
 }

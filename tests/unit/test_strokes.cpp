@@ -504,6 +504,30 @@ TEST(Field, SameBitsForOneAndTwoThreads) {
     EXPECT_EQ(a.kept, b.kept);
 }
 
+// The smoothing solves number the vertices along a space-filling curve (so two
+// threads share few neighbours): the field does not depend on how the mesh
+// numbers its vertices, up to rounding. A vertex order reversed and interleaved
+// gives the same directions, each at its own vertex.
+TEST(Field, VertexNumberingDoesNotChangeTheField) {
+    const scene::Mesh bunny = scene::loadMeshFile(std::string(INKRAY_SHARED_DIR) + "/models/stanford-bunny.obj");
+    strokes::FieldOptions fo;
+    fo.smoothRadius = 0.01f, fo.flatCurvature = 1;
+    const size_t nv = bunny.P.size();
+    std::vector<uint32_t> to(nv);  // old vertex -> new number
+    for (size_t i = 0; i < nv; ++i) to[i] = uint32_t(i % 2 ? i / 2 : nv - 1 - i / 2);
+    std::vector<V3f> P(nv), N(bunny.N.size());
+    for (size_t i = 0; i < nv; ++i) P[to[i]] = bunny.P[i];
+    for (size_t i = 0; i < N.size(); ++i) N[to[i]] = bunny.N[i];
+    std::vector<uint32_t> idx(bunny.indices.size());
+    for (size_t k = 0; k < idx.size(); ++k) idx[k] = to[bunny.indices[k]];
+    const auto a = strokes::curvatureField(bunny.P, bunny.indices, bunny.N, fo);
+    const auto b = strokes::curvatureField(P, idx, N, fo);
+    size_t off = 0;
+    for (size_t i = 0; i < nv; ++i) off += std::fabs(a.direction[i].dot(b.direction[to[i]])) < 0.9999f;
+    EXPECT_LE(off, nv / 1000);  // (a handful of near-singular vertices may turn)
+    EXPECT_EQ(std::count(a.kept.begin(), a.kept.end(), 1), std::count(b.kept.begin(), b.kept.end(), 1));
+}
+
 // One layer's lines and their neighbour gaps (filled line by line in parallel)
 // are the same bits on 1 and 2 threads.
 TEST(StreamlineHierarchy, SameLinesAndGapsForOneAndTwoThreads) {
