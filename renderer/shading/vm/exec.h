@@ -249,24 +249,34 @@ struct Exec {
     }
 
     // Runs a per-lane kernel, kernel(A, D, i), on plane `pl` of instruction `in` for
-    // the lanes of `mm` (the destination's mask). When the run is whole and the
-    // destination and operands 1.. are plain varying registers, through contiguous
-    // rows (loops that vectorize); else through strided accessors. Operands whose bit
-    // is set in `perRun` are read by the caller once per run, not by the kernel (a
-    // uniform matrix), and may be uniform.
+    // the lanes of `mm` (the destination's mask). When the run is whole, the
+    // destination is a varying register and operands 1.. are plain registers,
+    // through contiguous rows (loops that vectorize; a uniform operand is first
+    // spread over the run's lanes, the same value in each); else through strided
+    // accessors. Operands whose bit is set in `perRun` are read by the caller once
+    // per run, not by the kernel (a uniform matrix), and may be uniform.
     template <class K>
     void lanes(const Instr& in, const Mask& mm, int pl, K&& kernel, uint32_t perRun = 0) {
         const uint32_t* a = m.operands(in);
         bool dense = mm.all && slot(a[0]).varying && in.nargs <= 8;
         for (int k = 1; k < in.nargs && dense; ++k) {
             const Program::Slot& s = slot(a[k]);
-            dense = ((perRun >> k) & 1) || (s.varying && !s.isString && !m.symbols[a[k]].arrayLen);
+            dense = ((perRun >> k) & 1) || (!s.isString && !m.symbols[a[k]].arrayLen && (s.varying || s.comps <= 3));
         }
         if (dense) {
             DenseArgs A;
             for (int k = 1; k < in.nargs; ++k) {
+                const Program::Slot& s = slot(a[k]);
                 A.p[k] = ptr(a[k], 0, pl);
-                A.cs[k] = slot(a[k]).comps == 1 ? 0u : uint32_t(kWidth);
+                A.cs[k] = s.comps == 1 ? 0u : uint32_t(kWidth);
+                if (s.varying || ((perRun >> k) & 1)) continue;
+                if (M.broadcast_.empty()) M.broadcast_.resize(size_t(8) * 3 * kWidth);
+                float* row = M.broadcast_.data() + size_t(k) * 3 * kWidth;
+                for (uint32_t c = 0; c < s.comps; ++c) {
+                    const float v = A.p[k][c];
+                    std::fill(row + c * kWidth, row + c * kWidth + mm.n, v);
+                }
+                A.p[k] = row;
             }
             const DenseOut D{ptr(a[0], 0, pl)};
             // Lanes are independent and every kernel reads its lane's operands before

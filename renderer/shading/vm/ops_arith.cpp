@@ -23,11 +23,17 @@ void Exec::select(const Instr& in, const Mask& mk) {
     }
     const Mask& mm = maskFor(d, mk);
     const uint32_t comps = slot(d).comps;
-    for (int pl = 0; pl < planesOf(d); ++pl)
-        lanes(in, mm, pl, [&](const auto& A, const auto& D, int i) {
-            const bool c = A(1, 0, i) != 0;
-            for (uint32_t k = 0; k < comps; ++k) D(k, i) = c ? A(2, k, i) : A(3, k, i);
-        });
+    // (The component count a constant where it is 1 or 3: the lane loop vectorizes.)
+    auto choose = [&](auto count) {
+        for (int pl = 0; pl < planesOf(d); ++pl)
+            lanes(in, mm, pl, [&](const auto& A, const auto& D, int i) {
+                const bool c = A(1, 0, i) != 0;
+                for (uint32_t k = 0; k < uint32_t(count); ++k) D(k, i) = c ? A(2, k, i) : A(3, k, i);
+            });
+    };
+    if (comps == 1) return choose(std::integral_constant<uint32_t, 1>());
+    if (comps == 3) return choose(std::integral_constant<uint32_t, 3>());
+    choose(comps);
 }
 
 void Exec::equality(Op op, const Instr& in, const Mask& mk) {
