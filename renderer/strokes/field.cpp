@@ -120,18 +120,37 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
         aniso[i] = sum > 1e-12 ? double(c.k1 - c.k2) / sum : 0.0;
         spread[i] = double(c.k1 - c.k2);
     });
-    // Edges, once each (sorted vertex pairs).
+    // Edges, once each, as sorted vertex pairs (a < b): bucketed by a, each
+    // bucket's b sorted and made unique (a few per vertex: cheaper than sorting
+    // every pair at once).
     std::vector<uint64_t> keys;
-    keys.reserve(indices.size());
-    for (size_t f = 0; f + 2 < indices.size(); f += 3)
-        for (int k = 0; k < 3; ++k) {
-            uint32_t a = indices[f + size_t(k)], b = indices[f + size_t((k + 1) % 3)];
-            if (a == b || a >= nv || b >= nv) continue;
-            if (a > b) std::swap(a, b);
-            keys.push_back(uint64_t(a) << 32 | b);
-        }
-    tbb::parallel_sort(keys.begin(), keys.end());  // plain integers: one sorted order
-    keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+    {
+        std::vector<uint32_t> start(nv + 1, 0);
+        auto forEachPair = [&](auto&& f) {
+            for (size_t t = 0; t + 2 < indices.size(); t += 3)
+                for (int k = 0; k < 3; ++k) {
+                    const uint32_t a = indices[t + size_t(k)], b = indices[t + size_t((k + 1) % 3)];
+                    if (a == b || a >= nv || b >= nv) continue;
+                    f(std::min(a, b), std::max(a, b));
+                }
+        };
+        forEachPair([&](uint32_t a, uint32_t) { ++start[a + 1]; });
+        for (size_t i = 0; i < nv; ++i) start[i + 1] += start[i];
+        std::vector<uint32_t> other(start[nv]), fill(start.begin(), start.end() - 1), unique(nv + 1, 0);
+        forEachPair([&](uint32_t a, uint32_t b) { other[fill[a]++] = b; });
+        tbb::parallel_for(size_t(0), nv, [&](size_t a) {
+            uint32_t* const first = other.data() + start[a];
+            uint32_t* const last = other.data() + start[a + 1];
+            std::sort(first, last);
+            unique[a + 1] = uint32_t(std::unique(first, last) - first);
+        });
+        for (size_t i = 0; i < nv; ++i) unique[i + 1] += unique[i];
+        keys.resize(unique[nv]);
+        tbb::parallel_for(size_t(0), nv, [&](size_t a) {
+            for (uint32_t k = 0; k < unique[a + 1] - unique[a]; ++k)
+                keys[unique[a] + k] = uint64_t(a) << 32 | other[start[a] + k];
+        });
+    }
     struct Edge {
         uint32_t i, j;
         double phi;  // transport angle of j's frame into i's
