@@ -287,12 +287,18 @@ EmbreeScene::~EmbreeScene() {
 }
 
 namespace {
-// Origins and directions of a full 16-ray packet, the columns as they are.
-void copyColumns(RTCRay16& r, size_t base, const float* ox, const float* oy, const float* oz, const float* dx,
-                 const float* dy, const float* dz) {
-    std::memcpy(r.org_x, ox + base, sizeof r.org_x), std::memcpy(r.org_y, oy + base, sizeof r.org_y);
-    std::memcpy(r.org_z, oz + base, sizeof r.org_z), std::memcpy(r.dir_x, dx + base, sizeof r.dir_x);
-    std::memcpy(r.dir_y, dy + base, sizeof r.dir_y), std::memcpy(r.dir_z, dz + base, sizeof r.dir_z);
+// One column of the packet at `base` (m of its 16 rays): a full packet's as it
+// is; a partial one's last ray repeated in the idle lanes.
+void loadColumn(float dst[16], const float* src, size_t base, size_t m) {
+    if (m == 16) return void(std::memcpy(dst, src + base, 16 * sizeof(float)));
+    for (size_t k = 0; k < 16; ++k) dst[k] = src[base + std::min(k, m - 1)];
+}
+// Origins, directions and the valid lanes of the packet at `base`.
+void loadRays(RTCRay16& r, int valid[16], size_t base, size_t m, const float* ox, const float* oy, const float* oz,
+              const float* dx, const float* dy, const float* dz) {
+    loadColumn(r.org_x, ox, base, m), loadColumn(r.org_y, oy, base, m), loadColumn(r.org_z, oz, base, m);
+    loadColumn(r.dir_x, dx, base, m), loadColumn(r.dir_y, dy, base, m), loadColumn(r.dir_z, dz, base, m);
+    for (size_t k = 0; k < 16; ++k) valid[k] = k < m ? -1 : 0;
 }
 }  // namespace
 
@@ -307,19 +313,8 @@ void EmbreeScene::occluded(size_t n, const float* ox, const float* oy, const flo
     for (size_t base = 0; base < n; base += 16) {
         size_t m = std::min<size_t>(16, n - base);
         for (size_t k = 0; k < 16; ++k) rays.time[k] = 0, rays.mask[k] = mask, rays.id[k] = unsigned(k), rays.flags[k] = 0;
-        if (m == 16) {  // a full packet: the columns as they are
-            copyColumns(rays, base, ox, oy, oz, dx, dy, dz);
-            std::memcpy(rays.tnear, tnear + base, sizeof rays.tnear), std::memcpy(rays.tfar, tfar + base, sizeof rays.tfar);
-            std::fill_n(valid, 16, -1);
-        } else {
-            for (size_t k = 0; k < 16; ++k) {
-                size_t i = base + std::min(k, m - 1);
-                valid[k] = k < m ? -1 : 0;
-                rays.org_x[k] = ox[i], rays.org_y[k] = oy[i], rays.org_z[k] = oz[i];
-                rays.dir_x[k] = dx[i], rays.dir_y[k] = dy[i], rays.dir_z[k] = dz[i];
-                rays.tnear[k] = tnear[i], rays.tfar[k] = tfar[i];
-            }
-        }
+        loadRays(rays, valid, base, m, ox, oy, oz, dx, dy, dz);
+        loadColumn(rays.tnear, tnear, base, m), loadColumn(rays.tfar, tfar, base, m);
         rtcOccluded16(valid, scene_, &ctx, &rays);
         for (size_t k = 0; k < m; ++k) visible[base + k] = rays.tfar[k] == -INFINITY ? 0.f : 1.f;
     }
@@ -352,20 +347,11 @@ void EmbreeScene::intersect(size_t n, const float* ox, const float* oy, const fl
     alignas(64) int valid[16];
     for (size_t base = 0; base < n; base += 16) {
         const size_t m = std::min<size_t>(16, n - base);
-        if (m == 16) {  // a full packet: the columns as they are
-            copyColumns(rh.ray, base, ox, oy, oz, dx, dy, dz);
-            if (tfarEach) std::memcpy(rh.ray.tfar, tfarEach + base, sizeof rh.ray.tfar);
-            else std::fill_n(rh.ray.tfar, 16, tfar);
-            std::fill_n(valid, 16, -1);
-        } else {
-            for (size_t k = 0; k < 16; ++k) {
-                const size_t i = base + std::min(k, m - 1);
-                valid[k] = k < m ? -1 : 0;
-                rh.ray.org_x[k] = ox[i], rh.ray.org_y[k] = oy[i], rh.ray.org_z[k] = oz[i];
-                rh.ray.dir_x[k] = dx[i], rh.ray.dir_y[k] = dy[i], rh.ray.dir_z[k] = dz[i];
-                rh.ray.tfar[k] = tfarEach ? tfarEach[i] : tfar;
-            }
-        }
+        loadRays(rh.ray, valid, base, m, ox, oy, oz, dx, dy, dz);
+        if (tfarEach)
+            loadColumn(rh.ray.tfar, tfarEach, base, m);
+        else
+            std::fill_n(rh.ray.tfar, 16, tfar);
         for (size_t k = 0; k < 16; ++k) {
             rh.ray.tnear[k] = tnear;
             rh.ray.time[k] = 0, rh.ray.mask[k] = mask, rh.ray.id[k] = unsigned(k), rh.ray.flags[k] = 0;

@@ -3,6 +3,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 
+#include "util/math.h"
 #include "util/spin_team.h"
 
 #include <algorithm>
@@ -59,9 +60,9 @@ double deterministicSum(size_t n, F term) {
 // fetched from its core: in a mesh whose vertices are numbered far from their
 // neighbours (a scanned model), that made two threads slower than one.
 std::vector<uint32_t> spatialOrder(const std::vector<V3f>& P) {
-    V3f lo(INFINITY), hi(-INFINITY);
-    for (const V3f& p : P)
-        for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], p[a]), hi[a] = std::max(hi[a], p[a]);
+    Box3f box;
+    for (const V3f& p : P) box.extendBy(p);
+    const V3f lo = box.min, hi = box.max;
     auto spread = [](uint64_t x) {  // 21 bits, two zeros after each
         x &= 0x1fffff;
         x = (x | x << 32) & 0x1f00000000ffffull;
@@ -136,19 +137,19 @@ DirectionField curvatureField(const std::vector<V3f>& P, const std::vector<uint3
         };
         forEachPair([&](uint32_t a, uint32_t) { ++start[a + 1]; });
         for (size_t i = 0; i < nv; ++i) start[i + 1] += start[i];
-        std::vector<uint32_t> other(start[nv]), fill(start.begin(), start.end() - 1), unique(nv + 1, 0);
+        std::vector<uint32_t> other(start[nv]), fill(start.begin(), start.end() - 1), distinct(nv + 1, 0);
         forEachPair([&](uint32_t a, uint32_t b) { other[fill[a]++] = b; });
         tbb::parallel_for(size_t(0), nv, [&](size_t a) {
             uint32_t* const first = other.data() + start[a];
             uint32_t* const last = other.data() + start[a + 1];
             std::sort(first, last);
-            unique[a + 1] = uint32_t(std::unique(first, last) - first);
+            distinct[a + 1] = uint32_t(std::unique(first, last) - first);
         });
-        for (size_t i = 0; i < nv; ++i) unique[i + 1] += unique[i];
-        keys.resize(unique[nv]);
+        for (size_t i = 0; i < nv; ++i) distinct[i + 1] += distinct[i];
+        keys.resize(distinct[nv]);
         tbb::parallel_for(size_t(0), nv, [&](size_t a) {
-            for (uint32_t k = 0; k < unique[a + 1] - unique[a]; ++k)
-                keys[unique[a] + k] = uint64_t(a) << 32 | other[start[a] + k];
+            for (uint32_t k = 0; k < distinct[a + 1] - distinct[a]; ++k)
+                keys[distinct[a] + k] = uint64_t(a) << 32 | other[start[a] + k];
         });
     }
     struct Edge {

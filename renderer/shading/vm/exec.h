@@ -154,13 +154,18 @@ using slo::scalar::toInt;
 // Operand accessors for per-lane kernels, kernel(A, D, i): A(k, c, i) is component c
 // of operand k at lane i (a float operand gives its value for every component),
 // D(c, i) the destination's.
+// Operands a per-lane kernel (Exec::lanes) reads, the destination's slot 0 included.
+constexpr int kKernelArgs = 8;
+// A uniform operand of a dense kernel is spread over the lanes: at most 3 components.
+constexpr int kSpreadComps = 3;
+
 struct StridedArgs {  // any rates, under a mask
-    In op[8];
+    In op[kKernelArgs];
     float operator()(int k, uint32_t c, int i) const { return op[k](c, i); }
 };
 struct DenseArgs {  // every operand varying, the whole run: contiguous rows that vectorize
-    const float* p[8];
-    uint32_t cs[8];  // kWidth, or 0 for a float
+    const float* p[kKernelArgs];
+    uint32_t cs[kKernelArgs];  // kWidth, or 0 for a float
     float operator()(int k, uint32_t c, int i) const { return p[k][c * cs[k] + uint32_t(i)]; }
 };
 struct DenseOut {
@@ -258,10 +263,10 @@ struct Exec {
     template <class K>
     void lanes(const Instr& in, const Mask& mm, int pl, K&& kernel, uint32_t perRun = 0) {
         const uint32_t* a = m.operands(in);
-        bool dense = mm.all && slot(a[0]).varying && in.nargs <= 8;
+        bool dense = mm.all && slot(a[0]).varying && in.nargs <= kKernelArgs;
         for (int k = 1; k < in.nargs && dense; ++k) {
             const Program::Slot& s = slot(a[k]);
-            dense = ((perRun >> k) & 1) || (!s.isString && !m.symbols[a[k]].arrayLen && (s.varying || s.comps <= 3));
+            dense = ((perRun >> k) & 1) || (!s.isString && !m.symbols[a[k]].arrayLen && (s.varying || s.comps <= kSpreadComps));
         }
         if (dense) {
             DenseArgs A;
@@ -270,8 +275,7 @@ struct Exec {
                 A.p[k] = ptr(a[k], 0, pl);
                 A.cs[k] = s.comps == 1 ? 0u : uint32_t(kWidth);
                 if (s.varying || ((perRun >> k) & 1)) continue;
-                if (M.broadcast_.empty()) M.broadcast_.resize(size_t(8) * 3 * kWidth);
-                float* row = M.broadcast_.data() + size_t(k) * 3 * kWidth;
+                float* row = M.spread_.data() + size_t(k) * kSpreadComps * kWidth;
                 for (uint32_t c = 0; c < s.comps; ++c) {
                     const float v = A.p[k][c];
                     std::fill(row + c * kWidth, row + c * kWidth + mm.n, v);
@@ -289,7 +293,7 @@ struct Exec {
             return;
         }
         StridedArgs A;
-        for (int k = 1; k < in.nargs && k < 8; ++k) A.op[k] = this->in(a[k], pl);
+        for (int k = 1; k < in.nargs && k < kKernelArgs; ++k) A.op[k] = this->in(a[k], pl);
         const Out D = out(a[0], pl);
         each(mm, [&](int i) { kernel(A, D, i); });
     }

@@ -77,7 +77,7 @@ int Program::param(const std::string& name) const {
 }
 
 
-Machine::Machine() = default;
+Machine::Machine() : spread_(size_t(kKernelArgs) * kSpreadComps * kWidth) {}
 Machine::~Machine() = default;
 
 Frame& Machine::push(const Program& p, int n) {

@@ -179,7 +179,7 @@ public:
 private:
     friend struct Exec;
     std::vector<std::unique_ptr<Frame>> frames_;
-    std::vector<float> broadcast_;  // uniform operands spread over a run's lanes (Exec::lanes)
+    std::vector<float> spread_;  // uniform operands spread over a run's lanes (Exec::lanes)
     size_t depth_ = 0;
     Frame* surface_ = nullptr;
     bool sawNaN_ = false;
