@@ -199,7 +199,7 @@ Module deserialize(const std::string& bytes) {
         if (t > uint8_t(Type::String)) throw BytecodeError("bad symbol type");
         s.type = Type(t);
         const uint32_t len = r.u32();
-        if (len > 65535) throw BytecodeError("bad array length");
+        if (len > kMaxArrayLength) throw BytecodeError("bad array length");
         s.arrayLen = uint16_t(len);
         const uint8_t fl = r.u8();
         s.varying = fl & 1, s.output = (fl >> 1) & 1, s.derivs = (fl >> 2) & 1;

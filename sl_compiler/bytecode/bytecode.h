@@ -73,6 +73,9 @@ std::string versionText(uint32_t version);
 enum class SymKind : uint8_t { Global, Param, Local, Temp, Const };
 const char* symKindName(SymKind k);
 
+// The most elements an array holds (Symbol::arrayLen is 16 bits).
+inline constexpr uint32_t kMaxArrayLength = 65535;
+
 struct Symbol {
     std::string name;
     Type type = Type::Float;

@@ -298,6 +298,11 @@ std::string Gen::declKey(const Loc& loc, const std::string& name) const {
 
 int Gen::declareLocal(const std::string& name, Type t, int arr, Detail detail, const Loc& loc, bool& inferred,
                       std::string& key, SymKind kind) {
+    if (arr > int(slo::kMaxArrayLength)) {  // (an array sized by its initializer)
+        diags_.error(loc, "array '" + name + "' has " + std::to_string(arr) + " elements, more than the " +
+                              std::to_string(slo::kMaxArrayLength) + " an array holds");
+        arr = 1;
+    }
     key = declKey(loc, name);
     inferred = detail == Detail::Default;
     Symbol s;

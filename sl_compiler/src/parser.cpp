@@ -1,6 +1,10 @@
 #include "parser.h"
 
+#include <cmath>
 #include <map>
+#include <string>
+
+#include "bytecode.h"
 
 namespace inkray::sl {
 
@@ -243,16 +247,20 @@ private:
     // An optional "[n]" (or "[]": sized by the initializer) after a name.
     void arraySuffix(TypeSpec& type) {
         if (!accept("[")) return;
-        type.arraySize = accept("]") ? -1 : int(arraySize());
+        type.arraySize = accept("]") ? -1 : positiveWhole("array size");
         if (type.arraySize != -1) expect("]");
     }
 
-    double arraySize() {
+    // A positive whole number (`what`: an array's size, a break's levels), at most
+    // kMaxArrayLength: a larger one is an error, not a conversion past its type.
+    int positiveWhole(const char* what) {
         const Token& t = peek();
-        if (t.kind != Tok::Number || t.number < 1 || t.number != double(long(t.number)))
-            fail(t, "expected a positive whole array size, got " + describe(t));
+        if (t.kind != Tok::Number || t.number < 1 || t.number != std::floor(t.number))
+            fail(t, std::string("expected a positive whole ") + what + ", got " + describe(t));
+        if (t.number > double(slo::kMaxArrayLength))
+            fail(t, std::string(what) + " " + t.text + " is too large (at most " + std::to_string(slo::kMaxArrayLength) + ")");
         ++pos_;
-        return t.number;
+        return int(t.number);
     }
 
     // ---- statements
@@ -386,7 +394,7 @@ private:
         }
         if (peek().isIdent("break") || peek().isIdent("continue")) {
             s->kind = next().text == "break" ? Stmt::Break : Stmt::Continue;
-            if (peek().kind == Tok::Number) s->levels = int(arraySize());
+            if (peek().kind == Tok::Number) s->levels = positiveWhole("number of loops");
             expect(";");
             return s;
         }

@@ -216,6 +216,20 @@ TEST(SlErrors, Messages) {
               "t.sl:1:15: error: illuminate is only allowed in light shaders");
     EXPECT_EQ(firstError("surface t() { float a[2] = {1, 2, 3}; }"),
               "t.sl:1:28: error: array 'a' has 2 elements; the initializer has 3");
+    // Sizes past what an array holds (16-bit lengths): an error, not a wrapped size.
+    EXPECT_EQ(firstError("surface t() { float a[100000]; }"),
+              "t.sl:1:23: error: array size 100000 is too large (at most 65535)");
+    EXPECT_EQ(firstError("surface t() { float a[1e300]; }"), "t.sl:1:23: error: array size 1e300 is too large (at most 65535)");
+    EXPECT_EQ(firstError("surface t() { float a[0.5]; }"),
+              "t.sl:1:23: error: expected a positive whole array size, got '0.5'");
+    EXPECT_EQ(firstError("surface t() { while (1) { break 1e300; } }"),
+              "t.sl:1:33: error: number of loops 1e300 is too large (at most 65535)");
+    {
+        std::string zeros;
+        for (int k = 0; k < 65536; ++k) zeros += k ? ",0" : "0";
+        EXPECT_EQ(firstError("surface t() { float a[] = {" + zeros + "}; }"),
+                  "t.sl:1:21: error: array 'a' has 65536 elements, more than the 65535 an array holds");
+    }
     EXPECT_EQ(firstError("surface t() { E = P; }"), "t.sl:1:17: error: cannot assign to 'E': it is a uniform global");
     EXPECT_EQ(firstError("void g(float x) { x = 1; }\nsurface t() { g(u); }"),
               "t.sl:1:21: error: cannot assign to 'x': it is a parameter not declared output");
