@@ -11,6 +11,7 @@
 #include <numeric>
 #include <unordered_map>
 
+#include "util/big_buffer.h"
 #include "util/hash.h"
 
 namespace inkray::strokes {
@@ -133,20 +134,50 @@ public:
         std::deque<Seed> seeds;
         // Coarser lines block the new ones like finished lines do; their ids follow
         // the new lines' range (negative), so no new line mistakes one for itself.
+        // Their side seeds are made in parallel while one thread inserts them (the
+        // seeds do not depend on the grid), then queued in the lines' order.
+        std::vector<size_t> usable;
         for (size_t i = 0; i < existing.size(); ++i) {
             const Streamline& line = existing[i];
             if (line.points.size() != line.triangles.size()) continue;
             bool inMesh = true;
             for (uint32_t t : line.triangles) inMesh &= t < nt;
-            if (!inMesh) continue;
-            insertLine(line, -2 - int(i));
-            spawnSeeds(line, seeds);
+            if (inMesh) usable.push_back(i);
         }
+        std::vector<std::deque<Seed>> sideSeeds(usable.size());
+        tbb::parallel_invoke([&] { for (size_t i : usable) insertLine(existing[i], -2 - int(i)); },
+                             [&] {
+                                 tbb::parallel_for(size_t(0), usable.size(),
+                                                   [&](size_t k) { spawnSeeds(existing[usable[k]], sideSeeds[k]); });
+                             });
+        for (std::deque<Seed>& q : sideSeeds) seeds.insert(seeds.end(), q.begin(), q.end());
         // Face centroids in a scattered order (a fixed stride through the faces).
         size_t stride = 7919 % std::max<size_t>(nt, 1);
         if (stride == 0) stride = 1;
         while (nt > 1 && std::gcd(stride, nt) != 1) ++stride;
         size_t nextFace = 0, facesTried = 0;
+        // Face centroids are checked ahead in parallel batches: one near a line stays
+        // near one (lines are only added), and one clear of the lines is still clear
+        // at its turn if no line was added since (`version` counts the lines added).
+        std::vector<uint8_t> faceNear(nt, 0);
+        std::vector<uint32_t> faceClearAt(nt, 0);
+        uint32_t version = 1;
+        size_t batch = kFirstFaceBatch;
+        std::vector<uint32_t> ahead;
+        auto checkFacesAhead = [&] {
+            ahead.clear();
+            for (size_t t = nextFace, k = facesTried; k < nt && ahead.size() < batch; ++k, t = (t + stride) % nt)
+                if (!faceNear[t] && normals_[t].length2() > 0) ahead.push_back(uint32_t(t));
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, ahead.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+                for (size_t k = r.begin(); k != r.end(); ++k) {
+                    const uint32_t t = ahead[k];
+                    if (nearOthers(position(centroid(t)), o_.spacing * 0.999f, -1, false))
+                        faceNear[t] = 1;
+                    else
+                        faceClearAt[t] = version;
+                }
+            });
+        };
         // Each line depends on every line before it, so they are traced one by one,
         // their two halves at once. While one grows (the lines are not changed
         // then), the thread of its backward half, once done, queues the side seeds
@@ -172,6 +203,7 @@ public:
         };
         for (;;) {
             Location seed;
+            bool checked = false;  // seed is clear of the lines
             while (!seeds.empty() && seeds.front().dead) seeds.pop_front();
             if (seeds.empty()) queuePending();  // (fresh seeds: none is marked)
             if (!seeds.empty()) {
@@ -180,20 +212,26 @@ public:
             } else {
                 if (facesTried >= nt) break;
                 const size_t t = nextFace;
+                const bool usableFace = normals_[t].length2() > 0;
+                if (usableFace && !faceNear[t] && faceClearAt[t] != version) {
+                    checkFacesAhead();
+                    // A batch wholly near the lines: look further ahead next time.
+                    batch = faceNear[t] ? std::min(2 * batch, kLastFaceBatch) : kFirstFaceBatch;
+                }
                 nextFace = (nextFace + stride) % nt;
                 ++facesTried;
-                if (!(normals_[t].length2() > 0)) continue;
-                seed.tri = uint32_t(t);
-                seed.b[0] = seed.b[1] = seed.b[2] = 1.f / 3;
+                if (!usableFace || faceNear[t]) continue;
+                seed = centroid(uint32_t(t));  // (checked against the lines as they are)
+                checked = true;
             }
-            const V3f p = position(seed);
-            if (nearOthers(p, o_.spacing * 0.999f, -1, false)) continue;
+            if (!checked && nearOthers(position(seed), o_.spacing * 0.999f, -1, false)) continue;
             Streamline line = traceFrom(seed, int(lines.size()), alongside);
             queuePending();
             float length = 0;
             for (size_t k = 1; k < line.points.size(); ++k) length += (line.points[k] - line.points[k - 1]).length();
             if (length < o_.minLength * unit_) continue;
             insertLine(line, int(lines.size()));
+            ++version;
             lines.push_back(std::move(line));
             pending = lines.size() - 1;
         }
@@ -220,6 +258,16 @@ public:
     }
 
 private:
+    // Faces checked ahead at a time: the first batch, and at most (doubling while
+    // whole batches are near the lines).
+    static constexpr size_t kFirstFaceBatch = 256, kLastFaceBatch = 8192;
+
+    static Location centroid(uint32_t t) {
+        Location l;
+        l.tri = t;
+        l.b[0] = l.b[1] = l.b[2] = 1.f / 3;
+        return l;
+    }
     V3f position(const Location& l) const {
         const uint32_t* t = &idx_[3 * size_t(l.tri)];
         return P_[t[0]] * l.b[0] + P_[t[1]] * l.b[1] + P_[t[2]] * l.b[2];
@@ -495,10 +543,17 @@ std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lin
     if (!(reach > 0)) return gaps;
     // Chords hashed into every cell (of size `reach`) their bounding boxes touch,
     // so a query looks at the 27 cells around a point. All chords are known before
-    // the first query: one flat table, filled in two passes (count, then place).
+    // the first query: each line's (cell, chord) pairs are made in parallel, sorted
+    // by cell in parallel, and a table of the distinct cells points at each cell's
+    // run of chords (a gap is the least over a cell's chords: their order in it
+    // does not matter).
     struct Seg {
         V3f a, b;  // a chord between two of the line's points
         uint32_t line;
+    };
+    struct Placed {
+        int64_t cell;
+        Seg seg;
     };
     const float inv = 1 / reach;
     auto cellOf = [&](float v) { return int(std::floor(v * inv)); };
@@ -507,32 +562,43 @@ std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lin
     // hierarchy's coarse levels) puts fewer segments in each cell, and where a
     // chord crosses the query's plane is within a sagitta of the line's crossing.
     const float chord = reach / 4;
-    auto forEachChord = [&](auto&& f) {
-        for (size_t i = 0; i < nl; ++i) {
-            const auto& pts = lines[i].points;
-            size_t last = 0;
-            float since = 0;
-            for (size_t k = 1; k < pts.size(); ++k) {
-                since += (pts[k] - pts[k - 1]).length();
-                if (k + 1 < pts.size() && since + (pts[k + 1] - pts[k]).length() <= chord) continue;
-                const V3f a = pts[last], b = pts[k];
-                for (int z = cellOf(std::min(a.z, b.z)); z <= cellOf(std::max(a.z, b.z)); ++z)
-                    for (int y = cellOf(std::min(a.y, b.y)); y <= cellOf(std::max(a.y, b.y)); ++y)
-                        for (int x = cellOf(std::min(a.x, b.x)); x <= cellOf(std::max(a.x, b.x)); ++x)
-                            f(key(x, y, z), Seg{a, b, uint32_t(i)});
-                last = k, since = 0;
-            }
+    auto forEachChord = [&](size_t i, auto&& f) {
+        const auto& pts = lines[i].points;
+        size_t last = 0;
+        float since = 0;
+        for (size_t k = 1; k < pts.size(); ++k) {
+            since += (pts[k] - pts[k - 1]).length();
+            if (k + 1 < pts.size() && since + (pts[k + 1] - pts[k]).length() <= chord) continue;
+            const V3f a = pts[last], b = pts[k];
+            for (int z = cellOf(std::min(a.z, b.z)); z <= cellOf(std::max(a.z, b.z)); ++z)
+                for (int y = cellOf(std::min(a.y, b.y)); y <= cellOf(std::max(a.y, b.y)); ++y)
+                    for (int x = cellOf(std::min(a.x, b.x)); x <= cellOf(std::max(a.x, b.x)); ++x)
+                        f(Placed{key(x, y, z), Seg{a, b, uint32_t(i)}});
+            last = k, since = 0;
         }
     };
-    size_t total = 0;
-    forEachChord([&](int64_t, const Seg&) { ++total; });
-    // Open addressing, at most half full: slot -> cell key, and its range of chords.
+    // Each line's count, then its pairs in its own range.
+    std::vector<size_t> lineStart(nl + 1, 0);
+    tbb::parallel_for(size_t(0), nl, [&](size_t i) { forEachChord(i, [&](const Placed&) { ++lineStart[i + 1]; }); });
+    for (size_t i = 0; i < nl; ++i) lineStart[i + 1] += lineStart[i];
+    std::vector<Placed, DefaultInitAllocator<Placed>> placed(lineStart[nl]);
+    tbb::parallel_for(size_t(0), nl, [&](size_t i) {
+        size_t at = lineStart[i];
+        forEachChord(i, [&](const Placed& p) { placed[at++] = p; });
+    });
+    tbb::parallel_sort(placed.begin(), placed.end(), [](const Placed& x, const Placed& y) { return x.cell < y.cell; });
+    std::vector<Seg, DefaultInitAllocator<Seg>> segs(placed.size());
+    tbb::parallel_for(size_t(0), placed.size(), [&](size_t j) { segs[j] = placed[j].seg; });
+    // Open addressing over the distinct cells, at most half full: slot -> cell key,
+    // and its range of chords.
+    size_t cells = 0;
+    for (size_t j = 0; j < placed.size(); ++j) cells += j == 0 || placed[j].cell != placed[j - 1].cell;
     size_t capacity = 16;
-    while (capacity < 2 * total) capacity *= 2;
+    while (capacity < 2 * cells) capacity *= 2;
     const size_t mask = capacity - 1;
     std::vector<int64_t> slotKey(capacity, 0);
     std::vector<uint8_t> used(capacity, 0);
-    std::vector<uint32_t> first(capacity + 1, 0);
+    std::vector<uint32_t> first(capacity, 0), past(capacity, 0);
     auto slotOf = [&](int64_t k, bool insert) -> int64_t {
         size_t h = size_t(uint64_t(k) * 0x9E3779B97F4A7C15ull >> 20) & mask;
         for (;; h = (h + 1) & mask) {
@@ -544,11 +610,14 @@ std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lin
             if (slotKey[h] == k) return int64_t(h);
         }
     };
-    forEachChord([&](int64_t k, const Seg&) { ++first[size_t(slotOf(k, true)) + 1]; });
-    for (size_t h = 0; h < capacity; ++h) first[h + 1] += first[h];
-    std::vector<Seg> segs(total);
-    std::vector<uint32_t> fill(first.begin(), first.end() - 1);
-    forEachChord([&](int64_t k, const Seg& sg) { segs[fill[size_t(slotOf(k, false))]++] = sg; });
+    for (size_t j = 0; j < placed.size();) {
+        size_t e = j + 1;
+        while (e < placed.size() && placed[e].cell == placed[j].cell) ++e;
+        const size_t h = size_t(slotOf(placed[j].cell, true));
+        first[h] = uint32_t(j), past[h] = uint32_t(e);
+        j = e;
+    }
+    placed = {};
     // The gap at points about reach / 2 (a spacing) apart along each line,
     // interpolated between (it changes over spacings, not steps).
     auto gapAt = [&](size_t i, size_t k) {
@@ -563,7 +632,7 @@ std::vector<std::vector<float>> neighbourGaps(const std::vector<Streamline>& lin
                 for (int dx = -1; dx <= 1; ++dx) {
                     const int64_t h = slotOf(key(cx + dx, cy + dy, cz + dz), false);
                     if (h < 0) continue;
-                    for (uint32_t j = first[size_t(h)]; j < first[size_t(h) + 1]; ++j) {
+                    for (uint32_t j = first[size_t(h)]; j < past[size_t(h)]; ++j) {
                         const Seg& sg = segs[j];
                         if (sg.line == i) continue;
                         const float da = (sg.a - p).dot(t), db = (sg.b - p).dot(t);
