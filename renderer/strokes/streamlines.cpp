@@ -11,6 +11,7 @@
 #include <numeric>
 #include <unordered_map>
 
+#include "util/arena.h"
 #include "util/big_buffer.h"
 #include "util/hash.h"
 
@@ -68,24 +69,26 @@ struct Seed {
 };
 
 // Cells -> the samples in them: open addressing on the cell key (a step's stop
-// query looks up about six cells, the tracing's main cost).
+// query looks up about six cells, the tracing's main cost). The cells' samples
+// live in an arena of the table's own.
 template <class Item>
 class CellTable {
 public:
-    const std::vector<Item>* find(int64_t key) const {
+    using Items = std::vector<Item, ArenaAllocator<Item>>;
+    const Items* find(int64_t key) const {
         if (keys_.empty()) return nullptr;
         for (size_t h = slot(key);; h = (h + 1) & mask_) {
             if (bucket_[h] == kEmpty) return nullptr;
             if (keys_[h] == key) return &items_[bucket_[h]];
         }
     }
-    std::vector<Item>& operator[](int64_t key) {
+    Items& operator[](int64_t key) {
         if (2 * (items_.size() + 1) > keys_.size()) grow();
         size_t h = slot(key);
         for (; bucket_[h] != kEmpty; h = (h + 1) & mask_)
             if (keys_[h] == key) return items_[bucket_[h]];
         keys_[h] = key, bucket_[h] = uint32_t(items_.size());
-        return items_.emplace_back();
+        return items_.emplace_back(ArenaAllocator<Item>(&arena_));
     }
 
 private:
@@ -106,7 +109,8 @@ private:
     }
     std::vector<int64_t> keys_;
     std::vector<uint32_t> bucket_;  // index into items_, or kEmpty
-    std::vector<std::vector<Item>> items_;
+    MonotonicArena arena_;  // (before items_: it outlives them)
+    std::vector<Items> items_;
     size_t mask_ = 0;
 };
 
@@ -479,7 +483,7 @@ private:
         const float scale = cell_ + std::fabs(p.x) + std::fabs(p.y) + std::fabs(p.z);  // of the rounding
         const float margin = r * 1e-3f + 1e-5f * scale;
         auto inCell = [&](int x, int y, int z) {
-            const std::vector<Sample>* cell = grid_.find(key(x, y, z));
+            const auto* cell = grid_.find(key(x, y, z));
             if (!cell) return false;
             for (const Sample& s : *cell) {
                 if (s.line == self) continue;
