@@ -11,7 +11,9 @@
 //               256, streamlines + gaps), against single_256_ms, one set at that
 //               spacing, in the same run (hierarchy_ratio).
 //   scaling_2t  one layer's cold field and lines on 1 thread over 2 threads
-//               (field_scaling_2t: the field alone; layer_1t_ms, layer_2t_ms).
+//               (field_scaling_2t: the field alone; layer_1t_ms, layer_2t_ms);
+//               hierarchy_scaling_2t the same for the 7-level hierarchy (field,
+//               lines and gaps: hierarchy_1t_ms, hierarchy_2t_ms).
 //   sph_ms      the fluid field (issue 15, docs/fluid.md) on the bunny: the SPH run
 //               (particles at the vertices and Gauss points) and the field at the
 //               vertices, 2 threads, against bunny_field_ms (the curvature field) of
@@ -105,7 +107,7 @@ double redrawMs(const scene::SceneDesc& sc, const accel::EmbreeScene& es, render
     auto shared = std::make_shared<shading::SlScene>(sc, cam.worldToCamera(), session.shaders, session.diagnostics);
     const auto t0 = Clock::now();
     strokes::StrokeSet warm = render::strokePass(sc, es, cam, shared, 2, session);
-    std::vector<float> raster = output::rasterizeStrokes(warm, 0, 0, 1920, 1080);
+    output::FloatBuffer raster = output::rasterizeStrokes(warm, 0, 0, 1920, 1080);
     const double ms = msSince(t0);
     if (out) *out = std::move(warm);
     return ms;
@@ -160,8 +162,10 @@ void measure(const char* name, const scene::Mesh& m, int runs) {
         const auto s1 = memory.lines(m.P, m.indices, m.N, fo, one, 1, "");
         t1.push_back(s1->streamlinesMs), singleLines = s1->lines.size();
     }
-    // One layer's cold field and lines on 1 and on 2 threads (the same lines).
-    std::vector<double> one, two, fieldOne, fieldTwo;
+    // One layer's cold field and lines on 1 and on 2 threads (the same lines), and
+    // the same for the hierarchy above (a pixelspacing layer, as scenes/strokes/bunny.rib
+    // draws: seven levels, each checking the mesh's faces and the coarser lines).
+    std::vector<double> one, two, fieldOne, fieldTwo, levelsOne, levelsTwo;
     for (int r = 0; r < runs; ++r)
         for (int threads : {1, 2}) {
             tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
@@ -173,10 +177,20 @@ void measure(const char* name, const scene::Mesh& m, int runs) {
             const auto set = memory.lines(m.P, m.indices, m.N, fo, so, 1, "");
             (threads == 1 ? one : two).push_back(set->fieldMs + set->streamlinesMs);
             (threads == 1 ? fieldOne : fieldTwo).push_back(set->fieldMs);
+            strokes::StreamlineOptions sh;
+            sh.spacing = diag / 4, sh.unitCap = diag / 128;
+            strokes::FieldOptions fh;
+            fh.smoothRadius = 2 * diag / 128, fh.flatCurvature = 1 / (40 * diag / 128);
+            strokes::LineMemory levels;
+            const auto h = levels.lines(m.P, m.indices, m.N, fh, sh, 7, "");
+            (threads == 1 ? levelsOne : levelsTwo).push_back(h->fieldMs + h->streamlinesMs);
         }
     std::printf("%s_layer_1t_ms=%.1f\n%s_layer_2t_ms=%.1f\n%s_scaling_2t=%.2f\n%s_field_scaling_2t=%.2f\n", name,
                 bench::median(one), name, bench::median(two), name, bench::median(one) / std::max(bench::median(two), 1e-9),
                 name, bench::median(fieldOne) / std::max(bench::median(fieldTwo), 1e-9));
+    std::printf("%s_hierarchy_1t_ms=%.1f\n%s_hierarchy_2t_ms=%.1f\n%s_hierarchy_scaling_2t=%.2f\n", name,
+                bench::median(levelsOne), name, bench::median(levelsTwo), name,
+                bench::median(levelsOne) / std::max(bench::median(levelsTwo), 1e-9));
     std::printf("%s_hierarchy_ms=%.1f\n%s_hierarchy_lines=%zu\n%s_single_256_ms=%.1f\n%s_single_256_lines=%zu\n"
                 "%s_hierarchy_ratio=%.2f\n",
                 name, bench::median(th), name, hierarchyLines, name, bench::median(t1), name, singleLines, name,

@@ -115,8 +115,10 @@ void drawLayers(cairo_t* cr, const StrokeSet& set) {
 
 }  // namespace
 
-std::vector<float> rasterizeStrokes(const StrokeSet& set, int x0, int y0, int w, int h) {
-    std::vector<float> out(size_t(std::max(w, 0)) * size_t(std::max(h, 0)) * 4, 0.f);
+FloatBuffer rasterizeStrokes(const StrokeSet& set, int x0, int y0, int w, int h) {
+    // (A frame's floats: on huge pages, zeroed here.)
+    FloatBuffer out(size_t(std::max(w, 0)) * size_t(std::max(h, 0)) * 4);
+    std::fill(out.begin(), out.end(), 0.f);
     if (w <= 0 || h <= 0 || set.pieces.empty()) return out;
     // One 8-bit coverage mask per layer, composited in order in float.
     cairo_surface_t* s = cairo_image_surface_create(CAIRO_FORMAT_A8, w, h);

@@ -6,13 +6,14 @@
 #include <string>
 #include <vector>
 
+#include "output/image.h"
 #include "strokes/stroke_set.h"
 
 namespace inkray::output {
 
 // The strokes over the pixels [x0, x0 + w) x [y0, y0 + h) of the frame, antialiased:
 // w*h*4 floats, premultiplied RGBA, layers composited in order, each in its colour.
-std::vector<float> rasterizeStrokes(const strokes::StrokeSet& set, int x0, int y0, int w, int h);
+FloatBuffer rasterizeStrokes(const strokes::StrokeSet& set, int x0, int y0, int w, int h);
 
 enum class VectorFormat { Svg, Pdf };
 

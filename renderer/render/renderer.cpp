@@ -1833,7 +1833,7 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
         sceneHasStrokes(I.scene) ? toneImages(I.scene, frame) : std::map<std::string, ToneImage>();
     const PeninkLayers penink = peninkPostPass(I.scene.options, frame, extras, I.session.diagnostics);
     // Object-space strokes, drawn and composited over the frame (docs/strokes.md).
-    std::vector<float> strokeLayer;
+    output::FloatBuffer strokeLayer;
     strokes_ = strokes::StrokeSet();
     if (sceneHasStrokes(I.scene)) {
         strokes_ = strokePass(I.scene, es, I.camera, slScene, threads, I.session, &tones);

@@ -23,11 +23,24 @@ namespace {
 std::string readFile(const std::string& path) {
     if (const std::string why = whyNotARegularFile(path); why == "is not a regular file")
         ioError("cannot read mesh '" + path + "': it " + why);
-    std::ifstream in(path, std::ios::binary);
+    std::ifstream in(path, std::ios::binary | std::ios::ate);
     if (!in) ioError("cannot open mesh '" + path + "': " + std::strerror(errno));
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
+    // In one read of its size (a stream copy grows and copies a large mesh's text
+    // several times); whatever follows, if the file grew meanwhile, read after.
+    const std::streamoff size = in.tellg();
+    std::string text;
+    if (size > 0) {
+        text.resize(size_t(size));
+        in.seekg(0);
+        in.read(text.data(), size);
+        text.resize(size_t(in.gcount()));
+    }
+    if (in) {
+        std::ostringstream rest;
+        rest << in.rdbuf();
+        text += rest.str();
+    }
+    return text;
 }
 
 SourceLoc locAt(const std::shared_ptr<const std::string>& file, int line, int col = 1) {

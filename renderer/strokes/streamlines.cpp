@@ -3,6 +3,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
 #include <tbb/parallel_sort.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <atomic>
@@ -163,16 +164,18 @@ public:
         // Face centroids are checked ahead in parallel batches: one near a line stays
         // near one (lines are only added), and one clear of the lines is still clear
         // at its turn if no line was added since (`version` counts the lines added).
+        // (On one thread a batch only checks faces again after a line: one at a time.)
+        const bool alone = tbb::this_task_arena::max_concurrency() == 1;
         std::vector<uint8_t> faceNear(nt, 0);
         std::vector<uint32_t> faceClearAt(nt, 0);
         uint32_t version = 1;
-        size_t batch = kFirstFaceBatch;
+        size_t batch = alone ? 1 : kFirstFaceBatch;
         std::vector<uint32_t> ahead;
         auto checkFacesAhead = [&] {
             ahead.clear();
             for (size_t t = nextFace, k = facesTried; k < nt && ahead.size() < batch; ++k, t = (t + stride) % nt)
                 if (!faceNear[t] && normals_[t].length2() > 0) ahead.push_back(uint32_t(t));
-            tbb::parallel_for(tbb::blocked_range<size_t>(0, ahead.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+            auto check = [&](const tbb::blocked_range<size_t>& r) {
                 for (size_t k = r.begin(); k != r.end(); ++k) {
                     const uint32_t t = ahead[k];
                     if (nearOthers(position(centroid(t)), o_.spacing * 0.999f, -1, false))
@@ -180,7 +183,12 @@ public:
                     else
                         faceClearAt[t] = version;
                 }
-            });
+            };
+            const tbb::blocked_range<size_t> all(0, ahead.size(), 64);
+            if (alone)
+                check(all);
+            else
+                tbb::parallel_for(all, check);
         };
         // Each line depends on every line before it, so they are traced one by one,
         // their two halves at once. While one grows (the lines are not changed
@@ -220,7 +228,7 @@ public:
                 if (usableFace && !faceNear[t] && faceClearAt[t] != version) {
                     checkFacesAhead();
                     // A batch wholly near the lines: look further ahead next time.
-                    batch = faceNear[t] ? std::min(2 * batch, kLastFaceBatch) : kFirstFaceBatch;
+                    if (!alone) batch = faceNear[t] ? std::min(2 * batch, kLastFaceBatch) : kFirstFaceBatch;
                 }
                 nextFace = (nextFace + stride) % nt;
                 ++facesTried;

@@ -90,7 +90,7 @@ double totalLength(const strokes::StrokeSet& s) {
 }
 
 double inkSum(const strokes::StrokeSet& s) {
-    const std::vector<float> px = output::rasterizeStrokes(s, 0, 0, s.width, s.height);
+    const auto px = output::rasterizeStrokes(s, 0, 0, s.width, s.height);
     double sum = 0;
     for (size_t i = 3; i < px.size(); i += 4) sum += double(px[i]);
     return sum;
@@ -450,7 +450,7 @@ TEST(StrokeDrawing, HalosClearPaperAroundLaterLines) {
     later.points = {V2f(2, 20), V2f(38, 20)}, later.widths = {2, 2};
     later.priority = 1, later.halo = 3;
     s.pieces = {later, first};  // priority, not order, decides
-    const std::vector<float> px = output::rasterizeStrokes(s, 0, 0, 40, 40);
+    const auto px = output::rasterizeStrokes(s, 0, 0, 40, 40);
     auto alpha = [&](int x, int y) { return px[(size_t(y) * 40 + size_t(x)) * 4 + 3]; };
     EXPECT_GT(alpha(20, 20), 0.9f);   // the later line, over the crossing
     EXPECT_LT(alpha(20, 17), 0.05f);  // its halo cleared the earlier line there

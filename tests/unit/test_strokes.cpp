@@ -2,6 +2,7 @@
 // known (sphere, cylinder, torus).
 #include <gtest/gtest.h>
 
+#include "util/arena.h"
 #include "util/spin_team.h"
 
 #include <tbb/global_control.h>
@@ -218,6 +219,28 @@ std::vector<float> nearestOtherLine(const std::vector<strokes::Streamline>& line
 }
 
 }  // namespace
+
+// The arena behind the tracer's grid: many vectors growing side by side keep their
+// values, allocations keep their alignment, one larger than a block gets a block of
+// its own, and a second arena (given the first one's kept blocks) works the same.
+TEST(Arena, VectorsGrowSideBySide) {
+    for (int round = 0; round < 2; ++round) {
+        MonotonicArena arena;
+        std::vector<std::vector<double, ArenaAllocator<double>>> cells;
+        for (int c = 0; c < 500; ++c) cells.emplace_back(ArenaAllocator<double>(&arena));
+        for (int k = 0; k < 400; ++k)
+            for (int c = 0; c < 500; ++c) cells[size_t(c)].push_back(c * 1000.0 + k);
+        for (int c = 0; c < 500; ++c) {
+            ASSERT_EQ(cells[size_t(c)].size(), 400u);
+            EXPECT_EQ(reinterpret_cast<uintptr_t>(cells[size_t(c)].data()) % alignof(double), 0u);
+            for (int k = 0; k < 400; ++k) ASSERT_EQ(cells[size_t(c)][size_t(k)], c * 1000.0 + k);
+        }
+        std::vector<char, ArenaAllocator<char>> big{ArenaAllocator<char>(&arena)};
+        big.resize(size_t(9) << 20, 'x');  // more than a block
+        EXPECT_EQ(big.front(), 'x');
+        EXPECT_EQ(big.back(), 'x');
+    }
+}
 
 TEST(Streamlines, TriangleNeighbours) {
     // Two triangles sharing an edge, a third hanging off one of them by a vertex only.

@@ -87,7 +87,7 @@ PeninkLayers peninkPostPass(const scene::Options& options, FrameBuffer& frame, s
     return penink;
 }
 
-void strokesPostPass(const scene::Options& options, const std::vector<float>& strokeRaster, FrameBuffer& frame,
+void strokesPostPass(const scene::Options& options, const output::FloatBuffer& strokeRaster, FrameBuffer& frame,
                      std::vector<ExtraLayer>& extras) {
     if (strokeRaster.empty()) return;
     const int ci = frame.aovOffset("Ci"), al = frame.aovOffset("a");

@@ -60,7 +60,7 @@ PeninkLayers peninkPostPass(const scene::Options& options, FrameBuffer& frame, s
 // Object-space strokes, already drawn as a premultiplied RGBA raster of the frame
 // (4 floats a pixel), composited into Ci and alpha by Option "strokes"
 // "composite"; `extras` gets strokes.RGBA.
-void strokesPostPass(const scene::Options& options, const std::vector<float>& strokeRaster, FrameBuffer& frame,
+void strokesPostPass(const scene::Options& options, const output::FloatBuffer& strokeRaster, FrameBuffer& frame,
                      std::vector<ExtraLayer>& extras);
 
 // One image per output file over `out` (inside the frame's region): its AOVs'
