@@ -146,13 +146,24 @@ void measure(const char* name, const scene::Mesh& m, int runs) {
     // The level-of-detail hierarchy (pixelspacing layers): levels 0..6, the finest
     // at diagonal / 256, against one set traced at that spacing, in the same run.
     const float diag = (hi - lo).length();
+    // A spacing (for one set) or a hierarchy's coarsest spacing and unit, and the
+    // field's options to go with a unit.
+    auto lineOptions = [&](float spacing, float unit) {
+        strokes::StreamlineOptions so;
+        so.spacing = diag / spacing;
+        if (unit > 0) so.unitCap = diag / unit;
+        return so;
+    };
+    auto fieldOptions = [&](float unit) {
+        strokes::FieldOptions fo;
+        fo.smoothRadius = 2 * diag / unit, fo.flatCurvature = 1 / (40 * diag / unit);
+        return fo;
+    };
     std::vector<double> th, t1;
     size_t hierarchyLines = 0, singleLines = 0;
     for (int r = 0; r < runs; ++r) {
-        strokes::StreamlineOptions so;
-        so.spacing = diag / 4, so.unitCap = diag / 128;
-        strokes::FieldOptions fo;
-        fo.smoothRadius = 2 * diag / 128, fo.flatCurvature = 1 / (40 * diag / 128);
+        const strokes::StreamlineOptions so = lineOptions(4, 128);
+        const strokes::FieldOptions fo = fieldOptions(128);
         strokes::LineMemory memory;
         const auto h = memory.lines(m.P, m.indices, m.N, fo, so, 7, "");
         th.push_back(h->streamlinesMs), hierarchyLines = h->lines.size();
@@ -169,20 +180,12 @@ void measure(const char* name, const scene::Mesh& m, int runs) {
     for (int r = 0; r < runs; ++r)
         for (int threads : {1, 2}) {
             tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
-            strokes::StreamlineOptions so;
-            so.spacing = diag / 150;
-            strokes::FieldOptions fo;
-            fo.smoothRadius = 2 * diag / 150, fo.flatCurvature = 1 / (40 * diag / 150);
             strokes::LineMemory memory;
-            const auto set = memory.lines(m.P, m.indices, m.N, fo, so, 1, "");
+            const auto set = memory.lines(m.P, m.indices, m.N, fieldOptions(150), lineOptions(150, 0), 1, "");
             (threads == 1 ? one : two).push_back(set->fieldMs + set->streamlinesMs);
             (threads == 1 ? fieldOne : fieldTwo).push_back(set->fieldMs);
-            strokes::StreamlineOptions sh;
-            sh.spacing = diag / 4, sh.unitCap = diag / 128;
-            strokes::FieldOptions fh;
-            fh.smoothRadius = 2 * diag / 128, fh.flatCurvature = 1 / (40 * diag / 128);
             strokes::LineMemory levels;
-            const auto h = levels.lines(m.P, m.indices, m.N, fh, sh, 7, "");
+            const auto h = levels.lines(m.P, m.indices, m.N, fieldOptions(128), lineOptions(4, 128), 7, "");
             (threads == 1 ? levelsOne : levelsTwo).push_back(h->fieldMs + h->streamlinesMs);
         }
     std::printf("%s_layer_1t_ms=%.1f\n%s_layer_2t_ms=%.1f\n%s_scaling_2t=%.2f\n%s_field_scaling_2t=%.2f\n", name,
