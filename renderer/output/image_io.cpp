@@ -6,6 +6,8 @@
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfIO.h>
 #include <OpenEXR/ImfOutputFile.h>
+#include <OpenEXR/ImfThreading.h>
+#include <thread>
 #include <OpenEXR/ImfStringAttribute.h>
 #include <fcntl.h>
 #include <unistd.h>
@@ -100,6 +102,10 @@ std::string encodeExr(const Image& image, std::vector<unsigned char>& bytes) {
 }
 
 }  // namespace
+
+void setWriterThreads(int threads) {
+    Imf::setGlobalThreadCount(threads > 0 ? threads : int(std::max(1u, std::thread::hardware_concurrency())));
+}
 
 bool isDisplayFormat(const std::string& path) {
     std::string e = extensionOf(path);

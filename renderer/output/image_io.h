@@ -19,6 +19,10 @@ void checkCanWrite(const std::string& path);
 
 void writeImage(const std::string& path, const Image& image, const ColorManager& color);
 
+// Threads that compress an EXR's blocks of lines (0: all cores); the file's bytes
+// are the same for any count.
+void setWriterThreads(int threads);
+
 // Reads any OIIO-readable image as floats.
 Image readImage(const std::string& path);
 

@@ -47,6 +47,7 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o, Session& ses
     // Embree sets TBB's process-wide worker limit to its thread count, clamped to the
     // cores: asked for more, it would cap every arena of ours below -t.
     accel::setDeviceThreads(o.threads > int(std::thread::hardware_concurrency()) ? 0 : o.threads);
+    output::setWriterThreads(o.threads);
     scene::BuilderOptions bo;
     bo.allowRunProgram = o.allowProcedurals;
     bo.extraRoots = o.extraRoots;
