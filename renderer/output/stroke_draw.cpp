@@ -4,7 +4,10 @@
 #include <cairo-svg.h>
 #include <cairo.h>
 
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -120,68 +123,93 @@ FloatBuffer rasterizeStrokes(const StrokeSet& set, int x0, int y0, int w, int h)
     FloatBuffer out(size_t(std::max(w, 0)) * size_t(std::max(h, 0)) * 4);
     std::fill(out.begin(), out.end(), 0.f);
     if (w <= 0 || h <= 0 || set.pieces.empty()) return out;
-    // One 8-bit coverage mask per layer, composited in order in float.
-    cairo_surface_t* s = cairo_image_surface_create(CAIRO_FORMAT_A8, w, h);
-    if (cairo_surface_status(s) != CAIRO_STATUS_SUCCESS)
-        throw InkrayError(kExitIO, "strokes: cannot make a " + std::to_string(w) + "x" +
-                                       std::to_string(h) + " drawing surface");
-    const int stride = cairo_image_surface_get_stride(s);
-    // Fills the mask with the pieces `pick` takes (as `shape` gives them); false if none.
-    auto mask = [&](auto&& pick, auto&& shape) {
-        cairo_t* cr = cairo_create(s);
-        cairo_set_operator(cr, CAIRO_OPERATOR_CLEAR);
-        cairo_paint(cr);
-        cairo_set_operator(cr, CAIRO_OPERATOR_OVER);
-        cairo_translate(cr, -x0, -y0);
-        cairo_set_fill_rule(cr, CAIRO_FILL_RULE_WINDING);
-        cairo_set_source_rgba(cr, 0, 0, 0, 1);
-        bool any = false;
-        for (const StrokePiece& p : set.pieces)
-            if (pick(p)) outline(cr, shape(p)), any = true;
-        if (any) cairo_fill(cr);
-        cairo_destroy(cr);
-        cairo_surface_flush(s);
-        return any;
-    };
-    auto coverage = [&](int x, int y) {
-        return float(cairo_image_surface_get_data(s)[size_t(y) * size_t(stride) + size_t(x)]) / 255.f;
-    };
     // Which (layer, priority) groups have pieces, and halos: no mask for an empty one.
     std::vector<uint8_t> has(set.layers.size() * (kMaxPriority + 1), 0);
     for (const StrokePiece& p : set.pieces)
         if (p.layer < set.layers.size() && p.priority <= kMaxPriority)
             has[p.layer * (kMaxPriority + 1) + p.priority] |= p.halo > 0 ? 3 : 1;
-    for (size_t li = 0; li < set.layers.size(); ++li) {
-        const V3f c = set.layers[li].color;
-        for (int pr = 0; pr <= kMaxPriority; ++pr) {
-            const uint8_t group = has[li * (kMaxPriority + 1) + size_t(pr)];
-            if (!group) continue;
-            // Halos clear the strokes drawn so far (the paper shows), then the lines go on.
-            if ((group & 2) && mask([&](const StrokePiece& p) { return p.layer == li && p.priority == pr && p.halo > 0; },
-                     [](const StrokePiece& p) { return haloOf(p); }))
-                for (int y = 0; y < h; ++y)
-                    for (int x = 0; x < w; ++x) {
-                        const float a = coverage(x, y);
-                        if (a == 0) continue;
-                        float* o = &out[(size_t(y) * size_t(w) + size_t(x)) * 4];
-                        for (int k = 0; k < 4; ++k) o[k] *= 1 - a;
-                    }
-            if (!mask([&](const StrokePiece& p) { return p.layer == li && p.priority == pr; },
-                      [](const StrokePiece& p) -> const StrokePiece& { return p; }))
-                continue;
-            for (int y = 0; y < h; ++y)
+    // Each piece's rows (raster y, its widest reach and halo, a pixel to spare), so
+    // a band of rows draws only the pieces that reach it.
+    std::vector<float> top(set.pieces.size()), bottom(set.pieces.size());
+    for (size_t i = 0; i < set.pieces.size(); ++i) {
+        const StrokePiece& p = set.pieces[i];
+        float reach = 0, lo = INFINITY, hi = -INFINITY;
+        for (float wd : p.widths) reach = std::max(reach, wd);
+        for (const V2f& q : p.points) lo = std::min(lo, q.y), hi = std::max(hi, q.y);
+        reach = 0.5f * reach + 2 * p.halo + 2;
+        top[i] = lo - reach - float(y0), bottom[i] = hi + reach - float(y0);
+    }
+    // Bands of rows, drawn in parallel, each into an 8-bit coverage mask of its own
+    // per layer, composited in order in float. A band is the frame's surface moved by
+    // whole rows, so its pixels get the same coverage as one surface would give.
+    constexpr int kBand = 64;
+    const int bands = (h + kBand - 1) / kBand;
+    std::atomic<bool> failed{false};
+    tbb::parallel_for(0, bands, [&](int bi) {
+        const int b0 = bi * kBand, bh = std::min(kBand, h - b0);
+        cairo_surface_t* s = cairo_image_surface_create(CAIRO_FORMAT_A8, w, bh);
+        if (cairo_surface_status(s) != CAIRO_STATUS_SUCCESS) {
+            cairo_surface_destroy(s);
+            failed = true;
+            return;
+        }
+        const int stride = cairo_image_surface_get_stride(s);
+        auto inBand = [&](const StrokePiece& p) {
+            const size_t i = size_t(&p - set.pieces.data());
+            return bottom[i] >= float(b0) && top[i] <= float(b0 + bh);
+        };
+        // Fills the mask with the pieces `pick` takes (as `shape` gives them); false if none.
+        auto mask = [&](auto&& pick, auto&& shape) {
+            cairo_t* cr = cairo_create(s);
+            cairo_set_operator(cr, CAIRO_OPERATOR_CLEAR);
+            cairo_paint(cr);
+            cairo_set_operator(cr, CAIRO_OPERATOR_OVER);
+            cairo_translate(cr, -x0, -(y0 + b0));
+            cairo_set_fill_rule(cr, CAIRO_FILL_RULE_WINDING);
+            cairo_set_source_rgba(cr, 0, 0, 0, 1);
+            bool any = false;
+            for (const StrokePiece& p : set.pieces)
+                if (pick(p) && inBand(p)) outline(cr, shape(p)), any = true;
+            if (any) cairo_fill(cr);
+            cairo_destroy(cr);
+            cairo_surface_flush(s);
+            return any;
+        };
+        const unsigned char* data = cairo_image_surface_get_data(s);
+        auto each = [&](auto&& f) {
+            for (int y = 0; y < bh; ++y)
                 for (int x = 0; x < w; ++x) {
-                    const float a = coverage(x, y);
-                    if (a == 0) continue;
-                    float* o = &out[(size_t(y) * size_t(w) + size_t(x)) * 4];
+                    const float a = float(data[size_t(y) * size_t(stride) + size_t(x)]) / 255.f;
+                    if (a != 0) f(&out[(size_t(b0 + y) * size_t(w) + size_t(x)) * 4], a);
+                }
+        };
+        for (size_t li = 0; li < set.layers.size(); ++li) {
+            const V3f c = set.layers[li].color;
+            for (int pr = 0; pr <= kMaxPriority; ++pr) {
+                const uint8_t group = has[li * (kMaxPriority + 1) + size_t(pr)];
+                if (!group) continue;
+                // Halos clear the strokes drawn so far (the paper shows), then the lines go on.
+                if ((group & 2) && mask([&](const StrokePiece& p) { return p.layer == li && p.priority == pr && p.halo > 0; },
+                                        [](const StrokePiece& p) { return haloOf(p); }))
+                    each([](float* o, float a) {
+                        for (int k = 0; k < 4; ++k) o[k] *= 1 - a;
+                    });
+                if (!mask([&](const StrokePiece& p) { return p.layer == li && p.priority == pr; },
+                          [](const StrokePiece& p) -> const StrokePiece& { return p; }))
+                    continue;
+                each([&](float* o, float a) {
                     o[0] = c.x * a + o[0] * (1 - a);
                     o[1] = c.y * a + o[1] * (1 - a);
                     o[2] = c.z * a + o[2] * (1 - a);
                     o[3] = a + o[3] * (1 - a);
-                }
+                });
+            }
         }
-    }
-    cairo_surface_destroy(s);
+        cairo_surface_destroy(s);
+    });
+    if (failed)
+        throw InkrayError(kExitIO, "strokes: cannot make a " + std::to_string(w) + "x" + std::to_string(kBand) +
+                                       " drawing surface");
     return out;
 }
 
