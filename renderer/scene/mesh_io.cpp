@@ -83,8 +83,16 @@ Mesh parseObj(const std::string& text, const std::string& shown) {
     auto file = std::make_shared<const std::string>(shown);
     std::vector<V3f> v, vn;
     std::vector<V2f> vt;
-    // Unique (v, vt, vn) triples become vertices.
-    std::map<std::tuple<int, int, int>, int> unique;
+    // Unique (v, vt, vn) triples become vertices, numbered as first met.
+    struct TripleHash {
+        size_t operator()(const std::tuple<int, int, int>& t) const {
+            const uint64_t h = (uint64_t(uint32_t(std::get<0>(t))) * 0x9E3779B97F4A7C15ull) ^
+                               (uint64_t(uint32_t(std::get<1>(t))) * 0xC2B2AE3D27D4EB4Full) ^
+                               (uint64_t(uint32_t(std::get<2>(t))) * 0x165667B19E3779F9ull);
+            return size_t(h ^ (h >> 29));
+        }
+    };
+    std::unordered_map<std::tuple<int, int, int>, int, TripleHash> unique;
     std::vector<V3f> P, N;
     std::vector<V2f> st;
     std::vector<int> faceSizes, corners;
@@ -99,11 +107,15 @@ Mesh parseObj(const std::string& text, const std::string& shown) {
                                             ", but only " + std::to_string(n) + " are defined");
         return int(r);
     };
+    // One line stream, reset for each line (making a stream per line, its locale
+    // looked up again each time, was most of the parse).
+    std::istringstream ls;
+    std::string tag;
     while (std::getline(in, line)) {
         ++lineNo;
         if (!line.empty() && line.back() == '\r') line.pop_back();
-        std::istringstream ls(line);
-        std::string tag;
+        ls.clear();
+        ls.str(line);
         if (!(ls >> tag) || tag[0] == '#') continue;
         if (tag == "v" || tag == "vn") {
             V3f p;
