@@ -75,6 +75,25 @@ TEST(ImageIo, ExrChannelsFormatsMetadataAndWindow) {
         EXPECT_EQ(e.path().filename().string().find(".io_exr_test.tmp"), std::string::npos);
 }
 
+// EXR blocks are compressed on several threads: the file is the same bytes for
+// one thread and for four (a frame of several blocks of lines, varied values).
+TEST(ImageIo, ExrBytesDoNotDependOnWriterThreads) {
+    Image img = solid(300, 200, 0.f);
+    for (size_t i = 0; i < img.pixels.size(); ++i) img.pixels[i] = float((i * 2654435761u) % 1000) / 997.f;
+    std::string bytes[2];
+    int k = 0;
+    for (int threads : {1, 4}) {
+        setWriterThreads(threads);
+        const std::string path = tmp("io_exr_threads_" + std::to_string(threads) + ".exr");
+        writeImage(path, img, ColorManager());
+        std::ifstream in(path, std::ios::binary);
+        bytes[k++].assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    }
+    setWriterThreads(0);
+    ASSERT_GT(bytes[0].size(), 1000u);
+    EXPECT_EQ(bytes[0], bytes[1]);
+}
+
 TEST(ImageIo, PngIsDisplayTransformed) {
     Image img = solid(4, 4, 0.18f);
     for (size_t p = 0; p < 16; ++p) img.pixels[p * 5 + 3] = 1;  // opaque

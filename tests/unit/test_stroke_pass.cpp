@@ -466,6 +466,33 @@ TEST(StrokeDrawing, HalosClearPaperAroundLaterLines) {
     std::remove(file.c_str());
 }
 
+// The raster is drawn in bands of rows: a piece across a band's edge gets, pixel
+// for pixel, the coverage of the same piece moved to lie inside one band.
+TEST(StrokeDrawing, BandEdgesDoNotShowInTheRaster) {
+    auto draw = [](float dy) {
+        strokes::StrokeSet s;
+        s.width = 60, s.height = 200;
+        s.layers.push_back({V3f(0, 0, 0), 0, 0});
+        strokes::StrokePiece p;
+        p.points = {V2f(10.3f, 50.6f + dy), V2f(30.8f, 57.1f + dy), V2f(50.2f, 79.4f + dy)};
+        p.widths = {3.1f, 5.7f, 2.2f};
+        strokes::StrokePiece dot;
+        dot.dot = true, dot.points = {V2f(22.4f, 63.7f + dy)}, dot.widths = {6.3f};
+        s.pieces = {p, dot};
+        return output::rasterizeStrokes(s, 0, 0, 60, 200);
+    };
+    const auto across = draw(0), inside = draw(18);  // rows 47..83 cross row 64; 65..101 do not
+    size_t inked = 0;
+    for (int y = 0; y + 18 < 200; ++y)
+        for (int x = 0; x < 60; ++x)
+            for (int c = 0; c < 4; ++c) {
+                const float a = across[(size_t(y) * 60 + size_t(x)) * 4 + size_t(c)];
+                ASSERT_EQ(a, inside[(size_t(y + 18) * 60 + size_t(x)) * 4 + size_t(c)]) << x << "," << y;
+                inked += c == 3 && a > 0;
+            }
+    EXPECT_GT(inked, 100u);
+}
+
 TEST(StrokeAttributes, BadValuesGiveClearErrors) {
     auto err = [](const std::string& attrs) {
         return errorOf([&] {
