@@ -159,23 +159,12 @@ void measure(const char* name, const scene::Mesh& m, int runs) {
         fo.smoothRadius = 2 * diag / unit, fo.flatCurvature = 1 / (40 * diag / unit);
         return fo;
     };
-    std::vector<double> th, t1;
-    size_t hierarchyLines = 0, singleLines = 0;
-    for (int r = 0; r < runs; ++r) {
-        const strokes::StreamlineOptions so = lineOptions(4, 128);
-        const strokes::FieldOptions fo = fieldOptions(128);
-        strokes::LineMemory memory;
-        const auto h = memory.lines(m.P, m.indices, m.N, fo, so, 7, "");
-        th.push_back(h->streamlinesMs), hierarchyLines = h->lines.size();
-        strokes::StreamlineOptions one;
-        one.spacing = diag / 256;
-        memory.clear();
-        const auto s1 = memory.lines(m.P, m.indices, m.N, fo, one, 1, "");
-        t1.push_back(s1->streamlinesMs), singleLines = s1->lines.size();
-    }
     // One layer's cold field and lines on 1 and on 2 threads (the same lines), and
     // the same for the hierarchy above (a pixelspacing layer, as scenes/strokes/bunny.rib
-    // draws: seven levels, each checking the mesh's faces and the coarser lines).
+    // draws: seven levels, each checking the mesh's faces and the coarser lines);
+    // the 2-thread hierarchy's lines also give hierarchy_ms against single_256_ms.
+    std::vector<double> th, t1;
+    size_t hierarchyLines = 0, singleLines = 0;
     std::vector<double> one, two, fieldOne, fieldTwo, levelsOne, levelsTwo;
     for (int r = 0; r < runs; ++r)
         for (int threads : {1, 2}) {
@@ -187,6 +176,11 @@ void measure(const char* name, const scene::Mesh& m, int runs) {
             strokes::LineMemory levels;
             const auto h = levels.lines(m.P, m.indices, m.N, fieldOptions(128), lineOptions(4, 128), 7, "");
             (threads == 1 ? levelsOne : levelsTwo).push_back(h->fieldMs + h->streamlinesMs);
+            if (threads == 1) continue;
+            th.push_back(h->streamlinesMs), hierarchyLines = h->lines.size();
+            levels.clear();
+            const auto s1 = levels.lines(m.P, m.indices, m.N, fieldOptions(128), lineOptions(256, 0), 1, "");
+            t1.push_back(s1->streamlinesMs), singleLines = s1->lines.size();
         }
     std::printf("%s_layer_1t_ms=%.1f\n%s_layer_2t_ms=%.1f\n%s_scaling_2t=%.2f\n%s_field_scaling_2t=%.2f\n", name,
                 bench::median(one), name, bench::median(two), name, bench::median(one) / std::max(bench::median(two), 1e-9),

@@ -7,7 +7,6 @@
 #include <OpenEXR/ImfIO.h>
 #include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfThreading.h>
-#include <thread>
 #include <OpenEXR/ImfStringAttribute.h>
 #include <fcntl.h>
 #include <unistd.h>
@@ -17,6 +16,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <thread>
 
 #include "output/oiio_backend.h"
 #include "util/atomic_write.h"

@@ -1,8 +1,9 @@
 // A monotonic arena for many small vectors that live as long as one structure
 // (a stroke layer's grid of line samples): blocks on transparent huge pages,
-// released all at once (and kept, a few, for the next arena). Growing vectors leave their old storage behind (at most about
-// as much again), but a fresh block costs a few page faults instead of a thousand:
-// on the development machine a first touch of a 4 KB page costs about 8 us.
+// released all at once (and kept, a few, for the next arena). Growing vectors
+// leave their old storage behind (at most about as much again), but a fresh block
+// costs a few page faults instead of a thousand: on the development machine a
+// first touch of a 4 KB page costs about 8 us.
 #pragma once
 #include <algorithm>
 #include <cstddef>
