@@ -544,6 +544,7 @@ int runLive(const std::string& scenePath, const LiveOptions& lo, render::Session
     else
         ioError("cannot open '" + scenePath + "': " + std::strerror(errno));
     gStop = false;
+    render::applyThreadCount(o.threads);
     // What can fail (colour config, inotify, the port) before anything is changed.
     output::ColorManager color(o.ocioConfig);
     State state;

@@ -40,14 +40,18 @@ void applyOverrides(const JobOptions& o, scene::SceneDesc& frame) {
         d.name = frameFileName(d.name, frame.options.frame);
 }
 
+void applyThreadCount(int threads) {
+    // Embree sets TBB's process-wide worker limit to its thread count, clamped to the
+    // cores: asked for more, it would cap every arena of ours below -t.
+    accel::setDeviceThreads(threads > int(std::thread::hardware_concurrency()) ? 0 : threads);
+    output::setWriterThreads(threads);
+}
+
 JobReport runJob(const std::string& scenePath, const JobOptions& o, Session& session) {
     JobReport report;
     auto start = std::chrono::steady_clock::now();
     output::ColorManager color(o.ocioConfig);
-    // Embree sets TBB's process-wide worker limit to its thread count, clamped to the
-    // cores: asked for more, it would cap every arena of ours below -t.
-    accel::setDeviceThreads(o.threads > int(std::thread::hardware_concurrency()) ? 0 : o.threads);
-    output::setWriterThreads(o.threads);
+    applyThreadCount(o.threads);
     scene::BuilderOptions bo;
     bo.allowRunProgram = o.allowProcedurals;
     bo.extraRoots = o.extraRoots;

@@ -56,6 +56,11 @@ struct JobReport {
 // and live sessions.
 void applyOverrides(const JobOptions& options, scene::SceneDesc& frame);
 
+// The process-wide thread counts of the libraries under a render (Embree's device,
+// OpenEXR's writer pool) from -t; before the first frame. Shared by batches and
+// live sessions.
+void applyThreadCount(int threads);
+
 // Runs the job. Throws InkrayError (exit codes in util/diagnostics.h) on failure.
 // Parsing, caches and messages go through `session` (one for the whole batch).
 JobReport runJob(const std::string& scenePath, const JobOptions& options, Session& session);

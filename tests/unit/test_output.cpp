@@ -159,3 +159,17 @@ TEST(Output, CheckCanWriteBeforeRendering) {
                   "error: cannot write '" + dir + "/ro/x.exr': folder '" + dir + "/ro': Permission denied");
     }
 }
+
+// Batches and live sessions (--watch) both give -t to OpenEXR's writer pool.
+#include <OpenEXR/ImfThreading.h>
+
+#include <thread>
+
+#include "render/job.h"
+
+TEST(ImageIo, ThreadCountReachesTheExrWriterPool) {
+    render::applyThreadCount(3);
+    EXPECT_EQ(Imf::globalThreadCount(), 3);
+    render::applyThreadCount(0);  // all cores
+    EXPECT_EQ(Imf::globalThreadCount(), int(std::max(1u, std::thread::hardware_concurrency())));
+}
