@@ -10,7 +10,11 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cctype>
+#include <cstring>
 #include <filesystem>
+#include <map>
+#include <string>
 
 #include "util/atomic_write.h"
 #include "util/diagnostics.h"
@@ -213,6 +217,42 @@ FloatBuffer rasterizeStrokes(const StrokeSet& set, int x0, int y0, int w, int h)
     return out;
 }
 
+std::string stableSvgIds(const std::string& svg) {
+    // Cairo names a page's group, and the images and surfaces it draws from, after
+    // surface numbers counted across the whole process (`<g id="surface12">`), so
+    // the same strokes would be written differently as frame 5 of a batch and alone.
+    // Each number is renumbered by first appearance, in ids and references (one
+    // number for all prefixes: Cairo gives a surface's image the surface's number).
+    static const char* const kPrefixes[] = {"surface", "image", "source"};
+    std::map<std::string, size_t> renamed;
+    std::string out;
+    out.reserve(svg.size());
+    for (size_t i = 0; i < svg.size();) {
+        const char c = svg[i];
+        const bool opens = (c == '"' && i >= 3 && svg.compare(i - 3, 3, "id=") == 0) || c == '#';
+        size_t taken = 0;
+        if (opens)
+            for (int k = 0; k < 3 && !taken; ++k) {
+                const size_t n = std::strlen(kPrefixes[k]);
+                if (svg.compare(i + 1, n, kPrefixes[k]) != 0) continue;
+                size_t e = i + 1 + n;
+                while (e < svg.size() && std::isdigit(static_cast<unsigned char>(svg[e]))) ++e;
+                if (e == i + 1 + n) continue;
+                const std::string key = svg.substr(i + 1 + n, e - i - 1 - n);
+                const size_t id = renamed.emplace(key, renamed.size() + 1).first->second;
+                out += c, out += kPrefixes[k], out += std::to_string(id);
+                taken = e - i;
+            }
+        if (taken) {
+            i += taken;
+        } else {
+            out += c;
+            ++i;
+        }
+    }
+    return out;
+}
+
 void writeStrokeVectors(const StrokeSet& set, const std::string& path, VectorFormat format) {
     const fs::path target(path);
     const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
@@ -236,6 +276,8 @@ void writeStrokeVectors(const StrokeSet& set, const std::string& path, VectorFor
     }
     if (format == VectorFormat::Svg)
         cairo_svg_surface_restrict_to_version(s, CAIRO_SVG_VERSION_1_1);
+    else  // no creation date: the same strokes give the same bytes on any day
+        cairo_pdf_surface_set_metadata(s, CAIRO_PDF_METADATA_CREATE_DATE, "");
     cairo_t* cr = cairo_create(s);
     cairo_rectangle(cr, 0, 0, set.width, set.height);
     cairo_set_source_rgb(cr, double(set.background.x), double(set.background.y),
@@ -247,7 +289,7 @@ void writeStrokeVectors(const StrokeSet& set, const std::string& path, VectorFor
     const cairo_status_t st = cairo_surface_status(s);
     cairo_surface_destroy(s);
     if (st != CAIRO_STATUS_SUCCESS) throw InkrayError(kExitIO, path + ": cannot write: " + cairo_status_to_string(st));
-    util::writeFileAtomically(path, bytes);
+    util::writeFileAtomically(path, format == VectorFormat::Svg ? stableSvgIds(bytes) : bytes);
 }
 
 }  // namespace inkray::output

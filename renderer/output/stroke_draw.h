@@ -20,7 +20,13 @@ enum class VectorFormat { Svg, Pdf };
 // The strokes as vectors over the background: one path per piece, filled with its
 // layer's colour, in pixel units (one pixel = 1 pt in PDF). Written to a temporary
 // file renamed into place; throws InkrayError(kExitIO) on failure.
+// The same strokes give the same bytes in any process: SVG ids are numbered per
+// file and PDF carries no creation date.
 void writeStrokeVectors(const strokes::StrokeSet& set, const std::string& path,
                         VectorFormat format);
+
+// Cairo's process-wide surface numbers in an SVG's ids (and the references to
+// them) renumbered 1, 2, ... by first appearance.
+std::string stableSvgIds(const std::string& svg);
 
 }  // namespace inkray::output

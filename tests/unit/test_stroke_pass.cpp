@@ -493,6 +493,43 @@ TEST(StrokeDrawing, BandEdgesDoNotShowInTheRaster) {
     EXPECT_GT(inked, 100u);
 }
 
+// The same strokes give the same SVG and PDF bytes in any process: as frame 5 of a
+// batch or alone (Cairo numbers its surfaces process-wide), and on any day.
+TEST(StrokeDrawing, VectorFilesDoNotDependOnTheProcess) {
+    strokes::StrokeSet s;
+    s.width = 50, s.height = 40;
+    s.layers.push_back({V3f(0, 0, 0), 0, 0});
+    strokes::StrokePiece p;
+    p.points = {V2f(5, 5), V2f(40, 30)}, p.widths = {2, 3};
+    s.pieces = {p};
+    auto write = [&](output::VectorFormat f, const std::string& name) {
+        const std::string file = ::testing::TempDir() + "/" + name;
+        output::writeStrokeVectors(s, file, f);
+        std::ifstream in(file, std::ios::binary);
+        const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        std::remove(file.c_str());
+        return bytes;
+    };
+    const std::string svg1 = write(output::VectorFormat::Svg, "same1.svg"), pdf1 = write(output::VectorFormat::Pdf, "same1.pdf");
+    // Other Cairo surfaces made in between (the stroke raster makes one per band).
+    for (int k = 0; k < 5; ++k) output::rasterizeStrokes(s, 0, 0, 50, 40);
+    const std::string svg2 = write(output::VectorFormat::Svg, "same2.svg"), pdf2 = write(output::VectorFormat::Pdf, "same2.pdf");
+    EXPECT_EQ(svg1, svg2);
+    EXPECT_NE(svg1.find("<g id=\"surface1\">"), std::string::npos);
+    EXPECT_EQ(pdf1, pdf2);
+    EXPECT_EQ(pdf1.find("/CreationDate"), std::string::npos);
+}
+
+TEST(StrokeDrawing, SvgIdsAreNumberedPerFile) {
+    // (One number per Cairo surface, whatever the prefix.)
+    EXPECT_EQ(output::stableSvgIds("<g id=\"surface12\"><use xlink:href=\"#surface12\"/><image id=\"image30\"/>"
+                                   "<use xlink:href=\"#image30\"/><g id=\"surface40\"><mask id=\"mask3\"/>"
+                                   "<text>surface9</text><path d=\"M 1 2\" style=\"fill:url(#surface40);\"/>"),
+              "<g id=\"surface1\"><use xlink:href=\"#surface1\"/><image id=\"image2\"/>"
+              "<use xlink:href=\"#image2\"/><g id=\"surface3\"><mask id=\"mask3\"/>"
+              "<text>surface9</text><path d=\"M 1 2\" style=\"fill:url(#surface3);\"/>");
+}
+
 TEST(StrokeAttributes, BadValuesGiveClearErrors) {
     auto err = [](const std::string& attrs) {
         return errorOf([&] {
