@@ -16,6 +16,7 @@
 #include "render/job.h"
 #include "render/session.h"
 #include "util/diagnostics.h"
+#include "util/huge_page_malloc.h"
 #include "version.h"
 
 using namespace inkray;
@@ -165,6 +166,9 @@ int main(int argc, char** argv) {
         std::copy(crop.begin(), crop.end(), job.crop);
     }
     job.seedSet = app.count("--seed") > 0;
+    // A render starts again once with malloc on huge pages (util/huge_page_malloc.h),
+    // before it reads anything; diff, submit, catrib and usage errors do not.
+    if (!doCatrib) util::restartWithHugePageMalloc(argv);
     // More threads than cores: raise TBB's worker limit to match, so its arenas get
     // them (and TBB does not print a warning of its own that -q cannot silence).
     std::unique_ptr<tbb::global_control> workers;

@@ -16,6 +16,7 @@
 #include "render/session.h"
 #include "scene/scene_builder.h"
 #include "util/diagnostics.h"
+#include "util/huge_page_malloc.h"
 #include "version.h"
 
 namespace inkray::render {
@@ -214,6 +215,7 @@ std::string reportJson(const JobReport& r, const std::string& scene) {
     std::ostringstream j;
     j << "{\n  \"renderer\": \"inkray " << kInkrayVersion << "\",\n  \"scene\": \"" << scene
       << "\",\n";
+    j << "  \"malloc_huge_pages\": " << (util::mallocOnHugePages() ? "true" : "false") << ",\n";
     j << "  \"total_ms\": " << r.totalMs << ",\n  \"frames\": [";
     for (size_t i = 0; i < r.frames.size(); ++i) {
         const FrameReport& f = r.frames[i];

@@ -86,6 +86,22 @@ WorldEnd
 RIB
 check "RunProgram refused by default" exit_code 3 "$RENDER" run.rib -o run.exr
 check "RunProgram with --allow-procedurals" bash -c "'$RENDER' run.rib -o run.exr --allow-procedurals --allow-path '$OUT' --stats 2>&1 | grep -q '\"hits\": [1-9]'"
+# A render starts again once with malloc on huge pages (docs/cli.md "Memory and
+# speed"): a procedural's program sees the tunable and not the restart marker; a
+# user's GLIBC_TUNABLES is kept as it is; INKRAY_MALLOC_HUGEPAGES=0 turns it off.
+cat >envgen.sh <<SH
+#!/bin/sh
+read request
+env | grep -E '^(GLIBC_TUNABLES|INKRAY_MALLOC_RESTARTED)=' > "$OUT/child_env.txt"
+printf 'Sphere 0.5 -0.5 0.5 360\n\377'
+SH
+chmod +x envgen.sh
+sed "s|gen.sh|envgen.sh|" run.rib > envrun.rib
+if grep -q '\[always\]\|\[madvise\]' /sys/kernel/mm/transparent_hugepage/enabled 2>/dev/null; then
+    check "malloc on huge pages by default" bash -c "env -u GLIBC_TUNABLES '$RENDER' envrun.rib -o env.exr --allow-procedurals --allow-path '$OUT' --stats 2>&1 | grep -q '\"malloc_huge_pages\": true' && [ \"\$(cat child_env.txt)\" = 'GLIBC_TUNABLES=glibc.malloc.hugetlb=1' ]"
+fi
+check "a user's GLIBC_TUNABLES is kept" bash -c "GLIBC_TUNABLES=glibc.malloc.arena_max=2 '$RENDER' envrun.rib -o env.exr --allow-procedurals --allow-path '$OUT' --stats 2>&1 | grep -q '\"malloc_huge_pages\": false' && [ \"\$(cat child_env.txt)\" = 'GLIBC_TUNABLES=glibc.malloc.arena_max=2' ]"
+check "INKRAY_MALLOC_HUGEPAGES=0 turns it off" bash -c "env -u GLIBC_TUNABLES INKRAY_MALLOC_HUGEPAGES=0 '$RENDER' envrun.rib -o env.exr --allow-procedurals --allow-path '$OUT' --stats 2>&1 | grep -q '\"malloc_huge_pages\": false' && [ ! -s child_env.txt ]"
 check "diff identical exits 0" exit_code 0 "$RENDER" diff t1.exr t2.exr
 check "a new seed changes the noise" "$RENDER" scene.rib --seed 5 -o seed5.exr
 check "diff different exits 2" exit_code 2 "$RENDER" diff t1.exr seed5.exr -o d.exr
