@@ -20,10 +20,16 @@
 //               the same run: sph_over_curvature; sph_1m_ms the same on a torus of
 //               a million particles; sph_redraw_ms a new 1920x1080 camera on a
 //               cached fluid layer of the bunny. --fluid measures only these.
+//   bunny_obj_ms  the bunny's OBJ file parsed into a mesh (scene::loadMeshFile),
+//               against copying the file's bytes from the page cache
+//               (bunny_obj_read_ms): bunny_obj_over_read.
 // Medians of --runs runs (default 5).
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
 #include <string>
 
 #include <embree3/rtcore.h>
@@ -254,8 +260,26 @@ int main(int argc, char** argv) try {
     cli.app().add_flag("--fluid", fluidOnly, "only the fluid figures (sph_*)");
     cli.parse(argc, argv);
     const int runs = cli.runs();
-    const scene::Mesh bunny = scene::loadMeshFile(INKRAY_SHARED_DIR "/models/stanford-bunny.obj");
+    const std::string bunnyFile = INKRAY_SHARED_DIR "/models/stanford-bunny.obj";
+    const scene::Mesh bunny = scene::loadMeshFile(bunnyFile);
     if (!fluidOnly) {
+        // The mesh file itself: its parse into a mesh against reading its bytes (into
+        // a buffer already touched: the copy from the page cache alone).
+        std::vector<double> tl, tr;
+        std::string bytes(size_t(std::filesystem::file_size(bunnyFile)), '\0');
+        for (int r = 0; r < runs; ++r) {
+            auto t0 = std::chrono::steady_clock::now();
+            std::ifstream in(bunnyFile, std::ios::binary);
+            in.read(bytes.data(), std::streamsize(bytes.size()));
+            auto t1 = std::chrono::steady_clock::now();
+            const scene::Mesh m = scene::loadMeshFile(bunnyFile);
+            auto t2 = std::chrono::steady_clock::now();
+            if (!in || m.indices.size() != bunny.indices.size()) throw std::runtime_error("bunny mesh");
+            tr.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+            tl.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
+        }
+        std::printf("bunny_obj_ms=%.1f\nbunny_obj_read_ms=%.2f\nbunny_obj_over_read=%.1f\n", bench::median(tl),
+                    bench::median(tr), bench::median(tl) / std::max(bench::median(tr), 1e-9));
         measure("bunny", bunny, runs);
         measure("torus", torus(320, 160), runs);
     }

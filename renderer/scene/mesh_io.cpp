@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -10,6 +13,7 @@
 #include <mutex>
 #include <map>
 #include <sstream>
+#include <string_view>
 #include <unordered_map>
 
 #include "scene/tessellate.h"
@@ -79,26 +83,67 @@ Mesh finishPolygons(const std::string& path, const std::vector<V3f>& P, const st
     return m;
 }
 
+// The OBJ text is read in place: a cursor over each line, numbers by from_chars.
+// The same values and messages as reading it with istreams (whose locale look-ups
+// were most of the time of a large mesh's parse).
+class ObjLine {
+public:
+    ObjLine(const char* begin, const char* end) : at_(begin), end_(end) {}
+    // The next whitespace-separated word (empty at the end of the line).
+    std::string_view word() {
+        skipSpace();
+        const char* start = at_;
+        while (at_ < end_ && !isSpace(*at_)) ++at_;
+        return std::string_view(start, size_t(at_ - start));
+    }
+    // A number where the cursor is, after spaces, as `in >> x` reads one: a sign,
+    // digits, a fraction and an exponent; the cursor stops after it. Not inf or nan;
+    // a value too large for a float fails, one too small becomes 0 or denormal.
+    bool number(float& x) {
+        skipSpace();
+        const char* s = at_;
+        if (s < end_ && *s == '+') ++s;
+        const char* digits = s < end_ && *s == '-' ? s + 1 : s;
+        if (digits >= end_ || !(std::isdigit(static_cast<unsigned char>(*digits)) || *digits == '.')) return false;
+        const std::from_chars_result r = std::from_chars(s, end_, x, std::chars_format::general);
+        if (r.ec == std::errc::result_out_of_range) {
+            // (from_chars refuses underflow too; strtof gives its rounded value)
+            const std::string copy(s, size_t(r.ptr - s));
+            errno = 0;
+            x = std::strtof(copy.c_str(), nullptr);
+            if (errno == ERANGE && std::fabs(x) > 1) return false;
+        } else if (r.ec != std::errc()) {
+            return false;
+        }
+        if (r.ptr < end_ && (*r.ptr == 'e' || *r.ptr == 'E')) return false;  // an exponent without digits
+        at_ = r.ptr;
+        return true;
+    }
+
+private:
+    static bool isSpace(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
+    void skipSpace() {
+        while (at_ < end_ && isSpace(*at_)) ++at_;
+    }
+    const char* at_;
+    const char* end_;
+};
+
 Mesh parseObj(const std::string& text, const std::string& shown) {
     auto file = std::make_shared<const std::string>(shown);
     std::vector<V3f> v, vn;
     std::vector<V2f> vt;
-    // Unique (v, vt, vn) triples become vertices, numbered as first met.
-    struct TripleHash {
-        size_t operator()(const std::tuple<int, int, int>& t) const {
-            const uint64_t h = (uint64_t(uint32_t(std::get<0>(t))) * 0x9E3779B97F4A7C15ull) ^
-                               (uint64_t(uint32_t(std::get<1>(t))) * 0xC2B2AE3D27D4EB4Full) ^
-                               (uint64_t(uint32_t(std::get<2>(t))) * 0x165667B19E3779F9ull);
-            return size_t(h ^ (h >> 29));
-        }
+    // Unique (v, vt, vn) triples become vertices, numbered as first met: the
+    // triples met so far of each position, as a list from `firstOf[v]`.
+    struct Triple {
+        int vt, vn, index, next;
     };
-    std::unordered_map<std::tuple<int, int, int>, int, TripleHash> unique;
+    std::vector<int> firstOf;
+    std::vector<Triple> triples;
     std::vector<V3f> P, N;
     std::vector<V2f> st;
     std::vector<int> faceSizes, corners;
     bool anyN = false, anyT = false;
-    std::istringstream in(text);
-    std::string line;
     int lineNo = 0;
     auto resolve = [&](long i, size_t n, int ln, const char* what) -> int {
         long r = i > 0 ? i - 1 : long(n) + i;
@@ -107,33 +152,35 @@ Mesh parseObj(const std::string& text, const std::string& shown) {
                                             ", but only " + std::to_string(n) + " are defined");
         return int(r);
     };
-    // One line stream, reset for each line (making a stream per line, its locale
-    // looked up again each time, was most of the parse).
-    std::istringstream ls;
-    std::string tag;
-    while (std::getline(in, line)) {
+    const char* const textEnd = text.data() + text.size();
+    for (const char* lineStart = text.data(); lineStart < textEnd;) {
+        const char* lineEnd = static_cast<const char*>(std::memchr(lineStart, '\n', size_t(textEnd - lineStart)));
+        if (!lineEnd) lineEnd = textEnd;
         ++lineNo;
-        if (!line.empty() && line.back() == '\r') line.pop_back();
-        ls.clear();
-        ls.str(line);
-        if (!(ls >> tag) || tag[0] == '#') continue;
+        ObjLine ls(lineStart, lineEnd);
+        lineStart = lineEnd + 1;
+        const std::string_view tag = ls.word();
+        if (tag.empty() || tag[0] == '#') continue;
         if (tag == "v" || tag == "vn") {
             V3f p;
-            if (!(ls >> p.x >> p.y >> p.z)) sceneError(locAt(file, lineNo), "malformed '" + tag + "' line");
+            if (!ls.number(p.x) || !ls.number(p.y) || !ls.number(p.z))
+                sceneError(locAt(file, lineNo), "malformed '" + std::string(tag) + "' line");
             (tag == "v" ? v : vn).push_back(p);
         } else if (tag == "vt") {
             V2f t;
-            if (!(ls >> t.x)) sceneError(locAt(file, lineNo), "malformed 'vt' line");
-            if (!(ls >> t.y)) t.y = 0;
+            if (!ls.number(t.x)) sceneError(locAt(file, lineNo), "malformed 'vt' line");
+            if (!ls.number(t.y)) t.y = 0;
             vt.push_back(t);
         } else if (tag == "f") {
             int count = 0;
-            for (std::string c; ls >> c;) {
+            for (std::string_view c = ls.word(); !c.empty(); c = ls.word()) {
+                // (strtol: the word is followed by a space or the line's end)
+                const std::string word(c);
                 long iv = 0, it = 0, in_ = 0;
-                const char* s = c.c_str();
+                const char* s = word.c_str();
                 char* end;
                 iv = std::strtol(s, &end, 10);
-                if (end == s) sceneError(locAt(file, lineNo), "malformed face vertex '" + c + "'");
+                if (end == s) sceneError(locAt(file, lineNo), "malformed face vertex '" + word + "'");
                 if (*end == '/') {
                     s = end + 1;
                     if (*s != '/') {
@@ -149,17 +196,20 @@ Mesh parseObj(const std::string& text, const std::string& shown) {
                 int d = in_ ? resolve(in_, vn.size(), lineNo, "normal") : -1;
                 anyT |= b >= 0;
                 anyN |= d >= 0;
-                auto key = std::make_tuple(a, b, d);
-                auto found = unique.find(key);
-                int idx;
-                if (found == unique.end()) {
+                if (firstOf.size() < v.size()) firstOf.resize(v.size(), -1);
+                int idx = -1;
+                for (int k = firstOf[size_t(a)]; k >= 0; k = triples[size_t(k)].next)
+                    if (triples[size_t(k)].vt == b && triples[size_t(k)].vn == d) {
+                        idx = triples[size_t(k)].index;
+                        break;
+                    }
+                if (idx < 0) {
                     idx = int(P.size());
-                    unique.emplace(key, idx);
+                    triples.push_back({b, d, idx, firstOf[size_t(a)]});
+                    firstOf[size_t(a)] = int(triples.size()) - 1;
                     P.push_back(v[size_t(a)]);
                     N.push_back(d >= 0 ? vn[size_t(d)] : V3f(0, 0, 0));
                     st.push_back(b >= 0 ? V2f(vt[size_t(b)].x, 1 - vt[size_t(b)].y) : V2f(0, 0));
-                } else {
-                    idx = found->second;
                 }
                 corners.push_back(idx);
                 ++count;

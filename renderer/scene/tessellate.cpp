@@ -432,10 +432,23 @@ Mesh buildPolygonMesh(const SourceLoc& loc, const std::string& request, const st
 
     // Triangulate, recording per triangle its face and its three face-corner indices.
     std::vector<uint32_t> triFace, triCorner;
+    triFace.reserve(nfaces), triCorner.reserve(3 * nfaces), mesh.indices.reserve(3 * nfaces);
     size_t l = 0, corner = 0;
+    std::vector<std::vector<V3f>> loops;
+    std::vector<uint32_t> faceCorners;
     for (size_t f = 0; f < nfaces; ++f) {
-        std::vector<std::vector<V3f>> loops;
-        std::vector<uint32_t> faceCorners;
+        // A triangle is itself (triangulatePolygon gives it as it is): most faces.
+        if (nloops[f] == 1 && nverts[l] == 3) {
+            const uint32_t c0 = uint32_t(corner);
+            ++l, corner += 3;
+            const int* v3 = &verts[c0];
+            if (!finite(mesh.P[size_t(v3[0])]) || !finite(mesh.P[size_t(v3[1])]) || !finite(mesh.P[size_t(v3[2])]))
+                continue;
+            triFace.push_back(uint32_t(f));
+            for (uint32_t c = 0; c < 3; ++c) triCorner.push_back(c0 + c), mesh.indices.push_back(uint32_t(v3[c]));
+            continue;
+        }
+        loops.clear(), faceCorners.clear();
         bool bad = false;
         for (int k = 0; k < nloops[f]; ++k, ++l) {
             loops.emplace_back();

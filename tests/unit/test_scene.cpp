@@ -459,6 +459,36 @@ TEST(Archives, RunProgramWhenAllowed) {
     EXPECT_EQ(frames[0].meshes.size(), 1u);
 }
 
+// OBJ numbers read as `in >> x` would: signs, exponents, values too small for a
+// float (0 or denormal), CRLF line ends, tabs, comments, vt without v, negative
+// (relative) indices; and the exact messages for what cannot be read.
+TEST(MeshFiles, ObjNumbersAndLines) {
+    const std::string text = "# a comment\r\nv +1.5 -2e-3\t1e-50\r\nv 0 1 0\n v .25 1E+1 -0 extra\nvt 0.5\n"
+                             "vn 0 0 1\n\nf -3/1/1 2/1/1 3/1/1\n";
+    Mesh m = parseMeshText(text, MeshFormat::Obj, "t.obj");
+    ASSERT_EQ(m.P.size(), 3u);
+    EXPECT_EQ(m.P[0], V3f(1.5f, -2e-3f, 0.f));
+    EXPECT_EQ(m.P[1], V3f(0, 1, 0));
+    EXPECT_EQ(m.P[2], V3f(0.25f, 10.f, -0.f));
+    EXPECT_EQ(m.N.size(), 3u);
+    const Primvar* st = m.findPrimvar("st");
+    ASSERT_TRUE(st);
+    EXPECT_EQ(st->data[1], 1.f);  // t = 1 - 0
+    auto err = [](const std::string& t) { return errorOf([&] { parseMeshText(t, MeshFormat::Obj, "e.obj"); }); };
+    EXPECT_EQ(err("v 0 0 0\nv 1 inf 0\n"), "e.obj:2:1: error: malformed 'v' line");
+    EXPECT_EQ(err("v 0 0 0\nvn nan 0 0\n"), "e.obj:2:1: error: malformed 'vn' line");
+    EXPECT_EQ(err("v 1e40 0 0\n"), "e.obj:1:1: error: malformed 'v' line");
+    EXPECT_EQ(err("v 1,0 2 3\n"), "e.obj:1:1: error: malformed 'v' line");
+    EXPECT_EQ(err("v 0x 1 0\n"), "e.obj:1:1: error: malformed 'v' line");
+    EXPECT_EQ(err("v 0 1 2e\n"), "e.obj:1:1: error: malformed 'v' line");
+    EXPECT_EQ(err("vt\n"), "e.obj:1:1: error: malformed 'vt' line");
+    EXPECT_EQ(err("v 0 0 0\nv 1 0 0\nf 1 2\n"), "e.obj:3:1: error: face with 2 vertices");
+    EXPECT_EQ(err("v 0 0 0\nf 1 x 1\n"), "e.obj:2:1: error: malformed face vertex 'x'");
+    EXPECT_EQ(err("v 0 0 0\nf 1 1 1/4\n"), "e.obj:2:1: error: face refers to texture vertex 4, but only 0 are defined");
+    EXPECT_EQ(err("# only\nv 0 0 0\n"), "e.obj:2:1: error: mesh has no faces");
+    EXPECT_EQ(err("v 0 0 0"), "e.obj:1:1: error: mesh has no faces");
+}
+
 TEST(MeshFiles, ObjAndPly) {
     std::string dir = tempDir("meshes");
     writeFile(dir + "/quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 0 1\n"
