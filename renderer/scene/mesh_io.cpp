@@ -102,8 +102,11 @@ public:
     bool number(float& x) {
         skipSpace();
         const char* s = at_;
-        if (s < end_ && *s == '+') ++s;
-        const char* digits = s < end_ && *s == '-' ? s + 1 : s;
+        const char* digits = s;  // after one sign
+        if (s < end_ && *s == '+')
+            digits = ++s;
+        else if (s < end_ && *s == '-')
+            digits = s + 1;
         if (digits >= end_ || !(std::isdigit(static_cast<unsigned char>(*digits)) || *digits == '.')) return false;
         const std::from_chars_result r = std::from_chars(s, end_, x, std::chars_format::general);
         if (r.ec == std::errc::result_out_of_range) {

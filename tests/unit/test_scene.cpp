@@ -480,6 +480,7 @@ TEST(MeshFiles, ObjNumbersAndLines) {
     EXPECT_EQ(err("v 1e40 0 0\n"), "e.obj:1:1: error: malformed 'v' line");
     EXPECT_EQ(err("v 1,0 2 3\n"), "e.obj:1:1: error: malformed 'v' line");
     EXPECT_EQ(err("v 0x 1 0\n"), "e.obj:1:1: error: malformed 'v' line");
+    EXPECT_EQ(err("v 0 +-1 0\n"), "e.obj:1:1: error: malformed 'v' line");
     EXPECT_EQ(err("v 0 1 2e\n"), "e.obj:1:1: error: malformed 'v' line");
     EXPECT_EQ(err("vt\n"), "e.obj:1:1: error: malformed 'vt' line");
     EXPECT_EQ(err("v 0 0 0\nv 1 0 0\nf 1 2\n"), "e.obj:3:1: error: face with 2 vertices");
