@@ -30,7 +30,14 @@ void restartWithHugePageMalloc(char** argv) {
         unsetenv(kRestarted);
         return;
     }
+#if defined(__SANITIZE_ADDRESS__)
+    return;  // (the sanitizer's allocator replaces glibc's: the tunable would do nothing)
+#endif
     if (std::getenv("GLIBC_TUNABLES")) return;
+    // A preloaded allocator or tool (valgrind, heaptrack, jemalloc, tbbmalloc_proxy):
+    // the tunable would do nothing for it, and a tool that does not follow exec
+    // would lose the process.
+    if (const char* p = std::getenv("LD_PRELOAD"); p && *p) return;
     if (const char* e = std::getenv("INKRAY_MALLOC_HUGEPAGES"); e && std::strcmp(e, "0") == 0)
         return;
     if (!kernelHasHugePages()) return;

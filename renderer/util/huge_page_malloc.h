@@ -10,8 +10,9 @@ namespace inkray::util {
 // Execs this program again, with the same arguments, with
 // GLIBC_TUNABLES=glibc.malloc.hugetlb=1, once. Returns (doing nothing) when this is
 // already that second start, when GLIBC_TUNABLES is set by the user (theirs is
-// kept), when INKRAY_MALLOC_HUGEPAGES=0, when the kernel has transparent huge
-// pages off, or when the exec fails. Call it before anything has been read or
+// kept), when INKRAY_MALLOC_HUGEPAGES=0, when LD_PRELOAD is set (a preloaded
+// allocator or tool), in AddressSanitizer builds, when the kernel has transparent
+// huge pages off, or when the exec fails. Call it before anything has been read or
 // started: it must be the first thing the process does that matters.
 void restartWithHugePageMalloc(char** argv);
 

@@ -101,6 +101,7 @@ if grep -q '\[always\]\|\[madvise\]' /sys/kernel/mm/transparent_hugepage/enabled
     check "malloc on huge pages by default" bash -c "env -u GLIBC_TUNABLES '$RENDER' envrun.rib -o env.exr --allow-procedurals --allow-path '$OUT' --stats 2>&1 | grep -q '\"malloc_huge_pages\": true' && [ \"\$(cat child_env.txt)\" = 'GLIBC_TUNABLES=glibc.malloc.hugetlb=1' ]"
 fi
 check "a user's GLIBC_TUNABLES is kept" bash -c "GLIBC_TUNABLES=glibc.malloc.arena_max=2 '$RENDER' envrun.rib -o env.exr --allow-procedurals --allow-path '$OUT' --stats 2>&1 | grep -q '\"malloc_huge_pages\": false' && [ \"\$(cat child_env.txt)\" = 'GLIBC_TUNABLES=glibc.malloc.arena_max=2' ]"
+check "a preloaded library turns it off" bash -c "env -u GLIBC_TUNABLES LD_PRELOAD=libm.so.6 '$RENDER' envrun.rib -o env.exr --allow-procedurals --allow-path '$OUT' --stats 2>&1 | grep -q '\"malloc_huge_pages\": false' && [ ! -s child_env.txt ]"
 check "INKRAY_MALLOC_HUGEPAGES=0 turns it off" bash -c "env -u GLIBC_TUNABLES INKRAY_MALLOC_HUGEPAGES=0 '$RENDER' envrun.rib -o env.exr --allow-procedurals --allow-path '$OUT' --stats 2>&1 | grep -q '\"malloc_huge_pages\": false' && [ ! -s child_env.txt ]"
 check "diff identical exits 0" exit_code 0 "$RENDER" diff t1.exr t2.exr
 check "a new seed changes the noise" "$RENDER" scene.rib --seed 5 -o seed5.exr
