@@ -268,15 +268,14 @@ int main(int argc, char** argv) try {
         std::vector<double> tl, tr;
         std::string bytes(size_t(std::filesystem::file_size(bunnyFile)), '\0');
         for (int r = 0; r < runs; ++r) {
-            auto t0 = std::chrono::steady_clock::now();
+            const auto t0 = Clock::now();
             std::ifstream in(bunnyFile, std::ios::binary);
             in.read(bytes.data(), std::streamsize(bytes.size()));
-            auto t1 = std::chrono::steady_clock::now();
+            tr.push_back(msSince(t0));
+            const auto t1 = Clock::now();
             const scene::Mesh m = scene::loadMeshFile(bunnyFile);
-            auto t2 = std::chrono::steady_clock::now();
+            tl.push_back(msSince(t1));
             if (!in || m.indices.size() != bunny.indices.size()) throw std::runtime_error("bunny mesh");
-            tr.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
-            tl.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
         }
         std::printf("bunny_obj_ms=%.1f\nbunny_obj_read_ms=%.2f\nbunny_obj_over_read=%.1f\n", bench::median(tl),
                     bench::median(tr), bench::median(tl) / std::max(bench::median(tr), 1e-9));

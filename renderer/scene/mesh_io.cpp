@@ -14,7 +14,6 @@
 #include <map>
 #include <sstream>
 #include <string_view>
-#include <unordered_map>
 
 #include "scene/tessellate.h"
 #include "util/diagnostics.h"

@@ -474,20 +474,23 @@ TEST(MeshFiles, ObjNumbersAndLines) {
     const Primvar* st = m.findPrimvar("st");
     ASSERT_TRUE(st);
     EXPECT_EQ(st->data[1], 1.f);  // t = 1 - 0
-    auto err = [](const std::string& t) { return errorOf([&] { parseMeshText(t, MeshFormat::Obj, "e.obj"); }); };
-    EXPECT_EQ(err("v 0 0 0\nv 1 inf 0\n"), "e.obj:2:1: error: malformed 'v' line");
-    EXPECT_EQ(err("v 0 0 0\nvn nan 0 0\n"), "e.obj:2:1: error: malformed 'vn' line");
-    EXPECT_EQ(err("v 1e40 0 0\n"), "e.obj:1:1: error: malformed 'v' line");
-    EXPECT_EQ(err("v 1,0 2 3\n"), "e.obj:1:1: error: malformed 'v' line");
-    EXPECT_EQ(err("v 0x 1 0\n"), "e.obj:1:1: error: malformed 'v' line");
-    EXPECT_EQ(err("v 0 +-1 0\n"), "e.obj:1:1: error: malformed 'v' line");
-    EXPECT_EQ(err("v 0 1 2e\n"), "e.obj:1:1: error: malformed 'v' line");
-    EXPECT_EQ(err("vt\n"), "e.obj:1:1: error: malformed 'vt' line");
-    EXPECT_EQ(err("v 0 0 0\nv 1 0 0\nf 1 2\n"), "e.obj:3:1: error: face with 2 vertices");
-    EXPECT_EQ(err("v 0 0 0\nf 1 x 1\n"), "e.obj:2:1: error: malformed face vertex 'x'");
-    EXPECT_EQ(err("v 0 0 0\nf 1 1 1/4\n"), "e.obj:2:1: error: face refers to texture vertex 4, but only 0 are defined");
-    EXPECT_EQ(err("# only\nv 0 0 0\n"), "e.obj:2:1: error: mesh has no faces");
-    EXPECT_EQ(err("v 0 0 0"), "e.obj:1:1: error: mesh has no faces");
+    const std::pair<const char*, const char*> bad[] = {
+        {"v 0 0 0\nv 1 inf 0\n", "e.obj:2:1: error: malformed 'v' line"},
+        {"v 0 0 0\nvn nan 0 0\n", "e.obj:2:1: error: malformed 'vn' line"},
+        {"v 1e40 0 0\n", "e.obj:1:1: error: malformed 'v' line"},
+        {"v 1,0 2 3\n", "e.obj:1:1: error: malformed 'v' line"},
+        {"v 0x 1 0\n", "e.obj:1:1: error: malformed 'v' line"},
+        {"v 0 +-1 0\n", "e.obj:1:1: error: malformed 'v' line"},
+        {"v 0 1 2e\n", "e.obj:1:1: error: malformed 'v' line"},
+        {"vt\n", "e.obj:1:1: error: malformed 'vt' line"},
+        {"v 0 0 0\nv 1 0 0\nf 1 2\n", "e.obj:3:1: error: face with 2 vertices"},
+        {"v 0 0 0\nf 1 x 1\n", "e.obj:2:1: error: malformed face vertex 'x'"},
+        {"v 0 0 0\nf 1 1 1/4\n", "e.obj:2:1: error: face refers to texture vertex 4, but only 0 are defined"},
+        {"# only\nv 0 0 0\n", "e.obj:2:1: error: mesh has no faces"},
+        {"v 0 0 0", "e.obj:1:1: error: mesh has no faces"},
+    };
+    for (const auto& [text, message] : bad)
+        EXPECT_EQ(errorOf([&] { parseMeshText(text, MeshFormat::Obj, "e.obj"); }), message) << text;
 }
 
 TEST(MeshFiles, ObjAndPly) {
