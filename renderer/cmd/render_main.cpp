@@ -63,6 +63,7 @@ int main(int argc, char** argv) {
     app.add_option("--svg", job.svg, "also write the object-space strokes as SVG");
     app.add_option("--pdf", job.pdf, "also write the object-space strokes as PDF");
     app.add_flag("--progress", job.progress, "print 'R90000 NN%' progress lines on standard output");
+    app.add_flag("--stamp-time", job.stampTime, "write the render time into the images' metadata (inkray:renderTimeMs)");
     auto* statsOpt = app.add_option("--stats", statsFile, "print statistics; with a file name, write them as JSON")->expected(0, 1);
     app.add_flag("--catrib", doCatrib, "print the parsed RIB instead of rendering");
     app.add_flag("--allow-procedurals", job.allowProcedurals, "allow Procedural \"RunProgram\" to run programs");

@@ -147,8 +147,10 @@ JobReport runJob(const std::string& scenePath, const JobOptions& o, Session& ses
             img.metadata["Software"] = std::string("inkray ") + kInkrayVersion;
             img.metadata["inkray:scene"] = frame.options.sceneFile;
             img.metadata["inkray:frame"] = std::to_string(frame.options.frame);
-            img.metadata["inkray:renderTimeMs"] =
-                std::to_string(fr.stats.buildMs + fr.stats.renderMs);
+            // Only when asked: a time in the file would make every re-render's
+            // bytes differ though its pixels are the same bits.
+            if (o.stampTime)
+                img.metadata["inkray:renderTimeMs"] = std::to_string(fr.stats.buildMs + fr.stats.renderMs);
             img.metadata["inkray:samples"] = samples;
             img.metadata["inkray:seed"] = std::to_string(frame.options.seed);
             img.metadata["inkray:filter"] = frame.options.filter + " " +

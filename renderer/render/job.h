@@ -22,6 +22,7 @@ struct JobOptions {
     std::string preview;             // --preview: 8-bit display-transformed copy of the main image
     std::string ocioConfig;          // --ocio
     bool progress = false;           // R90000 lines on stdout
+    bool stampTime = false;          // --stamp-time: the render time in the images' metadata
     bool allowProcedurals = false;   // Procedural "RunProgram"
     std::vector<std::string> extraRoots;
     std::string svg, pdf;            // --svg, --pdf: the strokes as vectors
