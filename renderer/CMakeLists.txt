@@ -13,7 +13,7 @@ file(WRITE ${INKRAY_GEN_DIR}/version.h.in
 configure_file(${INKRAY_GEN_DIR}/version.h.in ${INKRAY_GEN_DIR}/version.h @ONLY)
 
 add_library(inkray_rib STATIC
-  util/diagnostics.cpp util/atomic_write.cpp util/confinement.cpp util/huge_page_malloc.cpp
+  util/diagnostics.cpp util/atomic_write.cpp util/confinement.cpp util/huge_page_malloc.cpp util/memory.cpp
   rib/tokenizer.cpp rib/params.cpp rib/parser.cpp rib/catrib.cpp)
 target_include_directories(inkray_rib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${INKRAY_GEN_DIR})
 target_link_libraries(inkray_rib PUBLIC inkray_common Imath::Imath ZLIB::ZLIB)

@@ -27,6 +27,7 @@
 #include "shading/default_surface.h"
 #include "shading/sl_shading.h"
 #include "util/diagnostics.h"
+#include "util/memory.h"
 #include "util/random.h"
 
 namespace inkray::render {
@@ -1682,6 +1683,29 @@ void Renderer::Impl::Frame::mergeTiles() {
     });
 }
 
+namespace {
+
+// The frame's buffers at their peak: the tiles' filtered sums, the frame, each
+// file's image and a stroke layer. Linux grants more than it has and kills the
+// process when the pages are touched, so a frame larger than the memory left
+// fails here, with what it needs, before anything is allocated.
+void checkFrameMemory(const AovTable& aovs, bool strokes, uint64_t tileSums, int W, int H, int C) {
+    const uint64_t pixels = uint64_t(W) * uint64_t(H);
+    uint64_t floats = pixels * uint64_t(C) + tileSums;
+    for (const OutputFile& f : aovs.files)
+        for (int ai : f.aovs) floats += pixels * uint64_t(aovs.aovs[size_t(ai)].components);
+    if (strokes) floats += 4 * pixels;
+    const uint64_t need = 4 * floats, available = util::availableMemoryBytes();
+    if (need > available)
+        throw InkrayError(kExitRenderedWithErrors,
+                          "the frame's buffers need about " + util::describeBytes(need) + ", more than the " +
+                              util::describeBytes(available) +
+                              " of memory available (lower its resolution or the channels it writes); it is not "
+                              "rendered");
+}
+
+}  // namespace
+
 std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     Impl& I = *impl_;
     RenderStats stats;
@@ -1712,7 +1736,10 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     const int W = F.W, H = F.H, C = F.C;
     // Filtered sums of every tile over its padded rectangle (not needed on the box fast path).
     F.padded = kTile + 2 * I.border;
-    F.accum.resize(I.boxFastPath ? 0 : size_t(F.ntiles) * size_t(F.padded) * size_t(F.padded) * size_t(F.stride));
+    const uint64_t tileSums =
+        I.boxFastPath ? 0 : uint64_t(F.ntiles) * uint64_t(F.padded) * uint64_t(F.padded) * uint64_t(F.stride);
+    checkFrameMemory(aovs_, sceneHasStrokes(I.scene), tileSums, W, H, C);
+    F.accum.resize(size_t(tileSums));
     F.image.resize(size_t(W) * size_t(H) * size_t(C));
     F.nearestDist.assign(I.nearestAovs.empty() ? 0 : size_t(W) * size_t(H), INFINITY);
     F.minSet.assign(I.minAovs.empty() ? 0 : size_t(W) * size_t(H), 0);

@@ -69,6 +69,7 @@ check "--crop writes the data window" bash -c "'$RENDER' scene.rib --crop 0.5 1 
 check "metadata" bash -c "oiiotool --info -v t1.exr | grep -q 'Software: \"inkray 0.1.0\"' && oiiotool --info -v t1.exr | grep -q 'inkray:seed'"
 check "re-renders give the same file bytes" bash -c "'$RENDER' scene.rib -t 1 -o b1.exr --preview b1.png && '$RENDER' scene.rib -t 2 -o b2.exr --preview b2.png && cmp b1.exr b2.exr && cmp b1.png b2.png && ! oiiotool --info -v b1.exr | grep -q renderTimeMs"
 check "--stamp-time writes the render time" bash -c "'$RENDER' scene.rib --stamp-time -o st.exr --preview st.png && oiiotool --info -v st.exr | grep -Eq 'inkray:renderTimeMs: \"[0-9.]+\"' && oiiotool --info -v st.png | grep -q 'inkray:renderTimeMs'"
+check "a frame larger than the memory left fails before it allocates" bash -c "printf 'Format 4000 4000 1\nWorldBegin\nSphere 1 -1 1 360\nWorldEnd\n' > huge.rib && INKRAY_MEMORY_AVAILABLE_MB=64 '$RENDER' huge.rib -o huge.exr 2>mem.txt; [ \$? -eq 1 ] && grep -qx \"error: the frame's buffers need about 875 MB, more than the 64 MB of memory available (lower its resolution or the channels it writes); it is not rendered\" mem.txt && ! test -e huge.exr"
 check "png preview" bash -c "'$RENDER' scene.rib --preview prev.png -o pv.exr && oiiotool --info prev.png | grep -q '64 x   48, 4 channel, uint8 png'"
 check "png display" bash -c "sed 's/\"+scene_n.exr\" \"openexr\" \"N\"/\"+shot.png\" \"png\" \"rgb\"/' scene.rib > png.rib && '$RENDER' png.rib && test -f shot.png"
 check "display type gives the extension; null writes nothing" bash -c "sed -e 's/\"+scene_n.exr\" \"openexr\" \"N\"/\"+noext\" \"tiff\" \"rgba\"/' -e 's/Display \"+scene.exr\" \"openexr\" \"z\"/Display \"+gone\" \"null\" \"z\"/' scene.rib > ext.rib && '$RENDER' ext.rib -o ext.exr && test -f noext.tif && ! test -e gone && ! test -e gone.exr"
@@ -188,10 +189,12 @@ if mount -t tmpfs -o size=48k tmpfs full 2>/dev/null; then
 else
     echo "full disk: skipped (cannot mount a tmpfs here)"
 fi
-# Out of memory (under a 4 GB address-space limit): an error at the request that
-# ran out, exit 1; and more threads than cores without TBB's own warnings.
+# Out of memory (under a 4 GB address-space limit, the frame's own check told that
+# more is available): an error at the request that ran out, exit 1; and more
+# threads than cores without TBB's own warnings.
 printf 'Format 30000 30000 1\nDisplay "huge.exr" "openexr" "rgba"\nWorldBegin\nSphere 1 -1 1 360\nWorldEnd\n' >huge.rib
-check "out of memory: the request and advice, exit 1" bash -c "(ulimit -v 4000000; '$RENDER' huge.rib 2>err.txt; [ \$? = 1 ]) && grep -qx 'huge.rib:5:1: error: WorldEnd: out of memory rendering the frame (lower its resolution, PixelSamples or tessellation)' err.txt && ! ls huge.exr"
+check "out of memory: the request and advice, exit 1" bash -c "(ulimit -v 4000000; INKRAY_MEMORY_AVAILABLE_MB=1000000 '$RENDER' huge.rib 2>err.txt; [ \$? = 1 ]) && grep -qx 'huge.rib:5:1: error: WorldEnd: out of memory rendering the frame (lower its resolution, PixelSamples or tessellation)' err.txt && ! ls huge.exr"
+check "the frame's check sees an address-space limit" bash -c "(ulimit -v 4000000; '$RENDER' huge.rib 2>err.txt; [ \$? = 1 ]) && grep -Eqx \"error: the frame's buffers need about 48.0 GB, more than the [0-9.]+ [GM]B of memory available \\(lower its resolution or the channels it writes\\); it is not rendered\" err.txt && ! ls huge.exr"
 check "-q -t 64: nothing on stderr" bash -c "'$RENDER' -q -t 64 scene.rib -o t64.exr 2>err.txt && [ ! -s err.txt ]"
 # SIGTERM (scancel, a time limit) and SIGINT: the render stops with 128 + the
 # signal and leaves no temporary; a later run removes temporaries of dead processes.
