@@ -57,7 +57,10 @@ inline double traceOnly(const scene::SceneDesc& s, const accel::EmbreeScene& es,
         tbb::parallel_for(tbb::blocked_range<int>(0, tx * ty, 1), [&](const tbb::blocked_range<int>& r) {
             for (int ti = r.begin(); ti != r.end(); ++ti) {
                 int x0 = (ti % tx) * T, y0 = (ti / tx) * T;
-                std::vector<float> ox, oy, oz, dx, dy, dz, tn, tf, vis;
+                // Kept per thread across tiles, as the renderer keeps its tile
+                // scratch: the baseline does not pay for allocations.
+                thread_local std::vector<float> ox, oy, oz, dx, dy, dz, tn, tf, vis;
+                for (auto* v : {&ox, &oy, &oz, &dx, &dy, &dz, &tn, &tf}) v->clear();
                 RTCIntersectContext ctx;
                 rtcInitIntersectContext(&ctx);
                 ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
