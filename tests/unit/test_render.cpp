@@ -11,6 +11,7 @@
 #include "render/camera.h"
 #include "render/filter.h"
 #include "output/image_diff.h"
+#include "util/memory.h"
 #include "util/random.h"
 #include "temp_dir.h"
 #include "test_util.h"
@@ -645,6 +646,24 @@ TEST(Render, FrameTimeLimit) {
     // (Not a timing test: the limit only has to be what stopped it, well before the
     // 20M-step budget of every run would.)
     EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 30.0);
+}
+
+// A frame whose buffers need more memory than is left fails before it allocates
+// (INKRAY_MEMORY_AVAILABLE_MB stands for the machine here), with what it needs:
+// 256x256 pixels, rgba, a 2x2 Gaussian's tile sums and the file's image.
+TEST(Render, FrameLargerThanTheMemoryLeft) {
+    const std::string rib = "Format 256 256 1\nWorldBegin\nTranslate 0 0 4\nSphere 1 -1 1 360\nWorldEnd\n";
+    ::setenv("INKRAY_MEMORY_AVAILABLE_MB", "2", 1);
+    EXPECT_EQ(util::availableMemoryBytes(), uint64_t(2) << 20);
+    EXPECT_EQ(inkray::testing::errorOf([&] { renderRib(rib, 1); }),
+              "error: the frame's buffers need about 4 MB, more than the 2 MB of memory available (lower its "
+              "resolution or the channels it writes); it is not rendered");
+    ::setenv("INKRAY_MEMORY_AVAILABLE_MB", "8", 1);
+    EXPECT_EQ(renderRib(rib, 1).size(), 1u);
+    ::unsetenv("INKRAY_MEMORY_AVAILABLE_MB");
+    EXPECT_GT(util::availableMemoryBytes(), uint64_t(64) << 20);  // this machine, as /proc and its limits say
+    EXPECT_EQ(util::describeBytes(uint64_t(37) << 29), "18.5 GB");
+    EXPECT_EQ(util::describeBytes(1), "1 MB");
 }
 
 TEST(Render, DeterministicAcrossThreadCounts) {
