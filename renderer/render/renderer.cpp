@@ -1709,6 +1709,17 @@ void checkFrameMemory(const AovTable& aovs, bool strokes, uint64_t tileSums, int
 std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     Impl& I = *impl_;
     RenderStats stats;
+    // Tiles sit on a grid anchored at raster (0, 0), so a crop render forms every
+    // pixel's sums in the same order as the full frame. The frame's buffers are
+    // measured against the memory left before anything is built.
+    const PixelRange& region = I.region;  // the sampling region; I.crop is written out
+    const int tileX0 = region.x0 / kTile, tileY0 = region.y0 / kTile;
+    const int tilesX = (region.x1 + kTile - 1) / kTile - tileX0, tilesY = (region.y1 + kTile - 1) / kTile - tileY0;
+    const int padded = kTile + 2 * I.border, stride = I.filteredComponents + 1;
+    // Filtered sums of every tile over its padded rectangle (not needed on the box fast path).
+    const uint64_t tileSums =
+        I.boxFastPath ? 0 : uint64_t(tilesX) * uint64_t(tilesY) * uint64_t(padded) * uint64_t(padded) * uint64_t(stride);
+    checkFrameMemory(aovs_, sceneHasStrokes(I.scene), tileSums, region.width(), region.height(), I.total);
     auto t0 = std::chrono::steady_clock::now();
     accel::EmbreeScene es(I.scene, I.session.geometry.get());
     auto t1 = std::chrono::steady_clock::now();
@@ -1722,23 +1733,16 @@ std::vector<output::Image> Renderer::render(RenderStats* statsOut) {
     tracer.primvarNames = &I.primvarNames;
     tracer.camera = &I.camera;
     Impl::Frame F(I, es, tracer);
-    F.crop = I.region;  // sampling region; I.crop is written out
+    F.crop = region;
     const PixelRange& crop = F.crop;
-    // Tiles sit on a grid anchored at raster (0, 0), so a crop render forms every
-    // pixel's sums in the same order as the full frame.
-    F.tileX0 = crop.x0 / kTile, F.tileY0 = crop.y0 / kTile;
-    F.tilesX = (crop.x1 + kTile - 1) / kTile - F.tileX0, F.tilesY = (crop.y1 + kTile - 1) / kTile - F.tileY0;
+    F.tileX0 = tileX0, F.tileY0 = tileY0, F.tilesX = tilesX, F.tilesY = tilesY;
     F.ntiles = F.tilesX * F.tilesY;
     F.spp = I.xs * I.ys;
     F.C = I.total, F.CF = I.filteredComponents;
     F.W = crop.width(), F.H = crop.height();
-    F.stride = F.CF + 1;
+    F.stride = stride;
     const int W = F.W, H = F.H, C = F.C;
-    // Filtered sums of every tile over its padded rectangle (not needed on the box fast path).
-    F.padded = kTile + 2 * I.border;
-    const uint64_t tileSums =
-        I.boxFastPath ? 0 : uint64_t(F.ntiles) * uint64_t(F.padded) * uint64_t(F.padded) * uint64_t(F.stride);
-    checkFrameMemory(aovs_, sceneHasStrokes(I.scene), tileSums, W, H, C);
+    F.padded = padded;
     F.accum.resize(size_t(tileSums));
     F.image.resize(size_t(W) * size_t(H) * size_t(C));
     F.nearestDist.assign(I.nearestAovs.empty() ? 0 : size_t(W) * size_t(H), INFINITY);
