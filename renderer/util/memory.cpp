@@ -44,7 +44,7 @@ uint64_t cgroupHeadroom() {
             const uint64_t used = std::strtoull(readSmallFile(dir + "/memory.current").c_str(), nullptr, 10);
             least = std::min(least, limit > used ? limit - used : 0);
         }
-        if (path == "/" || path.empty()) break;
+        if (path == "/") break;
         const size_t slash = path.rfind('/');
         path = slash == 0 || slash == std::string::npos ? "/" : path.substr(0, slash);
     }
